@@ -1,0 +1,34 @@
+# graspplan: `make demo` runs the main job, `make test` runs the tests. Each creates .venv itself.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
+
+.PHONY: demo test lint bench models clean venv
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test,bench]"
+	rm -f $(VENV)/.installed-*
+	touch $@
+
+demo: $(STAMP)
+	$(VENV)/bin/graspplan demo
+
+lint: $(STAMP)
+	$(PY) -m ruff check graspplan tests benchmarks examples
+
+test: $(STAMP) lint
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) benchmarks/learn.py
+
+models: $(STAMP)
+	$(PY) -m graspplan.tools.make_models
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache
