@@ -1,0 +1,502 @@
+"""Robots from ``robots/NAME.toml``: a Pinocchio model of the arm and its grasp frame.
+
+A robot file names a URDF inside the installed ``example-robot-data`` package (or an absolute
+path), the tool frame, the fixed tool→grasp-frame transform (DESIGN.md's grasp frame: origin
+between the fingers, +z approach, +y closing direction), the joints to lock, the home
+configuration and the joint velocity / acceleration / jerk limits. ``robots/README.md`` lists
+the keys.
+
+Conventions: poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**); Pinocchio's ``xyzw``
+coefficients never leave this module. Every pose and Jacobian is expressed in the *world* frame,
+which is the robot's base frame moved by :attr:`Robot.base` (identity by default).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import sys
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from graspplan.errors import InputError, RobotConfigError, UnknownRobotError
+from graspplan.quaternion import check_unit, from_xyzw, to_xyzw
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - python 3.10
+    import tomli as tomllib
+
+__all__ = [
+    "ROBOTS_DIR",
+    "ROBOT_PATH_ENV",
+    "GripperSpec",
+    "CartesianLimits",
+    "Robot",
+    "available_robots",
+    "robot_file",
+    "load_robot",
+    "example_robot_data_dir",
+    "pose_to_se3",
+    "se3_to_pose",
+]
+
+#: The ``robots/`` folder of the graspplan checkout.
+ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
+
+#: Extra folders of robot files (``os.pathsep``-separated), searched before :data:`ROBOTS_DIR`.
+ROBOT_PATH_ENV = "GRASPPLAN_ROBOT_PATH"
+
+_REQUIRED_KEYS = ("name", "urdf", "tool_frame", "home")
+_KNOWN_KEYS = {
+    "name", "description", "urdf", "tool_frame", "tool_to_grasp", "locked_joints", "home",
+    "limits", "cartesian", "gripper",
+}
+
+
+# --------------------------------------------------------------------------------------------
+# Pinocchio boundary: wxyz poses <-> pin.SE3
+# --------------------------------------------------------------------------------------------
+def pose_to_se3(pose: ArrayLike) -> pin.SE3:
+    """A pose ``[x, y, z, qw, qx, qy, qz]`` (7,) as a Pinocchio ``SE3``."""
+    pose = np.asarray(pose, dtype=float)
+    xyzw = to_xyzw(pose[3:7])
+    return pin.XYZQUATToSE3(np.concatenate([pose[:3], xyzw]))
+
+
+def se3_to_pose(m: pin.SE3) -> NDArray[np.float64]:
+    """A Pinocchio ``SE3`` as a pose ``[x, y, z, qw, qx, qy, qz]`` (7,), ``qw >= 0``."""
+    xyzq = pin.SE3ToXYZQUAT(m)
+    quat = from_xyzw(xyzq[3:7])
+    if quat[0] < 0:
+        quat = -quat
+    return np.concatenate([xyzq[:3], quat])
+
+
+def example_robot_data_dir() -> Path:
+    """The ``share`` folder of the installed example-robot-data (Pinocchio's ``package_dirs``).
+
+    URDF meshes are ``package://example-robot-data/robots/...``, resolved against this folder.
+    """
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as e:  # pragma: no cover - a dependency
+        raise RobotConfigError(
+            "example-robot-data is not installed; try 'pip install example-robot-data'"
+        ) from e
+    return Path(str(dist.locate_file("cmeel.prefix/share")))
+
+
+# --------------------------------------------------------------------------------------------
+# Registry
+# --------------------------------------------------------------------------------------------
+def _search_dirs() -> list[Path]:
+    extra = [Path(p) for p in os.environ.get(ROBOT_PATH_ENV, "").split(os.pathsep) if p]
+    return [*extra, ROBOTS_DIR]
+
+
+def available_robots() -> list[str]:
+    """The names of the robot files (``NAME.toml``) on the search path, sorted."""
+    names = set()
+    for d in _search_dirs():
+        if d.is_dir():
+            names.update(p.stem for p in d.glob("*.toml"))
+    return sorted(names)
+
+
+def robot_file(name_or_path: str | os.PathLike) -> Path:
+    """The robot file of a registered name or a path to a ``.toml`` file.
+
+    Raises
+    ------
+    UnknownRobotError
+        Listing the available names.
+    """
+    s = str(name_or_path)
+    if s.endswith(".toml") or os.sep in s:
+        p = Path(s)
+        if not p.is_file():
+            raise RobotConfigError(f"robot file {s} does not exist")
+        return p.resolve()
+    for d in _search_dirs():
+        p = d / f"{s}.toml"
+        if p.is_file():
+            return p.resolve()
+    raise UnknownRobotError(s, available_robots())
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing the TOML file
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GripperSpec:
+    """The gripper's finger joints and their open / closed values (for animation)."""
+
+    joints: tuple[str, ...]
+    open: tuple[float, ...]
+    closed: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class CartesianLimits:
+    """Limits of the Cartesian reference trajectory (SI: m, rad, s)."""
+
+    linear_velocity: float = 0.5  # [m/s]
+    linear_acceleration: float = 2.0  # [m/s^2]
+    linear_jerk: float = 20.0  # [m/s^3]
+    angular_velocity: float = 1.5  # [rad/s]
+    angular_acceleration: float = 6.0  # [rad/s^2]
+    angular_jerk: float = 60.0  # [rad/s^3]
+
+    def __post_init__(self):
+        for k, v in self.__dict__.items():
+            if not (np.isfinite(v) and v > 0):
+                raise RobotConfigError(f"cartesian.{k} must be a positive number, got {v!r}")
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, "rb") as f:
+            cfg = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise RobotConfigError(f"{path}: not valid TOML: {e}") from None
+    for k in _REQUIRED_KEYS:
+        if k not in cfg:
+            raise RobotConfigError(f"{path}: missing key {k!r}")
+    unknown = set(cfg) - _KNOWN_KEYS
+    if unknown:
+        raise RobotConfigError(
+            f"{path}: unknown key(s) {sorted(unknown)}; known keys: {sorted(_KNOWN_KEYS)}"
+        )
+    return cfg
+
+
+def _resolve_urdf(urdf: str, path: Path) -> Path:
+    p = Path(urdf)
+    if not p.is_absolute():
+        p = example_robot_data_dir() / "example-robot-data" / "robots" / urdf
+    if not p.is_file():
+        raise RobotConfigError(f"{path}: urdf {urdf!r} not found (looked at {p})")
+    return p
+
+
+def _per_joint(value: Any, n: int, key: str, path: Path) -> NDArray[np.float64] | None:
+    """A scalar or a list of ``n`` positive limits; ``None`` when absent."""
+    if value is None:
+        return None
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 \
+        else np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise RobotConfigError(f"{path}: {key} has {arr.size} values, the robot has {n} joints")
+    if not np.all(np.isfinite(arr) & (arr > 0)):
+        raise RobotConfigError(f"{path}: {key} must be positive and finite, got {arr.tolist()}")
+    return arr
+
+
+def _readonly(a: ArrayLike) -> NDArray[np.float64]:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+# --------------------------------------------------------------------------------------------
+# Cached Pinocchio models
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Built:
+    """What is shared between every :class:`Robot` loaded from one file (never mutated)."""
+
+    path: Path
+    cfg: dict
+    urdf: Path
+    full_model: pin.Model
+    model: pin.Model
+    locked_ids: tuple[int, ...]
+    q_full_ref: NDArray[np.float64]
+
+
+_CACHE: dict[tuple[str, float], _Built] = {}
+
+
+def _build(path: Path) -> _Built:
+    key = (str(path), path.stat().st_mtime)
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    cfg = _read_toml(path)
+    urdf = _resolve_urdf(str(cfg["urdf"]), path)
+    try:
+        full = pin.buildModelFromUrdf(str(urdf))
+    except (RuntimeError, ValueError) as e:
+        raise RobotConfigError(f"{path}: Pinocchio cannot read {urdf}: {e}") from None
+    locked = cfg.get("locked_joints", {})
+    q_ref = pin.neutral(full)
+    ids = []
+    for jname, val in locked.items():
+        if not full.existJointName(jname):
+            raise RobotConfigError(
+                f"{path}: locked joint {jname!r} not in the URDF; joints: {list(full.names)[1:]}"
+            )
+        jid = full.getJointId(jname)
+        if full.joints[jid].nq != 1:
+            raise RobotConfigError(f"{path}: locked joint {jname!r} is not a 1-DoF joint")
+        q_ref[full.joints[jid].idx_q] = float(val)
+        ids.append(jid)
+    model = pin.buildReducedModel(full, ids, q_ref) if ids else full.copy()
+    if model.nq != model.nv:
+        raise RobotConfigError(
+            f"{path}: nq={model.nq} != nv={model.nv} (continuous / free joints are not supported)"
+        )
+    tool = str(cfg["tool_frame"])
+    if not model.existFrame(tool):
+        frames = [f.name for f in model.frames]
+        raise RobotConfigError(f"{path}: tool_frame {tool!r} not in the model; frames: {frames}")
+    built = _Built(path, cfg, urdf, full, model, tuple(ids), q_ref)
+    _CACHE[key] = built
+    return built
+
+
+def load_robot(name_or_path: str | os.PathLike) -> Robot:
+    """Load a robot by registered name (``available_robots()``) or a ``.toml`` path.
+
+    The Pinocchio model is cached per file, so repeated calls are cheap; each returned
+    :class:`Robot` has its own ``pin.Data`` and base pose.
+
+    Raises
+    ------
+    UnknownRobotError
+        For a name that is not registered (the message lists the available ones).
+    RobotConfigError
+        For a file that is unreadable or inconsistent with its URDF.
+    """
+    return Robot(_build(robot_file(name_or_path)))
+
+
+# --------------------------------------------------------------------------------------------
+# The robot
+# --------------------------------------------------------------------------------------------
+class Robot:
+    """A fixed-base arm with a grasp frame, built through Pinocchio.
+
+    Attributes
+    ----------
+    name : str
+    description : str
+    model : pinocchio.Model
+        The reduced (locked joints removed) kinematic model; shared, do not modify.
+    data : pinocchio.Data
+        This robot's own workspace.
+    nq, nv : int
+    joint_names : list of str, length nq
+    q_min, q_max : ndarray of shape (nq,)
+        Position limits [rad or m] (read-only).
+    v_max, a_max, j_max : ndarray of shape (nv,)
+        Velocity, acceleration and jerk limits (read-only).
+    q_home : ndarray of shape (nq,)
+    tool_frame : str
+    tool_to_grasp : ndarray of shape (7,)
+        The grasp frame in the tool frame, ``[x y z qw qx qy qz]``.
+    cartesian_limits : CartesianLimits
+    gripper : GripperSpec or None
+    grasp_frame_id : int
+        The Pinocchio frame added for the grasp frame (``"graspplan_grasp"``).
+    """
+
+    #: The name of the Pinocchio frame added at the grasp frame.
+    GRASP_FRAME = "graspplan_grasp"
+
+    def __init__(self, built: _Built):
+        self._built = built
+        cfg, path = built.cfg, built.path
+        model = built.model.copy()
+        tool = str(cfg["tool_frame"])
+        tool_id = model.getFrameId(tool)
+        t2g = cfg.get("tool_to_grasp", {})
+        pos = np.asarray(t2g.get("position", [0.0, 0.0, 0.0]), dtype=float)
+        quat = np.asarray(t2g.get("quat_wxyz", [1.0, 0.0, 0.0, 0.0]), dtype=float)
+        if pos.shape != (3,):
+            raise RobotConfigError(f"{path}: tool_to_grasp.position needs 3 numbers")
+        try:
+            quat = check_unit(quat, what=f"{path}: tool_to_grasp.quat_wxyz")
+        except InputError as e:
+            raise RobotConfigError(str(e)) from None
+        self.tool_to_grasp = _readonly(np.concatenate([pos, quat]))
+        tool_frame = model.frames[tool_id]
+        placement = tool_frame.placement * pose_to_se3(self.tool_to_grasp)
+        frame = pin.Frame(self.GRASP_FRAME, tool_frame.parentJoint, tool_id, placement,
+                          pin.FrameType.OP_FRAME)
+        self.grasp_frame_id = model.addFrame(frame)
+        self.model = model
+        self.data = model.createData()
+
+        self.name = str(cfg["name"])
+        self.description = str(cfg.get("description", ""))
+        self.tool_frame = tool
+        self.nq = model.nq
+        self.nv = model.nv
+        self.joint_names = [model.names[i] for i in range(1, model.njoints)]
+        self.q_min = _readonly(model.lowerPositionLimit)
+        self.q_max = _readonly(model.upperPositionLimit)
+        finite = np.isfinite(self.q_min) & np.isfinite(self.q_max)
+        if not np.all(finite & (self.q_min < self.q_max)):
+            raise RobotConfigError(f"{path}: the URDF's position limits are missing or empty")
+
+        lim = cfg.get("limits", {})
+        v = _per_joint(lim.get("velocity"), self.nv, "limits.velocity", path)
+        if v is None:
+            v = np.asarray(model.velocityLimit, dtype=float)
+            if not np.all(v > 0):
+                raise RobotConfigError(
+                    f"{path}: the URDF has no velocity limits; set limits.velocity"
+                )
+        a = _per_joint(lim.get("acceleration"), self.nv, "limits.acceleration", path)
+        j = _per_joint(lim.get("jerk"), self.nv, "limits.jerk", path)
+        if a is None or j is None:
+            raise RobotConfigError(f"{path}: limits.acceleration and limits.jerk are required")
+        self.v_max, self.a_max, self.j_max = _readonly(v), _readonly(a), _readonly(j)
+
+        home = np.asarray(cfg["home"], dtype=float)
+        if home.shape != (self.nq,):
+            raise RobotConfigError(f"{path}: home has {home.size} values, the robot has {self.nq}")
+        if np.any(home < self.q_min) or np.any(home > self.q_max):
+            raise RobotConfigError(f"{path}: home {home.tolist()} is outside the joint limits")
+        self.q_home = _readonly(home)
+
+        try:
+            self.cartesian_limits = CartesianLimits(**cfg.get("cartesian", {}))
+        except TypeError as e:
+            raise RobotConfigError(f"{path}: [cartesian]: {e}") from None
+        g = cfg.get("gripper")
+        self.gripper = None if g is None else GripperSpec(
+            tuple(g["joints"]), tuple(map(float, g["open"])), tuple(map(float, g["closed"]))
+        )
+        self._base = _readonly([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+        self._base_se3: pin.SE3 | None = None  # None: identity (skip the product)
+
+    # ---------------------------------------------------------------------------- base pose
+    @property
+    def base(self) -> NDArray[np.float64]:
+        """The robot base in the world, ``[x y z qw qx qy qz]`` (7,); identity by default."""
+        return self._base
+
+    @base.setter
+    def base(self, pose: ArrayLike) -> None:
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            raise InputError(f"base: expected 7 finite numbers [x y z qw qx qy qz], got {pose!r}")
+        pose = np.concatenate([pose[:3], check_unit(pose[3:], what="base")])
+        self._base = _readonly(pose)
+        identity = np.allclose(pose, [0, 0, 0, 1, 0, 0, 0], atol=0.0)
+        self._base_se3 = None if identity else pose_to_se3(pose)
+
+    @property
+    def base_se3(self) -> pin.SE3:
+        """The base pose as ``pin.SE3``."""
+        return pin.SE3.Identity() if self._base_se3 is None else self._base_se3
+
+    def world_to_base(self, m: pin.SE3) -> pin.SE3:
+        """A world-frame transform expressed in the robot's base frame."""
+        return m if self._base_se3 is None else self._base_se3.actInv(m)
+
+    # ---------------------------------------------------------------------------- kinematics
+    def check_q(self, q: ArrayLike, *, what: str = "q", within_limits: bool = False):
+        """Validate a configuration: shape (nq,), finite, optionally inside the limits.
+
+        Returns
+        -------
+        ndarray of shape (nq,)
+
+        Raises
+        ------
+        InputError
+            Naming the joint that is out of its limits.
+        """
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.nq,):
+            raise InputError(
+                f"{what}: {self.name} has {self.nq} joints ({', '.join(self.joint_names)}), "
+                f"got {q.size} value{'s' if q.size != 1 else ''}"
+            )
+        if not np.all(np.isfinite(q)):
+            raise InputError(f"{what}: NaN or inf in {q.tolist()}")
+        if within_limits:
+            bad = np.flatnonzero((q < self.q_min - 1e-9) | (q > self.q_max + 1e-9))
+            if bad.size:
+                i = int(bad[0])
+                raise InputError(
+                    f"{what}: joint {self.joint_names[i]} = {q[i]:.6g} is outside its limits "
+                    f"[{self.q_min[i]:.6g}, {self.q_max[i]:.6g}]"
+                    + (f" ({bad.size} joints out of limits)" if bad.size > 1 else "")
+                )
+        return q
+
+    def fk_se3(self, q: ArrayLike) -> pin.SE3:
+        """The grasp frame in the world for configuration ``q`` (nq,), as ``pin.SE3``."""
+        q = np.asarray(q, dtype=float)
+        pin.forwardKinematics(self.model, self.data, q)
+        m = pin.updateFramePlacement(self.model, self.data, self.grasp_frame_id)
+        return pin.SE3(m) if self._base_se3 is None else self._base_se3 * m
+
+    def fk(self, q: ArrayLike) -> NDArray[np.float64]:
+        """The grasp-frame pose ``[x y z qw qx qy qz]`` (7,) in the world for ``q`` (nq,)."""
+        return se3_to_pose(self.fk_se3(q))
+
+    def jacobian(self, q: ArrayLike) -> NDArray[np.float64]:
+        """The grasp-frame Jacobian, shape (6, nv), in ``LOCAL_WORLD_ALIGNED``.
+
+        Rows are ``[v; ω]``: the linear velocity of the grasp-frame origin and the angular
+        velocity, both in world axes (``v = J q̇``).
+        """
+        q = np.asarray(q, dtype=float)
+        J = pin.computeFrameJacobian(
+            self.model, self.data, q, self.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        if self._base_se3 is not None:
+            R = self._base_se3.rotation
+            J = np.vstack([R @ J[:3], R @ J[3:]])
+        return J
+
+    def random_configuration(self, rng: np.random.Generator, size: int | None = None):
+        """Uniform configurations inside the joint limits, shape (nq,) or (size, nq)."""
+        shape = (self.nq,) if size is None else (size, self.nq)
+        return rng.uniform(self.q_min, self.q_max, size=shape)
+
+    def clip(self, q: ArrayLike) -> NDArray[np.float64]:
+        """``q`` clipped into the joint limits, shape (..., nq)."""
+        return np.clip(np.asarray(q, dtype=float), self.q_min, self.q_max)
+
+    def limit_margin(self, q: ArrayLike) -> float:
+        """The smallest distance of ``q`` (nq,) to a joint limit [rad or m] (negative: outside)."""
+        q = np.asarray(q, dtype=float)
+        return float(np.min(np.minimum(q - self.q_min, self.q_max - q)))
+
+    # ---------------------------------------------------------------------------- viewer
+    @property
+    def urdf_path(self) -> Path:
+        """The URDF file."""
+        return self._built.urdf
+
+    @property
+    def package_dirs(self) -> list[str]:
+        """Pinocchio ``package_dirs`` resolving the URDF's ``package://`` mesh paths."""
+        return [str(example_robot_data_dir())]
+
+    @cached_property
+    def visual_model(self) -> pin.GeometryModel:
+        """The visual meshes (``pin.GeometryModel``) of the reduced model, loaded on first use."""
+        b = self._built
+        full, visual = pin.buildModelsFromUrdf(
+            str(b.urdf), package_dirs=self.package_dirs, geometry_types=pin.GeometryType.VISUAL
+        )
+        if b.locked_ids:
+            _, (visual,) = pin.buildReducedModel(full, [visual], list(b.locked_ids), b.q_full_ref)
+        return visual
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nq={self.nq}, tool_frame={self.tool_frame!r})"
