@@ -18,7 +18,10 @@ from graspplan.errors import GraspPlanError, InputError
 __all__ = ["main", "build_parser", "emit"]
 
 #: Command modules under ``graspplan.cli``; each defines ``register(subparsers)``.
-_COMMAND_MODULES = ("learn", "menu", "robot")
+_COMMAND_MODULES = (
+    "learn", "menu", "robot", "demos", "experiment", "plot",
+    "select", "reachability", "demo", "view",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

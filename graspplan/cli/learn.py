@@ -1,0 +1,134 @@
+"""``graspplan learn DEMOS.csv -o MODEL.json``: the seed's model selection, end to end."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from graspplan import __version__
+from graspplan.cli import add_json_flag, emit
+from graspplan.errors import InputError
+from graspplan.learn.demos import read_demonstrations, split_demonstrations
+from graspplan.learn.distributions import KAPPA_METHODS
+from graspplan.learn.selection import DEFAULTS, select_model
+from graspplan.model import AffordanceModel
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "learn", help="learn an affordance model from demonstrations",
+        description="Fit every mixture structure with up to M clusters (each count of girdle "
+                    "vs Watson components), R restarts each, pick the best restart by ICL on "
+                    "val1, compare structures by ICL on val2 and drop those whose weight ratio "
+                    "max/min >= L.")
+    p.add_argument("demos", help="demonstrations CSV (x,y,z,qw,qx,qy,qz[,split][,label])")
+    p.add_argument("-o", "--output", required=True, help="model JSON file to write")
+    p.add_argument("--max-clusters", type=int, default=DEFAULTS["max_clusters"], metavar="M",
+                   help="largest number of clusters (default %(default)s)")
+    p.add_argument("--restarts", type=int, default=DEFAULTS["restarts"], metavar="R",
+                   help="EM restarts per structure (default %(default)s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--weight-ratio", type=float, default=DEFAULTS["weight_ratio"], metavar="L",
+                   help="discard structures with max(w)/min(w) >= L (default %(default)s)")
+    g.add_argument("--no-filter", action="store_true", help="turn the weight-ratio filter off")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes (default: every CPU); the result does not depend "
+                        "on it")
+    p.add_argument("--object", default=None, help="object name (default: the file's stem)")
+    p.add_argument("--kappa-method", choices=sorted(KAPPA_METHODS), default="exact",
+                   help="how EM solves for concentrations (default %(default)s)")
+    p.add_argument("--icl-form", choices=("map", "soft"), default="map",
+                   help="classification-entropy term of ICL (default %(default)s)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def _check_output(path: Path) -> None:
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{path}: output folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{path}: output folder {folder} is not writable")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not a file name")
+
+
+class _Progress:
+    """One updating line on stderr: structures done and the best ICL so far."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+
+    def __call__(self, done, total, result, best):
+        if not self.enabled:
+            return
+        b = "-" if best is None else f"{best.icl_val2:.1f} ({best.structure})"
+        sys.stderr.write(f"\r  structures {done:3d}/{total}  best ICL(val2) {b}   ")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def run(args) -> int:
+    out = Path(args.output)
+    _check_output(out)
+    if args.max_clusters < 1:
+        raise InputError(f"--max-clusters must be >= 1, got {args.max_clusters}")
+    if args.restarts < 1:
+        raise InputError(f"--restarts must be >= 1, got {args.restarts}")
+    ratio = None if args.no_filter else args.weight_ratio
+    if ratio is not None and not ratio > 1:
+        raise InputError(f"--weight-ratio must be > 1, got {ratio}")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
+    demos = read_demonstrations(args.demos)
+    train, val1, val2 = split_demonstrations(demos, seed=args.seed)
+    progress = _Progress(sys.stderr.isatty() and not args.quiet and not args.json)
+    try:
+        res = select_model(train, val1, val2, max_clusters=args.max_clusters,
+                           restarts=args.restarts, weight_ratio=ratio, seed=args.seed,
+                           workers=args.workers, kappa_method=args.kappa_method,
+                           icl_form=args.icl_form, progress=progress)
+    finally:
+        progress.close()
+    skipped = [r for r in res.results if r.skipped]
+    selection = {
+        "max_clusters": args.max_clusters, "restarts": args.restarts, "weight_ratio": ratio,
+        "criterion": "ICL", "seed": args.seed, "icl_form": args.icl_form,
+        "kappa_method": args.kappa_method, "structure": str(res.structure),
+        "structures": res.table(),
+    }
+    provenance = {
+        "samples": {"train": len(train), "val1": len(val1), "val2": len(val2)},
+        "sha256": demos.sha256, "demonstrations": Path(args.demos).name,
+        "graspplan": __version__,
+    }
+    name = args.object or Path(args.demos).stem
+    model = AffordanceModel.from_mixture(res.model, object=name, selection=selection,
+                                         provenance=provenance)
+    model.save(out)
+    summary = {
+        "output": str(out), "object": name, "structure": str(res.structure),
+        "clusters": res.structure.n_components, "girdle": res.structure.n_girdle,
+        "watson": res.structure.n_watson,
+        "icl_val2": res.results[[r.structure for r in res.results].index(res.structure)].icl_val2,
+        "fits": res.fits, "elapsed_s": round(res.elapsed, 3),
+        "skipped": [{"structure": str(r.structure), "reason": r.skipped} for r in skipped],
+        "filtered": sum(r.filtered for r in res.results),
+        "weights": [c.weight for c in model.clusters],
+    }
+    lines = [f"learned {name}: {res.structure.n_components} clusters "
+             f"({res.structure.n_girdle} girdle, {res.structure.n_watson} Watson) from "
+             f"{len(train)}/{len(val1)}/{len(val2)} samples in {res.elapsed:.1f} s "
+             f"({res.fits} EM fits, {summary['filtered']} structures filtered)",
+             f"wrote {out}"]
+    if skipped:
+        lines.append(f"skipped {len(skipped)} structures with too few training samples "
+                     f"(e.g. {skipped[0].structure}: {skipped[0].skipped})")
+    emit(args, summary, "\n".join(lines))
+    return 0

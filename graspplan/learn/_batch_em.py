@@ -1,0 +1,369 @@
+r"""Batched EM for mixtures of Gaussian × (Watson | girdle) pose densities.
+
+Many EM fits (restarts, structures of one size) run at once as array computations. The trick
+that makes this fast: every component's log-density is *linear* in a fixed 20-feature map of a
+pose,
+
+.. math::
+
+    \log \pi_k p(x \mid \mu_k, \Sigma_k) f_k(q)
+      = c_k + (\Sigma_k^{-1}\mu_k)^T x - \tfrac12 x^T \Sigma_k^{-1} x + \kappa_k\, q^T A_k q,
+
+with :math:`A_k = u_k u_k^T` (Watson) or :math:`u_{k1}u_{k1}^T + u_{k2}u_{k2}^T` (girdle). The
+features are :math:`[x_i x_j\ (6),\ x\ (3),\ 1,\ q_i q_j\ (10)]` (off-diagonal products doubled),
+so the E-step of B fits with m components each is one matrix product ``(B·m, 20) @ (20, N)``
+followed by a log-sum-exp over m, and the M-step's sufficient statistics (counts, first and
+second moments of x, the quaternion scatter) are one product ``(B·m, N) @ (N, 20)``. Restarts
+that have converged leave the batch.
+
+Positions are centred on the training mean before the feature map (better conditioning); the
+caller adds the centre back.
+
+Shapes: N samples, B fits in the batch, m components per fit.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from graspplan.learn.distributions import (
+    KAPPA_MAX,
+    check_kappa_method,
+    girdle_log_normalizer,
+    watson_log_normalizer,
+)
+
+__all__ = [
+    "N_FEATURES",
+    "Params",
+    "FitResult",
+    "pose_features",
+    "kmeans_init",
+    "run_em",
+    "estimate_log_prob",
+    "score_batch",
+    "n_parameters",
+]
+
+N_FEATURES = 20
+_IU3 = np.triu_indices(3)  # (0,0),(0,1),(0,2),(1,1),(1,2),(2,2)
+_IU4 = np.triu_indices(4)
+# feature columns
+_XX = slice(0, 6)
+_X = slice(6, 9)
+_ONE = 9
+_QQ = slice(10, 20)
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+class Params(NamedTuple):
+    """Parameters of B mixtures of m components (positions centred)."""
+
+    weights: NDArray  #: (B, m) mixing weights, rows sum to 1
+    means: NDArray  #: (B, m, 3) position means [m], centred
+    covs: NDArray  #: (B, m, 3, 3) position covariances [m²]
+    axes: NDArray  #: (B, m, 2, 4) orientation axes; row 1 is ignored for Watson components
+    kappas: NDArray  #: (B, m) concentrations
+    girdle: NDArray  #: (B, m) bool, True for girdle components
+
+    def take(self, idx) -> Params:
+        """The fits ``idx`` of the batch."""
+        return Params(*(a[idx] for a in self))
+
+
+class FitResult(NamedTuple):
+    """The outcome of :func:`run_em` for a batch of B fits."""
+
+    params: Params  #: final parameters
+    log_likelihood: NDArray  #: (B,) mean train log-likelihood per sample of the final params
+    n_iter: NDArray  #: (B,) M-steps performed
+    converged: NDArray  #: (B,) bool
+
+
+def _sym_features(v: NDArray, iu) -> NDArray:
+    """Upper-triangle products v_i v_j, off-diagonal ones doubled: (N, d) → (N, d(d+1)/2)."""
+    i, j = iu
+    f = v[:, i] * v[:, j]
+    f[:, i != j] *= 2.0
+    return f
+
+
+def pose_features(X: NDArray, center: NDArray) -> NDArray:
+    """The 20-feature map of poses.
+
+    Parameters
+    ----------
+    X : ndarray of shape (N, 7)
+        Poses ``[x, y, z, qw, qx, qy, qz]`` with unit quaternions.
+    center : ndarray of shape (3,)
+        Subtracted from the positions.
+
+    Returns
+    -------
+    ndarray of shape (N, 20), C-contiguous
+    """
+    x = X[:, :3] - center
+    q = X[:, 3:7]
+    n = len(X)
+    f = np.empty((n, N_FEATURES))
+    # reorder triu(3) = (00, 01, 02, 11, 12, 22) into (00, 11, 22, 01, 02, 12) is not needed:
+    # the coefficient map below uses the same triu order.
+    f[:, _XX] = _sym_features(x, _IU3)
+    f[:, _X] = x
+    f[:, _ONE] = 1.0
+    f[:, _QQ] = _sym_features(q, _IU4)
+    return f
+
+
+def _log_normalizers(kappas: NDArray, girdle: NDArray) -> NDArray:
+    """log F(k) by component type, shape of ``kappas``."""
+    out = np.empty_like(kappas)
+    out[girdle] = girdle_log_normalizer(kappas[girdle])
+    out[~girdle] = watson_log_normalizer(kappas[~girdle])
+    return out
+
+
+def _coefficients(p: Params) -> NDArray:
+    """The (B·m, 20) coefficient matrix of the linear log-density form (see module docstring)."""
+    b, m = p.weights.shape
+    chol = np.linalg.cholesky(p.covs)  # (B, m, 3, 3)
+    prec = np.linalg.inv(p.covs)  # (B, m, 3, 3)
+    prec = 0.5 * (prec + np.swapaxes(prec, -1, -2))
+    logdet = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)  # (B, m)
+    pmu = np.einsum("bkij,bkj->bki", prec, p.means)  # (B, m, 3)
+    with np.errstate(divide="ignore"):
+        logw = np.log(p.weights)
+    const = (logw - 0.5 * np.einsum("bki,bki->bk", p.means, pmu) - 0.5 * logdet
+             - 1.5 * _LOG_2PI + _log_normalizers(p.kappas, p.girdle))
+    u1 = p.axes[:, :, 0]
+    u2 = p.axes[:, :, 1] * p.girdle[..., None]
+    a = np.einsum("bki,bkj->bkij", u1, u1) + np.einsum("bki,bkj->bkij", u2, u2)  # (B, m, 4, 4)
+    c = np.empty((b, m, N_FEATURES))
+    c[..., _XX] = -0.5 * prec[..., _IU3[0], _IU3[1]]
+    c[..., _X] = pmu
+    c[..., _ONE] = const
+    c[..., _QQ] = p.kappas[..., None] * a[..., _IU4[0], _IU4[1]]
+    return c.reshape(b * m, N_FEATURES)
+
+
+def estimate_log_prob(F: NDArray, p: Params) -> NDArray:
+    """Weighted component log-densities log π_k p_k(X), shape (B, m, N)."""
+    b, m = p.weights.shape
+    return (_coefficients(p).astype(F.dtype, copy=False) @ F.T).reshape(b, m, len(F))
+
+
+def _e_step(F: NDArray, p: Params):
+    """Responsibilities (B, m, N) and per-sample log-likelihoods (B, N), computed in place.
+
+    The (B, m, N) layout keeps N contiguous, so the log-sum-exp over m is a reduction over
+    whole rows (fast) rather than over many short strided runs.
+    """
+    lp = estimate_log_prob(F, p)
+    mx = lp.max(axis=1)  # (B, N)
+    mx[~np.isfinite(mx)] = 0.0
+    np.subtract(lp, mx[:, None, :], out=lp)
+    np.exp(lp, out=lp)
+    tot = lp.sum(axis=1)  # (B, N)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.divide(lp, tot[:, None, :], out=lp)
+        ll = mx + np.log(tot)
+    return lp, ll
+
+
+def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method) -> Params:
+    """Closed-form M-step for a batch: weights, Gaussians, axes (eigh), exact k."""
+    b, m, n = resp.shape
+    s = (resp.reshape(b * m, n) @ F).astype(float)  # (B·m, 20) sufficient statistics
+    nk = s[:, _ONE]
+    empty = nk < 1e-6  # a component with (almost) no responsibility keeps its parameters
+    safe = np.where(empty, 1.0, nk)
+    mean = s[:, _X] / safe[:, None]
+    second = np.empty((b * m, 3, 3))
+    sxx = s[:, _XX] / safe[:, None]
+    second[:, _IU3[0], _IU3[1]] = sxx
+    second[:, _IU3[1], _IU3[0]] = sxx
+    off = _IU3[0] != _IU3[1]
+    second[:, _IU3[0][off], _IU3[1][off]] *= 0.5
+    second[:, _IU3[1][off], _IU3[0][off]] *= 0.5
+    cov = second - mean[:, :, None] * mean[:, None, :]
+    cov[:, [0, 1, 2], [0, 1, 2]] += reg_covar
+    scat = np.empty((b * m, 4, 4))
+    sqq = s[:, _QQ] / safe[:, None]
+    scat[:, _IU4[0], _IU4[1]] = sqq
+    scat[:, _IU4[1], _IU4[0]] = sqq
+    off4 = _IU4[0] != _IU4[1]
+    scat[:, _IU4[0][off4], _IU4[1][off4]] *= 0.5
+    scat[:, _IU4[1][off4], _IU4[0][off4]] *= 0.5
+    evals, evecs = np.linalg.eigh(scat)  # ascending
+    girdle = p_old.girdle.reshape(-1)
+    watson_k, girdle_k = check_kappa_method(kappa_method)
+    kap = np.empty(b * m)
+    kap[~girdle] = watson_k(evals[~girdle, 3], kappa_max)
+    kap[girdle] = girdle_k(evals[girdle, 3] + evals[girdle, 2], kappa_max)
+    axes = np.stack([evecs[:, :, 3], evecs[:, :, 2]], axis=1)  # (B·m, 2, 4)
+
+    old = p_old
+    mean = np.where(empty[:, None], old.means.reshape(-1, 3), mean)
+    cov = np.where(empty[:, None, None], old.covs.reshape(-1, 3, 3), cov)
+    axes = np.where(empty[:, None, None], old.axes.reshape(-1, 2, 4), axes)
+    kap = np.where(empty, old.kappas.reshape(-1), kap)
+    w = np.maximum(nk, 1e-12).reshape(b, m)
+    w = w / w.sum(axis=1, keepdims=True)
+    return Params(w, mean.reshape(b, m, 3), cov.reshape(b, m, 3, 3),
+                  axes.reshape(b, m, 2, 4), kap.reshape(b, m), old.girdle)
+
+
+def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generator, *,
+                reg_covar: float, kappa_max: float = KAPPA_MAX, kappa_method: str = "exact",
+                n_lloyd: int = 5) -> Params:
+    """Initial parameters for B fits: k-means (random distinct seeds) then one M-step.
+
+    The k-means runs in a sign-invariant embedding: positions scaled by their overall spread,
+    and a quaternion q as the upper triangle of q qᵀ (off-diagonals × √2), in which
+    ``|e(p) - e(q)|² = 2 (1 - (pᵀq)²)``.
+
+    Parameters
+    ----------
+    F : ndarray of shape (N, 20)
+        Features of the training poses.
+    X : ndarray of shape (N, 7)
+        The training poses (centred positions are taken from ``F``).
+    girdle : ndarray of shape (B, m), bool
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    Params
+    """
+    b, m = girdle.shape
+    n = len(F)
+    pos = F[:, _X].astype(float)
+    spread = np.sqrt(np.mean(np.sum((pos - pos.mean(0)) ** 2, axis=1)) / 3.0) + 1e-12
+    qq = F[:, _QQ].astype(float)
+    off = _IU4[0] != _IU4[1]
+    qq[:, off] *= 1.0 / np.sqrt(2.0)  # features hold 2 q_i q_j; embedding wants √2 q_i q_j
+    z = np.hstack([pos / spread, qq]).astype(F.dtype)  # (N, 13)
+    # m distinct seeds per fit
+    seeds = np.argsort(rng.random((b, n)), axis=1)[:, :m]  # (B, m)
+    centers = z[seeds]  # (B, m, 13)
+    ks = np.arange(m)[None, :, None]
+    for _ in range(n_lloyd):
+        c2 = np.einsum("bkd,bkd->bk", centers, centers)  # (B, m)
+        # squared distance up to the per-sample constant |z|², layout (B, m, N)
+        d = (centers.reshape(b * m, -1) @ z.T).reshape(b, m, n)
+        d *= -2.0
+        d += c2[..., None]
+        # argmin over m by m passes over (B, N): much faster than argmin along a middle axis
+        lab = np.zeros((b, n), dtype=np.intp)
+        best = d[:, 0].copy()
+        for k in range(1, m):
+            closer = d[:, k] < best
+            lab[closer] = k
+            np.minimum(best, d[:, k], out=best)
+        onehot = (lab[:, None, :] == ks).astype(F.dtype)  # (B, m, N)
+        cnt = onehot.sum(axis=2)  # (B, m)
+        newc = (onehot.reshape(b * m, n) @ z).reshape(b, m, -1)
+        ok = cnt > 0
+        centers = np.where(ok[..., None], newc / np.maximum(cnt, 1)[..., None], centers)
+    # the first M-step needs "old" parameters only for clusters that stay empty
+    dummy = Params(
+        weights=np.full((b, m), 1.0 / m),
+        means=np.zeros((b, m, 3)),
+        covs=np.broadcast_to(np.cov(pos.T) + reg_covar * np.eye(3), (b, m, 3, 3)).copy(),
+        axes=np.broadcast_to(np.eye(4)[:2], (b, m, 2, 4)).copy(),
+        kappas=np.zeros((b, m)),
+        girdle=girdle,
+    )
+    return _m_step(F, onehot, dummy, reg_covar, kappa_max, kappa_method)
+
+
+def run_em(F: NDArray, init: Params, *, tol: float = 1e-3, max_iter: int = 100,
+           reg_covar: float = 1e-7, kappa_max: float = KAPPA_MAX,
+           kappa_method: str = "exact", callback=None) -> FitResult:
+    """EM on a batch of fits from ``init`` until each converges or reaches ``max_iter``.
+
+    A fit has converged when its mean log-likelihood per sample changed by less than ``tol``
+    between two E-steps; it then leaves the batch. A fit whose likelihood is not finite stops
+    with ``-inf``.
+
+    Parameters
+    ----------
+    F : ndarray of shape (N, 20)
+    init : Params with B fits
+    callback : callable(iteration, Params, ll (B,)), optional
+        Called after each E-step with the whole batch (used by tests).
+
+    Returns
+    -------
+    FitResult
+    """
+    b = init.weights.shape[0]
+    params = Params(*(np.array(a, copy=True) for a in init))
+    ll_out = np.full(b, -np.inf)
+    n_iter = np.zeros(b, dtype=int)
+    converged = np.zeros(b, dtype=bool)
+    active = np.arange(b)
+    prev = np.full(b, -np.inf)
+    for it in range(max_iter + 1):
+        p = params.take(active)
+        resp, ll = _e_step(F, p)
+        llm = ll.mean(axis=1, dtype=float)  # (A,)
+        if callback is not None:
+            callback(it, p, llm)
+        ll_out[active] = llm
+        bad = ~np.isfinite(llm)
+        done = bad | (np.abs(llm - prev[active]) < tol)
+        converged[active[done & ~bad]] = True
+        ll_out[active[bad]] = -np.inf
+        if it == max_iter:
+            break
+        keep = ~done
+        if not np.any(keep):
+            break
+        prev[active] = llm
+        new = _m_step(F, resp[keep], p.take(keep), reg_covar, kappa_max, kappa_method)
+        idx = active[keep]
+        for dst, src in zip(params, new):
+            dst[idx] = src
+        n_iter[idx] += 1
+        active = idx
+    return FitResult(params, ll_out, n_iter, converged)
+
+
+def n_parameters(girdle: NDArray) -> NDArray:
+    """Free parameters ν: 9 per Gaussian + 4 per Watson + 5 per girdle + (m − 1) weights.
+
+    Parameters
+    ----------
+    girdle : ndarray of shape (..., m), bool
+
+    Returns
+    -------
+    ndarray of shape (...)
+    """
+    g = np.asarray(girdle, bool)
+    m = g.shape[-1]
+    return 9 * m + 4 * np.sum(~g, axis=-1) + 5 * np.sum(g, axis=-1) + (m - 1)
+
+
+def score_batch(F: NDArray, p: Params):
+    """Log-likelihood and classification terms of B fits on data F.
+
+    Returns
+    -------
+    log_likelihood : ndarray of shape (B,)
+        Total (summed) log-likelihood.
+    map_log_resp : ndarray of shape (B,)
+        Σ_n log max_k t_nk (≤ 0): minus the MAP classification entropy term of ICL.
+    soft_entropy : ndarray of shape (B,)
+        −Σ_n Σ_k t_nk log t_nk (≥ 0).
+    """
+    resp, ll = _e_step(F, p)
+    total = ll.sum(axis=1, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        map_term = np.log(resp.max(axis=1)).sum(axis=1)
+        ent = -np.sum(np.where(resp > 0, resp * np.log(resp), 0.0), axis=(1, 2))
+    return total, map_term, ent

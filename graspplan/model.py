@@ -1,0 +1,387 @@
+"""The affordance-model file (DESIGN.md "Files"): load, validate, save, and convert.
+
+A model is a list of clusters, each a weight, a Gaussian over the grasp position in the object
+frame and a Watson or girdle density over the grasp orientation (wxyz). Loading validates every
+required key and says which one is wrong (``clusters[2].orientation.axes``); extra keys are
+kept in :attr:`AffordanceModel.extra` and written back unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from graspplan import __version__
+from graspplan import quaternion as quat
+from graspplan._io import atomic_write_text
+from graspplan.errors import ModelFileError
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "OrientationSpec",
+    "ClusterSpec",
+    "AffordanceModel",
+    "load_model",
+    "parse_model",
+    "girdle_free_axis",
+    "summarize_cluster",
+    "format_table",
+]
+
+FORMAT = "graspplan/affordance-model"
+VERSION = 1
+_TOP_KEYS = ("format", "version", "object", "quaternion_order", "units", "clusters",
+             "selection", "provenance")
+_SELECTION_KEYS = ("max_clusters", "restarts", "weight_ratio", "criterion", "seed")
+
+
+def _frozen(a) -> NDArray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def girdle_free_axis(axes) -> tuple[NDArray, NDArray]:
+    """The rotation axis left free by a girdle, in the object frame and in the hand frame.
+
+    The great circle ``q(φ) = cos φ u₁ + sin φ u₂`` equals ``exp(φ b) ⊗ u₁ = u₁ ⊗ exp(φ a)``
+    with the pure unit quaternions ``b = u₂ ⊗ u₁*`` and ``a = u₁* ⊗ u₂``: the hand turns freely
+    about the object-frame axis b (equivalently the hand-frame axis a).
+
+    Parameters
+    ----------
+    axes : array_like of shape (2, 4)
+
+    Returns
+    -------
+    axis_object, axis_hand : ndarray of shape (3,)
+    """
+    u1, u2 = np.asarray(axes, float)
+    b = quat.multiply(u2, quat.conjugate(u1))[1:]
+    a = quat.multiply(quat.conjugate(u1), u2)[1:]
+    return b / np.linalg.norm(b), a / np.linalg.norm(a)
+
+
+@dataclass(frozen=True)
+class OrientationSpec:
+    """A Watson (``axes`` (1, 4): the mode) or girdle (``axes`` (2, 4)) orientation density."""
+
+    type: str
+    axes: NDArray
+    concentration: float
+
+    def __post_init__(self):
+        if self.type not in ("watson", "girdle"):
+            raise ModelFileError(f"orientation type {self.type!r}; choose 'watson' or 'girdle'")
+        object.__setattr__(self, "axes", _frozen(np.atleast_2d(self.axes)))
+
+    @property
+    def mode(self) -> NDArray:
+        """The Watson mode (for a girdle: its first axis), shape (4,)."""
+        return self.axes[0]
+
+    def to_dict(self) -> dict:
+        k = float(self.concentration)
+        if self.type == "watson":
+            return {"type": "watson", "mode": self.axes[0].tolist(), "concentration": k}
+        return {"type": "girdle", "axes": self.axes.tolist(), "concentration": k}
+
+
+@dataclass(frozen=True)
+class ClusterSpec:
+    """One grasp of the menu."""
+
+    name: str
+    weight: float
+    mean: NDArray  #: (3,) [m], object frame
+    covariance: NDArray  #: (3, 3) [m²]
+    orientation: OrientationSpec
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "mean", _frozen(self.mean))
+        object.__setattr__(self, "covariance", _frozen(self.covariance))
+
+    def to_dict(self) -> dict:
+        d = {"name": self.name, "weight": float(self.weight),
+             "position": {"mean": self.mean.tolist(), "covariance": self.covariance.tolist()},
+             "orientation": self.orientation.to_dict()}
+        d.update(self.extra)
+        return d
+
+
+@dataclass(frozen=True)
+class AffordanceModel:
+    """An object's learned grasp affordances."""
+
+    object: str
+    clusters: tuple[ClusterSpec, ...]
+    selection: dict
+    provenance: dict
+    extra: dict = field(default_factory=dict)
+    source: str = "<memory>"
+
+    def __post_init__(self):
+        object.__setattr__(self, "clusters", tuple(self.clusters))
+
+    @property
+    def names(self) -> list[str]:
+        return [c.name for c in self.clusters]
+
+    def cluster(self, name: str) -> ClusterSpec:
+        """The cluster called ``name``; the error lists the available names."""
+        for c in self.clusters:
+            if c.name == name:
+                return c
+        raise ModelFileError(f"{self.source}: no cluster {name!r}; available: "
+                             f"{', '.join(self.names)}")
+
+    # ------------------------------------------------------------------ mixtures
+
+    def to_mixture(self):
+        """A fitted :class:`~graspplan.learn.PoseMixture` with these clusters (same order)."""
+        from graspplan.learn.mixture import PoseMixture
+
+        cs = self.clusters
+        return PoseMixture.from_parameters(
+            [c.weight for c in cs], [c.mean for c in cs], [c.covariance for c in cs],
+            [c.orientation.type for c in cs], [c.orientation.axes for c in cs],
+            [c.orientation.concentration for c in cs])
+
+    @classmethod
+    def from_mixture(cls, mixture, *, object: str, names=None, selection=None,
+                     provenance=None, extra=None, order: str = "weight") -> AffordanceModel:
+        """A model from a fitted mixture; clusters sorted by decreasing weight by default."""
+        m = mixture.n_components
+        idx = list(range(m))
+        if order == "weight":
+            idx.sort(key=lambda k: (-mixture.weights_[k], k))
+        names = list(names) if names is not None else [f"c{i}" for i in range(m)]
+        if len(names) != m or len(set(names)) != m:
+            raise ModelFileError(f"need {m} distinct cluster names, got {names}")
+        clusters = []
+        for name, k in zip(names, idx):
+            t = mixture.orientation_types_[k]
+            ax = mixture.axes_[k] if t == "girdle" else mixture.axes_[k, :1]
+            clusters.append(ClusterSpec(
+                name=name, weight=float(mixture.weights_[k]), mean=mixture.means_[k],
+                covariance=0.5 * (mixture.covariances_[k] + mixture.covariances_[k].T),
+                orientation=OrientationSpec(t, quat.canonical(ax),
+                                            float(mixture.kappas_[k]))))
+        return cls(object=object, clusters=tuple(clusters), selection=dict(selection or {}),
+                   provenance=dict(provenance or {"graspplan": __version__}),
+                   extra=dict(extra or {}))
+
+    # ------------------------------------------------------------------ files
+
+    def to_dict(self) -> dict:
+        d = {"format": FORMAT, "version": VERSION, "object": self.object,
+             "quaternion_order": "wxyz", "units": "m",
+             "clusters": [c.to_dict() for c in self.clusters],
+             "selection": self.selection, "provenance": self.provenance}
+        for k, v in self.extra.items():
+            d.setdefault(k, v)
+        return d
+
+    def to_json(self) -> str:
+        """Deterministic JSON text (same model → same bytes)."""
+        try:
+            return json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n"
+        except ValueError as e:
+            raise ModelFileError(f"model {self.object!r} holds a non-finite number: {e}") from None
+
+    def save(self, path) -> Path:
+        """Write the model file atomically (never half-written)."""
+        return atomic_write_text(path, self.to_json())
+
+
+# ---------------------------------------------------------------------------- validation
+
+
+def load_model(path) -> AffordanceModel:
+    """Load and validate an affordance-model file.
+
+    Raises
+    ------
+    ModelFileError
+        Naming the file and the offending key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelFileError(f"{path}: no such file") from None
+    except OSError as e:
+        raise ModelFileError(f"{path}: cannot read: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise ModelFileError(f"{path}: not UTF-8 text ({e.reason})") from None
+    return parse_model(text, source=str(path))
+
+
+def parse_model(text: str, *, source: str = "<text>") -> AffordanceModel:
+    """Parse and validate model JSON text (see :func:`load_model`)."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ModelFileError(f"{source}: not valid JSON: {e.msg} at line {e.lineno}, "
+                             f"column {e.colno}") from None
+    return model_from_dict(doc, source=source)
+
+
+def _err(source, key, msg):
+    return ModelFileError(f"{source}: {key}: {msg}")
+
+
+def _number(source, key, v, *, positive=False, nonneg=False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _err(source, key, f"must be a number, got {json.dumps(v)}")
+    if not math.isfinite(v):
+        raise _err(source, key, f"must be finite, got {v}")
+    if positive and not v > 0:
+        raise _err(source, key, f"must be > 0, got {v}")
+    if nonneg and v < 0:
+        raise _err(source, key, f"must be >= 0, got {v}")
+    return float(v)
+
+
+def _array(source, key, v, shape) -> NDArray:
+    try:
+        a = np.array(v, dtype=float)
+    except (TypeError, ValueError):
+        raise _err(source, key, f"must be a numeric array of shape {shape}") from None
+    if a.shape != shape:
+        raise _err(source, key, f"must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise _err(source, key, "must be finite")
+    return a
+
+
+def _unit(source, key, v) -> NDArray:
+    a = _array(source, key, v, (4,))
+    n = np.linalg.norm(a)
+    if abs(n - 1.0) > quat.UNIT_TOLERANCE:
+        raise _err(source, key, f"quaternion norm {n:.6g} is not within "
+                                f"{quat.UNIT_TOLERANCE:g} of 1")
+    return a / n
+
+
+def _require(source, obj, key, prefix=""):
+    if key not in obj:
+        raise _err(source, f"{prefix}{key}", "required key is missing")
+    return obj[key]
+
+
+def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
+    """Validate a decoded model document (see :func:`load_model`)."""
+    if not isinstance(doc, dict):
+        raise ModelFileError(f"{source}: the top level must be a JSON object")
+    for k in _TOP_KEYS:
+        _require(source, doc, k)
+    if doc["format"] != FORMAT:
+        raise _err(source, "format", f"must be {FORMAT!r}, got {doc['format']!r}")
+    if doc["version"] != VERSION:
+        raise _err(source, "version", f"unsupported version {doc['version']!r}; this graspplan "
+                                      f"reads version {VERSION}")
+    if doc["quaternion_order"] != "wxyz":
+        raise _err(source, "quaternion_order", f"must be 'wxyz', got {doc['quaternion_order']!r}")
+    if doc["units"] != "m":
+        raise _err(source, "units", f"must be 'm', got {doc['units']!r}")
+    if not isinstance(doc["object"], str) or not doc["object"]:
+        raise _err(source, "object", "must be a non-empty string")
+    sel = doc["selection"]
+    if not isinstance(sel, dict):
+        raise _err(source, "selection", "must be an object")
+    for k in _SELECTION_KEYS:
+        _require(source, sel, k, "selection.")
+    if not isinstance(doc["provenance"], dict):
+        raise _err(source, "provenance", "must be an object")
+    cl = doc["clusters"]
+    if not isinstance(cl, list) or not cl:
+        raise _err(source, "clusters", "must be a non-empty list")
+    clusters = []
+    names = set()
+    for i, c in enumerate(cl):
+        p = f"clusters[{i}]."
+        if not isinstance(c, dict):
+            raise _err(source, f"clusters[{i}]", "must be an object")
+        name = _require(source, c, "name", p)
+        if not isinstance(name, str) or not name:
+            raise _err(source, p + "name", "must be a non-empty string")
+        if name in names:
+            raise _err(source, p + "name", f"duplicate cluster name {name!r}")
+        names.add(name)
+        w = _number(source, p + "weight", _require(source, c, "weight", p), positive=True)
+        pos = _require(source, c, "position", p)
+        if not isinstance(pos, dict):
+            raise _err(source, p + "position", "must be an object")
+        mean = _array(source, p + "position.mean", _require(source, pos, "mean", p + "position."),
+                      (3,))
+        cov = _array(source, p + "position.covariance",
+                     _require(source, pos, "covariance", p + "position."), (3, 3))
+        if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-12):
+            raise _err(source, p + "position.covariance", "must be symmetric")
+        if np.linalg.eigvalsh(0.5 * (cov + cov.T)).min() <= 0:
+            raise _err(source, p + "position.covariance", "must be positive definite")
+        ori = _require(source, c, "orientation", p)
+        if not isinstance(ori, dict):
+            raise _err(source, p + "orientation", "must be an object")
+        t = _require(source, ori, "type", p + "orientation.")
+        k = _number(source, p + "orientation.concentration",
+                    _require(source, ori, "concentration", p + "orientation."), nonneg=True)
+        if t == "watson":
+            axes = _unit(source, p + "orientation.mode",
+                         _require(source, ori, "mode", p + "orientation."))[None]
+        elif t == "girdle":
+            raw = _require(source, ori, "axes", p + "orientation.")
+            a = _array(source, p + "orientation.axes", raw, (2, 4))
+            axes = np.vstack([_unit(source, f"{p}orientation.axes[{j}]", a[j]) for j in (0, 1)])
+            if abs(axes[0] @ axes[1]) > 1e-3:
+                raise _err(source, p + "orientation.axes",
+                           f"the two axes must be orthogonal (dot product {axes[0] @ axes[1]:.3g})")
+            axes[1] = axes[1] - (axes[1] @ axes[0]) * axes[0]
+            axes[1] /= np.linalg.norm(axes[1])
+        else:
+            raise _err(source, p + "orientation.type", f"must be 'watson' or 'girdle', got {t!r}")
+        known = {"name", "weight", "position", "orientation"}
+        extra = {kk: vv for kk, vv in c.items() if kk not in known}
+        clusters.append(ClusterSpec(name, w, mean, cov, OrientationSpec(t, axes, k), extra))
+    total = sum(c.weight for c in clusters)
+    if abs(total - 1.0) > 1e-3:
+        raise _err(source, "clusters", f"the weights sum to {total:.6g}, not 1")
+    extra = {k: v for k, v in doc.items() if k not in _TOP_KEYS}
+    return AffordanceModel(doc["object"], tuple(clusters), dict(sel), dict(doc["provenance"]),
+                           extra, source)
+
+
+def summarize_cluster(c: ClusterSpec) -> dict:
+    """A JSON-safe row describing a cluster for a menu table.
+
+    Keys: name, type, weight, mean [m], spread [m] (1-σ along the covariance's principal axes,
+    largest first), concentration, free_axis (object frame, girdle only; else None), mode
+    (Watson only; else None).
+    """
+    sd = np.sqrt(np.clip(np.linalg.eigvalsh(c.covariance), 0, None))[::-1]
+    row = {"name": c.name, "type": c.orientation.type, "weight": float(c.weight),
+           "mean": [float(v) for v in c.mean], "spread": [float(v) for v in sd],
+           "concentration": float(c.orientation.concentration), "free_axis": None, "mode": None}
+    if c.orientation.type == "girdle":
+        row["free_axis"] = [float(v) for v in girdle_free_axis(c.orientation.axes)[0]]
+    else:
+        row["mode"] = [float(v) for v in c.orientation.mode]
+    return row
+
+
+def format_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
+    """A plain-text table of ``rows`` with (key, heading) ``columns``, left-aligned."""
+    cells = [[h for _, h in columns]] + [[str(r[k]) for k, _ in columns] for r in rows]
+    widths = [max(len(row[i]) for row in cells) for i in range(len(columns))]
+    lines = ["  ".join(v.ljust(w) for v, w in zip(row, widths)).rstrip() for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
