@@ -2,29 +2,35 @@
 
 Every tick, at configuration ``q``:
 
-1. Pinocchio forward kinematics and the grasp-frame Jacobian ``J`` (6, nv) in
-   ``LOCAL_WORLD_ALIGNED`` (rows ``[v; ω]`` in base axes);
-2. the SE(3) error by the log map, ``e = Ad_R · log6(M⁻¹ T_ref)`` (the local twist that moves the
-   frame ``M`` onto ``T_ref`` in one unit of time, rotated into base axes);
-3. the desired twist ``v* = v_ref + K e``;
+1. Pinocchio forward kinematics and the grasp-frame Jacobian ``J`` (6, nv) in the LOCAL frame
+   (rows ``[v; ω]`` in grasp-frame axes);
+2. the SE(3) error by the log map, ``e = log6(M⁻¹ T_ref)`` (the grasp-frame twist that moves
+   the frame ``M`` onto ``T_ref`` in unit time);
+3. the desired twist ``v* = v_ref + K e`` (``v_ref`` given in base axes, rotated into the grasp
+   frame);
 4. the QP over joint velocities ``q̇`` (nv,):
 
 .. math::
 
     \\min_{\\dot q}\\; \\tfrac12 \\lVert J\\dot q - v^*\\rVert_W^2
         + \\tfrac{\\mu}{2}\\lVert\\dot q\\rVert^2
-        + \\tfrac{w_p}{2}\\lVert\\dot q - k_p (q_{home} - q)\\rVert^2
+        + \\tfrac{w_p}{2}\\lVert\\dot q - k_p (q_{post} - q)\\rVert^2
 
     \\text{s.t.}\\quad \\max\\!\\big(-\\dot q_{max}, \\tfrac{q_{min}-q}{\\Delta t}\\big)
         \\le \\dot q \\le
         \\min\\!\\big(\\dot q_{max}, \\tfrac{q_{max}-q}{\\Delta t}\\big)
 
-i.e. ``P = JᵀWJ + (μ + w_p) I`` and ``c = -(JᵀW v* + w_p k_p (q_home - q))``. The damping μ keeps
-``P`` positive definite at singular poses, so the step is always finite. The constraint matrix is
-the identity and never changes; each tick updates ``P``'s upper triangle, ``c`` and the bounds of
-one OSQP problem and solves it warm-started from the previous tick. The solution is finally
-projected onto the box (OSQP is an ADMM solver: its iterate can sit ``eps`` outside), so the
-position and velocity limits hold exactly after integration.
+i.e. ``P = JᵀWJ + (μ + w_p) I`` and ``c = -(JᵀW v* + w_p k_p (q_post - q))``; the posture
+``q_post`` is the home configuration unless the caller passes another (e.g. an IK solution).
+``W`` weighs the translational and the rotational block each isotropically, so the cost is the
+same in LOCAL and in LOCAL_WORLD_ALIGNED axes (a rotation of both blocks leaves it unchanged);
+LOCAL saves rotating the error and the Jacobian. The damping μ keeps ``P`` positive definite at
+singular poses, so the step is always finite.
+
+The constraint matrix is the identity and never changes; each tick updates ``P``'s upper
+triangle, ``c`` and the bounds of one OSQP problem and solves it warm-started from the previous
+tick. The solution is finally projected onto the box (OSQP is an ADMM solver: its iterate can
+sit ``eps`` outside), so the position and velocity limits hold exactly after integration.
 """
 
 from __future__ import annotations
@@ -126,7 +132,8 @@ class QPController:
         self._gain = float(s.gain)
         self._Jv = np.empty((6, n + 1))  # [√W J | √W v*] workspace
         self._pc = s.posture_weight * s.posture_gain
-        self._pc_home = self._pc * np.array(robot.q_home)
+        self._q_home = np.array(robot.q_home)
+        self._pc_home = self._pc * self._q_home
         self._vmax = np.array(robot.v_max)
         self._neg_vmax = -self._vmax
         self._inv_dt = 1.0 / self.dt
@@ -139,7 +146,8 @@ class QPController:
             cols.extend([j] * (j + 1))
         rows_a, cols_a = np.array(rows), np.array(cols)
         self._p_idx = rows_a * (n + 1) + cols_a  # flat indices into G (nv, nv + 1)
-        self._p_reg = np.where(rows_a == cols_a, s.damping + s.posture_weight, 0.0)
+        self._p_diag = (rows_a == cols_a).astype(float)  # diagonal entries of Px
+        self._p_reg = self._p_diag * (s.damping + s.posture_weight)
         P = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
         P.sort_indices()
         A = sp.identity(n, format="csc")
@@ -163,7 +171,16 @@ class QPController:
         n = self.robot.nv
         self._qp.warm_start(x=np.zeros(n), y=np.zeros(n))
 
-    def step(self, q: ArrayLike, T_ref: pin.SE3, v_ref: ArrayLike | None = None) -> ControlStep:
+    def step(
+        self,
+        q: ArrayLike,
+        T_ref: pin.SE3,
+        v_ref: ArrayLike | None = None,
+        q_posture: ArrayLike | None = None,
+        qd_posture: ArrayLike | None = None,
+        posture_weight: float | None = None,
+        posture_gain: float | None = None,
+    ) -> ControlStep:
         """One tick: the joint velocity that tracks ``T_ref`` with feed-forward ``v_ref``.
 
         Parameters
@@ -174,6 +191,14 @@ class QPController:
             Reference grasp-frame pose in the base frame.
         v_ref : array_like of shape (6,), optional
             Reference twist ``[v; ω]`` in base axes (linear velocity of the grasp-frame origin).
+        q_posture : array_like of shape (nq,), optional
+            The posture the redundancy is pulled towards; the home configuration by default.
+        qd_posture : array_like of shape (nv,), optional
+            Feed-forward joint velocity of the posture term (a joint-space reference), so that
+            the term reads ``w_p/2 ‖q̇ − (q̇_post + k_p (q_post − q))‖²``.
+        posture_weight, posture_gain : float, optional
+            Override ``settings.posture_weight`` / ``settings.posture_gain`` for this tick (to
+            track a joint-space reference closely).
 
         Returns
         -------
@@ -203,8 +228,19 @@ class QPController:
         Jv[:, -1] = v_des
         G = J.T @ Jv  # (nv, nv + 1) = [JᵀWJ | JᵀWv*]
         Px = G.take(self._p_idx)  # upper triangle of JᵀWJ, CSC order
-        Px += self._p_reg  # + (μ + w_p) on the diagonal
-        c = q * self._pc - self._pc_home - G[:, -1]  # (nv,)
+        if posture_weight is None and posture_gain is None and qd_posture is None:
+            Px += self._p_reg  # + (μ + w_p) on the diagonal
+            pc_post = self._pc_home if q_posture is None else self._pc * np.asarray(q_posture)
+            c = q * self._pc - pc_post - G[:, -1]  # (nv,)
+        else:
+            st = self.settings
+            wp = st.posture_weight if posture_weight is None else float(posture_weight)
+            kp = st.posture_gain if posture_gain is None else float(posture_gain)
+            Px += self._p_diag * (st.damping + wp)
+            q_post = self._q_home if q_posture is None else np.asarray(q_posture, dtype=float)
+            c = (wp * kp) * (q - q_post) - G[:, -1]
+            if qd_posture is not None:
+                c -= wp * np.asarray(qd_posture, dtype=float)
         qd = q * self._inv_dt
         lo = np.maximum(self._neg_vmax, self._qmin_dt - qd)
         hi = np.minimum(self._vmax, self._qmax_dt - qd)

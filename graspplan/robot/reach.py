@@ -24,9 +24,25 @@ from graspplan.errors import InputError
 from graspplan.robot.controller import ControllerSettings, QPController
 from graspplan.robot.ik import IKResult, check_target, solve_ik
 from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
-from graspplan.robot.trajectory import plan_approach
+from graspplan.robot.trajectory import (
+    CartesianSegment,
+    JointSegment,
+    plan_approach,
+    plan_joint_segment,
+    plan_segment,
+    pregrasp_pose,
+)
 
 __all__ = ["ReachReport", "reach"]
+
+#: [rad] largest joint change between the pre-grasp and the grasp IK solutions for which the
+#: straight Cartesian approach is used (beyond it the two are on different IK branches).
+_MAX_APPROACH_JOINT = 1.0
+
+#: Posture weight while a joint-space reference is tracked (the task weights are 1): the pose
+#: reference is FK of the joint reference, so the two terms agree and this keeps the robot on
+#: the reference's IK branch through near-singular stretches of a 6-DoF arm.
+_JOINT_TRACKING_WEIGHT = 1.0
 
 
 class ReachReport(NamedTuple):
@@ -68,6 +84,10 @@ class ReachReport(NamedTuple):
     """Shape (n_frames,): their times [s]."""
     ik: IKResult | None
     """The reachability check (None when skipped)."""
+    approach: str
+    """How the reference was built: ``"joint to pre-grasp, straight approach"`` (the default
+    when both the target and the pre-grasp pose have IK solutions), ``"joint"``, ``"cartesian"``
+    (``ik_check=False``) or ``"joint (closest configuration)"`` (an unreachable target)."""
 
     def to_dict(self, *, include_trajectory: bool = False) -> dict:
         """A JSON-safe dict: plain floats and lists; a non-finite value would become ``None``."""
@@ -88,6 +108,7 @@ class ReachReport(NamedTuple):
             "rate": _num(self.rate),
             "q_final": [_num(x) for x in self.q_final],
             "pose_final": [_num(x) for x in self.pose_final],
+            "approach": self.approach,
             "ik": None if self.ik is None else self.ik.to_dict(),
         }
         if include_trajectory:
@@ -112,11 +133,12 @@ def reach(
     pos_tol: float = 1e-3,
     rot_tol: float = math.radians(1.0),
     settle_time: float = 2.0,
-    stall_speed: float = 1e-3,
+    stall_speed: float = 1e-2,
     stall_time: float = 0.2,
     ik_check: bool = True,
     rng: np.random.Generator | None = None,
     record_every: int | None = None,
+    reference_scale: float = 0.8,
 ) -> ReachReport:
     """Simulate reaching ``target_pose`` with the grasp frame.
 
@@ -146,6 +168,9 @@ def reach(
         For the IK check's restarts.
     record_every : int, optional
         Decimation of ``qs``; by default about 50 frames per second.
+    reference_scale : float
+        Fraction of the joint velocity / acceleration / jerk limits the joint-space reference
+        uses, leaving the controller's feedback some headroom (the QP enforces the full limits).
 
     Returns
     -------
@@ -161,17 +186,18 @@ def reach(
         raise InputError(f"controller gain {settings.gain:g}/s is unstable at {rate:g} Hz "
                          f"(gain * dt = {settings.gain * dt:.3g} > 1)")
     record_every = record_every or max(1, int(round(rate / 50.0)))
+    rng = rng or np.random.default_rng(0)
 
     ik = None
     if ik_check:
-        ik = solve_ik(robot, target, q0=q, rng=rng or np.random.default_rng(0),
-                      time_budget=0.05, pos_tol=pos_tol, rot_tol=rot_tol)
-
-    T_goal = robot.world_to_base(pose_to_se3(target))  # base frame from here on
-    start = robot.world_to_base(robot.fk_se3(q))
-    traj = plan_approach(start, T_goal, robot.cartesian_limits, pregrasp_offset=pregrasp_offset)
-    t_ref_end = traj.duration
+        ik = solve_ik(robot, target, q0=q, rng=rng, time_budget=0.05,
+                      pos_tol=pos_tol, rot_tol=rot_tol)
+    if not (0 < reference_scale <= 1):
+        raise InputError(f"reference_scale must be in (0, 1], got {reference_scale!r}")
+    plan = _plan(robot, q, target, ik, pregrasp_offset, rng, pos_tol, rot_tol, reference_scale)
+    t_ref_end = plan.duration
     ctl = QPController(robot, dt, settings)
+    ref_data = robot.model.createData()
     v_max = np.asarray(robot.v_max)
     q_min, q_max = robot.q_min, robot.q_max
 
@@ -188,19 +214,22 @@ def reach(
     k = 0
     while True:
         t = k * dt
-        ref = traj.sample(t)
         after = t >= t_ref_end
         if after:
-            st = ctl.step(q, T_goal)
+            st = ctl.step(q, plan.goal, None, plan.posture)
         else:
-            st = ctl.step(q, ref.pose, ref.twist)
+            T_ref, v_ref, q_post, qd_post = plan.sample(robot, ref_data, t)
+            if qd_post is None:
+                st = ctl.step(q, T_ref, v_ref, q_post)
+            else:  # a joint-space phase: track the joint reference as closely as the pose
+                st = ctl.step(q, T_ref, v_ref, q_post, qd_post, _JOINT_TRACKING_WEIGHT,
+                              settings.gain)
         tick_times[k] = st.tick_time
         k += 1
-        if after:
-            # the error to the goal is the controller's error once the reference has ended
-            if st.position_error <= pos_tol and st.orientation_error <= rot_tol:
-                converged, reason = True, "converged"
-                break
+        if (after and plan.reachable and st.position_error <= pos_tol
+                and st.orientation_error <= rot_tol):
+            converged, reason = True, "converged"
+            break
         qdot = st.qdot
         q = np.minimum(np.maximum(q + qdot * dt, q_min), q_max)
         speed = float(np.max(np.abs(qdot)))
@@ -212,25 +241,24 @@ def reach(
         if after:
             still = still + 1 if speed < stall_speed else 0
             if still >= n_still:
-                reason = (f"stalled short of the target: the robot stopped "
-                          f"{st.position_error * 1e3:.1f} mm / "
-                          f"{math.degrees(st.orientation_error):.1f} deg away")
+                reason = ("stalled short of the target: the robot stopped" if plan.reachable
+                          else "the robot stopped at the closest configuration found")
                 break
         if k >= n_max:
             reason = (f"not within {pos_tol * 1e3:g} mm / {math.degrees(rot_tol):g} deg "
-                      f"{settle_time:g} s after the reference ended "
-                      f"({st.position_error * 1e3:.1f} mm / "
-                      f"{math.degrees(st.orientation_error):.1f} deg); stopped")
+                      f"{settle_time:g} s after the reference ended; stopped")
             break
     if ts[-1] != k * dt:
         qs.append(q.copy())
         ts.append(k * dt)
-    if not converged and ik is not None and not ik.success:
-        reason = f"target unreachable (IK: {ik.reason}); {reason}"
     M = robot.fk_se3(q)
     T_world = pose_to_se3(target)
     dp = float(np.linalg.norm(M.translation - T_world.translation))
     dr = float(np.linalg.norm(pin.log3(M.rotation.T @ T_world.rotation)))
+    if not converged:
+        reason = f"{reason}, {dp * 1e3:.1f} mm / {math.degrees(dr):.1f} deg from the target"
+        if ik is not None and not ik.success:
+            reason = f"target unreachable (IK: {ik.reason}); {reason}"
     tt = tick_times[:k] * 1e6
     return ReachReport(
         converged=converged,
@@ -251,5 +279,76 @@ def reach(
         qs=np.array(qs),
         ts=np.array(ts),
         ik=ik,
+        approach=plan.approach,
     )
 
+
+class _Phase(NamedTuple):
+    segment: CartesianSegment | JointSegment
+    posture: NDArray[np.float64] | None  # None: follow the joint reference (joint phases)
+
+
+class _Plan(NamedTuple):
+    """The reference phases and what the controller regulates after them (base frame)."""
+
+    phases: tuple[_Phase, ...]
+    goal: pin.SE3
+    posture: NDArray[np.float64] | None
+    reachable: bool
+    approach: str
+
+    @property
+    def duration(self) -> float:
+        return float(sum(p.segment.duration for p in self.phases))
+
+    def sample(self, robot: Robot, data: pin.Data, t: float):
+        """``(T_ref, v_ref (6,), q_posture, qd_posture)`` at time ``t`` [s] of the plan."""
+        for ph in self.phases:
+            if t <= ph.segment.duration or ph is self.phases[-1]:
+                break
+            t -= ph.segment.duration
+        seg = ph.segment
+        if isinstance(seg, CartesianSegment):
+            ref = seg.sample(t)
+            return ref.pose, ref.twist, ph.posture, None
+        ref = seg.sample(t)  # joint space: the reference pose is FK of the reference joints
+        m, fid = robot.model, robot.grasp_frame_id
+        pin.computeJointJacobians(m, data, ref.q)
+        T_ref = pin.SE3(pin.updateFramePlacement(m, data, fid))
+        J = pin.getFrameJacobian(m, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        return T_ref, J @ ref.qd, ref.q, ref.qd
+
+
+def _plan(robot, q, target, ik, pregrasp_offset, rng, pos_tol, rot_tol, scale) -> _Plan:
+    """Choose the reference (see :func:`reach`)."""
+    T_goal = robot.world_to_base(pose_to_se3(target))
+    limits = robot.cartesian_limits
+    lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
+    if ik is None:  # no IK: Cartesian all the way, redundancy pulled towards home
+        start = robot.world_to_base(robot.fk_se3(q))
+        traj = plan_approach(start, T_goal, limits, pregrasp_offset=pregrasp_offset)
+        phases = tuple(_Phase(seg, np.array(robot.q_home))
+                       for seg in traj.segments)
+        return _Plan(phases, T_goal, np.array(robot.q_home), True, "cartesian")
+    if not ik.success:  # go to the closest configuration found and stop there
+        seg = plan_joint_segment(q, ik.q, *lims)
+        goal = robot.world_to_base(robot.fk_se3(ik.q))
+        return _Plan((_Phase(seg, None),), goal, ik.q, False, "joint (closest configuration)")
+    q_goal = ik.q
+    if pregrasp_offset > 0:
+        pre_world = pregrasp_pose(pose_to_se3(target), pregrasp_offset)
+        # a local descent from q_goal first: the pre-grasp configuration should be on the same
+        # IK branch, so that the straight approach does not cross a joint limit
+        pre_ik = solve_ik(robot, se3_to_pose(pre_world), q0=q_goal, rng=rng, time_budget=0.02,
+                          max_restarts=0, pos_tol=pos_tol, rot_tol=rot_tol)
+        if not pre_ik.success:
+            pre_ik = solve_ik(robot, se3_to_pose(pre_world), q0=q_goal, rng=rng,
+                              time_budget=0.02, pos_tol=pos_tol, rot_tol=rot_tol)
+        if pre_ik.success and float(np.max(np.abs(pre_ik.q - q_goal))) <= _MAX_APPROACH_JOINT:
+            T_pre = robot.world_to_base(pre_world)
+            joint = plan_joint_segment(q, pre_ik.q, *lims)
+            approach = plan_segment(T_pre, T_goal, limits)
+            return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
+                         "joint to pre-grasp, straight approach")
+    seg = plan_joint_segment(q, q_goal, *lims)
+    return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint")

@@ -32,6 +32,9 @@ from graspplan.robot.model import CartesianLimits
 
 __all__ = [
     "Reference",
+    "JointReference",
+    "JointSegment",
+    "plan_joint_segment",
     "CartesianSegment",
     "CartesianTrajectory",
     "plan_segment",
@@ -152,6 +155,80 @@ def plan_segment(start: pin.SE3, goal: pin.SE3, limits: CartesianLimits) -> Cart
             details={"result": int(result), "input": str(inp)},
         )
     return CartesianSegment(pin.SE3(start), pin.SE3(goal), u, L, a, th, traj)
+
+
+class JointReference(NamedTuple):
+    """A sample of a joint-space reference."""
+
+    q: NDArray[np.float64]
+    """Shape (nq,): position [rad]."""
+    qd: NDArray[np.float64]
+    """Shape (nq,): velocity [rad/s]."""
+    qdd: NDArray[np.float64]
+    """Shape (nq,): acceleration [rad/s²]."""
+
+
+@dataclass(frozen=True)
+class JointSegment:
+    """A rest-to-rest joint-space motion, time-synchronised over the joints."""
+
+    start: NDArray[np.float64]  # (nq,)
+    goal: NDArray[np.float64]  # (nq,)
+    trajectory: object  # ruckig.Trajectory with nq DoFs
+
+    @property
+    def duration(self) -> float:
+        """[s]"""
+        return float(self.trajectory.duration)
+
+    def sample(self, t: float) -> JointReference:
+        """The reference at time ``t`` [s] (clamped to ``[0, duration]``)."""
+        t = min(max(float(t), 0.0), self.duration)
+        pos, vel, acc = self.trajectory.at_time(t)
+        return JointReference(np.array(pos), np.array(vel), np.array(acc))
+
+
+def plan_joint_segment(
+    q_start: NDArray[np.float64],
+    q_goal: NDArray[np.float64],
+    v_max: NDArray[np.float64],
+    a_max: NDArray[np.float64],
+    j_max: NDArray[np.float64],
+) -> JointSegment:
+    """A jerk-limited rest-to-rest joint trajectory (every array of shape (nq,)).
+
+    The joints move in a straight line between two configurations inside the (box) limits and
+    a rest-to-rest Ruckig profile does not overshoot, so the reference stays inside the limits.
+
+    Raises
+    ------
+    TrajectoryError
+        With Ruckig's result code and inputs in ``details``.
+    """
+    ruckig = _ruckig()
+    n = len(q_start)
+    otg = ruckig.Ruckig(n)
+    inp = ruckig.InputParameter(n)
+    inp.current_position = [float(x) for x in q_start]
+    inp.current_velocity = [0.0] * n
+    inp.current_acceleration = [0.0] * n
+    inp.target_position = [float(x) for x in q_goal]
+    inp.target_velocity = [0.0] * n
+    inp.target_acceleration = [0.0] * n
+    inp.max_velocity = [float(x) for x in v_max]
+    inp.max_acceleration = [float(x) for x in a_max]
+    inp.max_jerk = [float(x) for x in j_max]
+    traj = ruckig.Trajectory(n)
+    try:
+        result = otg.calculate(inp, traj)
+    except RuntimeError as e:
+        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
+    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        raise TrajectoryError(
+            f"ruckig could not compute the joint segment: {result!r} (code {int(result)})",
+            details={"result": int(result), "input": str(inp)},
+        )
+    return JointSegment(np.array(q_start, float), np.array(q_goal, float), traj)
 
 
 def pregrasp_pose(grasp: pin.SE3, offset: float) -> pin.SE3:
