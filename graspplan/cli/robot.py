@@ -1,0 +1,180 @@
+"""``graspplan fk / ik / reach``: the robot commands.
+
+Poses are ``"x y z qw qx qy qz"`` (metres, **wxyz** unit quaternion), configurations
+``"q1 … qn"`` (rad or m); spaces or commas separate the numbers. Exit codes: 0 success, 1 the
+IK found no solution / the reach did not converge (the report says why), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from graspplan.cli import add_json_flag, emit
+from graspplan.errors import InputError
+from graspplan.quaternion import parse_pose
+
+__all__ = ["register", "parse_q", "add_target_arguments", "target_from_args"]
+
+
+def parse_q(text: str, robot, *, what: str = "--q", within_limits: bool = False) -> np.ndarray:
+    """Parse ``"q1 … qn"`` for ``robot``: exactly ``nq`` finite numbers.
+
+    Raises
+    ------
+    InputError
+        Naming the robot's joints when the count is wrong, or the joint out of its limits.
+    """
+    parts = text.replace(",", " ").split()
+    try:
+        vals = np.array([float(p) for p in parts])
+    except ValueError as e:
+        raise InputError(f"{what}: not a number in {text!r}: {e}") from None
+    return robot.check_q(vals, what=what, within_limits=within_limits)
+
+
+def _load(args: argparse.Namespace):
+    from graspplan.robot import load_robot
+
+    return load_robot(args.robot)
+
+
+def _fmt(v, digits: int = 6) -> str:
+    return " ".join(f"{x:.{digits}g}" for x in v)
+
+
+# ------------------------------------------------------------------------------------ fk
+def _cmd_fk(args: argparse.Namespace) -> int:
+    robot = _load(args)
+    q = parse_q(args.q, robot)
+    pose = robot.fk(q)
+    inside = bool(np.all((q >= robot.q_min) & (q <= robot.q_max)))
+    obj = {"robot": robot.name, "frame": "grasp", "quaternion_order": "wxyz",
+           "pose": [float(x) for x in pose], "q": [float(x) for x in q],
+           "within_limits": inside}
+    text = f"{robot.name} grasp frame (x y z qw qx qy qz): {_fmt(pose)}"
+    if not inside:
+        text += "\n(note: q is outside the joint limits)"
+    emit(args, obj, text)
+    return 0
+
+
+# ------------------------------------------------------------------------------------ ik
+def _cmd_ik(args: argparse.Namespace) -> int:
+    from graspplan.robot.ik import solve_ik
+
+    robot = _load(args)
+    target = parse_pose(args.target, what="--target")
+    q0 = None if args.q0 is None else parse_q(args.q0, robot, what="--q0", within_limits=True)
+    if not (args.time_budget > 0):
+        raise InputError(f"--time-budget must be positive, got {args.time_budget}")
+    res = solve_ik(robot, target, q0=q0, rng=np.random.default_rng(args.seed),
+                   time_budget=args.time_budget)
+    obj = {"robot": robot.name, "target": [float(x) for x in target], **res.to_dict()}
+    lines = [
+        f"{robot.name} IK: {'success' if res.success else 'FAILED'}"
+        + ("" if res.success else f" ({res.reason})"),
+        f"  q: {_fmt(res.q)}",
+        f"  position error {res.position_error * 1e3:.3f} mm, "
+        f"orientation error {math.degrees(res.orientation_error):.3f} deg",
+        f"  {res.iterations} iterations, {res.restarts} restarts, {res.time * 1e3:.2f} ms",
+    ]
+    emit(args, obj, "\n".join(lines))
+    return 0 if res.success else 1
+
+
+# ------------------------------------------------------------------------------------ reach
+def add_target_arguments(p: argparse.ArgumentParser) -> None:
+    """The ways ``reach`` can be given its target (more sources plug in here)."""
+    g = p.add_argument_group("target")
+    g.add_argument("--target", metavar="POSE",
+                   help='grasp-frame target "x y z qw qx qy qz" in the world (m, wxyz)')
+
+
+def target_from_args(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]:
+    """The grasp-frame target (7,) and a description of where it came from.
+
+    Raises
+    ------
+    InputError
+        When no target source is given.
+    """
+    if getattr(args, "target", None) is not None:
+        pose = parse_pose(args.target, what="--target")
+        return pose, {"source": "target"}
+    raise InputError('reach needs a target: --target "x y z qw qx qy qz"')
+
+
+def _cmd_reach(args: argparse.Namespace) -> int:
+    from graspplan.robot.reach import reach
+
+    robot = _load(args)
+    target, source = target_from_args(args, robot)
+    q0 = None if args.q0 is None else parse_q(args.q0, robot, what="--q0", within_limits=True)
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise InputError(f"--rate must be a positive number of Hz, got {args.rate}")
+    if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
+        raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    rep = reach(robot, target, q0=q0, rate=args.rate, pregrasp_offset=args.pregrasp_offset,
+                rng=np.random.default_rng(args.seed))
+    obj = {"robot": robot.name, "target": [float(x) for x in target], **source,
+           **rep.to_dict(include_trajectory=args.trajectory)}
+    lines = [
+        f"{robot.name} reach: {'converged' if rep.converged else 'NOT converged'}"
+        + ("" if rep.converged else f" ({rep.reason})"),
+        f"  final error {rep.position_error * 1e3:.3f} mm, "
+        f"{math.degrees(rep.orientation_error):.3f} deg",
+        f"  duration {rep.duration:.3f} s (reference {rep.trajectory_duration:.3f} s, "
+        f"{rep.approach}), {rep.ticks} ticks at {rep.rate:g} Hz",
+        f"  peak |qdot|/limit {rep.peak_velocity_ratio:.3f}, "
+        f"smallest joint-limit margin {rep.min_limit_margin:.4f}",
+        f"  controller tick: median {rep.tick_time_median_us:.1f} us, "
+        f"p99 {rep.tick_time_p99_us:.1f} us",
+        f"  q_final: {_fmt(rep.q_final)}",
+    ]
+    emit(args, obj, "\n".join(lines))
+    return 0 if rep.converged else 1
+
+
+# ------------------------------------------------------------------------------------ register
+def register(subparsers) -> None:
+    """Add ``fk``, ``ik`` and ``reach`` to the ``graspplan`` command line."""
+    # no robot import here: building the parser must stay cheap for every command
+    robot_help = "robot name (a robots/NAME.toml; an unknown name lists them) or a .toml path"
+
+    p = subparsers.add_parser("fk", help="grasp-frame pose of a configuration",
+                              description="Forward kinematics of the grasp frame.")
+    p.add_argument("--robot", required=True, help=robot_help)
+    p.add_argument("--q", required=True, metavar="Q", help='"q1 ... qn" [rad or m]')
+    add_json_flag(p)
+    p.set_defaults(func=_cmd_fk)
+
+    p = subparsers.add_parser("ik", help="a configuration that reaches a grasp-frame pose",
+                              description="Inverse kinematics (1 mm / 1 deg, joint limits).")
+    p.add_argument("--robot", required=True, help=robot_help)
+    p.add_argument("--target", required=True, metavar="POSE",
+                   help='"x y z qw qx qy qz" (m, wxyz quaternion)')
+    p.add_argument("--q0", metavar="Q", help="first seed (default: the home configuration)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random restarts")
+    p.add_argument("--time-budget", type=float, default=0.05, metavar="S",
+                   help="seconds for all restarts (default 0.05)")
+    add_json_flag(p)
+    p.set_defaults(func=_cmd_ik)
+
+    p = subparsers.add_parser("reach", help="simulate reaching a grasp pose",
+                              description="Simulated kinematic reach: Ruckig reference to the "
+                              "pre-grasp and grasp poses, tracked by the QP controller.")
+    p.add_argument("--robot", required=True, help=robot_help)
+    add_target_arguments(p)
+    p.add_argument("--q0", metavar="Q", help="start configuration (default: home)")
+    p.add_argument("--rate", type=float, default=500.0, metavar="HZ",
+                   help="control rate (default 500)")
+    p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
+                   help="pre-grasp back-off along the approach axis (default 0.10 m)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the IK restarts")
+    p.add_argument("--trajectory", action="store_true",
+                   help="include the joint trajectory (ts, qs) in the JSON output")
+    add_json_flag(p)
+    p.set_defaults(func=_cmd_reach)
