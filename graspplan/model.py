@@ -175,7 +175,10 @@ class AffordanceModel:
                 covariance=0.5 * (mixture.covariances_[k] + mixture.covariances_[k].T),
                 orientation=OrientationSpec(t, quat.canonical(ax),
                                             float(mixture.kappas_[k]))))
-        return cls(object=object, clusters=tuple(clusters), selection=dict(selection or {}),
+        sel = {"max_clusters": m, "restarts": 1, "weight_ratio": None, "criterion": "none",
+               "seed": None}
+        sel.update(selection or {})
+        return cls(object=object, clusters=tuple(clusters), selection=sel,
                    provenance=dict(provenance or {"graspplan": __version__}),
                    extra=dict(extra or {}))
 

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from graspplan.errors import DegenerateComponentError
 from graspplan.learn.distributions import (
     KAPPA_MAX,
     check_kappa_method,
@@ -129,10 +130,13 @@ def _log_normalizers(kappas: NDArray, girdle: NDArray) -> NDArray:
 def _coefficients(p: Params) -> NDArray:
     """The (B·m, 20) coefficient matrix of the linear log-density form (see module docstring)."""
     b, m = p.weights.shape
-    chol = np.linalg.cholesky(p.covs)  # (B, m, 3, 3)
+    sign, logdet = np.linalg.slogdet(p.covs)  # (B, m)
+    if np.any(sign <= 0):  # only with reg_covar = 0 and a cluster of < 4 distinct points
+        raise DegenerateComponentError(
+            "a position covariance became singular (a cluster collapsed onto fewer than 4 "
+            "distinct positions); increase reg_covar or decrease n_components")
     prec = np.linalg.inv(p.covs)  # (B, m, 3, 3)
     prec = 0.5 * (prec + np.swapaxes(prec, -1, -2))
-    logdet = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)  # (B, m)
     pmu = np.einsum("bkij,bkj->bki", prec, p.means)  # (B, m, 3)
     with np.errstate(divide="ignore"):
         logw = np.log(p.weights)

@@ -144,7 +144,8 @@ def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "")
                 raise DemonstrationError(
                     f"{source}: line {line}: quaternion (qw,qx,qy,qz) has norm {norm:.6g}, not "
                     f"within {UNIT_TOLERANCE:g} of 1")
-            vals[3:] = [v / norm for v in vals[3:]]
+            if abs(norm - 1.0) > 1e-12:  # leave unit quaternions bit-exact
+                vals[3:] = [v / norm for v in vals[3:]]
             poses.append(vals)
             if i_split is not None:
                 sp = row[i_split].strip()

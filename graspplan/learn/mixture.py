@@ -220,6 +220,8 @@ class PoseMixture:
         m = len(girdle)
         X = check_poses(X, min_samples=max(m, 2))
         check_kappa_method(self.kappa_method)
+        if not self.reg_covar >= 0:
+            raise InputError(f"reg_covar must be >= 0, got {self.reg_covar}")
         rng = np.random.default_rng(self.random_state)
         prev = getattr(self, "_fitted", None)
         if self.warm_start and prev is not None:

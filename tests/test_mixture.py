@@ -1,0 +1,163 @@
+"""PoseMixture: EM monotonicity, recovery, degenerate data, sklearn-like API."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from graspplan import quaternion as Q
+from graspplan.errors import ConvergenceWarning, InputError, NotFittedError
+from graspplan.learn import PoseMixture
+from graspplan.learn import _batch_em as bem
+from graspplan.learn.distributions import gaussian_logpdf, girdle_logpdf, watson_logpdf
+
+
+def _direct_log_prob(mix, X):
+    cols = []
+    for k in range(mix.n_components):
+        lg = gaussian_logpdf(X[:, :3], mix.means_[k], mix.covariances_[k])
+        if mix.orientation_types_[k] == "girdle":
+            lo = girdle_logpdf(X[:, 3:], mix.axes_[k], mix.kappas_[k])
+        else:
+            lo = watson_logpdf(X[:, 3:], mix.axes_[k, 0], mix.kappas_[k])
+        cols.append(np.log(mix.weights_[k]) + lg + lo)
+    return np.array(cols).T
+
+
+def _match(fitted, truth):
+    """Permutation of fitted components matching the truth's by position."""
+    d = np.linalg.norm(fitted.means_[:, None] - truth.means_[None], axis=2)
+    return np.argmin(d, axis=0)
+
+
+def test_linear_feature_form_equals_direct_densities(truth, hammer_data):
+    X = hammer_data[0][:200]
+    np.testing.assert_allclose(truth._log_prob(X), _direct_log_prob(truth, X), atol=1e-9)
+    assert truth.score_samples(X).shape == (200,)
+    np.testing.assert_allclose(truth.predict_proba(X).sum(axis=1), 1.0)
+
+
+def test_em_never_lowers_the_likelihood(hammer_data):
+    X = hammer_data[0][:1000]
+    for n_girdle in (0, 1, 3):
+        m = PoseMixture(4, n_girdle=n_girdle, max_iter=1, warm_start=True, random_state=3)
+        lls = []
+        for _ in range(40):
+            m.fit(X)
+            lls.append(m.lower_bound_)
+        assert np.all(np.diff(lls) >= -1e-9 * np.abs(lls[1:])), np.diff(lls).min()
+
+
+@pytest.mark.parametrize("dtype, tol", [(np.float64, 1e-6), (np.float32, 1e-3)])
+def test_batched_em_is_monotone(hammer_data, rng, dtype, tol):
+    """Six fits at once (0..5 girdle components of 5). Double precision: monotone up to the
+    effect of reg_covar (~1e-7); single precision (the selection's search phase): up to the
+    rounding of its log-densities (~1e-4 per sample), well below the tol=1e-3 stopping rule."""
+    X = hammer_data[0][:1000]
+    F = bem.pose_features(X, X[:, :3].mean(0)).astype(dtype)
+    girdle = np.arange(5)[None] < np.arange(6)[:, None]
+    init = bem.kmeans_init(F, X, girdle.copy(), rng, reg_covar=1e-7)
+    history = []
+    res = bem.run_em(F, init, tol=0.0, max_iter=30,
+                     callback=lambda it, p, ll: history.append(ll.copy()))
+    h = np.array(history)
+    assert h.shape == (31, 6)
+    assert np.all(np.diff(h, axis=0) >= -tol)
+    assert np.all(h[-1] > h[0] + 0.05)  # and it did improve
+    assert np.all(res.n_iter == 30) and not np.any(res.converged)
+
+
+def test_sample_then_fit_recovers_three_clusters(truth, hammer_data):
+    X = hammer_data[0]
+    m = PoseMixture(3, n_girdle=1, n_init=10, random_state=0).fit(X)
+    assert m.converged_
+    idx = _match(m, truth)
+    assert [m.orientation_types_[i] for i in idx] == list(truth.orientation_types_)
+    np.testing.assert_allclose(m.weights_[idx], truth.weights_, atol=0.04)
+    np.testing.assert_allclose(m.means_[idx], truth.means_, atol=3e-3)
+    np.testing.assert_allclose(m.kappas_[idx], truth.kappas_, rtol=0.2)
+    for i, k in zip(idx, range(3)):
+        if truth.orientation_types_[k] == "watson":
+            assert Q.angle_between(m.axes_[i, 0], truth.axes_[k, 0]) < np.deg2rad(5)
+        else:
+            P, Pt = m.axes_[i].T @ m.axes_[i], truth.axes_[k].T @ truth.axes_[k]
+            assert np.linalg.norm(P - Pt) < 0.1
+    # generalises: the held-out likelihood is as good as the truth's
+    assert m.score(X[-300:]) > truth.score(X[-300:]) - 0.2
+
+
+def test_fit_predict_equals_fit_then_predict(hammer_data):
+    X = hammer_data[0][:600]
+    a = PoseMixture(3, n_girdle=1, random_state=5).fit_predict(X)
+    b = PoseMixture(3, n_girdle=1, random_state=5).fit(X).predict(X)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_seeded_fit_is_reproducible(hammer_data):
+    X = hammer_data[0][:600]
+    a = PoseMixture(3, n_girdle=1, n_init=4, random_state=7).fit(X)
+    b = PoseMixture(3, n_girdle=1, n_init=4, random_state=7).fit(X)
+    np.testing.assert_array_equal(a.means_, b.means_)
+    np.testing.assert_array_equal(a.kappas_, b.kappas_)
+
+
+def test_sample_shapes_and_labels(truth, rng):
+    X, labels = truth.sample(1000, rng)
+    assert X.shape == (1000, 7) and labels.shape == (1000,)
+    np.testing.assert_allclose(np.linalg.norm(X[:, 3:], axis=1), 1.0)
+    assert np.bincount(labels, minlength=3).min() > 200
+    # samples classify back to their cluster
+    assert np.mean(truth.predict(X) == labels) > 0.97
+
+
+def test_collapsed_and_empty_components_do_not_crash(rng):
+    # every pose identical: the Gaussian collapses to reg_covar, k hits kappa_max
+    X = np.tile([0.1, 0.2, 0.3, 1.0, 0.0, 0.0, 0.0], (200, 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        m = PoseMixture(3, n_girdle=1, n_init=3, random_state=0).fit(X)
+    assert np.all(np.isfinite(m.means_)) and np.all(np.isfinite(m.kappas_))
+    assert np.all(np.linalg.eigvalsh(m.covariances_) > 0)
+    assert np.all(m.kappas_ <= m.kappa_max)
+    assert np.all(np.isfinite(m.score_samples(X)))
+    # two tight clusters fitted with 6 components: some get (almost) nothing
+    a = np.tile([0.0, 0, 0, 1, 0, 0, 0], (100, 1))
+    b = np.tile([0.5, 0, 0, 0, 1, 0, 0], (100, 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        m = PoseMixture(6, n_init=2, random_state=1).fit(np.vstack([a, b]))
+    assert np.all(np.isfinite(m.weights_)) and abs(m.weights_.sum() - 1) < 1e-9
+
+
+def test_convergence_warning(hammer_data):
+    with pytest.warns(ConvergenceWarning, match="did not converge"):
+        PoseMixture(5, n_girdle=2, max_iter=2, tol=1e-12, random_state=0).fit(hammer_data[0])
+
+
+def test_bic_icl_and_parameter_count(truth, hammer_data):
+    X = hammer_data[0][:500]
+    assert truth._n_parameters() == 9 * 3 + 5 + 4 * 2 + 2
+    bic = truth.bic(X)
+    assert bic == pytest.approx(-2 * truth.score_samples(X).sum() + 42 * np.log(500))
+    # well separated clusters: ICL barely exceeds BIC; the soft form is between
+    icl, soft = truth.icl(X), truth.icl(X, form="soft")
+    assert bic <= icl + 1e-9 and bic <= soft + 1e-9
+    assert icl - bic < 0.05 * abs(bic)
+
+
+def test_errors():
+    with pytest.raises(NotFittedError):
+        PoseMixture(2).predict(np.zeros((1, 7)))
+    with pytest.raises(InputError, match="n_girdle"):
+        PoseMixture(2, n_girdle=3).fit(np.tile([0, 0, 0, 1, 0, 0, 0.0], (10, 1)))
+    with pytest.raises(InputError, match="shape"):
+        PoseMixture(1).fit(np.zeros((10, 6)))
+    with pytest.raises(InputError, match="row 1"):
+        PoseMixture(1).fit([[0, 0, 0, 1, 0, 0, 0], [0, 0, np.nan, 1, 0, 0, 0]])
+    with pytest.raises(InputError, match="kappa_method"):
+        PoseMixture(1, kappa_method="magic").fit(np.tile([0, 0, 0, 1, 0, 0, 0.0], (10, 1)))
+
+
+def test_approx_kappa_option_runs(hammer_data):
+    m = PoseMixture(3, n_girdle=1, kappa_method="approx", random_state=0).fit(hammer_data[0])
+    assert np.all(np.isfinite(m.kappas_))

@@ -1,0 +1,115 @@
+"""The affordance-model file: round trip, DESIGN.md's example, validation naming the key."""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from graspplan.errors import ModelFileError
+from graspplan.model import AffordanceModel, load_model, model_from_dict, parse_model
+
+DESIGN_EXAMPLE = {
+    "format": "graspplan/affordance-model", "version": 1, "object": "hammer",
+    "quaternion_order": "wxyz", "units": "m",
+    "clusters": [
+        {"name": "handle", "weight": 0.41,
+         "position": {"mean": [0.0, 0.0, 0.0],
+                      "covariance": [[1e-3, 0, 0], [0, 1e-5, 0], [0, 0, 1e-5]]},
+         "orientation": {"type": "girdle", "axes": [[1, 0, 0, 0], [0, 1, 0, 0]],
+                         "concentration": 40.0}},
+        {"name": "head-a", "weight": 0.59,
+         "position": {"mean": [0.14, 0, 0],
+                      "covariance": [[2e-5, 0, 0], [0, 2e-5, 0], [0, 0, 2e-5]]},
+         "orientation": {"type": "watson", "mode": [0.7071, 0, -0.7071, 0],
+                         "concentration": 150.0}}],
+    "selection": {"max_clusters": 10, "restarts": 80, "weight_ratio": 5.0, "criterion": "ICL",
+                  "seed": 0},
+    "provenance": {"samples": {"train": 1000, "val1": 250, "val2": 250}, "sha256": "…",
+                   "graspplan": "0.1.0"},
+    "geometry": [{"shape": "box", "size": [0.3, 0.02, 0.02]}],
+}
+
+
+def test_design_example_loads_and_round_trips(tmp_path):
+    m = model_from_dict(DESIGN_EXAMPLE)
+    assert m.names == ["handle", "head-a"] and m.extra["geometry"][0]["shape"] == "box"
+    p = m.save(tmp_path / "m.json")
+    m2 = load_model(p)
+    assert m2.to_json() == m.to_json()
+    assert json.loads(m.to_json())["clusters"][1]["orientation"]["mode"][0] == pytest.approx(
+        0.7071 / np.linalg.norm([0.7071, 0.7071]))
+
+
+def test_mixture_round_trip(truth, hammer_data, tmp_path):
+    m = AffordanceModel.from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    p = m.save(tmp_path / "m.json")
+    mix = load_model(p).to_mixture()
+    X = hammer_data[0][:100]
+    order = np.argsort(-truth.weights_, kind="stable")
+    np.testing.assert_allclose(mix.score_samples(X), truth.score_samples(X), atol=1e-9)
+    np.testing.assert_allclose(mix.weights_, truth.weights_[order])
+
+
+def _broken(path, value):
+    doc = copy.deepcopy(DESIGN_EXAMPLE)
+    obj = doc
+    for k in path[:-1]:
+        obj = obj[k]
+    if value is KeyError:
+        del obj[path[-1]]
+    else:
+        obj[path[-1]] = value
+    return json.dumps(doc)
+
+
+@pytest.mark.parametrize("path, value, match", [
+    (["format"], "other", "format"),
+    (["version"], 2, "version"),
+    (["quaternion_order"], "xyzw", "quaternion_order"),
+    (["units"], "mm", "units"),
+    (["clusters"], [], "clusters"),
+    (["selection"], KeyError, "selection: required key"),
+    (["selection", "seed"], KeyError, "selection.seed"),
+    (["clusters", 0, "weight"], -1, r"clusters\[0\].weight"),
+    (["clusters", 0, "weight"], "heavy", r"clusters\[0\].weight.*number"),
+    (["clusters", 1, "name"], "handle", "duplicate cluster name"),
+    (["clusters", 0, "position", "mean"], [0, 0], r"clusters\[0\].position.mean.*shape"),
+    (["clusters", 0, "position", "covariance"], [[1, 0, 0], [0, -1, 0], [0, 0, 1]],
+     "positive definite"),
+    (["clusters", 1, "orientation", "mode"], [2, 0, 0, 0], r"clusters\[1\].orientation.mode"),
+    (["clusters", 0, "orientation", "axes"], [[1, 0, 0, 0], [1, 0, 0, 0]], "orthogonal"),
+    (["clusters", 0, "orientation", "type"], "bingham", "watson' or 'girdle"),
+    (["clusters", 0, "orientation", "concentration"], -3, "concentration"),
+    (["clusters", 1, "orientation"], KeyError, r"clusters\[1\].orientation: required"),
+])
+def test_bad_files_name_the_key(path, value, match):
+    with pytest.raises(ModelFileError, match=match):
+        parse_model(_broken(path, value), source="bad.json")
+
+
+def test_unreadable_and_not_json(tmp_path):
+    with pytest.raises(ModelFileError, match="no such file"):
+        load_model(tmp_path / "nope.json")
+    (tmp_path / "t.json").write_text("{not json")
+    with pytest.raises(ModelFileError, match="not valid JSON.*line 1"):
+        load_model(tmp_path / "t.json")
+    (tmp_path / "w.json").write_text(json.dumps(
+        {**DESIGN_EXAMPLE, "clusters": [{**DESIGN_EXAMPLE["clusters"][0], "weight": 0.5}]}))
+    with pytest.raises(ModelFileError, match="weights sum to 0.5"):
+        load_model(tmp_path / "w.json")
+
+
+def test_unknown_cluster_lists_names():
+    m = model_from_dict(DESIGN_EXAMPLE)
+    with pytest.raises(ModelFileError, match="available: handle, head-a"):
+        m.cluster("blade")
+
+
+def test_girdle_free_axis():
+    from graspplan.model import girdle_free_axis
+
+    # axes 1 and i: q(φ) = cos φ + sin φ i, a rotation about x
+    b, a = girdle_free_axis([[1, 0, 0, 0], [0, 1, 0, 0]])
+    np.testing.assert_allclose(np.abs(b), [1, 0, 0]) and np.testing.assert_allclose(
+        np.abs(a), [1, 0, 0])
