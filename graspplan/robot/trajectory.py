@@ -147,7 +147,7 @@ def plan_segment(start: pin.SE3, goal: pin.SE3, limits: CartesianLimits) -> Cart
     traj = ruckig.Trajectory(2)
     try:
         result = otg.calculate(inp, traj)
-    except RuntimeError as e:  # ruckig raises on invalid input in some builds
+    except (RuntimeError, ruckig.RuckigError) as e:  # invalid input
         raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
     if result not in (ruckig.Result.Working, ruckig.Result.Finished):
         raise TrajectoryError(
@@ -221,7 +221,7 @@ def plan_joint_segment(
     traj = ruckig.Trajectory(n)
     try:
         result = otg.calculate(inp, traj)
-    except RuntimeError as e:
+    except (RuntimeError, ruckig.RuckigError) as e:  # invalid input
         raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
     if result not in (ruckig.Result.Working, ruckig.Result.Finished):
         raise TrajectoryError(

@@ -1,0 +1,113 @@
+"""The simulated reach: limits never violated, convergence, unreachable targets stop."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from graspplan.errors import InputError
+from graspplan.robot import available_robots, load_robot
+from graspplan.robot.reach import ReachReport, reach
+
+POS_TOL, ROT_TOL = 1e-3, np.deg2rad(1.0)
+
+
+def _unreachable(robot, rng):
+    """A pose 1.5–2.5 m from the base: beyond every arm here."""
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    q = rng.normal(size=4)
+    return np.concatenate([d * rng.uniform(1.5, 2.5), q / np.linalg.norm(q)])
+
+
+def _check_limits(robot, rep):
+    assert rep.peak_velocity_ratio <= 1.0 + 1e-9
+    assert rep.min_limit_margin >= -1e-12
+    assert np.all(rep.qs >= robot.q_min - 1e-12) and np.all(rep.qs <= robot.q_max + 1e-12)
+    assert np.all(np.isfinite(rep.qs))
+    # the recorded motion never exceeds the velocity limits either
+    dq = np.abs(np.diff(rep.qs, axis=0)) / np.diff(rep.ts)[:, None]
+    assert np.all(dq <= robot.v_max * (1.0 + 1e-9))
+
+
+def test_limits_never_violated_over_200_random_reaches():
+    """150 reachable and 50 unreachable targets over the three arms, at 125 Hz to stay quick."""
+    rng = np.random.default_rng(42)
+    names = available_robots()
+    n_conv = n_reachable = 0
+    for i in range(200):
+        r = load_robot(names[i % len(names)])
+        reachable = i % 4 != 3
+        target = r.fk(r.random_configuration(rng)) if reachable else _unreachable(r, rng)
+        q0 = r.q_home if i % 2 else r.random_configuration(rng)
+        rep = reach(r, target, q0=q0, rate=125.0, rng=rng, record_every=1)
+        _check_limits(r, rep)
+        if reachable:
+            n_reachable += 1
+            n_conv += rep.converged
+        else:
+            assert not rep.converged and rep.reason
+            assert rep.final_speed < 0.05  # stopped
+    assert n_conv == n_reachable
+
+
+@pytest.mark.parametrize("name", available_robots())
+def test_reachable_targets_converge(name):
+    r = load_robot(name)
+    rng = np.random.default_rng(7)
+    for _ in range(8):
+        rep = reach(r, r.fk(r.random_configuration(rng)), rng=rng)
+        assert isinstance(rep, ReachReport)
+        assert rep.converged, rep.reason
+        assert rep.position_error <= POS_TOL and rep.orientation_error <= ROT_TOL
+        assert rep.reason == "converged"
+        assert rep.ticks > 0 and rep.duration == pytest.approx(rep.ticks / rep.rate)
+        assert rep.tick_time_median_us > 0 and rep.tick_time_p99_us >= rep.tick_time_median_us
+        np.testing.assert_allclose(r.fk(rep.q_final)[:3], rep.pose_final[:3], atol=1e-12)
+        _check_limits(r, rep)
+
+
+def test_unreachable_target_stops_with_a_reason_and_no_nan():
+    r = load_robot("panda")
+    rep = reach(r, [2.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0], rng=np.random.default_rng(0))
+    assert not rep.converged
+    assert "unreachable" in rep.reason
+    assert rep.final_speed < 0.05  # the robot has stopped
+    assert rep.position_error > 0.5
+    d = rep.to_dict(include_trajectory=True)
+    text = json.dumps(d, allow_nan=False)
+    assert "NaN" not in text
+    assert len(d["qs"]) == len(d["ts"]) and len(d["q_final"]) == r.nq
+    assert d["converged"] is False
+
+
+def test_no_ik_check_uses_a_cartesian_reference():
+    r = load_robot("xarm7")
+    target = r.fk(r.clip(r.q_home + 0.2))
+    rep = reach(r, target, ik_check=False)
+    assert rep.approach == "cartesian" and rep.ik is None
+    assert rep.converged, rep.reason
+
+
+def test_start_configuration_and_rate():
+    r = load_robot("panda")
+    q0 = r.clip(r.q_home + 0.3)
+    target = r.fk(r.clip(r.q_home - 0.2))
+    rep = reach(r, target, q0=q0, rate=250.0)
+    assert rep.converged and rep.rate == 250.0
+    np.testing.assert_array_equal(rep.qs[0], q0)
+
+
+def test_bad_input():
+    r = load_robot("panda")
+    good = r.fk(r.q_home)
+    with pytest.raises(InputError, match="outside its limits"):
+        reach(r, good, q0=np.zeros(7))
+    with pytest.raises(InputError, match="norm"):
+        reach(r, [0.5, 0, 0.3, 0.5, 0, 0, 0])
+    with pytest.raises(InputError, match="rate"):
+        reach(r, good, rate=-1.0)
+    with pytest.raises(InputError, match="unstable"):
+        reach(r, good, rate=10.0)
