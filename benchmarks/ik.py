@@ -1,0 +1,144 @@
+"""IK success rate and solve time: graspplan vs TRAC-IK (pytracik) vs pink (daqp) on the Panda.
+
+Targets are the grasp-frame poses of seeded random configurations inside the joint limits
+(1000 by default), so every one is reachable. Each solver starts from the home configuration
+and gets the same 5 ms per target; a solution counts when its grasp frame is within 1 mm / 1°
+(checked with Pinocchio) and inside the joint limits.
+
+* graspplan: :func:`graspplan.robot.ik.solve_ik` (damped least squares + random restarts).
+* TRAC-IK: pytracik on the same URDF, chain ``panda_link0`` → ``panda_hand_tcp`` (the Panda's
+  grasp frame), ``Speed`` mode, timeout 5 ms. It reads example-robot-data's Panda limits as
+  zero, so they are set from the robot file.
+* pink: ``solve_ik`` with one ``FrameTask`` and the configuration limit, solver daqp, iterated
+  from home as an IK loop (``dt = 1``: one step is a Gauss–Newton step) until 1 mm / 1° or 5 ms.
+
+Run: ``.venv/bin/python benchmarks/ik.py [--targets 1000] [--budget 0.005]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+import pinocchio as pin
+
+from graspplan.robot import load_robot
+from graspplan.robot.ik import solve_ik
+
+POS_TOL = 1e-3  # [m]
+ROT_TOL = np.deg2rad(1.0)  # [rad]
+
+
+def _ok(robot, q, T) -> bool:
+    if q is None or not np.all(np.isfinite(q)):
+        return False
+    if np.any(q < robot.q_min - 1e-9) or np.any(q > robot.q_max + 1e-9):
+        return False
+    M = robot.fk_se3(q)
+    dp = np.linalg.norm(M.translation - T.translation)
+    dr = np.linalg.norm(pin.log3(M.rotation.T @ T.rotation))
+    return dp <= POS_TOL and dr <= ROT_TOL
+
+
+def run_ours(robot, targets, budget, seed):
+    rng = np.random.default_rng(seed)
+    times, ok = [], []
+    for T, pose in targets:
+        t0 = time.perf_counter()
+        res = solve_ik(robot, pose, rng=rng, time_budget=budget)
+        times.append(time.perf_counter() - t0)
+        ok.append(res.success and _ok(robot, res.q, T))
+    return np.array(times), np.array(ok)
+
+
+def run_tracik(robot, targets, budget):
+    import pytracik
+
+    solver = pytracik.TRAC_IK("panda_link0", "panda_hand_tcp",
+                              robot.urdf_path.read_text(), budget, 1e-5, pytracik.SolveType.Speed)
+    pytracik.set_joint_limits(solver, list(robot.q_min), list(robot.q_max))
+    # the tool frame (panda_hand_tcp) is the Panda's grasp frame (tool_to_grasp = identity)
+    assert np.allclose(robot.tool_to_grasp, [0, 0, 0, 1, 0, 0, 0])
+    seed = np.array(robot.q_home)
+    times, ok = [], []
+    for T, _ in targets:
+        x, y, z = T.translation
+        qx, qy, qz, qw = pin.Quaternion(T.rotation).coeffs()
+        t0 = time.perf_counter()
+        r = pytracik.ik(solver, seed, x, y, z, qx, qy, qz, qw)
+        times.append(time.perf_counter() - t0)
+        ok.append(r[0] >= 0 and _ok(robot, np.asarray(r[1:]), T))
+    return np.array(times), np.array(ok)
+
+
+def run_pink(robot, targets, budget):
+    import pink
+    from pink.limits import ConfigurationLimit
+    from pink.tasks import FrameTask
+
+    limits = [ConfigurationLimit(robot.model)]
+    times, ok = [], []
+    for T, _ in targets:
+        data = robot.model.createData()
+        t0 = time.perf_counter()
+        conf = pink.Configuration(robot.model, data, np.array(robot.q_home))
+        task = FrameTask(robot.GRASP_FRAME, position_cost=1.0, orientation_cost=1.0,
+                         lm_damping=1e-3)
+        task.set_target(T)
+        success = False
+        while time.perf_counter() - t0 < budget:
+            M = conf.get_transform_frame_to_world(robot.GRASP_FRAME)
+            if (np.linalg.norm(M.translation - T.translation) <= POS_TOL
+                    and np.linalg.norm(pin.log3(M.rotation.T @ T.rotation)) <= ROT_TOL):
+                success = True
+                break
+            try:
+                v = pink.solve_ik(conf, [task], 1.0, solver="daqp", limits=limits,
+                                  safety_break=False)
+            except Exception:  # pink.exceptions.NoSolutionFound
+                break
+            conf.integrate_inplace(v, 1.0)
+        times.append(time.perf_counter() - t0)
+        ok.append(success and _ok(robot, conf.q, T))
+    return np.array(times), np.array(ok)
+
+
+def summary(name, times, ok):
+    succ = float(np.mean(ok))
+    med = float(np.median(times)) * 1e3
+    med_ok = float(np.median(times[ok])) * 1e3 if ok.any() else float("nan")
+    print(f"{name:<18} success {succ * 100:6.2f} %   median {med:7.3f} ms   "
+          f"median of successes {med_ok:7.3f} ms   p99 {np.percentile(times, 99) * 1e3:7.3f} ms")
+    return succ, med
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--targets", type=int, default=1000)
+    ap.add_argument("--budget", type=float, default=0.005, help="seconds per target")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--skip-pink", action="store_true")
+    args = ap.parse_args()
+    warnings.filterwarnings("ignore", module="qpsolvers")
+    robot = load_robot("panda")
+    rng = np.random.default_rng(args.seed)
+    targets = []
+    for q in robot.random_configuration(rng, args.targets):
+        T = robot.fk_se3(q)
+        targets.append((T, robot.fk(q)))
+    print(f"Panda, {args.targets} seeded reachable targets, {args.budget * 1e3:g} ms per target, "
+          f"success = {POS_TOL * 1e3:g} mm / {np.rad2deg(ROT_TOL):g} deg inside the limits")
+    ours = summary("graspplan", *run_ours(robot, targets, args.budget, args.seed + 1))
+    trac = summary("TRAC-IK (pytracik)", *run_tracik(robot, targets, args.budget))
+    line = (f"median time ratio ours / TRAC-IK: {ours[1] / trac[1]:.2f};  "
+            f"success ours {ours[0] * 100:.2f} % (target >= 99.7 %)")
+    if not args.skip_pink:
+        pk = summary("pink + daqp (loop)", *run_pink(robot, targets, args.budget))
+        line += f";  median ratio ours / pink: {ours[1] / pk[1]:.2f}"
+    print(line)
+
+
+if __name__ == "__main__":
+    main()
