@@ -222,7 +222,7 @@ def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method) -> Param
 
 def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generator, *,
                 reg_covar: float, kappa_max: float = KAPPA_MAX, kappa_method: str = "exact",
-                n_lloyd: int = 5) -> Params:
+                n_lloyd: int = 3) -> Params:
     """Initial parameters for B fits: k-means (random distinct seeds) then one M-step.
 
     The k-means runs in a sign-invariant embedding: positions scaled by their overall spread,
@@ -251,9 +251,9 @@ def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generato
     qq[:, off] *= 1.0 / np.sqrt(2.0)  # features hold 2 q_i q_j; embedding wants √2 q_i q_j
     z = np.hstack([pos / spread, qq]).astype(F.dtype)  # (N, 13)
     # m distinct seeds per fit
-    seeds = np.argsort(rng.random((b, n)), axis=1)[:, :m]  # (B, m)
+    seeds = np.argpartition(rng.random((b, n)), m - 1, axis=1)[:, :m] if m < n else \
+        np.broadcast_to(np.arange(n), (b, n))  # (B, m) distinct per fit
     centers = z[seeds]  # (B, m, 13)
-    ks = np.arange(m)[None, :, None]
     for _ in range(n_lloyd):
         c2 = np.einsum("bkd,bkd->bk", centers, centers)  # (B, m)
         # squared distance up to the per-sample constant |z|², layout (B, m, N)
@@ -261,13 +261,9 @@ def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generato
         d *= -2.0
         d += c2[..., None]
         # argmin over m by m passes over (B, N): much faster than argmin along a middle axis
-        lab = np.zeros((b, n), dtype=np.intp)
-        best = d[:, 0].copy()
-        for k in range(1, m):
-            closer = d[:, k] < best
-            lab[closer] = k
-            np.minimum(best, d[:, k], out=best)
-        onehot = (lab[:, None, :] == ks).astype(F.dtype)  # (B, m, N)
+        best = d.min(axis=1)  # (B, N)
+        onehot = (d == best[:, None, :]).astype(F.dtype)  # (B, m, N); ties are measure-zero
+        onehot /= onehot.sum(axis=1, keepdims=True)
         cnt = onehot.sum(axis=2)  # (B, m)
         newc = (onehot.reshape(b * m, n) @ z).reshape(b, m, -1)
         ok = cnt > 0
