@@ -19,7 +19,7 @@ demo: $(STAMP)
 	$(VENV)/bin/graspplan demo
 
 lint: $(STAMP)
-	$(PY) -m ruff check graspplan tests benchmarks examples
+	$(PY) -m ruff check graspplan tests benchmarks $(wildcard examples)
 
 test: $(STAMP) lint
 	$(PY) -m pytest -q
