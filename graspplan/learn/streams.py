@@ -19,6 +19,14 @@ Raw CSV format (header required, one row per frame, SI units, wxyz quaternions):
 ``t`` is the time stamp [s] (strictly increasing); ``label`` (optional) names the reference
 grasp the teacher was in (empty while moving between grasps). The stream is then subsampled
 (the seed kept 1500 of its ~4500 frames) and split 1000/250/250.
+
+Dwell filter (not in the seed): before subsampling, frames where the grasp point moves faster
+than ``max_speed`` (default 0.08 m/s) relative to the object are dropped. The hand is still
+relative to the object while it holds it (sliding along a handle or rolling about an axis moves
+the grasp point slowly), and fast while it lifts off and re-approaches between grasps; those
+transition frames would otherwise have to be absorbed by the grasp clusters, because the
+weight-ratio filter of model selection forbids a small "background" cluster. The speed is a
+centred difference over ±2 frames (±0.13 s at 15 Hz), which averages out tracker noise.
 """
 
 from __future__ import annotations
@@ -48,6 +56,9 @@ __all__ = [
     "write_raw_stream",
     "stream_to_object_frame",
     "subsample_indices",
+    "grasp_speed",
+    "dwell_mask",
+    "DEFAULT_MAX_SPEED",
     "split_labels",
     "convert_stream",
 ]
@@ -63,6 +74,10 @@ RAW_COLUMNS = ("t",) + _WRIST + _OBJECT
 #: its axes are those of the grasp frame turned 90° about +z (sensor x = grasp y).
 DEFAULT_WRIST_TO_GRASP = np.array(
     [0.02, -0.03, 0.09, math.cos(math.pi / 4), 0.0, 0.0, -math.sin(math.pi / 4)])
+
+
+#: Default dwell-filter threshold on the grasp point's speed relative to the object [m/s].
+DEFAULT_MAX_SPEED = 0.08
 
 
 @dataclass(frozen=True)
@@ -226,6 +241,52 @@ def stream_to_object_frame(wrist: ArrayLike, object_pose: ArrayLike,
     return t_og
 
 
+def grasp_speed(t: ArrayLike, poses: ArrayLike, half_window: int = 2) -> NDArray:
+    """Speed of the grasp point in the object frame [m/s], centred difference over ±k frames.
+
+    Parameters
+    ----------
+    t : array_like of shape (n,)
+        Time stamps [s], increasing.
+    poses : array_like of shape (n, 7)
+        Object-frame grasp poses.
+    half_window : int
+        k (frames on each side; clipped at the ends).
+
+    Returns
+    -------
+    ndarray of shape (n,)
+    """
+    t = np.asarray(t, float)
+    p = np.asarray(poses, float)[:, :3]
+    n = len(t)
+    if n < 2:
+        return np.zeros(n)
+    i = np.arange(n)
+    i0 = np.clip(i - half_window, 0, n - 1)
+    i1 = np.clip(i + half_window, 0, n - 1)
+    return np.linalg.norm(p[i1] - p[i0], axis=1) / (t[i1] - t[i0])
+
+
+def dwell_mask(t: ArrayLike, poses: ArrayLike, max_speed: float | None = DEFAULT_MAX_SPEED,
+               half_window: int = 2) -> NDArray:
+    """Frames where the hand dwells in a grasp: grasp speed below ``max_speed`` [m/s].
+
+    ``max_speed=None`` keeps every frame.
+
+    Returns
+    -------
+    ndarray of shape (n,) of bool
+    """
+    n = len(np.asarray(t))
+    if max_speed is None:
+        return np.ones(n, bool)
+    if not max_speed > 0:
+        raise InputError(f"max_speed must be > 0 m/s (or None for no dwell filter), "
+                         f"got {max_speed}")
+    return grasp_speed(t, poses, half_window) < max_speed
+
+
 def subsample_indices(n_frames: int, n_samples: int, rng: np.random.Generator) -> NDArray:
     """``n_samples`` distinct frame indices drawn uniformly at random, in time order.
 
@@ -263,17 +324,21 @@ def split_labels(n_samples: int, rng: np.random.Generator,
 
 
 def convert_stream(stream: RawStream, *, wrist_to_grasp: ArrayLike = DEFAULT_WRIST_TO_GRASP,
-                   n_samples: int | None = sum(SEED_SPLIT), seed: int = 0):
-    """A raw stream → object-frame demonstrations, subsampled and split (seed §3.1).
+                   n_samples: int | None = sum(SEED_SPLIT), seed: int = 0,
+                   max_speed: float | None = DEFAULT_MAX_SPEED):
+    """A raw stream → object-frame demonstrations, dwell-filtered, subsampled and split.
 
     Parameters
     ----------
     stream : RawStream
     wrist_to_grasp : array_like of shape (7,)
     n_samples : int or None
-        Frames kept (uniformly at random, in time order); None keeps every frame.
+        Frames kept (uniformly at random among the dwell frames, in time order); None keeps
+        every dwell frame.
     seed : int
         Seeds the subsampling and the split.
+    max_speed : float or None
+        Dwell filter threshold [m/s] (see the module docstring); None turns it off.
 
     Returns
     -------
@@ -283,10 +348,16 @@ def convert_stream(stream: RawStream, *, wrist_to_grasp: ArrayLike = DEFAULT_WRI
     """
     poses = stream_to_object_frame(stream.wrist, stream.object, wrist_to_grasp)
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x5AB,)))
+    still = np.flatnonzero(dwell_mask(stream.t, poses, max_speed))
     if n_samples is None:
-        idx = np.arange(len(poses))
+        idx = still
     else:
-        idx = subsample_indices(len(poses), n_samples, rng)
+        if n_samples > len(still):
+            raise InputError(
+                f"{stream.source}: {len(still)} of {len(poses)} frames pass the dwell filter "
+                f"(grasp speed < {max_speed} m/s), fewer than the {n_samples} samples asked "
+                "for; record a longer stream, ask for fewer samples or relax the filter")
+        idx = still[subsample_indices(len(still), n_samples, rng)]
     split = split_labels(len(idx), rng)
     label = None if stream.label is None else np.asarray(stream.label, dtype=object)[idx]
     return poses[idx], split, label

@@ -39,7 +39,12 @@ from numpy.typing import NDArray
 from graspplan import __version__
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
-from graspplan.learn.streams import DEFAULT_WRIST_TO_GRASP, RawStream
+from graspplan.learn.streams import (
+    DEFAULT_MAX_SPEED,
+    DEFAULT_WRIST_TO_GRASP,
+    RawStream,
+    convert_stream,
+)
 
 __all__ = [
     "ReferenceGrasp",
@@ -48,6 +53,7 @@ __all__ = [
     "get_object",
     "reference_model",
     "simulate_stream",
+    "simulate",
     "grasp_orientation",
     "SENSOR_NOISE",
 ]
@@ -496,3 +502,37 @@ def simulate_stream(obj: TeacherObject | str, *, seed: int = 0, duration: float 
     t_ws = quat.compose_poses(t_wg, quat.invert_pose(np.asarray(wrist_to_grasp, float)))
     return RawStream(t, _noisy(t_ws, rng), _noisy(t_wo, rng), label,
                      source=f"<teacher {obj.name} seed={seed}>")
+
+
+def simulate(obj: TeacherObject | str, *, seed: int = 0, n_samples: int | None = 1500,
+             max_speed: float | None = DEFAULT_MAX_SPEED, **kwargs):
+    """Object-frame demonstrations of ``obj``: :func:`simulate_stream` then
+    :func:`~graspplan.learn.streams.convert_stream` (dwell filter, subsampling, split).
+
+    Parameters
+    ----------
+    obj : TeacherObject or str
+    seed : int
+        Seeds the teacher, the subsampling and the split.
+    n_samples : int or None
+        Frames kept (None: every dwell frame).
+    max_speed : float or None
+        Dwell filter [m/s]; None keeps transitions.
+    **kwargs
+        Passed to :func:`simulate_stream` (duration, rate, wrist_to_grasp).
+
+    Returns
+    -------
+    graspplan.learn.demos.Demonstrations
+        With ``split`` and ``label`` columns.
+    """
+    from graspplan.learn.demos import Demonstrations
+    from graspplan.learn.streams import format_raw_stream, parse_raw_stream
+
+    stream = simulate_stream(obj, seed=seed, **kwargs)
+    # through the CSV text, so that this equals ``simulate --raw`` followed by ``convert``
+    stream = parse_raw_stream(format_raw_stream(stream), source=stream.source)
+    poses, split, label = convert_stream(
+        stream, wrist_to_grasp=kwargs.get("wrist_to_grasp", DEFAULT_WRIST_TO_GRASP),
+        n_samples=n_samples, seed=seed, max_speed=max_speed)
+    return Demonstrations(poses, split, label, source=stream.source)

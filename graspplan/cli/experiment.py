@@ -1,0 +1,107 @@
+"""``graspplan experiment [--trials 10] [--objects …] -o DIR``: the seed's Fig. 4 and Fig. 11."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+from graspplan.cli import add_json_flag, emit
+from graspplan.errors import InputError
+
+
+def register(sub) -> None:
+    from graspplan.learn.teacher import OBJECTS
+
+    p = sub.add_parser(
+        "experiment", help="reproduce the seed's experiments (Fig. 4 and Fig. 11)",
+        description="For each object and trial: the synthetic teacher, conversion, the seed's "
+                    "model selection, and the score of the filtered and unfiltered winners "
+                    "against the reference grasps. Writes Markdown/CSV tables and PNG charts.")
+    p.add_argument("-o", "--output", required=True, help="folder for the results (created)")
+    p.add_argument("--trials", type=int, default=10, help="trials per object (default 10)")
+    p.add_argument("--objects", nargs="+", default=None, metavar="OBJECT",
+                   help=f"objects (default: all of {', '.join(OBJECTS)})")
+    p.add_argument("--max-clusters", type=int, default=10, metavar="M")
+    p.add_argument("--restarts", type=int, default=80, metavar="R")
+    p.add_argument("--weight-ratio", type=float, default=5.0, metavar="L")
+    p.add_argument("--samples", type=int, default=1500, metavar="N")
+    p.add_argument("--duration", type=float, default=300.0, metavar="S",
+                   help="teacher trial length [s]")
+    p.add_argument("--max-speed", type=float, default=None, metavar="V",
+                   help="dwell filter threshold [m/s] (default 0.08)")
+    p.add_argument("--no-dwell-filter", action="store_true",
+                   help="keep transition frames (the seed's conversion)")
+    p.add_argument("--workers", type=int, default=None, metavar="N")
+    p.add_argument("--no-plots", action="store_true", help="tables only")
+    p.add_argument("-q", "--quiet", action="store_true")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from graspplan.experiment import ExperimentSettings, run_experiment, write_report
+    from graspplan.learn.streams import DEFAULT_MAX_SPEED
+    from graspplan.learn.teacher import get_object
+
+    out = Path(args.output)
+    if args.trials < 1:
+        raise InputError(f"--trials must be >= 1, got {args.trials}")
+    for name, v, lo in (("--max-clusters", args.max_clusters, 1), ("--restarts", args.restarts, 1),
+                        ("--samples", args.samples, 6)):
+        if v < lo:
+            raise InputError(f"{name} must be >= {lo}, got {v}")
+    if not args.weight_ratio > 1:
+        raise InputError(f"--weight-ratio must be > 1, got {args.weight_ratio}")
+    if args.no_dwell_filter and args.max_speed is not None:
+        raise InputError("--max-speed and --no-dwell-filter exclude each other")
+    if args.max_speed is not None and not args.max_speed > 0:
+        raise InputError(f"--max-speed must be > 0, got {args.max_speed}")
+    for o in args.objects or []:
+        get_object(o)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    if not args.no_plots:
+        from graspplan.viz.plots import _pyplot
+
+        try:
+            _pyplot()
+        except ImportError as e:
+            raise InputError(f"{e} (or pass --no-plots)") from None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"{out}: cannot create the folder: {e.strerror}") from None
+    settings = ExperimentSettings(
+        max_clusters=args.max_clusters, restarts=args.restarts, weight_ratio=args.weight_ratio,
+        samples=args.samples, duration=args.duration,
+        max_speed=None if args.no_dwell_filter else (
+            DEFAULT_MAX_SPEED if args.max_speed is None else args.max_speed),
+        workers=args.workers)
+    verbose = not args.quiet and not args.json
+
+    def progress(obj, trial, rows):
+        if verbose:
+            f, u = rows
+            sys.stderr.write(f"  {obj:13s} trial {trial}: filtered {f['structure']:>6s} "
+                             f"TP {f['tp']} FP {f['fp']} FN {f['fn']} | unfiltered "
+                             f"{u['structure']:>6s} TP {u['tp']} FP {u['fp']} FN {u['fn']} "
+                             f"({f['elapsed_s']:.1f} s)\n")
+            sys.stderr.flush()
+
+    result = run_experiment(args.objects, args.trials, settings, progress)
+    argv = getattr(args, "_argv", None)
+    command = "graspplan " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    files = write_report(result, out, command=command, plots=not args.no_plots)
+    from graspplan.experiment import fig4_table
+
+    f4 = fig4_table(result)
+    summary = {"output": str(out), "files": [str(f) for f in files],
+               "elapsed_s": round(result.elapsed, 1),
+               "fig4": [{k: r[k] for k in ("object", "tp", "fp", "fn", "tpr", "prc", "fdr")}
+                        for r in f4]}
+    lines = [f"{r['object']:13s} TP {r['tp']:.2f}  FP {r['fp']:.2f}  FN {r['fn']:.2f}  "
+             f"TPR {r['tpr']:.3f}  PRC {r['prc']:.3f}" for r in f4]
+    lines.append(f"wrote {len(files)} files to {out} in {result.elapsed:.0f} s")
+    emit(args, summary, "\n".join(lines))
+    return 0

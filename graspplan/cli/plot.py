@@ -1,0 +1,44 @@
+"""``graspplan plot MODEL.json [--demos CSV] -o fig.png``: positions and palm directions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from graspplan.cli import add_json_flag, emit
+from graspplan.errors import InputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "plot", help="draw a model: position ellipsoids and palm directions",
+        description="Left: grasp positions with each cluster's 1-sigma ellipsoid and the "
+                    "object's geometry; right: palm directions on the unit sphere with girdle "
+                    "circles and Watson mean directions; one colour per cluster.")
+    p.add_argument("model", help="affordance-model JSON file")
+    p.add_argument("-o", "--output", required=True, help="PNG file to write")
+    p.add_argument("--demos", default=None, help="demonstrations CSV to draw as well")
+    p.add_argument("--title", default=None)
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from graspplan.learn.demos import read_demonstrations
+    from graspplan.model import load_model
+    from graspplan.viz.plots import plot_model
+
+    out = Path(args.output)
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{out}: output folder {folder} does not exist")
+    if out.suffix.lower() != ".png":
+        raise InputError(f"{out}: the figure is written as PNG; name it *.png")
+    model = load_model(args.model)
+    demos = read_demonstrations(args.demos).poses if args.demos else None
+    try:
+        plot_model(model, out, demos=demos, title=args.title)
+    except ImportError as e:
+        raise InputError(str(e)) from None
+    emit(args, {"output": str(out), "clusters": len(model.clusters),
+                "demonstrations": 0 if demos is None else len(demos)}, f"wrote {out}")
+    return 0

@@ -1,0 +1,120 @@
+"""Real grasp data: ACRONYM's HDF5 files (Eppner, Mousavian & Fox, ICRA 2021) as grasp poses.
+
+An ACRONYM file holds ``grasps/transforms`` (n, 4, 4), the object ← gripper transforms of a
+Franka Panda parallel-jaw gripper (object mesh frame, metres), and
+``grasps/qualities/flex/object_in_gripper`` (n,), 1 when the simulated grasp held the object.
+The gripper frame has +z as the approach direction with the point between the fingertips
+about :data:`PANDA_GRASP_DEPTH` along +z and the fingers closing along ±x. graspplan's grasp
+frame (DESIGN.md) has its origin between the fingertips and closes along +y, so
+
+.. math::
+
+    T_{og} = T_{o,\\mathrm{gripper}} \\; \\mathrm{Trans}(0, 0, d) \\; \\mathrm{Rot}_z(90°).
+
+Needs h5py (``pip install graspplan[acronym]``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from graspplan import quaternion as quat
+from graspplan.errors import DemonstrationError
+
+__all__ = ["PANDA_GRASP_DEPTH", "GRIPPER_TO_GRASP", "AcronymGrasps", "read_acronym",
+           "transforms_to_poses"]
+
+#: Distance from the Panda gripper frame to the point between its fingertips, along +z [m].
+PANDA_GRASP_DEPTH = 0.1034
+#: Gripper frame → grasp frame ``[x y z qw qx qy qz]``: along +z, then 90° about z.
+GRIPPER_TO_GRASP = np.array([0.0, 0.0, PANDA_GRASP_DEPTH, math.cos(math.pi / 4), 0.0, 0.0,
+                             math.sin(math.pi / 4)])
+
+_TRANSFORMS = "grasps/transforms"
+_SUCCESS = "grasps/qualities/flex/object_in_gripper"
+
+
+@dataclass(frozen=True)
+class AcronymGrasps:
+    """The grasps of one ACRONYM file, in graspplan's grasp frame."""
+
+    poses: NDArray  #: (n, 7) object-frame grasp poses [x y z qw qx qy qz], qw >= 0
+    success: NDArray  #: (n,) bool, simulated success
+    object_file: str = ""  #: ``object/file``, the mesh
+    scale: float = 1.0  #: ``object/scale``: mesh units × scale = metres
+    source: str = ""
+    sha256: str = ""
+
+
+def transforms_to_poses(transforms, gripper_to_grasp=GRIPPER_TO_GRASP) -> NDArray:
+    """Object ← gripper transforms (n, 4, 4) → object-frame grasp poses (n, 7)."""
+    t = np.asarray(transforms, float)
+    poses = quat.matrix_to_pose(t)
+    out = quat.compose_poses(poses, np.asarray(gripper_to_grasp, float))
+    out[:, 3:] = quat.canonical(quat.normalize(out[:, 3:]))
+    return out
+
+
+def read_acronym(path) -> AcronymGrasps:
+    """Read an ACRONYM grasp file.
+
+    Raises
+    ------
+    ImportError
+        Without h5py.
+    DemonstrationError
+        Unreadable file, a missing dataset, wrong shapes, non-finite or non-rigid transforms
+        (the message names the file, the dataset and the first bad grasp).
+    """
+    try:
+        import h5py
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("reading ACRONYM files needs h5py; try "
+                          "'pip install graspplan[acronym]'") from e
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise DemonstrationError(f"{path}: cannot read: {e.strerror or e}") from None
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise DemonstrationError(f"{path}: not an HDF5 file ({e})") from None
+    with f:
+        for key in (_TRANSFORMS, _SUCCESS):
+            if key not in f:
+                raise DemonstrationError(f"{path}: dataset {key!r} is missing (an ACRONYM file "
+                                         f"has {_TRANSFORMS} and {_SUCCESS})")
+        t = np.asarray(f[_TRANSFORMS][()], dtype=float)
+        s = np.asarray(f[_SUCCESS][()])
+        obj = f["object/file"][()] if "object/file" in f else b""
+        scale = float(f["object/scale"][()]) if "object/scale" in f else 1.0
+    if t.ndim != 3 or t.shape[1:] != (4, 4) or len(t) == 0:
+        raise DemonstrationError(f"{path}: {_TRANSFORMS} must have shape (n, 4, 4) with n >= 1, "
+                                 f"got {t.shape}")
+    if s.shape != (len(t),):
+        raise DemonstrationError(f"{path}: {_SUCCESS} must have shape ({len(t)},), got {s.shape}")
+    bad = ~np.all(np.isfinite(t.reshape(len(t), -1)), axis=1)
+    if bad.any():
+        raise DemonstrationError(f"{path}: {_TRANSFORMS}[{int(np.flatnonzero(bad)[0])}] holds "
+                                 "NaN or inf")
+    rot = t[:, :3, :3]
+    err = np.abs(rot @ np.swapaxes(rot, 1, 2) - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(rot)
+    bad = (err > 1e-4) | (det < 0) | np.any(np.abs(t[:, 3] - [0, 0, 0, 1]) > 1e-6, axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise DemonstrationError(f"{path}: {_TRANSFORMS}[{i}] is not a rigid transform "
+                                 f"(|RRᵀ − I| = {err[i]:.2g}, det R = {det[i]:.3g})")
+    if not np.all(np.isin(s, (0, 1))):
+        raise DemonstrationError(f"{path}: {_SUCCESS} must hold 0/1 values")
+    if isinstance(obj, bytes):
+        obj = obj.decode("utf-8", "replace")
+    return AcronymGrasps(transforms_to_poses(t), s.astype(bool), str(obj), scale, str(path),
+                         hashlib.sha256(raw).hexdigest())

@@ -1,0 +1,1 @@
+"""Maintenance tools (``python -m graspplan.tools.make_models``)."""

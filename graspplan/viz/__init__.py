@@ -1,0 +1,1 @@
+"""Viewing: static matplotlib figures (:mod:`graspplan.viz.plots`) and meshcat (later)."""
