@@ -1,0 +1,92 @@
+"""``graspplan select MODEL.json --robot NAME --object-pose POSE``: ranked reachable grasps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from graspplan.cli import add_json_flag, emit
+from graspplan.errors import InputError
+from graspplan.quaternion import parse_pose
+
+
+def add_selection_arguments(p, *, model_required: bool) -> None:
+    """Arguments shared by ``select`` and ``reach --model``."""
+    p.add_argument("--object-pose", metavar="POSE",
+                   help='object frame in the world "x y z qw qx qy qz" (m, wxyz)')
+    p.add_argument("--base", metavar="POSE", default=None,
+                   help="robot base in the world (default: the origin)")
+    p.add_argument("--cluster", action="append", default=None, metavar="NAME",
+                   help="a cluster to consider (repeatable; default: all, by weight)")
+    p.add_argument("--candidates", type=int, default=32, metavar="N",
+                   help="grasp poses sampled (default %(default)s)")
+    p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
+                   help="pre-grasp back-off along the approach axis (default 0.10 m)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "select", help="ranked reachable grasps of an object for a robot",
+        description="Sample grasps from the model's clusters for the object's pose, resolve a "
+                    "girdle's free rotation by reachability, and rank the reachable candidates "
+                    "(IK of the grasp and of its pre-grasp approach).")
+    p.add_argument("model", help="affordance-model JSON file (or a folder of them with --object)")
+    p.add_argument("--robot", required=True, help="robot name (robots/NAME.toml) or .toml path")
+    p.add_argument("--object", default=None, help="object name, when MODEL is a folder")
+    add_selection_arguments(p, model_required=True)
+    p.add_argument("-n", "--top", type=int, default=5, metavar="K",
+                   help="candidates to print (default %(default)s)")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def make_selection(args, robot):
+    """Run the selector for parsed ``args`` on ``robot``; returns (selector, selection)."""
+    from graspplan.menu import GraspMenu
+    from graspplan.selector import GraspSelector
+
+    if args.object_pose is None:
+        raise InputError('--object-pose "x y z qw qx qy qz" is required')
+    obj_pose = parse_pose(args.object_pose, what="--object-pose")
+    if args.base is not None:
+        robot.base = parse_pose(args.base, what="--base")
+    if args.candidates < 1:
+        raise InputError(f"--candidates must be >= 1, got {args.candidates}")
+    if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
+        raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    menu = GraspMenu.load(args.model)
+    sel = GraspSelector(menu, robot, obj=getattr(args, "object", None),
+                        pregrasp_offset=args.pregrasp_offset)
+    res = sel.select(obj_pose, clusters=args.cluster, n_candidates=args.candidates,
+                     rng=np.random.default_rng(args.seed))
+    return sel, res
+
+
+def _fmt(v, d=3):
+    return " ".join(f"{x:.{d}f}" for x in v)
+
+
+def run(args) -> int:
+    from graspplan.robot import load_robot
+
+    if args.top < 1:
+        raise InputError(f"-n/--top must be >= 1, got {args.top}")
+    robot = load_robot(args.robot)
+    sel, res = make_selection(args, robot)
+    obj = {"model": args.model, "object": sel.obj, "robot": robot.name,
+           "object_pose": [float(x) for x in parse_pose(args.object_pose)],
+           "base": [float(x) for x in robot.base], **res.to_dict(top=args.top)}
+    lines = [f"{sel.obj} for {robot.name}: {len(res.candidates)} reachable of "
+             f"{sum(res.sampled.values())} sampled grasps in {res.elapsed:.2f} s"]
+    for i, c in enumerate(res.candidates[:args.top]):
+        ang = "" if c.girdle_angle is None else f", turn {math.degrees(c.girdle_angle):.0f} deg"
+        parts = ", ".join(f"{k} {v:+.2f}" for k, v in c.score_parts.items())
+        lines.append(f"{i + 1:2d}. {c.cluster:10s} score {c.score:+.3f} ({parts}{ang})")
+        lines.append(f"    grasp  {_fmt(c.grasp_pose)}")
+        lines.append(f"    q_goal {_fmt(c.q_goal)}")
+    for name, why in res.unreachable.items():
+        lines.append(f"  {name}: {why}")
+    emit(args, obj, "\n".join(lines))
+    return 0 if res.candidates else 1
