@@ -14,14 +14,17 @@ DT = 0.002
 
 
 def _problem(robot, settings, q, T_ref, v_ref):
-    """P, c, lo, hi built independently in LOCAL_WORLD_ALIGNED axes."""
+    """P, c, lo, hi built independently from the world-aligned Jacobian (module docstring)."""
     s = settings
     M = robot.fk_se3(q)
-    J = robot.jacobian(q)  # LOCAL_WORLD_ALIGNED
-    e_local = pin.log6(M.actInv(T_ref)).vector
     R = M.rotation
-    e = np.concatenate([R @ e_local[:3], R @ e_local[3:]])
-    v_des = v_ref + s.gain * e
+    J_wa = robot.jacobian(q)  # LOCAL_WORLD_ALIGNED
+    J_local = np.vstack([R.T @ J_wa[:3], R.T @ J_wa[3:]])
+    X = M.actInv(T_ref)
+    e = pin.log6(X).vector
+    Jl = pin.Jlog6(X.inverse())
+    J = Jl @ J_local  # the Jacobian of -e
+    v_des = Jl @ np.concatenate([R.T @ v_ref[:3], R.T @ v_ref[3:]]) + s.gain * e
     W = np.diag([s.position_weight] * 3 + [s.orientation_weight] * 3)
     P = J.T @ W @ J + (s.damping + s.posture_weight) * np.eye(robot.nv)
     c = -J.T @ W @ v_des - s.posture_weight * s.posture_gain * (robot.q_home - q)

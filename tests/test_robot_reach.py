@@ -42,7 +42,8 @@ def test_limits_never_violated_over_200_random_reaches():
         reachable = i % 4 != 3
         target = r.fk(r.random_configuration(rng)) if reachable else _unreachable(r, rng)
         q0 = r.q_home if i % 2 else r.random_configuration(rng)
-        rep = reach(r, target, q0=q0, rate=125.0, rng=rng, record_every=1)
+        rep = reach(r, target, q0=q0, rate=125.0, rng=rng, record_every=1,
+                    ik_time_budget=30.0, ik_max_restarts=100)  # deterministic: no wall clock
         _check_limits(r, rep)
         if reachable:
             n_reachable += 1
@@ -58,7 +59,7 @@ def test_reachable_targets_converge(name):
     r = load_robot(name)
     rng = np.random.default_rng(7)
     for _ in range(8):
-        rep = reach(r, r.fk(r.random_configuration(rng)), rng=rng)
+        rep = reach(r, r.fk(r.random_configuration(rng)), rng=rng, ik_time_budget=30.0)
         assert isinstance(rep, ReachReport)
         assert rep.converged, rep.reason
         assert rep.position_error <= POS_TOL and rep.orientation_error <= ROT_TOL

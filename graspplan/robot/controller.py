@@ -5,14 +5,16 @@ Every tick, at configuration ``q``:
 1. Pinocchio forward kinematics and the grasp-frame Jacobian ``J`` (6, nv) in the LOCAL frame
    (rows ``[v; ω]`` in grasp-frame axes);
 2. the SE(3) error by the log map, ``e = log6(M⁻¹ T_ref)`` (the grasp-frame twist that moves
-   the frame ``M`` onto ``T_ref`` in unit time);
-3. the desired twist ``v* = v_ref + K e`` (``v_ref`` given in base axes, rotated into the grasp
-   frame);
+   the frame ``M`` onto ``T_ref`` in unit time), and its exact Jacobian
+   ``J_e = Jlog6(T_ref⁻¹ M) J`` (``ė = −J_e q̇`` for a fixed reference; pink's FrameTask uses
+   the same);
+3. the desired task velocity ``v* = Jlog6 · v_ref + K e`` (``v_ref`` is given in base axes
+   and rotated into the grasp frame);
 4. the QP over joint velocities ``q̇`` (nv,):
 
 .. math::
 
-    \\min_{\\dot q}\\; \\tfrac12 \\lVert J\\dot q - v^*\\rVert_W^2
+    \\min_{\\dot q}\\; \\tfrac12 \\lVert J_e\\dot q - v^*\\rVert_W^2
         + \\tfrac{\\mu}{2}\\lVert\\dot q\\rVert^2
         + \\tfrac{w_p}{2}\\lVert\\dot q - k_p (q_{post} - q)\\rVert^2
 
@@ -20,12 +22,12 @@ Every tick, at configuration ``q``:
         \\le \\dot q \\le
         \\min\\!\\big(\\dot q_{max}, \\tfrac{q_{max}-q}{\\Delta t}\\big)
 
-i.e. ``P = JᵀWJ + (μ + w_p) I`` and ``c = -(JᵀW v* + w_p k_p (q_post - q))``; the posture
-``q_post`` is the home configuration unless the caller passes another (e.g. an IK solution).
-``W`` weighs the translational and the rotational block each isotropically, so the cost is the
-same in LOCAL and in LOCAL_WORLD_ALIGNED axes (a rotation of both blocks leaves it unchanged);
-LOCAL saves rotating the error and the Jacobian. The damping μ keeps ``P`` positive definite at
-singular poses, so the step is always finite.
+i.e. ``P = J_eᵀWJ_e + (μ + w_p) I`` and ``c = -(J_eᵀW v* + w_p k_p (q_post - q))``; the posture
+``q_post`` is the home configuration unless the caller passes another (e.g. an IK solution, or
+a joint reference with its velocity as feed-forward). ``W`` weighs the translational and the
+rotational block each isotropically, so for small errors (``Jlog6 ≈ I``) the cost is the same
+as in LOCAL_WORLD_ALIGNED axes; :meth:`Robot.jacobian` gives that Jacobian. The damping μ keeps
+``P`` positive definite at singular poses, so the step is always finite.
 
 The constraint matrix is the identity and never changes; each tick updates ``P``'s upper
 triangle, ``c`` and the bounds of one OSQP problem and solves it warm-started from the previous
@@ -37,7 +39,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from math import sqrt
+from math import isfinite, sqrt
 from typing import NamedTuple
 
 import numpy as np
@@ -49,7 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan.errors import InputError
 from graspplan.robot.model import Robot
 
-__all__ = ["ControllerSettings", "ControlStep", "QPController", "se3_error"]
+__all__ = ["ControllerSettings", "ControlStep", "QPController"]
 
 
 @dataclass(frozen=True)
@@ -94,15 +96,6 @@ class ControlStep(NamedTuple):
     """[s] wall time of FK + Jacobian + QP update + solve."""
 
 
-def se3_error(M: pin.SE3, T: pin.SE3) -> tuple[NDArray[np.float64], float, float]:
-    """The error from ``M`` to ``T``: ``(Ad_R log6(M⁻¹T) (6,), position [m], angle [rad])``."""
-    e = pin.log6(M.actInv(T)).vector
-    R = M.rotation
-    d = T.translation - M.translation
-    w = e[3:]
-    return (np.concatenate([R @ e[:3], R @ w]), float(np.sqrt(d @ d)), float(np.sqrt(w @ w)))
-
-
 class QPController:
     """Resolved-rate control of the grasp frame through one persistent OSQP problem.
 
@@ -131,6 +124,9 @@ class QPController:
         self._sw_col = sw[:, None]
         self._gain = float(s.gain)
         self._Jv = np.empty((6, n + 1))  # [√W J | √W v*] workspace
+        self._v_col = self._Jv[:, -1]  # a view: the desired twist column
+        self._J_cols = self._Jv[:, :-1]  # a view: the task Jacobian columns
+        self._lo, self._hi, self._mq = np.empty(n), np.empty(n), np.empty(n)
         self._pc = s.posture_weight * s.posture_gain
         self._q_home = np.array(robot.q_home)
         self._pc_home = self._pc * self._q_home
@@ -155,7 +151,10 @@ class QPController:
         self._qp.setup(
             P, np.zeros(n), A, -np.asarray(robot.v_max), np.asarray(robot.v_max),
             verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter),
-            warm_starting=True, polishing=False, check_termination=5, adaptive_rho=True,
+            warm_starting=True, polishing=False, check_termination=10,
+            # the problem is small and well scaled (weights ~1, rad/s): no Ruiz scaling and a
+            # fixed ρ save work on every update without costing iterations (benchmarked)
+            scaling=0, adaptive_rho=False, rho=1.0,
         )
         # osqp's Python wrapper spends ~25 µs per update+solve on bookkeeping (a derivative
         # cache and a namespace of the info struct); the extension object does the same work
@@ -210,23 +209,24 @@ class QPController:
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(model, data, q)
         M = pin.updateFramePlacement(model, data, fid)
-        # LOCAL frame throughout: the weighted cost is invariant to rotating both blocks, so this
-        # is the LOCAL_WORLD_ALIGNED problem without rotating the error and the Jacobian
+        # LOCAL frame throughout (see the module docstring)
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # (6, nv)
-        e = pin.log6(M.actInv(T_ref)).vector  # (6,) SE(3) error in grasp-frame axes
+        X = M.actInv(T_ref)
+        e = pin.log6(X).vector  # (6,) SE(3) error in grasp-frame axes
+        Jl = pin.Jlog6(X.inverse())  # (6, 6): e changes by -Jl J q̇ (exact log-map Jacobian)
+        Jv = self._Jv  # [√W Jl J | √W v*], (6, nv + 1)
+        np.matmul(Jl, J, out=self._J_cols)
         if v_ref is None:
-            v_des = self._gain * e
-        else:  # base-axes twist -> grasp-frame axes
+            np.multiply(e, self._gain, out=self._v_col)
+        else:  # base-axes twist -> grasp-frame axes, through the same log-map Jacobian
             v_ref = np.asarray(v_ref, dtype=float)
             Rt = M.rotation.T
-            v_des = np.concatenate([Rt @ v_ref[:3], Rt @ v_ref[3:]]) + self._gain * e  # (6,)
-        if self._sw is not None:  # √W J and √W v*
-            J = J * self._sw_col
-            v_des = v_des * self._sw
-        Jv = self._Jv
-        Jv[:, :-1] = J
-        Jv[:, -1] = v_des
-        G = J.T @ Jv  # (nv, nv + 1) = [JᵀWJ | JᵀWv*]
+            v_loc = np.concatenate([Rt @ v_ref[:3], Rt @ v_ref[3:]])
+            np.multiply(e, self._gain, out=self._v_col)
+            self._v_col += Jl @ v_loc
+        if self._sw is not None:
+            Jv *= self._sw_col
+        G = self._J_cols.T @ Jv  # (nv, nv + 1) = [JᵀWJ | JᵀWv*]
         Px = G.take(self._p_idx)  # upper triangle of JᵀWJ, CSC order
         if posture_weight is None and posture_gain is None and qd_posture is None:
             Px += self._p_reg  # + (μ + w_p) on the diagonal
@@ -241,27 +241,30 @@ class QPController:
             c = (wp * kp) * (q - q_post) - G[:, -1]
             if qd_posture is not None:
                 c -= wp * np.asarray(qd_posture, dtype=float)
-        qd = q * self._inv_dt
-        lo = np.maximum(self._neg_vmax, self._qmin_dt - qd)
-        hi = np.minimum(self._vmax, self._qmax_dt - qd)
-        lo = np.minimum(lo, hi)  # q a hair outside a limit: allow only moving back in
+        lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
+        np.multiply(q, -self._inv_dt, out=mq)
+        np.maximum(np.add(mq, self._qmin_dt, out=lo), self._neg_vmax, out=lo)
+        np.minimum(np.add(mq, self._qmax_dt, out=hi), self._vmax, out=hi)
+        np.minimum(lo, hi, out=lo)  # q a hair outside a limit: allow only moving back in
         ext = self._ext
         if ext is not None:
             ext.update_data_vec(c, lo, hi)
             ext.update_data_mat(Px, None, None, None)
             ext.solve()
             x = ext.solution.x
-            info = ext.info
-            status_val, iters = info.status_val, info.iter
         else:  # pragma: no cover - public-API fallback
             self._qp.update(q=c, l=lo, u=hi, Px=Px)
             res = self._qp.solve(raise_error=False)
-            x, status_val, iters = res.x, res.info.status_val, res.info.iter
-        if x is None or not np.all(np.isfinite(x)):  # never propagate a NaN: stop instead
+            x = res.x
+        finite = x is not None and isfinite(x @ x)
+        if not finite:  # never propagate a NaN or inf: stop instead
             x = np.zeros(r.nv)
-            status_val = -1000
         qdot = np.minimum(np.maximum(x, lo), hi)
+        tick = time.perf_counter() - t0
+        # reporting, outside the timed tick
+        info = ext.info if ext is not None else res.info
+        status_val = info.status_val if finite else -1000
+        iters = info.iter
         d = T_ref.translation - M.translation
         w = e[3:]
-        tick = time.perf_counter() - t0
         return ControlStep(qdot, e, sqrt(d @ d), sqrt(w @ w), status_val, iters, tick)

@@ -136,6 +136,8 @@ def reach(
     stall_speed: float = 1e-2,
     stall_time: float = 0.2,
     ik_check: bool = True,
+    ik_time_budget: float = 0.05,
+    ik_max_restarts: int = 200,
     rng: np.random.Generator | None = None,
     record_every: int | None = None,
     reference_scale: float = 0.8,
@@ -164,6 +166,9 @@ def reach(
         after the reference ended, short of the target.
     ik_check : bool
         Run :func:`~graspplan.robot.ik.solve_ik` first to tell an unreachable target.
+    ik_time_budget, ik_max_restarts : float, int
+        Limits of each IK solve (target and pre-grasp). The run is deterministic for a given
+        ``rng`` when the restarts, not the wall-clock budget, end the searches.
     rng : numpy.random.Generator, optional
         For the IK check's restarts.
     record_every : int, optional
@@ -188,13 +193,14 @@ def reach(
     record_every = record_every or max(1, int(round(rate / 50.0)))
     rng = rng or np.random.default_rng(0)
 
-    ik = None
-    if ik_check:
-        ik = solve_ik(robot, target, q0=q, rng=rng, time_budget=0.05,
-                      pos_tol=pos_tol, rot_tol=rot_tol)
     if not (0 < reference_scale <= 1):
         raise InputError(f"reference_scale must be in (0, 1], got {reference_scale!r}")
-    plan = _plan(robot, q, target, ik, pregrasp_offset, rng, pos_tol, rot_tol, reference_scale)
+    ik = None
+    ik_limits = {"time_budget": ik_time_budget, "max_restarts": ik_max_restarts,
+                 "pos_tol": pos_tol, "rot_tol": rot_tol}
+    if ik_check:
+        ik = solve_ik(robot, target, q0=q, rng=rng, **ik_limits)
+    plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale)
     t_ref_end = plan.duration
     ctl = QPController(robot, dt, settings)
     ref_data = robot.model.createData()
@@ -319,7 +325,7 @@ class _Plan(NamedTuple):
         return T_ref, J @ ref.qd, ref.q, ref.qd
 
 
-def _plan(robot, q, target, ik, pregrasp_offset, rng, pos_tol, rot_tol, scale) -> _Plan:
+def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan:
     """Choose the reference (see :func:`reach`)."""
     T_goal = robot.world_to_base(pose_to_se3(target))
     limits = robot.cartesian_limits
@@ -339,11 +345,10 @@ def _plan(robot, q, target, ik, pregrasp_offset, rng, pos_tol, rot_tol, scale) -
         pre_world = pregrasp_pose(pose_to_se3(target), pregrasp_offset)
         # a local descent from q_goal first: the pre-grasp configuration should be on the same
         # IK branch, so that the straight approach does not cross a joint limit
-        pre_ik = solve_ik(robot, se3_to_pose(pre_world), q0=q_goal, rng=rng, time_budget=0.02,
-                          max_restarts=0, pos_tol=pos_tol, rot_tol=rot_tol)
+        pre = se3_to_pose(pre_world)
+        pre_ik = solve_ik(robot, pre, q0=q_goal, rng=rng, **{**ik_limits, "max_restarts": 0})
         if not pre_ik.success:
-            pre_ik = solve_ik(robot, se3_to_pose(pre_world), q0=q_goal, rng=rng,
-                              time_budget=0.02, pos_tol=pos_tol, rot_tol=rot_tol)
+            pre_ik = solve_ik(robot, pre, q0=q_goal, rng=rng, **ik_limits)
         if pre_ik.success and float(np.max(np.abs(pre_ik.q - q_goal))) <= _MAX_APPROACH_JOINT:
             T_pre = robot.world_to_base(pre_world)
             joint = plan_joint_segment(q, pre_ik.q, *lims)
