@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
-from graspplan.menu import GraspMenu, _sample_cluster, poses_to_object, poses_to_world
+from graspplan.menu import GraspMenu, _sample_cluster, poses_to_world
 from graspplan.model import AffordanceModel, girdle_free_axis
 from graspplan.robot.ik import check_target, solve_ik
 from graspplan.robot.model import Robot
@@ -201,7 +201,12 @@ class GraspSelector:
 
     # ------------------------------------------------------------------ one pose
 
-    def _evaluate(self, pose_w, k, q_seed, q_current, rng):
+    def _density(self, x_o, k) -> float:
+        """The density score of object-frame pose x_o (7,) under cluster k."""
+        lp = self._mix.component_log_density(x_o[None])[0, k]
+        return math.exp(min(lp - self._centre_logp[k], 0.0) / 6.0)
+
+    def _evaluate(self, pose_w, k, q_seed, q_current, rng, density):
         """Score of one world grasp pose of cluster k, or (None, reason)."""
         centre, radius = self._reach
         if np.linalg.norm(pose_w[:3] - centre) > radius:
@@ -217,39 +222,39 @@ class GraspSelector:
             return None, "no IK solution for the grasp pose on the pre-grasp's branch"
         if np.max(np.abs(r_g.q - r_pre.q)) > self.max_joint_step:
             return None, "the straight approach would change IK branch"
-        parts = self._score_parts(r_g.q, pose_w, k, q_current)
+        parts = self._score_parts(r_g.q, q_current, density)
         score = sum(getattr(self.weights, name) * v for name, v in parts.items())
         return (score, parts, pre, r_pre.q, r_g.q), None
 
-    def _score_parts(self, q, pose_w, k, q_current) -> dict:
+    def _score_parts(self, q, q_current, density) -> dict:
         rob = self.robot
         span = rob.q_max - rob.q_min
         margin = float(np.min(np.minimum(q - rob.q_min, rob.q_max - q) / span)) * 2.0
         manip = _manipulability(rob, q) / self._manip_ref
         dist = -float(np.linalg.norm(q - q_current)) / (math.pi * math.sqrt(rob.nq))
-        x_o = poses_to_object(pose_w, self._object_pose)[None]
-        lp = self._mix.component_log_density(x_o)[0, k]
-        dens = math.exp(min(lp - self._centre_logp[k], 0.0) / 6.0)
         return {"limit_margin": margin, "manipulability": manip, "distance": dist,
-                "density": dens}
+                "density": float(density)}
 
     # ------------------------------------------------------------------ girdle sweep
 
     def _girdle(self, x_o, k, q_current, rng):
         """Best reachable turn of object-frame pose x_o (7,) about cluster k's free axis."""
         axis_o = girdle_free_axis(self._mix.axes_[k])[0]
+        density = self._density(x_o, k)  # turning about the free axis leaves it unchanged
 
         def pose_at(theta):
-            r = quat.from_axis_angle(axis_o, theta)
-            xo = np.concatenate([x_o[:3], quat.multiply(r, x_o[3:])])
+            theta = np.atleast_1d(theta)
+            r = quat.from_axis_angle(np.broadcast_to(axis_o, (len(theta), 3)), theta)
+            xo = np.concatenate([np.broadcast_to(x_o[:3], (len(theta), 3)),
+                                 quat.multiply(r, x_o[3:])], axis=1)
             return xo, poses_to_world(xo, self._object_pose)
 
         angles = np.arange(self.sweep) * (2 * math.pi / self.sweep)
+        _, sweep_w = pose_at(angles)
         results = {}
         seed = q_current
-        for th in angles:
-            _, pw = pose_at(th)
-            res, _ = self._evaluate(pw, k, seed, q_current, rng)
+        for th, pw in zip(angles, sweep_w):
+            res, _ = self._evaluate(pw, k, seed, q_current, rng, density)
             results[th] = res
             if res is not None:
                 seed = res[3]  # warm start the next angle from this pre-grasp solution
@@ -265,7 +270,8 @@ class GraspSelector:
 
         def f(t):
             if t not in cache:
-                cache[t] = self._evaluate(pose_at(t)[1], k, ok[th_best][3], q_current, rng)[0]
+                cache[t] = self._evaluate(pose_at(t)[1][0], k, ok[th_best][3], q_current, rng,
+                                          density)[0]
             return -np.inf if cache[t] is None else cache[t][0]
 
         c, d = b - g * (b - a), a + g * (b - a)
@@ -278,7 +284,7 @@ class GraspSelector:
                 d = a + g * (b - a)
         th = max(cache, key=lambda t: -np.inf if cache[t] is None else cache[t][0])
         xo, pw = pose_at(th)
-        return th % (2 * math.pi), xo, pw, cache[th]
+        return th % (2 * math.pi), xo[0], pw[0], cache[th]
 
     # ------------------------------------------------------------------ the query
 
@@ -343,7 +349,7 @@ class GraspSelector:
                     th, xo, pw, (score, parts, pre, q_pre, q_goal) = out
                 else:
                     pw = poses_to_world(x_o, obj_pose)
-                    res, why = self._evaluate(pw, k, qc, qc, rng)
+                    res, why = self._evaluate(pw, k, qc, qc, rng, self._density(x_o, k))
                     if res is None:
                         reasons[why] = reasons.get(why, 0) + 1
                         continue
