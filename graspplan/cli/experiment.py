@@ -39,6 +39,24 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _command(args) -> str:
+    """The command line that reproduces this run (every protocol setting spelled out)."""
+    parts = ["graspplan", "experiment", "--trials", str(args.trials)]
+    if args.objects:
+        parts += ["--objects", *args.objects]
+    parts += ["--max-clusters", str(args.max_clusters), "--restarts", str(args.restarts),
+              "--weight-ratio", f"{args.weight_ratio:g}", "--samples", str(args.samples),
+              "--duration", f"{args.duration:g}"]
+    if args.no_dwell_filter:
+        parts.append("--no-dwell-filter")
+    elif args.max_speed is not None:
+        parts += ["--max-speed", f"{args.max_speed:g}"]
+    if args.no_plots:
+        parts.append("--no-plots")
+    parts += ["-o", args.output]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
 def run(args) -> int:
     from graspplan.experiment import ExperimentSettings, run_experiment, write_report
     from graspplan.learn.streams import DEFAULT_MAX_SPEED
@@ -90,8 +108,7 @@ def run(args) -> int:
             sys.stderr.flush()
 
     result = run_experiment(args.objects, args.trials, settings, progress)
-    argv = getattr(args, "_argv", None)
-    command = "graspplan " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    command = _command(args)
     files = write_report(result, out, command=command, plots=not args.no_plots)
     from graspplan.experiment import fig4_table
 

@@ -318,7 +318,9 @@ def reference_model(obj: TeacherObject | str):
                     OrientationSpec(g.type, quat.canonical(g.axes()), g.concentration()),
                     {"description": g.description})
         for g in obj.grasps)
-    return AffordanceModel(obj.name, clusters, selection={"reference": True},
+    return AffordanceModel(obj.name, clusters, selection={"max_clusters": m, "restarts": 0,
+                                                    "weight_ratio": None,
+                                                    "criterion": "reference", "seed": None},
                            provenance={"teacher": "graspplan.learn.teacher",
                                        "graspplan": __version__},
                            extra={"geometry": [dict(p) for p in obj.geometry]})
