@@ -87,7 +87,7 @@ def summary(name, times, steps):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--targets", type=int, default=30)
-    ap.add_argument("--max-steps", type=int, default=3000)
+    ap.add_argument("--max-steps", type=int, default=1500)
     ap.add_argument("--rate", type=float, default=500.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-pink-osqp", action="store_true", help="it takes ~1.7 ms a step")

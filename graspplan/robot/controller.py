@@ -123,13 +123,20 @@ class QPController:
         self._sw = None if np.all(sw == 1.0) else sw
         self._sw_col = sw[:, None]
         self._gain = float(s.gain)
-        self._Jv = np.empty((6, n + 1))  # [√W J | √W v*] workspace
-        self._v_col = self._Jv[:, -1]  # a view: the desired twist column
-        self._J_cols = self._Jv[:, :-1]  # a view: the task Jacobian columns
+        # The QP's cost as one least-squares matrix, so that P and c come out of one product:
+        #   A = [ √W J_e      | √W v*                              ]   (6 rows)
+        #       [ s I         | (w_p / s) (q̇_post + k_p (q_post - q)) ]   (nv rows), s = √(μ + w_p)
+        # AᵀA = [P | -c] (the damping and posture rows add (μ + w_p) I and -w_p v_post).
+        self._A = np.zeros((6 + n, n + 1))
+        self._J_cols = self._A[:6, :-1]  # views into A
+        self._v_col = self._A[:6, -1]
+        self._post_col = self._A[6:, -1]
+        self._A_cols = self._A[:, :-1]
+        self._posture = (None, None)  # the (w_p, k_p) the posture rows currently hold
+        self._set_posture_rows(s.posture_weight, s.posture_gain)
+        self._posture_default = self._posture
         self._lo, self._hi, self._mq = np.empty(n), np.empty(n), np.empty(n)
-        self._pc = s.posture_weight * s.posture_gain
         self._q_home = np.array(robot.q_home)
-        self._pc_home = self._pc * self._q_home
         self._vmax = np.array(robot.v_max)
         self._neg_vmax = -self._vmax
         self._inv_dt = 1.0 / self.dt
@@ -142,8 +149,6 @@ class QPController:
             cols.extend([j] * (j + 1))
         rows_a, cols_a = np.array(rows), np.array(cols)
         self._p_idx = rows_a * (n + 1) + cols_a  # flat indices into G (nv, nv + 1)
-        self._p_diag = (rows_a == cols_a).astype(float)  # diagonal entries of Px
-        self._p_reg = self._p_diag * (s.damping + s.posture_weight)
         P = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
         P.sort_indices()
         A = sp.identity(n, format="csc")
@@ -152,9 +157,9 @@ class QPController:
             P, np.zeros(n), A, -np.asarray(robot.v_max), np.asarray(robot.v_max),
             verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter),
             warm_starting=True, polishing=False, check_termination=10,
-            # the problem is small and well scaled (weights ~1, rad/s): no Ruiz scaling and a
-            # fixed ρ save work on every update without costing iterations (benchmarked)
-            scaling=0, adaptive_rho=False, rho=1.0,
+            # the problem is small and well scaled (weights ~1, rad/s): skipping OSQP's Ruiz
+            # scaling saves work on every matrix update without costing iterations
+            scaling=0, adaptive_rho=True,
         )
         # osqp's Python wrapper spends ~25 µs per update+solve on bookkeeping (a derivative
         # cache and a namespace of the info struct); the extension object does the same work
@@ -164,6 +169,18 @@ class QPController:
             hasattr(self._ext, a) for a in ("update_data_vec", "update_data_mat", "solve")
         ):
             self._ext = None
+
+    def _set_posture_rows(self, weight: float, gain: float) -> None:
+        """Write the damping / posture rows of the least-squares matrix for ``(w_p, k_p)``."""
+        if self._posture == (weight, gain):
+            return
+        sr = sqrt(self.settings.damping + weight)
+        np.fill_diagonal(self._A[6:, :-1], sr)
+        self._post_scale = weight / sr  # (w_p / s)
+        self._post_kp = gain
+        self._posture = (weight, gain)
+        if (weight, gain) == getattr(self, "_posture_default", None):
+            self._posture = self._posture_default  # identity check on the hot path
 
     def reset(self) -> None:
         """Drop the warm start (e.g. before an unrelated motion)."""
@@ -214,8 +231,7 @@ class QPController:
         X = M.actInv(T_ref)
         e = pin.log6(X).vector  # (6,) SE(3) error in grasp-frame axes
         Jl = pin.Jlog6(X.inverse())  # (6, 6): e changes by -Jl J q̇ (exact log-map Jacobian)
-        Jv = self._Jv  # [√W Jl J | √W v*], (6, nv + 1)
-        np.matmul(Jl, J, out=self._J_cols)
+        self._J_cols[:] = np.dot(Jl, J)  # (np.dot: less overhead than @ on small arrays)
         if v_ref is None:
             np.multiply(e, self._gain, out=self._v_col)
         else:  # base-axes twist -> grasp-frame axes, through the same log-map Jacobian
@@ -225,22 +241,24 @@ class QPController:
             np.multiply(e, self._gain, out=self._v_col)
             self._v_col += Jl @ v_loc
         if self._sw is not None:
-            Jv *= self._sw_col
-        G = self._J_cols.T @ Jv  # (nv, nv + 1) = [JᵀWJ | JᵀWv*]
-        Px = G.take(self._p_idx)  # upper triangle of JᵀWJ, CSC order
-        if posture_weight is None and posture_gain is None and qd_posture is None:
-            Px += self._p_reg  # + (μ + w_p) on the diagonal
-            pc_post = self._pc_home if q_posture is None else self._pc * np.asarray(q_posture)
-            c = q * self._pc - pc_post - G[:, -1]  # (nv,)
+            self._A[:6] *= self._sw_col
+        if posture_weight is None and posture_gain is None:
+            if self._posture is not self._posture_default:
+                self._set_posture_rows(*self._posture_default)
         else:
             st = self.settings
-            wp = st.posture_weight if posture_weight is None else float(posture_weight)
-            kp = st.posture_gain if posture_gain is None else float(posture_gain)
-            Px += self._p_diag * (st.damping + wp)
-            q_post = self._q_home if q_posture is None else np.asarray(q_posture, dtype=float)
-            c = (wp * kp) * (q - q_post) - G[:, -1]
-            if qd_posture is not None:
-                c -= wp * np.asarray(qd_posture, dtype=float)
+            self._set_posture_rows(
+                st.posture_weight if posture_weight is None else float(posture_weight),
+                st.posture_gain if posture_gain is None else float(posture_gain),
+            )
+        post = self._post_col  # (w_p / s) (q̇_post + k_p (q_post - q))
+        np.subtract(self._q_home if q_posture is None else q_posture, q, out=post)
+        post *= self._post_scale * self._post_kp
+        if qd_posture is not None:
+            post += self._post_scale * np.asarray(qd_posture, dtype=float)
+        G = np.dot(self._A_cols.T, self._A)  # (nv, nv + 1) = [P | -c]
+        Px = G.take(self._p_idx)  # upper triangle of P, CSC order
+        c = np.negative(G[:, -1])  # (nv,)
         lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
         np.multiply(q, -self._inv_dt, out=mq)
         np.maximum(np.add(mq, self._qmin_dt, out=lo), self._neg_vmax, out=lo)
@@ -256,7 +274,7 @@ class QPController:
             self._qp.update(q=c, l=lo, u=hi, Px=Px)
             res = self._qp.solve(raise_error=False)
             x = res.x
-        finite = x is not None and isfinite(x @ x)
+        finite = x is not None and isfinite(x.dot(x))
         if not finite:  # never propagate a NaN or inf: stop instead
             x = np.zeros(r.nv)
         qdot = np.minimum(np.maximum(x, lo), hi)
