@@ -64,8 +64,8 @@ class ControllerSettings:
     damping: float = 1e-4  # [cost] / [rad/s]^2, keeps P positive definite
     posture_weight: float = 1e-3  # [cost] / [rad/s]^2
     posture_gain: float = 1.0  # [1/s] pull towards the home configuration
-    eps_abs: float = 1e-6  # OSQP tolerances (its defaults, 1e-3, are too loose here)
-    eps_rel: float = 1e-6
+    eps_abs: float = 1e-5  # OSQP tolerances: its defaults (1e-3) are too loose here
+    eps_rel: float = 1e-5
     max_iter: int = 400  # OSQP iterations per tick
 
     def __post_init__(self):
@@ -156,10 +156,11 @@ class QPController:
         self._qp.setup(
             P, np.zeros(n), A, -np.asarray(robot.v_max), np.asarray(robot.v_max),
             verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter),
-            warm_starting=True, polishing=False, check_termination=10,
+            warm_starting=True, polishing=False, check_termination=5,
             # the problem is small and well scaled (weights ~1, rad/s): skipping OSQP's Ruiz
-            # scaling saves work on every matrix update without costing iterations
-            scaling=0, adaptive_rho=True,
+            # scaling saves work on every matrix update without costing iterations; ρ adapts
+            # every 25 iterations (fewer iterations per tick than OSQP's automatic interval)
+            scaling=0, adaptive_rho=True, adaptive_rho_interval=25,
         )
         # osqp's Python wrapper spends ~25 µs per update+solve on bookkeeping (a derivative
         # cache and a namespace of the info struct); the extension object does the same work
