@@ -187,9 +187,9 @@ def _descend(robot, T, q, deadline, max_iter, pos_tol, rot_tol, damping, max_ste
         M = pin.updateFramePlacement(model, data, fid)
         e = pin.log6(M.actInv(T)).vector  # (6,) SE(3) error in the grasp frame
         d = pT - M.translation
-        dp = sqrt(d @ d)
+        dp = sqrt(d.dot(d))
         w = e[3:]
-        dr = sqrt(w @ w)  # the angular part of log6 is log3 of the relative rotation
+        dr = sqrt(w.dot(w))  # the angular part of log6 is log3 of the relative rotation
         cost = dp / pos_tol + dr / rot_tol
         if cost < best[0]:
             best = (cost, q, dp, dr)
@@ -205,11 +205,11 @@ def _descend(robot, T, q, deadline, max_iter, pos_tol, rot_tol, damping, max_ste
             prev_cost = cost
         steps += 1
         # J_e = -Jlog6(T^-1 M) J_local; Je below is -J_e, so dq = Je^T (Je Je^T + λI)^-1 e
-        Je = pin.Jlog6(Tinv * M) @ pin.getFrameJacobian(model, data, fid, local)  # (6, nv)
-        lam = damping + _ERR_DAMPING * float(e @ e)
-        A = Je @ Je.T  # (6, 6)
+        Je = np.dot(pin.Jlog6(Tinv * M), pin.getFrameJacobian(model, data, fid, local))
+        lam = damping + _ERR_DAMPING * e.dot(e)
+        A = np.dot(Je, Je.T)  # (6, 6); np.dot has less overhead than @ on small arrays
         A.flat[::7] += lam
-        dq = Je.T @ dposv(A, e)[1]  # (nv,)
+        dq = np.dot(Je.T, dposv(A, e)[1])  # (nv,)
         qn = q + dq
         lo = qn < q_min
         hi = qn > q_max
@@ -219,9 +219,9 @@ def _descend(robot, T, q, deadline, max_iter, pos_tol, rot_tol, damping, max_ste
             frozen = (lo & (q <= q_min)) | (hi & (q >= q_max))
             if frozen.any():
                 Je[:, frozen] = 0.0
-                A = Je @ Je.T
+                A = np.dot(Je, Je.T)
                 A.flat[::7] += lam
-                dq = Je.T @ dposv(A, e)[1]
+                dq = np.dot(Je.T, dposv(A, e)[1])
         big = max(dq.max(), -dq.min())
         if big > max_step:
             dq *= max_step / big
