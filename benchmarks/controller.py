@@ -18,6 +18,7 @@ Run: ``.venv/bin/python benchmarks/controller.py [--targets 30] [--max-steps 300
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import warnings
 
@@ -94,6 +95,8 @@ def main() -> None:
     args = ap.parse_args()
     warnings.filterwarnings("ignore", module="qpsolvers")
     robot = load_robot("panda")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs "
+          "(wall-clock timings; a busy machine inflates every column)")
     dt = 1.0 / args.rate
     rng = np.random.default_rng(args.seed)
     targets = [robot.fk_se3(q) for q in robot.random_configuration(rng, args.targets)]

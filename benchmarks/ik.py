@@ -18,6 +18,7 @@ Run: ``.venv/bin/python benchmarks/ik.py [--targets 1000] [--budget 0.005]``
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import warnings
 
@@ -123,6 +124,8 @@ def main() -> None:
     args = ap.parse_args()
     warnings.filterwarnings("ignore", module="qpsolvers")
     robot = load_robot("panda")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs "
+          "(wall-clock timings; a busy machine inflates every column)")
     rng = np.random.default_rng(args.seed)
     targets = []
     for q in robot.random_configuration(rng, args.targets):
