@@ -1,5 +1,11 @@
-"""The robot side: models from ``robots/*.toml``, IK, the QP controller, trajectories, reach."""
+"""The robot side: models from ``robots/*.toml``, IK, the QP controller, trajectories, reach.
 
+Poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**) in the world frame (the robot's
+``base`` pose applies); Jacobians are ``LOCAL_WORLD_ALIGNED`` (see :meth:`Robot.jacobian`).
+"""
+
+from graspplan.robot.controller import ControllerSettings, ControlStep, QPController
+from graspplan.robot.ik import IKResult, solve_ik
 from graspplan.robot.model import (
     CartesianLimits,
     GripperSpec,
@@ -9,13 +15,37 @@ from graspplan.robot.model import (
     pose_to_se3,
     se3_to_pose,
 )
+from graspplan.robot.reach import ReachReport, reach
+from graspplan.robot.trajectory import (
+    CartesianSegment,
+    CartesianTrajectory,
+    JointSegment,
+    plan_approach,
+    plan_joint_segment,
+    plan_segment,
+    pregrasp_pose,
+)
 
 __all__ = [
     "CartesianLimits",
+    "CartesianSegment",
+    "CartesianTrajectory",
+    "ControlStep",
+    "ControllerSettings",
     "GripperSpec",
+    "IKResult",
+    "JointSegment",
+    "QPController",
+    "ReachReport",
     "Robot",
     "available_robots",
     "load_robot",
+    "plan_approach",
+    "plan_joint_segment",
+    "plan_segment",
     "pose_to_se3",
+    "pregrasp_pose",
+    "reach",
     "se3_to_pose",
+    "solve_ik",
 ]
