@@ -17,7 +17,9 @@ Usage: ``python -m graspplan.tools.make_models [--out models] [--objects …] [-
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import io
 import sys
 import tempfile
 from pathlib import Path
@@ -61,7 +63,8 @@ def build_model(obj: str, folder: Path, *, seed: int = 0, workers: int | None = 
     if restarts:
         learn += ["--restarts", str(restarts)]
     for argv in (sim, learn):
-        rc = cli(argv + ["--json"])
+        with contextlib.redirect_stdout(io.StringIO()):
+            rc = cli(argv + ["--json"])
         if rc:
             raise SystemExit(f"graspplan {' '.join(argv)} failed with exit code {rc}")
     model = name_clusters(load_model(raw_json), o.name)
