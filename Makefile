@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test lint bench models clean venv
+.PHONY: demo test lint bench models clean venv browser
 
 venv: $(STAMP)
 
@@ -21,7 +21,13 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check graspplan tests benchmarks $(wildcard examples)
 
-test: $(STAMP) lint
+# The browser test drives Debian's chromium through playwright (no browser download).
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  echo "installing Debian chromium for the browser test"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
+
+test: $(STAMP) lint browser
 	$(PY) -m pytest -q
 
 bench: $(STAMP)

@@ -149,13 +149,20 @@ class GraspSelector:
         [s] safety limit on the IK time per pose.
     max_joint_step : float
         [rad] largest joint change allowed between pre-grasp and grasp configurations.
+    floor : float, optional
+        [m] height of a support surface (a table top) in the world: a candidate is rejected
+        when its pre-grasp point, its grasp point or a fingertip (the grasp point ±
+        ``finger_reach`` along the closing axis +y) lies below ``floor + clearance``.
+    finger_reach, clearance : float
+        [m] half the gripper's opening, and the margin kept above the floor.
     """
 
     def __init__(self, menu, robot: Robot, *, obj: str | None = None,
                  pregrasp_offset: float = 0.10, weights: ScoreWeights | None = None,
                  sweep: int = 16, refine: int = 4, ik_restarts: int = 6,
                  ik_budget: float = 0.25,
-                 max_joint_step: float = 1.0):
+                 max_joint_step: float = 1.0, floor: float | None = None,
+                 finger_reach: float = 0.04, clearance: float = 0.005):
         if isinstance(menu, AffordanceModel):
             menu = GraspMenu(menu)
         elif not isinstance(menu, GraspMenu):
@@ -174,6 +181,9 @@ class GraspSelector:
         self.ik_budget = float(ik_budget)
         self.ik_restarts = int(ik_restarts)
         self.max_joint_step = float(max_joint_step)
+        self.floor = None if floor is None else float(floor)
+        self.finger_reach = float(finger_reach)
+        self.clearance = float(clearance)
         self._mix = menu.mixture(self.obj)
         self._names = menu.cluster_names(self.obj)
         # each cluster's log-density at its centre (mode), for the density score
@@ -212,6 +222,11 @@ class GraspSelector:
         if np.linalg.norm(pose_w[:3] - centre) > radius:
             return None, "outside the robot's reach sphere"
         pre = pregrasp_of(pose_w, self.pregrasp_offset)
+        if self.floor is not None:
+            y = quat.rotate(pose_w[3:], [0.0, 1.0, 0.0])
+            low = min(pre[2], pose_w[2] - self.finger_reach * abs(y[2]))
+            if low < self.floor + self.clearance:
+                return None, "the gripper would go below the support surface"
         r_pre = solve_ik(self.robot, pre, q0=q_seed, rng=rng, time_budget=self.ik_budget,
                          max_restarts=self.ik_restarts)
         if not r_pre.success:

@@ -1,0 +1,128 @@
+"""The main job end to end: a hammer on a table, the Panda grasps its handle.
+
+``run_demo()`` loads ``models/hammer.json`` (learned from the synthetic teacher), places the
+hammer on a table in front of the Panda, selects the best reachable ``handle`` grasp (the
+girdle's free rotation resolved by reachability, the table kept clear), plans it with ruckig and
+executes it with the QP controller (gripper open on the approach, closed at the grasp), and
+builds the meshcat scene: robot, table, hammer, every cluster, the candidates, the target and
+the grasp-frame path, the reach animated.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from graspplan import quaternion as quat
+from graspplan._io import atomic_write_text
+
+__all__ = ["DemoResult", "run_demo", "default_model_path", "HAMMER_POSE"]
+
+#: The hammer on the table in front of the Panda (the table top is the Panda's base plane;
+#: the handle's radius lifts the object frame 1.5 cm), turned 30° about the vertical.
+HAMMER_POSE = np.concatenate([[0.45, 0.05, 0.015], quat.from_axis_angle([0, 0, 1.0],
+                                                                        np.deg2rad(30))])
+_CLOSE_TIME = 0.6  # [s] closing the gripper at the grasp
+
+
+def default_model_path() -> Path:
+    """``models/hammer.json`` of this checkout (or of the installed package's source tree)."""
+    here = Path(__file__).resolve().parent.parent / "models" / "hammer.json"
+    return here if here.exists() else Path("models/hammer.json")
+
+
+@dataclass
+class DemoResult:
+    """What the demo did."""
+
+    report: dict  #: JSON-safe summary
+    html: str | None  #: the static page (None when not built)
+    scene: object | None  #: the live :class:`~graspplan.viz.meshcat.Scene` (if kept open)
+
+
+def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
+             cluster: str = "handle", candidates: int = 16, seed: int = 0,
+             keep_scene: bool = False, build_scene: bool = True) -> DemoResult:
+    """Select, plan, execute and show one grasp (see the module docstring)."""
+    from graspplan.menu import GraspMenu
+    from graspplan.robot import load_robot
+    from graspplan.robot.reach import reach
+    from graspplan.selector import GraspSelector
+
+    t0 = time.perf_counter()
+    model_path = Path(model_path) if model_path else default_model_path()
+    menu = GraspMenu.load(model_path)
+    model = menu.model()
+    robot = load_robot(robot_name)
+    obj_pose = HAMMER_POSE if object_pose is None else np.asarray(object_pose, float)
+    sel = GraspSelector(menu, robot, floor=0.0)
+    res = sel.select(obj_pose, clusters=cluster, n_candidates=candidates,
+                     rng=np.random.default_rng(seed))
+    report = {"model": str(model_path), "object": model.object, "robot": robot.name,
+              "object_pose": [float(x) for x in obj_pose], "cluster": cluster,
+              "candidates": len(res.candidates), "sampled": sum(res.sampled.values()),
+              "select_s": round(res.elapsed, 3)}
+    best = res.best
+    if best is None:
+        report.update(converged=False, reason=res.unreachable.get(cluster, "nothing reachable"))
+        return DemoResult(report, None, None)
+    rep = reach(robot, best.grasp_pose, rate=500.0, pregrasp_offset=sel.pregrasp_offset,
+                rng=np.random.default_rng(seed), record_every=10)
+    report.update(
+        score=float(best.score), score_parts={k: float(v) for k, v in best.score_parts.items()},
+        girdle_angle_deg=None if best.girdle_angle is None else float(np.rad2deg(
+            best.girdle_angle)),
+        grasp_pose=[float(x) for x in best.grasp_pose], converged=bool(rep.converged),
+        reason=rep.reason, position_error_mm=float(rep.position_error * 1e3),
+        orientation_error_deg=float(np.rad2deg(rep.orientation_error)),
+        duration_s=float(rep.duration), ticks=int(rep.ticks),
+        tick_median_us=float(rep.tick_time_median_us),
+        peak_velocity_ratio=float(rep.peak_velocity_ratio),
+        min_limit_margin=float(rep.min_limit_margin))
+    html = scene = None
+    if build_scene:
+        scene = _build_scene(robot, model, obj_pose, res, rep)
+        html = scene.static_html()
+        if not keep_scene:
+            scene.close()
+            scene = None
+    report["elapsed_s"] = round(time.perf_counter() - t0, 3)
+    return DemoResult(report, html, scene)
+
+
+def _build_scene(robot, model, obj_pose, res, rep):
+    from graspplan.viz.meshcat import Scene
+
+    scene = Scene()
+    try:
+        scene.add_robot(robot)
+        scene.add_table(0.0, center=(0.45, 0.0), size=(0.7, 1.0))
+        scene.add_object(model.extra.get("geometry", []), obj_pose)
+        colors = scene.add_clusters(model, obj_pose)
+        cands = res.candidates[:12]
+        scene.add_grasps(np.array([c.grasp_pose for c in cands]),
+                         [colors[c.cluster] for c in cands], size=0.7)
+        scene.add_grasps(res.best.grasp_pose[None], ["#e00000"], path="target", size=1.3)
+        path = np.array([robot.fk(q)[:3] for q in rep.qs])
+        scene.add_path(path)
+        t_end = float(rep.ts[-1])
+        ts = np.append(rep.ts, t_end + _CLOSE_TIME)
+        qs = np.vstack([rep.qs, rep.qs[-1]])
+        scene.animate_robot(ts, qs, lambda t: min(max(t - t_end, 0.0) / _CLOSE_TIME, 1.0))
+        # the pose shown when the animation is not playing (after it ends): the grasp, closed
+        scene.show_robot(rep.q_final, fingers="closed")
+        scene.vis["/Cameras/default"].set_transform(
+            quat.pose_to_matrix([0.35, 0.0, 0.15, 1, 0, 0, 0]))
+        scene.vis["/Cameras/default/rotated/<object>"].set_property("position", [0.75, 0.55, 0.85])
+    except BaseException:
+        scene.close()
+        raise
+    return scene
+
+
+def write_html(path, html: str) -> Path:
+    """Write the static page atomically."""
+    return atomic_write_text(path, html)

@@ -1,0 +1,88 @@
+"""`graspplan demo` end to end, and its page opened in a real (headless) Chromium.
+
+Needs Debian's chromium (``make test`` installs it when missing) and Python playwright (a test
+dependency); it is never skipped.
+"""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from graspplan.cli import main
+
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+         "--disable-background-networking"]
+
+
+@pytest.fixture(scope="module")
+def demo_page(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    html = out / "demo.html"
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["demo", "--no-serve", "--html", str(html), "--json"])
+    report = json.loads(buf.getvalue())
+    return rc, report, html
+
+
+def test_demo_reaches_the_handle(demo_page):
+    rc, rep, html = demo_page
+    assert rc == 0, rep
+    assert rep["cluster"] == "handle" and rep["converged"]
+    assert rep["position_error_mm"] < 1.0 and rep["orientation_error_deg"] < 1.0
+    assert rep["girdle_angle_deg"] is not None
+    assert rep["elapsed_s"] < 30
+    assert html.exists() and html.stat().st_size > 1_000_000
+
+
+def test_page_in_chromium(demo_page, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    _, rep, html = demo_page
+    assert Path(CHROMIUM).exists(), "Debian chromium is missing: make test installs it"
+    from graspplan.model import load_model
+
+    n_clusters = len(load_model(rep["model"]).clusters)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        try:
+            page = browser.new_page(viewport={"width": 1000, "height": 700})
+            page.goto(html.as_uri())
+            page.wait_for_function(
+                "() => typeof viewer !== 'undefined' && viewer.scene.getObjectByName('robot')",
+                timeout=120_000)
+            page.wait_for_timeout(3000)  # the reach animation plays out
+            info = page.evaluate("""() => {
+                const names = []; let meshes = 0;
+                viewer.scene.traverse(o => { if (o.isMesh) meshes++; names.push(o.name); });
+                const clusters = viewer.scene.getObjectByName('clusters');
+                return {names, meshes, clusters: clusters ? clusters.children.map(c => ({
+                    name: c.name, parts: c.children.map(p => p.name)})) : []};
+            }""")
+            shot = tmp_path / "demo.png"
+            page.screenshot(path=str(shot))
+        finally:
+            browser.close()
+    names = set(info["names"])
+    links = {n for n in names if n.startswith("panda_link")}
+    assert len(links) >= 8 and "panda_hand_0" in names and "panda_leftfinger_0" in names
+    assert info["meshes"] >= 10
+    assert len(info["clusters"]) == n_clusters
+    for c in info["clusters"]:
+        assert "ellipsoid" in c["parts"] and "orientation" in c["parts"]
+    assert {"object", "target", "trajectory", "candidates"} <= names
+    # the screenshot is not blank: many distinct colours and real contrast
+    from PIL import Image
+
+    img = np.asarray(Image.open(shot).convert("RGB")).astype(float)
+    assert img.std() > 20 and len(np.unique(img.reshape(-1, 3), axis=0)) > 500
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    if docs.is_dir():  # keep the README's screenshot current
+        shutil.copy(shot, docs / "demo.png")
