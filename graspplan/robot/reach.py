@@ -1,14 +1,21 @@
-"""Simulated kinematic execution of a reach: trajectory → QP controller → integrated joints.
+"""Simulated kinematic execution of a reach: IK → Ruckig reference → QP controller → joints.
 
-From the start configuration (home, or ``q0``) the grasp frame follows a Ruckig reference to the
-pre-grasp pose (backed off along the approach axis) and then to the grasp pose; the QP controller
-tracks it at ``rate`` Hz and its joint velocities are integrated (``q += q̇ dt``). After the
-reference ends the controller keeps regulating the goal until the grasp frame is within
-``pos_tol`` / ``rot_tol`` (converged), until it stalls (an unreachable target: the robot has
-stopped short of it) or until ``settle_time`` has passed.
+1. IK of the grasp pose (inside the joint limits) and of the pre-grasp pose (backed off
+   ``pregrasp_offset`` along the grasp frame's approach axis +z, solved from the grasp solution
+   so that both are on the same IK branch).
+2. The reference: a jerk-limited joint-space Ruckig segment from the start configuration (home
+   or ``q0``) to the pre-grasp configuration, then a straight Cartesian Ruckig segment from the
+   pre-grasp pose to the grasp pose. Both are state to state. (Joint space for the long move:
+   it cannot drive the arm into a joint limit or across a singularity; Cartesian for the
+   approach: the gripper must move straight along its approach axis.)
+3. The QP controller tracks it at ``rate`` Hz — the pose of the reference (FK of the joint
+   reference in the first segment, with its joint velocity as posture feed-forward) — and its
+   joint velocities are integrated (``q += q̇ dt``). After the reference ends the controller
+   regulates the grasp pose until the grasp frame is within ``pos_tol`` / ``rot_tol``
+   (converged), until the robot stalls, or until ``settle_time`` has passed.
 
-An IK check runs first: when no configuration inside the limits reaches the target the report
-says so, and the simulation still shows how close the robot gets and that it stops there.
+An unreachable target (no IK solution) gives ``converged = False`` with the reason: the
+reference then goes to the closest configuration the IK found and the robot stops there.
 """
 
 from __future__ import annotations
