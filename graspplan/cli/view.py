@@ -1,0 +1,89 @@
+"""``graspplan view MODEL.json``: a model (and its demonstrations) in meshcat."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from graspplan.cli import add_json_flag, emit
+from graspplan.errors import InputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("view", help="show a model (and demonstrations) in the browser",
+                       description="The object's geometry, each cluster's 1-sigma ellipsoid and "
+                                   "orientation marker, optionally the demonstrations as grasp "
+                                   "markers and a robot; served on 127.0.0.1 and/or written as a "
+                                   "static page.")
+    p.add_argument("model", help="affordance-model JSON file")
+    p.add_argument("--robot", default=None, help="also show this robot (robots/NAME.toml)")
+    p.add_argument("--object-pose", default="0.5 0 0.015 1 0 0 0", metavar="POSE",
+                   help='object pose in the world (default "%(default)s")')
+    p.add_argument("--demos", default=None, metavar="CSV", help="demonstrations to show")
+    p.add_argument("--max-demos", type=int, default=300, metavar="N",
+                   help="at most this many demonstrations (default %(default)s)")
+    p.add_argument("--html", default=None, metavar="OUT", help="write a static page")
+    p.add_argument("--no-serve", action="store_true", help="do not serve the live viewer")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from graspplan._io import atomic_write_text
+    from graspplan.learn.demos import read_demonstrations
+    from graspplan.menu import GraspMenu, poses_to_world
+    from graspplan.quaternion import parse_pose
+    from graspplan.viz.meshcat import Scene
+
+    menu = GraspMenu.load(args.model)
+    model = menu.model()
+    obj_pose = parse_pose(args.object_pose, what="--object-pose")
+    if args.html is None and args.no_serve:
+        raise InputError("nothing to do: --no-serve without --html")
+    if args.html is not None:
+        folder = Path(args.html).parent
+        if str(folder) and not folder.is_dir():
+            raise InputError(f"--html {args.html}: folder {folder} does not exist")
+    robot = None
+    if args.robot:
+        from graspplan.robot import load_robot
+
+        robot = load_robot(args.robot)
+    demos = read_demonstrations(args.demos) if args.demos else None
+    scene = Scene()
+    try:
+        if robot is not None:
+            scene.add_robot(robot)
+        scene.add_object(model.extra.get("geometry", []), obj_pose)
+        colors = scene.add_clusters(model, obj_pose)
+        n_demos = 0
+        if demos is not None:
+            X = demos.poses[:: max(1, len(demos) // max(args.max_demos, 1))][:args.max_demos]
+            cl = menu.classify(X)
+            col = [colors.get(lab, "#444444") for lab in cl.labels]
+            scene.add_grasps(poses_to_world(X, obj_pose), col, path="demos", size=0.4)
+            n_demos = len(X)
+        out = {"model": args.model, "object": model.object, "clusters": len(model.clusters),
+               "demonstrations": n_demos, "colors": colors}
+        if args.html:
+            atomic_write_text(args.html, scene.static_html())
+            out["html"] = args.html
+        if not args.no_serve:
+            out["url"] = scene.url
+        lines = [f"{model.object}: {len(model.clusters)} clusters"
+                 + (f", {n_demos} demonstrations" if n_demos else "")]
+        if args.html:
+            lines.append(f"wrote {args.html}")
+        if not args.no_serve:
+            lines.append(f"live viewer: {scene.url}  (Ctrl-C to stop)")
+        emit(args, out, "\n".join(lines))
+        if not args.no_serve:
+            try:
+                while True:
+                    time.sleep(3600)
+            except KeyboardInterrupt:
+                print("stopped", file=sys.stderr)
+    finally:
+        scene.close()
+    return 0
