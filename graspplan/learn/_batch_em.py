@@ -177,8 +177,65 @@ def _e_step(F: NDArray, p: Params):
     return lp, ll
 
 
-def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method) -> Params:
-    """Closed-form M-step for a batch: weights, Gaussians, axes (eigh), exact k."""
+def _top2_eigh(scat: NDArray):
+    """Exact top two eigenpairs of symmetric 4×4 matrices (LAPACK).
+
+    Returns (lam1, lam2) of shape (K,) and axes (K, 2, 4), largest first.
+    """
+    evals, evecs = np.linalg.eigh(scat)  # ascending
+    return evals[:, 3], evals[:, 2], np.stack([evecs[:, :, 3], evecs[:, :, 2]], axis=1)
+
+
+def _top2_subspace(scat: NDArray, axes_old: NDArray, steps: int = 2):
+    """Top two eigenpairs of PSD 4×4 matrices by subspace iteration from the previous axes.
+
+    Each step maps the 2-plane U to S U, orthonormalises it, and a Rayleigh–Ritz step on the
+    2×2 projection gives the Ritz pairs. For a PSD S the Ritz values never decrease from those
+    of the starting plane, so an M-step that uses them is a *generalised* M-step (the EM
+    objective still never decreases); it converges to the exact eigenvectors as EM iterates.
+    Much cheaper than a batched LAPACK ``eigh`` on many 4×4 matrices; used in the search phase.
+
+    Parameters
+    ----------
+    scat : ndarray of shape (K, 4, 4)
+    axes_old : ndarray of shape (K, 2, 4)
+
+    Returns
+    -------
+    lam1, lam2 : ndarray of shape (K,)
+    axes : ndarray of shape (K, 2, 4)
+    """
+    u = axes_old
+    for _ in range(steps):
+        y = np.einsum("kij,kaj->kai", scat, u)  # (K, 2, 4): S u₁, S u₂
+        y1 = y[:, 0]
+        y1 = y1 / np.maximum(np.linalg.norm(y1, axis=1, keepdims=True), 1e-300)
+        y2 = y[:, 1] - np.sum(y1 * y[:, 1], axis=1, keepdims=True) * y1
+        n2 = np.linalg.norm(y2, axis=1, keepdims=True)
+        bad = n2[:, 0] < 1e-12  # S u₂ ∥ S u₁ (rank-1 S): re-orthogonalise the old u₂
+        if np.any(bad):
+            alt = u[bad, 1] - np.sum(y1[bad] * u[bad, 1], axis=1, keepdims=True) * y1[bad]
+            y2[bad] = alt
+            n2[bad] = np.linalg.norm(alt, axis=1, keepdims=True)
+        y2 = y2 / np.maximum(n2, 1e-300)
+        u = np.stack([y1, y2], axis=1)
+    h = np.einsum("kai,kij,kbj->kab", u, scat, u)  # (K, 2, 2) Rayleigh–Ritz
+    a, b, c = h[:, 0, 0], h[:, 0, 1], h[:, 1, 1]
+    half = 0.5 * (a - c)
+    r = np.sqrt(half * half + b * b)
+    lam1 = 0.5 * (a + c) + r
+    lam2 = 0.5 * (a + c) - r
+    # rotation of the plane's basis onto the Ritz vectors: angle φ with tan 2φ = 2b / (a - c)
+    phi = 0.5 * np.arctan2(b, half)
+    cph, sph = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    v1 = cph * u[:, 0] + sph * u[:, 1]
+    v2 = -sph * u[:, 0] + cph * u[:, 1]
+    return lam1, lam2, np.stack([v1, v2], axis=1)
+
+
+def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method,
+            exact_axes: bool = True) -> Params:
+    """M-step for a batch: weights, Gaussians, axes, k (exact unless ``exact_axes=False``)."""
     b, m, n = resp.shape
     s = (resp.reshape(b * m, n) @ F).astype(float)  # (B·m, 20) sufficient statistics
     nk = s[:, _ONE]
@@ -201,13 +258,15 @@ def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method) -> Param
     off4 = _IU4[0] != _IU4[1]
     scat[:, _IU4[0][off4], _IU4[1][off4]] *= 0.5
     scat[:, _IU4[1][off4], _IU4[0][off4]] *= 0.5
-    evals, evecs = np.linalg.eigh(scat)  # ascending
+    if exact_axes:
+        lam1, lam2, axes = _top2_eigh(scat)
+    else:
+        lam1, lam2, axes = _top2_subspace(scat, p_old.axes.reshape(-1, 2, 4))
     girdle = p_old.girdle.reshape(-1)
     watson_k, girdle_k = check_kappa_method(kappa_method)
     kap = np.empty(b * m)
-    kap[~girdle] = watson_k(evals[~girdle, 3], kappa_max)
-    kap[girdle] = girdle_k(evals[girdle, 3] + evals[girdle, 2], kappa_max)
-    axes = np.stack([evecs[:, :, 3], evecs[:, :, 2]], axis=1)  # (B·m, 2, 4)
+    kap[~girdle] = watson_k(lam1[~girdle], kappa_max)
+    kap[girdle] = girdle_k(lam1[girdle] + lam2[girdle], kappa_max)
 
     old = p_old
     mean = np.where(empty[:, None], old.means.reshape(-1, 3), mean)
@@ -220,10 +279,26 @@ def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method) -> Param
                   axes.reshape(b, m, 2, 4), kap.reshape(b, m), old.girdle)
 
 
+def _nearest(centers: NDArray, z: NDArray) -> NDArray:
+    """One-hot (B, m, N) of each point's nearest centre; centres (B, m, d), points (N, d)."""
+    b, m, _ = centers.shape
+    c2 = np.einsum("bkd,bkd->bk", centers, centers)  # (B, m)
+    # squared distance up to the per-point constant |z|², layout (B, m, N) (N contiguous)
+    d = (centers.reshape(b * m, -1) @ z.T).reshape(b, m, len(z))
+    d *= -2.0
+    d += c2[..., None]
+    best = d.min(axis=1)  # (B, N): a reduction over rows, fast in this layout
+    onehot = (d == best[:, None, :]).astype(z.dtype)
+    onehot /= onehot.sum(axis=1, keepdims=True)  # (measure-zero) ties split evenly
+    return onehot
+
+
 def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generator, *,
                 reg_covar: float, kappa_max: float = KAPPA_MAX, kappa_method: str = "exact",
-                n_lloyd: int = 3) -> Params:
+                n_lloyd: int = 3, n_kmeans: int = 300) -> Params:
     """Initial parameters for B fits: k-means (random distinct seeds) then one M-step.
+
+    ``n_lloyd`` Lloyd iterations run on ``n_kmeans`` points drawn once for the batch.
 
     The k-means runs in a sign-invariant embedding: positions scaled by their overall spread,
     and a quaternion q as the upper triangle of q qᵀ (off-diagonals × √2), in which
@@ -254,20 +329,16 @@ def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generato
     seeds = np.argpartition(rng.random((b, n)), m - 1, axis=1)[:, :m] if m < n else \
         np.broadcast_to(np.arange(n), (b, n))  # (B, m) distinct per fit
     centers = z[seeds]  # (B, m, 13)
+    # Lloyd iterations on a fixed subsample (cheaper; the seeds are data points anyway), then
+    # one assignment of every point for the first M-step
+    zs = z[np.sort(rng.choice(n, n_kmeans, replace=False))] if n > n_kmeans else z
     for _ in range(n_lloyd):
-        c2 = np.einsum("bkd,bkd->bk", centers, centers)  # (B, m)
-        # squared distance up to the per-sample constant |z|², layout (B, m, N)
-        d = (centers.reshape(b * m, -1) @ z.T).reshape(b, m, n)
-        d *= -2.0
-        d += c2[..., None]
-        # argmin over m by m passes over (B, N): much faster than argmin along a middle axis
-        best = d.min(axis=1)  # (B, N)
-        onehot = (d == best[:, None, :]).astype(F.dtype)  # (B, m, N); ties are measure-zero
-        onehot /= onehot.sum(axis=1, keepdims=True)
+        onehot = _nearest(centers, zs)
         cnt = onehot.sum(axis=2)  # (B, m)
-        newc = (onehot.reshape(b * m, n) @ z).reshape(b, m, -1)
+        newc = (onehot.reshape(b * m, len(zs)) @ zs).reshape(b, m, -1)
         ok = cnt > 0
         centers = np.where(ok[..., None], newc / np.maximum(cnt, 1)[..., None], centers)
+    onehot = _nearest(centers, z)
     # the first M-step needs "old" parameters only for clusters that stay empty
     dummy = Params(
         weights=np.full((b, m), 1.0 / m),
@@ -282,7 +353,8 @@ def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generato
 
 def run_em(F: NDArray, init: Params, *, tol: float = 1e-3, max_iter: int = 100,
            reg_covar: float = 1e-7, kappa_max: float = KAPPA_MAX,
-           kappa_method: str = "exact", callback=None) -> FitResult:
+           kappa_method: str = "exact", exact_axes: bool | None = None,
+           callback=None) -> FitResult:
     """EM on a batch of fits from ``init`` until each converges or reaches ``max_iter``.
 
     A fit has converged when its mean log-likelihood per sample changed by less than ``tol``
@@ -293,6 +365,10 @@ def run_em(F: NDArray, init: Params, *, tol: float = 1e-3, max_iter: int = 100,
     ----------
     F : ndarray of shape (N, 20)
     init : Params with B fits
+    exact_axes : bool, optional
+        Exact eigen-decompositions in every M-step (default: when F is double precision);
+        otherwise warm-started subspace iteration (a generalised M-step, see
+        :func:`_top2_subspace`).
     callback : callable(iteration, Params, ll (B,)), optional
         Called after each E-step with the whole batch (used by tests).
 
@@ -301,6 +377,8 @@ def run_em(F: NDArray, init: Params, *, tol: float = 1e-3, max_iter: int = 100,
     FitResult
     """
     b = init.weights.shape[0]
+    if exact_axes is None:
+        exact_axes = F.dtype == np.float64
     params = Params(*(np.array(a, copy=True) for a in init))
     ll_out = np.full(b, -np.inf)
     n_iter = np.zeros(b, dtype=int)
@@ -324,7 +402,8 @@ def run_em(F: NDArray, init: Params, *, tol: float = 1e-3, max_iter: int = 100,
         if not np.any(keep):
             break
         prev[active] = llm
-        new = _m_step(F, resp[keep], p.take(keep), reg_covar, kappa_max, kappa_method)
+        new = _m_step(F, resp[keep], p.take(keep), reg_covar, kappa_max, kappa_method,
+                      exact_axes=exact_axes)
         idx = active[keep]
         for dst, src in zip(params, new):
             dst[idx] = src
