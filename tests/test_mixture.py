@@ -161,3 +161,23 @@ def test_errors():
 def test_approx_kappa_option_runs(hammer_data):
     m = PoseMixture(3, n_girdle=1, kappa_method="approx", random_state=0).fit(hammer_data[0])
     assert np.all(np.isfinite(m.kappas_))
+
+
+def test_subspace_iteration_is_a_generalised_m_step(rng):
+    """From any start the Ritz values never decrease (so EM's objective cannot), and from a
+    nearby start they reach the exact top eigenpairs."""
+    A = rng.standard_normal((500, 4, 6))
+    S = A @ np.swapaxes(A, 1, 2)
+    S /= np.trace(S, axis1=1, axis2=2)[:, None, None]
+    l1, l2, axes = bem._top2_eigh(S)
+    U = np.broadcast_to(np.eye(4)[:2], (500, 2, 4)).copy()
+    r1 = np.einsum("ki,kij,kj->k", U[:, 0], S, U[:, 0])
+    r12 = r1 + np.einsum("ki,kij,kj->k", U[:, 1], S, U[:, 1])
+    a1, a2, ax = bem._top2_subspace(S, U, steps=1)
+    assert np.all(a1 >= r1 - 1e-12) and np.all(a1 + a2 >= r12 - 1e-12)
+    np.testing.assert_allclose(np.linalg.norm(ax, axis=2), 1.0)
+    np.testing.assert_allclose(np.sum(ax[:, 0] * ax[:, 1], axis=1), 0.0, atol=1e-12)
+    near = axes + 0.01 * rng.standard_normal(axes.shape)
+    b1, b2, bx = bem._top2_subspace(S, near, steps=30)
+    np.testing.assert_allclose(b1, l1, atol=1e-6)
+    np.testing.assert_allclose(b1 + b2, l1 + l2, atol=1e-6)
