@@ -3,7 +3,8 @@
 Targets are the grasp-frame poses of seeded random configurations inside the joint limits
 (1000 by default), so every one is reachable. Each solver starts from the home configuration
 and gets the same 5 ms per target; a solution counts when its grasp frame is within 1 mm / 1°
-(checked with Pinocchio) and inside the joint limits.
+(checked with Pinocchio), inside the joint limits, and returned within the budget (+5 %
+slack for the call). The solvers take turns on each target, so they see the same load.
 
 * graspplan: :func:`graspplan.robot.ik.solve_ik` (damped least squares + random restarts).
 * TRAC-IK: pytracik on the same URDF, chain ``panda_link0`` → ``panda_hand_tcp`` (the Panda's
@@ -43,18 +44,17 @@ def _ok(robot, q, T) -> bool:
     return dp <= POS_TOL and dr <= ROT_TOL
 
 
-def run_ours(robot, targets, budget, seed):
+def make_ours(robot, budget, seed):
     rng = np.random.default_rng(seed)
-    times, ok = [], []
-    for T, pose in targets:
-        t0 = time.perf_counter()
+
+    def solve(T, pose):
         res = solve_ik(robot, pose, rng=rng, time_budget=budget)
-        times.append(time.perf_counter() - t0)
-        ok.append(res.success and _ok(robot, res.q, T))
-    return np.array(times), np.array(ok)
+        return res.q if res.success else None
+
+    return solve
 
 
-def run_tracik(robot, targets, budget):
+def make_tracik(robot, budget):
     import pytracik
 
     solver = pytracik.TRAC_IK("panda_link0", "panda_hand_tcp",
@@ -63,47 +63,43 @@ def run_tracik(robot, targets, budget):
     # the tool frame (panda_hand_tcp) is the Panda's grasp frame (tool_to_grasp = identity)
     assert np.allclose(robot.tool_to_grasp, [0, 0, 0, 1, 0, 0, 0])
     seed = np.array(robot.q_home)
-    times, ok = [], []
-    for T, _ in targets:
+
+    def solve(T, pose):
         x, y, z = T.translation
         qx, qy, qz, qw = pin.Quaternion(T.rotation).coeffs()
-        t0 = time.perf_counter()
         r = pytracik.ik(solver, seed, x, y, z, qx, qy, qz, qw)
-        times.append(time.perf_counter() - t0)
-        ok.append(r[0] >= 0 and _ok(robot, np.asarray(r[1:]), T))
-    return np.array(times), np.array(ok)
+        return np.asarray(r[1:]) if r[0] >= 0 else None
+
+    return solve
 
 
-def run_pink(robot, targets, budget):
+def make_pink(robot, budget):
     import pink
     from pink.limits import ConfigurationLimit
     from pink.tasks import FrameTask
 
     limits = [ConfigurationLimit(robot.model)]
-    times, ok = [], []
-    for T, _ in targets:
-        data = robot.model.createData()
+
+    def solve(T, pose):
         t0 = time.perf_counter()
-        conf = pink.Configuration(robot.model, data, np.array(robot.q_home))
+        conf = pink.Configuration(robot.model, robot.model.createData(), np.array(robot.q_home))
         task = FrameTask(robot.GRASP_FRAME, position_cost=1.0, orientation_cost=1.0,
                          lm_damping=1e-3)
         task.set_target(T)
-        success = False
         while time.perf_counter() - t0 < budget:
             M = conf.get_transform_frame_to_world(robot.GRASP_FRAME)
             if (np.linalg.norm(M.translation - T.translation) <= POS_TOL
                     and np.linalg.norm(pin.log3(M.rotation.T @ T.rotation)) <= ROT_TOL):
-                success = True
-                break
+                return conf.q
             try:
                 v = pink.solve_ik(conf, [task], 1.0, solver="daqp", limits=limits,
                                   safety_break=False)
             except Exception:  # pink.exceptions.NoSolutionFound
-                break
+                return None
             conf.integrate_inplace(v, 1.0)
-        times.append(time.perf_counter() - t0)
-        ok.append(success and _ok(robot, conf.q, T))
-    return np.array(times), np.array(ok)
+        return None
+
+    return solve
 
 
 def summary(name, times, ok):
@@ -133,15 +129,26 @@ def main() -> None:
         targets.append((T, robot.fk(q)))
     print(f"Panda, {args.targets} seeded reachable targets, {args.budget * 1e3:g} ms per target, "
           f"success = {POS_TOL * 1e3:g} mm / {np.rad2deg(ROT_TOL):g} deg inside the limits")
-    ours = summary("graspplan", *run_ours(robot, targets, args.budget, args.seed + 1))
-    trac = summary("TRAC-IK (pytracik)", *run_tracik(robot, targets, args.budget))
+    solvers = {"graspplan": make_ours(robot, args.budget, args.seed + 1),
+               "TRAC-IK (pytracik)": make_tracik(robot, args.budget)}
+    if not args.skip_pink:
+        solvers["pink + daqp (loop)"] = make_pink(robot, args.budget)
+    results = {name: ([], []) for name in solvers}
+    for T, pose in targets:  # the solvers take turns on each target: the same machine load
+        for name, solve in solvers.items():
+            t0 = time.perf_counter()
+            q = solve(T, pose)
+            dt = time.perf_counter() - t0
+            results[name][0].append(dt)
+            results[name][1].append(_ok(robot, q, T) and dt <= args.budget * 1.05)
+    stats = {name: summary(name, np.array(t), np.array(ok)) for name, (t, ok) in
+             results.items()}
+    ours, trac = stats["graspplan"], stats["TRAC-IK (pytracik)"]
     line = (f"median time ratio ours / TRAC-IK: {ours[1] / trac[1]:.2f};  "
             f"success ours {ours[0] * 100:.2f} % (target >= 99.7 %)")
     if not args.skip_pink:
-        pk = summary("pink + daqp (loop)", *run_pink(robot, targets, args.budget))
-        line += f";  median ratio ours / pink: {ours[1] / pk[1]:.2f}"
+        line += f";  median ratio ours / pink: {ours[1] / stats['pink + daqp (loop)'][1]:.2f}"
     print(line)
-
 
 if __name__ == "__main__":
     main()
