@@ -58,11 +58,11 @@ def build_model(obj: str, folder: Path, *, seed: int = 0, workers: int | None = 
     sim = ["demos", "simulate", o.name, "--seed", str(seed), "-o", str(demos)]
     learn = ["learn", str(demos), "-o", str(raw_json), "--object", o.name, "--seed", str(seed),
              "-q"]
-    if workers:
-        learn += ["--workers", str(workers)]
     if restarts:
         learn += ["--restarts", str(restarts)]
-    for argv in (sim, learn):
+    # the number of workers does not change the result, so it is not recorded
+    run_learn = learn + (["--workers", str(workers)] if workers else [])
+    for argv in (sim, run_learn):
         with contextlib.redirect_stdout(io.StringIO()):
             rc = cli(argv + ["--json"])
         if rc:

@@ -114,8 +114,9 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
     colors = plt.get_cmap("tab10").colors
     clusters = list(model.clusters)
     fig = plt.figure(figsize=(12, 5.6))
-    ax1 = fig.add_subplot(1, 2, 1, projection="3d")
-    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
+    # draw in call order: demonstrations first, the clusters on top
+    ax1 = fig.add_subplot(1, 2, 1, projection="3d", computed_zorder=False)
+    ax2 = fig.add_subplot(1, 2, 2, projection="3d", computed_zorder=False)
     pts = [c.mean for c in clusters]
     if demos is not None and len(demos):
         X = np.asarray(demos, float)
@@ -123,8 +124,8 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
             X = X[np.linspace(0, len(X) - 1, max_points).astype(int)]
         lab = model.to_mixture().predict(X)
         col = [colors[k % 10] for k in lab]
-        ax1.scatter(*X[:, :3].T, c=col, s=3, alpha=0.35, depthshade=False)
-        ax2.scatter(*palm_directions(X[:, 3:]).T, c=col, s=3, alpha=0.35, depthshade=False)
+        ax1.scatter(*X[:, :3].T, c=col, s=2, alpha=0.2, depthshade=False)
+        ax2.scatter(*palm_directions(X[:, 3:]).T, c=col, s=2, alpha=0.25, depthshade=False)
         pts.extend(X[:, :3])
     geo = model.extra.get("geometry") if hasattr(model, "extra") else None
     _draw_geometry(ax1, geo)
@@ -136,8 +137,8 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
     for k, c in enumerate(clusters):
         col = colors[k % 10]
         ex, ey, ez = ellipsoid_mesh(c.mean, c.covariance, 16)
-        ax1.plot_surface(ex, ey, ez, color=col, alpha=0.25, linewidth=0, shade=False)
-        ax1.plot_wireframe(ex, ey, ez, color=col, alpha=0.9, linewidth=0.6)
+        ax1.plot_surface(ex, ey, ez, color=col, alpha=0.3, linewidth=0, shade=True)
+        ax1.plot_wireframe(ex, ey, ez, color="k", alpha=0.35, linewidth=0.3)
         ax1.scatter(*c.mean, color=col, s=25, marker="o", edgecolors="k", linewidths=0.5)
         lbl = f"{c.name} ({c.orientation.type}, w={c.weight:.2f})"
         if c.orientation.type == "girdle":
