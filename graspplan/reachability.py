@@ -690,12 +690,11 @@ class _RowSolver:
         op = ch.parent_origin(R, pp) - ch.centre
         self.inside = (np.einsum("ij,ij->i", og, og) <= r2) & (np.einsum("ij,ij->i", op, op) <= r2)
         n = len(self.qid)
+        # the library configurations nearest each pre-grasp pose, computed when first needed
         self.near = np.zeros((n, chk.attempts), int)
         self.d2 = np.full(n, np.inf)
+        self.known = np.zeros(n, bool)
         vi = np.flatnonzero(self.inside)
-        if vi.size:
-            self.near[vi], d2 = chk.nearest(R[vi], pp[vi], chk.attempts)
-            self.d2[vi] = d2[:, 0]
         NQ = nx * n_q
         self.start = np.searchsorted(self.qid, np.arange(NQ), side="left")
         self.stop = np.searchsorted(self.qid, np.arange(NQ), side="right")
@@ -728,6 +727,7 @@ class _RowSolver:
             h = self.sweep // 2
             prio = np.abs((self.ang[c] - wa + h) % self.sweep - h).astype(float)
         else:
+            self._library(c)
             prio = self.d2[c]
         c = c[np.argsort(prio, kind="stable")].tolist()
         self.pending[g] = c[1:]
@@ -756,9 +756,20 @@ class _RowSolver:
         elif self.live[g] == 0:
             self._resolve(g, False)
 
+    def _library(self, c: NDArray) -> None:
+        """Find the nearest library configurations of candidates ``c`` (m,) not done yet."""
+        c = c[~self.known[c]]
+        if c.size:
+            self.near[c], d2 = self.chk.nearest(self.R[c], self.pp[c], self.chk.attempts)
+            self.d2[c] = d2[:, 0]
+            self.known[c] = True
+
     def _seed(self, c: NDArray, a: NDArray) -> NDArray:
         """Seeds (m, nq) of attempt ``a`` (m,) of candidates ``c`` (m,)."""
         hw = self.has_warm[self.qid[c]]
+        lib = ~hw | (a > 0)
+        if lib.any():
+            self._library(c[lib])
         li = np.clip(np.where(hw, a - 1, a), 0, self.near.shape[1] - 1)
         q = self.chk.lib_q[self.near[c, li]]
         w = hw & (a == 0)
