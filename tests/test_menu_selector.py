@@ -181,3 +181,26 @@ def test_select_cli(model, tmp_path, capsys):
     rc = main(["select", str(tmp_path / "broken.json"), "--robot", "panda", "--object-pose",
                pose])
     assert rc == 2 and "not valid JSON" in capsys.readouterr().err
+
+
+def test_reach_with_a_model(model, tmp_path, capsys):
+    p = model.save(tmp_path / "hammer.json")
+    pose = " ".join(map(str, TABLE_POSE))
+    rc = main(["reach", "--robot", "panda", "--model", str(p), "--object-pose", pose,
+               "--cluster", "handle", "--candidates", "4", "--floor", "0.08", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["converged"] and out["source"] == "model"
+    assert out["selected"]["cluster"] == "handle"
+    np.testing.assert_allclose(out["target"], out["selected"]["grasp_pose"])
+    assert out["position_error"] < 1e-3
+    # table kept clear: the chosen approach comes from above
+    z_axis = Q.rotate(np.array(out["target"][3:]), [0, 0, 1.0])
+    assert z_axis[2] < 0
+    for args, match in [([], "--object-pose"),
+                        (["--object-pose", pose, "--target", pose], "not both"),
+                        (["--object-pose", pose, "--candidates", "0"], "--candidates")]:
+        rc = main(["reach", "--robot", "panda", "--model", str(p), *args])
+        assert rc == 2 and match in capsys.readouterr().err
+    rc = main(["reach", "--robot", "panda", "--model", str(p), "--object-pose",
+               "3 0 0 1 0 0 0", "--candidates", "3"])
+    assert rc == 1 and "no reachable grasp" in capsys.readouterr().err

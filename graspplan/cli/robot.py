@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from graspplan.cli import add_json_flag, emit
-from graspplan.errors import InputError
+from graspplan.errors import GraspPlanError, InputError
 from graspplan.quaternion import parse_pose
 
 __all__ = ["register", "parse_q", "add_target_arguments", "target_from_args"]
@@ -88,9 +88,22 @@ def _cmd_ik(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------------ reach
 def add_target_arguments(p: argparse.ArgumentParser) -> None:
     """The ways ``reach`` can be given its target (more sources plug in here)."""
-    g = p.add_argument_group("target")
+    g = p.add_argument_group("target", "either --target, or --model with --object-pose (the "
+                                       "best reachable grasp of the model is selected)")
     g.add_argument("--target", metavar="POSE",
                    help='grasp-frame target "x y z qw qx qy qz" in the world (m, wxyz)')
+    g.add_argument("--model", metavar="MODEL.json",
+                   help="affordance model: select its best reachable grasp and reach it")
+    g.add_argument("--object-pose", metavar="POSE",
+                   help='with --model: the object frame in the world "x y z qw qx qy qz"')
+    g.add_argument("--cluster", action="append", default=None, metavar="NAME",
+                   help="with --model: a cluster to consider (repeatable; default: all)")
+    g.add_argument("--base", metavar="POSE", default=None,
+                   help="robot base in the world (default: the origin)")
+    g.add_argument("--candidates", type=int, default=32, metavar="N",
+                   help="with --model: grasp poses sampled (default 32)")
+    g.add_argument("--floor", type=float, default=None, metavar="Z",
+                   help="with --model: height of a table top to keep the gripper above [m]")
 
 
 def target_from_args(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]:
@@ -101,10 +114,44 @@ def target_from_args(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]
     InputError
         When no target source is given.
     """
+    if getattr(args, "base", None) is not None:
+        robot.base = parse_pose(args.base, what="--base")
+    has_model = getattr(args, "model", None) is not None
     if getattr(args, "target", None) is not None:
+        if has_model:
+            raise InputError("give either --target or --model, not both")
         pose = parse_pose(args.target, what="--target")
         return pose, {"source": "target"}
-    raise InputError('reach needs a target: --target "x y z qw qx qy qz"')
+    if has_model:
+        return _target_from_model(args, robot)
+    raise InputError('reach needs a target: --target "x y z qw qx qy qz", or --model MODEL.json '
+                     '--object-pose "x y z qw qx qy qz"')
+
+
+def _target_from_model(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]:
+    """Select the best reachable grasp of ``--model`` for the object at ``--object-pose``."""
+    from graspplan.menu import GraspMenu
+    from graspplan.selector import GraspSelector
+
+    if args.object_pose is None:
+        raise InputError('--model needs --object-pose "x y z qw qx qy qz"')
+    obj_pose = parse_pose(args.object_pose, what="--object-pose")
+    if args.candidates < 1:
+        raise InputError(f"--candidates must be >= 1, got {args.candidates}")
+    if args.floor is not None and not math.isfinite(args.floor):
+        raise InputError(f"--floor must be a finite height [m], got {args.floor}")
+    sel = GraspSelector(GraspMenu.load(args.model), robot,
+                        pregrasp_offset=args.pregrasp_offset, floor=args.floor)
+    res = sel.select(obj_pose, clusters=args.cluster, n_candidates=args.candidates,
+                     rng=np.random.default_rng(args.seed))
+    if res.best is None:
+        reasons = "; ".join(f"{k}: {v}" for k, v in res.unreachable.items())
+        raise GraspPlanError(f"no reachable grasp of {args.model} for the object at "
+                             f"{args.object_pose}: {reasons}")
+    b = res.best
+    return b.grasp_pose, {"source": "model", "model": args.model, "object": sel.obj,
+                          "object_pose": [float(x) for x in obj_pose],
+                          "selected": b.to_dict(), "candidates": len(res.candidates)}
 
 
 def _cmd_reach(args: argparse.Namespace) -> int:

@@ -11,7 +11,7 @@ from graspplan.errors import InputError
 from graspplan.quaternion import parse_pose
 
 
-def add_selection_arguments(p, *, model_required: bool) -> None:
+def add_selection_arguments(p) -> None:
     """Arguments shared by ``select`` and ``reach --model``."""
     p.add_argument("--object-pose", metavar="POSE",
                    help='object frame in the world "x y z qw qx qy qz" (m, wxyz)')
@@ -23,6 +23,8 @@ def add_selection_arguments(p, *, model_required: bool) -> None:
                    help="grasp poses sampled (default %(default)s)")
     p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
                    help="pre-grasp back-off along the approach axis (default 0.10 m)")
+    p.add_argument("--floor", type=float, default=None, metavar="Z",
+                   help="height of a table top the gripper must stay above [m]")
     p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
 
 
@@ -35,7 +37,7 @@ def register(sub) -> None:
     p.add_argument("model", help="affordance-model JSON file (or a folder of them with --object)")
     p.add_argument("--robot", required=True, help="robot name (robots/NAME.toml) or .toml path")
     p.add_argument("--object", default=None, help="object name, when MODEL is a folder")
-    add_selection_arguments(p, model_required=True)
+    add_selection_arguments(p)
     p.add_argument("-n", "--top", type=int, default=5, metavar="K",
                    help="candidates to print (default %(default)s)")
     add_json_flag(p)
@@ -57,8 +59,10 @@ def make_selection(args, robot):
     if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
         raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
     menu = GraspMenu.load(args.model)
+    if args.floor is not None and not math.isfinite(args.floor):
+        raise InputError(f"--floor must be a finite height [m], got {args.floor}")
     sel = GraspSelector(menu, robot, obj=getattr(args, "object", None),
-                        pregrasp_offset=args.pregrasp_offset)
+                        pregrasp_offset=args.pregrasp_offset, floor=args.floor)
     res = sel.select(obj_pose, clusters=args.cluster, n_candidates=args.candidates,
                      rng=np.random.default_rng(args.seed))
     return sel, res
