@@ -32,6 +32,11 @@ test: $(STAMP) lint browser
 
 bench: $(STAMP)
 	$(PY) benchmarks/learn.py
+	$(PY) benchmarks/kappa_approx.py
+	$(PY) benchmarks/ik.py
+	$(PY) benchmarks/controller.py
+	$(PY) benchmarks/selector.py
+	$(PY) benchmarks/acronym.py
 
 models: $(STAMP)
 	$(PY) -m graspplan.tools.make_models
