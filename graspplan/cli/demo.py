@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 from graspplan.cli import add_json_flag, emit
@@ -60,11 +58,5 @@ def run(args) -> int:
     ] + ([f"  live viewer: {res.scene.url}  (Ctrl-C to stop)"] if serve else []))
     emit(args, rep, text)
     if serve and res.scene is not None:
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            print("stopped", file=sys.stderr)
-        finally:
-            res.scene.close()
+        res.scene.serve_until_interrupted()
     return 0 if rep["converged"] else 1

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 from graspplan.cli import add_json_flag, emit
@@ -79,11 +77,7 @@ def run(args) -> int:
             lines.append(f"live viewer: {scene.url}  (Ctrl-C to stop)")
         emit(args, out, "\n".join(lines))
         if not args.no_serve:
-            try:
-                while True:
-                    time.sleep(3600)
-            except KeyboardInterrupt:
-                print("stopped", file=sys.stderr)
+            scene.serve_until_interrupted()
     finally:
         scene.close()
     return 0

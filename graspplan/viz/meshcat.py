@@ -111,6 +111,18 @@ class Scene:
     def __exit__(self, *exc):
         self.close()
 
+    def serve_until_interrupted(self) -> None:
+        """Keep the live viewer up until Ctrl-C, then stop the server."""
+        import time
+
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            print("stopped", file=sys.stderr)
+        finally:
+            self.close()
+
     def static_html(self) -> str:
         """The scene (and its animation) as one self-contained HTML page."""
         return self.vis.static_html()
