@@ -76,3 +76,24 @@ def test_bad_geometry(scene):
         scene.add_object([{"shape": "cone"}], [0, 0, 0, 1, 0, 0, 0])
     with pytest.raises(InputError, match="#rrggbb"):
         scene.add_object([{"shape": "sphere", "radius": 1, "color": "red"}], [0, 0, 0, 1, 0, 0, 0])
+
+
+def test_view_cli(tmp_path, capsys, truth, rng):
+    import json
+
+    from graspplan.cli import main
+    from graspplan.learn.demos import write_demonstrations
+    from graspplan.model import AffordanceModel
+
+    m = AffordanceModel.from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    p = m.save(tmp_path / "m.json")
+    demos = write_demonstrations(tmp_path / "d.csv", truth.sample(100, rng)[0])
+    out = tmp_path / "view.html"
+    rc = main(["view", str(p), "--demos", str(demos), "--html", str(out), "--no-serve",
+               "--json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["demonstrations"] == 100 and rep["clusters"] == 3
+    assert out.stat().st_size > 10_000 and "MeshCat" in out.read_text()
+    assert main(["view", str(p), "--no-serve"]) == 2
+    assert "nothing to do" in capsys.readouterr().err
+    assert main(["view", str(p), "--html", str(tmp_path / "no" / "x.html"), "--no-serve"]) == 2
