@@ -346,6 +346,14 @@ class _Chain:
             C[i, 3, 3] = 1.0
         self._A, self._B, self._C = A, B, C
         self._D = D if not all(rev) else None
+        cols = [A.reshape(nj, 16), B.reshape(nj, 16), C.reshape(nj, 16)]
+        if self._D is not None:
+            cols.append(D.reshape(nj, 16))
+        self._ABC = np.stack(cols, axis=1)  # (nj, 3 or 4, 16): [cos, sin, 1, (q)] → 4 × 4
+        al = [int(np.argmax(np.abs(a))) for a in self.axes]
+        aligned = all(abs(abs(a[k]) - 1) < 1e-12 for a, k in zip(self.axes, al))
+        self._al = al if aligned else None
+        self._sg = np.array([np.sign(a[k]) for a, k in zip(self.axes, al)])[:, None, None]
         self.Rf = np.array(frame.placement.rotation)
         self.pf = np.array(frame.placement.translation)
         self._TF = np.eye(4)
@@ -406,32 +414,36 @@ class _Chain:
 
         The Jacobian is Pinocchio's ``LOCAL_WORLD_ALIGNED`` (rows ``[v; ω]``, base axes).
         """
-        t = q[:, self.idx]  # (n, nj)
-        T = np.cos(t)[:, :, None, None] * self._A + np.sin(t)[:, :, None, None] * self._B
-        T += self._C
+        t = q[:, self.idx].T  # (nj, n)
+        nj, n = t.shape
+        parts = [np.cos(t), np.sin(t), np.ones_like(t)]
         if self._D is not None:
-            T += t[:, :, None, None] * self._D
-        M = T[:, 0]
+            parts.append(t)
+        T = (np.stack(parts, axis=2) @ self._ABC).reshape(nj, n, 4, 4)  # joint transforms
+        M = T[0]
         Ws = [M]
-        for i in range(1, T.shape[1]):
-            M = M @ T[:, i]
-            if jacobian:
-                Ws.append(M)
+        for i in range(1, nj):
+            M = M @ T[i]
+            Ws.append(M)
         F = M @ self._TF
         RF, pF = F[:, :3, :3], F[:, :3, 3]
         if not jacobian:
             return RF, pF
-        W = np.stack(Ws, axis=1)  # (n, nj, 4, 4): each joint's frame
-        Z = np.einsum("njab,jb->nja", W[:, :, :3, :3], self.axes)  # joint axes (n, nj, 3)
-        r = pF[:, None, :] - W[:, :, :3, 3]
+        W = np.stack(Ws)  # (nj, n, 4, 4): each joint's frame
+        if self._al is not None:  # axes along ±x, ±y or ±z of their joint frames
+            Z = np.stack([W[j, :, :3, k] for j, k in enumerate(self._al)]) * self._sg
+        else:
+            Z = (W[:, :, :3, :3] @ self.axes[:, None, :, None])[..., 0]  # (nj, n, 3)
+        r = pF[None] - W[:, :, :3, 3]
         lin = Z[..., _I1] * r[..., _I2] - Z[..., _I2] * r[..., _I1]  # Z × r
         if self._D is not None:
-            lin = np.where(self.rev_mask[None, :, None], lin, Z)
-            Z = Z * self.rev_mask[None, :, None]
-        Jc = np.concatenate([lin, Z], axis=2).transpose(0, 2, 1)  # (n, 6, nj)
+            rm = self.rev_mask[:, None, None]
+            lin = np.where(rm, lin, Z)
+            Z = Z * rm
+        Jc = np.concatenate([lin, Z], axis=2).transpose(1, 2, 0)  # (n, 6, nj)
         if self.full:
-            return RF, pF, Jc
-        J = np.zeros((len(q), 6, self.nq))
+            return RF, pF, np.ascontiguousarray(Jc)
+        J = np.zeros((n, 6, self.nq))
         J[:, :, self.idx] = Jc
         return RF, pF, J
 
@@ -767,14 +779,16 @@ class _RowSolver:
     def _seed(self, c: NDArray, a: NDArray) -> NDArray:
         """Seeds (m, nq) of attempt ``a`` (m,) of candidates ``c`` (m,)."""
         hw = self.has_warm[self.qid[c]]
-        lib = ~hw | (a > 0)
+        home = a == 1
+        warm = hw & (a == 0)
+        lib = ~home & ~warm
         if lib.any():
             self._library(c[lib])
-        li = np.clip(np.where(hw, a - 1, a), 0, self.near.shape[1] - 1)
+        li = np.clip(np.where(hw, a - 2, np.where(a == 0, 0, a - 1)), 0, self.near.shape[1] - 1)
         q = self.chk.lib_q[self.near[c, li]]
-        w = hw & (a == 0)
-        if w.any():
-            q[w] = self.warm[self.qid[c[w]]]
+        if warm.any():
+            q[warm] = self.warm[self.qid[c[warm]]]
+        q[home] = self.chk.robot.q_home
         return q
 
     # ---------------------------------------------------------------- the lane loop
