@@ -32,7 +32,8 @@ The fast path (``method="fast"``, the default)
 3. Warm starts: a query first tries the girdle angle that worked for the same sample index at
    the previous placement of the row, seeded from that pre-grasp solution; otherwise the angle
    whose pose is nearest one of a fixed library of configurations, seeded from it. Restarts use
-   the next nearest library configurations (instead of uniform random ones). A query stops at
+   the home configuration (the selector's first seed), then the next nearest library
+   configurations (instead of uniform random ones). A query stops at
    its first reachable angle; the remaining angles of the unresolved queries are then tried all
    at once.
 
@@ -497,7 +498,7 @@ class _FastChecker:
     world-aligned error ``[p_T − p; log₃(R_T Rᵀ)]``, run for many *lanes* at once.
     """
 
-    def __init__(self, robot: Robot, *, attempts: int = 4, max_iter: int = 25,
+    def __init__(self, robot: Robot, *, attempts: int = 6, max_iter: int = 25,
                  pos_tol: float = 1e-3, rot_tol: float = math.radians(1.0),
                  max_joint_step: float = 1.0, damping: float = 1e-6, max_step: float = 1.5,
                  lanes: int = 768):
@@ -682,10 +683,11 @@ class _RowSolver:
     start. A ready query queues its preferred candidate (the warm angle, else the candidate
     nearest a library configuration); if that fails, all its other candidates at once; it is
     resolved at its first reachable candidate (its other lanes are dropped) or when every
-    candidate failed. A candidate is tried from ``attempts`` seeds in turn (the warm seed, then
-    the nearest library configurations); an attempt solves the pre-grasp pose, then the grasp
-    pose from it. Every lane is independent of the others in the batch, so the outcome depends
-    only on the row.
+    candidate failed. A candidate is tried from ``attempts`` seeds in turn, in its lane: the
+    warm seed, the home configuration, then the nearest library configurations (without a warm
+    seed the nearest library configuration comes first); an attempt solves the pre-grasp pose,
+    then the grasp pose from it. Every lane is independent of the others in the batch, so the
+    outcome depends only on the row.
     """
 
     def __init__(self, chk: _FastChecker, cands: list, n_q: int, task: _Task):
@@ -984,7 +986,7 @@ def compute_reachability(
     method: str = "fast",
     pregrasp_offset: float = 0.10,
     sweep: int = 16,
-    attempts: int = 4,
+    attempts: int = 6,
     plain_restarts: int = 6,
     progress: Callable[[int, int], None] | None = None,
 ) -> ReachabilityReport:
