@@ -1,0 +1,226 @@
+"""``graspplan reachability MODEL.json --robot NAME``: where can the object go on the table?
+
+For every placement of a grid over a table region × K yaws and every cluster of the model, the
+fraction of S sampled grasps whose grasp and pre-grasp poses the robot reaches
+(:mod:`graspplan.reachability`). Prints a per-cluster table and the overall map, writes a JSON
+report (``-o``) and a heatmap PNG per cluster plus an overall one (``--plot``, on by default).
+Exit codes: 0 done, 2 bad input (nothing written).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from graspplan.cli import add_json_flag, emit
+from graspplan.errors import InputError
+
+__all__ = ["register", "parse_region", "parse_count"]
+
+_DEFAULT_PLOT = "reachability.png"
+
+
+def parse_region(text: str, *, what: str = "--region") -> tuple[float, ...]:
+    """``"xmin xmax ymin ymax z"`` [m] (spaces or commas) → 5 floats, validated."""
+    parts = text.replace(",", " ").split()
+    if len(parts) != 5:
+        raise InputError(f"{what}: expected 5 numbers 'xmin xmax ymin ymax z' (metres), "
+                         f"got {len(parts)}: {text!r}")
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError as e:
+        raise InputError(f"{what}: not a number in {text!r}: {e}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{what}: NaN or inf in {text!r}")
+    return vals
+
+
+def parse_count(text, *, what: str, lo: int = 1, hi: int = 100_000) -> int:
+    """An integer in ``[lo, hi]`` from the command line, or an :class:`InputError` naming it."""
+    try:
+        v = int(str(text).strip())
+    except ValueError:
+        raise InputError(f"{what}: expected an integer, got {text!r}") from None
+    if not lo <= v <= hi:
+        raise InputError(f"{what}: must be between {lo} and {hi}, got {v}")
+    return v
+
+
+def register(sub) -> None:
+    from graspplan.parallel import EXECUTORS
+    from graspplan.reachability import DEFAULT_GRID, DEFAULT_REGION, DEFAULT_SAMPLES, DEFAULT_YAWS
+
+    region = " ".join(f"{v:g}" for v in DEFAULT_REGION)
+    p = sub.add_parser(
+        "reachability", help="reachable fraction of each grasp over object placements",
+        description="For each object placement (a grid over a table region x K yaws about the "
+                    "vertical) and each cluster of the model, the fraction of S sampled grasps "
+                    "(a girdle's free angle resolved as the selector does) whose pre-grasp and "
+                    "grasp poses the robot reaches inside its joint limits. Prints the tables, "
+                    "writes a JSON report and heatmaps.")
+    p.add_argument("model", help="affordance-model JSON file")
+    p.add_argument("--robot", required=True, help="robot name (robots/NAME.toml) or .toml path")
+    p.add_argument("--object", default=None, help="object name, when MODEL holds several")
+    p.add_argument("--base", metavar="POSE", default=None,
+                   help='robot base in the world "x y z qw qx qy qz" (default: the origin)')
+    p.add_argument("--region", metavar="REGION", default=region,
+                   help=f'table region "xmin xmax ymin ymax z" [m] in the world; z is the '
+                        f'height of the object frame (default "{region}")')
+    p.add_argument("--grid", nargs=2, metavar=("NX", "NY"),
+                   default=[str(v) for v in DEFAULT_GRID],
+                   help="grid points along x and y (default %(default)s)")
+    p.add_argument("--yaws", default=str(DEFAULT_YAWS), metavar="K",
+                   help="headings over a full turn (default %(default)s)")
+    p.add_argument("--samples", default=str(DEFAULT_SAMPLES), metavar="S",
+                   help="sampled grasps per cluster and placement (default %(default)s)")
+    p.add_argument("--seed", default="0", help="random seed (default %(default)s)")
+    p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
+                   help="pre-grasp back-off along the approach axis (default 0.10 m)")
+    p.add_argument("--workers", default=None, metavar="N",
+                   help="workers (default: the CPUs available)")
+    p.add_argument("--executor", choices=[e for e in EXECUTORS], default="process",
+                   help="process (default), serial, or ray (RAY_ADDRESS, else a local Ray)")
+    p.add_argument("--method", choices=["fast", "plain"], default="fast",
+                   help="fast batched check (default) or the plain selector-style IK")
+    p.add_argument("-o", "--output", default=None, metavar="REPORT.json",
+                   help="write the JSON report here")
+    p.add_argument("--plot", default=_DEFAULT_PLOT, metavar="MAP.png",
+                   help="heatmaps MAP-CLUSTER.png and MAP-overall.png (default %(default)s)")
+    p.add_argument("--no-plot", action="store_true", help="write no heatmaps")
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def _check_folder(path: str, what: str) -> Path:
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{what}: folder {folder} does not exist")
+    if p.is_dir():
+        raise InputError(f"{what}: {p} is a folder, expected a file name")
+    return p
+
+
+class _Progress:
+    """A one-line progress display on a terminal (stderr)."""
+
+    def __init__(self, total_queries: int):
+        self.t0 = time.perf_counter()
+        self.total = total_queries
+
+    def __call__(self, done: int, total: int) -> None:
+        dt = time.perf_counter() - self.t0
+        q = self.total * done / total
+        rate = q / dt if dt > 0 else 0.0
+        eta = (total - done) * dt / done if done else 0.0
+        sys.stderr.write(f"\r  reachability: {done}/{total} rows, {q:.0f} queries, "
+                         f"{rate:.0f}/s, {dt:.1f} s (eta {eta:.0f} s)   ")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _table(report) -> str:
+    g = report.placements
+    lines = [
+        f"{report.object} on {report.robot}: {g.n_placements} placements "
+        f"({g.nx} x {g.ny} grid over x {g.region[0]:.2f}..{g.region[1]:.2f} m, "
+        f"y {g.region[2]:.2f}..{g.region[3]:.2f} m, z {g.region[4]:.3g} m; {g.yaws} yaws) "
+        f"x {len(report.clusters)} clusters x {report.samples} grasps = {report.n_queries} "
+        f"queries in {report.elapsed:.1f} s ({report.n_queries / max(report.elapsed, 1e-9):.0f}"
+        f"/s, {report.workers} {report.executor} worker{'s' if report.workers != 1 else ''})",
+        "",
+        f"{'cluster':12s} {'type':7s} {'weight':>6s} {'reachable':>9s} {'placements: any':>16s} "
+        f"{'all':>5s}",
+    ]
+    for r in report.cluster_summary():
+        lines.append(f"{r['name']:12s} {r['type']:7s} {r['weight']:6.3f} {r['mean']:9.2f} "
+                     f"{r['placements_any']:16.2f} {r['placements_all']:5.2f}")
+    ov = report.overall
+    lines.append(f"{'overall':12s} {'(menu weights)':14s} {ov.mean():9.2f} "
+                 f"{(ov > 0).mean():16.2f} {(ov >= 1).mean():5.2f}")
+    lines += ["", f"overall reachable fraction, mean over {g.yaws} yaw{'s' if g.yaws > 1 else ''}"
+              f" (rows y [m], columns x [m]):",
+              "  y \\ x " + " ".join(f"{x:5.2f}" for x in g.xs)]
+    m = ov.mean(axis=0)
+    for iy in range(g.ny - 1, -1, -1):
+        lines.append(f"  {g.ys[iy]:5.2f} " + " ".join(f"{v:5.2f}" for v in m[iy]))
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from graspplan._io import atomic_write_bytes, atomic_write_text
+    from graspplan.menu import GraspMenu
+    from graspplan.quaternion import parse_pose
+    from graspplan.reachability import (
+        PlacementGrid,
+        compute_reachability,
+        heatmap_paths,
+        plot_heatmaps,
+    )
+    from graspplan.robot import load_robot
+
+    # ---- validate everything before any work, so bad input writes nothing
+    region = parse_region(args.region)
+    nx = parse_count(args.grid[0], what="--grid NX", hi=1000)
+    ny = parse_count(args.grid[1], what="--grid NY", hi=1000)
+    yaws = parse_count(args.yaws, what="--yaws", hi=360)
+    samples = parse_count(args.samples, what="--samples", hi=10_000)
+    seed = parse_count(args.seed, what="--seed", lo=0, hi=2**63 - 1)
+    workers = None if args.workers is None else parse_count(args.workers, what="--workers",
+                                                            hi=4096)
+    if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
+        raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    try:
+        grid = PlacementGrid(region=region, nx=nx, ny=ny, yaws=yaws)
+    except InputError as e:
+        raise InputError(f"--region / --grid: {e}") from None
+    out = _check_folder(args.output, "-o/--output") if args.output else None
+    plot = None if args.no_plot else _check_folder(args.plot, "--plot")
+    if plot is not None and plot.suffix.lower() not in ("", ".png"):
+        raise InputError(f"--plot: expected a .png file name, got {args.plot!r}")
+    if plot is not None:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise InputError("--plot needs matplotlib: try 'pip install graspplan[plot]' "
+                             "(or pass --no-plot)") from None
+    robot = load_robot(args.robot)
+    if args.base is not None:
+        robot.base = parse_pose(args.base, what="--base")
+    menu = GraspMenu.load(args.model)
+    name = menu.model(args.object).object
+
+    progress = None
+    if not args.json and sys.stderr.isatty():
+        progress = _Progress(grid.n_placements * samples * len(menu.cluster_names(name)))
+    report = compute_reachability(
+        menu, robot, obj=name, placements=grid, samples=samples, seed=seed,
+        executor=args.executor, workers=workers, method=args.method,
+        pregrasp_offset=args.pregrasp_offset, progress=progress)
+
+    # ---- render everything, then write each file atomically
+    obj = {"model": args.model, **report.to_dict()}
+    files = {}
+    if plot is not None:
+        paths = heatmap_paths(report, plot)
+        pngs = plot_heatmaps(report)
+        files.update({str(paths[k]): v for k, v in pngs.items()})
+    import json
+
+    report_text = json.dumps(obj, indent=1, allow_nan=False) + "\n"
+    if out is not None:
+        atomic_write_text(out, report_text)
+        obj["report"] = str(out)
+    for path, data in files.items():
+        atomic_write_bytes(path, data)
+    obj["heatmaps"] = list(files)
+    text = _table(report)
+    if out is not None:
+        text += f"\nreport: {out}"
+    if files:
+        text += "\nheatmaps: " + ", ".join(files)
+    emit(args, obj, text)
+    return 0
