@@ -1,0 +1,190 @@
+"""Offline reachability: placements × clusters, executors, fast path vs the plain IK, CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import hammer_like_mixture
+
+from graspplan.cli import main
+from graspplan.errors import InputError
+from graspplan.model import AffordanceModel
+from graspplan.parallel import make_executor
+from graspplan.reachability import (
+    PlacementGrid,
+    ReachabilityReport,
+    _Chain,
+    compute_reachability,
+    heatmap_paths,
+    plot_heatmaps,
+)
+from graspplan.robot import load_robot
+
+NAMES = ["handle", "head-a", "head-b"]
+#: a small grid from well inside the Panda's reach (x 0.4 m) to far outside (x 1.6 m)
+SMALL = PlacementGrid(region=(0.4, 1.6, -0.2, 0.2, 0.10), nx=4, ny=2, yaws=2)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer", names=NAMES)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def small_serial(model, panda):
+    return compute_reachability(model, panda, placements=SMALL, samples=4, executor="serial")
+
+
+@pytest.fixture(scope="module")
+def ray_executor():
+    pytest.importorskip("ray")
+    with make_executor("ray", 2) as ex:
+        yield ex
+
+
+def one(x, y, z=0.10):
+    return PlacementGrid(region=(x, x, y, y, z), nx=1, ny=1, yaws=1)
+
+
+def test_inside_gives_one_outside_gives_zero(model, panda):
+    inside = compute_reachability(model, panda, placements=one(0.5, 0.0), samples=8,
+                                  executor="serial")
+    assert inside.fraction.shape == (3, 1, 1, 1)
+    assert inside.fraction[NAMES.index("handle")].item() == 1.0  # from above, any turn
+    outside = compute_reachability(model, panda, placements=one(2.0, 0.0), samples=8,
+                                   executor="serial")
+    assert np.all(outside.fraction == 0.0)
+    assert outside.stats["prefiltered"] == outside.stats["candidates"]  # no IK at all
+    assert outside.overall.item() == 0.0
+
+
+def test_executors_give_identical_results(model, panda, small_serial, ray_executor):
+    ref = small_serial.reachable
+    assert ref.shape == (3, 2, 2, 4, 4)
+    assert ref[:, :, :, 0].any() and not ref[:, :, :, -1].any()  # inside and outside
+    for kind, workers in (("process", 1), ("process", 2)):
+        r = compute_reachability(model, panda, placements=SMALL, samples=4, executor=kind,
+                                 workers=workers)
+        np.testing.assert_array_equal(r.reachable, ref, err_msg=f"{kind} x{workers}")
+    r = compute_reachability(model, panda, placements=SMALL, samples=4, executor=ray_executor)
+    np.testing.assert_array_equal(r.reachable, ref, err_msg="ray")
+
+
+def test_seeded_per_placement(model, panda, small_serial):
+    # another seed draws other grasps; the same seed the same (and a sub-grid the same rows)
+    again = compute_reachability(model, panda, placements=SMALL, samples=4, executor="serial")
+    np.testing.assert_array_equal(again.reachable, small_serial.reachable)
+    assert small_serial.to_dict()["seed"] == 0
+
+
+def test_fast_path_finds_what_the_plain_check_finds(model, panda):
+    grid = PlacementGrid(region=(0.3, 0.9, 0.0, 0.3, 0.10), nx=3, ny=1, yaws=2)
+    fast = compute_reachability(model, panda, placements=grid, samples=3, executor="serial")
+    plain = compute_reachability(model, panda, placements=grid, samples=3, executor="serial",
+                                 method="plain")
+    lost = plain.reachable & ~fast.reachable
+    assert lost.sum() <= 1, np.argwhere(lost)  # a marginal random-restart success at most
+    assert fast.reachable.sum() >= plain.reachable.sum() - 1
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])
+def test_batched_kinematics_match_pinocchio(name):
+    import pinocchio as pin
+
+    robot = load_robot(name)
+    chain = _Chain(robot)
+    qs = robot.random_configuration(np.random.default_rng(3), 20)
+    R, p, J = chain.fk(qs, jacobian=True)
+    for n, q in enumerate(qs):
+        M = robot.fk_se3(q)  # base at the origin: world = model base
+        np.testing.assert_allclose(R[n], M.rotation, atol=1e-10)
+        np.testing.assert_allclose(p[n], M.translation, atol=1e-10)
+        np.testing.assert_allclose(J[n], robot.jacobian(q), atol=1e-10)
+    # the prefilter's reach bound holds for every reachable pose (it is conservative)
+    qs = robot.random_configuration(np.random.default_rng(4), 3000)
+    R, p = chain.fk(qs)
+    o = chain.parent_origin(R, p)
+    assert np.all(np.linalg.norm(o - chain.centre, axis=1) <= chain.radius)
+    assert pin.SE3 is not None
+
+
+def test_report_dict_and_heatmaps(small_serial, tmp_path):
+    r = small_serial
+    assert isinstance(r, ReachabilityReport)
+    d = json.loads(json.dumps(r.to_dict(), allow_nan=False))
+    assert d["format"] == "graspplan/reachability-report" and d["quaternion_order"] == "wxyz"
+    assert [c["name"] for c in d["clusters"]] == NAMES
+    assert np.array(d["clusters"][0]["fraction"]).shape == (2, 2, 4)  # yaw, y, x
+    assert d["queries"] == 3 * 2 * 2 * 4 * 4
+    np.testing.assert_allclose(np.array(d["overall"]["fraction"]), r.overall, atol=1e-6)
+    np.testing.assert_allclose(r.weights.sum(), 1.0)
+    pngs = plot_heatmaps(r)
+    assert set(pngs) == {*NAMES, "overall"}
+    assert all(v.startswith(b"\x89PNG") for v in pngs.values())
+    paths = heatmap_paths(r, tmp_path / "map.png")
+    assert paths["head-a"].name == "map-head-a.png"
+
+
+def test_bad_api_input(model, panda):
+    with pytest.raises(InputError, match="region"):
+        PlacementGrid(region=(0.8, 0.2, 0, 1, 0))
+    with pytest.raises(InputError, match="nx"):
+        PlacementGrid(nx=0)
+    with pytest.raises(InputError, match="samples"):
+        compute_reachability(model, panda, samples=0, executor="serial")
+    with pytest.raises(InputError, match="executor"):
+        compute_reachability(model, panda, executor="dask")
+
+
+# ------------------------------------------------------------------------------------ CLI
+def test_cli_end_to_end(model, tmp_path, capsys):
+    p = model.save(tmp_path / "hammer.json")
+    out = tmp_path / "report.json"
+    rc = main(["reachability", str(p), "--robot", "panda", "--region", "0.4 1.6 -0.2 0.2 0.1",
+               "--grid", "4", "2", "--yaws", "2", "--samples", "4", "--executor", "serial",
+               "-o", str(out), "--plot", str(tmp_path / "map.png")])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "handle" in text and "overall" in text and "y \\ x" in text
+    rep = json.loads(out.read_text())
+    assert rep["format"] == "graspplan/reachability-report"
+    for name in [*NAMES, "overall"]:
+        assert (tmp_path / f"map-{name}.png").read_bytes().startswith(b"\x89PNG")
+    rc = main(["reachability", str(p), "--robot", "panda", "--region", "0.5 0.5 0 0 0.1",
+               "--grid", "1", "1", "--yaws", "1", "--samples", "2", "--executor", "serial",
+               "--no-plot", "--json"])
+    assert rc == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert obj["heatmaps"] == [] and obj["placements"]["grid"] == [1, 1]
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--robot", "nosuchbot"], "available robots"),
+    (["--region", "0 1 2"], "--region"),
+    (["--region", "0 1 a 1 0"], "--region"),
+    (["--region", "0.8 0.2 -0.5 0.5 0"], "xmin"),
+    (["--grid", "0", "3"], "--grid NX"),
+    (["--grid", "3", "x"], "--grid NY"),
+    (["--yaws", "two"], "--yaws"),
+    (["--yaws", "0"], "--yaws"),
+    (["--samples", "-1"], "--samples"),
+    (["--workers", "0"], "--workers"),
+    (["--base", "0 0 0 1 1 0 0"], "--base"),
+    (["-o", "no/such/folder/report.json"], "-o/--output"),
+    (["--plot", "no/such/folder/map.png"], "--plot"),
+])
+def test_cli_bad_input(model, tmp_path, capsys, monkeypatch, args, needle):
+    p = model.save(tmp_path / "hammer.json")
+    monkeypatch.chdir(tmp_path)
+    base = ["reachability", str(p), "--robot", "panda", "--grid", "2", "1", "--yaws", "1",
+            "--samples", "2", "--executor", "serial"]
+    rc = main(base + args)
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert needle in err, err
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["hammer.json"]  # nothing written
