@@ -1,15 +1,15 @@
 """The public API: every name in __all__ resolves (mink once exported an undefined name)."""
 
 import importlib
+import pkgutil
 
 import pytest
 
 import graspplan
 
-MODULES = ["graspplan", "graspplan.quaternion", "graspplan.errors", "graspplan.learn",
-           "graspplan.learn.distributions", "graspplan.learn.mixture",
-           "graspplan.learn.selection", "graspplan.learn.demos", "graspplan.model",
-           "graspplan.parallel"]
+#: Every module of the package (the meshcat server entry point included).
+MODULES = ["graspplan"] + sorted(
+    m.name for m in pkgutil.walk_packages(graspplan.__path__, "graspplan."))
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -32,3 +32,14 @@ def test_error_hierarchy():
     assert issubclass(errors.ModelFileError, ValueError)
     e = errors.UnknownRobotError("franka", ["panda", "ur5"])
     assert "panda" in str(e) and "ur5" in str(e)
+
+
+def test_every_command_is_registered():
+    from graspplan.cli import _COMMAND_MODULES, build_parser
+
+    text = build_parser().format_help()
+    for cmd in ("learn", "menu", "select", "fk", "ik", "reach", "reachability", "demo", "view",
+                "demos", "experiment", "plot"):
+        assert cmd in text
+    for name in _COMMAND_MODULES:  # every listed command module exists
+        importlib.import_module(f"graspplan.cli.{name}")
