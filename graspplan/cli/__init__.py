@@ -9,13 +9,15 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from graspplan import __version__
 from graspplan.errors import GraspPlanError, InputError
 
-__all__ = ["main", "build_parser", "emit"]
+__all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path"]
 
 #: Command modules under ``graspplan.cli``; each defines ``register(subparsers)``.
 _COMMAND_MODULES = (
@@ -42,6 +44,19 @@ def build_parser() -> argparse.ArgumentParser:
             raise
         mod.register(sub)
     return parser
+
+
+def check_output_path(path) -> Path:
+    """An output file name whose folder exists and is writable (checked before any work)."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{path}: output folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{path}: output folder {folder} is not writable")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not a file name")
+    return path
 
 
 def add_json_flag(p: argparse.ArgumentParser) -> None:

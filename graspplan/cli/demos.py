@@ -8,24 +8,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import add_json_flag, check_output_path, emit
 from graspplan.errors import InputError
 from graspplan.learn.demos import SEED_SPLIT, write_demonstrations
-
-
-def _check_output(path: Path) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{path}: output folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"{path}: output folder {folder} is not writable")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not a file name")
 
 
 def _add_conversion_args(p) -> None:
@@ -124,7 +113,7 @@ def run_simulate(args) -> int:
     from graspplan.learn.teacher import get_object, simulate_stream
 
     out = Path(args.output)
-    _check_output(out)
+    check_output_path(out)
     obj = get_object(args.object)
     if not args.duration > 0 or not args.rate > 0:
         raise InputError(f"--duration and --rate must be > 0, got {args.duration}, {args.rate}")
@@ -151,7 +140,7 @@ def run_convert(args) -> int:
     from graspplan.quaternion import parse_pose
 
     out = Path(args.output)
-    _check_output(out)
+    check_output_path(out)
     kw = _conversion_kwargs(args)
     t_sg = (DEFAULT_WRIST_TO_GRASP if args.wrist_to_grasp is None
             else parse_pose(args.wrist_to_grasp, what="--wrist-to-grasp"))
@@ -168,7 +157,7 @@ def run_import_acronym(args) -> int:
     from graspplan.learn.acronym import read_acronym
 
     out = Path(args.output)
-    _check_output(out)
+    check_output_path(out)
     try:
         g = read_acronym(args.h5)
     except ImportError as e:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
 from graspplan import __version__
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import add_json_flag, check_output_path, emit
 from graspplan.errors import InputError
 from graspplan.learn.demos import read_demonstrations, split_demonstrations
 from graspplan.learn.distributions import KAPPA_METHODS
@@ -46,16 +45,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _check_output(path: Path) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{path}: output folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"{path}: output folder {folder} is not writable")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not a file name")
-
-
 class _Progress:
     """One updating line on stderr: structures done and the best ICL so far."""
 
@@ -76,7 +65,7 @@ class _Progress:
 
 def run(args) -> int:
     out = Path(args.output)
-    _check_output(out)
+    check_output_path(out)
     if args.max_clusters < 1:
         raise InputError(f"--max-clusters must be >= 1, got {args.max_clusters}")
     if args.restarts < 1:
