@@ -124,21 +124,7 @@ def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "")
             line = reader.line_num
             if not row or all(not c.strip() for c in row):
                 continue
-            if len(row) != len(header):
-                raise DemonstrationError(f"{source}: line {line}: {len(row)} fields, the header "
-                                         f"has {len(header)}")
-            vals = []
-            for c, j in zip(POSE_COLUMNS, idx):
-                cell = row[j].strip()
-                try:
-                    v = float(cell)
-                except ValueError:
-                    raise DemonstrationError(
-                        f"{source}: line {line}, column {c}: not a number: {cell!r}") from None
-                if not math.isfinite(v):
-                    raise DemonstrationError(f"{source}: line {line}, column {c}: {cell} "
-                                             "(NaN and inf are not allowed)")
-                vals.append(v)
+            vals = parse_number_cells(row, header, POSE_COLUMNS, idx, source, line)
             norm = math.sqrt(sum(v * v for v in vals[3:]))
             if abs(norm - 1.0) > UNIT_TOLERANCE:
                 raise DemonstrationError(
@@ -164,6 +150,32 @@ def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "")
         split=np.array(splits) if i_split is not None else None,
         label=np.array(labels, dtype=object) if i_label is not None else None,
         source=source, sha256=sha256)
+
+
+def parse_number_cells(row, header, names, idx, source: str, line: int) -> list[float]:
+    """The finite numbers of CSV ``row`` in columns ``names`` (at indices ``idx``).
+
+    Raises
+    ------
+    DemonstrationError
+        Naming the file, the line and the column: a wrong field count, a non-number, NaN or inf.
+    """
+    if len(row) != len(header):
+        raise DemonstrationError(f"{source}: line {line}: {len(row)} fields, the header "
+                                 f"has {len(header)}")
+    vals = []
+    for c, j in zip(names, idx):
+        cell = row[j].strip()
+        try:
+            v = float(cell)
+        except ValueError:
+            raise DemonstrationError(
+                f"{source}: line {line}, column {c}: not a number: {cell!r}") from None
+        if not math.isfinite(v):
+            raise DemonstrationError(f"{source}: line {line}, column {c}: {cell} "
+                                     "(NaN and inf are not allowed)")
+        vals.append(v)
+    return vals
 
 
 def _is_number(s: str) -> bool:

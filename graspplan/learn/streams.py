@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text
 from graspplan.errors import DemonstrationError, InputError
-from graspplan.learn.demos import SEED_SPLIT, SPLITS
+from graspplan.learn.demos import SEED_SPLIT, SPLITS, parse_number_cells
 
 __all__ = [
     "RAW_COLUMNS",
@@ -151,21 +151,7 @@ def parse_raw_stream(text: str, *, source: str = "<text>", sha256: str = "") -> 
             line = reader.line_num
             if not row or all(not c.strip() for c in row):
                 continue
-            if len(row) != len(header):
-                raise DemonstrationError(f"{source}: line {line}: {len(row)} fields, the header "
-                                         f"has {len(header)}")
-            vals = []
-            for c, j in zip(RAW_COLUMNS, idx):
-                cell = row[j].strip()
-                try:
-                    v = float(cell)
-                except ValueError:
-                    raise DemonstrationError(
-                        f"{source}: line {line}, column {c}: not a number: {cell!r}") from None
-                if not math.isfinite(v):
-                    raise DemonstrationError(f"{source}: line {line}, column {c}: {cell} "
-                                             "(NaN and inf are not allowed)")
-                vals.append(v)
+            vals = parse_number_cells(row, header, RAW_COLUMNS, idx, source, line)
             for name, sl in (("wrist", slice(4, 8)), ("object", slice(11, 15))):
                 n = math.sqrt(sum(v * v for v in vals[sl]))
                 if abs(n - 1.0) > quat.UNIT_TOLERANCE:
