@@ -584,6 +584,7 @@ class _Task:
     sweep: int
     checker_opts: tuple
     plain_restarts: int
+    plain_stream: int = 1
 
 
 def _placement_samples(task: _Task, p: int) -> list[NDArray]:
@@ -657,7 +658,8 @@ def _run_row(task: _Task, k: int, iy: int) -> tuple[NDArray, dict]:
         for ix in range(grid.nx):
             p = grid.index(k, iy, ix)
             samples = _placement_samples(task, p)
-            rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(p, 1)))
+            rng = np.random.default_rng(
+                np.random.SeedSequence(task.seed, spawn_key=(p, task.plain_stream)))
             for c in range(n_c):
                 for s in range(S):
                     out[c, ix, s] = plain_check(
@@ -988,6 +990,7 @@ def compute_reachability(
     sweep: int = 16,
     attempts: int = 6,
     plain_restarts: int = 6,
+    plain_stream: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> ReachabilityReport:
     """Reachable fraction of every cluster's sampled grasps at every placement.
@@ -1020,6 +1023,9 @@ def compute_reachability(
         Fast path: seeds per candidate (the warm seed, then library configurations).
     plain_restarts : int
         Plain path: random IK restarts per pre-grasp pose (the selector's default 6).
+    plain_stream : int
+        Plain path: the restarts of placement ``p`` come from
+        ``SeedSequence(seed, spawn_key=(p, plain_stream))`` (another stream, same samples).
     progress : callable, optional
         Called as ``progress(done_rows, total_rows)`` as rows complete.
 
@@ -1055,7 +1061,8 @@ def compute_reachability(
                  clusters=tuple(range(len(names))), placements=placements,
                  samples=int(samples), seed=int(seed), method=method,
                  pregrasp_offset=float(pregrasp_offset), sweep=int(sweep),
-                 checker_opts=(("attempts", int(attempts)),), plain_restarts=int(plain_restarts))
+                 checker_opts=(("attempts", int(attempts)),), plain_restarts=int(plain_restarts),
+                 plain_stream=int(plain_stream))
     rows = [(k, iy) for k in range(placements.yaws) for iy in range(placements.ny)]
     reach = np.zeros((len(names), placements.yaws, placements.ny, placements.nx, samples), bool)
     stats: dict[str, int] = {}

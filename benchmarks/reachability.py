@@ -1,0 +1,129 @@
+"""Grasp-reachability queries per second (1 vs 2 workers) and fast-path vs plain-IK success.
+
+A *query* is one sampled grasp at one object placement checked for reachability (pre-grasp and
+grasp IK inside the joint limits, a girdle's free angle resolved over a 16-angle sweep). The
+object is the hammer (``models/hammer.json``, or the hammer-like test menu when that file is
+missing) on a table in front of the Panda: the default ``graspplan reachability`` problem, an
+8 × 8 grid over x 0.2–0.8 m, y −0.5–0.5 m × 4 yaws × 3 clusters × 16 grasps = 12288 queries.
+
+1. Throughput of the fast path through the process executor with 1 and 2 workers: each run
+   on a started, warmed-up pool (start-up is printed separately), median of ``--repeat`` runs.
+2. Success on the same queries (a sub-problem, ``--compare-samples`` grasps per placement):
+   the fast path vs the plain selector-style check (``solve_ik`` with 6 random restarts per
+   pre-grasp pose, every angle of the sweep in turn), and the plain check against itself with
+   another random-restart stream — how much of any difference is the plain check's own luck.
+
+Run: ``.venv/bin/python benchmarks/reachability.py`` (about a minute on 2 free cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+
+def _menu():
+    from graspplan.menu import GraspMenu
+    from graspplan.model import AffordanceModel
+
+    path = ROOT / "models" / "hammer.json"
+    if path.is_file():
+        return GraspMenu.load(path), str(path.relative_to(ROOT))
+    from conftest import hammer_like_mixture
+
+    model = AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer",
+                                         names=["handle", "head-a", "head-b"])
+    return GraspMenu(model), "hammer-like test menu"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs per worker count")
+    ap.add_argument("--samples", type=int, default=16)
+    ap.add_argument("--compare-samples", type=int, default=4)
+    ap.add_argument("--skip-compare", action="store_true")
+    args = ap.parse_args()
+
+    from graspplan.parallel import make_executor
+    from graspplan.reachability import PlacementGrid, compute_reachability
+    from graspplan.robot import load_robot
+
+    menu, what = _menu()
+    robot = load_robot("panda")
+    grid = PlacementGrid()
+    n_q = grid.n_placements * len(menu.cluster_names()) * args.samples
+    print(f"graspplan reachability benchmark: {what} on the Panda, {grid.nx} x {grid.ny} grid x "
+          f"{grid.yaws} yaws x {len(menu.cluster_names())} clusters x {args.samples} grasps = "
+          f"{n_q} queries per run")
+
+    # ---------------------------------------------------------------- 1. throughput
+    rates, ref = {}, None
+    for workers in (1, 2):
+        t = time.perf_counter()
+        with make_executor("process", workers) as ex:
+            # start every worker and build its robot / IK tables (not part of the rate)
+            compute_reachability(menu, robot, placements=PlacementGrid(
+                region=(0.4, 0.6, -0.1, 0.1, 0.05), nx=2, ny=2 * workers, yaws=1), samples=2,
+                executor=ex)
+            startup = time.perf_counter() - t
+            times = []
+            for _ in range(args.repeat):
+                r = compute_reachability(menu, robot, placements=grid, samples=args.samples,
+                                         executor=ex)
+                times.append(r.elapsed)
+                if ref is None:
+                    ref = r
+                assert np.array_equal(r.reachable, ref.reachable), "results depend on workers"
+        med = statistics.median(times)
+        rates[workers] = n_q / med
+        print(f"  fast path, {workers} process worker{'s' if workers > 1 else ' '}: "
+              f"median {med:.2f} s -> {rates[workers]:6.0f} queries/s "
+              f"(runs {', '.join(f'{x:.2f}' for x in times)} s; pool start-up {startup:.1f} s)")
+    print(f"  2 vs 1 workers: x{rates[2] / rates[1]:.2f}; results identical: yes")
+    st = ref.stats
+    print(f"  per run: {st['prefiltered']} of {st['candidates']} candidate poses removed by the "
+          f"workspace prefilter, {st['ik_attempts']} IK attempts, {st['ik_iterations']} "
+          f"batched IK iterations ({st['ik_iterations'] / n_q:.1f} per query)")
+    for row in ref.cluster_summary():
+        print(f"    {row['name']:10s} {row['type']:7s} reachable {row['mean']:.3f}")
+
+    if args.skip_compare:
+        return
+    # ---------------------------------------------------------------- 2. success, same queries
+    S = args.compare_samples
+    sub = PlacementGrid(nx=grid.nx, ny=4, yaws=2)
+    nq = sub.n_placements * len(menu.cluster_names()) * S
+    print(f"\nsuccess on the same {nq} queries ({sub.nx} x {sub.ny} grid x {sub.yaws} yaws x "
+          f"{S} grasps per cluster, seed 0):")
+    fast = compute_reachability(menu, robot, placements=sub, samples=S, executor="process",
+                                workers=2)
+    plain = compute_reachability(menu, robot, placements=sub, samples=S, executor="process",
+                                 workers=2, method="plain")
+    plain2 = compute_reachability(menu, robot, placements=sub, samples=S, executor="process",
+                                  workers=2, method="plain", plain_stream=2)
+    F, P, P2 = fast.reachable, plain.reachable, plain2.reachable
+    print(f"  fast path          : {F.mean():.4f} reachable ({nq / fast.elapsed:6.0f} queries/s "
+          f"incl. pool start-up)")
+    print(f"  plain IK check     : {P.mean():.4f} reachable ({nq / plain.elapsed:6.0f} queries/s "
+          f"on 2 workers)")
+    print(f"  plain, other stream: {P2.mean():.4f} reachable")
+    print(f"  found by plain, not by fast: {int((P & ~F).sum())}; by fast, not by plain: "
+          f"{int((F & ~P).sum())}")
+    print(f"  plain vs plain (other restart stream): {int((P & ~P2).sum())} / "
+          f"{int((P2 & ~P).sum())} queries differ each way")
+    print(f"  found by either plain run, not by fast: {int(((P | P2) & ~F).sum())}")
+    for c, name in enumerate(fast.clusters):
+        print(f"    {name:10s} fast {F[c].mean():.3f}  plain {P[c].mean():.3f}  "
+              f"plain(2) {P2[c].mean():.3f}")
+
+
+if __name__ == "__main__":
+    main()
