@@ -727,6 +727,12 @@ class _RowSolver:
 
     # ---------------------------------------------------------------- query bookkeeping
     def _ready(self, g: int) -> None:
+        """Make query ``g`` ready, and the queries after it that resolve at once (loop)."""
+        while g < len(self.res) and self._start(g):
+            g += self.n_q
+
+    def _start(self, g: int) -> bool:
+        """Queue query ``g``'s first attempt; True when it has no candidate (unreachable)."""
         prev = g - self.n_q
         if prev >= 0 and self.res[prev] == 1:
             self.warm[g] = self.q_res[prev]
@@ -737,8 +743,8 @@ class _RowSolver:
         c = np.arange(self.start[g], self.stop[g])
         c = c[self.inside[c]]
         if c.size == 0:
-            self._resolve(g, False)
-            return
+            self.res[g] = 2
+            return True
         if wa >= 0:
             h = self.sweep // 2
             prio = np.abs((self.ang[c] - wa + h) % self.sweep - h).astype(float)
@@ -749,6 +755,7 @@ class _RowSolver:
         self.pending[g] = c[1:]
         self.live[g] = 1
         self.queue.append(c[0])
+        return False
 
     def _resolve(self, g: int, ok: bool, q_pre=None, ang: int = -1) -> None:
         self.res[g] = 1 if ok else 2
@@ -1081,8 +1088,12 @@ def compute_reachability(
                 progress(done, len(rows))
 
     if isinstance(executor, Executor):
-        kind = type(executor).__name__
-        n_workers = int(getattr(executor, "_max_workers", 0) or (workers or 0))
+        kinds = {"ProcessPoolExecutor": "process", "SerialExecutor": "serial",
+                 "_RayExecutor": "ray"}
+        kind = kinds.get(type(executor).__name__, type(executor).__name__)
+        n_workers = int(getattr(executor, "_max_workers", 0) or workers or 0)
+        if kind == "serial":
+            n_workers = 1
         run(executor)
     else:
         kind = executor
