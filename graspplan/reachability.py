@@ -72,6 +72,8 @@ __all__ = [
     "compute_reachability",
     "plain_check",
     "plot_heatmaps",
+    "heatmap_paths",
+    "write_heatmaps",
 ]
 
 #: ``(xmin, xmax, ymin, ymax, z)`` [m]: a table in front of a robot at the world origin.
