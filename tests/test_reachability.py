@@ -188,3 +188,16 @@ def test_cli_bad_input(model, tmp_path, capsys, monkeypatch, args, needle):
     err = capsys.readouterr().err
     assert needle in err, err
     assert sorted(f.name for f in tmp_path.iterdir()) == ["hammer.json"]  # nothing written
+
+
+def test_robot_base_moves_the_reachable_region(model):
+    # the same placements relative to the robot give the same verdicts
+    near = load_robot("panda")
+    moved = load_robot("panda")
+    moved.base = [1.0, 0.5, 0.2, 1.0, 0.0, 0.0, 0.0]
+    a = compute_reachability(model, near, placements=PlacementGrid(
+        region=(0.3, 0.9, -0.3, 0.3, 0.10), nx=3, ny=2, yaws=1), samples=3, executor="serial")
+    b = compute_reachability(model, moved, placements=PlacementGrid(
+        region=(1.3, 1.9, 0.2, 0.8, 0.30), nx=3, ny=2, yaws=1), samples=3, executor="serial")
+    np.testing.assert_array_equal(a.reachable, b.reachable)
+    assert a.reachable.any()
