@@ -94,13 +94,13 @@ def register(sub) -> None:
 
 
 def _check_folder(path: str, what: str) -> Path:
-    p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{what}: folder {folder} does not exist")
-    if p.is_dir():
-        raise InputError(f"{what}: {p} is a folder, expected a file name")
-    return p
+    """:func:`graspplan.cli.check_output_path`, the message naming the argument."""
+    from graspplan.cli import check_output_path
+
+    try:
+        return check_output_path(path)
+    except InputError as e:
+        raise InputError(f"{what}: {e}") from None
 
 
 class _Progress:
