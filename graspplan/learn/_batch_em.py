@@ -177,6 +177,34 @@ def _e_step(F: NDArray, p: Params):
     return lp, ll
 
 
+def _e_step_stats(F: NDArray, p: Params, block_elements: int = 1 << 19):
+    """Mean log-likelihood per fit (B,) and the M-step's statistics (B·m, 20), streamed.
+
+    The same E-step as :func:`_e_step`, over blocks of samples small enough for the
+    ``(B, m, block)`` responsibilities to stay in cache; each block's responsibilities are
+    folded into the sufficient statistics ``Σ_n t_nk f(x_n)`` at once and never stored whole.
+    """
+    b, m = p.weights.shape
+    n = len(F)
+    C = _coefficients(p).astype(F.dtype, copy=False)  # (B·m, 20)
+    block = int(min(n, max(64, block_elements // (b * m))))
+    stats = np.zeros((b * m, N_FEATURES))
+    llsum = np.zeros(b)
+    for s0 in range(0, n, block):
+        Fb = F[s0:s0 + block]
+        lp = (C @ Fb.T).reshape(b, m, len(Fb))
+        mx = lp.max(axis=1)
+        mx[~np.isfinite(mx)] = 0.0
+        np.subtract(lp, mx[:, None, :], out=lp)
+        np.exp(lp, out=lp)
+        tot = lp.sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(lp, tot[:, None, :], out=lp)
+            llsum += (mx + np.log(tot)).sum(axis=1, dtype=float)
+        stats += lp.reshape(b * m, len(Fb)) @ Fb
+    return llsum / n, stats
+
+
 def _top2_eigh(scat: NDArray):
     """Exact top two eigenpairs of symmetric 4×4 matrices (LAPACK).
 
@@ -235,9 +263,17 @@ def _top2_subspace(scat: NDArray, axes_old: NDArray, steps: int = 2):
 
 def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method,
             exact_axes: bool = True) -> Params:
-    """M-step for a batch: weights, Gaussians, axes, k (exact unless ``exact_axes=False``)."""
+    """M-step for a batch from responsibilities (B, m, N) (see :func:`_m_step_stats`)."""
     b, m, n = resp.shape
     s = (resp.reshape(b * m, n) @ F).astype(float)  # (B·m, 20) sufficient statistics
+    return _m_step_stats(s, p_old, reg_covar, kappa_max, kappa_method, exact_axes)
+
+
+def _m_step_stats(s, p_old: Params, reg_covar, kappa_max, kappa_method,
+                  exact_axes: bool = True) -> Params:
+    """M-step from the statistics s (B·m, 20): weights, Gaussians, axes, k (exact unless
+    ``exact_axes=False``)."""
+    b, m = p_old.weights.shape
     nk = s[:, _ONE]
     empty = nk < 1e-6  # a component with (almost) no responsibility keeps its parameters
     safe = np.where(empty, 1.0, nk)
@@ -387,8 +423,7 @@ def run_em(F: NDArray, init: Params, *, tol: float = 1e-3, max_iter: int = 100,
     prev = np.full(b, -np.inf)
     for it in range(max_iter + 1):
         p = params.take(active)
-        resp, ll = _e_step(F, p)
-        llm = ll.mean(axis=1, dtype=float)  # (A,)
+        llm, stats = _e_step_stats(F, p)  # (A,), (A·m, 20)
         if callback is not None:
             callback(it, p, llm)
         ll_out[active] = llm
@@ -402,8 +437,10 @@ def run_em(F: NDArray, init: Params, *, tol: float = 1e-3, max_iter: int = 100,
         if not np.any(keep):
             break
         prev[active] = llm
-        new = _m_step(F, resp[keep], p.take(keep), reg_covar, kappa_max, kappa_method,
-                      exact_axes=exact_axes)
+        m = p.weights.shape[1]
+        rows = (np.flatnonzero(keep)[:, None] * m + np.arange(m)).ravel()
+        new = _m_step_stats(stats[rows], p.take(keep), reg_covar, kappa_max, kappa_method,
+                            exact_axes=exact_axes)
         idx = active[keep]
         for dst, src in zip(params, new):
             dst[idx] = src
