@@ -36,6 +36,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/ik.py
 	$(PY) benchmarks/controller.py
 	$(PY) benchmarks/selector.py
+	$(PY) benchmarks/reachability.py
 	$(PY) benchmarks/acronym.py
 
 models: $(STAMP)

@@ -15,6 +15,7 @@ CASES = [
     ("03_select_grasp.py", [], "reachable; best score"),
     ("04_reach.py", [], "converged: True"),
     ("05_acronym_menu.py", ["--quick"], "successful grasps"),
+    ("06_reachability_study.py", ["--quick"], "menu-weighted reachable fraction"),
 ]
 
 
