@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from pathlib import Path
 
 from graspplan.errors import InputError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "read_input_bytes", "read_input_text"]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -47,3 +48,23 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """UTF-8 text version of :func:`atomic_write_bytes`."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def read_input_bytes(path: str | os.PathLike, error: type[InputError] = InputError) -> bytes:
+    """The bytes of an input file; ``error`` names the file and why it cannot be read."""
+    path = Path(path)
+    try:
+        return path.read_bytes()
+    except OSError as e:
+        raise error(f"{path}: cannot read: {e.strerror or e}") from None
+
+
+def read_input_text(path: str | os.PathLike,
+                    error: type[InputError] = InputError) -> tuple[str, str]:
+    """An input file's UTF-8 text (a BOM allowed) and the SHA-256 of its bytes."""
+    raw = read_input_bytes(path, error)
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    return text, hashlib.sha256(raw).hexdigest()

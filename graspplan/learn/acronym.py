@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from graspplan import quaternion as quat
+from graspplan._io import read_input_bytes
 from graspplan.errors import DemonstrationError
 
 __all__ = ["PANDA_GRASP_DEPTH", "GRIPPER_TO_GRASP", "AcronymGrasps", "read_acronym",
@@ -78,10 +79,7 @@ def read_acronym(path) -> AcronymGrasps:
         raise ImportError("reading ACRONYM files needs h5py; try "
                           "'pip install graspplan[acronym]'") from e
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise DemonstrationError(f"{path}: cannot read: {e.strerror or e}") from None
+    raw = read_input_bytes(path, DemonstrationError)
     try:
         f = h5py.File(path, "r")
     except OSError as e:

@@ -10,7 +10,6 @@ otherwise.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import math
 from dataclasses import dataclass
@@ -19,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from graspplan._io import atomic_write_text
+from graspplan._io import atomic_write_text, read_input_text
 from graspplan.errors import DemonstrationError
 from graspplan.quaternion import UNIT_TOLERANCE
 
@@ -73,17 +72,8 @@ def read_demonstrations(path: str | Path) -> Demonstrations:
         Unreadable file, missing or unknown columns, a non-number, NaN/inf, a quaternion not
         within 1e-3 of unit norm, a bad split value — naming the file, the line and the column.
     """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise DemonstrationError(f"{path}: cannot read: {e.strerror or e}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise DemonstrationError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    return parse_demonstrations(text, source=str(path),
-                                sha256=hashlib.sha256(raw).hexdigest())
+    text, sha = read_input_text(path, DemonstrationError)
+    return parse_demonstrations(text, source=str(path), sha256=sha)
 
 
 def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "") -> Demonstrations:

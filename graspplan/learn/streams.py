@@ -32,7 +32,6 @@ centred difference over ±2 frames (±0.13 s at 15 Hz), which averages out track
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import math
 from dataclasses import dataclass
@@ -42,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
-from graspplan._io import atomic_write_text
+from graspplan._io import atomic_write_text, read_input_text
 from graspplan.errors import DemonstrationError, InputError
 from graspplan.learn.demos import SEED_SPLIT, SPLITS, parse_number_cells
 
@@ -108,16 +107,8 @@ def read_raw_stream(path: str | Path) -> RawStream:
     DemonstrationError
         Naming the file, the line and the column of the first problem.
     """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise DemonstrationError(f"{path}: cannot read: {e.strerror or e}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise DemonstrationError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    return parse_raw_stream(text, source=str(path), sha256=hashlib.sha256(raw).hexdigest())
+    text, sha = read_input_text(path, DemonstrationError)
+    return parse_raw_stream(text, source=str(path), sha256=sha)
 
 
 def parse_raw_stream(text: str, *, source: str = "<text>", sha256: str = "") -> RawStream:
