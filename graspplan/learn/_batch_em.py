@@ -60,6 +60,53 @@ _QQ = slice(10, 20)
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
 
+def _sym_expand_index(d: int):
+    """Indices of the triu features filling a (d, d) matrix, and the 1/2 of doubled ones."""
+    iu = np.triu_indices(d)
+    pos = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(*iu))}
+    idx = np.array([pos[(min(i, j), max(i, j))] for i in range(d) for j in range(d)])
+    half = np.array([1.0 if i == j else 0.5 for i in range(d) for j in range(d)])
+    return idx, half
+
+
+_EXPAND3 = _sym_expand_index(3)
+_EXPAND4 = _sym_expand_index(4)
+
+
+def _sym_from_features(f: NDArray, expand) -> NDArray:
+    """Symmetric (K, d, d) matrices from triu features (K, d(d+1)/2) whose off-diagonal
+    entries are doubled (as in the pose features)."""
+    idx, half = expand
+    d = int(round(np.sqrt(len(idx))))
+    return (f[:, idx] * half).reshape(-1, d, d)
+
+
+def _inv_logdet_sym3(c: NDArray):
+    """Inverse and log-determinant of symmetric positive-definite 3×3 matrices (K, 3, 3), in
+    closed form (adjugate / determinant): much faster than batched LAPACK for tiny matrices.
+
+    Returns
+    -------
+    inv : ndarray of shape (K, 3, 3)
+    logdet : ndarray of shape (K,)
+    ok : ndarray of shape (K,), bool (determinant > 0)
+    """
+    a, b, cc = c[:, 0, 0], c[:, 0, 1], c[:, 0, 2]
+    d, e, f = c[:, 1, 1], c[:, 1, 2], c[:, 2, 2]
+    A = d * f - e * e
+    B = cc * e - b * f
+    C = b * e - cc * d
+    det = a * A + b * B + cc * C
+    D = a * f - cc * cc
+    E = b * cc - a * e
+    F = a * d - b * b
+    inv = np.stack([A, B, C, B, D, E, C, E, F], axis=1).reshape(-1, 3, 3)
+    ok = det > 0
+    safe = np.where(ok, det, 1.0)
+    inv /= safe[:, None, None]
+    return inv, np.log(safe), ok
+
+
 class Params(NamedTuple):
     """Parameters of B mixtures of m components (positions centred)."""
 
@@ -130,13 +177,13 @@ def _log_normalizers(kappas: NDArray, girdle: NDArray) -> NDArray:
 def _coefficients(p: Params) -> NDArray:
     """The (B·m, 20) coefficient matrix of the linear log-density form (see module docstring)."""
     b, m = p.weights.shape
-    sign, logdet = np.linalg.slogdet(p.covs)  # (B, m)
-    if np.any(sign <= 0):  # only with reg_covar = 0 and a cluster of < 4 distinct points
+    inv, logdet, ok = _inv_logdet_sym3(p.covs.reshape(-1, 3, 3))
+    if not np.all(ok):  # only with reg_covar = 0 and a cluster of < 4 distinct points
         raise DegenerateComponentError(
             "a position covariance became singular (a cluster collapsed onto fewer than 4 "
             "distinct positions); increase reg_covar or decrease n_components")
-    prec = np.linalg.inv(p.covs)  # (B, m, 3, 3)
-    prec = 0.5 * (prec + np.swapaxes(prec, -1, -2))
+    prec = inv.reshape(b, m, 3, 3)
+    logdet = logdet.reshape(b, m)
     pmu = np.einsum("bkij,bkj->bki", prec, p.means)  # (B, m, 3)
     with np.errstate(divide="ignore"):
         logw = np.log(p.weights)
@@ -278,22 +325,10 @@ def _m_step_stats(s, p_old: Params, reg_covar, kappa_max, kappa_method,
     empty = nk < 1e-6  # a component with (almost) no responsibility keeps its parameters
     safe = np.where(empty, 1.0, nk)
     mean = s[:, _X] / safe[:, None]
-    second = np.empty((b * m, 3, 3))
-    sxx = s[:, _XX] / safe[:, None]
-    second[:, _IU3[0], _IU3[1]] = sxx
-    second[:, _IU3[1], _IU3[0]] = sxx
-    off = _IU3[0] != _IU3[1]
-    second[:, _IU3[0][off], _IU3[1][off]] *= 0.5
-    second[:, _IU3[1][off], _IU3[0][off]] *= 0.5
+    second = _sym_from_features(s[:, _XX] / safe[:, None], _EXPAND3)  # E[x xᵀ]
     cov = second - mean[:, :, None] * mean[:, None, :]
     cov[:, [0, 1, 2], [0, 1, 2]] += reg_covar
-    scat = np.empty((b * m, 4, 4))
-    sqq = s[:, _QQ] / safe[:, None]
-    scat[:, _IU4[0], _IU4[1]] = sqq
-    scat[:, _IU4[1], _IU4[0]] = sqq
-    off4 = _IU4[0] != _IU4[1]
-    scat[:, _IU4[0][off4], _IU4[1][off4]] *= 0.5
-    scat[:, _IU4[1][off4], _IU4[0][off4]] *= 0.5
+    scat = _sym_from_features(s[:, _QQ] / safe[:, None], _EXPAND4)  # E[q qᵀ]
     if exact_axes:
         lam1, lam2, axes = _top2_eigh(scat)
     else:
