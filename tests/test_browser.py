@@ -1,10 +1,12 @@
 """`graspplan demo` end to end, and its page opened in a real (headless) Chromium.
 
 Needs Debian's chromium (``make test`` installs it when missing) and Python playwright (a test
-dependency); it is never skipped.
+dependency); it is never skipped. ``GRASPPLAN_UPDATE_SCREENSHOT=1`` copies its screenshot to
+``docs/demo.png`` (the README's picture).
 """
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -83,6 +85,5 @@ def test_page_in_chromium(demo_page, tmp_path):
 
     img = np.asarray(Image.open(shot).convert("RGB")).astype(float)
     assert img.std() > 20 and len(np.unique(img.reshape(-1, 3), axis=0)) > 500
-    docs = Path(__file__).resolve().parents[1] / "docs"
-    if docs.is_dir():  # keep the README's screenshot current
-        shutil.copy(shot, docs / "demo.png")
+    if os.environ.get("GRASPPLAN_UPDATE_SCREENSHOT"):  # refresh the README's screenshot
+        shutil.copy(shot, Path(__file__).resolve().parents[1] / "docs" / "demo.png")
