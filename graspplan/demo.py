@@ -29,9 +29,10 @@ _CLOSE_TIME = 0.6  # [s] closing the gripper at the grasp
 
 
 def default_model_path() -> Path:
-    """``models/hammer.json`` of this checkout (or of the installed package's source tree)."""
-    here = Path(__file__).resolve().parent.parent / "models" / "hammer.json"
-    return here if here.exists() else Path("models/hammer.json")
+    """``models/hammer.json`` of this checkout, or the copy a wheel installs."""
+    from graspplan.robot.model import _data_dir
+
+    return _data_dir("models") / "hammer.json"
 
 
 @dataclass

@@ -43,3 +43,19 @@ def test_every_command_is_registered():
         assert cmd in text
     for name in _COMMAND_MODULES:  # every listed command module exists
         importlib.import_module(f"graspplan.cli.{name}")
+
+
+def test_pyproject_lists_every_subpackage():
+    """setuptools' explicit package list (needed to ship robots/ and models/) is complete."""
+    from pathlib import Path
+
+    import tomllib
+
+    root = Path(graspplan.__file__).resolve().parents[1]
+    cfg = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(cfg["packages"])
+    found = {".".join(p.parent.relative_to(root).parts)
+             for p in (root / "graspplan").rglob("__init__.py")}
+    assert found <= listed, f"add to pyproject's packages: {sorted(found - listed)}"
+    assert cfg["package-dir"] == {"graspplan.data.robots": "robots",
+                                  "graspplan.data.models": "models"}

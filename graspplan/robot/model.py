@@ -48,7 +48,15 @@ __all__ = [
 ]
 
 #: The ``robots/`` folder of the graspplan checkout.
-ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
+def _data_dir(kind: str) -> Path:
+    """The repository's top-level ``kind/`` folder, or the copy a wheel installs as
+    ``graspplan/data/kind``."""
+    pkg = Path(__file__).resolve().parents[1]
+    repo = pkg.parent / kind
+    return repo if repo.is_dir() else pkg / "data" / kind
+
+
+ROBOTS_DIR = _data_dir("robots")
 
 #: Extra folders of robot files (``os.pathsep``-separated), searched before :data:`ROBOTS_DIR`.
 ROBOT_PATH_ENV = "GRASPPLAN_ROBOT_PATH"
