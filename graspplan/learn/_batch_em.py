@@ -366,10 +366,13 @@ def _nearest(centers: NDArray, z: NDArray) -> NDArray:
 
 def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generator, *,
                 reg_covar: float, kappa_max: float = KAPPA_MAX, kappa_method: str = "exact",
-                n_lloyd: int = 3, n_kmeans: int = 300) -> Params:
+                n_lloyd: int = 3, n_kmeans: int = 300, share: int = 1) -> Params:
     """Initial parameters for B fits: k-means (random distinct seeds) then one M-step.
 
-    ``n_lloyd`` Lloyd iterations run on ``n_kmeans`` points drawn once for the batch.
+    ``n_lloyd`` Lloyd iterations run on ``n_kmeans`` points drawn once for the batch. With
+    ``share = s`` the B fits are s consecutive groups of B/s that reuse the same B/s k-means
+    partitions (k-means does not depend on the component types, so every girdle count of one
+    size can start from the same partitions: common random numbers across the structures).
 
     The k-means runs in a sign-invariant embedding: positions scaled by their overall spread,
     and a quaternion q as the upper triangle of q qᵀ (off-diagonals × √2), in which
@@ -389,6 +392,9 @@ def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generato
     Params
     """
     b, m = girdle.shape
+    if share < 1 or b % share:
+        raise ValueError(f"share={share} must divide the batch size {b}")
+    bk = b // share  # k-means runs
     n = len(F)
     pos = F[:, _X].astype(float)
     spread = np.sqrt(np.mean(np.sum((pos - pos.mean(0)) ** 2, axis=1)) / 3.0) + 1e-12
@@ -397,8 +403,8 @@ def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generato
     qq[:, off] *= 1.0 / np.sqrt(2.0)  # features hold 2 q_i q_j; embedding wants √2 q_i q_j
     z = np.hstack([pos / spread, qq]).astype(F.dtype)  # (N, 13)
     # m distinct seeds per fit
-    seeds = np.argpartition(rng.random((b, n)), m - 1, axis=1)[:, :m] if m < n else \
-        np.broadcast_to(np.arange(n), (b, n))  # (B, m) distinct per fit
+    seeds = np.argpartition(rng.random((bk, n)), m - 1, axis=1)[:, :m] if m < n else \
+        np.broadcast_to(np.arange(n), (bk, n))  # (B/s, m) distinct per fit
     centers = z[seeds]  # (B, m, 13)
     # Lloyd iterations on a fixed subsample (cheaper; the seeds are data points anyway), then
     # one assignment of every point for the first M-step
@@ -406,10 +412,12 @@ def kmeans_init(F: NDArray, X: NDArray, girdle: NDArray, rng: np.random.Generato
     for _ in range(n_lloyd):
         onehot = _nearest(centers, zs)
         cnt = onehot.sum(axis=2)  # (B, m)
-        newc = (onehot.reshape(b * m, len(zs)) @ zs).reshape(b, m, -1)
+        newc = (onehot.reshape(bk * m, len(zs)) @ zs).reshape(bk, m, -1)
         ok = cnt > 0
         centers = np.where(ok[..., None], newc / np.maximum(cnt, 1)[..., None], centers)
     onehot = _nearest(centers, z)
+    if share > 1:
+        onehot = np.tile(onehot, (share, 1, 1))
     # the first M-step needs "old" parameters only for clusters that stay empty
     dummy = Params(
         weights=np.full((b, m), 1.0 / m),

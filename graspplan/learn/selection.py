@@ -12,7 +12,8 @@ the set it is evaluated on (lower is better); ``icl_form="soft"`` uses the entro
 responsibilities instead.
 
 Speed: the structures of one size m form one work unit, whose (m + 1)·Ω fits run as one EM
-batch (see :mod:`graspplan.learn._batch_em`) in single precision; each structure's best restart
+batch (see :mod:`graspplan.learn._batch_em`) in single precision, the structures of one size
+starting from the same Ω k-means partitions; each structure's best restart
 is then polished by EM in double precision before it is scored. Units run in parallel through
 an executor; each unit's randomness comes from ``SeedSequence(seed, spawn_key=(m,))``, so the
 result does not depend on the executor or the number of workers.
@@ -160,7 +161,7 @@ def _fit_unit(task: _UnitTask, X_train, X_val1, X_val2, center):
     F = F64.astype(np.float32) if task.single_precision else F64
     kw = dict(reg_covar=task.reg_covar, kappa_max=task.kappa_max,
               kappa_method=task.kappa_method)
-    init = bem.kmeans_init(F, X_train, girdle, rng, **kw)
+    init = bem.kmeans_init(F, X_train, girdle, rng, share=len(gs), **kw)
     res = bem.run_em(F, init, tol=task.tol, max_iter=task.max_iter, **kw)
     V1 = bem.pose_features(X_val1, center)
     V2 = bem.pose_features(X_val2, center)
