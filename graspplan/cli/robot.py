@@ -130,27 +130,16 @@ def target_from_args(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]
 
 def _target_from_model(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]:
     """Select the best reachable grasp of ``--model`` for the object at ``--object-pose``."""
-    from graspplan.menu import GraspMenu
-    from graspplan.selector import GraspSelector
+    from graspplan.cli.select import make_selection
 
-    if args.object_pose is None:
-        raise InputError('--model needs --object-pose "x y z qw qx qy qz"')
-    obj_pose = parse_pose(args.object_pose, what="--object-pose")
-    if args.candidates < 1:
-        raise InputError(f"--candidates must be >= 1, got {args.candidates}")
-    if args.floor is not None and not math.isfinite(args.floor):
-        raise InputError(f"--floor must be a finite height [m], got {args.floor}")
-    sel = GraspSelector(GraspMenu.load(args.model), robot,
-                        pregrasp_offset=args.pregrasp_offset, floor=args.floor)
-    res = sel.select(obj_pose, clusters=args.cluster, n_candidates=args.candidates,
-                     rng=np.random.default_rng(args.seed))
+    sel, res = make_selection(args, robot)
     if res.best is None:
         reasons = "; ".join(f"{k}: {v}" for k, v in res.unreachable.items())
         raise GraspPlanError(f"no reachable grasp of {args.model} for the object at "
                              f"{args.object_pose}: {reasons}")
     b = res.best
     return b.grasp_pose, {"source": "model", "model": args.model, "object": sel.obj,
-                          "object_pose": [float(x) for x in obj_pose],
+                          "object_pose": [float(x) for x in parse_pose(args.object_pose)],
                           "selected": b.to_dict(), "candidates": len(res.candidates)}
 
 

@@ -45,15 +45,14 @@ def register(sub) -> None:
 
 
 def make_selection(args, robot):
-    """Run the selector for parsed ``args`` on ``robot``; returns (selector, selection)."""
+    """Run the selector for parsed ``args`` on ``robot`` (its base already set); returns
+    (selector, selection). Shared by ``select`` and ``reach --model``."""
     from graspplan.menu import GraspMenu
     from graspplan.selector import GraspSelector
 
     if args.object_pose is None:
         raise InputError('--object-pose "x y z qw qx qy qz" is required')
     obj_pose = parse_pose(args.object_pose, what="--object-pose")
-    if args.base is not None:
-        robot.base = parse_pose(args.base, what="--base")
     if args.candidates < 1:
         raise InputError(f"--candidates must be >= 1, got {args.candidates}")
     if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
@@ -78,6 +77,8 @@ def run(args) -> int:
     if args.top < 1:
         raise InputError(f"-n/--top must be >= 1, got {args.top}")
     robot = load_robot(args.robot)
+    if args.base is not None:
+        robot.base = parse_pose(args.base, what="--base")
     sel, res = make_selection(args, robot)
     obj = {"model": args.model, "object": sel.obj, "robot": robot.name,
            "object_pose": [float(x) for x in parse_pose(args.object_pose)],
