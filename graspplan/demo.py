@@ -1,11 +1,12 @@
 """The main job end to end: a hammer on a table, the Panda grasps its handle.
 
-``run_demo()`` loads ``models/hammer.json`` (learned from the synthetic teacher), places the
-hammer on a table in front of the Panda, selects the best reachable ``handle`` grasp (the
-girdle's free rotation resolved by reachability, the table kept clear), plans it with ruckig and
-executes it with the QP controller (gripper open on the approach, closed at the grasp), and
-builds the meshcat scene: robot, table, hammer, every cluster, the candidates, the target and
-the grasp-frame path, the reach animated.
+``run_demo()`` loads ``models/hammer.json`` (learned from the synthetic teacher); the Panda
+stands on a table (its base on the table top, z = 0) with the hammer lying on the table in front
+of it. It selects the best feasible ``handle`` grasp (reachable and collision-free: the girdle's
+free rotation resolved by reachability and the scene's collision checks), checks the motion to it
+against the scene, executes exactly that grasp's configurations with ruckig and the QP controller
+(gripper open on the approach, closed at the grasp), and builds the meshcat scene: robot, table,
+hammer, every cluster, the candidates, the target and the grasp-frame path, the reach animated.
 """
 
 from __future__ import annotations
@@ -19,10 +20,12 @@ import numpy as np
 from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text
 
-__all__ = ["DemoResult", "run_demo", "default_model_path", "HAMMER_POSE"]
+__all__ = ["DemoResult", "run_demo", "default_model_path", "HAMMER_POSE", "TABLE_HEIGHT"]
 
-#: The hammer on the table in front of the Panda (the table top is the Panda's base plane;
-#: the handle's radius lifts the object frame 1.5 cm), turned 30° about the vertical.
+#: [m] the table top: the Panda's base plane (the robot stands on the table).
+TABLE_HEIGHT = 0.0
+#: The hammer on the table in front of the Panda (the handle's radius lifts the object frame
+#: 1.5 cm above the table top), turned 30° about the vertical.
 HAMMER_POSE = np.concatenate([[0.45, 0.05, 0.015], quat.from_axis_angle([0, 0, 1.0],
                                                                         np.deg2rad(30))])
 _CLOSE_TIME = 0.6  # [s] closing the gripper at the grasp
@@ -59,20 +62,24 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     model = menu.model()
     robot = load_robot(robot_name)
     obj_pose = HAMMER_POSE if object_pose is None else np.asarray(object_pose, float)
-    sel = GraspSelector(menu, robot, floor=0.0)
+    sel = GraspSelector(menu, robot, table=TABLE_HEIGHT)
     res = sel.select(obj_pose, clusters=cluster, n_candidates=candidates,
-                     rng=np.random.default_rng(seed))
+                     rng=np.random.default_rng(seed), clearance=1)
     report = {"model": str(model_path), "object": model.object, "robot": robot.name,
               "object_pose": [float(x) for x in obj_pose], "cluster": cluster,
-              "candidates": len(res.candidates), "sampled": sum(res.sampled.values()),
-              "select_s": round(res.elapsed, 3)}
+              "table": TABLE_HEIGHT, "candidates": len(res.candidates),
+              "sampled": sum(res.sampled.values()), "select_s": round(res.elapsed, 3)}
     best = res.best
     if best is None:
-        report.update(converged=False, reason=res.unreachable.get(cluster, "nothing reachable"))
+        report.update(converged=False, reason=res.unreachable.get(cluster, "nothing feasible"))
         return DemoResult(report, None, None)
-    rep = reach(robot, best.grasp_pose, rate=500.0, pregrasp_offset=sel.pregrasp_offset,
+    checker = sel.checker_at(obj_pose)
+    rep = reach(robot, candidate=best, checker=checker, rate=500.0,
                 rng=np.random.default_rng(seed), record_every=10)
     report.update(
+        clearance_mm=None if best.clearance is None else float(best.clearance * 1e3),
+        penetration_mm=float(best.penetration * 1e3), collision_free=rep.collision_free,
+        q_goal=[float(x) for x in best.q_goal],
         score=float(best.score), score_parts={k: float(v) for k, v in best.score_parts.items()},
         girdle_angle_deg=None if best.girdle_angle is None else float(np.rad2deg(
             best.girdle_angle)),
@@ -85,7 +92,7 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
         min_limit_margin=float(rep.min_limit_margin))
     html = scene = None
     if build_scene:
-        scene = _build_scene(robot, model, obj_pose, res, rep)
+        scene = _build_scene(robot, model, obj_pose, res, rep, sel.scene)
         html = scene.static_html()
         if not keep_scene:
             scene.close()
@@ -94,13 +101,13 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     return DemoResult(report, html, scene)
 
 
-def _build_scene(robot, model, obj_pose, res, rep):
+def _build_scene(robot, model, obj_pose, res, rep, env):
     from graspplan.viz.meshcat import Scene
 
     scene = Scene()
     try:
         scene.add_robot(robot)
-        scene.add_table(0.0, center=(0.45, 0.0), size=(0.7, 1.0))
+        scene.add_environment(env, table_center=(0.25, 0.0), table_size=(1.3, 1.3))
         scene.add_object(model.extra.get("geometry", []), obj_pose)
         colors = scene.add_clusters(model, obj_pose)
         cands = res.candidates[:12]

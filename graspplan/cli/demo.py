@@ -11,8 +11,9 @@ from graspplan.errors import InputError
 def register(sub) -> None:
     p = sub.add_parser(
         "demo", help="the main job: the Panda grasps a hammer's handle (meshcat)",
-        description="Load models/hammer.json, place the hammer on a table in front of the "
-                    "Panda, select the best reachable handle grasp, plan it (ruckig) and execute "
+        description="Load models/hammer.json, stand the Panda on a table with the hammer "
+                    "in front of it, select the best feasible (reachable, collision-free) handle "
+                    "grasp, check the motion against the scene, plan it (ruckig) and execute "
                     "it (QP controller), write an animated static page and serve the live viewer "
                     "on 127.0.0.1 until interrupted.")
     p.add_argument("--model", default=None, help="model file (default: models/hammer.json)")
@@ -44,11 +45,14 @@ def run(args) -> int:
         return 1
     text = "\n".join([
         f"graspplan demo: {rep['robot']} grasps the {rep['object']}'s {rep['cluster']}",
-        f"  selected   : best of {rep['candidates']} reachable / {rep['sampled']} sampled "
+        f"  selected   : best of {rep['candidates']} feasible / {rep['sampled']} sampled "
         f"grasps in {rep['select_s']:.2f} s, score {rep['score']:+.3f} "
         f"(turned {rep['girdle_angle_deg']:.0f} deg about the handle)"
         if rep.get("girdle_angle_deg") is not None else
-        f"  selected   : best of {rep['candidates']} reachable grasps, score {rep['score']:+.3f}",
+        f"  selected   : best of {rep['candidates']} feasible grasps, score {rep['score']:+.3f}",
+        f"  checked    : collision-free at the table (clearance "
+        f"{rep['clearance_mm']:.1f} mm, finger penetration {rep['penetration_mm']:.2f} mm)"
+        if rep.get("clearance_mm") is not None else "  checked    : collision-free",
         f"  reach      : {'converged' if rep['converged'] else 'NOT converged: ' + rep['reason']}"
         f", final error {rep['position_error_mm']:.2f} mm / {rep['orientation_error_deg']:.2f} "
         f"deg, duration {rep['duration_s']:.2f} s ({rep['ticks']} ticks at 500 Hz, median tick "

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from graspplan.cli import add_json_flag, emit
+from graspplan.cli.select import add_scene_arguments, scene_from_args
 from graspplan.errors import GraspPlanError, InputError
 from graspplan.quaternion import parse_pose
 
@@ -102,8 +103,9 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
                    help="robot base in the world (default: the origin)")
     g.add_argument("--candidates", type=int, default=32, metavar="N",
                    help="with --model: grasp poses sampled (default 32)")
-    g.add_argument("--floor", type=float, default=None, metavar="Z",
-                   help="with --model: height of a table top to keep the gripper above [m]")
+    g.add_argument("--object-mesh", metavar="FILE", default=None,
+                   help="with --model: OBJ / STL mesh of the object for the collision checks")
+    add_scene_arguments(g)
 
 
 def target_from_args(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]:
@@ -132,34 +134,56 @@ def _target_from_model(args: argparse.Namespace, robot) -> tuple[np.ndarray, dic
     """Select the best reachable grasp of ``--model`` for the object at ``--object-pose``."""
     from graspplan.cli.select import make_selection
 
-    sel, res = make_selection(args, robot)
+    sel, res = make_selection(args, robot, clearance=1)
     if res.best is None:
         reasons = "; ".join(f"{k}: {v}" for k, v in res.unreachable.items())
-        raise GraspPlanError(f"no reachable grasp of {args.model} for the object at "
+        raise GraspPlanError(f"no feasible grasp of {args.model} for the object at "
                              f"{args.object_pose}: {reasons}")
     b = res.best
-    return b.grasp_pose, {"source": "model", "model": args.model, "object": sel.obj,
-                          "object_pose": [float(x) for x in parse_pose(args.object_pose)],
-                          "selected": b.to_dict(), "candidates": len(res.candidates)}
+    return b, {"source": "model", "model": args.model, "object": sel.obj,
+               "object_pose": [float(x) for x in parse_pose(args.object_pose)],
+               "selected": b.to_dict(), "candidates": len(res.candidates),
+               "_selector": sel}
 
 
 def _cmd_reach(args: argparse.Namespace) -> int:
+    from graspplan.robot.collision import CollisionChecker
     from graspplan.robot.reach import reach
 
     robot = _load(args)
-    target, source = target_from_args(args, robot)
     q0 = None if args.q0 is None else parse_q(args.q0, robot, what="--q0", within_limits=True)
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise InputError(f"--rate must be a positive number of Hz, got {args.rate}")
     if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
         raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
-    rep = reach(robot, target, q0=q0, rate=args.rate, pregrasp_offset=args.pregrasp_offset,
-                rng=np.random.default_rng(args.seed))
+    target, source = target_from_args(args, robot)
+    rng = np.random.default_rng(args.seed)
+    common = {"q0": q0, "rate": args.rate, "rng": rng}
+    if source["source"] == "model":  # drive to exactly the selected, collision-checked grasp
+        sel = source.pop("_selector")
+        cand = target
+        target = cand.grasp_pose
+        checker = sel.checker_at(parse_pose(args.object_pose))
+        rep = reach(robot, candidate=cand, checker=checker, **common)
+    else:
+        scene = scene_from_args(args)
+        checker = CollisionChecker(robot, scene)
+        rep = reach(robot, target, pregrasp_offset=args.pregrasp_offset, checker=checker,
+                    **common)
     obj = {"robot": robot.name, "target": [float(x) for x in target], **source,
            **rep.to_dict(include_trajectory=args.trajectory)}
     lines = [
         f"{robot.name} reach: {'converged' if rep.converged else 'NOT converged'}"
         + ("" if rep.converged else f" ({rep.reason})"),
+    ]
+    if source["source"] == "model":
+        c = source["selected"]
+        turn = c["girdle_angle_deg"]
+        lines.append(f"  grasp: {source['object']} '{c['cluster']}' (best of "
+                     f"{source['candidates']} feasible, score {c['score']:+.3f}"
+                     + ("" if turn is None else f", turned {turn:.0f} deg about its free axis")
+                     + ")")
+    lines += [
         f"  final error {rep.position_error * 1e3:.3f} mm, "
         f"{math.degrees(rep.orientation_error):.3f} deg",
         f"  duration {rep.duration:.3f} s (reference {rep.trajectory_duration:.3f} s, "

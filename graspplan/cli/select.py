@@ -23,9 +23,42 @@ def add_selection_arguments(p) -> None:
                    help="grasp poses sampled (default %(default)s)")
     p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
                    help="pre-grasp back-off along the approach axis (default 0.10 m)")
-    p.add_argument("--floor", type=float, default=None, metavar="Z",
-                   help="height of a table top the gripper must stay above [m]")
+    add_scene_arguments(p)
+    p.add_argument("--object-mesh", metavar="FILE", default=None,
+                   help="OBJ / STL mesh of the object (object frame) for the collision checks "
+                        "(default: the model file's geometry)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+
+
+def add_scene_arguments(p) -> None:
+    """``--table``, ``--scene`` (and the deprecated ``--floor``): the collision scene."""
+    p.add_argument("--table", type=float, default=None, metavar="Z",
+                   help="a table top at height Z [m] under the whole workspace (overrides the "
+                        "scene file's table; default: no table)")
+    p.add_argument("--scene", metavar="FILE.toml", default=None,
+                   help="obstacles (and a table) from a scene TOML file (docs/scene-format.md)")
+    p.add_argument("--floor", type=float, default=None, metavar="Z",
+                   help="deprecated alias of --table")
+
+
+def scene_from_args(args):
+    """The :class:`~graspplan.scene.Scene` of ``--scene`` / ``--table`` / ``--floor``."""
+    import warnings
+
+    from graspplan.scene import Scene
+
+    table = getattr(args, "table", None)
+    floor = getattr(args, "floor", None)
+    if floor is not None:
+        warnings.warn("--floor is deprecated: use --table", DeprecationWarning, stacklevel=2)
+        if table is not None and table != floor:
+            raise InputError(f"--floor {floor} and --table {table} disagree; give --table only")
+        table = floor
+    if table is not None and not math.isfinite(table):
+        raise InputError(f"--table must be a finite height [m], got {table}")
+    path = getattr(args, "scene", None)
+    scene = Scene() if path is None else Scene.load(path)
+    return scene if table is None else scene.with_table(float(table))
 
 
 def register(sub) -> None:
@@ -44,9 +77,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def make_selection(args, robot):
+def make_selection(args, robot, *, clearance: int | None = None):
     """Run the selector for parsed ``args`` on ``robot`` (its base already set); returns
-    (selector, selection). Shared by ``select`` and ``reach --model``."""
+    (selector, selection). Shared by ``select`` and ``reach --model``; ``clearance``: how many
+    of the best candidates get their clearance computed (all by default)."""
     from graspplan.menu import GraspMenu
     from graspplan.selector import GraspSelector
 
@@ -57,13 +91,13 @@ def make_selection(args, robot):
         raise InputError(f"--candidates must be >= 1, got {args.candidates}")
     if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
         raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    scene = scene_from_args(args)
     menu = GraspMenu.load(args.model)
-    if args.floor is not None and not math.isfinite(args.floor):
-        raise InputError(f"--floor must be a finite height [m], got {args.floor}")
-    sel = GraspSelector(menu, robot, obj=getattr(args, "object", None),
-                        pregrasp_offset=args.pregrasp_offset, floor=args.floor)
+    sel = GraspSelector(menu, robot, obj=getattr(args, "object", None), scene=scene,
+                        object_mesh=getattr(args, "object_mesh", None),
+                        pregrasp_offset=args.pregrasp_offset)
     res = sel.select(obj_pose, clusters=args.cluster, n_candidates=args.candidates,
-                     rng=np.random.default_rng(args.seed))
+                     rng=np.random.default_rng(args.seed), clearance=clearance)
     return sel, res
 
 
@@ -79,18 +113,22 @@ def run(args) -> int:
     robot = load_robot(args.robot)
     if args.base is not None:
         robot.base = parse_pose(args.base, what="--base")
-    sel, res = make_selection(args, robot)
+    sel, res = make_selection(args, robot, clearance=args.top)
     obj = {"model": args.model, "object": sel.obj, "robot": robot.name,
            "object_pose": [float(x) for x in parse_pose(args.object_pose)],
-           "base": [float(x) for x in robot.base], **res.to_dict(top=args.top)}
-    lines = [f"{sel.obj} for {robot.name}: {len(res.candidates)} reachable of "
-             f"{sum(res.sampled.values())} sampled grasps in {res.elapsed:.2f} s"]
+           "base": [float(x) for x in robot.base], "scene": sel.scene.to_dict(),
+           **res.to_dict(top=args.top)}
+    lines = [f"{sel.obj} for {robot.name}: {len(res.candidates)} feasible (reachable and "
+             f"collision-free) of {sum(res.sampled.values())} sampled grasps in "
+             f"{res.elapsed:.2f} s"]
     for i, c in enumerate(res.candidates[:args.top]):
         ang = "" if c.girdle_angle is None else f", turn {math.degrees(c.girdle_angle):.0f} deg"
         parts = ", ".join(f"{k} {v:+.2f}" for k, v in c.score_parts.items())
         lines.append(f"{i + 1:2d}. {c.cluster:10s} score {c.score:+.3f} ({parts}{ang})")
         lines.append(f"    grasp  {_fmt(c.grasp_pose)}")
         lines.append(f"    q_goal {_fmt(c.q_goal)}")
+        clear = "n/a" if c.clearance is None else f"{c.clearance * 1e3:.1f} mm"
+        lines.append(f"    clearance {clear}, finger penetration {c.penetration * 1e3:.2f} mm")
     for name, why in res.unreachable.items():
         lines.append(f"  {name}: {why}")
     emit(args, obj, "\n".join(lines))

@@ -94,7 +94,13 @@ class ReachReport(NamedTuple):
     approach: str
     """How the reference was built: ``"joint to pre-grasp, straight approach"`` (the default
     when both the target and the pre-grasp pose have IK solutions), ``"joint"``, ``"cartesian"``
-    (``ik_check=False``) or ``"joint (closest configuration)"`` (an unreachable target)."""
+    (``ik_check=False``), ``"joint (closest configuration)"`` (an unreachable target) or
+    ``"none"`` (the motion was refused before it started)."""
+    collision_free: bool | None = None
+    """Whether the scene's collision check passed the motion before it ran (None: no scene)."""
+    given_configurations: bool = False
+    """Whether the pre-grasp / grasp configurations were given (a selected candidate) rather than
+    solved here."""
 
     def to_dict(self, *, include_trajectory: bool = False) -> dict:
         """A JSON-safe dict: plain floats and lists; a non-finite value would become ``None``."""
@@ -116,6 +122,8 @@ class ReachReport(NamedTuple):
             "q_final": [_num(x) for x in self.q_final],
             "pose_final": [_num(x) for x in self.pose_final],
             "approach": self.approach,
+            "collision_free": self.collision_free,
+            "given_configurations": bool(self.given_configurations),
             "ik": None if self.ik is None else self.ik.to_dict(),
         }
         if include_trajectory:
@@ -131,8 +139,12 @@ def _num(x: float) -> float | None:
 
 def reach(
     robot: Robot,
-    target_pose: ArrayLike,
+    target_pose: ArrayLike | None = None,
     *,
+    candidate=None,
+    q_goal: ArrayLike | None = None,
+    q_pregrasp: ArrayLike | None = None,
+    checker=None,
     q0: ArrayLike | None = None,
     rate: float = 500.0,
     pregrasp_offset: float = 0.10,
@@ -154,8 +166,19 @@ def reach(
     Parameters
     ----------
     robot : Robot
-    target_pose : array_like of shape (7,)
-        ``[x y z qw qx qy qz]`` of the grasp frame in the world.
+    target_pose : array_like of shape (7,), optional
+        ``[x y z qw qx qy qz]`` of the grasp frame in the world. Optional when ``candidate`` or
+        ``q_goal`` is given (then the grasp frame at ``q_goal``).
+    candidate : graspplan.selector.Candidate, optional
+        A selected grasp: the robot drives to exactly its vetted ``q_pregrasp`` and ``q_goal``
+        (what the selector checked), its pose is the target and its pre-grasp offset is used.
+    q_goal, q_pregrasp : array_like of shape (nq,), optional
+        The grasp and pre-grasp configurations to drive to (instead of solving IK here). They
+        must reach the target (and its pre-grasp pose) within ``pos_tol`` / ``rot_tol``.
+    checker : graspplan.robot.collision.CollisionChecker, optional
+        The scene: the joint-space move from the start to the pre-grasp configuration and the
+        straight approach are collision-checked before anything moves; a collision ends the
+        reach at the start with ``converged = False`` and the colliding pair as the reason.
     q0 : array_like of shape (nq,), optional
         Start configuration (inside the limits); the home configuration by default.
     rate : float
@@ -188,7 +211,25 @@ def reach(
     -------
     ReachReport
     """
+    if candidate is not None:
+        if q_goal is not None or q_pregrasp is not None:
+            raise InputError("give either candidate or q_goal / q_pregrasp, not both")
+        target_pose = candidate.grasp_pose if target_pose is None else target_pose
+        q_goal, q_pregrasp = candidate.q_goal, candidate.q_pregrasp
+        pregrasp_offset = float(np.linalg.norm(np.asarray(candidate.grasp_pose[:3])
+                                               - np.asarray(candidate.pregrasp_pose[:3])))
+    given = q_goal is not None
+    if q_pregrasp is not None and not given:
+        raise InputError("q_pregrasp needs q_goal")
+    if given:
+        q_goal = robot.check_q(q_goal, what="q_goal", within_limits=True)
+        if target_pose is None:
+            target_pose = robot.fk(q_goal)
+    elif target_pose is None:
+        raise InputError("reach needs a target pose, a candidate or q_goal")
     target = check_target(target_pose)
+    if not (math.isfinite(pregrasp_offset) and pregrasp_offset >= 0):
+        raise InputError(f"pregrasp_offset must be >= 0 m, got {pregrasp_offset!r}")
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
     q = np.array(robot.q_home if q0 is None else robot.check_q(q0, what="q0", within_limits=True))
@@ -205,9 +246,20 @@ def reach(
     ik = None
     ik_limits = {"time_budget": ik_time_budget, "max_restarts": ik_max_restarts,
                  "pos_tol": pos_tol, "rot_tol": rot_tol}
-    if ik_check:
-        ik = solve_ik(robot, target, q0=q, rng=rng, **ik_limits)
-    plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale)
+    if given:
+        plan = _given_plan(robot, q, target, q_goal, q_pregrasp, pregrasp_offset, rng,
+                           ik_limits, reference_scale, checker is not None)
+    else:
+        if ik_check:
+            ik = solve_ik(robot, target, q0=q, rng=rng, **ik_limits)
+        plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale,
+                     checker is not None)
+    collision_free = None
+    if checker is not None:
+        hit = _check_plan(checker, q, plan)
+        collision_free = hit is None
+        if hit is not None:
+            return _refused(robot, q, target, rate, ik, hit, given)
     t_ref_end = plan.duration
     ctl = QPController(robot, dt, settings)
     ref_data = robot.model.createData()
@@ -293,7 +345,59 @@ def reach(
         ts=np.array(ts),
         ik=ik,
         approach=plan.approach,
+        collision_free=collision_free,
+        given_configurations=given,
     )
+
+
+def _refused(robot: Robot, q: NDArray, target: NDArray, rate: float, ik, reason: str,
+             given: bool) -> ReachReport:
+    """The report of a reach refused before it started: the robot stays at ``q`` (nq,)."""
+    M = robot.fk_se3(q)
+    T_world = pose_to_se3(target)
+    dp = float(np.linalg.norm(M.translation - T_world.translation))
+    dr = float(np.linalg.norm(pin.log3(M.rotation.T @ T_world.rotation)))
+    return ReachReport(
+        converged=False, reason=f"{reason}; the robot did not move", position_error=dp,
+        orientation_error=dr, duration=0.0, trajectory_duration=0.0, peak_velocity_ratio=0.0,
+        min_limit_margin=robot.limit_margin(q), final_speed=0.0, ticks=0,
+        tick_time_median_us=float("nan"), tick_time_p99_us=float("nan"), rate=float(rate),
+        q_final=q, pose_final=se3_to_pose(M), qs=q[None].copy(), ts=np.zeros(1), ik=ik,
+        approach="none", collision_free=False, given_configurations=given)
+
+
+#: [rad] largest joint travel between two collision-checked samples of a joint segment.
+_CHECK_STEP = 0.02
+
+
+def _dense_samples(seg: JointSegment) -> NDArray:
+    """Configurations of a joint segment's reference, ≤ ``_CHECK_STEP`` apart, (k, nq)."""
+    travel = float(np.max(np.abs(seg.goal - seg.start)))
+    n = max(2, int(math.ceil(travel / _CHECK_STEP)) + 1)
+    # time steps fine enough: no joint moves faster than its peak speed on the segment
+    ts = np.linspace(0.0, seg.duration, 4 * n)
+    qs = np.array([seg.sample(t).q for t in ts])
+    return qs
+
+
+def _check_plan(checker, q: NDArray, plan: _Plan) -> str | None:
+    """Collision-check a plan before it runs; the reason of the first collision, or None.
+
+    The joint-space segments are checked at their Ruckig reference sampled every
+    ``_CHECK_STEP`` of joint travel (what the controller tracks); the straight approach at the
+    configurations solved along the line (``plan.approach_qs``).
+    """
+    for ph in plan.phases:
+        seg = ph.segment
+        if isinstance(seg, JointSegment):
+            rep = checker.check_path(_dense_samples(seg))
+            if not rep.ok:
+                return f"the move to the pre-grasp collides: {rep.reason}"
+    if plan.approach_qs is not None and len(plan.approach_qs):
+        rep = checker.check_path(plan.approach_qs)
+        if not rep.ok:
+            return f"the straight approach collides: {rep.reason}"
+    return None
 
 
 class _Phase(NamedTuple):
@@ -309,6 +413,7 @@ class _Plan(NamedTuple):
     posture: NDArray[np.float64] | None
     reachable: bool
     approach: str
+    approach_qs: NDArray[np.float64] | None = None  # (k, nq) configurations along the approach
 
     @property
     def duration(self) -> float:
@@ -332,8 +437,9 @@ class _Plan(NamedTuple):
         return T_ref, J @ ref.qd, ref.q, ref.qd
 
 
-def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan:
-    """Choose the reference (see :func:`reach`)."""
+def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale, dense=False) -> _Plan:
+    """Choose the reference (see :func:`reach`); ``dense``: solve the approach's
+    configurations for the collision check."""
     T_goal = robot.world_to_base(pose_to_se3(target))
     limits = robot.cartesian_limits
     lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
@@ -360,7 +466,72 @@ def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan
             T_pre = robot.world_to_base(pre_world)
             joint = plan_joint_segment(q, pre_ik.q, *lims)
             approach = plan_segment(T_pre, T_goal, limits)
+            qs = None
+            if dense:
+                qs = _approach_configurations(robot, pre_ik.q, target, pregrasp_offset, rng,
+                                              ik_limits)
+                qs = np.vstack([pre_ik.q, q_goal]) if qs is None else qs
             return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
-                         "joint to pre-grasp, straight approach")
+                         "joint to pre-grasp, straight approach", qs)
     seg = plan_joint_segment(q, q_goal, *lims)
     return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint")
+
+
+def _approach_configurations(robot, q_pre, target, offset, rng, ik_limits, step=0.005):
+    """IK solutions along the straight approach, each from the previous one, (k, nq).
+
+    From the pre-grasp configuration ``q_pre`` to the grasp pose ``target`` (7,) in steps of at
+    most ``step`` [m] of hand travel; None when a point has no solution on the branch.
+    """
+    n = max(1, int(math.ceil(offset / step)))
+    T = pose_to_se3(target)
+    q, out = q_pre, [q_pre]
+    for t in np.arange(1, n + 1) / n:
+        pose = se3_to_pose(pregrasp_pose(T, (1.0 - t) * offset))
+        r = solve_ik(robot, pose, q0=q, rng=rng, **{**ik_limits, "max_restarts": 0})
+        if not r.success:
+            return None
+        q = r.q
+        out.append(q)
+    return np.array(out)
+
+
+def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale,
+                dense=False) -> _Plan:
+    """The reference to given pre-grasp / grasp configurations (a selected candidate)."""
+    T_world = pose_to_se3(target)
+    T_goal = robot.world_to_base(T_world)
+    tol = (ik_limits["pos_tol"], ik_limits["rot_tol"])
+    _check_reaches(robot, q_goal, T_world, tol, "q_goal", "the target")
+    lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
+    if offset <= 0:
+        seg = plan_joint_segment(q, q_goal, *lims)
+        return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint", q_goal[None])
+    pre_world = pregrasp_pose(T_world, offset)
+    if q_pre is None:
+        r = solve_ik(robot, se3_to_pose(pre_world), q0=q_goal, rng=rng,
+                     **{**ik_limits, "max_restarts": 0})
+        if not r.success:
+            raise InputError("no pre-grasp configuration on q_goal's IK branch; give "
+                             "q_pregrasp or set pregrasp_offset=0")
+        q_pre = r.q
+    else:
+        q_pre = robot.check_q(q_pre, what="q_pregrasp", within_limits=True)
+        _check_reaches(robot, q_pre, pre_world, tol, "q_pregrasp", "the pre-grasp pose")
+    joint = plan_joint_segment(q, q_pre, *lims)
+    approach = plan_segment(robot.world_to_base(pre_world), T_goal, robot.cartesian_limits)
+    qs = None
+    if dense:
+        qs = _approach_configurations(robot, q_pre, target, offset, rng, ik_limits)
+        qs = np.vstack([q_pre, q_goal]) if qs is None else qs
+    return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
+                 "joint to pre-grasp, straight approach", qs)
+
+
+def _check_reaches(robot, q, T_world: pin.SE3, tol, what: str, pose: str) -> None:
+    M = robot.fk_se3(q)
+    dp = float(np.linalg.norm(M.translation - T_world.translation))
+    dr = float(np.linalg.norm(pin.log3(M.rotation.T @ T_world.rotation)))
+    if dp > tol[0] or dr > tol[1]:
+        raise InputError(f"{what} does not reach {pose}: {dp * 1e3:.1f} mm, "
+                         f"{math.degrees(dr):.1f} deg away")

@@ -277,13 +277,54 @@ class Scene:
         self.vis["trajectory"].set_object(
             g.Line(g.PointsGeometry(pts), g.LineBasicMaterial(color=color_int(color))))
 
-    def add_table(self, height: float, center=(0.5, 0.0), size=(0.8, 1.2)) -> None:
-        """A thin table top whose upper face is at ``height`` [m]."""
+    def add_table(self, height: float, center=(0.5, 0.0), size=(0.8, 1.2),
+                  thickness: float = 0.04) -> None:
+        """A table top whose upper face is at ``height`` [m] (``table`` in the scene tree)."""
         _, g, tf = _meshcat()
-        self.vis["table"].set_object(g.Box([size[0], size[1], 0.02]),
+        self.vis["table"].set_object(g.Box([size[0], size[1], thickness]),
                                      g.MeshLambertMaterial(color=0xd9cbb5))
         self.vis["table"].set_transform(tf.translation_matrix([center[0], center[1],
-                                                               height - 0.01]))
+                                                               height - thickness / 2]))
+
+    def hide_grid(self) -> None:
+        """Hide meshcat's ground grid (a scene with a table has its own ground)."""
+        self.vis["/Grid"].set_property("visible", False)
+
+    def add_environment(self, scene, *, table_center=(0.3, 0.0), table_size=(1.6, 1.6),
+                        color: str = "#8a8f99") -> None:
+        """A :class:`graspplan.scene.Scene`'s table and obstacles (not its object).
+
+        The table is drawn as a ``table_size`` [m] top centred at ``table_center`` (the scene's
+        table is unbounded); each obstacle goes to ``obstacles/<name>``.
+        """
+        _, g, tf = _meshcat()
+        if scene.table is not None:
+            self.add_table(scene.table, center=table_center, size=table_size)
+            self.hide_grid()
+        for shape in scene.obstacles:
+            node = self.vis["obstacles"][shape.name]
+            mat = g.MeshLambertMaterial(color=color_int(color), opacity=0.85)
+            fix = np.eye(4)
+            if shape.kind == "box":
+                geom = g.Box([float(v) for v in shape.size])
+            elif shape.kind == "sphere":
+                geom = g.Sphere(float(shape.radius))
+            elif shape.kind in ("cylinder", "capsule"):
+                geom = g.Cylinder(float(shape.length), float(shape.radius))
+                fix = tf.rotation_matrix(np.pi / 2, [1, 0, 0])  # meshcat cylinders run along y
+                if shape.kind == "capsule":  # the two end spheres
+                    for end, z in (("a", 0.5), ("b", -0.5)):
+                        node[end].set_object(g.Sphere(float(shape.radius)), mat)
+                        node[end].set_transform(
+                            tf.translation_matrix([0.0, 0.0, z * float(shape.length)]))
+            else:  # mesh
+                geom = g.ObjMeshGeometry.from_file(str(shape.file)) \
+                    if str(shape.file).lower().endswith(".obj") \
+                    else g.StlMeshGeometry.from_file(str(shape.file))
+                fix = np.diag([shape.scale, shape.scale, shape.scale, 1.0])
+            node.set_transform(_pose_matrix(shape.pose))
+            node["shape"].set_object(geom, mat)
+            node["shape"].set_transform(fix)
 
 
 def _triad(g, length: float, color: str):

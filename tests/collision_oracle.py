@@ -1,0 +1,115 @@
+"""An independent collision check for the tests: coal directly on the URDF's collision geometry.
+
+Nothing here goes through ``graspplan.scene`` or ``graspplan.robot.collision``: the full URDF
+(fingers at their open values) is loaded with Pinocchio, the self pairs minus the SRDF's disabled
+pairs are checked by Pinocchio's ``computeCollisions``, and each link's geometry is tested
+against a table box and the object's primitives with ``coal.collide`` / ``coal.distance``.
+"""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from graspplan import quaternion as Q
+
+#: [m] finger penetration into the object accepted (DESIGN.md: at most 1 mm), plus a tolerance
+#: for the two implementations' different GJK/EPA settings.
+MAX_FINGER_PENETRATION = 1e-3 + 2e-4
+
+
+def _tf(pose) -> coal.Transform3s:
+    T = coal.Transform3s()
+    T.setRotation(Q.to_matrix(np.asarray(pose[3:], float)))
+    T.setTranslation(np.asarray(pose[:3], float))
+    return T
+
+
+def object_shapes(geometry, object_pose):
+    """(coal shape, world Transform3s) of a model file's geometry at ``object_pose``."""
+    out = []
+    for g in geometry or []:
+        if g["shape"] == "box":
+            s = coal.Box(*map(float, g["size"]))
+        elif g["shape"] == "cylinder":
+            s = coal.Cylinder(float(g["radius"]), float(g["length"]))
+        elif g["shape"] == "sphere":
+            s = coal.Sphere(float(g["radius"]))
+        else:
+            raise ValueError(g["shape"])
+        pose = Q.compose_poses(np.asarray(object_pose, float),
+                               np.asarray(g.get("pose", [0, 0, 0, 1, 0, 0, 0]), float))
+        out.append((s, _tf(pose)))
+    return out
+
+
+class Oracle:
+    """Feasibility of a configuration of a graspplan robot, checked independently."""
+
+    def __init__(self, robot, srdf: str | None):
+        full, geom = pin.buildModelsFromUrdf(str(robot.urdf_path),
+                                             package_dirs=robot.package_dirs,
+                                             geometry_types=pin.GeometryType.COLLISION)
+        self.full, self.geom = full, geom
+        geom.addAllCollisionPairs()
+        if srdf:
+            pin.removeCollisionPairs(full, geom, srdf)
+        self.data = full.createData()
+        self.gdata = pin.GeometryData(geom)
+        self.robot = robot
+        self.arm_idx = [full.joints[full.getJointId(n)].idx_q for n in robot.joint_names]
+        self.q_full = pin.neutral(full)
+        for n, v in robot._built.cfg.get("locked_joints", {}).items():
+            self.q_full[full.joints[full.getJointId(n)].idx_q] = float(v)
+        grip = robot.gripper
+        finger_joints = set() if grip is None else {full.getJointId(n) for n in grip.joints}
+        if grip is not None:
+            for n, v in zip(grip.joints, grip.open):
+                self.q_full[full.joints[full.getJointId(n)].idx_q] = v
+        self.finger = np.array([g.parentJoint in finger_joints for g in geom.geometryObjects])
+        self.base = np.array([g.parentJoint == 0 for g in geom.geometryObjects])
+
+    def placements(self, q):
+        qf = self.q_full.copy()
+        qf[self.arm_idx] = q
+        pin.forwardKinematics(self.full, self.data, qf)
+        pin.updateGeometryPlacements(self.full, self.data, self.geom, self.gdata)
+        return qf
+
+    def problems(self, q, *, table=None, objects=(), base_pose=None):
+        """The list of what is wrong at arm configuration ``q`` (empty: feasible)."""
+        qf = self.placements(q)
+        out = []
+        if pin.computeCollisions(self.full, self.data, self.geom, self.gdata, qf, False):
+            for k, cp in enumerate(self.geom.collisionPairs):
+                if self.gdata.collisionResults[k].isCollision():
+                    a = self.geom.geometryObjects[cp.first].name
+                    b = self.geom.geometryObjects[cp.second].name
+                    out.append(f"self: {a} - {b}")
+        base = np.eye(4) if base_pose is None else Q.pose_to_matrix(base_pose)
+        env = []
+        if table is not None:
+            env.append(("table", coal.Box(20.0, 20.0, 1.0),
+                        _tf([0, 0, table - 0.5, 1, 0, 0, 0]), True))
+        env += [(f"object[{i}]", s, T, False) for i, (s, T) in enumerate(objects)]
+        req = coal.CollisionRequest()
+        dreq = coal.DistanceRequest()
+        for i, go in enumerate(self.geom.geometryObjects):
+            M = self.gdata.oMg[i]
+            T = coal.Transform3s()
+            T.setRotation(base[:3, :3] @ M.rotation)
+            T.setTranslation(base[:3, :3] @ M.translation + base[:3, 3])
+            for name, shape, Te, is_table in env:
+                if is_table and self.base[i]:
+                    continue
+                if not is_table and self.finger[i]:
+                    res = coal.DistanceResult()
+                    d = coal.distance(go.geometry, T, shape, Te, dreq, res)
+                    if d < -MAX_FINGER_PENETRATION:
+                        out.append(f"{go.name} sinks {-d * 1e3:.2f} mm into {name}")
+                    continue
+                res = coal.CollisionResult()
+                if coal.collide(go.geometry, T, shape, Te, req, res):
+                    out.append(f"{go.name} hits {name}")
+        return out
