@@ -15,6 +15,7 @@ __all__ = [
     "DemonstrationError",
     "ModelFileError",
     "RobotConfigError",
+    "SceneError",
     "UnknownRobotError",
     "DegenerateComponentError",
     "NotFittedError",
@@ -42,6 +43,11 @@ class ModelFileError(InputError):
 
 class RobotConfigError(InputError):
     """A robot description (``robots/NAME.toml``) is missing, unreadable or inconsistent."""
+
+
+class SceneError(InputError):
+    """A scene (TOML file, shape list, object geometry) is malformed; the message names the
+    file and the key."""
 
 
 class UnknownRobotError(RobotConfigError):

@@ -64,7 +64,7 @@ ROBOT_PATH_ENV = "GRASPPLAN_ROBOT_PATH"
 _REQUIRED_KEYS = ("name", "urdf", "tool_frame", "home")
 _KNOWN_KEYS = {
     "name", "description", "urdf", "tool_frame", "tool_to_grasp", "locked_joints", "home",
-    "limits", "cartesian", "gripper",
+    "limits", "cartesian", "gripper", "srdf",
 }
 
 
@@ -144,11 +144,18 @@ def robot_file(name_or_path: str | os.PathLike) -> Path:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class GripperSpec:
-    """The gripper's finger joints and their open / closed values (for animation)."""
+    """The gripper's finger joints and their open / closed values, and its finger geometry.
+
+    ``finger_links`` (link names) and ``finger_geometries`` (collision-geometry names, for
+    fingers that share a link with other geometry) are the collision shapes that may touch the
+    grasped object (:mod:`graspplan.robot.collision`).
+    """
 
     joints: tuple[str, ...]
     open: tuple[float, ...]
     closed: tuple[float, ...]
+    finger_links: tuple[str, ...] = ()
+    finger_geometries: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -191,6 +198,19 @@ def _resolve_urdf(urdf: str, path: Path) -> Path:
         p = example_robot_data_dir() / "example-robot-data" / "robots" / urdf
     if not p.is_file():
         raise RobotConfigError(f"{path}: urdf {urdf!r} not found (looked at {p})")
+    return p
+
+
+def _resolve_srdf(srdf: str, path: Path) -> Path:
+    """An SRDF beside the robot file, else inside example-robot-data's ``robots/`` folder."""
+    p = Path(srdf)
+    if not p.is_absolute():
+        local = path.parent / srdf
+        p = local if local.is_file() else example_robot_data_dir() / "example-robot-data" / \
+            "robots" / srdf
+    if not p.is_file():
+        raise RobotConfigError(f"{path}: srdf {srdf!r} not found (looked beside the robot file "
+                               f"and at {p})")
     return p
 
 
@@ -312,6 +332,8 @@ class Robot:
         The grasp frame in the tool frame, ``[x y z qw qx qy qz]``.
     cartesian_limits : CartesianLimits
     gripper : GripperSpec or None
+    srdf_path : Path or None
+        The SRDF holding the disabled self-collision pairs (the file's ``srdf`` key).
     grasp_frame_id : int
         The Pinocchio frame added for the grasp frame (``"graspplan_grasp"``).
     """
@@ -382,8 +404,14 @@ class Robot:
             raise RobotConfigError(f"{path}: [cartesian]: {e}") from None
         g = cfg.get("gripper")
         self.gripper = None if g is None else GripperSpec(
-            tuple(g["joints"]), tuple(map(float, g["open"])), tuple(map(float, g["closed"]))
+            tuple(g.get("joints", ())), tuple(map(float, g.get("open", ()))),
+            tuple(map(float, g.get("closed", ()))),
+            tuple(map(str, g.get("finger_links", ()))),
+            tuple(map(str, g.get("finger_geometries", ()))),
         )
+        srdf = cfg.get("srdf")
+        #: The SRDF with the disabled collision pairs (``srdf`` key), or None.
+        self.srdf_path = None if srdf is None else _resolve_srdf(str(srdf), path)
         self._base = _readonly([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
         self._base_se3: pin.SE3 | None = None  # None: identity (skip the product)
 

@@ -1,0 +1,465 @@
+"""The planning scene as data: a table, obstacles and the grasped object (world frame, SI, wxyz).
+
+A scene file is TOML (``docs/scene-format.md``)::
+
+    table = 0.0                            # optional: a table top at this height [m]
+    [[box]]
+    name = "shelf"                         # optional; used in reasons
+    size = [0.4, 0.6, 0.02]                # full extents [m]
+    pose = [0.5, 0.0, 0.35, 1, 0, 0, 0]    # x y z qw qx qy qz (world)
+    [[cylinder]]                           # radius, length (along the local z axis), pose
+    [[sphere]]                             # radius, pose
+    [[capsule]]                            # radius, length (of the cylindrical part, local z), pose
+    [[mesh]]                               # file (relative to the scene file), pose, scale = 1.0
+
+Every value is validated; a bad one raises :class:`graspplan.errors.SceneError` (an
+:class:`~graspplan.errors.InputError`, exit 2 on the command line) whose message names the file
+and the key, e.g. ``scene.toml: box[1].size: must be 3 positive numbers [m], got [0.4, 0, 0.1]``.
+
+This module is pure data (no Pinocchio, no coal):
+:class:`graspplan.robot.collision.CollisionChecker` turns a :class:`Scene` into collision geometry.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from graspplan import quaternion as quat
+from graspplan.errors import SceneError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - python 3.10
+    import tomli as tomllib
+
+__all__ = ["SHAPE_KINDS", "MESH_SUFFIXES", "Shape", "Scene", "load_scene"]
+
+#: The shape kinds of a scene file (each a ``[[kind]]`` array of tables).
+SHAPE_KINDS = ("box", "cylinder", "sphere", "capsule", "mesh")
+
+#: Mesh file types (read by coal's mesh loader).
+MESH_SUFFIXES = (".obj", ".stl")
+
+#: The keys each shape kind takes (``name`` is optional everywhere, ``scale`` for meshes).
+_SHAPE_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # kind: (required, optional)
+    "box": (("size", "pose"), ("name",)),
+    "cylinder": (("radius", "length", "pose"), ("name",)),
+    "sphere": (("radius", "pose"), ("name",)),
+    "capsule": (("radius", "length", "pose"), ("name",)),
+    "mesh": (("file", "pose"), ("name", "scale")),
+}
+_TOP_KEYS = ("table", *SHAPE_KINDS)
+_IDENTITY = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+_QUAT_TOL = 1e-3
+
+
+# --------------------------------------------------------------------------------------------
+# Validation helpers: each returns a clean value or raises SceneError naming `where`
+# --------------------------------------------------------------------------------------------
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, np.ndarray):
+        return _fmt(v.tolist())
+    return repr(v) if isinstance(v, str) else str(v)
+
+
+def _positive(v: Any, where: str, what: str = "a positive number [m]") -> float:
+    if not _is_number(v) or not math.isfinite(v) or v <= 0:
+        raise SceneError(f"{where}: must be {what}, got {_fmt(v)}")
+    return float(v)
+
+
+def _size(v: Any, where: str) -> NDArray[np.float64]:
+    ok = (isinstance(v, (list, tuple, np.ndarray)) and len(v) == 3
+          and all(_is_number(x) and math.isfinite(x) and x > 0 for x in v))
+    if not ok:
+        raise SceneError(f"{where}: must be 3 positive numbers [m], got {_fmt(v)}")
+    return _readonly(v)
+
+
+def _pose(v: Any, where: str) -> NDArray[np.float64]:
+    """7 finite numbers ``x y z qw qx qy qz``; the quaternion renormalised within 1e-3."""
+    ok = (isinstance(v, (list, tuple, np.ndarray)) and len(v) == 7
+          and all(_is_number(x) and math.isfinite(x) for x in v))
+    if not ok:
+        raise SceneError(
+            f"{where}: must be 7 finite numbers [x y z qw qx qy qz] (m, wxyz), got {_fmt(v)}"
+        )
+    p = np.asarray(v, dtype=float)
+    n = float(np.linalg.norm(p[3:]))
+    if abs(n - 1.0) > _QUAT_TOL:
+        raise SceneError(
+            f"{where}: the quaternion {_fmt(p[3:].tolist())} has norm {n:.6g}; "
+            f"a unit quaternion (w, x, y, z) within {_QUAT_TOL:g} is required"
+        )
+    p[3:] /= n
+    return _readonly(p)
+
+
+def _name(v: Any, where: str) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise SceneError(f"{where}: must be a non-empty string, got {_fmt(v)}")
+    return v
+
+
+def _mesh_file(v: Any, where: str, base_dir: Path | None) -> Path:
+    if not isinstance(v, (str, os.PathLike)) or not str(v):
+        raise SceneError(f"{where}: must be a file name (OBJ or STL), got {_fmt(v)}")
+    p = Path(v).expanduser()
+    if not p.is_absolute():
+        p = (base_dir or Path.cwd()) / p
+    p = p.resolve()
+    if p.suffix.lower() not in MESH_SUFFIXES:
+        raise SceneError(f"{where}: {str(v)!r} is not an OBJ or STL file")
+    if not p.is_file():
+        raise SceneError(f"{where}: mesh {str(v)!r} not found (looked at {p})")
+    try:
+        head = p.read_bytes()
+    except OSError as e:
+        raise SceneError(f"{where}: cannot read mesh {str(v)!r}: {e.strerror}") from None
+    problem = _mesh_problem(head, p.suffix.lower())
+    if problem:
+        raise SceneError(f"{where}: mesh {str(v)!r} is unreadable: {problem}")
+    return p
+
+
+def _mesh_problem(data: bytes, suffix: str) -> str | None:
+    """Why ``data`` is not a usable OBJ / STL mesh (None when it looks fine)."""
+    if suffix == ".stl":
+        if data[:5].lower() == b"solid" and b"facet" in data[:4096]:
+            return None  # ASCII STL
+        if len(data) < 84:
+            return "too short for an STL file"
+        n = int.from_bytes(data[80:84], "little")
+        if n == 0:
+            return "an STL file without triangles"
+        if len(data) < 84 + 50 * n:
+            return f"a binary STL header announces {n} triangles, the file is too short"
+        return None
+    text = data.decode("utf-8", errors="replace")
+    has_v = any(line.startswith("v ") for line in text.splitlines())
+    has_f = any(line.startswith("f ") for line in text.splitlines())
+    if not (has_v and has_f):
+        return "an OBJ file needs vertices ('v') and faces ('f')"
+    return None
+
+
+def _readonly(a: ArrayLike) -> NDArray[np.float64]:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+# --------------------------------------------------------------------------------------------
+# Shapes and scenes
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Shape:
+    """One rigid primitive in the world frame.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`SHAPE_KINDS`.
+    pose : ndarray of shape (7,)
+        ``[x y z qw qx qy qz]`` of the shape's centre in the world (m, wxyz), read-only.
+    name : str
+        Used in reasons ("panda_link7 hits shelf"): the file's ``name`` or ``kind[i]``.
+    size : ndarray of shape (3,) or None
+        Box: full extents along its local x, y, z [m].
+    radius : float or None
+        Cylinder, sphere, capsule [m].
+    length : float or None
+        Cylinder: full length along the local z axis; capsule: length of the cylindrical part
+        (between the two hemisphere centres) along local z [m].
+    file : Path or None
+        Mesh (OBJ / STL), an absolute path.
+    scale : float
+        Mesh: a uniform scale applied to the file's vertices.
+    """
+
+    kind: str
+    pose: NDArray[np.float64]
+    name: str
+    size: NDArray[np.float64] | None = None
+    radius: float | None = None
+    length: float | None = None
+    file: Path | None = None
+    scale: float = 1.0
+
+    def __post_init__(self):
+        where = self.name or self.kind
+        if self.kind not in SHAPE_KINDS:
+            raise SceneError(f"{where}: unknown shape kind {self.kind!r}; "
+                             f"choose one of {', '.join(SHAPE_KINDS)}")
+        object.__setattr__(self, "pose", _pose(np.asarray(self.pose).tolist(), f"{where}.pose"))
+        if self.kind == "box":
+            size = self.size.tolist() if isinstance(self.size, np.ndarray) else self.size
+            object.__setattr__(self, "size", _size(size, f"{where}.size"))
+        if self.kind in ("cylinder", "sphere", "capsule"):
+            object.__setattr__(self, "radius", _positive(self.radius, f"{where}.radius"))
+        if self.kind in ("cylinder", "capsule"):
+            object.__setattr__(self, "length", _positive(self.length, f"{where}.length"))
+        if self.kind == "mesh":
+            if self.file is None:
+                raise SceneError(f"{where}.file: a mesh needs a file")
+            object.__setattr__(self, "file", Path(self.file))
+            object.__setattr__(self, "scale", _positive(self.scale, f"{where}.scale",
+                                                         "a positive number"))
+
+    @property
+    def bounding_radius(self) -> float:
+        """The radius of a sphere about the shape's centre that holds it [m] (meshes: inf)."""
+        if self.kind == "box":
+            return float(np.linalg.norm(self.size) / 2)
+        if self.kind == "sphere":
+            return float(self.radius)
+        if self.kind == "cylinder":
+            return float(math.hypot(self.radius, self.length / 2))
+        if self.kind == "capsule":
+            return float(self.radius + self.length / 2)
+        return math.inf
+
+    def moved(self, transform: ArrayLike) -> Shape:
+        """This shape with its pose composed on the left by ``transform`` (7,)."""
+        return replace(self, pose=quat.compose_poses(np.asarray(transform, float), self.pose))
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-safe description: ``kind``, ``name``, ``pose`` and the kind's dimensions."""
+        d: dict[str, Any] = {"kind": self.kind, "name": self.name,
+                             "pose": [float(v) for v in self.pose]}
+        if self.size is not None:
+            d["size"] = [float(v) for v in self.size]
+        if self.radius is not None:
+            d["radius"] = float(self.radius)
+        if self.length is not None:
+            d["length"] = float(self.length)
+        if self.file is not None:
+            d["file"] = str(self.file)
+            d["scale"] = float(self.scale)
+        return d
+
+
+def _shape_from_table(kind: str, doc: Any, where: str, default_name: str,
+                      base_dir: Path | None, *, extra_ok: Sequence[str] = ()) -> Shape:
+    """One ``[[kind]]`` table → a :class:`Shape` (pose as given, i.e. in the table's frame)."""
+    if not isinstance(doc, Mapping):
+        raise SceneError(f"{where}: must be a table of keys, got {_fmt(doc)}")
+    required, optional = _SHAPE_KEYS[kind]
+    known = (*required, *optional, *extra_ok)
+    unknown = sorted(set(doc) - set(known))
+    if unknown:
+        raise SceneError(f"{where}.{unknown[0]}: unknown key for a {kind}; "
+                         f"keys: {', '.join(known)}")
+    for k in required:
+        if k not in doc:
+            raise SceneError(f"{where}.{k}: missing (a {kind} needs {', '.join(required)})")
+    name = _name(doc["name"], f"{where}.name") if "name" in doc else default_name
+    pose = _pose(doc["pose"], f"{where}.pose")
+    kw: dict[str, Any] = {}
+    if kind == "box":
+        kw["size"] = _size(doc["size"], f"{where}.size")
+    if kind in ("cylinder", "sphere", "capsule"):
+        kw["radius"] = _positive(doc["radius"], f"{where}.radius")
+    if kind in ("cylinder", "capsule"):
+        kw["length"] = _positive(doc["length"], f"{where}.length")
+    if kind == "mesh":
+        kw["file"] = _mesh_file(doc["file"], f"{where}.file", base_dir)
+        if "scale" in doc:
+            kw["scale"] = _positive(doc["scale"], f"{where}.scale", "a positive number")
+    return Shape(kind=kind, pose=pose, name=name, **kw)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A planning scene in the world frame: a table top, obstacles and the grasped object.
+
+    Attributes
+    ----------
+    table : float or None
+        The height of a table top [m]: a box under the whole workspace whose top is at this
+        height (the links fixed to the robot's base may touch it). ``None``: no table.
+    obstacles : tuple of Shape
+        Shapes no robot link may touch.
+    object : tuple of Shape
+        The grasped object's shapes (world frame): only the fingers may touch them, and they
+        may sink into them by at most the checker's ``max_finger_penetration``.
+    source : str
+        Where the scene came from (a file name), used in messages.
+    """
+
+    table: float | None = None
+    obstacles: tuple[Shape, ...] = ()
+    object: tuple[Shape, ...] = field(default=())
+    source: str = "<scene>"
+
+    def __post_init__(self):
+        if self.table is not None:
+            if not _is_number(self.table) or not math.isfinite(self.table):
+                raise SceneError(f"{self.source}: table: must be a height [m], "
+                                 f"got {_fmt(self.table)}")
+            object.__setattr__(self, "table", float(self.table))
+        for what in ("obstacles", "object"):
+            shapes = tuple(getattr(self, what))
+            for s in shapes:
+                if not isinstance(s, Shape):
+                    raise SceneError(f"{self.source}: {what}: expected Shape, got {s!r}")
+            object.__setattr__(self, what, shapes)
+
+    # ------------------------------------------------------------------------ construction
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Scene:
+        """Read a scene TOML file (mesh files are relative to its folder).
+
+        Raises
+        ------
+        SceneError
+            Naming the file and the key.
+        """
+        p = Path(path)
+        src = str(path)
+        try:
+            with open(p, "rb") as f:
+                doc = tomllib.load(f)
+        except FileNotFoundError:
+            raise SceneError(f"{src}: scene file not found") from None
+        except OSError as e:
+            raise SceneError(f"{src}: cannot read the scene file: {e.strerror}") from None
+        except tomllib.TOMLDecodeError as e:
+            raise SceneError(f"{src}: not valid TOML: {e}") from None
+        return cls.from_dict(doc, source=src, base_dir=p.resolve().parent)
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any], *, source: str = "<dict>",
+                  base_dir: str | os.PathLike | None = None) -> Scene:
+        """A scene from the parsed TOML document (``table`` and ``[[kind]]`` arrays).
+
+        Parameters
+        ----------
+        doc : mapping
+            ``{"table": z, "box": [{...}, ...], "cylinder": [...], ...}``.
+        source : str
+            Named in error messages.
+        base_dir : path, optional
+            Folder that relative mesh files are resolved against (default: the working folder).
+        """
+        if not isinstance(doc, Mapping):
+            raise SceneError(f"{source}: a scene is a table of keys, got {_fmt(doc)}")
+        unknown = sorted(set(doc) - set(_TOP_KEYS))
+        if unknown:
+            raise SceneError(f"{source}: {unknown[0]}: unknown key; "
+                             f"keys: {', '.join(_TOP_KEYS)}")
+        table = doc.get("table")
+        if table is not None and (not _is_number(table) or not math.isfinite(table)):
+            raise SceneError(f"{source}: table: must be a height [m], got {_fmt(table)}")
+        bd = Path(base_dir) if base_dir is not None else None
+        shapes = []
+        for kind in SHAPE_KINDS:
+            items = doc.get(kind, [])
+            if isinstance(items, Mapping):
+                raise SceneError(f"{source}: {kind}: must be an array of tables "
+                                 f"([[{kind}]]), got a single table ([{kind}])")
+            if not isinstance(items, (list, tuple)):
+                raise SceneError(f"{source}: {kind}: must be an array of tables "
+                                 f"([[{kind}]]), got {_fmt(items)}")
+            for i, item in enumerate(items):
+                where = f"{source}: {kind}[{i}]"
+                shapes.append(_shape_from_table(kind, item, where, f"{kind}[{i}]", bd))
+        names = [s.name for s in shapes]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise SceneError(f"{source}: name: {dup[0]!r} is used by more than one shape")
+        if "table" in names:
+            raise SceneError(f"{source}: name: 'table' is reserved for the table top")
+        return cls(table=None if table is None else float(table), obstacles=tuple(shapes),
+                   source=source)
+
+    # ------------------------------------------------------------------------ edits
+    def with_table(self, z: float | None) -> Scene:
+        """This scene with the table top at ``z`` [m] (``None``: no table)."""
+        return replace(self, table=z)
+
+    def with_obstacles(self, shapes: Sequence[Shape]) -> Scene:
+        """This scene with ``shapes`` added to its obstacles."""
+        return replace(self, obstacles=(*self.obstacles, *shapes))
+
+    def with_object(self, geometry: Sequence[Mapping[str, Any]] | None,
+                    object_pose: ArrayLike) -> Scene:
+        """This scene with the grasped object replaced by a model file's ``geometry``.
+
+        Parameters
+        ----------
+        geometry : sequence of dict
+            The model file's ``geometry`` list: ``{"shape": "box", "size": [...], "pose": [...]}``,
+            ``{"shape": "cylinder", "radius": r, "length": l, "pose": [...]}`` (axis: the local z
+            axis, as the viewer draws it), ``{"shape": "sphere", "radius": r}``, also
+            ``"capsule"``; ``pose`` (object frame, default identity), optional ``name`` and
+            ``color`` (ignored).
+        object_pose : array_like of shape (7,)
+            The object frame in the world ``[x y z qw qx qy qz]``.
+
+        Raises
+        ------
+        SceneError
+            Naming ``geometry[i].key``.
+        """
+        T_wo = _pose(np.asarray(object_pose, dtype=float).tolist()
+                     if isinstance(object_pose, np.ndarray) else object_pose,
+                     f"{self.source}: object_pose")
+        if geometry is None:
+            geometry = []
+        if isinstance(geometry, (str, bytes, Mapping)) or not isinstance(geometry, Sequence):
+            raise SceneError(f"geometry: must be a list of shapes, got {_fmt(geometry)}")
+        shapes = []
+        for i, prim in enumerate(geometry):
+            where = f"geometry[{i}]"
+            if not isinstance(prim, Mapping):
+                raise SceneError(f"{where}: must be a table of keys, got {_fmt(prim)}")
+            kind = prim.get("shape")
+            if kind not in ("box", "cylinder", "sphere", "capsule"):
+                raise SceneError(f"{where}.shape: unknown shape {_fmt(kind)}; "
+                                 "choose box, cylinder, sphere or capsule")
+            doc = {k: v for k, v in prim.items() if k not in ("shape", "color")}
+            doc.setdefault("pose", list(_IDENTITY))
+            s = _shape_from_table(kind, doc, where, f"object[{i}]", None)
+            shapes.append(s.moved(T_wo))
+        return replace(self, object=tuple(shapes))
+
+    def with_object_mesh(self, file: str | os.PathLike, object_pose: ArrayLike, *,
+                         scale: float = 1.0) -> Scene:
+        """This scene with the grasped object replaced by a mesh (OBJ / STL) at ``object_pose``.
+
+        The mesh's vertices are in the object frame (times ``scale``).
+        """
+        T_wo = _pose(np.asarray(object_pose, dtype=float).tolist()
+                     if isinstance(object_pose, np.ndarray) else object_pose, "object_pose")
+        path = _mesh_file(file, "object mesh", None)
+        sc = _positive(scale, "object mesh scale", "a positive number")
+        return replace(self, object=(Shape("mesh", T_wo, "object", file=path, scale=sc),))
+
+    # ------------------------------------------------------------------------ export
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-safe description: ``table``, ``obstacles`` and ``object`` (lists of shapes)."""
+        return {"source": self.source, "table": self.table,
+                "obstacles": [s.to_dict() for s in self.obstacles],
+                "object": [s.to_dict() for s in self.object]}
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """:meth:`Scene.load`."""
+    return Scene.load(path)
