@@ -358,7 +358,6 @@ class CollisionChecker:
             self.geom_data.collisionRequests[p].security_margin = -mfp
         for req in self.geom_data.distanceRequests:
             req.enable_signed_distance = True
-            req.enable_nearest_points = True
         # local bounding spheres (centre in the geometry frame, radius) for distances()
         centres, radii = [], []
         for go in gos:
