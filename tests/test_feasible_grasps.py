@@ -1,0 +1,202 @@
+"""Feasible grasps: what the selector returns and what reach executes is collision-free.
+
+Every check of a configuration here goes through ``tests/collision_oracle.py`` (coal directly on
+the URDF's collision geometry), never through ``graspplan.robot.collision``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from collision_oracle import Oracle, object_shapes
+
+from graspplan import quaternion as Q
+from graspplan.cli import main
+from graspplan.menu import GraspMenu
+from graspplan.model import load_model
+from graspplan.robot import load_robot
+from graspplan.robot.model import ROBOTS_DIR, example_robot_data_dir
+from graspplan.robot.reach import reach
+from graspplan.scene import Scene
+from graspplan.selector import GraspSelector
+
+MODELS = ROBOTS_DIR.parent / "models"
+PANDA_SRDF = str(example_robot_data_dir() / "example-robot-data" / "robots" / "panda_description"
+                 / "srdf" / "panda.srdf")
+#: The issue's placement: the hammer lying on the table (handle radius 1.5 cm), yaw 30°.
+HAMMER_POSE = [0.45, 0.05, 0.015, 0.9659, 0.0, 0.0, 0.2588]
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def oracle(panda):
+    return Oracle(panda, PANDA_SRDF)
+
+
+def resting_pose(geometry, x, y, yaw_deg, table=0.0):
+    """The object pose that puts the lowest point of its (yawed) geometry on the table."""
+    q = Q.from_axis_angle([0, 0, 1.0], math.radians(yaw_deg))
+    low = np.inf
+    for g in geometry:
+        R = Q.to_matrix(np.asarray(g["pose"][3:], float))
+        c = np.asarray(g["pose"][:3], float)
+        if g["shape"] == "box":
+            half = 0.5 * np.abs(R) @ np.asarray(g["size"], float)
+        elif g["shape"] == "sphere":
+            half = np.full(3, g["radius"])
+        else:  # cylinder along its local z
+            ax = R[:, 2]
+            half = np.abs(ax) * g["length"] / 2 + g["radius"] * np.sqrt(np.maximum(1 - ax**2, 0))
+        low = min(low, (c - half)[2])
+    return np.concatenate([[x, y, table - low + 1e-3], q])
+
+
+def _problems(oracle, q, table, geometry, obj_pose):
+    return oracle.problems(q, table=table, objects=object_shapes(geometry, obj_pose))
+
+
+@pytest.mark.parametrize("name", ["cylinder", "hammer", "heat_gun", "spray_bottle"])
+def test_every_selected_candidate_is_collision_free(name, panda, oracle, capsys):
+    model = load_model(MODELS / f"{name}.json")
+    geometry = model.extra["geometry"]
+    n_found = 0
+    for x, y, yaw in [(0.45, 0.05, 30.0), (0.55, -0.2, -60.0), (0.35, 0.25, 120.0)]:
+        pose = resting_pose(geometry, x, y, yaw)
+        rc = main(["select", str(MODELS / f"{name}.json"), "--robot", "panda", "--object-pose",
+                   " ".join(f"{v:.6f}" for v in pose), "--table", "0", "--candidates", "12",
+                   "-n", "12", "--json"])
+        out = json.loads(capsys.readouterr().out)
+        assert rc in (0, 1)
+        for c in out["candidates"]:
+            for key in ("q_goal", "q_pregrasp"):
+                assert _problems(oracle, np.array(c[key]), 0.0, geometry, pose) == [], (pose, c)
+            assert c["penetration"] <= 1e-3 and c["clearance"] is not None
+        n_found += len(out["candidates"])
+    assert n_found > 0, f"no feasible {name} grasp at any placement"
+
+
+def test_the_issue_placement_gives_collision_free_handle_grasps(panda, oracle, capsys):
+    rc = main(["select", str(MODELS / "hammer.json"), "--robot", "panda", "--object-pose",
+               " ".join(map(str, HAMMER_POSE)), "--table", "0", "--json", "-n", "32"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["candidates"]
+    assert "handle" in {c["cluster"] for c in out["candidates"]}
+    geometry = load_model(MODELS / "hammer.json").extra["geometry"]
+    pose = np.concatenate([HAMMER_POSE[:3], Q.normalize(HAMMER_POSE[3:])])
+    for c in out["candidates"]:
+        assert _problems(oracle, np.array(c["q_goal"]), 0.0, geometry, pose) == []
+        assert c["clearance"] >= 0.0 and 0.0 <= c["penetration"] <= 1e-3
+
+
+def test_approach_configurations_are_checked_and_on_the_line(panda, oracle):
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    sel = GraspSelector(menu, panda, table=0.0)
+    res = sel.select(HAMMER_POSE, clusters="handle", n_candidates=8,
+                     rng=np.random.default_rng(0), clearance=0)
+    assert res.candidates
+    geometry = menu.model().extra["geometry"]
+    for c in res.candidates[:3]:
+        assert len(c.q_approach) >= 19  # 10 cm at <= 5 mm
+        qs = np.vstack([c.q_pregrasp, c.q_approach, c.q_goal])
+        pts = np.array([panda.fk(q)[:3] for q in qs])
+        assert np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1)) <= 5e-3 + 1e-3
+        # on the straight line from the pre-grasp to the grasp point
+        a, b = c.pregrasp_pose[:3], c.grasp_pose[:3]
+        u = (b - a) / np.linalg.norm(b - a)
+        off = (pts - a) - np.outer((pts - a) @ u, u)
+        assert np.max(np.linalg.norm(off, axis=1)) < 1.5e-3
+        for q in c.q_approach:
+            assert _problems(oracle, q, 0.0, geometry, np.asarray(HAMMER_POSE)) == []
+
+
+def test_reach_executes_the_selected_configurations_without_collision(panda, oracle):
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    sel = GraspSelector(menu, panda, table=0.0)
+    res = sel.select(HAMMER_POSE, clusters="handle", n_candidates=8,
+                     rng=np.random.default_rng(1), clearance=0)
+    checker = sel.checker_at(HAMMER_POSE)
+    for best in res.candidates:  # the best one whose straight move from home is clear
+        rep = reach(panda, candidate=best, checker=checker, record_every=5)
+        if rep.collision_free:
+            break
+        assert rep.ticks == 0 and "collides" in rep.reason
+    assert rep.converged and rep.collision_free and rep.given_configurations
+    # the robot went to the vetted branch, not another IK solution
+    assert np.max(np.abs(rep.q_final - best.q_goal)) < 0.05
+    geometry = menu.model().extra["geometry"]
+    for q in rep.qs:
+        assert _problems(oracle, q, 0.0, geometry, np.asarray(HAMMER_POSE)) == []
+
+
+def test_reach_refuses_a_move_through_an_obstacle(panda, oracle):
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    sel = GraspSelector(menu, panda, table=0.0)
+    best = sel.select(HAMMER_POSE, clusters="handle", n_candidates=8,
+                      rng=np.random.default_rng(1), clearance=0).best
+    # a wall across the straight joint-space move: through the hand's path at mid-way
+    mid = 0.5 * (panda.q_home + best.q_pregrasp)
+    p = panda.fk(mid)[:3]
+    wall = Scene.from_dict({"table": 0.0, "box": [{"name": "wall", "size": [0.3, 0.3, 0.3],
+                                                   "pose": [*p, 1, 0, 0, 0]}]})
+    assert _problems(oracle, mid, None, [], HAMMER_POSE) == []  # (the wall is the only problem)
+    checker = GraspSelector(menu, panda, scene=wall).checker_at(HAMMER_POSE)
+    rep = reach(panda, candidate=best, checker=checker)
+    assert not rep.converged and rep.collision_free is False
+    assert "collides" in rep.reason and "wall" in rep.reason
+    assert rep.ticks == 0 and np.allclose(rep.q_final, panda.q_home)
+
+
+def test_base_is_read_per_call(panda):
+    robot = load_robot("panda")
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    sel = GraspSelector(menu, robot, table=0.0)
+    a = sel.select(HAMMER_POSE, n_candidates=6, rng=np.random.default_rng(2), clearance=0)
+    robot.base = [0.1, -0.05, 0.0, 1, 0, 0, 0]
+    moved = np.array(HAMMER_POSE) + [0.1, -0.05, 0, 0, 0, 0, 0]
+    b = sel.select(moved, n_candidates=6, rng=np.random.default_rng(2), clearance=0)
+    assert len(a.candidates) == len(b.candidates) > 0
+    for ca, cb in zip(a.candidates, b.candidates):
+        np.testing.assert_allclose(cb.grasp_pose[:3], ca.grasp_pose[:3] + [0.1, -0.05, 0],
+                                   atol=1e-9)
+        np.testing.assert_allclose(robot.fk(cb.q_goal)[:3], cb.grasp_pose[:3], atol=1e-3)
+    assert not hasattr(sel, "_object_pose")
+
+
+def test_score_parts_have_their_documented_meaning(panda):
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    res = GraspSelector(menu, panda, table=0.0).select(
+        HAMMER_POSE, n_candidates=10, rng=np.random.default_rng(3), clearance=0)
+    assert res.candidates
+    span = panda.q_max - panda.q_min
+    for c in res.candidates:
+        p = c.score_parts
+        q = np.asarray(c.q_goal)
+        margin = 2 * min(np.min((q - panda.q_min) / span), np.min((panda.q_max - q) / span))
+        assert p["limit_margin"] == pytest.approx(margin) and 0 <= margin <= 1
+        assert p["distance"] == pytest.approx(
+            -np.linalg.norm(q - panda.q_home) / (np.pi * np.sqrt(7)))
+        assert -1 <= p["distance"] <= 0
+        assert 0 < p["density"] <= 1 and p["manipulability"] >= 0
+        J = panda.jacobian(q)
+        assert p["manipulability"] > 0 and np.sqrt(np.linalg.det(J @ J.T)) > 0
+        assert c.score == pytest.approx(p["limit_margin"] + p["manipulability"]
+                                        + 0.5 * p["distance"] + 0.5 * p["density"])
+
+
+def test_demo_grasp_is_collision_free(panda, oracle):
+    from graspplan.demo import HAMMER_POSE as DEMO_POSE
+    from graspplan.demo import TABLE_HEIGHT, run_demo
+
+    res = run_demo(build_scene=False)
+    rep = res.report
+    assert rep["converged"] and rep["collision_free"]
+    geometry = load_model(MODELS / "hammer.json").extra["geometry"]
+    assert _problems(oracle, np.array(rep["q_goal"]), TABLE_HEIGHT, geometry, DEMO_POSE) == []
+    assert rep["clearance_mm"] is not None and rep["penetration_mm"] <= 1.0
