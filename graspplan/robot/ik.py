@@ -1,25 +1,36 @@
-"""Inverse kinematics of the grasp frame: damped least squares with random restarts.
+"""Inverse kinematics of the grasp frame: ONE damped-least-squares core, scalar and batched.
 
-Each attempt runs Levenberg–Marquardt steps on the SE(3) error
+Every IK in graspplan (:func:`solve_ik` for one target on Pinocchio's kinematics,
+:func:`solve_ik_batch` and :func:`solve_approach_batch` for many at once on the batched chain
+of :mod:`graspplan.robot.kinematics`, the reachability row solver) runs the same iteration
+with the same constants (:class:`IKSettings`):
 
 .. math::
 
-    e(q) = \\log_6\\big(M(q)^{-1} T\\big) \\in \\mathbb{R}^6, \\qquad
-    J_e = -J_{\\log_6}\\big(T^{-1} M(q)\\big)\\, J_{\\text{local}}(q),
+    e(q) = \\begin{bmatrix} p_T - p(q) \\\\ \\log_3\\big(R_T R(q)^\\top\\big) \\end{bmatrix}
+    \\in \\mathbb{R}^6 \\quad \\text{(base axes, :func:`pose_error`)},
 
-    \\Delta q = -J_e^\\top \\big(J_e J_e^\\top + \\lambda I_6\\big)^{-1} e,
-    \\qquad \\lambda = \\lambda_0 + \\tfrac12 \\lVert e \\rVert^2
+    \\Delta q = J^\\top \\big(J J^\\top + \\lambda I_6\\big)^{-1} e, \\qquad
+    \\lambda = \\lambda_0 + c\\,\\lVert e \\rVert^2
 
-(the error-dependent damping of Sugihara 2011 keeps the step finite at singular poses), clamped
-into the joint limits after every step. An attempt that stalls or runs out of iterations is
-restarted from a uniformly random configuration inside the limits, until success, the time
-budget or the restart limit. Randomness only comes from the ``rng`` argument.
+with ``J`` the ``LOCAL_WORLD_ALIGNED`` grasp-frame Jacobian (the error-dependent damping of
+Sugihara 2011 keeps the step finite at singular poses; :func:`dls_step`). A joint at a limit
+that the step pushes further out is frozen and the step re-solved over the others; the step is
+scaled to at most ``max_step`` per joint; a joint with a full turn (2π) of range or more that
+leaves its range is turned back by 2π, any other is clamped. An attempt ends when the grasp
+frame is within ``pos_tol`` / ``rot_tol``, after ``patience`` steps without a 10 % decrease of
+``dp / pos_tol + dr / rot_tol``, or after ``max_iter`` evaluations.
+
+Joints with a range of 2π or more: the solution is shifted by whole turns towards the seed
+(:func:`nearest_turn`), never a full turn away from it when a nearer equivalent is inside the
+limits.
 """
 
 from __future__ import annotations
 
+import math
 import time
-from math import sqrt
+from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -27,17 +38,332 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.lapack import dposv
 
+from graspplan import quaternion as quat
 from graspplan.errors import InputError
 from graspplan.quaternion import check_unit
+from graspplan.robot.kinematics import chain_of, full_turn_joints, log3
 from graspplan.robot.model import Robot, pose_to_se3
 
-__all__ = ["IKResult", "solve_ik", "check_target"]
+__all__ = [
+    "PREGRASP_OFFSET",
+    "MAX_JOINT_STEP",
+    "APPROACH_STEP",
+    "IKSettings",
+    "IKResult",
+    "BatchIKResult",
+    "ApproachIK",
+    "SeedLibrary",
+    "seed_library",
+    "pose_error",
+    "dls_step",
+    "nearest_turn",
+    "pregrasp_pose",
+    "approach_waypoints",
+    "check_target",
+    "solve_ik",
+    "solve_ik_batch",
+    "solve_approach_batch",
+]
 
-_PATIENCE = 3  # steps without a 10 % cost decrease before an attempt is abandoned
-_TWO_PI = 2.0 * np.pi
-_ERR_DAMPING = 0.005  # the error-dependent part of the damping, λ = λ₀ + c‖e‖²
+#: [m] default back-off of the pre-grasp pose along the grasp frame's approach axis (−z).
+PREGRASP_OFFSET = 0.10
+#: [rad] largest joint change between the pre-grasp and the grasp solutions (one IK branch).
+MAX_JOINT_STEP = 1.0
+#: [m] largest hand travel between two straight-approach waypoints.
+APPROACH_STEP = 0.005
+
+_TWO_PI = 2.0 * math.pi
+_DIAG = np.arange(6)
+_LIBRARY_SIZE = 2048  # configurations of the seed library
+_LIBRARY_SEED = 20240607
+_ROT_WEIGHT = 0.25  # [m/rad]-ish weight of the orientation in the seed-library distance
 
 
+@dataclass(frozen=True)
+class IKSettings:
+    """Every constant of the IK core (scalar and batched use the same).
+
+    Parameters
+    ----------
+    max_iter : int
+        Error evaluations per attempt.
+    pos_tol, rot_tol : float
+        Success thresholds [m] and [rad] (1 mm and 1° by default).
+    damping : float
+        Constant part λ₀ of the Levenberg–Marquardt damping.
+    err_damping : float
+        The error-dependent part c of the damping, λ = λ₀ + c‖e‖².
+    max_step : float
+        [rad] largest joint change per step (the step is scaled down to it).
+    patience : int
+        Steps without a 10 % cost decrease before an attempt is abandoned.
+    max_joint_step : float
+        [rad] largest joint change between pre-grasp and grasp (and between approach
+        waypoints) solutions.
+    pregrasp_offset : float
+        [m] default pre-grasp back-off along the approach axis.
+    """
+
+    max_iter: int = 25
+    pos_tol: float = 1e-3
+    rot_tol: float = math.radians(1.0)
+    damping: float = 1e-6
+    err_damping: float = 0.005
+    max_step: float = 1.5
+    patience: int = 3
+    max_joint_step: float = MAX_JOINT_STEP
+    pregrasp_offset: float = PREGRASP_OFFSET
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name in ("max_iter", "patience"):
+                if int(v) != v or v < 1:
+                    raise InputError(f"IKSettings.{f.name} must be an integer >= 1, got {v!r}")
+                object.__setattr__(self, f.name, int(v))
+                continue
+            v = float(v)
+            low_ok = v >= 0 if f.name in ("damping", "err_damping", "pregrasp_offset") else v > 0
+            if not (math.isfinite(v) and low_ok):
+                raise InputError(f"IKSettings.{f.name} must be a finite number "
+                                 f"{'>=' if f.name.endswith(('damping', 'offset')) else '>'} 0, "
+                                 f"got {v!r}")
+            object.__setattr__(self, f.name, v)
+
+
+_DEFAULT = IKSettings()
+
+
+# ============================================================================================
+# The core: the error term, the step, whole turns
+# ============================================================================================
+def pose_error(R: NDArray, p: NDArray, R_target: NDArray, p_target: NDArray):
+    """The IK error term of every IK in graspplan.
+
+    Parameters
+    ----------
+    R, R_target : ndarray of shape (..., 3, 3)
+        Grasp-frame and target rotations (base axes).
+    p, p_target : ndarray of shape (..., 3)
+        Grasp-frame and target positions [m].
+
+    Returns
+    -------
+    e : ndarray of shape (..., 6)
+        ``[p_T − p; log₃(R_T Rᵀ)]``: the twist (base axes) that moves the frame onto the target.
+    dp : ndarray of shape (...)
+        [m] position error ``|p_T − p|``.
+    dr : ndarray of shape (...)
+        [rad] rotation angle between the frame and the target.
+    """
+    d = p_target - p
+    if d.ndim == 1:  # one pose: the same term through Pinocchio's log3 (less call overhead)
+        w = pin.log3(np.dot(R_target, R.T))
+        return np.concatenate((d, w)), math.sqrt(d.dot(d)), math.sqrt(w.dot(w))
+    w, dr = log3(R_target @ np.swapaxes(R, -1, -2))
+    dp = np.sqrt(np.einsum("...i,...i->...", d, d))
+    return np.concatenate([d, w], axis=-1), dp, dr
+
+
+def _cost(dp, dr, s: IKSettings):
+    return dp / s.pos_tol + dr / s.rot_tol
+
+
+def _dls(J: NDArray, e: NDArray, lam: NDArray) -> NDArray:
+    """``Jᵀ (J Jᵀ + λ I)⁻¹ e`` for a batch: J (m, 6, nq), e (m, 6), λ (m,) → (m, nq)."""
+    Jt = J.transpose(0, 2, 1)
+    A = J @ Jt  # (m, 6, 6)
+    A[:, _DIAG, _DIAG] += lam[:, None]
+    x = np.linalg.solve(A, e[:, :, None])  # (m, 6, 1)
+    return (Jt @ x)[:, :, 0]
+
+
+def dls_step(J: NDArray, e: NDArray, q: NDArray, q_min: NDArray, q_max: NDArray,
+             full_turn: NDArray, settings: IKSettings = _DEFAULT) -> NDArray:
+    """One damped-least-squares step of the IK core, for a batch.
+
+    Parameters
+    ----------
+    J : ndarray of shape (m, 6, nq) or (6, nq)
+        ``LOCAL_WORLD_ALIGNED`` grasp-frame Jacobians at ``q``.
+    e : ndarray of shape (m, 6) or (6,)
+        :func:`pose_error` at ``q``.
+    q : ndarray of shape (m, nq) or (nq,)
+    q_min, q_max : ndarray of shape (nq,)
+    full_turn : ndarray of bool, shape (nq,)
+        Joints turned back by 2π (not clamped) when they leave their range.
+    settings : IKSettings
+
+    Returns
+    -------
+    ndarray of shape (m, nq) or (nq,)
+        The next configurations, inside the limits.
+    """
+    s = settings
+    if q.ndim == 1:
+        return _dls_step_one(J, e, q, q_min, q_max, full_turn, s)
+    lam = s.damping + s.err_damping * np.einsum("ij,ij->i", e, e)
+    dq = _dls(J, e, lam)
+    qn = q + dq
+    frozen = ((qn < q_min) & (q <= q_min)) | ((qn > q_max) & (q >= q_max))
+    frozen &= ~full_turn
+    rows = np.flatnonzero(frozen.any(axis=1))
+    if rows.size:  # joints at a limit pushed further out: frozen, the step re-solved
+        Jr = J[rows] * (~frozen[rows])[:, None, :]
+        dq[rows] = _dls(Jr, e[rows], lam[rows])
+    big = np.abs(dq).max(axis=1)
+    dq *= np.where(big > s.max_step, s.max_step / np.maximum(big, 1e-300), 1.0)[:, None]
+    q = q + dq
+    if full_turn.any():
+        q = np.where(full_turn & (q > q_max), q - _TWO_PI, q)
+        q = np.where(full_turn & (q < q_min), q + _TWO_PI, q)
+    return np.minimum(np.maximum(q, q_min), q_max)
+
+
+def _dls_step_one(J, e, q, q_min, q_max, full_turn, s: IKSettings):
+    """:func:`dls_step` for one configuration (the same operations, less call overhead)."""
+    lam = s.damping + s.err_damping * e.dot(e)
+    A = np.dot(J, J.T)  # (6, 6); np.dot has less overhead than @ on small arrays
+    A.flat[::7] += lam
+    dq = np.dot(J.T, dposv(A, e)[1])  # (nq,)
+    qn = q + dq
+    lo = qn < q_min
+    hi = qn > q_max
+    if lo.any() or hi.any():
+        frozen = ((lo & (q <= q_min)) | (hi & (q >= q_max))) & ~full_turn
+        if frozen.any():
+            J = J.copy()
+            J[:, frozen] = 0.0
+            A = np.dot(J, J.T)
+            A.flat[::7] += lam
+            dq = np.dot(J.T, dposv(A, e)[1])
+    big = max(dq.max(), -dq.min())
+    if big > s.max_step:
+        dq *= s.max_step / big
+    q = q + dq
+    if full_turn.any():
+        q[full_turn & (q > q_max)] -= _TWO_PI
+        q[full_turn & (q < q_min)] += _TWO_PI
+    return np.minimum(np.maximum(q, q_min), q_max)
+
+
+def nearest_turn(q: NDArray, q_ref: NDArray, q_min: NDArray, q_max: NDArray,
+                 full_turn: NDArray) -> NDArray:
+    """Shift full-turn joints by whole turns to the equivalent nearest ``q_ref``, in the limits.
+
+    Parameters
+    ----------
+    q, q_ref : ndarray of shape (..., nq)
+        Configurations inside the limits, and the references (seeds).
+    q_min, q_max : ndarray of shape (nq,)
+    full_turn : ndarray of bool, shape (nq,)
+        Revolute joints with a range >= 2π (the others are returned unchanged).
+
+    Returns
+    -------
+    ndarray of shape (..., nq)
+        The same poses; ``|q − q_ref| <= π`` on every full-turn joint whose equivalent that near
+        is inside the limits.
+    """
+    q = np.asarray(q, float)
+    if not full_turn.any():
+        return q
+    k = np.round((np.asarray(q_ref, float) - q) / _TWO_PI)
+    qs = q + _TWO_PI * k
+    qs = np.where(qs > q_max + 1e-12, qs - _TWO_PI, qs)
+    qs = np.where(qs < q_min - 1e-12, qs + _TWO_PI, qs)
+    qs = np.minimum(np.maximum(qs, q_min), q_max)
+    return np.where(full_turn, qs, q)
+
+
+def pregrasp_pose(pose, offset: float = PREGRASP_OFFSET):
+    """The grasp pose backed off by ``offset`` [m] along its own −z (against the approach).
+
+    Parameters
+    ----------
+    pose : array_like of shape (..., 7) or pinocchio.SE3
+        ``[x y z qw qx qy qz]`` grasp poses (or one ``SE3``).
+    offset : float
+        [m], >= 0.
+
+    Returns
+    -------
+    ndarray of shape (..., 7), or pinocchio.SE3 for an SE3
+    """
+    if not (np.isfinite(offset) and offset >= 0):
+        raise InputError(f"pregrasp offset must be >= 0 metres, got {offset!r}")
+    if isinstance(pose, pin.SE3):
+        return pose * pin.SE3(np.eye(3), np.array([0.0, 0.0, -float(offset)]))
+    p = np.asarray(pose, float)
+    z = quat.rotate(p[..., 3:], np.broadcast_to([0.0, 0.0, 1.0], p.shape[:-1] + (3,)))
+    return np.concatenate([p[..., :3] - offset * z, p[..., 3:]], axis=-1)
+
+
+def approach_waypoints(offset: float = PREGRASP_OFFSET, max_travel: float = APPROACH_STEP) -> int:
+    """Intermediate waypoints that keep the straight approach's steps <= ``max_travel`` [m]."""
+    if not max_travel > 0:
+        raise InputError(f"max_travel must be > 0 m, got {max_travel!r}")
+    return max(int(math.ceil(offset / max_travel - 1e-9)) - 1, 0)
+
+
+def check_target(target_pose: ArrayLike, *, what: str = "target") -> NDArray[np.float64]:
+    """Validate a pose ``[x y z qw qx qy qz]`` (7,): finite, unit quaternion (1e-3).
+
+    Returns
+    -------
+    ndarray of shape (7,), with the quaternion renormalised.
+    """
+    p = np.asarray(target_pose, dtype=float)
+    if p.shape != (7,):
+        raise InputError(f"{what}: expected a pose of 7 numbers [x y z qw qx qy qz], got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{what}: NaN or inf in {p.tolist()}")
+    return np.concatenate([p[:3], check_unit(p[3:], what=what)])
+
+
+def _check_targets(targets: ArrayLike, what: str = "targets") -> NDArray:
+    t = np.asarray(targets, float)
+    if t.ndim != 2 or t.shape[1] != 7:
+        raise InputError(f"{what}: expected poses of shape (n, 7) [x y z qw qx qy qz], "
+                         f"got {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise InputError(f"{what}: NaN or inf")
+    n = np.linalg.norm(t[:, 3:], axis=1)
+    bad = np.flatnonzero(np.abs(n - 1.0) > quat.UNIT_TOLERANCE)
+    if bad.size:
+        raise InputError(f"{what}[{bad[0]}]: quaternion norm {n[bad[0]]:.6g} is not 1")
+    return np.concatenate([t[:, :3], t[:, 3:] / n[:, None]], axis=1)
+
+
+_FULL_TURN: dict[str, NDArray] = {}
+
+
+def _full_turn(robot: Robot) -> NDArray:
+    """The robot's full-turn joints, bool (nq,) (cached per robot file)."""
+    key = str(robot.source)
+    ft = _FULL_TURN.get(key)
+    if ft is None:
+        m = robot.model
+        rev = np.zeros(robot.nq, bool)
+        for j in range(1, m.njoints):
+            jm = m.joints[j]
+            if jm.nq == 1 and jm.shortname().replace("JointModel", "").startswith("R"):
+                rev[jm.idx_q] = True
+        ft = full_turn_joints(robot.q_min, robot.q_max, rev)
+        ft.setflags(write=False)
+        _FULL_TURN[key] = ft
+    return ft
+
+
+def _settings(settings: IKSettings | None, **overrides) -> IKSettings:
+    s = _DEFAULT if settings is None else settings
+    given = {k: v for k, v in overrides.items() if v is not None}
+    return replace(s, **given) if given else s
+
+
+# ============================================================================================
+# Scalar IK (Pinocchio's kinematics)
+# ============================================================================================
 class IKResult(NamedTuple):
     """The outcome of :func:`solve_ik`."""
 
@@ -73,21 +399,6 @@ class IKResult(NamedTuple):
         }
 
 
-def check_target(target_pose: ArrayLike, *, what: str = "target") -> NDArray[np.float64]:
-    """Validate a pose ``[x y z qw qx qy qz]`` (7,): finite, unit quaternion (1e-3).
-
-    Returns
-    -------
-    ndarray of shape (7,), with the quaternion renormalised.
-    """
-    p = np.asarray(target_pose, dtype=float)
-    if p.shape != (7,):
-        raise InputError(f"{what}: expected a pose of 7 numbers [x y z qw qx qy qz], got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise InputError(f"{what}: NaN or inf in {p.tolist()}")
-    return np.concatenate([p[:3], check_unit(p[3:], what=what)])
-
-
 def solve_ik(
     robot: Robot,
     target_pose: ArrayLike,
@@ -96,13 +407,17 @@ def solve_ik(
     rng: np.random.Generator | None = None,
     time_budget: float = 0.01,
     max_restarts: int = 200,
-    max_iter: int = 25,
-    pos_tol: float = 1e-3,
-    rot_tol: float = float(np.deg2rad(1.0)),
-    damping: float = 1e-6,
-    max_step: float = 1.5,
+    settings: IKSettings | None = None,
+    max_iter: int | None = None,
+    pos_tol: float | None = None,
+    rot_tol: float | None = None,
+    damping: float | None = None,
+    max_step: float | None = None,
 ) -> IKResult:
     """A configuration inside the joint limits whose grasp frame reaches ``target_pose``.
+
+    Runs the IK core (module docstring) on Pinocchio's kinematics, from ``q0`` and then from
+    uniformly random configurations, until success, the time budget or the restart limit.
 
     Parameters
     ----------
@@ -111,7 +426,8 @@ def solve_ik(
         ``[x y z qw qx qy qz]`` of the grasp frame in the world (the robot's :attr:`~Robot.base`
         applies).
     q0 : array_like of shape (nq,), optional
-        The first seed (clipped into the limits); the home configuration by default.
+        The seed (clipped into the limits); the home configuration by default. Full-turn joints
+        of the solution are the equivalents nearest it (:func:`nearest_turn`).
     rng : numpy.random.Generator, optional
         Source of the restart seeds; ``np.random.default_rng(0)`` when omitted.
     time_budget : float
@@ -119,34 +435,36 @@ def solve_ik(
     max_restarts : int
         Random restarts after the first attempt. Results are deterministic for a given ``rng``
         when this, not the time budget, is what ends the search.
-    max_iter : int
-        Steps per attempt.
-    pos_tol, rot_tol : float
-        Success thresholds [m] and [rad] (1 mm and 1° by default).
-    damping : float
-        Constant part λ₀ of the Levenberg–Marquardt damping.
-    max_step : float
-        [rad] largest joint change per step (the step is scaled down to it).
+    settings : IKSettings, optional
+        The core's constants (``IKSettings()`` by default).
+    max_iter, pos_tol, rot_tol, damping, max_step : optional
+        Override the fields of ``settings`` of the same names (iterations per attempt,
+        [m], [rad], λ₀, [rad]).
 
     Returns
     -------
     IKResult
     """
     t_start = time.perf_counter()
+    s = _settings(settings, max_iter=max_iter, pos_tol=pos_tol, rot_tol=rot_tol,
+                  damping=damping, max_step=max_step)
     target = check_target(target_pose)
     rng = np.random.default_rng(0) if rng is None else rng
-    q = robot.clip(robot.q_home if q0 is None else robot.check_q(q0, what="q0"))
+    q_seed = robot.clip(robot.q_home if q0 is None else robot.check_q(q0, what="q0"))
     T = robot.world_to_base(pose_to_se3(target))  # target in the model's base frame
+    ft = _full_turn(robot)
     deadline = t_start + time_budget
-    best = (np.inf, q, np.inf, np.inf)  # (cost, q, dp, dr)
+    best = (np.inf, q_seed, np.inf, np.inf)  # (cost, q, dp, dr)
     iterations = restarts = 0
+    q = q_seed
     while True:
-        ok, att, n = _descend(robot, T, q, deadline, max_iter, pos_tol, rot_tol, damping, max_step)
+        ok, att, n = _descend(robot, T.rotation, T.translation, q, deadline, s, ft)
         iterations += n
         if att[0] < best[0]:
             best = att
         if ok:
             _, q, dp, dr = att
+            q = nearest_turn(q, q_seed, robot.q_min, robot.q_max, ft)
             return IKResult(True, q, dp, dr, iterations, restarts,
                             time.perf_counter() - t_start, "converged")
         if time.perf_counter() > deadline:
@@ -158,77 +476,421 @@ def solve_ik(
         restarts += 1
         q = robot.random_configuration(rng)
     _, q, dp, dr = best
+    q = nearest_turn(q, q_seed, robot.q_min, robot.q_max, ft)
     return IKResult(
         False, q, dp, dr, iterations, restarts, time.perf_counter() - t_start,
-        f"no configuration within {pos_tol * 1e3:.3g} mm / {np.rad2deg(rot_tol):.3g} deg of the "
-        f"target inside the joint limits ({reason}; best {dp * 1e3:.1f} mm, "
+        f"no configuration within {s.pos_tol * 1e3:.3g} mm / {np.rad2deg(s.rot_tol):.3g} deg "
+        f"of the target inside the joint limits ({reason}; best {dp * 1e3:.1f} mm, "
         f"{np.rad2deg(dr):.1f} deg)",
     )
 
 
-def _descend(robot, T, q, deadline, max_iter, pos_tol, rot_tol, damping, max_step):
-    """One damped least-squares attempt from ``q`` (nq,) towards ``T`` (model base frame).
+def _descend(robot, R_T, p_T, q, deadline, s: IKSettings, full_turn):
+    """One attempt of the core from ``q`` (nq,) towards ``(R_T, p_T)`` (model base frame).
 
     Returns ``(success, (cost, q, dp, dr), steps)`` with the attempt's best configuration.
     """
     model, data, fid = robot.model, robot.data, robot.grasp_frame_id
     q_min, q_max = robot.q_min, robot.q_max
-    wrap = (q_max - q_min) >= _TWO_PI - 1e-6  # revolute joints with a full turn of range
-    wrap = wrap if wrap.any() else None
-    Tinv = T.inverse()
-    pT = T.translation
-    local = pin.LOCAL
+    lwa = pin.LOCAL_WORLD_ALIGNED
     best = (np.inf, q, np.inf, np.inf)
     prev_cost = np.inf
-    stall = 0
-    steps = 0
-    for _ in range(max_iter):
+    stall = steps = 0
+    for _ in range(s.max_iter):
         pin.computeJointJacobians(model, data, q)  # FK + joint Jacobians
         M = pin.updateFramePlacement(model, data, fid)
-        e = pin.log6(M.actInv(T)).vector  # (6,) SE(3) error in the grasp frame
-        d = pT - M.translation
-        dp = sqrt(d.dot(d))
-        w = e[3:]
-        dr = sqrt(w.dot(w))  # the angular part of log6 is log3 of the relative rotation
-        cost = dp / pos_tol + dr / rot_tol
+        e, dp, dr = pose_error(M.rotation, M.translation, R_T, p_T)
+        cost = _cost(dp, dr, s)
+        if dp <= s.pos_tol and dr <= s.rot_tol:
+            return True, (cost, q, dp, dr), steps
         if cost < best[0]:
             best = (cost, q, dp, dr)
-        if dp <= pos_tol and dr <= rot_tol:
-            return True, best, steps
-        # abandon an attempt that no longer makes progress
-        if cost > 0.9 * prev_cost:
+        if cost > 0.9 * prev_cost:  # abandon an attempt that no longer makes progress
             stall += 1
-            if stall >= _PATIENCE:
+            if stall >= s.patience:
                 break
         else:
             stall = 0
             prev_cost = cost
+        if steps == s.max_iter - 1:
+            break
         steps += 1
-        # J_e = -Jlog6(T^-1 M) J_local; Je below is -J_e, so dq = Je^T (Je Je^T + λI)^-1 e
-        Je = np.dot(pin.Jlog6(Tinv * M), pin.getFrameJacobian(model, data, fid, local))
-        lam = damping + _ERR_DAMPING * e.dot(e)
-        A = np.dot(Je, Je.T)  # (6, 6); np.dot has less overhead than @ on small arrays
-        A.flat[::7] += lam
-        dq = np.dot(Je.T, dposv(A, e)[1])  # (nv,)
-        qn = q + dq
-        lo = qn < q_min
-        hi = qn > q_max
-        if lo.any() or hi.any():
-            # limit-aware step: joints at a limit that the step pushes further out are frozen
-            # and the step re-solved over the others
-            frozen = (lo & (q <= q_min)) | (hi & (q >= q_max))
-            if frozen.any():
-                Je[:, frozen] = 0.0
-                A = np.dot(Je, Je.T)
-                A.flat[::7] += lam
-                dq = np.dot(Je.T, dposv(A, e)[1])
-        big = max(dq.max(), -dq.min())
-        if big > max_step:
-            dq *= max_step / big
-        q = q + dq
-        if wrap is not None:  # a full-turn joint can always be wrapped back into its range
-            q[wrap] = q_min[wrap] + np.mod(q[wrap] - q_min[wrap], _TWO_PI)
-        q = np.minimum(np.maximum(q, q_min), q_max)
+        J = pin.getFrameJacobian(model, data, fid, lwa)
+        q = dls_step(J, e, q, q_min, q_max, full_turn, s)
         if time.perf_counter() > deadline:
             break
     return False, best, steps
+
+
+# ============================================================================================
+# Batched IK (the batched chain)
+# ============================================================================================
+class SeedLibrary:
+    """A fixed library of configurations and their grasp-frame poses, for IK seeds.
+
+    The home configuration and ``size − 1`` uniform configurations from a fixed seed; a target
+    is seeded from the configurations whose grasp frame is nearest it in
+    ``|Δp|² + w² (3 − tr(R_aᵀ R_b))`` (w = 0.25 m/rad).
+
+    Parameters
+    ----------
+    robot : Robot
+    size : int
+    """
+
+    def __init__(self, robot: Robot, size: int = _LIBRARY_SIZE):
+        chain = chain_of(robot)
+        rng = np.random.default_rng(_LIBRARY_SEED)
+        lib = np.vstack([robot.q_home, robot.random_configuration(rng, size - 1)])
+        R, p = chain.fk(lib)
+        self.q = lib  #: (size, nq)
+        self._feat = np.hstack([p, _ROT_WEIGHT * R.reshape(-1, 9)])  # (L, 12)
+        self._norm = np.einsum("ij,ij->i", p, p) + 3 * _ROT_WEIGHT ** 2
+
+    def nearest(self, R: NDArray, p: NDArray, k: int) -> tuple[NDArray, NDArray]:
+        """The ``k`` library configurations nearest each pose (base frame), nearest first.
+
+        Parameters
+        ----------
+        R : ndarray of shape (n, 3, 3)
+        p : ndarray of shape (n, 3)
+        k : int
+
+        Returns
+        -------
+        index : ndarray of int, shape (n, k)
+        d2 : ndarray of shape (n, k)
+            Squared distances [m²].
+        """
+        feat = np.hstack([p, _ROT_WEIGHT * R.reshape(-1, 9)])
+        norm = np.einsum("ij,ij->i", p, p) + 3 * _ROT_WEIGHT ** 2
+        d2 = norm[:, None] + self._norm[None, :] - 2.0 * feat @ self._feat.T  # (n, L)
+        k = max(min(k, d2.shape[1]), 1)
+        part = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        dk = np.take_along_axis(d2, part, axis=1)
+        order = np.argsort(dk, axis=1, kind="stable")
+        return np.take_along_axis(part, order, axis=1), np.take_along_axis(dk, order, axis=1)
+
+
+_LIBRARIES: dict[str, SeedLibrary] = {}
+
+
+def seed_library(robot: Robot) -> SeedLibrary:
+    """The robot's :class:`SeedLibrary`, built once per robot file and process."""
+    key = str(robot.source)
+    lib = _LIBRARIES.get(key)
+    if lib is None:
+        lib = SeedLibrary(robot)
+        _LIBRARIES[key] = lib
+    return lib
+
+
+class BatchIKResult(NamedTuple):
+    """The outcome of :func:`solve_ik_batch` (one row per target)."""
+
+    success: NDArray
+    """Shape (n,), bool: within ``pos_tol`` / ``rot_tol`` inside the limits."""
+    q: NDArray
+    """Shape (n, nq): the solutions, or the best configurations found (inside the limits)."""
+    position_error: NDArray
+    """Shape (n,) [m]."""
+    orientation_error: NDArray
+    """Shape (n,) [rad]."""
+    iterations: NDArray
+    """Shape (n,): damped least-squares steps over every attempt."""
+
+
+class ApproachIK(NamedTuple):
+    """The outcome of :func:`solve_approach_batch` (one row per grasp pose)."""
+
+    success: NDArray
+    """Shape (n,), bool: pre-grasp, approach waypoints and grasp solved on one IK branch."""
+    q_pregrasp: NDArray
+    """Shape (n, nq): the pre-grasp solutions (NaN rows where ``success`` is False)."""
+    q_grasp: NDArray
+    """Shape (n, nq): the grasp solutions (NaN rows where ``success`` is False)."""
+    q_path: NDArray | None
+    """Shape (n, waypoints, nq): the approach waypoints' solutions, pre-grasp → grasp order
+    (NaN rows where ``success`` is False); None when ``waypoints`` is 0."""
+    reason: NDArray
+    """Shape (n,), str: ``"ok"`` or why the candidate failed."""
+
+
+def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
+    """One attempt of the core for every row: q (n, nq) towards (R_T (n, 3, 3), p_T (n, 3)).
+
+    Returns ``(success (n,), q (n, nq), dp (n,), dr (n,), steps (n,))``: the converged
+    configuration, else the attempt's best.
+    """
+    n = len(q)
+    q = np.array(q, float)
+    best_q = q.copy()
+    best_c = np.full(n, np.inf)
+    best_dp = np.full(n, np.inf)
+    best_dr = np.full(n, np.inf)
+    ok = np.zeros(n, bool)
+    steps = np.zeros(n, int)
+    prev = np.full(n, np.inf)
+    stall = np.zeros(n, int)
+    act = np.arange(n)
+    qmin, qmax, ft = chain.q_min, chain.q_max, chain.full_turn
+    for it in range(s.max_iter):
+        if act.size == 0:
+            break
+        qa = q[act]
+        last = it == s.max_iter - 1
+        if last:
+            R, p = chain.fk(qa)
+        else:
+            R, p, J = chain.fk(qa, jacobian=True)
+        e, dp, dr = pose_error(R, p, R_T[act], p_T[act])
+        cost = _cost(dp, dr, s)
+        conv = (dp <= s.pos_tol) & (dr <= s.rot_tol)
+        better = conv | (cost < best_c[act])
+        b = act[better]
+        best_c[b], best_q[b], best_dp[b], best_dr[b] = (cost[better], qa[better], dp[better],
+                                                        dr[better])
+        ok[act[conv]] = True
+        worse = cost > 0.9 * prev[act]
+        st = np.where(worse, stall[act] + 1, 0)
+        stall[act] = st
+        prev[act] = np.where(worse, prev[act], cost)
+        keep = ~(conv | (st >= s.patience))
+        if last or not keep.any():
+            break
+        ak = act[keep]
+        q[ak] = dls_step(J[keep], e[keep], qa[keep], qmin, qmax, ft, s)
+        steps[ak] += 1
+        act = ak
+    return ok, best_q, best_dp, best_dr, steps
+
+
+def _seeds_for(robot: Robot, seeds, n: int) -> tuple[NDArray, bool]:
+    """Seeds (n, nq) clipped into the limits, and whether they were given."""
+    if seeds is None:
+        return np.broadcast_to(robot.q_home, (n, robot.nq)).copy(), False
+    q = np.asarray(seeds, float)
+    if q.ndim == 1:
+        q = np.broadcast_to(robot.check_q(q, what="seeds"), (n, robot.nq))
+    if q.shape != (n, robot.nq):
+        raise InputError(f"seeds: expected shape ({robot.nq},) or ({n}, {robot.nq}), "
+                         f"got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError("seeds: NaN or inf")
+    return robot.clip(q), True
+
+
+def _attempt_seeds(robot, lib: SeedLibrary, near: NDArray, seeds: NDArray, given: bool,
+                   a: int, rows: NDArray) -> NDArray:
+    """Seeds (m, nq) of attempt ``a`` for ``rows``: the seed, home, then the nearest library
+    configurations (without given seeds: home, then the library)."""
+    if a == 0:
+        return seeds[rows].copy()
+    if given and a == 1:
+        return np.broadcast_to(robot.q_home, (len(rows), robot.nq)).copy()
+    k = a - 2 if given else a - 1
+    return lib.q[near[rows, min(k, near.shape[1] - 1)]].copy()
+
+
+def _to_base(robot: Robot, poses_w: NDArray) -> tuple[NDArray, NDArray]:
+    """World poses (n, 7) as base-frame rotations (n, 3, 3) and positions (n, 3)."""
+    pb = quat.compose_poses(quat.invert_pose(robot.base), poses_w)
+    return quat.to_matrix(pb[:, 3:]), pb[:, :3]
+
+
+def _check_attempts(attempts) -> int:
+    if int(attempts) != attempts or attempts < 1:
+        raise InputError(f"attempts must be an integer >= 1, got {attempts!r}")
+    return int(attempts)
+
+
+def solve_ik_batch(
+    robot: Robot,
+    targets: ArrayLike,
+    *,
+    seeds: ArrayLike | None = None,
+    settings: IKSettings | None = None,
+    attempts: int = 6,
+) -> BatchIKResult:
+    """IK for many targets at once: the core of :func:`solve_ik` on the batched chain.
+
+    Deterministic: each target is tried from up to ``attempts`` seeds in turn — its seed, the
+    home configuration, then the configurations of the robot's :class:`SeedLibrary` nearest the
+    target (without ``seeds``: home, then the library) — and no random restarts.
+
+    Parameters
+    ----------
+    robot : Robot
+    targets : array_like of shape (n, 7)
+        Grasp-frame poses ``[x y z qw qx qy qz]`` in the world (the robot's base applies).
+    seeds : array_like of shape (n, nq) or (nq,), optional
+        First seeds (clipped into the limits); full-turn joints of each solution are the
+        equivalents nearest its seed (home when omitted).
+    settings : IKSettings, optional
+    attempts : int
+        Seeds per target.
+
+    Returns
+    -------
+    BatchIKResult
+    """
+    s = _DEFAULT if settings is None else settings
+    attempts = _check_attempts(attempts)
+    poses = _check_targets(targets)
+    n = len(poses)
+    chain = chain_of(robot)
+    seeds_q, given = _seeds_for(robot, seeds, n)
+    R_T, p_T = _to_base(robot, poses)
+    ok = np.zeros(n, bool)
+    q = seeds_q.copy()
+    dp = np.full(n, np.inf)
+    dr = np.full(n, np.inf)
+    best_c = np.full(n, np.inf)
+    iters = np.zeros(n, int)
+    lib = near = None
+    rows = np.arange(n)
+    for a in range(attempts):
+        if rows.size == 0:
+            break
+        if a >= (2 if given else 1) and near is None:
+            lib = seed_library(robot)
+            near, _ = lib.nearest(R_T, p_T, attempts)
+        q0 = _attempt_seeds(robot, lib, near, seeds_q, given, a, rows)
+        o, qa, dpa, dra, st = _descend_batch(chain, R_T[rows], p_T[rows], q0, s)
+        iters[rows] += st
+        c = np.where(o, -1.0, _cost(dpa, dra, s))
+        better = c < best_c[rows]
+        b = rows[better]
+        q[b], dp[b], dr[b], best_c[b] = qa[better], dpa[better], dra[better], c[better]
+        ok[rows[o]] = True
+        rows = rows[~o]
+    q = nearest_turn(q, seeds_q, chain.q_min, chain.q_max, chain.full_turn)
+    return BatchIKResult(ok, q, dp, dr, iters)
+
+
+def solve_approach_batch(
+    robot: Robot,
+    grasp_poses: ArrayLike,
+    *,
+    offset: float | None = None,
+    q_seed: ArrayLike | None = None,
+    waypoints: int = 0,
+    settings: IKSettings | None = None,
+    attempts: int = 6,
+) -> ApproachIK:
+    """Pre-grasp, straight approach and grasp IK of many grasp candidates at once.
+
+    For each grasp pose: the pre-grasp pose (:func:`pregrasp_pose`, ``offset`` back along the
+    approach) from up to ``attempts`` seeds (``q_seed``, home, then the nearest
+    :class:`SeedLibrary` configurations); from its solution, each of ``waypoints`` poses evenly
+    spaced on the straight line to the grasp pose in turn, each from the previous solution, and
+    then the grasp pose. An attempt succeeds when every pose is solved, no joint moves more
+    than ``max_joint_step`` between consecutive solutions nor between the pre-grasp and grasp
+    solutions (one IK branch); otherwise the next seed is tried.
+
+    Parameters
+    ----------
+    robot : Robot
+    grasp_poses : array_like of shape (n, 7)
+        Grasp-frame poses in the world.
+    offset : float, optional
+        [m] pre-grasp back-off (``settings.pregrasp_offset`` by default, 0.10 m).
+    q_seed : array_like of shape (nq,) or (n, nq), optional
+        The first seeds of the pre-grasp IK (home by default); full-turn joints of the
+        pre-grasp solution are the equivalents nearest it.
+    waypoints : int
+        Intermediate approach poses (0: none). ``approach_waypoints(offset)`` gives the number
+        that keeps the hand travel between checks <= 5 mm.
+    settings : IKSettings, optional
+    attempts : int
+        Pre-grasp seeds per candidate.
+
+    Returns
+    -------
+    ApproachIK
+    """
+    s = _DEFAULT if settings is None else settings
+    attempts = _check_attempts(attempts)
+    off = s.pregrasp_offset if offset is None else float(offset)
+    if not (math.isfinite(off) and off >= 0):
+        raise InputError(f"offset must be >= 0 m, got {offset!r}")
+    if int(waypoints) != waypoints or waypoints < 0:
+        raise InputError(f"waypoints must be an integer >= 0, got {waypoints!r}")
+    W = int(waypoints)
+    grasps = _check_targets(grasp_poses, "grasp_poses")
+    n, nq = len(grasps), robot.nq
+    chain = chain_of(robot)
+    qmin, qmax, ft = chain.q_min, chain.q_max, chain.full_turn
+    seeds_q, given = _seeds_for(robot, q_seed, n)
+    R_T, p_g = _to_base(robot, grasps)
+    p_pre = p_g - off * R_T[:, :, 2]
+    # the stations: pre-grasp (0), waypoints (1..W), grasp (W + 1)
+    fr = np.arange(W + 2) / (W + 1)
+    p_st = p_pre[:, None] + fr[None, :, None] * (p_g - p_pre)[:, None]  # (n, W + 2, 3)
+    out_pre = np.full((n, nq), np.nan)
+    out_g = np.full((n, nq), np.nan)
+    out_path = np.full((n, W, nq), np.nan) if W else None
+    ok = np.zeros(n, bool)
+    stage = np.full(n, -1)  # the furthest stage reached (for the reason)
+    reasons = np.array(["no IK solution for the pre-grasp pose"] * n, dtype=object)
+    # the workspace bound: a pose whose parent-joint origin is out of reach is never solvable
+    r2 = chain.radius ** 2
+    inside = np.ones(n, bool)
+    for k in (0, W + 1):
+        o = chain.parent_origin(R_T, p_st[:, k]) - chain.centre
+        inside &= np.einsum("ij,ij->i", o, o) <= r2
+    reasons[~inside] = "outside the robot's reach"
+    rows = np.flatnonzero(inside)
+    lib = near = None
+    for a in range(attempts):
+        if rows.size == 0:
+            break
+        if a >= (2 if given else 1) and near is None:
+            lib = seed_library(robot)
+            near = np.zeros((n, attempts), int)
+            near[inside], _ = lib.nearest(R_T[inside], p_pre[inside], attempts)
+        q0 = _attempt_seeds(robot, lib, near, seeds_q, given, a, rows)
+        o, q_pre, _, _, _ = _descend_batch(chain, R_T[rows], p_pre[rows], q0, s)
+        q_pre = nearest_turn(q_pre, seeds_q[rows], qmin, qmax, ft)
+        live = o.copy()
+        path = np.full((len(rows), W, nq), np.nan)
+        prev = q_pre.copy()
+        why = np.full(len(rows), "", dtype=object)
+        why[~o] = "no IK solution for the pre-grasp pose"
+        st_reached = np.where(o, 1, 0)
+        for k in range(1, W + 2):
+            li = np.flatnonzero(live)
+            if li.size == 0:
+                break
+            r = rows[li]
+            ok_k, q_k, _, _, _ = _descend_batch(chain, R_T[r], p_st[r, k], prev[li], s)
+            q_k = nearest_turn(q_k, prev[li], qmin, qmax, ft)
+            jump = np.abs(q_k - prev[li]).max(axis=1) > s.max_joint_step
+            if k == W + 1:
+                jump |= np.abs(q_k - q_pre[li]).max(axis=1) > s.max_joint_step
+            bad = ~ok_k | jump
+            last = k == W + 1
+            what = "the grasp pose" if last else f"approach waypoint {k} of {W}"
+            why[li[~ok_k]] = (f"no IK solution for {what} on the pre-grasp's branch")
+            why[li[ok_k & jump]] = "the straight approach would change IK branch"
+            st_reached[li[~bad]] = k + 1
+            live[li[bad]] = False
+            good = li[~bad]
+            prev[good] = q_k[~bad]
+            if not last:
+                path[good, k - 1] = q_k[~bad]
+        won = live
+        w = rows[won]
+        ok[w] = True
+        out_pre[w] = q_pre[won]
+        out_g[w] = prev[won]
+        if W:
+            out_path[w] = path[won]
+        lost = ~won
+        further = st_reached[lost] >= stage[rows[lost]]
+        lr = rows[lost][further]
+        stage[lr] = st_reached[lost][further]
+        reasons[lr] = why[lost][further]
+        rows = rows[lost]
+    reasons[ok] = "ok"
+    return ApproachIK(ok, out_pre, out_g, out_path, reasons.astype(str))

@@ -314,6 +314,8 @@ class Robot:
     gripper : GripperSpec or None
     grasp_frame_id : int
         The Pinocchio frame added for the grasp frame (``"graspplan_grasp"``).
+    source : pathlib.Path
+        The robot file it was loaded from (read-only).
     """
 
     #: The name of the Pinocchio frame added at the grasp frame.
@@ -485,6 +487,11 @@ class Robot:
         return float(np.min(np.minimum(q - self.q_min, self.q_max - q)))
 
     # ---------------------------------------------------------------------------- viewer
+    @property
+    def source(self) -> Path:
+        """The robot file (``robots/NAME.toml`` or the path given) this robot was loaded from."""
+        return self._built.path
+
     @property
     def urdf_path(self) -> Path:
         """The URDF file."""
