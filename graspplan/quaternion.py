@@ -34,6 +34,7 @@ __all__ = [
     "matrix_to_pose",
     "compose_poses",
     "invert_pose",
+    "turn_about_axis",
     "parse_pose",
 ]
 
@@ -316,6 +317,34 @@ def invert_pose(a: ArrayLike) -> NDArray[np.float64]:
     a = np.asarray(a, float)
     qi = conjugate(a[..., 3:7])
     return np.concatenate([-rotate(qi, a[..., :3]), qi], axis=-1)
+
+
+def turn_about_axis(poses: ArrayLike, axis: ArrayLike, angles: ArrayLike) -> NDArray[np.float64]:
+    """Poses turned about an axis of their parent frame through their own origin (a girdle sweep).
+
+    The orientation of each pose is rotated by each angle about ``axis`` (expressed in the
+    poses' parent frame, e.g. the object frame); the positions are unchanged.
+
+    Parameters
+    ----------
+    poses : array_like of shape (n, 7)
+        ``[x y z qw qx qy qz]``.
+    axis : array_like of shape (3,)
+        Normalised here.
+    angles : array_like of shape (m,)
+        [rad].
+
+    Returns
+    -------
+    ndarray of shape (n, m, 7)
+        ``out[i, j]`` is pose ``i`` turned by ``angles[j]``.
+    """
+    x = np.asarray(poses, float)
+    th = np.asarray(angles, float)
+    n, m = x.shape[0], th.shape[0]
+    r = from_axis_angle(np.broadcast_to(np.asarray(axis, float), (m, 3)), th)  # (m, 4)
+    q = multiply(r[None, :, :], x[:, None, 3:])  # (n, m, 4)
+    return np.concatenate([np.broadcast_to(x[:, None, :3], (n, m, 3)), q], axis=2)
 
 
 def parse_pose(text: str, *, what: str = "pose") -> NDArray[np.float64]:

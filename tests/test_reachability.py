@@ -13,7 +13,6 @@ from graspplan.parallel import make_executor
 from graspplan.reachability import (
     PlacementGrid,
     ReachabilityReport,
-    _Chain,
     compute_reachability,
     heatmap_paths,
     plot_heatmaps,

@@ -55,6 +55,7 @@ __all__ = [
     "SeedLibrary",
     "seed_library",
     "pose_error",
+    "ik_cost",
     "dls_step",
     "nearest_turn",
     "pregrasp_pose",
@@ -165,8 +166,9 @@ def pose_error(R: NDArray, p: NDArray, R_target: NDArray, p_target: NDArray):
     return np.concatenate([d, w], axis=-1), dp, dr
 
 
-def _cost(dp, dr, s: IKSettings):
-    return dp / s.pos_tol + dr / s.rot_tol
+def ik_cost(dp, dr, settings: IKSettings = _DEFAULT):
+    """The cost an attempt must decrease: ``dp / pos_tol + dr / rot_tol``, shape of ``dp``."""
+    return dp / settings.pos_tol + dr / settings.rot_tol
 
 
 def _dls(J: NDArray, e: NDArray, lam: NDArray) -> NDArray:
@@ -500,7 +502,7 @@ def _descend(robot, R_T, p_T, q, deadline, s: IKSettings, full_turn):
         pin.computeJointJacobians(model, data, q)  # FK + joint Jacobians
         M = pin.updateFramePlacement(model, data, fid)
         e, dp, dr = pose_error(M.rotation, M.translation, R_T, p_T)
-        cost = _cost(dp, dr, s)
+        cost = ik_cost(dp, dr, s)
         if dp <= s.pos_tol and dr <= s.rot_tol:
             return True, (cost, q, dp, dr), steps
         if cost < best[0]:
@@ -644,7 +646,7 @@ def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
         else:
             R, p, J = chain.fk(qa, jacobian=True)
         e, dp, dr = pose_error(R, p, R_T[act], p_T[act])
-        cost = _cost(dp, dr, s)
+        cost = ik_cost(dp, dr, s)
         conv = (dp <= s.pos_tol) & (dr <= s.rot_tol)
         better = conv | (cost < best_c[act])
         b = act[better]
@@ -758,7 +760,7 @@ def solve_ik_batch(
         q0 = _attempt_seeds(robot, lib, near, seeds_q, given, a, rows)
         o, qa, dpa, dra, st = _descend_batch(chain, R_T[rows], p_T[rows], q0, s)
         iters[rows] += st
-        c = np.where(o, -1.0, _cost(dpa, dra, s))
+        c = np.where(o, -1.0, ik_cost(dpa, dra, s))
         better = c < best_c[rows]
         b = rows[better]
         q[b], dp[b], dr[b], best_c[b] = qa[better], dpa[better], dra[better], c[better]

@@ -9,12 +9,24 @@ its mean direction (a star). One colour per cluster.
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import numpy as np
 from numpy.typing import NDArray
 
 from graspplan import quaternion as quat
+from graspplan.errors import InputError
 
-__all__ = ["plot_model", "palm_directions", "girdle_palm_circle", "ellipsoid_mesh"]
+__all__ = [
+    "plot_model",
+    "palm_directions",
+    "girdle_palm_circle",
+    "ellipsoid_mesh",
+    "reachability_heatmap_paths",
+    "plot_reachability_heatmaps",
+    "write_reachability_heatmaps",
+]
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -175,3 +187,108 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
             atomic_write_bytes(path, buf.getvalue())
         plt.close(fig)
     return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Reachability heatmaps (graspplan.reachability.ReachabilityReport)
+# --------------------------------------------------------------------------------------------
+def _safe(name: str) -> str:
+    """A file-name-safe version of a cluster name."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "cluster"
+
+
+def reachability_heatmap_paths(report, path: str | Path) -> dict[str, Path]:
+    """The PNG of each cluster (and ``overall``) for a ``--plot`` path ``DIR/STEM.png``.
+
+    Returns
+    -------
+    dict
+        ``{cluster name or "overall": DIR/STEM-NAME.png}``.
+    """
+    path = Path(path)
+    suffix = path.suffix or ".png"
+    names = [*report.clusters, "overall"]
+    return {n: path.with_name(f"{path.stem}-{_safe(n)}{suffix}") for n in names}
+
+
+def plot_reachability_heatmaps(report) -> dict[str, bytes]:
+    """PNG heatmaps of the reachable fraction over the table, one per cluster and overall.
+
+    Each figure has one panel per yaw and one for the mean over the yaws; x and y are the world
+    coordinates of the object frame's origin, the robot base is marked.
+
+    Returns
+    -------
+    dict
+        ``{cluster name or "overall": PNG bytes}`` (nothing written: see
+        :func:`write_reachability_heatmaps`).
+
+    Raises
+    ------
+    ImportError
+        Without matplotlib (``pip install graspplan[plot]``).
+    """
+    import io
+
+    plt = _pyplot()
+
+    g = report.placements
+    xs, ys = g.xs, g.ys
+    dx = (xs[1] - xs[0]) if len(xs) > 1 else 0.05
+    dy = (ys[1] - ys[0]) if len(ys) > 1 else 0.05
+    extent = (xs[0] - dx / 2, xs[-1] + dx / 2, ys[0] - dy / 2, ys[-1] + dy / 2)
+    maps = {n: report.fraction[c] for c, n in enumerate(report.clusters)}
+    maps["overall"] = report.overall
+    out = {}
+    for name, m in maps.items():
+        panels = [(f"yaw {math.degrees(a):.0f}°", m[k]) for k, a in enumerate(g.yaw_angles)]
+        if g.yaws > 1:
+            panels.append(("mean over yaws", m.mean(axis=0)))
+        fig, axs = plt.subplots(1, len(panels), figsize=(3.2 * len(panels) + 1.0, 3.6),
+                                squeeze=False, constrained_layout=True)
+        im = None
+        for ax, (title, a) in zip(axs[0], panels):
+            im = ax.imshow(a, origin="lower", extent=extent, vmin=0.0, vmax=1.0,
+                           cmap="viridis", interpolation="nearest", aspect="equal")
+            ax.plot(report.base[0], report.base[1], marker="^", color="red", ms=8,
+                    linestyle="none")
+            ax.set_title(title, fontsize=9)
+            ax.set_xlabel("x [m]")
+            ax.set_xlim(min(extent[0], report.base[0] - 0.05), extent[1])
+            ax.set_ylim(min(extent[2], report.base[1] - 0.05),
+                        max(extent[3], report.base[1] + 0.05))
+        axs[0][0].set_ylabel("y [m]")
+        fig.colorbar(im, ax=axs[0].tolist(), shrink=0.8, label="reachable fraction")
+        what = "menu-weighted, all clusters" if name == "overall" else name
+        fig.suptitle(f"{report.object} on {report.robot}: {what} "
+                     f"({report.samples} grasps per placement, z {g.region[4]:.3g} m)",
+                     fontsize=10)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=100)
+        plt.close(fig)
+        out[name] = buf.getvalue()
+    return out
+
+
+def write_reachability_heatmaps(report, path: str | Path) -> dict[str, Path]:
+    """Render every heatmap, then write each atomically next to ``path``.
+
+    The file names are :func:`reachability_heatmap_paths`'s.
+
+    Returns
+    -------
+    dict
+        ``{cluster name or "overall": path written}``.
+    """
+    from graspplan._io import atomic_write_bytes
+
+    paths = reachability_heatmap_paths(report, path)
+    folder = Path(path).parent if str(Path(path).parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"--plot: folder {folder} does not exist")
+    pngs = plot_reachability_heatmaps(report)
+    for name, data in pngs.items():
+        atomic_write_bytes(paths[name], data)
+    return paths

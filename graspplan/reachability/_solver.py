@@ -1,0 +1,463 @@
+"""The work units of a reachability study: one row of placements, fast or plain.
+
+The fast path runs the IK core of :mod:`graspplan.robot.ik` on the batched chain of
+:mod:`graspplan.robot.kinematics` for every candidate of a row at once (:class:`_RowSolver`);
+the plain path is :func:`plain_check`, the selector-style check with :func:`solve_ik`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from graspplan import quaternion as quat
+from graspplan.menu import _sample_cluster, poses_to_world
+from graspplan.model import girdle_free_axis
+from graspplan.reachability.grid import PlacementGrid
+from graspplan.robot.ik import (
+    MAX_JOINT_STEP,
+    PREGRASP_OFFSET,
+    IKSettings,
+    dls_step,
+    ik_cost,
+    nearest_turn,
+    pose_error,
+    pregrasp_pose,
+    seed_library,
+    solve_ik,
+)
+from graspplan.robot.kinematics import chain_of
+from graspplan.robot.model import Robot, load_robot
+
+__all__ = ["plain_check"]
+
+_TWO_PI = 2.0 * math.pi
+
+
+# ============================================================================================
+# The fast checker (one per robot file and base, cached per process)
+# ============================================================================================
+class _Checker:
+    """The batched IK machinery of one robot: its chain, its seed library and the settings.
+
+    The IK is the core of :mod:`graspplan.robot.ik` (:func:`~graspplan.robot.ik.pose_error`,
+    :func:`~graspplan.robot.ik.dls_step`, :class:`~graspplan.robot.ik.IKSettings`), run for many
+    *lanes* at once.
+    """
+
+    def __init__(self, robot: Robot, *, attempts: int = 6, lanes: int = 768,
+                 settings: IKSettings | None = None):
+        self.robot = robot
+        self.chain = chain_of(robot)
+        self.library = seed_library(robot)
+        self.settings = IKSettings() if settings is None else settings
+        self.attempts = int(attempts)
+        self.lanes = int(lanes)
+
+
+_CHECKERS: dict[tuple, _Checker] = {}
+_ROBOTS: dict[tuple, Robot] = {}
+
+
+def _robot_for(path: str, base: tuple) -> Robot:
+    key = (path, base)
+    r = _ROBOTS.get(key)
+    if r is None:
+        r = load_robot(path)
+        r.base = np.array(base)
+        _ROBOTS[key] = r
+    return r
+
+
+def _checker_for(path: str, base: tuple, opts: tuple) -> _Checker:
+    key = (path, base, opts)
+    c = _CHECKERS.get(key)
+    if c is None:
+        c = _Checker(_robot_for(path, base), **dict(opts))
+        _CHECKERS[key] = c
+    return c
+
+
+# ============================================================================================
+# Work units
+# ============================================================================================
+@dataclass(frozen=True)
+class _Task:
+    """Everything a worker needs (picklable: paths, numbers and the fitted mixture)."""
+
+    robot_path: str
+    base: tuple
+    mixture: object  # PoseMixture
+    clusters: tuple[int, ...]
+    placements: PlacementGrid
+    samples: int
+    seed: int
+    method: str
+    pregrasp_offset: float
+    sweep: int
+    checker_opts: tuple
+    plain_restarts: int
+    plain_stream: int = 1
+
+
+def _placement_samples(task: _Task, p: int) -> list[NDArray]:
+    """The object-frame samples (samples, 7) of every cluster at placement ``p``."""
+    rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(p,)))
+    return [_sample_cluster(task.mixture, k, task.samples, rng) for k in task.clusters]
+
+
+def _girdle_axes(task: _Task) -> list[NDArray | None]:
+    mix = task.mixture
+    return [girdle_free_axis(mix.axes_[k])[0] if mix.orientation_types_[k] == "girdle" else None
+            for k in task.clusters]
+
+
+def _candidates(task: _Task, samples: list[NDArray], axes: list, object_pose: NDArray):
+    """Every query's candidate poses: object-frame samples turned about a girdle's axis.
+
+    Returns
+    -------
+    qid : ndarray of shape (n_cand,)
+        The query (``cluster * samples + sample``) of each candidate, non-decreasing.
+    ang : ndarray of shape (n_cand,)
+        The girdle angle index (0 for Watson).
+    poses : ndarray of shape (n_cand, 7)
+        Grasp poses in the world.
+    """
+    S, m = task.samples, task.sweep
+    qids, angs, xs = [], [], []
+    angles = np.arange(m) * (_TWO_PI / m)
+    for c, (X, axis) in enumerate(zip(samples, axes)):
+        base_q = c * S + np.arange(S)
+        if axis is None:
+            qids.append(base_q)
+            angs.append(np.zeros(S, int))
+            xs.append(X)
+        else:
+            xs.append(quat.turn_about_axis(X, axis, angles).reshape(-1, 7))
+            qids.append(np.repeat(base_q, m))
+            angs.append(np.tile(np.arange(m), S))
+    X = np.vstack(xs)
+    return np.concatenate(qids), np.concatenate(angs), poses_to_world(X, object_pose)
+
+
+def _to_base(robot: Robot, poses_w: NDArray, offset: float):
+    """Grasp-frame rotations (n, 3, 3), grasp and pre-grasp positions (n, 3), base frame."""
+    poses_b = quat.compose_poses(quat.invert_pose(robot.base), poses_w)
+    R = quat.to_matrix(poses_b[:, 3:])
+    pg = poses_b[:, :3]
+    pp = pregrasp_pose(poses_b, offset)[:, :3]
+    return R, pg, pp
+
+
+def _run_row(task: _Task, k: int, iy: int) -> tuple[NDArray, dict]:
+    """One work unit: every placement of row ``(yaw k, y iy)``, warm-started along x.
+
+    Returns
+    -------
+    reachable : ndarray of bool, shape (n_clusters, nx, samples)
+    stats : dict
+    """
+    grid = task.placements
+    n_c, S = len(task.clusters), task.samples
+    axes = _girdle_axes(task)
+    poses_obj = grid.object_poses(k, iy)
+    if task.method == "plain":
+        out = np.zeros((n_c, grid.nx, S), bool)
+        robot = _robot_for(task.robot_path, task.base)
+        for ix in range(grid.nx):
+            p = grid.index(k, iy, ix)
+            samples = _placement_samples(task, p)
+            rng = np.random.default_rng(
+                np.random.SeedSequence(task.seed, spawn_key=(p, task.plain_stream)))
+            for c in range(n_c):
+                for s in range(S):
+                    out[c, ix, s] = plain_check(
+                        robot, samples[c][s], poses_obj[ix], axes[c], rng, sweep=task.sweep,
+                        pregrasp_offset=task.pregrasp_offset,
+                        ik_restarts=task.plain_restarts)
+        return out, {"queries": out.size}
+    chk = _checker_for(task.robot_path, task.base, task.checker_opts)
+    cands = []
+    for ix in range(grid.nx):
+        samples = _placement_samples(task, grid.index(k, iy, ix))
+        cands.append(_candidates(task, samples, axes, poses_obj[ix]))
+    ok, stats = _RowSolver(chk, cands, n_c * S, task).run()
+    return ok.reshape(grid.nx, n_c, S).transpose(1, 0, 2), stats
+
+
+class _RowSolver:
+    """The fast check of one row of placements: lanes of batched IK, a queue of candidates.
+
+    Query ``g = ix * n_q + j`` (placement ``ix`` of the row, query ``j`` of the placement)
+    becomes ready when query ``g − n_q`` (the same sample index at the previous placement) is
+    resolved; it then takes that query's pre-grasp solution and girdle angle as its warm
+    start. A ready query queues its preferred candidate (the warm angle, else the candidate
+    nearest a library configuration); if that fails, all its other candidates at once; it is
+    resolved at its first reachable candidate (its other lanes are dropped) or when every
+    candidate failed. A candidate is tried from ``attempts`` seeds in turn, in its lane: the
+    warm seed, the home configuration, then the nearest library configurations (without a warm
+    seed the nearest library configuration comes first); an attempt solves the pre-grasp pose,
+    then the grasp pose from it. Every lane is independent of the others in the batch, so the
+    outcome depends only on the row.
+    """
+
+    def __init__(self, chk: _Checker, cands: list, n_q: int, task: _Task):
+        self.chk, self.chain = chk, chk.chain
+        nx = len(cands)
+        self.n_q, self.nx, self.sweep = n_q, nx, task.sweep
+        self.qid = np.concatenate([ix * n_q + c[0] for ix, c in enumerate(cands)])
+        self.ang = np.concatenate([c[1] for c in cands])
+        R, pg, pp = _to_base(chk.robot, np.vstack([c[2] for c in cands]), task.pregrasp_offset)
+        self.R, self.pg, self.pp = R, pg, pp
+        ch = self.chain
+        r2 = ch.radius ** 2
+        og = ch.parent_origin(R, pg) - ch.centre
+        op = ch.parent_origin(R, pp) - ch.centre
+        self.inside = (np.einsum("ij,ij->i", og, og) <= r2) & (np.einsum("ij,ij->i", op, op) <= r2)
+        n = len(self.qid)
+        # the library configurations nearest each pre-grasp pose, computed when first needed
+        self.near = np.zeros((n, chk.attempts), int)
+        self.d2 = np.full(n, np.inf)
+        self.known = np.zeros(n, bool)
+        vi = np.flatnonzero(self.inside)
+        NQ = nx * n_q
+        self.start = np.searchsorted(self.qid, np.arange(NQ), side="left")
+        self.stop = np.searchsorted(self.qid, np.arange(NQ), side="right")
+        self.res = np.zeros(NQ, np.int8)  # 0 open, 1 reachable, 2 unreachable
+        self.q_res = np.full((NQ, ch.nq), np.nan)
+        self.a_res = np.full(NQ, -1)
+        self.warm = np.full((NQ, ch.nq), np.nan)
+        self.has_warm = np.zeros(NQ, bool)
+        self.pending: dict[int, list[int]] = {}
+        self.live = np.zeros(NQ, int)
+        self.queue: list[int] = []
+        self.stats = {"queries": NQ, "candidates": n, "prefiltered": int(n - vi.size),
+                      "ik_iterations": 0, "ik_attempts": 0}
+
+    # ---------------------------------------------------------------- query bookkeeping
+    def _ready(self, g: int) -> None:
+        """Make query ``g`` ready, and the queries after it that resolve at once (loop)."""
+        while g < len(self.res) and self._start(g):
+            g += self.n_q
+
+    def _start(self, g: int) -> bool:
+        """Queue query ``g``'s first attempt; True when it has no candidate (unreachable)."""
+        prev = g - self.n_q
+        if prev >= 0 and self.res[prev] == 1:
+            self.warm[g] = self.q_res[prev]
+            self.has_warm[g] = True
+            wa = self.a_res[prev]
+        else:
+            wa = -1
+        c = np.arange(self.start[g], self.stop[g])
+        c = c[self.inside[c]]
+        if c.size == 0:
+            self.res[g] = 2
+            return True
+        if wa >= 0:
+            h = self.sweep // 2
+            prio = np.abs((self.ang[c] - wa + h) % self.sweep - h).astype(float)
+        else:
+            self._library(c)
+            prio = self.d2[c]
+        c = c[np.argsort(prio, kind="stable")].tolist()
+        self.pending[g] = c[1:]
+        self.live[g] = 1
+        self.queue.append(c[0])
+        return False
+
+    def _resolve(self, g: int, ok: bool, q_pre=None, ang: int = -1) -> None:
+        self.res[g] = 1 if ok else 2
+        if ok:
+            self.q_res[g] = q_pre
+            self.a_res[g] = ang
+        self.pending.pop(g, None)
+        nxt = g + self.n_q
+        if nxt < len(self.res):
+            self._ready(nxt)
+
+    def _failed(self, c: int) -> None:
+        g = self.qid[c]
+        if self.res[g]:
+            return
+        self.live[g] -= 1
+        rest = self.pending.pop(g, None)
+        if rest:
+            self.queue.extend(rest)
+            self.live[g] += len(rest)
+        elif self.live[g] == 0:
+            self._resolve(g, False)
+
+    def _library(self, c: NDArray) -> None:
+        """Find the nearest library configurations of candidates ``c`` (m,) not done yet."""
+        c = c[~self.known[c]]
+        if c.size:
+            self.near[c], d2 = self.chk.library.nearest(self.R[c], self.pp[c],
+                                                         self.chk.attempts)
+            self.d2[c] = d2[:, 0]
+            self.known[c] = True
+
+    def _seed(self, c: NDArray, a: NDArray) -> NDArray:
+        """Seeds (m, nq) of attempt ``a`` (m,) of candidates ``c`` (m,)."""
+        hw = self.has_warm[self.qid[c]]
+        home = a == 1
+        warm = hw & (a == 0)
+        lib = ~home & ~warm
+        if lib.any():
+            self._library(c[lib])
+        li = np.clip(np.where(hw, a - 2, np.where(a == 0, 0, a - 1)), 0, self.near.shape[1] - 1)
+        q = self.chk.library.q[self.near[c, li]]
+        if warm.any():
+            q[warm] = self.warm[self.qid[c[warm]]]
+        q[home] = self.chk.robot.q_home
+        return q
+
+    # ---------------------------------------------------------------- the lane loop
+    def run(self) -> tuple[NDArray, dict]:
+        chk, ch = self.chk, self.chain
+        nq = ch.nq
+        for j in range(self.n_q):
+            self._ready(j)
+        lc = np.zeros(0, int)  # lane: candidate
+        la = np.zeros(0, int)  # attempt
+        lph = np.zeros(0, np.int8)  # phase: 0 pre-grasp, 1 grasp
+        lq = np.zeros((0, nq))
+        lqp = np.zeros((0, nq))  # the pre-grasp solution (phase 1)
+        lprev = np.zeros(0)
+        lstall = np.zeros(0, int)
+        lit = np.zeros(0, int)
+        qmin, qmax, ft = ch.q_min, ch.q_max, ch.full_turn
+        n_att = chk.attempts
+        st = chk.settings
+        while True:
+            if self.queue and len(lc) < chk.lanes:
+                room = chk.lanes - len(lc)
+                take, self.queue = self.queue[:room], self.queue[room:]
+                new = np.array([c for c in take if not self.res[self.qid[c]]], int)
+                if new.size:
+                    m = len(new)
+                    lc = np.concatenate([lc, new])
+                    la = np.concatenate([la, np.zeros(m, int)])
+                    lph = np.concatenate([lph, np.zeros(m, np.int8)])
+                    lq = np.concatenate([lq, self._seed(new, np.zeros(m, int))])
+                    lqp = np.concatenate([lqp, np.zeros((m, nq))])
+                    lprev = np.concatenate([lprev, np.full(m, np.inf)])
+                    lstall = np.concatenate([lstall, np.zeros(m, int)])
+                    lit = np.concatenate([lit, np.zeros(m, int)])
+                    self.stats["ik_attempts"] += m
+            if len(lc) == 0:
+                if self.queue:
+                    continue
+                break
+            # one damped-least-squares iteration of every lane
+            R, p, J = ch.fk(lq, jacobian=True)
+            self.stats["ik_iterations"] += len(lc)
+            Tp = np.where(lph[:, None] == 1, self.pg[lc], self.pp[lc])
+            e, dp, ang = pose_error(R, p, self.R[lc], Tp)
+            conv = (dp <= st.pos_tol) & (ang <= st.rot_tol)
+            cost = ik_cost(dp, ang, st)
+            worse = cost > 0.9 * lprev
+            lstall = np.where(worse, lstall + 1, 0)
+            lprev = np.where(worse, lprev, cost)
+            done = conv | (lstall >= st.patience) | (lit >= st.max_iter - 1)
+            to_grasp = done & conv & (lph == 0)
+            succ = done & conv & (lph == 1)
+            if succ.any():  # one IK branch: whole turns towards the pre-grasp first
+                qg = nearest_turn(lq, lqp, qmin, qmax, ft)
+                succ &= np.abs(qg - lqp).max(axis=1) <= st.max_joint_step
+            fail = done & ~to_grasp & ~succ
+            restart = fail & (la + 1 < n_att)
+            final = fail & ~restart
+            # query events, in lane order
+            for j in np.flatnonzero(succ | final):
+                c = lc[j]
+                g = self.qid[c]
+                if self.res[g]:
+                    continue
+                if succ[j]:
+                    self._resolve(g, True, lqp[j].copy(), int(self.ang[c]))
+                else:
+                    self._failed(c)
+            open_ = self.res[self.qid[lc]] == 0
+            cont = ~done & open_
+            # the step of the continuing lanes
+            if cont.any():
+                lq[cont] = dls_step(J[cont], e[cont], lq[cont], qmin, qmax, ft, st)
+                lit[cont] += 1
+            # phase changes and restarts keep their lane
+            tg = to_grasp & open_
+            rs = restart & open_
+            if tg.any():
+                lqp[tg] = lq[tg]
+                lph[tg] = 1
+            if rs.any():
+                la[rs] += 1
+                lph[rs] = 0
+                lq[rs] = self._seed(lc[rs], la[rs])
+                self.stats["ik_attempts"] += int(rs.sum())
+            reset = tg | rs
+            lprev[reset] = np.inf
+            lstall[reset] = 0
+            lit[reset] = 0
+            keep = cont | reset
+            if not keep.all():
+                lc, la, lph, lq, lqp = lc[keep], la[keep], lph[keep], lq[keep], lqp[keep]
+                lprev, lstall, lit = lprev[keep], lstall[keep], lit[keep]
+        assert np.all(self.res > 0)
+        return self.res == 1, self.stats
+
+
+# ============================================================================================
+# The plain, selector-style check
+# ============================================================================================
+def plain_check(robot: Robot, pose_object: ArrayLike, object_pose: ArrayLike,
+                girdle_axis: ArrayLike | None, rng: np.random.Generator, *, sweep: int = 16,
+                pregrasp_offset: float = PREGRASP_OFFSET, ik_restarts: int = 6,
+                max_joint_step: float = MAX_JOINT_STEP) -> bool:
+    """Whether one sampled grasp is reachable, the way :class:`GraspSelector` checks it.
+
+    The pre-grasp pose by :func:`~graspplan.robot.ik.solve_ik` with ``ik_restarts`` random
+    restarts (seeded from the last reachable angle's solution, the home configuration at
+    first), then the grasp pose from the pre-grasp solution without restarts; the joints must
+    stay within ``max_joint_step`` of it. A girdle sample is turned about ``girdle_axis``
+    (object frame) over ``sweep`` angles in order until one is reachable.
+
+    Parameters
+    ----------
+    robot : Robot
+    pose_object : array_like of shape (7,)
+        The sampled grasp in the object frame.
+    object_pose : array_like of shape (7,)
+        The object in the world.
+    girdle_axis : array_like of shape (3,) or None
+        The cluster's free axis (object frame); None for a Watson cluster.
+    rng : numpy.random.Generator
+        The restart seeds.
+
+    Returns
+    -------
+    bool
+    """
+    x_o = np.asarray(pose_object, float)
+    if girdle_axis is None:
+        xs = x_o[None]
+    else:
+        th = np.arange(sweep) * (_TWO_PI / sweep)
+        xs = quat.turn_about_axis(x_o[None], girdle_axis, th)[0]
+    poses_w = poses_to_world(xs, object_pose)
+    seed = robot.q_home
+    for pw in poses_w:
+        pre = pregrasp_pose(pw, pregrasp_offset)
+        r_pre = solve_ik(robot, pre, q0=seed, rng=rng, time_budget=1e9,
+                         max_restarts=ik_restarts)
+        if not r_pre.success:
+            continue
+        r_g = solve_ik(robot, pw, q0=r_pre.q, rng=rng, time_budget=1e9, max_restarts=0)
+        if r_g.success and np.max(np.abs(r_g.q - r_pre.q)) <= max_joint_step:
+            return True
+    return False
+
