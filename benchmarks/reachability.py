@@ -2,9 +2,9 @@
 
 A *query* is one sampled grasp at one object placement checked for reachability (pre-grasp and
 grasp IK inside the joint limits, a girdle's free angle resolved over a 16-angle sweep). The
-object is the hammer (``models/hammer.json``, or the hammer-like test menu when that file is
-missing) on a table in front of the Panda: the default ``graspplan reachability`` problem, an
-8 × 8 grid over x 0.2–0.8 m, y −0.5–0.5 m × 4 yaws × 3 clusters × 16 grasps = 12288 queries.
+object is the shipped hammer (``models/hammer.json``) on a table in front of the Panda: the
+default ``graspplan reachability`` problem, an 8 × 8 grid over x 0.2–0.8 m, y −0.5–0.5 m
+× 4 yaws × 3 clusters × 16 grasps = 12288 queries.
 
 1. Throughput of the fast path through the process executor with 1 and 2 workers: each run
    on a started, warmed-up pool (start-up is printed separately), median of ``--repeat`` runs.
@@ -20,28 +20,24 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
 
 
 def _menu():
+    """The shipped hammer model (the checkout's ``models/``, else the installed copy)."""
     from graspplan.menu import GraspMenu
-    from graspplan.model import AffordanceModel
 
     path = ROOT / "models" / "hammer.json"
-    if path.is_file():
-        return GraspMenu.load(path), str(path.relative_to(ROOT))
-    from conftest import hammer_like_mixture
+    if not path.is_file():
+        import graspplan
 
-    model = AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer",
-                                         names=["handle", "head-a", "head-b"])
-    return GraspMenu(model), "hammer-like test menu"
+        path = Path(graspplan.__file__).resolve().parent / "data" / "models" / "hammer.json"
+    return GraspMenu.load(path), "models/hammer.json"
 
 
 def main():

@@ -39,7 +39,13 @@ from graspplan import quaternion as quat
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu, _sample_cluster, poses_to_world
 from graspplan.model import AffordanceModel, girdle_free_axis
-from graspplan.robot.ik import check_target, solve_ik
+from graspplan.robot.ik import (
+    MAX_JOINT_STEP,
+    PREGRASP_OFFSET,
+    check_target,
+    pregrasp_pose,
+    solve_ik,
+)
 from graspplan.robot.model import Robot
 
 __all__ = ["ScoreWeights", "Candidate", "Selection", "GraspSelector", "pregrasp_of"]
@@ -103,11 +109,8 @@ class Selection:
                 "unreachable": self.unreachable, "elapsed_s": float(self.elapsed)}
 
 
-def pregrasp_of(pose: ArrayLike, offset: float) -> NDArray:
-    """The pose backed off by ``offset`` [m] along its own −z (against the approach), (7,)."""
-    p = np.asarray(pose, float)
-    z = quat.rotate(p[3:], [0.0, 0.0, 1.0])
-    return np.concatenate([p[:3] - offset * z, p[3:]])
+#: The pre-grasp helper (one for the package): :func:`graspplan.robot.ik.pregrasp_pose`.
+pregrasp_of = pregrasp_pose
 
 
 def _allot(n: int, weights: NDArray) -> NDArray:
@@ -158,10 +161,10 @@ class GraspSelector:
     """
 
     def __init__(self, menu, robot: Robot, *, obj: str | None = None,
-                 pregrasp_offset: float = 0.10, weights: ScoreWeights | None = None,
+                 pregrasp_offset: float = PREGRASP_OFFSET, weights: ScoreWeights | None = None,
                  sweep: int = 16, refine: int = 4, ik_restarts: int = 6,
                  ik_budget: float = 0.25,
-                 max_joint_step: float = 1.0, floor: float | None = None,
+                 max_joint_step: float = MAX_JOINT_STEP, floor: float | None = None,
                  finger_reach: float = 0.04, clearance: float = 0.005):
         if isinstance(menu, AffordanceModel):
             menu = GraspMenu(menu)

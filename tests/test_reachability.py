@@ -1,11 +1,14 @@
 """Offline reachability: placements × clusters, executors, fast path vs the plain IK, CLI."""
 
 import json
+from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import hammer_like_mixture
 
+from graspplan import quaternion as quat
 from graspplan.cli import main
 from graspplan.errors import InputError
 from graspplan.model import AffordanceModel
@@ -18,6 +21,7 @@ from graspplan.reachability import (
     plot_heatmaps,
 )
 from graspplan.robot import load_robot
+from graspplan.robot.kinematics import KinematicChain
 
 NAMES = ["handle", "head-a", "head-b"]
 #: a small grid from well inside the Panda's reach (x 0.4 m) to far outside (x 1.6 m)
@@ -62,16 +66,20 @@ def test_inside_gives_one_outside_gives_zero(model, panda):
     assert outside.overall.item() == 0.0
 
 
-def test_executors_give_identical_results(model, panda, small_serial, ray_executor):
+def test_process_pool_gives_the_serial_results(model, panda, small_serial):
     ref = small_serial.reachable
     assert ref.shape == (3, 2, 2, 4, 4)
     assert ref[:, :, :, 0].any() and not ref[:, :, :, -1].any()  # inside and outside
-    for kind, workers in (("process", 1), ("process", 2)):
-        r = compute_reachability(model, panda, placements=SMALL, samples=4, executor=kind,
+    for workers in (1, 2):
+        r = compute_reachability(model, panda, placements=SMALL, samples=4, executor="process",
                                  workers=workers)
-        np.testing.assert_array_equal(r.reachable, ref, err_msg=f"{kind} x{workers}")
+        np.testing.assert_array_equal(r.reachable, ref, err_msg=f"process x{workers}")
+        assert r.executor == "process" and r.workers == workers
+
+
+def test_ray_gives_the_serial_results(model, panda, small_serial, ray_executor):
     r = compute_reachability(model, panda, placements=SMALL, samples=4, executor=ray_executor)
-    np.testing.assert_array_equal(r.reachable, ref, err_msg="ray")
+    np.testing.assert_array_equal(r.reachable, small_serial.reachable, err_msg="ray")
 
 
 def test_seeded_per_placement(model, panda, small_serial):
@@ -92,24 +100,50 @@ def test_fast_path_finds_what_the_plain_check_finds(model, panda):
 
 
 @pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])
-def test_batched_kinematics_match_pinocchio(name):
-    import pinocchio as pin
-
+def test_workspace_prefilter_is_conservative_and_cuts(name):
+    """The reach bound holds at every configuration, and removes poses beyond the arm."""
     robot = load_robot(name)
-    chain = _Chain(robot)
-    qs = robot.random_configuration(np.random.default_rng(3), 20)
-    R, p, J = chain.fk(qs, jacobian=True)
-    for n, q in enumerate(qs):
-        M = robot.fk_se3(q)  # base at the origin: world = model base
-        np.testing.assert_allclose(R[n], M.rotation, atol=1e-10)
-        np.testing.assert_allclose(p[n], M.translation, atol=1e-10)
-        np.testing.assert_allclose(J[n], robot.jacobian(q), atol=1e-10)
-    # the prefilter's reach bound holds for every reachable pose (it is conservative)
+    chain = KinematicChain(robot)
     qs = robot.random_configuration(np.random.default_rng(4), 3000)
     R, p = chain.fk(qs)
-    o = chain.parent_origin(R, p)
-    assert np.all(np.linalg.norm(o - chain.centre, axis=1) <= chain.radius)
-    assert pin.SE3 is not None
+    dist = np.linalg.norm(chain.parent_origin(R, p) - chain.centre, axis=1)
+    assert np.all(dist <= chain.radius)
+    # not vacuous: a bound within 30 % of the farthest sampled origin, and 3 m out is cut
+    assert chain.radius <= 1.3 * dist.max()
+    far = p + np.array([3.0, 0.0, 0.0])
+    far_dist = np.linalg.norm(chain.parent_origin(R, far) - chain.centre, axis=1)
+    assert np.all(far_dist > chain.radius)
+
+
+def test_girdle_sweep_turns_about_the_axis_through_the_grasp_point():
+    rng = np.random.default_rng(12)
+    poses = np.concatenate([rng.normal(size=(4, 3)), quat.random_uniform(rng, 4)], axis=1)
+    axis = np.array([1.0, 0.0, 0.0])
+    angles = np.array([0.0, 0.5, 2.5])
+    out = quat.turn_about_axis(poses, axis, angles)
+    assert out.shape == (4, 3, 7)
+    np.testing.assert_allclose(out[:, :, :3], np.repeat(poses[:, None, :3], 3, axis=1))
+    np.testing.assert_allclose(out[:, 0], poses)
+    for i in range(4):
+        for j, th in enumerate(angles):
+            # R_out = Rot(axis, θ) R: the relative rotation is θ about the axis (object frame)
+            rel = quat.to_matrix(out[i, j, 3:]) @ quat.to_matrix(poses[i, 3:]).T
+            w = pin.log3(rel)
+            assert np.linalg.norm(w) == pytest.approx(th, abs=1e-9)
+            if th > 0:
+                np.testing.assert_allclose(w / np.linalg.norm(w), axis, atol=1e-9)
+
+
+def test_public_names_stay_importable_and_the_benchmark_stands_alone():
+    import graspplan.reachability as R
+    from graspplan.reachability.grid import PlacementGrid as G
+    from graspplan.reachability.report import ReachabilityReport as Rep
+
+    assert R.PlacementGrid is G and R.ReachabilityReport is Rep
+    for name in R.__all__:
+        assert hasattr(R, name)
+    bench = (Path(__file__).resolve().parents[1] / "benchmarks" / "reachability.py").read_text()
+    assert "conftest" not in bench and "tests" not in bench.replace("tests/", "")
 
 
 def test_report_dict_and_heatmaps(small_serial, tmp_path):

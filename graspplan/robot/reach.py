@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
 from graspplan.robot.controller import ControllerSettings, QPController
-from graspplan.robot.ik import IKResult, check_target, solve_ik
+from graspplan.robot.ik import MAX_JOINT_STEP, PREGRASP_OFFSET, IKResult, check_target, solve_ik
 from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
 from graspplan.robot.trajectory import (
     CartesianSegment,
@@ -44,7 +44,7 @@ __all__ = ["ReachReport", "reach"]
 
 #: [rad] largest joint change between the pre-grasp and the grasp IK solutions for which the
 #: straight Cartesian approach is used (beyond it the two are on different IK branches).
-_MAX_APPROACH_JOINT = 1.0
+_MAX_APPROACH_JOINT = MAX_JOINT_STEP
 
 #: Posture weight while a joint-space reference is tracked (the task weights are 1): the pose
 #: reference is FK of the joint reference, so the two terms agree and this keeps the robot on
@@ -135,7 +135,7 @@ def reach(
     *,
     q0: ArrayLike | None = None,
     rate: float = 500.0,
-    pregrasp_offset: float = 0.10,
+    pregrasp_offset: float = PREGRASP_OFFSET,
     settings: ControllerSettings | None = None,
     pos_tol: float = 1e-3,
     rot_tol: float = math.radians(1.0),

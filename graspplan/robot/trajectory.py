@@ -27,7 +27,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from graspplan.errors import InputError, TrajectoryError
+from graspplan.errors import TrajectoryError
+from graspplan.robot.ik import PREGRASP_OFFSET, pregrasp_pose
 from graspplan.robot.model import CartesianLimits
 
 __all__ = [
@@ -231,15 +232,9 @@ def plan_joint_segment(
     return JointSegment(np.array(q_start, float), np.array(q_goal, float), traj)
 
 
-def pregrasp_pose(grasp: pin.SE3, offset: float) -> pin.SE3:
-    """The grasp pose backed off by ``offset`` [m] along its approach axis (−z of the frame)."""
-    if not (np.isfinite(offset) and offset >= 0):
-        raise InputError(f"pregrasp offset must be >= 0 metres, got {offset!r}")
-    return grasp * pin.SE3(np.eye(3), np.array([0.0, 0.0, -float(offset)]))
-
-
 def plan_approach(
-    start: pin.SE3, grasp: pin.SE3, limits: CartesianLimits, *, pregrasp_offset: float = 0.10
+    start: pin.SE3, grasp: pin.SE3, limits: CartesianLimits, *,
+    pregrasp_offset: float = PREGRASP_OFFSET
 ) -> CartesianTrajectory:
     """Current pose → pre-grasp (backed off ``pregrasp_offset`` along +z) → grasp, both at rest.
 
