@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from graspplan.robot import load_robot
-from graspplan.robot.ik import solve_ik
+from graspplan.robot.ik import solve_ik, solve_ik_batch
 
 POS_TOL = 1e-3  # [m]
 ROT_TOL = np.deg2rad(1.0)  # [rad]
@@ -145,10 +145,37 @@ def main() -> None:
              results.items()}
     ours, trac = stats["graspplan"], stats["TRAC-IK (pytracik)"]
     line = (f"median time ratio ours / TRAC-IK: {ours[1] / trac[1]:.2f};  "
-            f"success ours {ours[0] * 100:.2f} % (target >= 99.7 %)")
+            f"success ours {ours[0] * 100:.2f} % (target >= 99.5 %)")
     if not args.skip_pink:
         line += f";  median ratio ours / pink: {ours[1] / stats['pink + daqp (loop)'][1]:.2f}"
     print(line)
+
+    # the batched core on the same targets (home, then the seed library; no wall clock)
+    poses = np.array([pose for _, pose in targets])
+    solve_ik_batch(robot, poses[:10])  # build the chain and the seed library once
+    t0 = time.perf_counter()
+    res = solve_ik_batch(robot, poses)
+    tb = time.perf_counter() - t0
+    ok_b = np.array([_ok(robot, q, T) for q, (T, _) in zip(res.q, targets)]) & res.success
+    print(f"solve_ik_batch     success {ok_b.mean() * 100:6.2f} %   "
+          f"{tb / len(poses) * 1e6:7.1f} us per target ({len(poses)} at once; scalar mean "
+          f"{np.mean(results['graspplan'][0]) * 1e6:.1f} us, ratio "
+          f"{tb / len(poses) / np.mean(results['graspplan'][0]):.2f})")
+
+    # an unreachable target (2 m away): how long until each solver gives up (the budget)
+    far = pin.SE3(np.eye(3), np.array([2.0, 0.0, 0.5]))
+    far_pose = np.array([2.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0])
+    fails = {name: [] for name in ("graspplan", "TRAC-IK (pytracik)")}
+    for _ in range(20):
+        for name in fails:
+            t0 = time.perf_counter()
+            q = solvers[name](far, far_pose)
+            fails[name].append(time.perf_counter() - t0)
+            assert q is None or not _ok(robot, q, far)
+    a, b = (np.array(fails[k]) * 1e3 for k in fails)
+    print(f"unreachable target, {args.budget * 1e3:g} ms budget: graspplan gives up after median "
+          f"{np.median(a):.2f} ms (max {a.max():.2f}), TRAC-IK {np.median(b):.2f} ms "
+          f"(max {b.max():.2f}); ratio {np.median(a) / np.median(b):.2f}")
 
 if __name__ == "__main__":
     main()

@@ -234,3 +234,17 @@ def test_robot_base_moves_the_reachable_region(model):
         region=(1.3, 1.9, 0.2, 0.8, 0.30), nx=3, ny=2, yaws=1), samples=3, executor="serial")
     np.testing.assert_array_equal(a.reachable, b.reachable)
     assert a.reachable.any()
+
+
+def test_cli_help_states_every_default(capsys):
+    with pytest.raises(SystemExit):
+        main(["reachability", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "['" not in text  # was "(default ['8', '8'])"
+    assert "(default 8 8)" in text and "(default 0.1 m)" in text
+    opts = text[text.index("options:"):]
+    for flag in ("--object", "--base", "--region", "--grid", "--yaws", "--samples", "--seed",
+                 "--pregrasp-offset", "--workers", "--executor", "--method", "--output",
+                 "--plot", "--no-plot"):
+        seg = opts[opts.index(flag):]
+        assert "default" in seg[:seg.index(" --", 3) if " --" in seg[3:] else None], flag

@@ -51,6 +51,7 @@ def parse_count(text, *, what: str, lo: int = 1, hi: int = 100_000) -> int:
 def register(sub) -> None:
     from graspplan.parallel import EXECUTORS
     from graspplan.reachability import DEFAULT_GRID, DEFAULT_REGION, DEFAULT_SAMPLES, DEFAULT_YAWS
+    from graspplan.robot.ik import PREGRASP_OFFSET
 
     region = " ".join(f"{v:g}" for v in DEFAULT_REGION)
     p = sub.add_parser(
@@ -61,34 +62,42 @@ def register(sub) -> None:
                     "grasp poses the robot reaches inside its joint limits. Prints the tables, "
                     "writes a JSON report and heatmaps.")
     p.add_argument("model", help="affordance-model JSON file")
-    p.add_argument("--robot", required=True, help="robot name (robots/NAME.toml) or .toml path")
-    p.add_argument("--object", default=None, help="object name, when MODEL holds several")
+    p.add_argument("--robot", required=True,
+                   help="robot name (robots/NAME.toml) or .toml path (required)")
+    p.add_argument("--object", default=None,
+                   help="object name, when MODEL holds several (default: its only object)")
     p.add_argument("--base", metavar="POSE", default=None,
                    help='robot base in the world "x y z qw qx qy qz" (default: the origin)')
     p.add_argument("--region", metavar="REGION", default=region,
                    help=f'table region "xmin xmax ymin ymax z" [m] in the world; z is the '
-                        f'height of the object frame (default "{region}")')
+                        f'height of the object frame (default "{region}" m)')
     p.add_argument("--grid", nargs=2, metavar=("NX", "NY"),
                    default=[str(v) for v in DEFAULT_GRID],
-                   help="grid points along x and y (default %(default)s)")
+                   help=f"grid points along x and y (default {DEFAULT_GRID[0]} "
+                        f"{DEFAULT_GRID[1]})")
     p.add_argument("--yaws", default=str(DEFAULT_YAWS), metavar="K",
-                   help="headings over a full turn (default %(default)s)")
+                   help="object headings evenly spaced over a full turn about the world "
+                        "vertical (default %(default)s)")
     p.add_argument("--samples", default=str(DEFAULT_SAMPLES), metavar="S",
                    help="sampled grasps per cluster and placement (default %(default)s)")
-    p.add_argument("--seed", default="0", help="random seed (default %(default)s)")
-    p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
-                   help="pre-grasp back-off along the approach axis (default 0.10 m)")
+    p.add_argument("--seed", default="0",
+                   help="random seed of the per-placement samples (default %(default)s)")
+    p.add_argument("--pregrasp-offset", type=float, default=PREGRASP_OFFSET, metavar="M",
+                   help="pre-grasp back-off along the approach axis [m] "
+                        f"(default {PREGRASP_OFFSET:g} m)")
     p.add_argument("--workers", default=None, metavar="N",
-                   help="workers (default: the CPUs available)")
+                   help="parallel workers (default: the CPUs available to this process)")
     p.add_argument("--executor", choices=[e for e in EXECUTORS], default="process",
-                   help="process (default), serial, or ray (RAY_ADDRESS, else a local Ray)")
+                   help="where the rows run: process (default: local processes), serial, or "
+                        "ray (RAY_ADDRESS, else a local Ray)")
     p.add_argument("--method", choices=["fast", "plain"], default="fast",
-                   help="fast batched check (default) or the plain selector-style IK")
+                   help="fast batched IK check (default) or the plain selector-style IK")
     p.add_argument("-o", "--output", default=None, metavar="REPORT.json",
-                   help="write the JSON report here")
+                   help="write the JSON report here (default: not written)")
     p.add_argument("--plot", default=_DEFAULT_PLOT, metavar="MAP.png",
                    help="heatmaps MAP-CLUSTER.png and MAP-overall.png (default %(default)s)")
-    p.add_argument("--no-plot", action="store_true", help="write no heatmaps")
+    p.add_argument("--no-plot", action="store_true",
+                   help="write no heatmaps (default: write them)")
     add_json_flag(p)
     p.set_defaults(func=run)
 
