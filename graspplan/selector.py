@@ -36,12 +36,14 @@ the scene are read by every :meth:`GraspSelector.select`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import time
 import warnings
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,17 +52,22 @@ from graspplan import quaternion as quat
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu, _sample_cluster, poses_to_world
 from graspplan.model import AffordanceModel, girdle_free_axis
-from graspplan.robot.ik import check_target, solve_ik
+from graspplan.robot.ik import (
+    APPROACH_STEP,
+    MAX_JOINT_STEP,
+    PREGRASP_OFFSET,
+    IKSettings,
+    approach_waypoints,
+    check_target,
+    pregrasp_pose,
+    solve_approach_batch,
+    solve_approach_path,
+)
+from graspplan.robot.kinematics import chain_of
 from graspplan.robot.model import Robot
 from graspplan.scene import Scene
 
-__all__ = ["ScoreWeights", "Candidate", "Selection", "GraspSelector", "pregrasp_of"]
-
-#: [m] default back-off of the pre-grasp pose along the approach axis.
-PREGRASP_OFFSET = 0.10
-#: [rad] largest joint change between the pre-grasp and the grasp configurations.
-MAX_JOINT_STEP = 1.0
-
+__all__ = ["ScoreWeights", "Candidate", "Selection", "GraspSelector"]
 
 @dataclass(frozen=True)
 class ScoreWeights:
@@ -133,13 +140,6 @@ class Selection:
                 "timing_s": {k: float(v) for k, v in self.timing.items()}}
 
 
-def pregrasp_of(pose: ArrayLike, offset: float) -> NDArray:
-    """The pose(s) backed off by ``offset`` [m] along their own −z, shape (..., 7)."""
-    p = np.asarray(pose, float)
-    z = quat.rotate(p[..., 3:], np.array([0.0, 0.0, 1.0]))
-    return np.concatenate([p[..., :3] - offset * z, p[..., 3:]], axis=-1)
-
-
 def _allot(n: int, weights: NDArray) -> NDArray:
     """n items split by weight, largest remainder, at least one each (when n allows)."""
     w = np.asarray(weights, float) / np.sum(weights)
@@ -187,16 +187,18 @@ class GraspSelector:
         Angles of a girdle's sweep (over the full turn).
     refine : int
         Extra angles tried around a girdle sample's chosen angle (0: none).
-    ik_restarts : int
-        Random IK restarts per pre-grasp pose (the grasp pose is solved from the pre-grasp
-        solution, without restarts). The restarts bound the search, so a seeded selection is
-        reproducible.
-    ik_budget : float
-        [s] safety limit on the IK time per pose.
+    ik_attempts : int
+        Seeds tried per pre-grasp pose by the batched IK (``q_current``, home, then the
+        robot's seed-library configurations nearest the pose; no random restarts, so a seeded
+        selection is reproducible). The grasp pose and the approach are solved from the
+        pre-grasp solution.
     max_joint_step : float
-        [rad] largest joint change allowed between pre-grasp and grasp configurations.
+        [rad] largest joint change allowed between consecutive approach configurations and
+        between the pre-grasp and grasp configurations (one IK branch).
     approach_step : float
         [m] largest hand travel between two checked configurations of the straight approach.
+    ik_settings : IKSettings, optional
+        Tolerances and constants of the IK core (its ``max_joint_step`` is replaced).
     floor : float, optional
         Deprecated alias of ``table``.
     """
@@ -204,9 +206,9 @@ class GraspSelector:
     def __init__(self, menu, robot: Robot, *, obj: str | None = None,
                  scene: Scene | None = None, table: float | None = None, object_mesh=None,
                  pregrasp_offset: float = PREGRASP_OFFSET, weights: ScoreWeights | None = None,
-                 sweep: int = 16, refine: int = 2, ik_restarts: int = 6,
-                 ik_budget: float = 0.25, max_joint_step: float = MAX_JOINT_STEP,
-                 approach_step: float = 0.005, floor: float | None = None):
+                 sweep: int = 16, refine: int = 2, ik_attempts: int = 6,
+                 max_joint_step: float = MAX_JOINT_STEP, approach_step: float = APPROACH_STEP,
+                 ik_settings: IKSettings | None = None, floor: float | None = None):
         if isinstance(menu, AffordanceModel):
             menu = GraspMenu(menu)
         elif not isinstance(menu, GraspMenu):
@@ -235,10 +237,14 @@ class GraspSelector:
         self.weights = weights or ScoreWeights()
         self.sweep = int(sweep)
         self.refine = int(refine)
-        self.ik_budget = float(ik_budget)
-        self.ik_restarts = int(ik_restarts)
+        if int(ik_attempts) != ik_attempts or ik_attempts < 1:
+            raise InputError(f"ik_attempts must be an integer >= 1, got {ik_attempts}")
+        self.ik_attempts = int(ik_attempts)
         self.max_joint_step = float(max_joint_step)
         self.approach_step = float(approach_step)
+        base_settings = IKSettings() if ik_settings is None else ik_settings
+        self.ik = dataclasses.replace(base_settings, max_joint_step=self.max_joint_step,
+                                      pregrasp_offset=self.pregrasp_offset)
         model = menu.model(self.obj)
         self._geometry = model.extra.get("geometry") if hasattr(model, "extra") else None
         self._mix = menu.mixture(self.obj)
@@ -249,7 +255,7 @@ class GraspSelector:
             x = np.concatenate([self._mix.means_[k], self._mix.axes_[k, 0]])[None]
             centre.append(self._mix.component_log_density(x)[0, k])
         self._centre_logp = np.array(centre)
-        self._reach_radius, self._manip_ref = _workspace(robot)
+        self._manip_ref = _best_manipulability(robot)
 
     @property
     def table(self) -> float | None:
@@ -279,7 +285,7 @@ class GraspSelector:
         rob = self.robot
         span = rob.q_max - rob.q_min
         margin = np.min(np.minimum(q_goal - rob.q_min, rob.q_max - q_goal) / span, axis=1) * 2.0
-        manip = np.array([_manipulability(rob, q) for q in q_goal]) / self._manip_ref
+        manip = _manipulability(rob, q_goal) / self._manip_ref
         dist = -np.linalg.norm(q_goal - q_current, axis=1) / (math.pi * math.sqrt(rob.nq))
         return {"limit_margin": margin, "manipulability": manip, "distance": dist,
                 "density": np.asarray(density, float)}
@@ -335,7 +341,7 @@ class GraspSelector:
                 continue
             xs = _sample_cluster(self._mix, k, int(n), rng)  # (n, 7) object frame
             reasons: Counter = Counter()
-            found = self._cluster_candidates(k, xs, obj_pose, qc, rng, checker, reasons, timing)
+            found = self._cluster_candidates(k, xs, obj_pose, qc, checker, reasons, timing)
             cands += found
             reachable[name] = len(found)
             rejected[name] = dict(reasons.most_common())
@@ -382,8 +388,14 @@ class GraspSelector:
         pos = np.broadcast_to(xs[:, None, :3], (len(xs), len(angles), 3))
         return np.concatenate([pos, qo], axis=2)
 
-    def _cluster_candidates(self, k, xs, obj_pose, qc, rng, checker, reasons, timing):
-        """The feasible candidate of each sample of cluster ``k`` (at most one per sample)."""
+    def _cluster_candidates(self, k, xs, obj_pose, qc, checker, reasons, timing):
+        """The feasible candidate of each sample of cluster ``k`` (at most one per sample).
+
+        Every angle of every sample is solved at once (pre-grasp and grasp IK, one batch) and
+        scored; :meth:`_rounds` then resolves each sample at its best-scoring angle that is
+        collision-free. A girdle sample's chosen angle is refined the same way among
+        ``refine`` angles on each side of it (within half a sweep step).
+        """
         n = len(xs)
         angles = self._angles(k)
         m = len(angles)
@@ -391,76 +403,130 @@ class GraspSelector:
         density = np.exp(np.minimum(lp - self._centre_logp[k], 0.0) / 6.0)  # (n,)
         poses_o = self._turn(k, xs, angles).reshape(n * m, 7)
         poses_w = poses_to_world(poses_o, obj_pose)
-        sample_of = np.repeat(np.arange(n), m)
-        t1 = time.perf_counter()
-        ok, q_pre, q_goal, q_path, why = self._solve(poses_w, qc, rng)
-        timing["ik"] += time.perf_counter() - t1
-        for r in why[~ok]:
+        # a sweep has many angles: two seeds each (the current configuration, home) suffice
+        attempts = self.ik_attempts if m == 1 else min(2, self.ik_attempts)
+        sol = self._solve(poses_w, np.broadcast_to(qc, (n * m, len(qc))), attempts, timing)
+        for r in sol.why[~sol.ok]:
             reasons[r] += 1
-        score = np.full(n * m, -np.inf)
-        parts_all = None
-        if ok.any():
-            parts_all = self._score_parts(q_goal[ok], qc, density[sample_of[ok]])
-            score[ok] = self._total(parts_all)
-        out = []
-        for s in range(n):
-            rows = s * m + np.arange(m)
-            rows = rows[ok[rows]]
-            rows = rows[np.argsort(-score[rows], kind="stable")]
-            for r in rows:
-                t1 = time.perf_counter()
-                rep = checker.check_path(np.vstack([q_goal[r], q_pre[r], q_path[r]]))
-                timing["collision"] += time.perf_counter() - t1
+        score, parts = self._scores(sol, qc, np.repeat(density, m))
+        groups = np.arange(n * m).reshape(n, m)
+        found = self._rounds(poses_w, sol, score, groups, checker, reasons, timing)
+        chosen = {i: _Choice(poses_w[r], poses_o[r], float(angles[r - i * m]), float(score[r]),
+                             {nm: float(v[r]) for nm, v in parts.items()}, *rest)
+                  for i, (r, *rest) in found.items()}
+        if m > 1 and self.refine and chosen:
+            self._refine(chosen, k, xs, obj_pose, qc, density, checker, timing)
+        return [Candidate(self._names[k], c.score, c.parts, _ro(c.pose_w),
+                          _ro(pregrasp_pose(c.pose_w, self.pregrasp_offset)), _ro(c.q_goal),
+                          _ro(c.q_pre), _ro(c.pose_o),
+                          None if m == 1 else c.theta % (2 * math.pi), _ro(c.path),
+                          float(c.penetration))
+                for _, c in sorted(chosen.items())]
+
+    def _refine(self, chosen: dict, k, xs, obj_pose, qc, density, checker, timing) -> None:
+        """Replace girdle choices by a better-scoring feasible angle among ``refine`` angles
+        on each side (within half a sweep step), all samples in one batch."""
+        h = math.pi / self.sweep  # half the sweep step
+        steps = h * np.arange(1, self.refine + 1) / self.refine
+        offs = np.concatenate([steps, -steps])  # (2R,)
+        smp = np.array(sorted(chosen))
+        th = np.array([chosen[i].theta for i in smp])[:, None] + offs[None, :]  # (S, 2R)
+        r_o = np.concatenate([self._turn(k, xs[i][None], th[j])[0] for j, i in enumerate(smp)])
+        r_w = poses_to_world(r_o, obj_pose)
+        seeds = np.repeat(np.array([chosen[i].q_pre for i in smp]), len(offs), axis=0)
+        sol = self._solve(r_w, seeds, 1, timing)
+        score, parts = self._scores(sol, qc, np.repeat(density[smp], len(offs)))
+        # only the angles that beat their sample's choice compete
+        score[score <= np.repeat([chosen[i].score for i in smp], len(offs))] = -np.inf
+        groups = np.arange(len(r_w)).reshape(len(smp), len(offs))
+        for g, (r, *rest) in self._rounds(r_w, sol, score, groups, checker, Counter(),
+                                          timing).items():
+            chosen[int(smp[g])] = _Choice(r_w[r], r_o[r], float(th.reshape(-1)[r]),
+                                          float(score[r]),
+                                          {nm: float(v[r]) for nm, v in parts.items()}, *rest)
+
+    def _scores(self, sol, qc: NDArray, density: NDArray) -> tuple[NDArray, dict]:
+        """Scores (n,) of solved candidates (−inf where unsolved) and their parts."""
+        n = len(sol.ok)
+        score = np.full(n, -np.inf)
+        parts = {}
+        if sol.ok.any():
+            sub = self._score_parts(sol.q_goal[sol.ok], qc, density[sol.ok])
+            for name, v in sub.items():
+                parts[name] = np.full(n, np.nan)
+                parts[name][sol.ok] = v
+            score[sol.ok] = self._total(sub)
+        return score, parts
+
+    def _rounds(self, poses_w, sol, score, groups, checker, reasons, timing) -> dict:
+        """Resolve each group of candidates at its best-scoring feasible one.
+
+        Parameters
+        ----------
+        poses_w : ndarray of shape (n, 7)
+        sol : _Solved
+            Pre-grasp and grasp IK of the ``n`` candidates.
+        score : ndarray of shape (n,)
+            −inf: never tried.
+        groups : ndarray of int, shape (n_groups, m)
+            The candidates of each group (a sample's angles).
+
+        Returns
+        -------
+        dict
+            group → ``(row, q_pregrasp (nq,), q_goal (nq,), q_approach (W, nq), penetration)``.
+
+        In each round, every unresolved group's best remaining candidate is checked at its
+        grasp and pre-grasp configurations; the survivors' straight approaches are solved in
+        one batch (each point from the previous, ≤ ``approach_step`` apart) and checked.
+        """
+        n_groups, m = groups.shape
+        gs = score[groups]
+        order = np.take_along_axis(groups, np.argsort(-gs, axis=1, kind="stable"), axis=1)
+        n_valid = np.isfinite(gs).sum(axis=1)
+        nxt = np.zeros(n_groups, int)
+        done = np.zeros(n_groups, bool)
+        chosen: dict[int, tuple] = {}
+        n_way = approach_waypoints(self.pregrasp_offset, self.approach_step)
+        while True:
+            live = np.flatnonzero(~done & (nxt < n_valid))
+            if live.size == 0:
+                return chosen
+            rows = order[live, nxt[live]]
+            nxt[live] += 1
+            t1 = time.perf_counter()
+            ends = [checker.check_path(np.vstack([sol.q_goal[r], sol.q_pre[r]]),
+                                       penetration=False) for r in rows]
+            timing["collision"] += time.perf_counter() - t1
+            for rep in ends:
                 if not rep.ok:
                     reasons[_reason_key(rep.reason)] += 1
-                    continue
-                pos = int(np.searchsorted(np.flatnonzero(ok), r))
-                parts = {name: float(v[pos]) for name, v in parts_all.items()}
-                th = None if m == 1 else float(angles[r - s * m])
-                cand = Candidate(self._names[k], float(score[r]), parts, _ro(poses_w[r]),
-                                 _ro(pregrasp_of(poses_w[r], self.pregrasp_offset)),
-                                 _ro(q_goal[r]), _ro(q_pre[r]), _ro(poses_o[r]), th,
-                                 _ro(q_path[r]), float(rep.penetration))
-                if th is not None and self.refine:
-                    cand = self._refine(cand, k, xs[s], obj_pose, qc, rng, checker,
-                                        float(density[s]), timing)
-                out.append(cand)
-                break
-        return out
-
-    def _refine(self, cand, k, x_o, obj_pose, qc, rng, checker, density, timing):
-        """Try ``refine`` angles on each side of a girdle candidate's angle (half steps)."""
-        h = math.pi / self.sweep  # half the sweep step
-        offs = np.concatenate([h * np.arange(1, self.refine + 1) / self.refine,
-                               -h * np.arange(1, self.refine + 1) / self.refine])
-        angles = cand.girdle_angle + offs
-        poses_o = self._turn(k, x_o[None], angles)[0]
-        poses_w = poses_to_world(poses_o, obj_pose)
-        t1 = time.perf_counter()
-        ok, q_pre, q_goal, q_path, _ = self._solve(poses_w, cand.q_pregrasp, rng, restarts=0)
-        timing["ik"] += time.perf_counter() - t1
-        if not ok.any():
-            return cand
-        parts = self._score_parts(q_goal[ok], qc, np.full(ok.sum(), density))
-        score = self._total(parts)
-        best = cand
-        for j in np.argsort(-score, kind="stable"):
-            if score[j] <= best.score:
-                break
-            r = np.flatnonzero(ok)[j]
+            clear = np.array([rep.ok for rep in ends], bool)
+            if not clear.any():
+                continue
+            rc, gc = rows[clear], live[clear]
             t1 = time.perf_counter()
-            rep = checker.check_path(np.vstack([q_goal[r], q_pre[r], q_path[r]]))
-            timing["collision"] += time.perf_counter() - t1
-            if rep.ok:
-                best = Candidate(cand.cluster, float(score[j]),
-                                 {name: float(v[j]) for name, v in parts.items()},
-                                 _ro(poses_w[r]),
-                                 _ro(pregrasp_of(poses_w[r], self.pregrasp_offset)),
-                                 _ro(q_goal[r]), _ro(q_pre[r]), _ro(poses_o[r]),
-                                 float(angles[r] % (2 * math.pi)), _ro(q_path[r]),
-                                 float(rep.penetration))
-                break
-        return best
+            path_ok, path = solve_approach_path(self.robot, poses_w[rc], sol.q_pre[rc],
+                                                sol.q_goal[rc], waypoints=n_way,
+                                                offset=self.pregrasp_offset, settings=self.ik)
+            timing["ik"] += time.perf_counter() - t1
+            for j, (r, g) in enumerate(zip(rc, gc)):
+                if not path_ok[j]:
+                    reasons["the straight approach leaves the IK branch"] += 1
+                    continue
+                if n_way:
+                    t1 = time.perf_counter()
+                    rep = checker.check_path(path[j], penetration=False)
+                    timing["collision"] += time.perf_counter() - t1
+                    if not rep.ok:
+                        reasons[_reason_key(rep.reason)] += 1
+                        continue
+                # the fingers sink deepest at the end of the approach: the grasp's depth
+                t1 = time.perf_counter()
+                pen = checker.check(sol.q_goal[r]).penetration
+                timing["collision"] += time.perf_counter() - t1
+                chosen[int(g)] = (int(r), sol.q_pre[r], sol.q_goal[r], path[j], pen)
+                done[g] = True
 
     def _with_clearance(self, c: Candidate, checker) -> Candidate:
         rep = checker.check_path(np.vstack([c.q_goal, c.q_pregrasp, c.q_approach]),
@@ -472,79 +538,70 @@ class GraspSelector:
 
     # ------------------------------------------------------------------ inverse kinematics
 
-    def _solve(self, poses_w: NDArray, q_seed: NDArray, rng, restarts: int | None = None):
-        """Pre-grasp, grasp and straight-approach IK of world grasp poses (n, 7).
-
-        Returns
-        -------
-        ok : ndarray of bool, shape (n,)
-        q_pre, q_goal : ndarray of shape (n, nq)
-        q_path : ndarray of shape (n, k, nq)
-            The approach configurations strictly between pre-grasp and grasp.
-        why : ndarray of str, shape (n,)
-            The reason of each failure ("" for a success).
-        """
-        rob = self.robot
+    def _solve(self, poses_w: NDArray, seeds: NDArray, attempts: int, timing) -> _Solved:
+        """Pre-grasp and grasp IK of world grasp poses (n, 7) on one branch (one batch),
+        seeded from ``seeds`` (n, nq); poses whose grasp or pre-grasp point is below the
+        table top are not solved."""
         n = len(poses_w)
-        n_way = max(0, int(math.ceil(self.pregrasp_offset / self.approach_step)) - 1)
+        t1 = time.perf_counter()
+        why = np.full(n, "ok", dtype=object)
+        q_pre = np.full((n, self.robot.nq), np.nan)
+        q_goal = np.full((n, self.robot.nq), np.nan)
         ok = np.zeros(n, bool)
-        why = np.full(n, "", dtype=object)
-        q_pre = np.zeros((n, rob.nq))
-        q_goal = np.zeros((n, rob.nq))
-        q_path = np.zeros((n, n_way, rob.nq))
-        restarts = self.ik_restarts if restarts is None else restarts
-        centre = rob.base[:3]
+        try_ = np.ones(n, bool)
         z_table = self.scene.table
-        pre_w = pregrasp_of(poses_w, self.pregrasp_offset)
-        seed = q_seed
-        for i in range(n):
-            pw = poses_w[i]
-            if np.linalg.norm(pw[:3] - centre) > self._reach_radius:
-                why[i] = "outside the robot's reach sphere"
-                continue
-            if z_table is not None and min(pw[2], pre_w[i, 2]) < z_table:
-                why[i] = "the grasp point is below the table top"
-                continue
-            r_pre = solve_ik(rob, pre_w[i], q0=seed, rng=rng, time_budget=self.ik_budget,
-                             max_restarts=restarts)
-            if not r_pre.success:
-                why[i] = "no IK solution for the pre-grasp pose"
-                continue
-            path, q = [], r_pre.q
-            for t in np.arange(1, n_way + 1) / (n_way + 1):
-                r = solve_ik(rob, pregrasp_of(pw, (1 - t) * self.pregrasp_offset), q0=q,
-                             rng=rng, time_budget=self.ik_budget, max_restarts=0)
-                if not r.success:
-                    break
-                path.append(r.q)
-                q = r.q
-            else:
-                r_g = solve_ik(rob, pw, q0=q, rng=rng, time_budget=self.ik_budget,
-                               max_restarts=0)
-                if r_g.success and np.max(np.abs(r_g.q - r_pre.q)) <= self.max_joint_step:
-                    ok[i] = True
-                    q_pre[i], q_goal[i] = r_pre.q, r_g.q
-                    q_path[i] = np.array(path).reshape(n_way, rob.nq)
-                    seed = r_pre.q  # warm start the next pose (the next angle) from here
-                    continue
-            why[i] = "the straight approach leaves the pre-grasp's IK branch"
-        return ok, q_pre, q_goal, q_path, why
+        if z_table is not None:
+            pre_z = pregrasp_pose(poses_w, self.pregrasp_offset)[:, 2]
+            below = np.minimum(poses_w[:, 2], pre_z) < z_table
+            why[below] = "the grasp point is below the table top"
+            try_ &= ~below
+        rows = np.flatnonzero(try_)
+        if rows.size:
+            app = solve_approach_batch(self.robot, poses_w[rows], offset=self.pregrasp_offset,
+                                       q_seed=seeds[rows], settings=self.ik, attempts=attempts)
+            ok[rows] = app.success
+            q_pre[rows], q_goal[rows] = app.q_pregrasp, app.q_grasp
+            why[rows] = app.reason
+        timing["ik"] += time.perf_counter() - t1
+        return _Solved(ok, q_pre, q_goal, why)
 
 
-def _workspace(robot: Robot) -> tuple[float, float]:
-    """A reach radius about the base origin and the best manipulability (random configs)."""
-    rng = np.random.default_rng(7)
-    qs = robot.random_configuration(rng, 300)
-    base_inv = quat.invert_pose(robot.base)
-    pos = quat.compose_poses(base_inv, np.array([robot.fk(q) for q in qs]))[:, :3]
-    radius = 1.05 * float(np.max(np.linalg.norm(pos, axis=1)))
-    manip = max(_manipulability(robot, q) for q in qs[:100])
-    return radius, manip
+class _Choice(NamedTuple):
+    """A sample's chosen candidate while a selection is built."""
+
+    pose_w: NDArray  # (7,)
+    pose_o: NDArray  # (7,)
+    theta: float  # [rad] the angle about the free axis (0 for Watson)
+    score: float
+    parts: dict
+    q_pre: NDArray  # (nq,)
+    q_goal: NDArray  # (nq,)
+    path: NDArray  # (W, nq)
+    penetration: float
 
 
-def _manipulability(robot: Robot, q) -> float:
-    J = robot.jacobian(q)
-    return float(math.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+class _Solved(NamedTuple):
+    """Pre-grasp and grasp IK of candidates (see :meth:`GraspSelector._solve`)."""
+
+    ok: NDArray  # (n,) bool
+    q_pre: NDArray  # (n, nq)
+    q_goal: NDArray  # (n, nq)
+    why: NDArray  # (n,) str: "ok" or the reason
+
+
+def _best_manipulability(robot: Robot) -> float:
+    """The best √det(J Jᵀ) over 100 random configurations (fixed seed)."""
+    qs = robot.random_configuration(np.random.default_rng(7), 100)
+    return float(np.max(_manipulability(robot, qs)))
+
+
+def _manipulability(robot: Robot, qs: NDArray) -> NDArray:
+    """√det(J Jᵀ) of the grasp-frame Jacobian at configurations ``qs`` (n, nq), shape (n,).
+
+    The batched chain's Jacobian is in the base frame; the measure does not depend on it.
+    """
+    _, _, J = chain_of(robot).fk(np.atleast_2d(qs), jacobian=True)
+    return np.sqrt(np.maximum(np.linalg.det(J @ J.transpose(0, 2, 1)), 0.0))
 
 
 def _ro(a) -> NDArray:

@@ -475,7 +475,8 @@ class CollisionChecker:
             c = min(c, float(self._pair_distance(k).min_distance))
         return c
 
-    def check(self, q: ArrayLike, *, distances: bool = False) -> CollisionReport:
+    def check(self, q: ArrayLike, *, distances: bool = False,
+              penetration: bool = True) -> CollisionReport:
         """The verdict for configuration ``q`` (nq,), with the reason naming the links.
 
         Parameters
@@ -484,15 +485,16 @@ class CollisionChecker:
         distances : bool
             Also compute the clearance (smallest robot–environment distance, coal distances:
             slower) — without it ``clearance`` is ``nan``.
+        penetration : bool
+            Compute the deepest finger penetration (the fingers' few pairs); ``nan`` without.
 
         Returns
         -------
         CollisionReport
-            ``penetration`` is always computed (the fingers' few pairs).
         """
         self._update(q)
         k = self._first_contact()
-        pen = self._penetration()
+        pen = self._penetration() if penetration else math.nan
         clear = self._clearance() if distances else math.nan
         if k is None:
             return CollisionReport(True, None, None, clear, pen)
@@ -514,14 +516,18 @@ class CollisionChecker:
             reasons[i] = self.check(qs[i]).reason
         return free, reasons
 
-    def check_path(self, qs: ArrayLike, *, distances: bool = False) -> CollisionReport:
+    def check_path(self, qs: ArrayLike, *, distances: bool = False,
+                   penetration: bool = True) -> CollisionReport:
         """The first failing configuration of a path ``qs`` (n, nq), or ok with the smallest
-        clearance (``distances=True``) and the deepest finger penetration along it."""
+        clearance (``distances=True``) and the deepest finger penetration along it
+        (``penetration=False``: not computed, ``nan`` — the verdict alone is faster)."""
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         for idx, q in enumerate(qs):
             if not self.is_free(q):
-                r = self.check(q, distances=distances)
+                r = self.check(q, distances=distances, penetration=penetration)
                 return r._replace(index=idx)
+        if not (penetration or distances):
+            return CollisionReport(True, None, None, math.nan, math.nan)
         clear, pen = math.inf if distances else math.nan, 0.0
         for q in qs:
             self._update(q)
