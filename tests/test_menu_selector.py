@@ -12,7 +12,8 @@ from graspplan.errors import InputError, ModelFileError
 from graspplan.menu import NONE, GraspMenu, poses_to_object, poses_to_world
 from graspplan.model import AffordanceModel, girdle_free_axis
 from graspplan.robot import load_robot
-from graspplan.selector import GraspSelector, pregrasp_of
+from graspplan.robot.ik import pregrasp_pose
+from graspplan.selector import GraspSelector
 
 NAMES = ["handle", "head-a", "head-b"]
 TABLE_POSE = np.array([0.5, 0.0, 0.10, 1.0, 0.0, 0.0, 0.0])  # in front of the Panda
@@ -140,7 +141,7 @@ def test_candidates_are_ranked_and_executable(menu, panda):
         fk = panda.fk(c.q_goal)
         assert np.linalg.norm(fk[:3] - c.grasp_pose[:3]) < 1e-3
         pre = panda.fk(c.q_pregrasp)
-        np.testing.assert_allclose(pre[:3], pregrasp_of(c.grasp_pose, 0.10)[:3], atol=1e-3)
+        np.testing.assert_allclose(pre[:3], pregrasp_pose(c.grasp_pose, 0.10)[:3], atol=1e-3)
         assert set(c.score_parts) == {"limit_margin", "manipulability", "distance", "density"}
     json.dumps(res.to_dict())
 
@@ -170,7 +171,7 @@ def test_select_cli(model, tmp_path, capsys):
     assert out["candidates"][0]["cluster"] == "handle"
     assert len(out["candidates"][0]["q_goal"]) == 7
     rc = main(["select", str(p), "--robot", "panda", "--object-pose", pose, "--candidates", "3"])
-    assert rc == 0 and "reachable" in capsys.readouterr().out
+    assert rc == 0 and "feasible" in capsys.readouterr().out
     for args, match in [(["--object-pose", "1 2 3"], "7 numbers"),
                         (["--object-pose", "0 0 0 2 0 0 0"], "norm"),
                         (["--object-pose", pose, "--cluster", "blade"], "available: handle"),
@@ -187,7 +188,7 @@ def test_reach_with_a_model(model, tmp_path, capsys):
     p = model.save(tmp_path / "hammer.json")
     pose = " ".join(map(str, TABLE_POSE))
     rc = main(["reach", "--robot", "panda", "--model", str(p), "--object-pose", pose,
-               "--cluster", "handle", "--candidates", "4", "--floor", "0.08", "--json"])
+               "--cluster", "handle", "--candidates", "4", "--table", "0.08", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["converged"] and out["source"] == "model"
     assert out["selected"]["cluster"] == "handle"
@@ -203,4 +204,4 @@ def test_reach_with_a_model(model, tmp_path, capsys):
         assert rc == 2 and match in capsys.readouterr().err
     rc = main(["reach", "--robot", "panda", "--model", str(p), "--object-pose",
                "3 0 0 1 0 0 0", "--candidates", "3"])
-    assert rc == 1 and "no reachable grasp" in capsys.readouterr().err
+    assert rc == 1 and "no feasible grasp" in capsys.readouterr().err
