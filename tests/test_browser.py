@@ -65,8 +65,24 @@ def test_page_in_chromium(demo_page, tmp_path):
                 const names = []; let meshes = 0;
                 viewer.scene.traverse(o => { if (o.isMesh) meshes++; names.push(o.name); });
                 const clusters = viewer.scene.getObjectByName('clusters');
+                const box = obj => {  // world bounds of an object's meshes (no THREE global)
+                    obj.updateMatrixWorld(true);
+                    const mn = [Infinity, Infinity, Infinity], mx = [-Infinity, -Infinity,
+                                                                    -Infinity];
+                    obj.traverse(o => { if (!o.isMesh) return;
+                        o.geometry.computeBoundingBox();
+                        const b = o.geometry.boundingBox.clone().applyMatrix4(o.matrixWorld);
+                        const lo = b.min.toArray(), hi = b.max.toArray();
+                        for (let i = 0; i < 3; i++) { mn[i] = Math.min(mn[i], lo[i]);
+                                                      mx[i] = Math.max(mx[i], hi[i]); } });
+                    return {min: mn, max: mx}; };
+                const table = viewer.scene.getObjectByName('table');
+                const base = viewer.scene.getObjectByName('panda_link0_0');
+                const grid = viewer.scene.getObjectByName('Grid');
                 return {names, meshes, clusters: clusters ? clusters.children.map(c => ({
-                    name: c.name, parts: c.children.map(p => p.name)})) : []};
+                    name: c.name, parts: c.children.map(p => p.name)})) : [],
+                    table: table ? box(table) : null, base: base ? box(base) : null,
+                    grid_visible: grid ? grid.visible : null};
             }""")
             shot = tmp_path / "demo.png"
             page.screenshot(path=str(shot))
@@ -80,6 +96,14 @@ def test_page_in_chromium(demo_page, tmp_path):
     for c in info["clusters"]:
         assert "ellipsoid" in c["parts"] and "orientation" in c["parts"]
     assert {"object", "target", "trajectory", "candidates"} <= names
+    # the robot stands on the table: the table's top is the base's bottom, under all of it
+    # (three.js is y-up: meshcat's world z is the page's y, its x and y the page's x and -z)
+    table, base = info["table"], info["base"]
+    assert table is not None and base is not None, "no table or robot base in the page"
+    assert abs(table["max"][1] - 0.0) < 1e-3 and abs(base["min"][1] - table["max"][1]) < 0.01
+    for i in (0, 2):
+        assert table["min"][i] < base["min"][i] and base["max"][i] < table["max"][i]
+    assert info["grid_visible"] is False  # no grid floating above or below the table
     # the screenshot is not blank: many distinct colours and real contrast
     from PIL import Image
 
