@@ -9,22 +9,41 @@ import pytest
 from graspplan.errors import InputError
 from graspplan.robot import load_robot
 from graspplan.robot.controller import ControllerSettings, ControlStep, QPController
+from graspplan.robot.tasks import FrameTask
 
 DT = 0.002
 
 
+def _error(robot, q, T_ref):
+    """The SE(3) error log6(M(q)⁻¹ T_ref) from a fresh FK (not the controller's code)."""
+    return pin.log6(robot.fk_se3(q).actInv(T_ref)).vector
+
+
+def _moved(T, v_ref, h):
+    """The reference moved for ``h`` seconds at the base-axes twist ``v_ref`` (origin velocity)."""
+    return pin.SE3(pin.exp3(v_ref[3:] * h) @ T.rotation, T.translation + v_ref[:3] * h)
+
+
+def _error_jacobian_fd(robot, q, T_ref, h=1e-6):
+    """∂e/∂q by central finite differences, shape (6, nv)."""
+    J = np.empty((6, robot.nv))
+    for i in range(robot.nv):
+        dq = np.zeros(robot.nq)
+        dq[i] = h
+        J[:, i] = (_error(robot, q + dq, T_ref) - _error(robot, q - dq, T_ref)) / (2 * h)
+    return J
+
+
 def _problem(robot, settings, q, T_ref, v_ref):
-    """P, c, lo, hi built independently from the world-aligned Jacobian (module docstring)."""
+    """P, c, lo, hi built independently: the error Jacobian and the feed-forward (the rate of
+    the error as the reference moves) by finite differences of the error."""
     s = settings
-    M = robot.fk_se3(q)
-    R = M.rotation
-    J_wa = robot.jacobian(q)  # LOCAL_WORLD_ALIGNED
-    J_local = np.vstack([R.T @ J_wa[:3], R.T @ J_wa[3:]])
-    X = M.actInv(T_ref)
-    e = pin.log6(X).vector
-    Jl = pin.Jlog6(X.inverse())
-    J = Jl @ J_local  # the Jacobian of -e
-    v_des = Jl @ np.concatenate([R.T @ v_ref[:3], R.T @ v_ref[3:]]) + s.gain * e
+    e = _error(robot, q, T_ref)
+    J = -_error_jacobian_fd(robot, q, T_ref)  # J_e with ∂e/∂q = −J_e
+    h = 1e-6
+    e_dot = (_error(robot, q, _moved(T_ref, v_ref, h))
+             - _error(robot, q, _moved(T_ref, v_ref, -h))) / (2 * h)
+    v_des = e_dot + s.gain * e
     W = np.diag([s.position_weight] * 3 + [s.orientation_weight] * 3)
     P = J.T @ W @ J + (s.damping + s.posture_weight) * np.eye(robot.nv)
     c = -J.T @ W @ v_des - s.posture_weight * s.posture_gain * (robot.q_home - q)
@@ -42,6 +61,52 @@ def _check_kkt(P, c, lo, hi, x, tol):
     assert np.all(np.abs(g[free]) <= tol * scale), g[free]
     assert np.all(g[at_lo] >= -tol * scale)
     assert np.all(g[at_hi] <= tol * scale)
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_error_jacobian_matches_finite_differences(name):
+    """Issue 12 item 11: FrameTask's J_e against finite differences of the error itself."""
+    r = load_robot(name)
+    task = FrameTask(r.grasp_frame_id)
+    data = r.model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q = r.random_configuration(rng)
+        T_ref = r.fk_se3(r.clip(q + rng.normal(size=r.nq) * 0.5))
+        task.set_target(T_ref)
+        pin.computeJointJacobians(r.model, data, q)
+        J_e = task.compute_jacobian(r.model, data)
+        assert np.allclose(task.compute_error(r.model, data), _error(r, q, T_ref), atol=1e-12)
+        np.testing.assert_allclose(-J_e, _error_jacobian_fd(r, q, T_ref), atol=1e-6)
+
+
+def test_feedforward_is_the_rate_of_the_error():
+    """The feed-forward (full adjoint) equals de/dt of a moving reference, by finite
+    differences, also far from the reference (where the rotation-only form is wrong)."""
+    r = load_robot("panda")
+    task = FrameTask(r.grasp_frame_id)
+    data = r.model.createData()
+    rng = np.random.default_rng(4)
+    worst_rot_only = 0.0
+    for _ in range(10):
+        q = r.random_configuration(rng)
+        T_ref = r.fk_se3(r.random_configuration(rng))
+        v_ref = rng.normal(size=6)
+        pin.computeJointJacobians(r.model, data, q)
+        M = pin.updateFramePlacement(r.model, data, r.grasp_frame_id)
+        X = M.actInv(T_ref)
+        task.set_target(T_ref, v_ref)
+        A, b = np.empty((6, r.nv)), np.empty(6)
+        task.gain = 0.0  # b is the feed-forward alone
+        task.compute_residual(r.model, data, A, b)
+        h = 1e-6
+        e_dot = (_error(r, q, _moved(T_ref, v_ref, h))
+                 - _error(r, q, _moved(T_ref, v_ref, -h))) / (2 * h)
+        np.testing.assert_allclose(b, e_dot, atol=1e-5)
+        R = M.rotation.T  # the former rotation-only feed-forward
+        ff = pin.Jlog6(X.inverse()) @ np.concatenate([R @ v_ref[:3], R @ v_ref[3:]])
+        worst_rot_only = max(worst_rot_only, float(np.abs(ff - e_dot).max()))
+    assert worst_rot_only > 1e-2  # the test can tell the two apart
 
 
 @pytest.mark.parametrize("name", ["panda", "ur5"])

@@ -1,4 +1,10 @@
-"""The QP resolved-rate controller: one persistent, warm-started OSQP problem per robot.
+"""The QP resolved-rate controller: tasks and limits stacked into one persistent OSQP problem.
+
+The cost is a sum of tasks (:mod:`graspplan.robot.tasks`: :class:`FrameTask` on the grasp
+frame, :class:`PostureTask`) and a damping ``μ/2‖q̇‖²``; the constraints are limits
+(:mod:`graspplan.robot.limits`): the box ones (configuration, velocity, optionally
+acceleration) intersected into the identity rows, and dense rows for the collision-avoidance
+velocity damper when one is given. The steps below are the default stack.
 
 Every tick, at configuration ``q``:
 
@@ -8,8 +14,9 @@ Every tick, at configuration ``q``:
    the frame ``M`` onto ``T_ref`` in unit time), and its exact Jacobian
    ``J_e = Jlog6(T_ref⁻¹ M) J`` (``ė = −J_e q̇`` for a fixed reference; pink's FrameTask uses
    the same);
-3. the desired task velocity ``v* = Jlog6 · v_ref + K e`` (``v_ref`` is given in base axes
-   and rotated into the grasp frame);
+3. the desired task velocity ``v* = K e + Jlog6(X⁻¹) Ad_X ν_ref`` (``ν_ref`` the reference
+   twist as a body twist of the reference frame; the full adjoint of the error, see
+   :mod:`graspplan.robot.tasks`);
 4. the QP over joint velocities ``q̇`` (nv,):
 
 .. math::
@@ -29,15 +36,23 @@ rotational block each isotropically, so for small errors (``Jlog6 ≈ I``) the c
 as in LOCAL_WORLD_ALIGNED axes; :meth:`Robot.jacobian` gives that Jacobian. The damping μ keeps
 ``P`` positive definite at singular poses, so the step is always finite.
 
-The constraint matrix is the identity and never changes; each tick updates ``P``'s upper
-triangle, ``c`` and the bounds of one OSQP problem and solves it warm-started from the previous
-tick. The solution is finally projected onto the box (OSQP is an ADMM solver: its iterate can
-sit ``eps`` outside), so the position and velocity limits hold exactly after integration.
+The constraint matrix is the identity (plus the collision rows, whose values change but not
+their pattern); each tick updates ``P``'s upper triangle, ``c``, the bounds (and the collision
+rows) of one OSQP problem and solves it warm-started from the previous tick. OSQP's status is
+read every tick and returned in :attr:`ControlStep.status`: a solved or inaccurately solved
+problem, or one stopped at ``max_iter``, gives its iterate (the caller sees the status); an
+infeasible or otherwise failed problem, or a non-finite iterate, gives ``q̇ = 0`` (stop). The
+solution is finally projected onto the box (OSQP is an ADMM solver: its iterate can sit
+``eps`` outside), so the position and velocity limits hold exactly after integration.
+
+The controller owns its ``pin.Data`` (:attr:`QPController.data`): the robot's own ``data``
+(IK, FK) is never touched by a tick.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import isfinite, sqrt
 from typing import NamedTuple
@@ -49,9 +64,31 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
+from graspplan.robot.limits import INF, ConfigurationLimit, VelocityLimit
 from graspplan.robot.model import Robot
+from graspplan.robot.tasks import FrameTask, PostureTask
 
-__all__ = ["ControllerSettings", "ControlStep", "QPController"]
+__all__ = ["ControllerSettings", "ControlStep", "QPController", "STATUS_SOLVED",
+           "STATUS_NOT_FINITE", "status_name"]
+
+#: OSQP's ``status_val`` of a solved problem.
+STATUS_SOLVED = 1
+#: The ``status`` of a tick whose iterate was not finite (the robot was stopped).
+STATUS_NOT_FINITE = -1000
+#: Statuses whose iterate is used (projected onto the box): solved, solved inaccurate, the
+#: iteration limit and the time limit. Any other status stops the robot for that tick.
+_USABLE = (1, 2, 7, 8)
+
+
+def status_name(status: int) -> str:
+    """OSQP's name of a ``status_val`` (``"solved"``, ``"maximum iterations reached"``, …)."""
+    if status == STATUS_NOT_FINITE:
+        return "non-finite iterate (stopped)"
+    try:
+        name = osqp.SolverStatus(status).name
+    except ValueError:
+        return f"unknown OSQP status {status}"
+    return name.removeprefix("OSQP_").replace("_", " ").lower()
 
 
 @dataclass(frozen=True)
@@ -74,6 +111,8 @@ class ControllerSettings:
                 raise InputError(f"controller setting {k} must be >= 0, got {v!r}")
         if self.damping + self.posture_weight <= 0:
             raise InputError("damping + posture_weight must be > 0 (singular poses)")
+        if int(self.max_iter) < 1:
+            raise InputError(f"max_iter must be >= 1, got {self.max_iter!r}")
 
 
 class ControlStep(NamedTuple):
@@ -88,12 +127,20 @@ class ControlStep(NamedTuple):
     orientation_error: float
     """[rad] rotation angle from the grasp frame to the reference."""
     status: int
-    """OSQP's ``status_val`` (1: solved; otherwise its projected iterate was used; -1000: the
-    iterate was not finite and the robot was stopped)."""
+    """OSQP's ``status_val`` (1: solved; 2, 7, 8: solved inaccurately, iteration or time limit —
+    its projected iterate was used; any other: the robot was stopped; -1000: the iterate was
+    not finite and the robot was stopped). See :func:`status_name`."""
     iterations: int
     """OSQP iterations of this tick."""
     tick_time: float
-    """[s] wall time of FK + Jacobian + QP update + solve."""
+    """[s] wall time of FK + Jacobians + limits + QP update + solve."""
+    min_distance: float = float("inf")
+    """[m] the smallest pair distance the collision limit saw this tick (inf without one)."""
+
+    @property
+    def solved(self) -> bool:
+        """OSQP solved this tick's problem to its tolerances."""
+        return self.status == STATUS_SOLVED
 
 
 class QPController:
@@ -102,31 +149,54 @@ class QPController:
     Parameters
     ----------
     robot : Robot
-        Its own ``pin.Data`` is used as workspace.
     dt : float
         [s] the control period (position limits are enforced over one period).
     settings : ControllerSettings, optional
+    limits : sequence, optional
+        The limits (:mod:`graspplan.robot.limits`); by default a :class:`ConfigurationLimit`
+        and a :class:`VelocityLimit` from the robot's limits. Box limits (with
+        ``compute_qp_bounds``) are intersected; the others (with ``dim`` and
+        ``compute_qp_inequalities``, e.g. :class:`CollisionAvoidanceLimit`) add ``dim`` rows.
+
+    Attributes
+    ----------
+    data : pinocchio.Data
+        The controller's own workspace.
+    frame_task : FrameTask
+    posture_task : PostureTask
 
     Notes
     -----
     Poses and twists are in the robot's **base** frame (use :meth:`Robot.world_to_base`).
     """
 
-    def __init__(self, robot: Robot, dt: float, settings: ControllerSettings | None = None):
+    def __init__(self, robot: Robot, dt: float, settings: ControllerSettings | None = None,
+                 *, limits: Sequence | None = None):
         if not (np.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
         self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
         self.dt = float(dt)
         self.settings = s = settings or ControllerSettings()
         n = robot.nv
-        sw = np.sqrt([s.position_weight] * 3 + [s.orientation_weight] * 3)  # (6,) √W
-        self._sw = None if np.all(sw == 1.0) else sw
-        self._sw_col = sw[:, None]
-        self._gain = float(s.gain)
+        self.frame_task = FrameTask(robot.grasp_frame_id, s.position_weight,
+                                    s.orientation_weight, s.gain)
+        self.posture_task = PostureTask(robot.q_home, s.posture_weight, s.posture_gain)
+        if limits is None:
+            limits = (ConfigurationLimit(robot.q_min, robot.q_max), VelocityLimit(robot.v_max))
+        self.limits = tuple(limits)
+        self._box = [lim for lim in self.limits if hasattr(lim, "compute_qp_bounds")]
+        self._rows = [lim for lim in self.limits if not hasattr(lim, "compute_qp_bounds")]
+        kinds = [type(lim) for lim in self._box]
+        self._default_box = kinds == [ConfigurationLimit, VelocityLimit]
+        m = sum(int(lim.dim) for lim in self._rows)
+        self._m = m
+        self._qd_prev = np.zeros(n)
         # The QP's cost as one least-squares matrix, so that P and c come out of one product:
-        #   A = [ √W J_e      | √W v*                              ]   (6 rows)
-        #       [ s I         | (w_p / s) (q̇_post + k_p (q_post - q)) ]   (nv rows), s = √(μ + w_p)
-        # AᵀA = [P | -c] (the damping and posture rows add (μ + w_p) I and -w_p v_post).
+        #   A = [ √W J_e  | √W v*                                ]   (6 rows, the frame task)
+        #       [ √w_p I  | √w_p (q̇_post + k_p (q_post - q))      ]   (nv rows, the posture)
+        # AᵀA = [P - μI | -c]; the damping μ is added to P's diagonal.
         self._A = np.zeros((6 + n, n + 1))
         self._J_cols = self._A[:6, :-1]  # views into A
         self._v_col = self._A[:6, -1]
@@ -140,8 +210,12 @@ class QPController:
         self._vmax = np.array(robot.v_max)
         self._neg_vmax = -self._vmax
         self._inv_dt = 1.0 / self.dt
-        self._qmin_dt = np.array(robot.q_min) / self.dt
-        self._qmax_dt = np.array(robot.q_max) / self.dt
+        if self._default_box:
+            cl, vl = self._box
+            self._qmin_dt = np.array(cl.q_min) / self.dt
+            self._qmax_dt = np.array(cl.q_max) / self.dt
+            self._vmax = np.array(vl.v_max)
+            self._neg_vmax = -self._vmax
         # upper triangle of P in CSC order: column j holds rows 0..j
         rows, cols = [], []
         for j in range(n):
@@ -149,12 +223,25 @@ class QPController:
             cols.extend([j] * (j + 1))
         rows_a, cols_a = np.array(rows), np.array(cols)
         self._p_idx = rows_a * (n + 1) + cols_a  # flat indices into G (nv, nv + 1)
+        self._p_diag = np.flatnonzero(rows_a == cols_a)  # the diagonal within Px
         P = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
         P.sort_indices()
-        A = sp.identity(n, format="csc")
+        # constraints: [I; D] with D dense (m, nv): column j holds row j, then rows n..n+m-1
+        self._Ax = np.zeros((n, 1 + m))
+        self._Ax[:, 0] = 1.0
+        if m:
+            A = sp.csc_matrix(
+                (np.ones(n * (1 + m)),
+                 (np.concatenate([[j] + list(range(n, n + m)) for j in range(n)]),
+                  np.repeat(np.arange(n), 1 + m))), shape=(n + m, n))
+            A.sort_indices()
+        else:
+            A = sp.identity(n, format="csc")
+        self._l = np.full(n + m, -INF)
+        self._u = np.full(n + m, INF)
         self._qp = osqp.OSQP()
         self._qp.setup(
-            P, np.zeros(n), A, -np.asarray(robot.v_max), np.asarray(robot.v_max),
+            P, np.zeros(n), A, self._l, self._u,
             verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter),
             warm_starting=True, polishing=False, check_termination=5,
             # the problem is small and well scaled (weights ~1, rad/s): skipping OSQP's Ruiz
@@ -162,9 +249,12 @@ class QPController:
             # every 25 iterations (fewer iterations per tick than OSQP's automatic interval)
             scaling=0, adaptive_rho=True, adaptive_rho_interval=25,
         )
+        if m:  # the first tick's values (pattern set above with ones)
+            self._qp.update(Ax=self._Ax.ravel().copy())
         # osqp's Python wrapper spends ~25 µs per update+solve on bookkeeping (a derivative
-        # cache and a namespace of the info struct); the extension object does the same work
-        # without it. Fall back to the public API if a future osqp moves it.
+        # cache and a namespace of the info struct); its extension object (``OSQP._solver``,
+        # osqp 1.x) does the same work without it. Fall back to the public API if a future
+        # osqp moves it.
         self._ext = getattr(self._qp, "_solver", None)
         if self._ext is not None and not all(
             hasattr(self._ext, a) for a in ("update_data_vec", "update_data_mat", "solve")
@@ -172,21 +262,39 @@ class QPController:
             self._ext = None
 
     def _set_posture_rows(self, weight: float, gain: float) -> None:
-        """Write the damping / posture rows of the least-squares matrix for ``(w_p, k_p)``."""
+        """Write the posture rows of the least-squares matrix for ``(w_p, k_p)``."""
         if self._posture == (weight, gain):
             return
-        sr = sqrt(self.settings.damping + weight)
+        sr = sqrt(weight)
         np.fill_diagonal(self._A[6:, :-1], sr)
-        self._post_scale = weight / sr  # (w_p / s)
+        self._post_scale = sr
         self._post_kp = gain
         self._posture = (weight, gain)
+        self.posture_task.weight, self.posture_task.gain = weight, gain
         if (weight, gain) == getattr(self, "_posture_default", None):
             self._posture = self._posture_default  # identity check on the hot path
 
     def reset(self) -> None:
-        """Drop the warm start (e.g. before an unrelated motion)."""
+        """Drop the warm start and the previous command (e.g. before an unrelated motion)."""
         n = self.robot.nv
-        self._qp.warm_start(x=np.zeros(n), y=np.zeros(n))
+        self._qp.warm_start(x=np.zeros(n), y=np.zeros(n + self._m))
+        self._qd_prev = np.zeros(n)
+
+    def _bounds(self, q: NDArray) -> tuple[NDArray, NDArray]:
+        lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
+        if self._default_box:
+            np.multiply(q, -self._inv_dt, out=mq)
+            np.maximum(np.add(mq, self._qmin_dt, out=lo), self._neg_vmax, out=lo)
+            np.minimum(np.add(mq, self._qmax_dt, out=hi), self._vmax, out=hi)
+        else:
+            lo.fill(-INF)
+            hi.fill(INF)
+            for lim in self._box:
+                a, b = lim.compute_qp_bounds(q, self.dt, self._qd_prev)
+                np.maximum(lo, a, out=lo)
+                np.minimum(hi, b, out=hi)
+        np.minimum(lo, hi, out=lo)  # q a hair outside a limit: allow only moving back in
+        return lo, hi
 
     def step(
         self,
@@ -207,7 +315,8 @@ class QPController:
         T_ref : pinocchio.SE3
             Reference grasp-frame pose in the base frame.
         v_ref : array_like of shape (6,), optional
-            Reference twist ``[v; ω]`` in base axes (linear velocity of the grasp-frame origin).
+            Reference twist ``[v; ω]`` in base axes (linear velocity of the reference frame's
+            origin).
         q_posture : array_like of shape (nq,), optional
             The posture the redundancy is pulled towards; the home configuration by default.
         qd_posture : array_like of shape (nv,), optional
@@ -222,27 +331,13 @@ class QPController:
         ControlStep
         """
         t0 = time.perf_counter()
-        r = self.robot
-        model, data, fid = r.model, r.data, r.grasp_frame_id
+        model, data = self.model, self.data
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(model, data, q)
-        M = pin.updateFramePlacement(model, data, fid)
-        # LOCAL frame throughout (see the module docstring)
-        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL)  # (6, nv)
-        X = M.actInv(T_ref)
-        e = pin.log6(X).vector  # (6,) SE(3) error in grasp-frame axes
-        Jl = pin.Jlog6(X.inverse())  # (6, 6): e changes by -Jl J q̇ (exact log-map Jacobian)
-        self._J_cols[:] = np.dot(Jl, J)  # (np.dot: less overhead than @ on small arrays)
-        if v_ref is None:
-            np.multiply(e, self._gain, out=self._v_col)
-        else:  # base-axes twist -> grasp-frame axes, through the same log-map Jacobian
-            v_ref = np.asarray(v_ref, dtype=float)
-            Rt = M.rotation.T
-            v_loc = np.concatenate([Rt @ v_ref[:3], Rt @ v_ref[3:]])
-            np.multiply(e, self._gain, out=self._v_col)
-            self._v_col += Jl @ v_loc
-        if self._sw is not None:
-            self._A[:6] *= self._sw_col
+        ft = self.frame_task
+        ft.T_ref = T_ref
+        ft.v_ref = None if v_ref is None else np.asarray(v_ref, dtype=float)
+        ft.compute_residual(model, data, self._J_cols, self._v_col)
         if posture_weight is None and posture_gain is None:
             if self._posture is not self._posture_default:
                 self._set_posture_rows(*self._posture_default)
@@ -252,38 +347,61 @@ class QPController:
                 st.posture_weight if posture_weight is None else float(posture_weight),
                 st.posture_gain if posture_gain is None else float(posture_gain),
             )
-        post = self._post_col  # (w_p / s) (q̇_post + k_p (q_post - q))
+        post = self._post_col  # √w_p (q̇_post + k_p (q_post - q))
         np.subtract(self._q_home if q_posture is None else q_posture, q, out=post)
         post *= self._post_scale * self._post_kp
         if qd_posture is not None:
             post += self._post_scale * np.asarray(qd_posture, dtype=float)
-        G = np.dot(self._A_cols.T, self._A)  # (nv, nv + 1) = [P | -c]
+        G = np.dot(self._A_cols.T, self._A)  # (nv, nv + 1) = [P - μI | -c]
         Px = G.take(self._p_idx)  # upper triangle of P, CSC order
+        Px[self._p_diag] += self.settings.damping
         c = np.negative(G[:, -1])  # (nv,)
-        lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
-        np.multiply(q, -self._inv_dt, out=mq)
-        np.maximum(np.add(mq, self._qmin_dt, out=lo), self._neg_vmax, out=lo)
-        np.minimum(np.add(mq, self._qmax_dt, out=hi), self._vmax, out=hi)
-        np.minimum(lo, hi, out=lo)  # q a hair outside a limit: allow only moving back in
+        lo, hi = self._bounds(q)
+        n = len(lo)
+        d_min = float("inf")
         ext = self._ext
-        if ext is not None:
+        if self._m:
+            l, u = self._l, self._u
+            l[:n], u[:n] = lo, hi
+            r0 = n
+            for lim in self._rows:
+                con = lim.compute_qp_inequalities(model, data, q, self.dt)
+                k = len(con.h)
+                self._Ax[:, 1 + r0 - n:1 + r0 - n + k] = con.G.T
+                u[r0:r0 + k] = np.minimum(con.h, INF)
+                r0 += k
+                pairs = getattr(lim, "last_pairs", None)
+                if pairs:
+                    d_min = min(d_min, min(p.distance for p in pairs))
+            Ax = self._Ax.ravel()
+            if ext is not None:
+                ext.update_data_vec(c, l, u)
+                ext.update_data_mat(Px, None, Ax, None)
+            else:  # pragma: no cover - public-API fallback
+                self._qp.update(q=c, l=l, u=u, Px=Px, Ax=Ax)
+        elif ext is not None:
             ext.update_data_vec(c, lo, hi)
             ext.update_data_mat(Px, None, None, None)
-            ext.solve()
-            x = ext.solution.x
         else:  # pragma: no cover - public-API fallback
             self._qp.update(q=c, l=lo, u=hi, Px=Px)
+        if ext is not None:
+            ext.solve()
+            x = ext.solution.x
+            info = ext.info
+        else:  # pragma: no cover - public-API fallback
             res = self._qp.solve(raise_error=False)
-            x = res.x
-        finite = x is not None and isfinite(x.dot(x))
-        if not finite:  # never propagate a NaN or inf: stop instead
-            x = np.zeros(r.nv)
+            x, info = res.x, res.info
+        status_val = int(info.status_val)
+        if x is None or not isfinite(x.dot(x)):  # never propagate a NaN or inf: stop instead
+            x, status_val = np.zeros(n), STATUS_NOT_FINITE
+        elif status_val not in _USABLE:  # infeasible, non-convex, unsolved: stop
+            x = np.zeros(n)
         qdot = np.minimum(np.maximum(x, lo), hi)
+        self._qd_prev = qdot
         tick = time.perf_counter() - t0
         # reporting, outside the timed tick
-        info = ext.info if ext is not None else res.info
-        status_val = info.status_val if finite else -1000
-        iters = info.iter
-        d = T_ref.translation - M.translation
+        e = ft.error
+        d = T_ref.translation - ft.M.translation
         w = e[3:]
-        return ControlStep(qdot, e, sqrt(d @ d), sqrt(w @ w), status_val, iters, tick)
+        return ControlStep(qdot, e, sqrt(d @ d), sqrt(w @ w), status_val, int(info.iter), tick,
+                           d_min)

@@ -16,10 +16,31 @@ joint position and velocity limits itself.
 
 Ruckig's community edition computes trajectories with intermediate waypoints on a remote
 server; graspplan never sets ``intermediate_positions``: every segment is state to state.
+
+Time parametrisation of a planned joint path (:func:`time_parametrize`): chained Ruckig
+segments, one per edge of the path, each from ``(w_i, v_i, 0)`` to ``(w_{i+1}, v_{i+1}, 0)``
+with a non-zero velocity ``v_i`` at the interior waypoints (along the bisector of the corner,
+slower the sharper the corner) and zero acceleration there, so position, velocity and
+acceleration are continuous and every sample is inside the velocity, acceleration and jerk
+limits exactly (Ruckig's guarantee, per segment). With non-zero corner velocities a segment
+bends away from the straight edge that the planner checked; the result is therefore checked
+densely against the same validity function (and the joint limits, from Ruckig's position
+extrema) and the corner velocities next to an invalid sample are halved — after a few
+halvings set to zero, where the segment is rest to rest with phase synchronisation: exactly
+the straight edge.
+
+Why chained Ruckig and not TOPP-RA (``benchmarks/planning.py`` measures both on the same
+paths): TOPP-RA is time-optimal under velocity and acceleration limits along a spline through
+the waypoints, but its acceleration is piecewise constant on its grid, so its jerk is unbounded
+(measured: sampled jerk 10-100× ``j_max`` on the Panda); limiting it needs a jerk-aware
+re-timing or smoothing on top, and its spline also leaves the checked straight edges. The
+chained Ruckig trajectory meets all three limits by construction, is computed in about a
+millisecond, and is within tens of percent of TOPP-RA's duration.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -40,6 +61,8 @@ __all__ = [
     "plan_segment",
     "plan_approach",
     "pregrasp_pose",
+    "JointTrajectory",
+    "time_parametrize",
 ]
 
 
@@ -260,3 +283,207 @@ def plan_approach(
     pre = pregrasp_pose(grasp, pregrasp_offset)
     return CartesianTrajectory((plan_segment(start, pre, limits), plan_segment(pre, grasp, limits)))
 
+
+
+# --------------------------------------------------------------------------------------------
+# Time parametrisation of a joint path (see the module docstring)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class JointTrajectory:
+    """A joint trajectory through the waypoints of a path, one Ruckig segment per edge.
+
+    ``sample(t) -> JointReference(q, qd, qdd)``; before 0 the start and after ``duration`` the
+    goal, at rest.
+    """
+
+    waypoints: NDArray[np.float64]  # (k, nq)
+    velocities: NDArray[np.float64]  # (k, nq): the velocity at each waypoint (0 at the ends)
+    segments: tuple  # k - 1 ruckig.Trajectory objects
+    boundaries: NDArray[np.float64]  # (k,): the time of each waypoint [s]
+
+    @property
+    def duration(self) -> float:
+        """[s]"""
+        return float(self.boundaries[-1])
+
+    def sample(self, t: float) -> JointReference:
+        """The reference at time ``t`` [s] (clamped to ``[0, duration]``)."""
+        t = min(max(float(t), 0.0), self.duration)
+        i = int(np.searchsorted(self.boundaries, t, side="right")) - 1
+        i = min(max(i, 0), len(self.segments) - 1)
+        pos, vel, acc = self.segments[i].at_time(t - float(self.boundaries[i]))
+        return JointReference(np.array(pos), np.array(vel), np.array(acc))
+
+    def sample_many(self, ts: NDArray[np.float64]):
+        """``(q, qd, qdd)``, each of shape (len(ts), nq), at the times ``ts`` [s]."""
+        out = [self.sample(t) for t in np.asarray(ts, dtype=float)]
+        return (np.array([o.q for o in out]), np.array([o.qd for o in out]),
+                np.array([o.qdd for o in out]))
+
+
+def _corner_velocities(w: NDArray, v_max: NDArray, a_max: NDArray, blend: float) -> NDArray:
+    """Velocities (k, n) at the waypoints ``w`` (k, n).
+
+    Along the bisector ``b`` of the corner, zero at the ends and at turns of 90° or more; the
+    speed is ``blend · cos(turn) · min(s_v, s_a)`` with ``s_v`` the speed at which the first
+    joint reaches its velocity limit and ``s_a = sqrt(a · L)`` (``a`` the acceleration along
+    ``b`` at which the first joint reaches its limit, ``L`` the shorter adjacent edge): a speed
+    that can be reached and shed over the edges without overshooting them much.
+    """
+    k, n = w.shape
+    v = np.zeros((k, n))
+    d = np.diff(w, axis=0)  # (k-1, n)
+    L = np.linalg.norm(d, axis=1)  # (k-1,)
+    for i in range(1, k - 1):
+        if L[i - 1] < 1e-9 or L[i] < 1e-9:
+            continue
+        u_in, u_out = d[i - 1] / L[i - 1], d[i] / L[i]
+        cos = float(u_in @ u_out)
+        if cos <= 0.0:  # a turn of 90° or more: stop at the corner
+            continue
+        b = u_in + u_out
+        b /= np.linalg.norm(b)
+        big = np.abs(b) > 1e-12
+        s_v = float(np.min(v_max[big] / np.abs(b[big])))  # speed along b at a joint's v_max
+        a_path = float(np.min(a_max[big] / np.abs(b[big])))
+        s_a = math.sqrt(a_path * min(L[i - 1], L[i]))  # reachable from rest over the edge
+        v[i] = blend * cos * min(s_v, s_a) * b
+    return v
+
+
+def _ruckig_segment(ruckig, a, b, va, vb, v_max, a_max, j_max):
+    n = len(a)
+    otg = ruckig.Ruckig(n)
+    inp = ruckig.InputParameter(n)
+    inp.current_position = [float(x) for x in a]
+    inp.current_velocity = [float(x) for x in va]
+    inp.current_acceleration = [0.0] * n
+    inp.target_position = [float(x) for x in b]
+    inp.target_velocity = [float(x) for x in vb]
+    inp.target_acceleration = [0.0] * n
+    inp.max_velocity = [float(x) for x in v_max]
+    inp.max_acceleration = [float(x) for x in a_max]
+    inp.max_jerk = [float(x) for x in j_max]
+    if not (np.any(va) or np.any(vb)):  # rest to rest: the straight edge exactly
+        inp.synchronization = ruckig.Synchronization.Phase
+    traj = ruckig.Trajectory(n)
+    try:
+        result = otg.calculate(inp, traj)
+    except (RuntimeError, ruckig.RuckigError) as e:
+        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
+    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        raise TrajectoryError(
+            f"ruckig could not compute the path segment: {result!r} (code {int(result)})",
+            details={"result": int(result), "input": str(inp)},
+        )
+    return traj
+
+
+def _segment_ok(traj, is_valid, q_min, q_max, dt_check: float) -> bool:
+    if q_min is not None:
+        ext = traj.position_extrema
+        lo = np.array([e.min for e in ext])
+        hi = np.array([e.max for e in ext])
+        if np.any(lo < q_min - 1e-9) or np.any(hi > q_max + 1e-9):
+            return False
+    if is_valid is None:
+        return True
+    T = float(traj.duration)
+    m = max(1, int(math.ceil(T / dt_check)))
+    for t in np.linspace(0.0, T, m + 1)[1:-1]:  # the ends are waypoints of a valid path
+        if not is_valid(np.array(traj.at_time(float(t))[0])):
+            return False
+    return True
+
+
+def time_parametrize(
+    path,
+    v_max,
+    a_max,
+    j_max,
+    *,
+    is_valid=None,
+    q_min=None,
+    q_max=None,
+    resolution: float = 0.02,
+    blend: float = 0.9,
+    max_halvings: int = 3,
+) -> JointTrajectory:
+    """A jerk-limited trajectory through the waypoints of a joint path (module docstring).
+
+    Parameters
+    ----------
+    path : array_like of shape (k, nq)
+        Waypoints (k ≥ 2), e.g. ``PlanResult.path``; consecutive duplicates are dropped.
+    v_max, a_max, j_max : array_like of shape (nq,)
+        Velocity [rad/s], acceleration [rad/s²] and jerk [rad/s³] limits (e.g. the robot's,
+        scaled by the caller to leave the controller headroom).
+    is_valid : callable, optional
+        ``is_valid(q) -> bool``: the trajectory is sampled at least every ``resolution`` [rad]
+        of joint travel and the corner velocities are reduced until every sample is valid.
+    q_min, q_max : array_like of shape (nq,), optional
+        Joint limits the trajectory must stay inside (checked on Ruckig's position extrema).
+    resolution : float
+        [rad] the check spacing (Euclidean joint distance between two checked samples).
+    blend : float
+        In [0, 1]: the corner speed as a fraction of the fastest feasible one (0: rest at
+        every waypoint, straight edges).
+    max_halvings : int
+        Halvings of a corner velocity before it is set to zero.
+
+    Returns
+    -------
+    JointTrajectory
+
+    Raises
+    ------
+    InputError
+        For a path of the wrong shape or non-positive limits.
+    TrajectoryError
+        When Ruckig fails (its result code and inputs in ``details``).
+    """
+    ruckig = _ruckig()
+    w = np.asarray(path, dtype=float)
+    if w.ndim != 2 or len(w) < 2 or not np.all(np.isfinite(w)):
+        raise InputError(f"path must be a finite array of shape (k >= 2, nq), got {w.shape}")
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(w, axis=0), axis=1) > 1e-12])
+    w = w[keep]
+    if len(w) == 1:
+        w = np.vstack([w, w])
+    n = w.shape[1]
+    lim = [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in (v_max, a_max, j_max)]
+    for name, x in zip(("v_max", "a_max", "j_max"), lim):
+        if not np.all(np.isfinite(x) & (x > 0)):
+            raise InputError(f"{name} must be positive and finite, got {x.tolist()}")
+    if not (0.0 <= blend <= 1.0):
+        raise InputError(f"blend must be in [0, 1], got {blend!r}")
+    vm, am, jm = lim
+    qlo = None if q_min is None else np.asarray(q_min, dtype=float)
+    qhi = None if q_max is None else np.asarray(q_max, dtype=float)
+    dt_check = resolution / float(np.linalg.norm(vm))  # |Δq| ≤ |q̇|·dt ≤ |v_max|·dt
+    vel = _corner_velocities(w, vm, am, blend)
+    halvings = np.zeros(len(w), dtype=int)
+    segs: list = [None] * (len(w) - 1)
+    todo = set(range(len(w) - 1))
+    while todo:
+        bad = []
+        for i in sorted(todo):
+            segs[i] = _ruckig_segment(ruckig, w[i], w[i + 1], vel[i], vel[i + 1], vm, am, jm)
+            if not _segment_ok(segs[i], is_valid, qlo, qhi, dt_check):
+                bad.append(i)
+        todo = set()
+        for i in bad:  # slow down at both ends of the segment, then recompute its neighbours
+            if not (np.any(vel[i]) or np.any(vel[i + 1])):
+                raise TrajectoryError(
+                    f"the straight path edge {i} itself is not valid (outside the joint limits "
+                    "or rejected by is_valid): check the path at the same resolution",
+                    details={"edge": i, "from": w[i].tolist(), "to": w[i + 1].tolist()},
+                )
+            for j in (i, i + 1):
+                if np.any(vel[j]):
+                    halvings[j] += 1
+                    vel[j] = 0.0 if halvings[j] > max_halvings else vel[j] * 0.5
+                    todo.update(x for x in (j - 1, j) if 0 <= x < len(w) - 1)
+    durations = [float(s.duration) for s in segs]
+    bounds = np.concatenate([[0.0], np.cumsum(durations)])
+    return JointTrajectory(w, vel, tuple(segs), bounds)
