@@ -202,17 +202,28 @@ class CollisionAvoidanceLimit:
         G = np.zeros((self.dim, model.nv))
         h = np.full(self.dim, np.inf)
         pairs = self.provider.distances(q, detection=self.detection)
-        pairs = sorted(pairs, key=lambda p: p.distance)[: self.dim]
+        if len(pairs) > self.dim:
+            pairs = sorted(pairs, key=lambda p: p.distance)[: self.dim]
         self.last_pairs = pairs
-        base = self.robot.base_se3
-        Rt, t = base.rotation.T, base.translation
+        B = None if self.robot._base_se3 is None else self.robot.base_se3
+        jac: dict[int, NDArray] = {}
         for i, pd in enumerate(pairs):
-            n = Rt @ pd.normal  # base axes
-            p1 = Rt @ (pd.point_robot - t)
-            p2 = Rt @ (pd.point_other - t)
-            J1 = self.point_jacobian(model, data, pd.joint_robot, p1)
-            J2 = self.point_jacobian(model, data, pd.joint_other, p2)
-            G[i] = -np.dot(n, J2 - J1)  # ḋ = nᵀ(J₂ − J₁) q̇ ≥ −γ (d − d_min)/dt
+            n, p1, p2 = pd.normal, pd.point_robot, pd.point_other
+            if B is not None:  # world -> base frame
+                n, p1, p2 = B.rotation.T @ n, B.actInv(p1), B.actInv(p2)
+            row = G[i]
+            for joint, p, sign in ((pd.joint_robot, p1, 1.0), (pd.joint_other, p2, -1.0)):
+                if joint == 0:
+                    continue
+                Jj = jac.get(joint)
+                if Jj is None:
+                    Jj = jac[joint] = pin.getJointJacobian(model, data, joint,
+                                                           pin.LOCAL_WORLD_ALIGNED)
+                # nᵀ J(p) = nᵀ J_v + (r × n)ᵀ J_ω with r = p − o_joint; G = −nᵀ(J₂ − J₁)
+                r = p - data.oMi[joint].translation
+                rxn = (r[1] * n[2] - r[2] * n[1], r[2] * n[0] - r[0] * n[2],
+                       r[0] * n[1] - r[1] * n[0])
+                row += sign * np.dot((n[0], n[1], n[2], *rxn), Jj)
             gap = pd.distance - self.d_min
             h[i] = self.gain * gap / dt if gap > 0 else 0.0
         return Constraint(G, h)
@@ -258,13 +269,16 @@ def _bounding_sphere(geo) -> tuple[NDArray, float]:
 class ConvexPairDistances:
     """Distances of robot–obstacle and self pairs with coal, for the collision limit.
 
-    The robot's links are their convex hulls; obstacles are coal primitives fixed in the
-    world. A pair is evaluated only when a cheap lower bound (link bounding sphere against the
-    obstacle's world AABB, or two spheres) is below the detection distance.
+    The robot's links are their convex hulls (conservative: a hull contains its mesh);
+    obstacles are coal primitives fixed in the world, added to one ``pin.GeometryModel`` with
+    the robot's links. A pair is evaluated (``pin.computeDistance``) only when a cheap lower
+    bound — the link's bounding sphere against the obstacle's AABB, or two bounding spheres —
+    is below the detection distance.
 
     Parameters
     ----------
     robot : Robot
+        Its ``base`` is read on every call.
     obstacles : sequence of (name, coal.CollisionGeometry, pin.SE3)
         World-frame placements.
     self_collision : bool
@@ -276,106 +290,132 @@ class ConvexPairDistances:
 
     def __init__(self, robot, obstacles: Sequence[tuple[str, object, pin.SE3]] = (), *,
                  self_collision: bool = True, exclude: Sequence[tuple[str, str]] = ()):
-        import coal
-
-        self._coal = coal
         self.robot = robot
         self.model = robot.model
-        self.geom_model = robot_collision_model(robot)
-        self.data = robot.model.createData()
-        self.geom_data = pin.GeometryData(self.geom_model)
-        gos = list(self.geom_model.geometryObjects)
-        self.links = [g.name for g in gos]
-        self.joints = np.array([g.parentJoint for g in gos])
+        gm = robot_collision_model(robot)
+        n_robot = len(gm.geometryObjects)
+        gos = list(gm.geometryObjects)
+        self.names = [g.name for g in gos]
+        self.joints = [int(g.parentJoint) for g in gos]
         spheres = [_bounding_sphere(g.geometry) for g in gos]
-        self._centres = np.array([c for c, _ in spheres])  # (n_geom, 3), geometry frame
+        # bounding-sphere centres in their joint's frame, radii
+        self._c_joint = np.array([g.placement.act(c) for g, (c, _) in zip(gos, spheres)])
         self._radii = np.array([r for _, r in spheres])
-        self.obstacles = []
+        self._world = []  # (name, geometry, world placement)
         for name, geo, M in obstacles:
-            geo.computeLocalAABB()
-            aabb = coal.computeBV(geo, coal.Transform3s(M.rotation, M.translation))
-            self.obstacles.append((str(name), geo, pin.SE3(M), coal.Transform3s(
-                M.rotation, M.translation), np.array(aabb.min_), np.array(aabb.max_)))
-        env = []
-        for i, g in enumerate(gos):
-            if g.parentJoint == 0:
+            self._world.append((str(name), geo, pin.SE3(M)))
+            gm.addGeometryObject(pin.GeometryObject(str(name), 0, pin.SE3(M), geo))
+            self.names.append(str(name))
+            self.joints.append(0)
+        pairs = []
+        for i in range(n_robot):
+            if self.joints[i] == 0:
                 continue
-            for k, ob in enumerate(self.obstacles):
-                if any(g.name.startswith(p) and ob[0] == o for p, o in exclude):
+            for k, (name, _, _) in enumerate(self._world):
+                if any(self.names[i].startswith(p) and name == o for p, o in exclude):
                     continue
-                env.append((i, k))
-        self._env = env
-        self._env_i = np.array([i for i, _ in env], dtype=int)
-        self._env_lo = np.array([self.obstacles[k][4] for _, k in env]).reshape(-1, 3)
-        self._env_hi = np.array([self.obstacles[k][5] for _, k in env]).reshape(-1, 3)
-        self_pairs = []
+                pairs.append((i, n_robot + k))
+        self._n_env = len(pairs)
         if self_collision:
-            for i in range(len(gos)):
-                for j in range(i + 1, len(gos)):
-                    if abs(int(self.joints[i]) - int(self.joints[j])) >= 3:
-                        self_pairs.append((i, j))
-        self._self = np.array(self_pairs, dtype=int).reshape(-1, 2)
-        self._req = coal.DistanceRequest()
-        self._res = coal.DistanceResult()
+            for i in range(n_robot):
+                for j in range(i + 1, n_robot):
+                    if abs(self.joints[i] - self.joints[j]) >= 3:
+                        pairs.append((i, j))
+        for i, j in pairs:
+            gm.addCollisionPair(pin.CollisionPair(i, j))
+        self.geom_model = gm
+        self.geom_data = pin.GeometryData(gm)
+        self.data = robot.model.createData()
+        pa = np.array(pairs, dtype=int).reshape(-1, 2)
+        self._pa, self._pb = pa[:, 0], pa[:, 1]
+        self._joint_list = sorted({self.joints[i] for i in range(n_robot)} - {0})
+        slot = {j: s for s, j in enumerate(self._joint_list)}
+        self._slot = np.array([slot.get(self.joints[i], -1) for i in range(n_robot)])
+        self._mov = np.flatnonzero(self._slot >= 0)  # robot geometries on moving joints
+        self._slot_mov = self._slot[self._mov]
+        self._c_mov = self._c_joint[self._mov][:, :, None]  # (n_moving, 3, 1)
+        self._c_fixed = self._c_joint.copy()  # the base-fixed ones stay in the base frame
+        self._n_robot = n_robot
+        self._base_key = None
 
-    def _world_geoms(self, q):
+    def _update_base(self) -> None:
+        """Place the obstacles in the base frame (the model's frame) when the base moved."""
+        base = self.robot.base
+        if self._base_key is not None and np.array_equal(self._base_key, base):
+            return
+        B = self.robot.base_se3
+        lo, hi = [], []
+        for k, (_, geo, M) in enumerate(self._world):
+            Mb = B.actInv(M)
+            self.geom_model.geometryObjects[self._n_robot + k].placement = Mb
+            geo.computeLocalAABB()
+            a, b = np.array(geo.aabb_local.min_), np.array(geo.aabb_local.max_)
+            corners = np.array([[(a, b)[c >> d & 1][d] for d in range(3)] for c in range(8)])
+            pts = corners @ Mb.rotation.T + Mb.translation  # (8, 3)
+            lo.append(pts.min(axis=0))
+            hi.append(pts.max(axis=0))
+        self.geom_data = pin.GeometryData(self.geom_model)
+        self._env_lo = np.array(lo).reshape(-1, 3)
+        self._env_hi = np.array(hi).reshape(-1, 3)
+        self._base_key = np.array(base)
+
+    def _centres(self) -> NDArray[np.float64]:
+        """Bounding-sphere centres of the robot geometries in the base frame, (n_robot, 3)."""
+        oMi = self.data.oMi
+        H = np.array([oMi[j].homogeneous for j in self._joint_list])  # (nj, 4, 4)
+        Hs = H[self._slot_mov]  # (n_moving, 4, 4)
+        c = self._c_fixed.copy()
+        c[self._mov] = (Hs[:, :3, :3] @ self._c_mov)[:, :, 0] + Hs[:, :3, 3]
+        return c
+
+    def candidates(self, q: NDArray, detection: float) -> NDArray[np.int64]:
+        """Indices of the pairs whose lower bound is below ``detection`` (after FK at ``q``)."""
+        self._update_base()
         pin.forwardKinematics(self.model, self.data, q)
-        pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data)
-        base = self.robot.base_se3
-        oMg = [base * M for M in self.geom_data.oMg]
-        centres = np.array([M.act(c) for M, c in zip(oMg, self._centres)])
-        return oMg, centres
-
-    def _pair(self, geo1, T1, geo2, T2):
-        res = self._res
-        res.clear()
-        d = self._coal.distance(geo1, T1, geo2, T2, self._req, res)
-        p1 = np.array(res.getNearestPoint1())
-        p2 = np.array(res.getNearestPoint2())
-        nrm = np.array(res.normal)  # coal: from object 1 to object 2
-        nn = np.linalg.norm(nrm)
-        if nn > 0:
-            nrm = nrm / nn
-        else:  # pragma: no cover - touching exactly
-            v = p2 - p1
-            nrm = v / max(np.linalg.norm(v), 1e-12)
-        return float(d), p1, p2, nrm
+        c = self._centres()
+        a, b = self._pa, self._pb
+        lb = np.empty(len(a))
+        ne = self._n_env
+        if ne:
+            ca = c[a[:ne]]
+            k = b[:ne] - self._n_robot
+            v = ca - np.minimum(np.maximum(ca, self._env_lo[k]), self._env_hi[k])
+            lb[:ne] = np.sqrt((v * v).sum(axis=1)) - self._radii[a[:ne]]
+        if len(a) > ne:
+            sa, sb = a[ne:], b[ne:]
+            v = c[sa] - c[sb]
+            lb[ne:] = np.sqrt((v * v).sum(axis=1)) - self._radii[sa] - self._radii[sb]
+        return np.flatnonzero(lb < detection)
 
     def distances(self, q: NDArray, *, detection: float = 0.10) -> list[PairDistance]:
         """The pairs within ``detection`` [m] at ``q`` (nq,), world frame."""
-        coal = self._coal
-        oMg, centres = self._world_geoms(np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        near = self.candidates(q, detection)
         out: list[PairDistance] = []
-        if len(self._env):
-            c = centres[self._env_i]
-            gap = np.linalg.norm(c - np.clip(c, self._env_lo, self._env_hi), axis=1)
-            near = np.flatnonzero(gap - self._radii[self._env_i] < detection)
-            for k in near:
-                i, o = self._env[k]
-                name, geo, _, T_o, _, _ = self.obstacles[o]
-                M = oMg[i]
-                d, p1, p2, nrm = self._pair(self.geom_model.geometryObjects[i].geometry,
-                                            coal.Transform3s(M.rotation, M.translation),
-                                            geo, T_o)
-                if d < detection:
-                    out.append(PairDistance(d, p1, p2, nrm, self.links[i], name,
-                                            int(self.joints[i]), 0))
-        if len(self._self):
-            a, b = self._self[:, 0], self._self[:, 1]
-            gap = (np.linalg.norm(centres[a] - centres[b], axis=1) - self._radii[a]
-                   - self._radii[b])
-            for k in np.flatnonzero(gap < detection):
-                i, j = int(a[k]), int(b[k])
-                Mi, Mj = oMg[i], oMg[j]
-                gi = self.geom_model.geometryObjects[i].geometry
-                gj = self.geom_model.geometryObjects[j].geometry
-                d, p1, p2, nrm = self._pair(gi, coal.Transform3s(Mi.rotation, Mi.translation),
-                                            gj, coal.Transform3s(Mj.rotation, Mj.translation))
-                if d < detection:
-                    out.append(PairDistance(d, p1, p2, nrm, self.links[i], self.links[j],
-                                            int(self.joints[i]), int(self.joints[j])))
+        if not len(near):
+            return out
+        gm, gd = self.geom_model, self.geom_data
+        pin.updateGeometryPlacements(self.model, self.data, gm, gd)
+        B = None if self.robot._base_se3 is None else self.robot.base_se3
+        for k in near:
+            res = pin.computeDistance(gm, gd, int(k))
+            d = res.min_distance
+            if d >= detection:
+                continue
+            p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()
+            n = res.normal  # coal: from the first object (the robot link) to the second
+            if B is not None:
+                p1, p2, n = B.act(p1), B.act(p2), B.rotation @ n
+            i, j = int(self._pa[k]), int(self._pb[k])
+            out.append(PairDistance(float(d), np.array(p1), np.array(p2), np.array(n),
+                                    self.names[i], self.names[j], self.joints[i],
+                                    self.joints[j]))
         return out
 
-    def is_free(self, q: NDArray, margin: float = 0.0) -> bool:
-        """No pair closer than ``margin`` [m] (a validity checker for the planner)."""
-        return all(p.distance > margin for p in self.distances(q, detection=margin + 1e-9))
+    def is_free(self, q: NDArray) -> bool:
+        """No pair in contact at ``q`` (nq,): a validity checker for the planner (coal's
+        collision test, stopping at the first contact)."""
+        self._update_base()
+        q = np.asarray(q, dtype=float)
+        pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data, q)
+        return not pin.computeCollisions(self.geom_model, self.geom_data, True)

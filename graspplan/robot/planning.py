@@ -237,11 +237,18 @@ def plan_path(
         return fail(f"no path found within {time_limit:g} s by {planner} "
                     f"(OMPL status: {status.asString()})")
     raw = _path_array(ss.getSolutionPath(), n)
+    sol = ss.getSolutionPath()
     if simplify:
-        ss.simplifySolution(0.0)  # 0: simplifyMax, deterministic (no time cut)
+        ps = og.PathSimplifier(si)
+        # shortcutting without a time cut (reproducible), bounded by the path: reduce the
+        # vertices, rope shortcuts, partial (per-joint) shortcuts, then reduce again
+        ps.reduceVertices(sol)
+        ps.ropeShortcutPath(sol)
+        ps.partialShortcutPath(sol)
+        ps.reduceVertices(sol)
         if errors:
             raise errors[0]
-    path = _path_array(ss.getSolutionPath(), n)
+    path = _path_array(sol, n)
     path[0], path[-1] = qa, qb  # exact endpoints (OMPL states are doubles: bit-identical)
     return PlanResult(True, path, "planned", planner, time.perf_counter() - t0,
                       path_length(path), False, path_length(raw))
