@@ -50,3 +50,65 @@ def demos_csv(tmp_path, hammer_data):
     path = tmp_path / "hammer_demos.csv"
     write_demonstrations(path, hammer_data[0])
     return path
+
+
+class MeshClearance:
+    """Independent robot-obstacle distances with coal on the URDF's collision meshes.
+
+    Not the code under test: a fresh ``pin.GeometryModel`` with the original meshes (BVH, not
+    convex hulls) and ``coal.distance`` / ``coal.collide`` called directly on each link against
+    each obstacle (world-frame ``(name, coal geometry, pin.SE3)``). Links on the fixed base
+    (they rest on the table) are left out.
+    """
+
+    def __init__(self, robot, obstacles):
+        import coal
+        import pinocchio as pin
+
+        b = robot._built
+        full, col = pin.buildModelsFromUrdf(str(b.urdf), package_dirs=robot.package_dirs,
+                                            geometry_types=pin.GeometryType.COLLISION)
+        _, (col,) = pin.buildReducedModel(full, [col], list(b.locked_ids), b.q_full_ref)
+        self.coal, self.pin, self.robot = coal, pin, robot
+        self.col, self.cdata = col, pin.GeometryData(col)
+        self.data = robot.model.createData()
+        self.links = [g for g in col.geometryObjects if g.parentJoint != 0]
+        self.idx = [i for i, g in enumerate(col.geometryObjects) if g.parentJoint != 0]
+        self.obstacles = [(n, g, coal.Transform3s(M.rotation, M.translation))
+                          for n, g, M in obstacles]
+
+    def _placements(self, q):
+        pin = self.pin
+        pin.updateGeometryPlacements(self.robot.model, self.data, self.col, self.cdata,
+                                     np.asarray(q, dtype=float))
+        B = self.robot.base_se3
+        for i in self.idx:
+            M = B * self.cdata.oMg[i]
+            yield self.col.geometryObjects[i], self.coal.Transform3s(M.rotation, M.translation)
+
+    def distance(self, q) -> float:
+        """The smallest link-obstacle distance at ``q`` [m] (negative or 0 in contact)."""
+        coal = self.coal
+        best = np.inf
+        for g, T in self._placements(q):
+            for _, geo, To in self.obstacles:
+                res = coal.DistanceResult()
+                best = min(best, coal.distance(g.geometry, T, geo, To,
+                                               coal.DistanceRequest(), res))
+        return float(best)
+
+    def collides(self, q) -> bool:
+        """Some link touches an obstacle at ``q``."""
+        coal = self.coal
+        for g, T in self._placements(q):
+            for _, geo, To in self.obstacles:
+                res = coal.CollisionResult()
+                if coal.collide(g.geometry, T, geo, To, coal.CollisionRequest(), res):
+                    return True
+        return False
+
+
+@pytest.fixture
+def mesh_clearance():
+    """Factory: ``mesh_clearance(robot, obstacles) -> MeshClearance``."""
+    return MeshClearance

@@ -13,6 +13,7 @@ from graspplan.robot.trajectory import (
     plan_joint_segment,
     plan_segment,
     pregrasp_pose,
+    time_parametrize,
 )
 
 SLACK = 1.0 + 1e-6
@@ -117,3 +118,84 @@ def test_ruckig_failure_raises_with_its_result_code():
 def test_cartesian_limits_validation():
     with pytest.raises(InputError):
         CartesianLimits(linear_velocity=0.0)
+
+
+# ---------------------------------------------------------------- time parametrisation of paths
+def _gentle_path(r, rng, k):
+    """A path of ``k`` waypoints with corners of less than 90° (so the corners are blended)."""
+    step = rng.normal(size=r.nq) * 0.3
+    return np.array([r.clip(r.q_home + i * step + rng.normal(size=r.nq) * 0.08)
+                     for i in range(k)])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_time_parametrized_path_within_limits_at_every_tick(seed):
+    """Velocity, acceleration and jerk by finite differences of the sampled positions."""
+    r = load_robot("panda")
+    rng = np.random.default_rng(seed)
+    path = _gentle_path(r, rng, 2 + seed)
+    traj = time_parametrize(path, r.v_max, r.a_max, r.j_max, q_min=r.q_min, q_max=r.q_max)
+    dt = 1e-3
+    ts = np.arange(0.0, traj.duration + 5 * dt, dt)  # a few ticks at rest after the end
+    q = traj.sample_many(ts)[0]
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    j = np.diff(a, axis=0) / dt
+    assert np.all(np.abs(v) <= r.v_max * SLACK + 1e-9)
+    assert np.all(np.abs(a) <= r.a_max * SLACK + 1e-6)
+    assert np.all(np.abs(j) <= r.j_max * SLACK + 1e-3)
+    assert np.all(q >= r.q_min - 1e-9) and np.all(q <= r.q_max + 1e-9)
+    # through the waypoints, from rest to rest
+    for w, t in zip(traj.waypoints, traj.boundaries):
+        assert np.allclose(traj.sample(t).q, w, atol=1e-9)
+    for t in (0.0, traj.duration):
+        s = traj.sample(t)
+        assert np.allclose(s.qd, 0.0, atol=1e-9) and np.allclose(s.qdd, 0.0, atol=1e-9)
+
+
+def test_blending_corners_is_faster_than_stopping_at_them():
+    r = load_robot("panda")
+    path = _gentle_path(r, np.random.default_rng(0), 5)
+    blended = time_parametrize(path, r.v_max, r.a_max, r.j_max)
+    stopped = time_parametrize(path, r.v_max, r.a_max, r.j_max, blend=0.0)
+    assert np.any(blended.velocities[1:-1] != 0.0)
+    assert np.all(stopped.velocities == 0.0)
+    assert blended.duration < 0.95 * stopped.duration
+
+
+def _distance_to_polyline(q, path):
+    best = np.inf
+    for a, b in zip(path[:-1], path[1:]):
+        d = b - a
+        s = np.clip((q - a) @ d / (d @ d), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(q - (a + s * d))))
+    return best
+
+
+def test_validity_check_pulls_the_trajectory_onto_the_checked_edges():
+    """With ``is_valid`` accepting only states within 1 mrad of the path's edges, every
+    sample of the result is on the edges (corners slowed down, down to rest-to-rest)."""
+    r = load_robot("panda")
+    path = _gentle_path(r, np.random.default_rng(1), 4)
+    free = time_parametrize(path, r.v_max, r.a_max, r.j_max)
+    ts = np.linspace(0.0, free.duration, 400)
+    assert max(_distance_to_polyline(q, path) for q in free.sample_many(ts)[0]) > 1e-2
+
+    def on_edges(q):
+        return _distance_to_polyline(q, path) <= 1e-3
+
+    traj = time_parametrize(path, r.v_max, r.a_max, r.j_max, is_valid=on_edges)
+    ts = np.arange(0.0, traj.duration, 0.002)
+    assert all(on_edges(q) for q in traj.sample_many(ts)[0])
+
+
+def test_time_parametrize_bad_inputs():
+    r = load_robot("panda")
+    with pytest.raises(InputError):
+        time_parametrize(np.zeros((1, r.nq)), r.v_max, r.a_max, r.j_max)
+    with pytest.raises(InputError):
+        time_parametrize(np.zeros((2, r.nq)), -r.v_max, r.a_max, r.j_max)
+    # a checker that rejects every bent sample: rest at every corner, on the edges
+    path = _gentle_path(r, np.random.default_rng(2), 4)
+    traj = time_parametrize(path, r.v_max, r.a_max, r.j_max, is_valid=lambda q: False)
+    assert np.all(traj.velocities == 0.0)

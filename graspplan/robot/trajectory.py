@@ -26,8 +26,8 @@ limits exactly (Ruckig's guarantee, per segment). With non-zero corner velocitie
 bends away from the straight edge that the planner checked; the result is therefore checked
 densely against the same validity function (and the joint limits, from Ruckig's position
 extrema) and the corner velocities next to an invalid sample are halved — after a few
-halvings set to zero, where the segment is rest to rest with phase synchronisation: exactly
-the straight edge.
+halvings set to zero, where the segment is rest to rest along the straight edge exactly (one
+Ruckig DoF along the edge, with the joint limits mapped onto it).
 
 Why chained Ruckig and not TOPP-RA (``benchmarks/planning.py`` measures both on the same
 paths): TOPP-RA is time-optimal under velocity and acceleration limits along a spline through
@@ -298,7 +298,7 @@ class JointTrajectory:
 
     waypoints: NDArray[np.float64]  # (k, nq)
     velocities: NDArray[np.float64]  # (k, nq): the velocity at each waypoint (0 at the ends)
-    segments: tuple  # k - 1 ruckig.Trajectory objects
+    segments: tuple  # k - 1 segments (ruckig.Trajectory, or rest to rest on the edge)
     boundaries: NDArray[np.float64]  # (k,): the time of each waypoint [s]
 
     @property
@@ -351,7 +351,53 @@ def _corner_velocities(w: NDArray, v_max: NDArray, a_max: NDArray, blend: float)
     return v
 
 
+class _StraightSegment:
+    """Rest to rest along the straight edge ``a + s(t) u``: one Ruckig DoF ``s ∈ [0, L]``.
+
+    The path parameter's limits are the largest that keep every joint inside its own
+    (``v_s = min_j v_max_j / |u_j|``, and so on), so the joints stay on the edge exactly.
+    (Ruckig's phase synchronisation would do the same in nq DoFs, but it falls back to time
+    synchronisation, off the edge, for some inputs.)
+    """
+
+    def __init__(self, ruckig, a, b, v_max, a_max, j_max):
+        d = b - a
+        self.length = L = float(np.linalg.norm(d))
+        self.a, self.u = a, d / L
+        big = np.abs(self.u) > 1e-12
+        au = np.abs(self.u[big])
+        otg = ruckig.Ruckig(1)
+        inp = ruckig.InputParameter(1)
+        inp.current_position, inp.target_position = [0.0], [L]
+        inp.current_velocity = inp.current_acceleration = [0.0]
+        inp.target_velocity = inp.target_acceleration = [0.0]
+        inp.max_velocity = [float(np.min(v_max[big] / au))]
+        inp.max_acceleration = [float(np.min(a_max[big] / au))]
+        inp.max_jerk = [float(np.min(j_max[big] / au))]
+        self.traj = ruckig.Trajectory(1)
+        _calculate(ruckig, otg, inp, self.traj)
+        self.duration = self.traj.duration
+
+    def at_time(self, t: float):
+        (s,), (sd,), (sdd,) = self.traj.at_time(t)
+        return (self.a + s * self.u).tolist(), (sd * self.u).tolist(), (sdd * self.u).tolist()
+
+
+def _calculate(ruckig, otg, inp, traj) -> None:
+    try:
+        result = otg.calculate(inp, traj)
+    except (RuntimeError, ruckig.RuckigError) as e:
+        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
+    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        raise TrajectoryError(
+            f"ruckig could not compute the path segment: {result!r} (code {int(result)})",
+            details={"result": int(result), "input": str(inp)},
+        )
+
+
 def _ruckig_segment(ruckig, a, b, va, vb, v_max, a_max, j_max):
+    if not (np.any(va) or np.any(vb)):  # rest to rest: the straight edge exactly
+        return _StraightSegment(ruckig, a, b, v_max, a_max, j_max)
     n = len(a)
     otg = ruckig.Ruckig(n)
     inp = ruckig.InputParameter(n)
@@ -364,22 +410,14 @@ def _ruckig_segment(ruckig, a, b, va, vb, v_max, a_max, j_max):
     inp.max_velocity = [float(x) for x in v_max]
     inp.max_acceleration = [float(x) for x in a_max]
     inp.max_jerk = [float(x) for x in j_max]
-    if not (np.any(va) or np.any(vb)):  # rest to rest: the straight edge exactly
-        inp.synchronization = ruckig.Synchronization.Phase
     traj = ruckig.Trajectory(n)
-    try:
-        result = otg.calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as e:
-        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        raise TrajectoryError(
-            f"ruckig could not compute the path segment: {result!r} (code {int(result)})",
-            details={"result": int(result), "input": str(inp)},
-        )
+    _calculate(ruckig, otg, inp, traj)
     return traj
 
 
 def _segment_ok(traj, is_valid, q_min, q_max, dt_check: float) -> bool:
+    if isinstance(traj, _StraightSegment):  # on the edge between two valid waypoints
+        return True
     if q_min is not None:
         ext = traj.position_extrema
         lo = np.array([e.min for e in ext])
@@ -421,6 +459,8 @@ def time_parametrize(
     is_valid : callable, optional
         ``is_valid(q) -> bool``: the trajectory is sampled at least every ``resolution`` [rad]
         of joint travel and the corner velocities are reduced until every sample is valid.
+        The straight edges of ``path`` themselves are taken as valid (the planner checked
+        them at its motion-check resolution).
     q_min, q_max : array_like of shape (nq,), optional
         Joint limits the trajectory must stay inside (checked on Ruckig's position extrema).
     resolution : float
@@ -473,12 +513,6 @@ def time_parametrize(
                 bad.append(i)
         todo = set()
         for i in bad:  # slow down at both ends of the segment, then recompute its neighbours
-            if not (np.any(vel[i]) or np.any(vel[i + 1])):
-                raise TrajectoryError(
-                    f"the straight path edge {i} itself is not valid (outside the joint limits "
-                    "or rejected by is_valid): check the path at the same resolution",
-                    details={"edge": i, "from": w[i].tolist(), "to": w[i + 1].tolist()},
-                )
             for j in (i, i + 1):
                 if np.any(vel[j]):
                     halvings[j] += 1

@@ -1,0 +1,148 @@
+"""OMPL planning: around an obstacle (checked with coal directly), reproducible, clear failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+coal = pytest.importorskip("coal")
+pytest.importorskip("ompl")
+
+from graspplan.errors import InputError  # noqa: E402
+from graspplan.robot import load_robot  # noqa: E402
+from graspplan.robot.limits import ConvexPairDistances  # noqa: E402
+from graspplan.robot.planning import PLANNERS, path_length, plan_path  # noqa: E402
+from graspplan.robot.trajectory import time_parametrize  # noqa: E402
+
+
+def _dense(path, step=0.005):
+    """The polyline ``path`` (k, nq) sampled every ``step`` rad (Euclidean), ends included."""
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        m = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.extend(a + (b - a) * s for s in np.linspace(0, 1, m + 1)[1:])
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def pillar_scene():
+    """The Panda at home, a table, and a pillar across the straight joint path to ``q_goal``."""
+    r = load_robot("panda")
+    q_goal = r.q_home.copy()
+    q_goal[[0, 1, 3]] += [1.4, 0.5, 0.4]
+    a = 0.7
+    obstacles = [
+        ("pillar", coal.Box(0.12, 0.12, 0.6),
+         pin.SE3(np.eye(3), np.array([0.42 * np.cos(a), 0.42 * np.sin(a), 0.3]))),
+        ("table", coal.Box(2.0, 2.0, 0.1), pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.05]))),
+    ]
+    checker = ConvexPairDistances(r, obstacles)
+    return r, q_goal, obstacles, checker
+
+
+def test_planned_path_avoids_what_the_straight_path_hits(pillar_scene, mesh_clearance):
+    r, q_goal, obstacles, checker = pillar_scene
+    ref = mesh_clearance(r, obstacles)  # coal on the meshes, not the planner's checker
+    straight = _dense(np.stack([r.q_home, q_goal]))
+    assert not ref.collides(r.q_home) and not ref.collides(q_goal)
+    assert any(ref.collides(q) for q in straight)  # the pillar is in the way
+    res = plan_path(r, r.q_home, q_goal, checker.is_free, seed=1)
+    assert res.success, res.reason
+    assert res.reason == "planned" and not res.straight and res.planner == "RRTConnect"
+    assert np.array_equal(res.path[0], r.q_home) and np.array_equal(res.path[-1], q_goal)
+    assert res.length == pytest.approx(path_length(res.path))
+    assert res.length <= res.raw_length + 1e-9  # the simplifier never lengthens
+    assert np.all(res.path >= r.q_min) and np.all(res.path <= r.q_max)
+    assert not any(ref.collides(q) for q in _dense(res.path))
+    # the executed (time-parametrised) trajectory, at 500 Hz, stays clear too
+    traj = time_parametrize(res.path, r.v_max, r.a_max, r.j_max, is_valid=checker.is_free,
+                            q_min=r.q_min, q_max=r.q_max)
+    ts = np.arange(0.0, traj.duration, 0.002)
+    qs = traj.sample_many(ts)[0]
+    assert min(ref.distance(q) for q in qs[::5]) > 0.0
+    assert not any(ref.collides(q) for q in qs)
+
+
+def test_reproducible_with_a_seed(pillar_scene):
+    r, q_goal, _, checker = pillar_scene
+    a = plan_path(r, r.q_home, q_goal, checker.is_free, seed=7)
+    b = plan_path(r, r.q_home, q_goal, checker.is_free, seed=7)
+    assert a.success and b.success
+    assert np.array_equal(a.path, b.path)
+
+
+def test_straight_segment_is_returned_when_free(pillar_scene):
+    r, _, _, checker = pillar_scene
+    q = r.q_home.copy()
+    q[6] += 0.5  # wrist roll only
+    res = plan_path(r, r.q_home, q, checker.is_free)
+    assert res.success and res.straight and res.reason == "straight segment is free"
+    assert res.path.shape == (2, r.nq)
+
+
+@pytest.mark.parametrize("planner", ["RRT", "BKPIECE1"])
+def test_other_planners_by_name(pillar_scene, planner):
+    r, q_goal, _, checker = pillar_scene
+    res = plan_path(r, r.q_home, q_goal, checker.is_free, planner=planner, time_limit=5.0)
+    assert res.planner == planner
+    assert res.success, res.reason
+
+
+def test_bad_planner_name_lists_the_valid_ones(pillar_scene):
+    r, q_goal, _, checker = pillar_scene
+    with pytest.raises(InputError, match="RRTConnect") as e:
+        plan_path(r, r.q_home, q_goal, checker.is_free, planner="RRTConect")
+    assert all(p in str(e.value) for p in PLANNERS)
+
+
+@pytest.mark.parametrize("t", [0.0, -1.0, float("nan"), float("inf")])
+def test_non_positive_planning_time(pillar_scene, t):
+    r, q_goal, _, checker = pillar_scene
+    with pytest.raises(InputError, match="planning time"):
+        plan_path(r, r.q_home, q_goal, checker.is_free, time_limit=t)
+
+
+def test_bad_inputs(pillar_scene):
+    r, q_goal, _, checker = pillar_scene
+    with pytest.raises(InputError, match="outside its limits"):
+        plan_path(r, r.q_home, r.q_max + 0.1, checker.is_free)
+    with pytest.raises(InputError, match="joints"):
+        plan_path(r, r.q_home, q_goal[:3], checker.is_free)
+    with pytest.raises(InputError, match="resolution"):
+        plan_path(r, r.q_home, q_goal, checker.is_free, resolution=0.05)
+
+
+def test_goal_in_collision_is_a_clear_failure(pillar_scene):
+    r, q_goal, _, checker = pillar_scene
+    q_bad = next(q for q in _dense(np.stack([r.q_home, q_goal])) if not checker.is_free(q))
+    res = plan_path(r, r.q_home, q_bad, checker.is_free)
+    assert not res.success and "goal" in res.reason and res.path.shape == (0, r.nq)
+
+
+def test_unreachable_goal_times_out_with_a_reason(pillar_scene):
+    """A goal walled off from the start (its region is valid, the way there is not)."""
+    r, q_goal, _, _ = pillar_scene
+    wall = r.q_home[0] + 0.7  # joint 1 may not cross this value
+
+    def is_valid(q):
+        return abs(q[0] - wall) > 0.05
+
+    res = plan_path(r, r.q_home, q_goal, is_valid, time_limit=0.2)
+    assert not res.success
+    assert "no path found within 0.2 s" in res.reason and res.planner == "RRTConnect"
+    assert res.planning_time < 5.0 and np.isnan(res.length)
+
+
+def test_validity_checker_errors_propagate(pillar_scene):
+    r, q_goal, _, _ = pillar_scene
+    calls = []
+
+    def is_valid(q):
+        calls.append(1)
+        if len(calls) > 3:
+            raise RuntimeError("scene broke")
+        return True
+
+    with pytest.raises(RuntimeError, match="scene broke"):
+        plan_path(r, r.q_home, q_goal, is_valid)
