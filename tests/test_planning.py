@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
-coal = pytest.importorskip("coal")
-pytest.importorskip("ompl")
-
-from graspplan.errors import InputError  # noqa: E402
-from graspplan.robot import load_robot  # noqa: E402
-from graspplan.robot.limits import ConvexPairDistances  # noqa: E402
-from graspplan.robot.planning import PLANNERS, path_length, plan_path  # noqa: E402
-from graspplan.robot.trajectory import time_parametrize  # noqa: E402
+from graspplan.errors import InputError
+from graspplan.robot import load_robot
+from graspplan.robot.limits import ConvexPairDistances
+from graspplan.robot.planning import PLANNERS, path_length, plan_path
+from graspplan.robot.trajectory import time_parametrize
 
 
 def _dense(path, step=0.005):

@@ -2,14 +2,30 @@
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from graspplan.errors import InputError
 from graspplan.robot import load_robot
-from graspplan.robot.controller import ControllerSettings, ControlStep, QPController
-from graspplan.robot.tasks import FrameTask
+from graspplan.robot.controller import (
+    STATUS_SOLVED,
+    ControllerSettings,
+    ControlStep,
+    QPController,
+    status_name,
+)
+from graspplan.robot.limits import (
+    AccelerationLimit,
+    CollisionAvoidanceLimit,
+    ConfigurationLimit,
+    Constraint,
+    ConvexPairDistances,
+    VelocityLimit,
+)
+from graspplan.robot.tasks import FrameTask, PostureTask
+from graspplan.robot.trajectory import plan_segment
 
 DT = 0.002
 
@@ -187,3 +203,154 @@ def test_bad_settings():
         ControllerSettings(gain=-1.0)
     with pytest.raises(InputError):
         ControllerSettings(damping=0.0, posture_weight=0.0)
+
+
+# ---------------------------------------------------------------- limits, status, workspace
+def _box_scene(r):
+    box = ("box", coal.Box(0.2, 0.04, 0.3), pin.SE3(np.eye(3), np.array([0.35, 0.2, 0.55])))
+    table = ("table", coal.Box(2.0, 2.0, 0.1), pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.05])))
+    return [box, table]
+
+
+def test_collision_limit_keeps_its_clearance_through_a_box(mesh_clearance):
+    """A reference drawn straight through a box: the hand stops short of it, >= 1 cm away
+    (measured with coal on the meshes), after moving as far as the box allows."""
+    r = load_robot("panda")
+    obstacles = _box_scene(r)
+    ref_check = mesh_clearance(r, obstacles)
+    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(r, obstacles))
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(r.v_max), lim))
+    A = r.fk_se3(r.q_home)
+    B = pin.SE3(A.rotation, A.translation + np.array([0.0, 0.4, 0.0]))  # through the box
+    seg = plan_segment(A, B, r.cartesian_limits)
+    straight = [seg.sample(t).pose.translation for t in np.linspace(0, seg.duration, 50)]
+    hand = r.fk_se3(r.q_home)
+    assert any(abs(p[1] - 0.2) < 0.02 and abs(p[0] - 0.35) < 0.1 for p in straight)
+    q = r.q_home.copy()
+    clearance = []
+    for k in range(int((seg.duration + 0.5) / DT)):
+        ref = seg.sample(k * DT)
+        st = ctl.step(q, ref.pose, ref.twist)
+        q = q + st.qdot * DT
+        if k % 10 == 0:
+            clearance.append(ref_check.distance(q))
+    clearance.append(ref_check.distance(q))
+    assert min(clearance) >= 0.01
+    moved = r.fk_se3(q).translation - hand.translation
+    assert moved[1] > 0.03  # it did move towards the box
+    assert ref_check.distance(q) < 0.03  # and stopped near it, not far away
+
+
+def test_collision_rows_are_the_distance_rate():
+    """G q̇ = −ḋ: each row against the finite-difference rate of the pair's distance (a box in
+    a generic orientation, so that no nearest features are parallel faces, where the distance
+    has no derivative)."""
+    r = load_robot("panda")
+    box = ("box", coal.Box(0.2, 0.04, 0.3),
+           pin.SE3(pin.exp3(np.array([0.3, 0.2, 0.5])), np.array([0.35, 0.2, 0.55])))
+    prov = ConvexPairDistances(r, [box], self_collision=False)
+    lim = CollisionAvoidanceLimit(r, prov, detection=0.2, max_pairs=4)
+    data = r.model.createData()
+    q = r.q_home + np.random.default_rng(5).normal(size=r.nq) * 0.05
+    pin.computeJointJacobians(r.model, data, q)
+    con = lim.compute_qp_inequalities(r.model, data, q, DT)
+    pairs = lim.last_pairs
+    assert 0 < len(pairs) <= 4 and con.G.shape == (4, r.nv)
+    assert np.all(np.isinf(con.h[len(pairs):]))
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        v = rng.normal(size=r.nv)
+        h = 1e-5
+
+        def dist(qq, key):
+            return next(p.distance for p in prov.distances(qq, detection=0.3)
+                        if (p.robot_link, p.other) == key)
+
+        for i, p in enumerate(pairs):
+            key = (p.robot_link, p.other)
+            d_dot = (dist(q + h * v, key) - dist(q - h * v, key)) / (2 * h)
+            assert con.G[i] @ v == pytest.approx(-d_dot, abs=1e-4)
+
+
+def test_osqp_status_is_reported():
+    r = load_robot("panda")
+    ctl = QPController(r, DT, ControllerSettings(max_iter=1))
+    T = r.fk_se3(r.clip(r.q_home + 0.3))
+    st = ctl.step(r.q_home, T)
+    assert st.status == 7 and not st.solved  # maximum iterations reached
+    assert status_name(st.status) == "max iter reached"
+    assert np.all(np.isfinite(st.qdot))  # its iterate, projected onto the box
+    ok = QPController(r, DT).step(r.q_home, T)
+    assert ok.status == STATUS_SOLVED and ok.solved
+
+
+class _Contradiction:
+    """A limit no velocity meets (q̇₀ <= -1 and -q̇₀ <= -1): OSQP reports infeasibility."""
+
+    dim = 2
+
+    def compute_qp_inequalities(self, model, data, q, dt, qd_prev=None):
+        G = np.zeros((2, model.nv))
+        G[0, 0], G[1, 0] = 1.0, -1.0
+        return Constraint(G, np.array([-1.0, -1.0]))
+
+
+def test_infeasible_problem_stops_the_robot():
+    r = load_robot("panda")
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(r.v_max), _Contradiction()))
+    st = ctl.step(r.q_home, r.fk_se3(r.clip(r.q_home + 0.3)))
+    assert st.status == 3 and not st.solved  # primal infeasible
+    assert "infeasible" in status_name(st.status)
+    assert np.all(st.qdot == 0.0)
+
+
+def test_acceleration_limit_bounds_the_change_of_velocity():
+    r = load_robot("panda")
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(r.v_max), AccelerationLimit(r.a_max)))
+    q, prev = r.q_home.copy(), np.zeros(r.nv)
+    T = r.fk_se3(r.clip(r.q_home + 0.5))
+    for _ in range(100):
+        st = ctl.step(q, T)
+        assert np.all(np.abs(st.qdot - prev) <= r.a_max * DT + 1e-9)
+        prev = st.qdot
+        q = q + st.qdot * DT
+    assert np.abs(prev).max() > 0.1  # it accelerated
+
+
+def test_controller_owns_its_pinocchio_data():
+    r = load_robot("panda")
+    ctl = QPController(r, DT)
+    assert ctl.data is not r.data
+    pin.forwardKinematics(r.model, r.data, r.q_home)
+    before = r.data.oMi[7].homogeneous.copy()
+    ctl.step(r.clip(r.q_home + 0.4), r.fk_se3(r.q_home))  # fk_se3 uses r.data too
+    pin.forwardKinematics(r.model, r.data, r.q_home)
+    ctl.step(r.clip(r.q_home - 0.4), r.fk_se3(r.q_home))
+    assert np.allclose(r.data.oMi[7].homogeneous, before)
+
+
+def test_tasks_objectives_match_the_controller_problem():
+    """The tasks' Objective(H, c) summed (plus damping) is the problem the controller solves."""
+    r = load_robot("panda")
+    s = ControllerSettings(orientation_weight=0.5)
+    ctl = QPController(r, DT, s)
+    q = r.clip(r.q_home + 0.2)
+    T = r.fk_se3(r.q_home)
+    st = ctl.step(q, T)
+    data = r.model.createData()
+    pin.computeJointJacobians(r.model, data, q)
+    ft = FrameTask(r.grasp_frame_id, s.position_weight, s.orientation_weight, s.gain)
+    ft.set_target(T)
+    pt = PostureTask(r.q_home, s.posture_weight, s.posture_gain)
+    o1, o2 = ft.compute_qp_objective(r.model, data), pt.compute_qp_objective(r.model, data, q)
+    H = o1.H + o2.H + s.damping * np.eye(r.nv)
+    c = o1.c + o2.c
+    P, c_ref, lo, hi = _problem(r, s, q, T, np.zeros(6))
+    np.testing.assert_allclose(H, P, atol=1e-6)
+    np.testing.assert_allclose(c, c_ref, atol=1e-6)
+    _check_kkt(H, c, lo, hi, st.qdot, tol=1e-3)
+    box = ConfigurationLimit(r.q_min, r.q_max).compute_qp_inequalities(r.model, data, q, DT)
+    assert np.all(box.G @ st.qdot <= box.h + 1e-9)

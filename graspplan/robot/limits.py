@@ -161,7 +161,8 @@ class CollisionAvoidanceLimit:
     gain : float
         γ in (0, 1]: the fraction of the remaining gap ``d − d_min`` that may close per tick.
     d_min : float
-        [m] the clearance to keep (≥ 1 cm in graspplan's reach).
+        [m] the distance the damper lets a pair approach (asymptotically); the default keeps
+        1 cm with 2 mm to spare for the linearisation over one tick.
     detection : float
         [m] pairs farther than this are inactive.
     max_pairs : int
@@ -169,7 +170,7 @@ class CollisionAvoidanceLimit:
     """
 
     def __init__(self, robot, provider: DistanceProvider, *, gain: float = 0.5,
-                 d_min: float = 0.01, detection: float = 0.10, max_pairs: int = 8):
+                 d_min: float = 0.012, detection: float = 0.10, max_pairs: int = 8):
         if not (0 < gain <= 1):
             raise InputError(f"collision gain must be in (0, 1], got {gain!r}")
         if not (math.isfinite(d_min) and d_min >= 0 and detection > d_min):
