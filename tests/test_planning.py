@@ -9,9 +9,10 @@ import pytest
 
 from graspplan.errors import InputError
 from graspplan.robot import load_robot
-from graspplan.robot.limits import ConvexPairDistances
+from graspplan.robot.collision import CollisionChecker
 from graspplan.robot.planning import PLANNERS, path_length, plan_path
 from graspplan.robot.trajectory import time_parametrize
+from graspplan.scene import Scene
 
 
 def _dense(path, step=0.005):
@@ -30,12 +31,15 @@ def pillar_scene():
     q_goal = r.q_home.copy()
     q_goal[[0, 1, 3]] += [1.4, 0.5, 0.4]
     a = 0.7
+    centre = [0.42 * np.cos(a), 0.42 * np.sin(a), 0.3]
+    scene = Scene.from_dict({"table": 0.0, "box": [
+        {"name": "pillar", "size": [0.12, 0.12, 0.6], "pose": [*centre, 1, 0, 0, 0]}]})
+    checker = CollisionChecker(r, scene)
+    # the same bodies for the independent check (coal on the meshes)
     obstacles = [
-        ("pillar", coal.Box(0.12, 0.12, 0.6),
-         pin.SE3(np.eye(3), np.array([0.42 * np.cos(a), 0.42 * np.sin(a), 0.3]))),
+        ("pillar", coal.Box(0.12, 0.12, 0.6), pin.SE3(np.eye(3), np.array(centre))),
         ("table", coal.Box(2.0, 2.0, 0.1), pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.05]))),
     ]
-    checker = ConvexPairDistances(r, obstacles)
     return r, q_goal, obstacles, checker
 
 

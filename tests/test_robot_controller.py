@@ -9,6 +9,7 @@ import pytest
 
 from graspplan.errors import InputError
 from graspplan.robot import load_robot
+from graspplan.robot.collision import CollisionChecker
 from graspplan.robot.controller import (
     STATUS_SOLVED,
     ControllerSettings,
@@ -26,6 +27,7 @@ from graspplan.robot.limits import (
 )
 from graspplan.robot.tasks import FrameTask, PostureTask
 from graspplan.robot.trajectory import plan_segment
+from graspplan.scene import Scene
 
 DT = 0.002
 
@@ -206,19 +208,25 @@ def test_bad_settings():
 
 
 # ---------------------------------------------------------------- limits, status, workspace
-def _box_scene(r):
-    box = ("box", coal.Box(0.2, 0.04, 0.3), pin.SE3(np.eye(3), np.array([0.35, 0.2, 0.55])))
-    table = ("table", coal.Box(2.0, 2.0, 0.1), pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.05])))
-    return [box, table]
+def _box_scene(r, rotation=(1.0, 0.0, 0.0, 0.0)):
+    """A table and a box beside the hand at home: the scene's checker and the same bodies for
+    the independent check."""
+    pose = [0.35, 0.2, 0.55, *rotation]
+    scene = Scene.from_dict({"table": 0.0, "box": [
+        {"name": "box", "size": [0.2, 0.04, 0.3], "pose": pose}]})
+    R = pin.Quaternion(rotation[0], *rotation[1:]).matrix()
+    bodies = [("box", coal.Box(0.2, 0.04, 0.3), pin.SE3(R, np.array(pose[:3]))),
+              ("table", coal.Box(2.0, 2.0, 0.1), pin.SE3(np.eye(3), np.array([0, 0, -0.05])))]
+    return CollisionChecker(r, scene), bodies
 
 
 def test_collision_limit_keeps_its_clearance_through_a_box(mesh_clearance):
     """A reference drawn straight through a box: the hand stops short of it, >= 1 cm away
     (measured with coal on the meshes), after moving as far as the box allows."""
     r = load_robot("panda")
-    obstacles = _box_scene(r)
+    checker, obstacles = _box_scene(r)
     ref_check = mesh_clearance(r, obstacles)
-    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(r, obstacles))
+    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(checker))
     ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
                                       VelocityLimit(r.v_max), lim))
     A = r.fk_se3(r.q_home)
@@ -247,9 +255,9 @@ def test_collision_rows_are_the_distance_rate():
     a generic orientation, so that no nearest features are parallel faces, where the distance
     has no derivative)."""
     r = load_robot("panda")
-    box = ("box", coal.Box(0.2, 0.04, 0.3),
-           pin.SE3(pin.exp3(np.array([0.3, 0.2, 0.5])), np.array([0.35, 0.2, 0.55])))
-    prov = ConvexPairDistances(r, [box], self_collision=False)
+    quat = pin.Quaternion(pin.exp3(np.array([0.3, 0.2, 0.5])))
+    checker, _ = _box_scene(r, (quat.w, quat.x, quat.y, quat.z))
+    prov = ConvexPairDistances(checker)
     lim = CollisionAvoidanceLimit(r, prov, detection=0.2, max_pairs=4)
     data = r.model.createData()
     q = r.q_home + np.random.default_rng(5).normal(size=r.nq) * 0.05

@@ -25,14 +25,14 @@ adds dense rows.
   is the Jacobian of the point ``p`` fixed to joint ``k`` (``J_v, J_ω`` the joint's
   LOCAL_WORLD_ALIGNED Jacobian at its origin ``o_k``; zero for the world). Rows of inactive
   pairs have ``h = ∞``. The distances come from a provider with
-  ``distances(q, detection=...) -> list[PairDistance]`` (the scene's ``CollisionChecker``, or
-  :class:`ConvexPairDistances` here).
+  ``distances(q, detection=...) -> list[PairDistance]``: the scene's ``CollisionChecker``
+  itself (exact, on the meshes; ~0.7 ms a call) or :class:`ConvexPairDistances` over it (the
+  same pairs on convex hulls with a vectorised broadphase; tens of µs, for a control tick).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -40,6 +40,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
+from graspplan.robot.collision import PairDistance
 
 __all__ = [
     "Constraint",
@@ -122,25 +123,6 @@ class AccelerationLimit:
                                 qd_prev=None) -> Constraint:
         """``Constraint(G (2nv, nv), h (2nv,))`` (``model`` and ``data`` are not used)."""
         return _box_constraint(*self.compute_qp_bounds(np.asarray(q, float), dt, qd_prev))
-
-
-class PairDistance(NamedTuple):
-    """The distance of one robot–environment or self pair (world frame, SI)."""
-
-    distance: float
-    """[m] signed distance (negative: penetration)."""
-    point_robot: NDArray[np.float64]
-    """Shape (3,): the nearest point on the robot link."""
-    point_other: NDArray[np.float64]
-    """Shape (3,): the nearest point on the other body."""
-    normal: NDArray[np.float64]
-    """Shape (3,): unit normal from the robot to the other body."""
-    robot_link: str
-    other: str
-    joint_robot: int
-    """Pinocchio joint id of the robot link (reduced model)."""
-    joint_other: int
-    """Pinocchio joint id of the other body (0: the world or the fixed base)."""
 
 
 class DistanceProvider(Protocol):
@@ -231,134 +213,102 @@ class CollisionAvoidanceLimit:
 
 
 # --------------------------------------------------------------------------------------------
-# A small distance provider over pin.GeometryModel + coal (until the scene's CollisionChecker)
+# A fast distance provider over the scene's CollisionChecker (convex hulls, vectorised culling)
 # --------------------------------------------------------------------------------------------
-def robot_collision_model(robot) -> pin.GeometryModel:
-    """The robot's URDF collision geometry for its reduced model (meshes as convex hulls)."""
-    import coal
-
-    b = robot._built
-    full, col = pin.buildModelsFromUrdf(str(b.urdf), package_dirs=robot.package_dirs,
-                                        geometry_types=pin.GeometryType.COLLISION)
-    if b.locked_ids:
-        _, (col,) = pin.buildReducedModel(full, [col], list(b.locked_ids), b.q_full_ref)
-    for g in col.geometryObjects:
-        geo = g.geometry
-        if isinstance(geo, coal.BVHModelBase):
-            geo.buildConvexRepresentation(False)
-            g.geometry = geo.convex  # conservative: the hull contains the mesh
-    return col
-
-
 def _bounding_sphere(geo) -> tuple[NDArray, float]:
     """A sphere (centre in the geometry's frame (3,), radius) containing ``geo``."""
-    import coal
+    geo.computeLocalAABB()
+    return np.asarray(geo.aabb_center, dtype=float), float(geo.aabb_radius)
 
-    if isinstance(geo, coal.Box):
-        return np.zeros(3), float(np.linalg.norm(geo.halfSide))
-    if isinstance(geo, coal.Sphere):
-        return np.zeros(3), float(geo.radius)
-    if isinstance(geo, (coal.Cylinder, coal.Capsule)):
-        return np.zeros(3), float(math.hypot(geo.halfLength, geo.radius) + geo.radius)
-    pts = np.asarray(geo.points()) if callable(getattr(geo, "points", None)) else None
-    if pts is None:
-        pts = np.array([geo.points(i) for i in range(geo.num_points)])
-    c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    return c, float(np.max(np.linalg.norm(pts - c, axis=1)))
+
+#: ``CollisionChecker.pair_kinds`` of the finger–object pairs (a grasp must close them).
+_FINGER_OBJECT = 4
 
 
 class ConvexPairDistances:
-    """Distances of robot–obstacle and self pairs with coal, for the collision limit.
+    """The :class:`~graspplan.robot.collision.CollisionChecker`'s pairs, fast enough for a
+    control tick.
 
-    The robot's links are their convex hulls (conservative: a hull contains its mesh);
-    obstacles are coal primitives fixed in the world, added to one ``pin.GeometryModel`` with
-    the robot's links. A pair is evaluated (``pin.computeDistance``) only when a cheap lower
-    bound — the link's bounding sphere against the obstacle's AABB, or two bounding spheres —
-    is below the detection distance.
+    The same pairs as the checker (its SRDF-disabled and welded pairs left out, the
+    finger–object pairs too) on a copy of its geometry model in which the robot's meshes are
+    replaced by their convex hulls: conservative (a hull contains its mesh, so a hull
+    distance is never larger than the mesh distance) and a GJK call of ~1 µs instead of a
+    BVH traversal. A pair is evaluated (``pin.computeDistance``) only when a lower bound —
+    bounding spheres, or a sphere against an environment body's AABB — computed for every pair
+    at once in numpy is below the detection distance.
 
     Parameters
     ----------
-    robot : Robot
-        Its ``base`` is read on every call.
-    obstacles : sequence of (name, coal.CollisionGeometry, pin.SE3)
-        World-frame placements.
-    self_collision : bool
-        Add self pairs of links at least 3 joints apart along the chain.
-    exclude : sequence of (str, str)
-        ``(link-name prefix, obstacle name)`` pairs left out (e.g. the fingers and the
-        grasped object).
+    checker : CollisionChecker
+        The planning scene (robot, table, obstacles, object); its robot's ``base`` is read on
+        every call.
     """
 
-    def __init__(self, robot, obstacles: Sequence[tuple[str, object, pin.SE3]] = (), *,
-                 self_collision: bool = True, exclude: Sequence[tuple[str, str]] = ()):
-        self.robot = robot
-        self.model = robot.model
-        gm = robot_collision_model(robot)
-        n_robot = len(gm.geometryObjects)
-        gos = list(gm.geometryObjects)
-        self.names = [g.name for g in gos]
-        self.joints = [int(g.parentJoint) for g in gos]
-        spheres = [_bounding_sphere(g.geometry) for g in gos]
-        # bounding-sphere centres in their joint's frame, radii
-        self._c_joint = np.array([g.placement.act(c) for g, (c, _) in zip(gos, spheres)])
-        self._radii = np.array([r for _, r in spheres])
-        self._world = []  # (name, geometry, world placement)
-        for name, geo, M in obstacles:
-            self._world.append((str(name), geo, pin.SE3(M)))
-            gm.addGeometryObject(pin.GeometryObject(str(name), 0, pin.SE3(M), geo))
-            self.names.append(str(name))
-            self.joints.append(0)
-        pairs = []
-        for i in range(n_robot):
-            if self.joints[i] == 0:
-                continue
-            for k, (name, _, _) in enumerate(self._world):
-                if any(self.names[i].startswith(p) and name == o for p, o in exclude):
-                    continue
-                pairs.append((i, n_robot + k))
-        self._n_env = len(pairs)
-        if self_collision:
-            for i in range(n_robot):
-                for j in range(i + 1, n_robot):
-                    if abs(self.joints[i] - self.joints[j]) >= 3:
-                        pairs.append((i, j))
+    def __init__(self, checker):
+        self.checker = checker
+        self.robot = checker.robot
+        self.model = checker.model
+        self.data = checker.model.createData()
+        gm = checker.geom_model.copy()
+        n_r = checker.robot_geometries
+        for g in list(gm.geometryObjects)[:n_r]:
+            geo = g.geometry
+            if hasattr(geo, "buildConvexRepresentation"):  # a mesh: its hull
+                geo.buildConvexRepresentation(False)
+                g.geometry = geo.convex
+        keep = np.flatnonzero(np.asarray(checker.pair_kinds) != _FINGER_OBJECT)
+        pairs = [(int(gm.collisionPairs[int(k)].first), int(gm.collisionPairs[int(k)].second))
+                 for k in keep]
+        gm.removeAllCollisionPairs()
         for i, j in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
-        self.data = robot.model.createData()
+        gos = list(gm.geometryObjects)
+        self.names = list(checker.link_names)
+        self.joints = [int(g.parentJoint) for g in gos]
+        spheres = [_bounding_sphere(g.geometry) for g in gos[:n_r]]
+        # bounding-sphere centres in their joint's frame, radii
+        self._c_joint = np.array([g.placement.act(c) for g, (c, _) in zip(gos, spheres)])
+        self._radii = np.array([r for _, r in spheres])
         pa = np.array(pairs, dtype=int).reshape(-1, 2)
-        self._pa, self._pb = pa[:, 0], pa[:, 1]
-        self._joint_list = sorted({self.joints[i] for i in range(n_robot)} - {0})
+        env = pa[:, 1] >= n_r  # robot–environment pairs (the robot geometry comes first)
+        order = np.concatenate([np.flatnonzero(env), np.flatnonzero(~env)])
+        self._order = order  # pair indices: environment pairs first, then self pairs
+        self._pa, self._pb = pa[order, 0], pa[order, 1]
+        self._n_env = int(env.sum())
+        self._joint_list = sorted({self.joints[i] for i in range(n_r)} - {0})
         slot = {j: s for s, j in enumerate(self._joint_list)}
-        self._slot = np.array([slot.get(self.joints[i], -1) for i in range(n_robot)])
+        self._slot = np.array([slot.get(self.joints[i], -1) for i in range(n_r)])
         self._mov = np.flatnonzero(self._slot >= 0)  # robot geometries on moving joints
         self._slot_mov = self._slot[self._mov]
         self._c_mov = self._c_joint[self._mov][:, :, None]  # (n_moving, 3, 1)
         self._c_fixed = self._c_joint.copy()  # the base-fixed ones stay in the base frame
-        self._n_robot = n_robot
-        self._base_key = None
+        self._n_robot = n_r
+        self._base_ref: object = None
 
     def _update_base(self) -> None:
-        """Place the obstacles in the base frame (the model's frame) when the base moved."""
+        """Place the environment in the base frame (the model's frame) when the base moved."""
         base = self.robot.base
-        if self._base_key is not None and np.array_equal(self._base_key, base):
+        if base is self._base_ref:
             return
-        B = self.robot.base_se3
+        self.checker.is_free(self.robot.q_home)  # the checker places its scene for this base
+        src = self.checker.geom_model.geometryObjects
+        gos = self.geom_model.geometryObjects
         lo, hi = [], []
-        for k, (_, geo, M) in enumerate(self._world):
-            Mb = B.actInv(M)
-            self.geom_model.geometryObjects[self._n_robot + k].placement = Mb
+        for e in range(self._n_robot, len(gos)):
+            Mb = pin.SE3(src[e].placement)
+            gos[e].placement = Mb
+            geo = gos[e].geometry
             geo.computeLocalAABB()
             a, b = np.array(geo.aabb_local.min_), np.array(geo.aabb_local.max_)
             corners = np.array([[(a, b)[c >> d & 1][d] for d in range(3)] for c in range(8)])
             pts = corners @ Mb.rotation.T + Mb.translation  # (8, 3)
             lo.append(pts.min(axis=0))
             hi.append(pts.max(axis=0))
-        self.geom_data = pin.GeometryData(self.geom_model)
         self._env_lo = np.array(lo).reshape(-1, 3)
         self._env_hi = np.array(hi).reshape(-1, 3)
-        self._base_key = np.array(base)
+        self._base_ref = base
 
     def _centres(self) -> NDArray[np.float64]:
         """Bounding-sphere centres of the robot geometries in the base frame, (n_robot, 3)."""
@@ -370,7 +320,7 @@ class ConvexPairDistances:
         return c
 
     def candidates(self, q: NDArray, detection: float) -> NDArray[np.int64]:
-        """Indices of the pairs whose lower bound is below ``detection`` (after FK at ``q``)."""
+        """Pair indices (of :attr:`geom_model`) whose lower bound is below ``detection``."""
         self._update_base()
         pin.forwardKinematics(self.model, self.data, q)
         c = self._centres()
@@ -386,10 +336,11 @@ class ConvexPairDistances:
             sa, sb = a[ne:], b[ne:]
             v = c[sa] - c[sb]
             lb[ne:] = np.sqrt((v * v).sum(axis=1)) - self._radii[sa] - self._radii[sb]
-        return np.flatnonzero(lb < detection)
+        return self._order[lb < detection]
 
-    def distances(self, q: NDArray, *, detection: float = 0.10) -> list[PairDistance]:
-        """The pairs within ``detection`` [m] at ``q`` (nq,), world frame."""
+    def distances(self, q: ArrayLike, *, detection: float = 0.10) -> list[PairDistance]:
+        """The pairs within ``detection`` [m] at ``q`` (nq,), world frame (as
+        ``CollisionChecker.distances``, on the hulls; not sorted)."""
         q = np.asarray(q, dtype=float)
         near = self.candidates(q, detection)
         out: list[PairDistance] = []
@@ -398,8 +349,10 @@ class ConvexPairDistances:
         gm, gd = self.geom_model, self.geom_data
         pin.updateGeometryPlacements(self.model, self.data, gm, gd)
         B = None if self.robot._base_se3 is None else self.robot.base_se3
+        pairs = gm.collisionPairs
         for k in near:
-            res = pin.computeDistance(gm, gd, int(k))
+            k = int(k)
+            res = pin.computeDistance(gm, gd, k)
             d = res.min_distance
             if d >= detection:
                 continue
@@ -407,16 +360,8 @@ class ConvexPairDistances:
             n = res.normal  # coal: from the first object (the robot link) to the second
             if B is not None:
                 p1, p2, n = B.act(p1), B.act(p2), B.rotation @ n
-            i, j = int(self._pa[k]), int(self._pb[k])
+            i, j = pairs[k].first, pairs[k].second
             out.append(PairDistance(float(d), np.array(p1), np.array(p2), np.array(n),
                                     self.names[i], self.names[j], self.joints[i],
                                     self.joints[j]))
         return out
-
-    def is_free(self, q: NDArray) -> bool:
-        """No pair in contact at ``q`` (nq,): a validity checker for the planner (coal's
-        collision test, stopping at the first contact)."""
-        self._update_base()
-        q = np.asarray(q, dtype=float)
-        pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data, q)
-        return not pin.computeCollisions(self.geom_model, self.geom_data, True)
