@@ -12,6 +12,21 @@ a dead-beat feedback (pink's ``gain=1`` is our ``gain = 1/dt``). A step is timed
 configuration to the commanded velocity: FK + Jacobian + QP build/update + solve (for pink,
 ``Configuration`` update + ``solve_ik``). Steps to converge count ticks to 1 mm / 1°.
 
+Then the tick with the collision limit active: a table, an object (a hammer-sized box) and a
+block beside the hand; a straight Cartesian reference (Ruckig) drawn from the home pose through
+the block, tracked at ``--rate`` Hz by
+
+* graspplan's controller with :class:`~graspplan.robot.limits.CollisionAvoidanceLimit` (the
+  velocity damper on the 8 nearest pairs within 10 cm, from
+  :class:`~graspplan.robot.limits.ConvexPairDistances` over the scene's ``CollisionChecker``),
+* pink + daqp with ``pink.barriers.SelfCollisionBarrier`` (8 pairs, ``d_min`` the same) on a
+  ``pink.Configuration`` holding the same geometry model (the same convex hulls and pairs,
+  robot–environment and self), so both see the same bodies.
+
+The tick is timed from the configuration to the command: for ours FK + Jacobians + distances +
+limit rows + QP update + solve; for pink ``Configuration.update`` (FK, collisions and distances
+of every pair) + ``solve_ik``. Clearance: the smallest hull distance over the run.
+
 Run: ``.venv/bin/python benchmarks/controller.py [--targets 30] [--max-steps 3000]``
 """
 
@@ -26,7 +41,16 @@ import numpy as np
 import pinocchio as pin
 
 from graspplan.robot import load_robot
+from graspplan.robot.collision import CollisionChecker
 from graspplan.robot.controller import ControllerSettings, QPController
+from graspplan.robot.limits import (
+    CollisionAvoidanceLimit,
+    ConfigurationLimit,
+    ConvexPairDistances,
+    VelocityLimit,
+)
+from graspplan.robot.trajectory import plan_segment
+from graspplan.scene import Scene
 
 POS_TOL = 1e-3  # [m]
 ROT_TOL = np.deg2rad(1.0)  # [rad]
@@ -92,6 +116,8 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=500.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-pink-osqp", action="store_true", help="it takes ~1.7 ms a step")
+    ap.add_argument("--collision-runs", type=int, default=5,
+                    help="runs of the collision-limit comparison (0: skip it)")
     args = ap.parse_args()
     warnings.filterwarnings("ignore", module="qpsolvers")
     robot = load_robot("panda")
@@ -128,6 +154,100 @@ def main() -> None:
         print(f"steps to converge, ours <= pink+daqp on {fewer}/{len(both)} targets both "
               f"converged on; converged ours {sum(x is not None for x in s_ours)}, "
               f"pink+daqp {sum(x is not None for x in s_daqp)}")
+    if args.collision_runs > 0:
+        collision_benchmark(robot, dt, args.collision_runs)
+
+D_MIN = 0.012  # [m]
+N_PAIRS = 8
+
+
+def collision_scene(robot, dy):
+    """A table, a hammer-sized object and a block ``dy`` beside the hand at home (world y)."""
+    p = robot.fk_se3(robot.q_home).translation
+    return Scene.from_dict({"table": 0.0, "box": [
+        {"name": "block", "size": [0.2, 0.04, 0.2], "pose": [p[0] + 0.04, p[1] + dy, p[2] - 0.06,
+                                                            1, 0, 0, 0]},
+        {"name": "hammer", "size": [0.25, 0.03, 0.03], "pose": [p[0], p[1] - 0.1, 0.015,
+                                                              1, 0, 0, 0]},
+    ]})
+
+
+def run_collision_ours(robot, fast, seg, dt, settings, extra):
+    lim = CollisionAvoidanceLimit(robot, fast, d_min=D_MIN, max_pairs=N_PAIRS)
+    ctl = QPController(robot, dt, settings, limits=(
+        ConfigurationLimit(robot.q_min, robot.q_max), VelocityLimit(robot.v_max), lim))
+    q = robot.q_home.copy()
+    times, clearance, unsolved = [], np.inf, 0
+    for k in range(int((seg.duration + extra) / dt)):
+        ref = seg.sample(k * dt)
+        st = ctl.step(q, ref.pose, ref.twist)
+        times.append(st.tick_time)
+        unsolved += not st.solved
+        clearance = min(clearance, st.min_distance)
+        q = np.minimum(np.maximum(q + st.qdot * dt, robot.q_min), robot.q_max)
+    return times, clearance, unsolved
+
+
+def run_collision_pink(robot, fast, seg, dt, settings, extra):
+    import pink
+    from pink.barriers import SelfCollisionBarrier
+    from pink.tasks import FrameTask, PostureTask
+
+    s = settings
+    gm = fast.geom_model
+    gd = pin.GeometryData(gm)
+    conf = pink.Configuration(robot.model, robot.model.createData(), robot.q_home.copy(),
+                              collision_model=gm, collision_data=gd)
+    frame = FrameTask(robot.GRASP_FRAME, position_cost=np.sqrt(s.position_weight),
+                      orientation_cost=np.sqrt(s.orientation_weight), gain=s.gain * dt)
+    posture = PostureTask(cost=np.sqrt(s.posture_weight), gain=s.posture_gain * dt)
+    posture.set_target(robot.q_home.copy())
+    barrier = SelfCollisionBarrier(n_collision_pairs=N_PAIRS, d_min=D_MIN)
+    times, clearance = [], np.inf
+    for k in range(int((seg.duration + extra) / dt)):
+        frame.set_target(seg.sample(k * dt).pose)
+        t0 = time.perf_counter()
+        v = pink.solve_ik(conf, [frame, posture], dt, solver="daqp", damping=s.damping,
+                          barriers=[barrier], safety_break=False)
+        q = np.minimum(np.maximum(conf.q + v * dt, robot.q_min), robot.q_max)
+        conf.update(q)
+        times.append(time.perf_counter() - t0)
+        pairs = fast.distances(q, detection=0.05)
+        if pairs:
+            clearance = min(clearance, min(p.distance for p in pairs))
+    return times, clearance
+
+
+def collision_benchmark(robot, dt, runs):
+    print(f"\nwith the collision limit: table + object + a block, a straight reference through "
+          f"the block, {runs} runs at {1 / dt:g} Hz, d_min {D_MIN * 1e3:g} mm, {N_PAIRS} pairs")
+    settings = ControllerSettings()
+    ours, theirs, c_ours, c_pink, unsolved = [], [], np.inf, np.inf, 0
+    for i in range(runs):
+        dy = 0.15 + 0.02 * i
+        checker = CollisionChecker(robot, collision_scene(robot, dy))
+        fast = ConvexPairDistances(checker)
+        A = robot.fk_se3(robot.q_home)
+        B = pin.SE3(A.rotation, A.translation + np.array([0.0, dy + 0.25, 0.0]))
+        seg = plan_segment(A, B, robot.cartesian_limits)
+        t, c, u = run_collision_ours(robot, fast, seg, dt, settings, 0.5)
+        ours += t
+        c_ours, unsolved = min(c_ours, c), unsolved + u
+        try:
+            t, c = run_collision_pink(robot, fast, seg, dt, settings, 0.5)
+        except Exception as e:  # pragma: no cover - a peer's failure is reported, not fatal
+            print(f"pink + daqp + SelfCollisionBarrier failed: {e!r}")
+            return
+        theirs += t
+        c_pink = min(c_pink, c)
+    m_ours, m_pink = np.median(ours) * 1e6, np.median(theirs) * 1e6
+    print(f"{'graspplan + collision limit':<34} median tick {m_ours:7.1f} us   p99 "
+          f"{np.percentile(ours, 99) * 1e6:7.1f} us   min clearance {c_ours * 1e3:5.1f} mm   "
+          f"ticks not solved {unsolved}/{len(ours)}")
+    print(f"{'pink + daqp + SelfCollisionBarrier':<34} median tick {m_pink:7.1f} us   p99 "
+          f"{np.percentile(theirs, 99) * 1e6:7.1f} us   min clearance {c_pink * 1e3:5.1f} mm")
+    print(f"ratio ours / pink (median tick): {m_ours / m_pink:.3f}  (target: ours <= 100 us)")
+
 
 if __name__ == "__main__":
     main()

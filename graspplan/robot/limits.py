@@ -286,6 +286,7 @@ class ConvexPairDistances:
         self._c_fixed = self._c_joint.copy()  # the base-fixed ones stay in the base frame
         self._n_robot = n_r
         self._base_ref: object = None
+        self._margin: float | None = None
 
     def _update_base(self) -> None:
         """Place the environment in the base frame (the model's frame) when the base moved."""
@@ -365,3 +366,20 @@ class ConvexPairDistances:
                                     self.names[i], self.names[j], self.joints[i],
                                     self.joints[j]))
         return out
+
+    def is_clear(self, q: ArrayLike, margin: float = 0.01) -> bool:
+        """No pair closer than ``margin`` [m] at ``q`` (nq,), on the hulls: a validity checker
+        for a planner that leaves the collision limit room.
+
+        coal's collision test with a security margin on every pair, in C++ (Pinocchio's
+        ``computeCollisions``), stopping at the first pair within the margin.
+        """
+        self._update_base()
+        gd = self.geom_data
+        if margin != self._margin:
+            for req in gd.collisionRequests:
+                req.security_margin = float(margin)
+            self._margin = margin
+        pin.updateGeometryPlacements(self.model, self.data, self.geom_model, gd,
+                                     np.asarray(q, dtype=float))
+        return not pin.computeCollisions(self.geom_model, gd, True)
