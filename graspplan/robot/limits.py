@@ -188,27 +188,40 @@ class CollisionAvoidanceLimit:
         if len(pairs) > self.dim:
             pairs = sorted(pairs, key=lambda p: p.distance)[: self.dim]
         self.last_pairs = pairs
+        m = len(pairs)
+        if not m:
+            return Constraint(G, h)
+        n = np.array([p.normal for p in pairs])  # (m, 3)
+        p1 = np.array([p.point_robot for p in pairs])
+        p2 = np.array([p.point_other for p in pairs])
         B = None if self.robot._base_se3 is None else self.robot.base_se3
-        jac: dict[int, NDArray] = {}
-        for i, pd in enumerate(pairs):
-            n, p1, p2 = pd.normal, pd.point_robot, pd.point_other
-            if B is not None:  # world -> base frame
-                n, p1, p2 = B.rotation.T @ n, B.actInv(p1), B.actInv(p2)
-            row = G[i]
-            for joint, p, sign in ((pd.joint_robot, p1, 1.0), (pd.joint_other, p2, -1.0)):
+        if B is not None:  # world -> base frame
+            Rt, t = B.rotation.T, B.translation
+            n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T
+        # nᵀ J(p) = [n; r × n]ᵀ J_joint (LOCAL_WORLD_ALIGNED, r = p − o_joint); G = −nᵀ(J₂ − J₁)
+        jac: dict[int, tuple[NDArray, NDArray]] = {}
+        rows = []
+        for side, pts in ((0, p1), (1, p2)):
+            for i, pd in enumerate(pairs):
+                joint = pd.joint_robot if side == 0 else pd.joint_other
                 if joint == 0:
                     continue
-                Jj = jac.get(joint)
-                if Jj is None:
-                    Jj = jac[joint] = pin.getJointJacobian(model, data, joint,
-                                                           pin.LOCAL_WORLD_ALIGNED)
-                # nᵀ J(p) = nᵀ J_v + (r × n)ᵀ J_ω with r = p − o_joint; G = −nᵀ(J₂ − J₁)
-                r = p - data.oMi[joint].translation
-                rxn = (r[1] * n[2] - r[2] * n[1], r[2] * n[0] - r[0] * n[2],
-                       r[0] * n[1] - r[1] * n[0])
-                row += sign * np.dot((n[0], n[1], n[2], *rxn), Jj)
-            gap = pd.distance - self.d_min
-            h[i] = self.gain * gap / dt if gap > 0 else 0.0
+                hit = jac.get(joint)
+                if hit is None:
+                    hit = jac[joint] = (pin.getJointJacobian(model, data, joint,
+                                                             pin.LOCAL_WORLD_ALIGNED),
+                                        data.oMi[joint].translation)
+                rows.append((i, 1.0 if side == 0 else -1.0, hit[0], pts[i] - hit[1]))
+        if rows:
+            idx = np.array([r[0] for r in rows])
+            sign = np.array([r[1] for r in rows])
+            Js = np.array([r[2] for r in rows])  # (k, 6, nv)
+            r = np.array([r[3] for r in rows])  # (k, 3)
+            nn = n[idx]
+            w = np.concatenate([nn, np.cross(r, nn)], axis=1) * sign[:, None]  # (k, 6)
+            np.add.at(G, idx, (w[:, None, :] @ Js)[:, 0, :])
+        gap = np.array([p.distance for p in pairs]) - self.d_min
+        h[:m] = np.where(gap > 0, self.gain * gap / dt, 0.0)
         return Constraint(G, h)
 
 
@@ -277,6 +290,7 @@ class ConvexPairDistances:
         self._order = order  # pair indices: environment pairs first, then self pairs
         self._pa, self._pb = pa[order, 0], pa[order, 1]
         self._n_env = int(env.sum())
+        self._pa_of, self._pb_of = pa[:, 0].tolist(), pa[:, 1].tolist()  # by pair index
         self._joint_list = sorted({self.joints[i] for i in range(n_r)} - {0})
         slot = {j: s for s, j in enumerate(self._joint_list)}
         self._slot = np.array([slot.get(self.joints[i], -1) for i in range(n_r)])
@@ -350,21 +364,18 @@ class ConvexPairDistances:
         gm, gd = self.geom_model, self.geom_data
         pin.updateGeometryPlacements(self.model, self.data, gm, gd)
         B = None if self.robot._base_se3 is None else self.robot.base_se3
-        pairs = gm.collisionPairs
-        for k in near:
-            k = int(k)
+        for k in near.tolist():
             res = pin.computeDistance(gm, gd, k)
             d = res.min_distance
             if d >= detection:
                 continue
-            p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()
-            n = res.normal  # coal: from the first object (the robot link) to the second
+            p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()  # fresh arrays
+            n = res.normal.copy()  # a view into the result; from the robot link to the other
             if B is not None:
                 p1, p2, n = B.act(p1), B.act(p2), B.rotation @ n
-            i, j = pairs[k].first, pairs[k].second
-            out.append(PairDistance(float(d), np.array(p1), np.array(p2), np.array(n),
-                                    self.names[i], self.names[j], self.joints[i],
-                                    self.joints[j]))
+            i, j = self._pa_of[k], self._pb_of[k]
+            out.append(PairDistance(d, p1, p2, n, self.names[i], self.names[j],
+                                    self.joints[i], self.joints[j]))
         return out
 
     def is_clear(self, q: ArrayLike, margin: float = 0.01) -> bool:
