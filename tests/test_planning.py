@@ -10,7 +10,7 @@ import pytest
 from graspplan.errors import InputError
 from graspplan.robot import load_robot
 from graspplan.robot.collision import CollisionChecker
-from graspplan.robot.planning import PLANNERS, path_length, plan_path
+from graspplan.robot.planning import PLANNERS, path_length, plan_motion, plan_path
 from graspplan.robot.trajectory import time_parametrize
 from graspplan.scene import Scene
 
@@ -148,3 +148,29 @@ def test_validity_checker_errors_propagate(pillar_scene):
 
     with pytest.raises(RuntimeError, match="scene broke"):
         plan_path(r, r.q_home, q_goal, is_valid)
+
+
+def test_plan_motion_keeps_the_margin_and_tracks_with_the_collision_limit(pillar_scene,
+                                                                        mesh_clearance):
+    """What reach calls: plan with 1 cm of clearance, time-parametrise, then track the joint
+    reference with the collision limit on; the executed motion keeps >= 1 cm (coal meshes)."""
+    from graspplan.robot.controller import QPController
+    from graspplan.robot.limits import collision_limit, default_limits
+
+    r, q_goal, obstacles, checker = pillar_scene
+    plan = plan_motion(r, checker, r.q_home, q_goal, seed=3)
+    assert plan.result.success and plan.margin == 0.01 and plan.trajectory is not None
+    traj = plan.trajectory
+    ref = mesh_clearance(r, obstacles)
+    dt = 0.002
+    ctl = QPController(r, dt, limits=default_limits(r) + (collision_limit(checker),))
+    q = r.q_home.copy()
+    worst = np.inf
+    for k in range(int(traj.duration / dt) + 50):
+        s = traj.sample(k * dt)
+        st = ctl.step(q, r.fk_se3(s.q), None, s.q, s.qd, 1.0, 50.0)  # as reach's joint phase
+        q = q + st.qdot * dt
+        if k % 10 == 0:
+            worst = min(worst, ref.distance(q))
+    assert worst >= 0.01
+    assert np.abs(q - q_goal).max() < 0.02  # it got there

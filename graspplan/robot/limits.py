@@ -51,6 +51,8 @@ __all__ = [
     "PairDistance",
     "DistanceProvider",
     "ConvexPairDistances",
+    "default_limits",
+    "collision_limit",
 ]
 
 #: OSQP's infinity (its Python interface clips larger bounds to it).
@@ -394,3 +396,20 @@ class ConvexPairDistances:
         pin.updateGeometryPlacements(self.model, self.data, self.geom_model, gd,
                                      np.asarray(q, dtype=float))
         return not pin.computeCollisions(self.geom_model, gd, True)
+
+
+def default_limits(robot) -> tuple:
+    """The controller's default limits: ``(ConfigurationLimit, VelocityLimit)`` of ``robot``."""
+    return (ConfigurationLimit(robot.q_min, robot.q_max), VelocityLimit(robot.v_max))
+
+
+def collision_limit(checker, *, gain: float = 0.5, d_min: float = 0.012,
+                    detection: float = 0.10, max_pairs: int = 8) -> CollisionAvoidanceLimit:
+    """The collision limit for a scene: the damper over :class:`ConvexPairDistances` of
+    ``checker`` (a :class:`~graspplan.robot.collision.CollisionChecker`).
+
+    Use it as ``QPController(robot, dt, limits=default_limits(robot) +
+    (collision_limit(checker),))``.
+    """
+    return CollisionAvoidanceLimit(checker.robot, ConvexPairDistances(checker), gain=gain,
+                                   d_min=d_min, detection=detection, max_pairs=max_pairs)

@@ -40,7 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan.errors import InputError
 from graspplan.robot.model import Robot
 
-__all__ = ["PLANNERS", "PlanResult", "plan_path", "path_length", "check_path_dense"]
+__all__ = ["PLANNERS", "PlanResult", "MotionPlan", "plan_path", "plan_motion", "path_length",
+           "check_path_dense"]
 
 #: OMPL geometric planners selectable by name (single-query, no optimisation objective needed).
 #: The optimising ones (``*star``, AORRTC) use their whole time limit.
@@ -252,6 +253,95 @@ def plan_path(
     path[0], path[-1] = qa, qb  # exact endpoints (OMPL states are doubles: bit-identical)
     return PlanResult(True, path, "planned", planner, time.perf_counter() - t0,
                       path_length(path), False, path_length(raw))
+
+
+class MotionPlan(NamedTuple):
+    """The outcome of :func:`plan_motion`."""
+
+    result: PlanResult
+    """The planner's outcome (``result.success``, ``result.reason``, …)."""
+    trajectory: object | None
+    """The :class:`~graspplan.robot.trajectory.JointTrajectory` through ``result.path``
+    (``sample(t) -> JointReference(q, qd, qdd)``, ``duration``); None on failure."""
+    margin: float
+    """[m] the clearance the validity check asked (0: contact only, when the start or the goal
+    is closer than the requested margin to something)."""
+
+
+def plan_motion(
+    robot: Robot,
+    checker,
+    q_start: ArrayLike,
+    q_goal: ArrayLike,
+    *,
+    planner: str = "RRTConnect",
+    time_limit: float = 1.0,
+    seed: int = 0,
+    margin: float = 0.01,
+    scale: float = 0.8,
+    resolution: float = MAX_RESOLUTION,
+) -> MotionPlan:
+    """Plan and time-parametrise a collision-free joint motion in a scene (for ``reach``).
+
+    1. The validity check: at least ``margin`` [m] of clearance on the convex hulls
+       (:meth:`~graspplan.robot.limits.ConvexPairDistances.is_clear` over ``checker``), so that
+       the controller's collision limit has room; when the start or the goal is closer than
+       that to something (a goal near the object, a start on the table), the scene's
+       contact check ``checker.is_free`` instead.
+    2. :func:`plan_path` (the straight segment when it is valid).
+    3. :func:`~graspplan.robot.trajectory.time_parametrize` at ``scale`` times the robot's
+       velocity, acceleration and jerk limits (headroom for the controller's feedback),
+       checked against the same validity function and the joint limits.
+
+    Parameters
+    ----------
+    robot : Robot
+    checker : CollisionChecker
+        The scene (:class:`graspplan.robot.collision.CollisionChecker`).
+    q_start, q_goal : array_like of shape (nq,)
+    planner, time_limit, seed, resolution
+        As :func:`plan_path`.
+    margin : float
+        [m] >= 0.
+    scale : float
+        In (0, 1].
+
+    Returns
+    -------
+    MotionPlan
+
+    Raises
+    ------
+    InputError
+        As :func:`plan_path`; a negative margin or a scale outside (0, 1].
+    """
+    from graspplan.robot.limits import ConvexPairDistances
+    from graspplan.robot.trajectory import time_parametrize
+
+    if not (math.isfinite(margin) and margin >= 0):
+        raise InputError(f"margin must be >= 0 metres, got {margin!r}")
+    if not (0 < scale <= 1):
+        raise InputError(f"scale must be in (0, 1], got {scale!r}")
+    qa = robot.check_q(q_start, what="q_start", within_limits=True)
+    qb = robot.check_q(q_goal, what="q_goal", within_limits=True)
+    is_valid = checker.is_free
+    used = 0.0
+    if margin > 0:
+        fast = ConvexPairDistances(checker)
+
+        def clear(q):
+            return fast.is_clear(q, margin)
+
+        if clear(qa) and clear(qb):
+            is_valid, used = clear, float(margin)
+    res = plan_path(robot, qa, qb, is_valid, planner=planner, time_limit=time_limit,
+                    resolution=resolution, seed=seed)
+    if not res.success:
+        return MotionPlan(res, None, used)
+    traj = time_parametrize(res.path, scale * robot.v_max, scale * robot.a_max,
+                            scale * robot.j_max, is_valid=is_valid, q_min=robot.q_min,
+                            q_max=robot.q_max, resolution=resolution)
+    return MotionPlan(res, traj, used)
 
 
 def _path_array(p, n: int) -> NDArray[np.float64]:
