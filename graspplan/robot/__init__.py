@@ -15,15 +15,18 @@ from graspplan.robot.model import (
     pose_to_se3,
     se3_to_pose,
 )
+from graspplan.robot.planning import MotionPlan, PlanResult, plan_motion, plan_path
 from graspplan.robot.reach import ReachReport, reach
 from graspplan.robot.trajectory import (
     CartesianSegment,
     CartesianTrajectory,
     JointSegment,
+    JointTrajectory,
     plan_approach,
     plan_joint_segment,
     plan_segment,
     pregrasp_pose,
+    time_parametrize,
 )
 
 __all__ = [
@@ -35,12 +38,17 @@ __all__ = [
     "GripperSpec",
     "IKResult",
     "JointSegment",
+    "JointTrajectory",
+    "MotionPlan",
+    "PlanResult",
     "QPController",
     "ReachReport",
     "Robot",
     "available_robots",
     "load_robot",
     "plan_approach",
+    "plan_motion",
+    "plan_path",
     "plan_joint_segment",
     "plan_segment",
     "pose_to_se3",
@@ -48,4 +56,5 @@ __all__ = [
     "reach",
     "se3_to_pose",
     "solve_ik",
+    "time_parametrize",
 ]

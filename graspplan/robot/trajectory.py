@@ -29,13 +29,16 @@ extrema) and the corner velocities next to an invalid sample are halved — afte
 halvings set to zero, where the segment is rest to rest along the straight edge exactly (one
 Ruckig DoF along the edge, with the joint limits mapped onto it).
 
-Why chained Ruckig and not TOPP-RA (``benchmarks/planning.py`` measures both on the same
-paths): TOPP-RA is time-optimal under velocity and acceleration limits along a spline through
-the waypoints, but its acceleration is piecewise constant on its grid, so its jerk is unbounded
-(measured: sampled jerk 10-100× ``j_max`` on the Panda); limiting it needs a jerk-aware
-re-timing or smoothing on top, and its spline also leaves the checked straight edges. The
-chained Ruckig trajectory meets all three limits by construction, is computed in about a
-millisecond, and is within tens of percent of TOPP-RA's duration.
+Why chained Ruckig and not TOPP-RA (``benchmarks/planning.py`` measures both on the same 30
+planned Panda paths, at the robot's full limits): TOPP-RA (``toppra``, velocity and
+acceleration constraints along a cubic spline through the waypoints) gives 14 % shorter
+motions (median 1.14 s against 1.31 s) in a similar time (20 ms against 29 ms, the latter
+including the collision checks of the bent corners), but its acceleration is piecewise constant
+on its grid, so its jerk is not limited: sampled at 500 Hz it reached 1.36 ``j_max``, at 5 kHz
+11.8 ``j_max`` (it grows with the sampling rate), and its spline leaves the straight edges the
+planner checked, so it would need its own collision check and a jerk-aware re-timing on top.
+The chained Ruckig trajectory meets all three limits by construction (0.96 ``j_max`` at 500 Hz,
+1.00 at 5 kHz) and is checked against the scene as it is built.
 """
 
 from __future__ import annotations
