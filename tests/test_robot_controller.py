@@ -362,3 +362,19 @@ def test_tasks_objectives_match_the_controller_problem():
     _check_kkt(H, c, lo, hi, st.qdot, tol=1e-3)
     box = ConfigurationLimit(r.q_min, r.q_max).compute_qp_inequalities(r.model, data, q, DT)
     assert np.all(box.G @ st.qdot <= box.h + 1e-9)
+
+
+def test_reach_reports_unsolved_ticks():
+    from graspplan.robot import reach
+
+    r = load_robot("panda")
+    target = r.fk(r.clip(r.q_home + 0.2))
+    ok = reach(r, target, ik_check=False, settle_time=0.5)
+    assert ok.unsolved_ticks == 0 and ok.last_unsolved_status is None
+    bad = reach(r, target, ik_check=False, settle_time=0.5,
+                settings=ControllerSettings(max_iter=1))
+    assert bad.unsolved_ticks > 0
+    assert bad.last_unsolved_status in ("max iter reached", "solved inaccurate")
+    assert bad.to_dict()["unsolved_ticks"] == bad.unsolved_ticks
+    if not bad.converged:
+        assert "not solved by OSQP" in bad.reason

@@ -28,7 +28,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
-from graspplan.robot.controller import ControllerSettings, QPController
+from graspplan.robot.controller import ControllerSettings, QPController, status_name
 from graspplan.robot.ik import IKResult, check_target, solve_ik
 from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
 from graspplan.robot.trajectory import (
@@ -95,6 +95,11 @@ class ReachReport(NamedTuple):
     """How the reference was built: ``"joint to pre-grasp, straight approach"`` (the default
     when both the target and the pre-grasp pose have IK solutions), ``"joint"``, ``"cartesian"``
     (``ik_check=False``) or ``"joint (closest configuration)"`` (an unreachable target)."""
+    unsolved_ticks: int = 0
+    """Controller ticks whose QP OSQP did not solve to its tolerances (``ControlStep.solved``
+    false: an inaccurate or iteration-limited iterate was used, or the robot was stopped)."""
+    last_unsolved_status: str | None = None
+    """OSQP's status of the last such tick (:func:`~graspplan.robot.controller.status_name`)."""
 
     def to_dict(self, *, include_trajectory: bool = False) -> dict:
         """A JSON-safe dict: plain floats and lists; a non-finite value would become ``None``."""
@@ -116,6 +121,8 @@ class ReachReport(NamedTuple):
             "q_final": [_num(x) for x in self.q_final],
             "pose_final": [_num(x) for x in self.pose_final],
             "approach": self.approach,
+            "unsolved_ticks": int(self.unsolved_ticks),
+            "last_unsolved_status": self.last_unsolved_status,
             "ik": None if self.ik is None else self.ik.to_dict(),
         }
         if include_trajectory:
@@ -224,6 +231,7 @@ def reach(
     speed = 0.0
     reason = ""
     converged = False
+    unsolved, last_status = 0, None
     k = 0
     while True:
         t = k * dt
@@ -238,6 +246,9 @@ def reach(
                 st = ctl.step(q, T_ref, v_ref, q_post, qd_post, _JOINT_TRACKING_WEIGHT,
                               settings.gain)
         tick_times[k] = st.tick_time
+        if not st.solved:
+            unsolved += 1
+            last_status = status_name(st.status)
         k += 1
         if (after and plan.reachable and st.position_error <= pos_tol
                 and st.orientation_error <= rot_tol):
@@ -270,6 +281,9 @@ def reach(
     dr = float(np.linalg.norm(pin.log3(M.rotation.T @ T_world.rotation)))
     if not converged:
         reason = f"{reason}, {dp * 1e3:.1f} mm / {math.degrees(dr):.1f} deg from the target"
+    if unsolved and not converged:
+        reason = (f"{reason} ({unsolved} of {k} controller ticks not solved by OSQP, the last "
+                  f"{last_status})")
         if ik is not None and not ik.success:
             reason = f"target unreachable (IK: {ik.reason}); {reason}"
     tt = tick_times[:k] * 1e6
@@ -293,6 +307,8 @@ def reach(
         ts=np.array(ts),
         ik=ik,
         approach=plan.approach,
+        unsolved_ticks=unsolved,
+        last_unsolved_status=last_status,
     )
 
 
