@@ -281,9 +281,9 @@ def reach(
     dr = float(np.linalg.norm(pin.log3(M.rotation.T @ T_world.rotation)))
     if not converged:
         reason = f"{reason}, {dp * 1e3:.1f} mm / {math.degrees(dr):.1f} deg from the target"
-    if unsolved and not converged:
-        reason = (f"{reason} ({unsolved} of {k} controller ticks not solved by OSQP, the last "
-                  f"{last_status})")
+        if unsolved:
+            reason = (f"{reason} ({unsolved} of {k} controller ticks not solved by OSQP, the "
+                      f"last {last_status})")
         if ik is not None and not ik.success:
             reason = f"target unreachable (IK: {ik.reason}); {reason}"
     tt = tick_times[:k] * 1e6
