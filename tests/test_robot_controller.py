@@ -378,3 +378,25 @@ def test_reach_reports_unsolved_ticks():
     assert bad.to_dict()["unsolved_ticks"] == bad.unsolved_ticks
     if not bad.converged:
         assert "not solved by OSQP" in bad.reason
+
+
+def test_convex_distances_cover_the_checker_pairs():
+    """Along a motion (bounds reused between full passes), every pair the scene's checker finds
+    within the detection distance on the meshes is found on the hulls, never farther."""
+    r = load_robot("panda")
+    checker, _ = _box_scene(r)
+    fast = ConvexPairDistances(checker)
+    q = r.q_home.copy()
+    step = np.array([0.004, 0.002, -0.003, 0.003, 0.0, 0.002, 0.0])
+    seen = 0
+    for _ in range(120):
+        q = r.clip(q + step)
+        hull: dict = {}  # nearest per named pair (a link may have several geometries)
+        for p in fast.distances(q, detection=0.1):
+            key = (p.robot_link, p.other)
+            hull[key] = min(hull.get(key, np.inf), p.distance)
+        for p in checker.distances(q, detection=0.1):
+            assert (p.robot_link, p.other) in hull
+            assert hull[(p.robot_link, p.other)] <= p.distance + 1e-6  # a hull contains its mesh
+            seen += 1
+    assert seen > 100

@@ -259,6 +259,9 @@ class ConvexPairDistances:
         every call.
     """
 
+    #: [m] how far the robot may move before the bounds are recomputed (see candidates).
+    SLACK = 0.02
+
     def __init__(self, checker):
         self.checker = checker
         self.robot = checker.robot
@@ -303,12 +306,23 @@ class ConvexPairDistances:
         self._n_robot = n_r
         self._base_ref: object = None
         self._margin: float | None = None
+        # temporal coherence of the bounds (see candidates): an upper bound of the distance
+        # from any joint axis to any point of the robot, the pair weights (2: self pair)
+        m = self.model
+        self._span = float(sum(np.linalg.norm(m.jointPlacements[j].translation)
+                               for j in range(1, m.njoints))
+                           + np.max(np.linalg.norm(self._c_joint, axis=1) + self._radii))
+        self._both = np.where(np.arange(len(self._pa)) < self._n_env, 1.0, 2.0)
+        self._lb: NDArray | None = None
+        self._q_last = np.zeros(m.nq)
+        self._travel = 0.0
 
     def _update_base(self) -> None:
         """Place the environment in the base frame (the model's frame) when the base moved."""
         base = self.robot.base
         if base is self._base_ref:
             return
+        self._lb = None
         self.checker.is_free(self.robot.q_home)  # the checker places its scene for this base
         src = self.checker.geom_model.geometryObjects
         gos = self.geom_model.geometryObjects
@@ -337,9 +351,20 @@ class ConvexPairDistances:
         return c
 
     def candidates(self, q: NDArray, detection: float) -> NDArray[np.int64]:
-        """Pair indices (of :attr:`geom_model`) whose lower bound is below ``detection``."""
+        """Pair indices (of :attr:`geom_model`) whose lower bound is below ``detection``.
+
+        Temporal coherence: the bounds of the last full pass stay valid, lowered by how far
+        any point of the robot may have moved since (the joint travel ``Σ‖Δq‖₁`` times the
+        arm's span; twice for a self pair), until that reaches ``SLACK``.
+        """
+        base_moved = self.robot.base is not self._base_ref
         self._update_base()
         pin.forwardKinematics(self.model, self.data, q)
+        if self._lb is not None and not base_moved:
+            self._travel += float(np.abs(q - self._q_last).sum()) * self._span
+            self._q_last = q.copy()
+            if self._travel < self.SLACK:
+                return self._order[self._lb - self._travel * self._both < detection]
         c = self._centres()
         a, b = self._pa, self._pb
         lb = np.empty(len(a))
@@ -353,6 +378,7 @@ class ConvexPairDistances:
             sa, sb = a[ne:], b[ne:]
             v = c[sa] - c[sb]
             lb[ne:] = np.sqrt((v * v).sum(axis=1)) - self._radii[sa] - self._radii[sb]
+        self._lb, self._q_last, self._travel = lb, q.copy(), 0.0
         return self._order[lb < detection]
 
     def distances(self, q: ArrayLike, *, detection: float = 0.10) -> list[PairDistance]:
