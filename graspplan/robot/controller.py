@@ -194,9 +194,9 @@ class QPController:
         self._m = m
         self._qd_prev = np.zeros(n)
         # The QP's cost as one least-squares matrix, so that P and c come out of one product:
-        #   A = [ √W J_e  | √W v*                                ]   (6 rows, the frame task)
-        #       [ √w_p I  | √w_p (q̇_post + k_p (q_post - q))      ]   (nv rows, the posture)
-        # AᵀA = [P - μI | -c]; the damping μ is added to P's diagonal.
+        #   A = [ √W J_e | √W v*                                  ]   (6 rows, the frame task)
+        #       [ s I    | (w_p / s) (q̇_post + k_p (q_post - q))  ]   (nv rows), s = √(μ + w_p)
+        # AᵀA = [P | -c]: the posture rows carry the damping too ((μ + w_p) I and -w_p v_post).
         self._A = np.zeros((6 + n, n + 1))
         self._J_cols = self._A[:6, :-1]  # views into A
         self._v_col = self._A[:6, -1]
@@ -223,7 +223,6 @@ class QPController:
             cols.extend([j] * (j + 1))
         rows_a, cols_a = np.array(rows), np.array(cols)
         self._p_idx = rows_a * (n + 1) + cols_a  # flat indices into G (nv, nv + 1)
-        self._p_diag = np.flatnonzero(rows_a == cols_a)  # the diagonal within Px
         P = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
         P.sort_indices()
         # constraints: [I; D] with D dense (m, nv): column j holds row j, then rows n..n+m-1
@@ -262,12 +261,12 @@ class QPController:
             self._ext = None
 
     def _set_posture_rows(self, weight: float, gain: float) -> None:
-        """Write the posture rows of the least-squares matrix for ``(w_p, k_p)``."""
+        """Write the damping / posture rows of the least-squares matrix for ``(w_p, k_p)``."""
         if self._posture == (weight, gain):
             return
-        sr = sqrt(weight)
+        sr = sqrt(self.settings.damping + weight)
         np.fill_diagonal(self._A[6:, :-1], sr)
-        self._post_scale = sr
+        self._post_scale = weight / sr  # (w_p / s)
         self._post_kp = gain
         self._posture = (weight, gain)
         self.posture_task.weight, self.posture_task.gain = weight, gain
@@ -347,14 +346,13 @@ class QPController:
                 st.posture_weight if posture_weight is None else float(posture_weight),
                 st.posture_gain if posture_gain is None else float(posture_gain),
             )
-        post = self._post_col  # √w_p (q̇_post + k_p (q_post - q))
+        post = self._post_col  # (w_p / s) (q̇_post + k_p (q_post - q))
         np.subtract(self._q_home if q_posture is None else q_posture, q, out=post)
         post *= self._post_scale * self._post_kp
         if qd_posture is not None:
             post += self._post_scale * np.asarray(qd_posture, dtype=float)
-        G = np.dot(self._A_cols.T, self._A)  # (nv, nv + 1) = [P - μI | -c]
+        G = np.dot(self._A_cols.T, self._A)  # (nv, nv + 1) = [P | -c]
         Px = G.take(self._p_idx)  # upper triangle of P, CSC order
-        Px[self._p_diag] += self.settings.damping
         c = np.negative(G[:, -1])  # (nv,)
         lo, hi = self._bounds(q)
         n = len(lo)

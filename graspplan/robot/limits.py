@@ -220,7 +220,12 @@ class CollisionAvoidanceLimit:
             Js = np.array([r[2] for r in rows])  # (k, 6, nv)
             r = np.array([r[3] for r in rows])  # (k, 3)
             nn = n[idx]
-            w = np.concatenate([nn, np.cross(r, nn)], axis=1) * sign[:, None]  # (k, 6)
+            w = np.empty((len(rows), 6))  # [n, r × n] (np.cross costs ~10 µs on small arrays)
+            w[:, :3] = nn
+            w[:, 3] = r[:, 1] * nn[:, 2] - r[:, 2] * nn[:, 1]
+            w[:, 4] = r[:, 2] * nn[:, 0] - r[:, 0] * nn[:, 2]
+            w[:, 5] = r[:, 0] * nn[:, 1] - r[:, 1] * nn[:, 0]
+            w *= sign[:, None]  # (k, 6)
             np.add.at(G, idx, (w[:, None, :] @ Js)[:, 0, :])
         gap = np.array([p.distance for p in pairs]) - self.d_min
         h[:m] = np.where(gap > 0, self.gain * gap / dt, 0.0)
