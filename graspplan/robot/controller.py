@@ -47,6 +47,12 @@ solution is finally projected onto the box (OSQP is an ADMM solver: its iterate 
 
 The controller owns its ``pin.Data`` (:attr:`QPController.data`): the robot's own ``data``
 (IK, FK) is never touched by a tick.
+
+In a scene (a :class:`~graspplan.robot.collision.CollisionChecker`), add the collision limit::
+
+    from graspplan.robot.limits import collision_limit, default_limits
+    ctl = QPController(robot, dt, limits=default_limits(robot) + (collision_limit(checker),))
+    st = ctl.step(q, T_ref, v_ref)  # st.min_distance: the nearest pair it saw [m]
 """
 
 from __future__ import annotations
