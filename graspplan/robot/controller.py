@@ -360,7 +360,14 @@ class QPController:
         G = np.dot(self._A_cols.T, self._A)  # (nv, nv + 1) = [P | -c]
         Px = G.take(self._p_idx)  # upper triangle of P, CSC order
         c = np.negative(G[:, -1])  # (nv,)
-        lo, hi = self._bounds(q)
+        if self._default_box:  # inlined _bounds (the hot path)
+            lo, hi, mq = self._lo, self._hi, self._mq
+            np.multiply(q, -self._inv_dt, out=mq)
+            np.maximum(np.add(mq, self._qmin_dt, out=lo), self._neg_vmax, out=lo)
+            np.minimum(np.add(mq, self._qmax_dt, out=hi), self._vmax, out=hi)
+            np.minimum(lo, hi, out=lo)
+        else:
+            lo, hi = self._bounds(q)
         n = len(lo)
         d_min = float("inf")
         ext = self._ext

@@ -109,8 +109,13 @@ class FrameTask:
 
     def compute_residual(self, model: pin.Model, data: pin.Data, A: NDArray, b: NDArray) -> None:
         """Write ``A = √W J_e`` (6, nv) and ``b = √W v*`` (6,) in place."""
-        M, X, e, Jl = self._terms(model, data)
-        J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL)
+        fid = self.frame_id  # (the body of _terms, inlined: this is the controller's hot path)
+        M = pin.updateFramePlacement(model, data, fid)
+        X = M.actInv(self.T_ref)  # M⁻¹ T_ref
+        e = pin.log6(X).vector  # (6,)
+        Jl = pin.Jlog6(X.inverse())  # (6, 6)
+        self.M, self.error = M, e
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
         A[:] = np.dot(Jl, J)  # (np.dot: less overhead than @ on small arrays)
         np.multiply(e, self.gain, out=b)
         if self.v_ref is not None:
