@@ -245,8 +245,7 @@ class QPController:
         self._l = np.full(n + m, -INF)
         self._u = np.full(n + m, INF)
         self._qp = osqp.OSQP()
-        self._qp.setup(
-            P, np.zeros(n), A, self._l, self._u,
+        opts = dict(
             verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter),
             warm_starting=True, polishing=False, check_termination=5,
             # the problem is small and well scaled (weights ~1, rad/s): skipping OSQP's Ruiz
@@ -254,6 +253,12 @@ class QPController:
             # every 25 iterations (fewer iterations per tick than OSQP's automatic interval)
             scaling=0, adaptive_rho=True, adaptive_rho_interval=25,
         )
+        if m:
+            # with the collision rows (unit normals times lever arms next to the identity) Ruiz
+            # scaling and a slower ρ adaptation cut the iterations ~5x at the same tolerances
+            # (measured on benchmarks/controller.py's scene: ~180 -> ~35 per tick)
+            opts.update(scaling=10, adaptive_rho_interval=50)
+        self._qp.setup(P, np.zeros(n), A, self._l, self._u, **opts)
         if m:  # the first tick's values (pattern set above with ones)
             self._qp.update(Ax=self._Ax.ravel().copy())
         # osqp's Python wrapper spends ~25 µs per update+solve on bookkeeping (a derivative

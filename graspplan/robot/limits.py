@@ -186,9 +186,18 @@ class CollisionAvoidanceLimit:
         ``computeJointJacobians(model, data, q)``."""
         G = np.zeros((self.dim, model.nv))
         h = np.full(self.dim, np.inf)
-        pairs = self.provider.distances(q, detection=self.detection)
-        if len(pairs) > self.dim:
-            pairs = sorted(pairs, key=lambda p: p.distance)[: self.dim]
+        pairs = sorted(self.provider.distances(q, detection=self.detection),
+                       key=lambda p: p.distance)
+        if len(pairs) > 1:  # the nearest per named pair: a link's several geometries (a
+            seen = set()    # finger's boxes) give near-duplicate rows that slow ADMM down
+            uniq = []
+            for p in pairs:
+                key = (p.robot_link, p.other)
+                if key not in seen:
+                    seen.add(key)
+                    uniq.append(p)
+            pairs = uniq
+        pairs = pairs[: self.dim]
         self.last_pairs = pairs
         m = len(pairs)
         if not m:
@@ -202,31 +211,28 @@ class CollisionAvoidanceLimit:
             n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T
         # nᵀ J(p) = [n; r × n]ᵀ J_joint (LOCAL_WORLD_ALIGNED, r = p − o_joint); G = −nᵀ(J₂ − J₁)
         jac: dict[int, tuple[NDArray, NDArray]] = {}
-        rows = []
-        for side, pts in ((0, p1), (1, p2)):
-            for i, pd in enumerate(pairs):
-                joint = pd.joint_robot if side == 0 else pd.joint_other
-                if joint == 0:
-                    continue
+        for side, pts, sign in ((0, p1, 1.0), (1, p2, -1.0)):
+            idx = [i for i, pd in enumerate(pairs) if (pd.joint_other if side else pd.joint_robot)]
+            if not idx:
+                continue
+            Js, origins = [], []
+            for i in idx:
+                joint = pairs[i].joint_other if side else pairs[i].joint_robot
                 hit = jac.get(joint)
                 if hit is None:
                     hit = jac[joint] = (pin.getJointJacobian(model, data, joint,
                                                              pin.LOCAL_WORLD_ALIGNED),
                                         data.oMi[joint].translation)
-                rows.append((i, 1.0 if side == 0 else -1.0, hit[0], pts[i] - hit[1]))
-        if rows:
-            idx = np.array([r[0] for r in rows])
-            sign = np.array([r[1] for r in rows])
-            Js = np.array([r[2] for r in rows])  # (k, 6, nv)
-            r = np.array([r[3] for r in rows])  # (k, 3)
-            nn = n[idx]
-            w = np.empty((len(rows), 6))  # [n, r × n] (np.cross costs ~10 µs on small arrays)
+                Js.append(hit[0])
+                origins.append(hit[1])
+            nn, r = n[idx], pts[idx] - np.array(origins)  # (k, 3)
+            w = np.empty((len(idx), 6))  # sign · [n, r × n] (np.cross: ~10 µs on small arrays)
             w[:, :3] = nn
             w[:, 3] = r[:, 1] * nn[:, 2] - r[:, 2] * nn[:, 1]
             w[:, 4] = r[:, 2] * nn[:, 0] - r[:, 0] * nn[:, 2]
             w[:, 5] = r[:, 0] * nn[:, 1] - r[:, 1] * nn[:, 0]
-            w *= sign[:, None]  # (k, 6)
-            np.add.at(G, idx, (w[:, None, :] @ Js)[:, 0, :])
+            w *= sign
+            G[idx] += (w[:, None, :] @ np.array(Js))[:, 0, :]  # idx has no repeats
         gap = np.array([p.distance for p in pairs]) - self.d_min
         h[:m] = np.where(gap > 0, self.gain * gap / dt, 0.0)
         return Constraint(G, h)
