@@ -255,8 +255,8 @@ class QPController:
         )
         if m:
             # with the collision rows (unit normals times lever arms next to the identity) Ruiz
-            # scaling and a slower ρ adaptation cut the iterations ~5x at the same tolerances
-            # (measured on benchmarks/controller.py's scene: ~180 -> ~35 per tick)
+            # scaling and a slower ρ adaptation cut the iterations ~2x at the same tolerances
+            # (measured on benchmarks/controller.py's scene: median ~220 -> ~100 per tick)
             opts.update(scaling=10, adaptive_rho_interval=50)
         self._qp.setup(P, np.zeros(n), A, self._l, self._u, **opts)
         if m:  # the first tick's values (pattern set above with ones)

@@ -186,18 +186,11 @@ class CollisionAvoidanceLimit:
         ``computeJointJacobians(model, data, q)``."""
         G = np.zeros((self.dim, model.nv))
         h = np.full(self.dim, np.inf)
-        pairs = sorted(self.provider.distances(q, detection=self.detection),
-                       key=lambda p: p.distance)
-        if len(pairs) > 1:  # the nearest per named pair: a link's several geometries (a
-            seen = set()    # finger's boxes) give near-duplicate rows that slow ADMM down
-            uniq = []
-            for p in pairs:
-                key = (p.robot_link, p.other)
-                if key not in seen:
-                    seen.add(key)
-                    uniq.append(p)
-            pairs = uniq
-        pairs = pairs[: self.dim]
+        pairs = self.provider.distances(q, detection=self.detection)
+        if len(pairs) > self.dim:
+            pairs = sorted(pairs, key=lambda p: p.distance)[: self.dim]
+        # (every pair is kept: dropping a finger box whose normal repeats a nearer box's, which
+        # would save ADMM iterations, let the clearance dip 2 mm below d_min when measured)
         self.last_pairs = pairs
         m = len(pairs)
         if not m:
