@@ -230,7 +230,10 @@ def plan_path(
         start[i] = float(qa[i])
         goal[i] = float(qb[i])
     ss.setStartAndGoalStates(start, goal)
-    status = ss.solve(float(time_limit))
+    # the time limit, or at once after the validity checker raised (re-raised below)
+    ptc = ob.plannerOrTerminationCondition(ob.timedPlannerTerminationCondition(float(time_limit)),
+                                           ob.PlannerTerminationCondition(lambda: bool(errors)))
+    status = ss.solve(ptc)
     if errors:
         raise errors[0]
     exact = ss.haveExactSolutionPath()
