@@ -171,6 +171,18 @@ class CollisionAvoidanceLimit:
         self.last_pairs: list[PairDistance] = []
         """The pairs the last call used (nearest first)."""
 
+    def _masks(self, model: pin.Model) -> NDArray[np.float64]:
+        """(njoints, nv): 1 on the velocity columns of the joints supporting each joint."""
+        if getattr(self, "_mask_model", None) is not model:
+            M = np.zeros((model.njoints, model.nv))
+            for j in range(1, model.njoints):
+                for s in model.supports[j]:
+                    if s > 0:
+                        jm = model.joints[s]
+                        M[j, jm.idx_v:jm.idx_v + jm.nv] = 1.0
+            self._mask, self._mask_model = M, model
+        return self._mask
+
     def point_jacobian(self, model: pin.Model, data: pin.Data, joint: int,
                        p: NDArray) -> NDArray[np.float64]:
         """The (3, nv) Jacobian of the point ``p`` (base frame, (3,)) fixed to ``joint``."""
@@ -202,30 +214,23 @@ class CollisionAvoidanceLimit:
         if B is not None:  # world -> base frame
             Rt, t = B.rotation.T, B.translation
             n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T
-        # nᵀ J(p) = [n; r × n]ᵀ J_joint (LOCAL_WORLD_ALIGNED, r = p − o_joint); G = −nᵀ(J₂ − J₁)
-        jac: dict[int, tuple[NDArray, NDArray]] = {}
-        for side, pts, sign in ((0, p1, 1.0), (1, p2, -1.0)):
-            idx = [i for i, pd in enumerate(pairs) if (pd.joint_other if side else pd.joint_robot)]
-            if not idx:
-                continue
-            Js, origins = [], []
-            for i in idx:
-                joint = pairs[i].joint_other if side else pairs[i].joint_robot
-                hit = jac.get(joint)
-                if hit is None:
-                    hit = jac[joint] = (pin.getJointJacobian(model, data, joint,
-                                                             pin.LOCAL_WORLD_ALIGNED),
-                                        data.oMi[joint].translation)
-                Js.append(hit[0])
-                origins.append(hit[1])
-            nn, r = n[idx], pts[idx] - np.array(origins)  # (k, 3)
-            w = np.empty((len(idx), 6))  # sign · [n, r × n] (np.cross: ~10 µs on small arrays)
-            w[:, :3] = nn
-            w[:, 3] = r[:, 1] * nn[:, 2] - r[:, 2] * nn[:, 1]
-            w[:, 4] = r[:, 2] * nn[:, 0] - r[:, 0] * nn[:, 2]
-            w[:, 5] = r[:, 0] * nn[:, 1] - r[:, 1] * nn[:, 0]
-            w *= sign
-            G[idx] += (w[:, None, :] @ np.array(Js))[:, 0, :]  # idx has no repeats
+        # nᵀ ṗ for a point p of the body of joint j: with the WORLD-frame joint Jacobian data.J
+        # (6, nv; spatial velocity [v; ω] at the origin), ṗ = v + ω × p, so nᵀ ṗ =
+        # [n; p × n]ᵀ J over the columns that move joint j (its supports). G = −nᵀ(J₂ − J₁).
+        masks = self._masks(model)
+        w = np.empty((m, 6))
+        W = np.zeros((2 * m, 6))  # robot side rows, then the other side's
+        for pts, off, sign in ((p1, 0, 1.0), (p2, m, -1.0)):
+            w[:, :3] = n
+            w[:, 3] = pts[:, 1] * n[:, 2] - pts[:, 2] * n[:, 1]
+            w[:, 4] = pts[:, 2] * n[:, 0] - pts[:, 0] * n[:, 2]
+            w[:, 5] = pts[:, 0] * n[:, 1] - pts[:, 1] * n[:, 0]
+            W[off:off + m] = sign * w
+        rows = np.dot(W, data.J)  # (2m, nv)
+        j1 = [p.joint_robot for p in pairs]
+        j2 = [p.joint_other for p in pairs]
+        rows *= masks[j1 + j2]  # zero the columns that do not move each body (joint 0: all)
+        G[:m] = rows[:m] + rows[m:]
         gap = np.array([p.distance for p in pairs]) - self.d_min
         h[:m] = np.where(gap > 0, self.gain * gap / dt, 0.0)
         return Constraint(G, h)
