@@ -258,7 +258,12 @@ def test_collision_rows_are_the_distance_rate():
     quat = pin.Quaternion(pin.exp3(np.array([0.3, 0.2, 0.5])))
     checker, _ = _box_scene(r, (quat.w, quat.x, quat.y, quat.z))
     prov = ConvexPairDistances(checker)
-    lim = CollisionAvoidanceLimit(r, prov, detection=0.2, max_pairs=4)
+
+    class ListOnly:  # the list path (PairDistance, world frame), as with the checker itself
+        def distances(self, q, *, detection):
+            return prov.distances(q, detection=detection)
+
+    lim = CollisionAvoidanceLimit(r, ListOnly(), detection=0.2, max_pairs=4)
     data = r.model.createData()
     q = r.q_home + np.random.default_rng(5).normal(size=r.nq) * 0.05
     pin.computeJointJacobians(r.model, data, q)
@@ -266,6 +271,17 @@ def test_collision_rows_are_the_distance_rate():
     pairs = lim.last_pairs
     assert 0 < len(pairs) <= 4 and con.G.shape == (4, r.nv)
     assert np.all(np.isinf(con.h[len(pairs):]))
+    assert lim.min_distance == pytest.approx(min(p.distance for p in pairs))
+    # the array fast path (ConvexPairDistances.distance_arrays) gives the same rows
+    fast = CollisionAvoidanceLimit(r, prov, detection=0.2, max_pairs=4)
+    con_fast = fast.compute_qp_inequalities(r.model, data, q, DT)
+
+    def by_h(c):
+        o = np.argsort(c.h)
+        return c.G[o], c.h[o]
+
+    for a, b in zip(by_h(con), by_h(con_fast)):
+        np.testing.assert_allclose(a, b, atol=1e-12)
     rng = np.random.default_rng(0)
     for _ in range(3):
         v = rng.normal(size=r.nv)

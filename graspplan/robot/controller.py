@@ -386,9 +386,7 @@ class QPController:
                 self._Ax[:, 1 + r0 - n:1 + r0 - n + k] = con.G.T
                 u[r0:r0 + k] = np.minimum(con.h, INF)
                 r0 += k
-                pairs = getattr(lim, "last_pairs", None)
-                if pairs:
-                    d_min = min(d_min, min(p.distance for p in pairs))
+                d_min = min(d_min, getattr(lim, "min_distance", d_min))
             Ax = self._Ax.ravel()
             if ext is not None:
                 ext.update_data_vec(c, l, u)

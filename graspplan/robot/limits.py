@@ -168,8 +168,10 @@ class CollisionAvoidanceLimit:
         self.d_min = float(d_min)
         self.detection = float(detection)
         self.dim = int(max_pairs)
-        self.last_pairs: list[PairDistance] = []
-        """The pairs the last call used (nearest first)."""
+        self.last_pairs: list[PairDistance] | None = []
+        """The pairs the last call used (None with a provider's ``distance_arrays``)."""
+        self.min_distance = math.inf
+        """[m] the nearest pair distance of the last call (inf: none within detection)."""
 
     def _masks(self, model: pin.Model) -> NDArray[np.float64]:
         """(njoints, nv): 1 on the velocity columns of the joints supporting each joint."""
@@ -198,22 +200,34 @@ class CollisionAvoidanceLimit:
         ``computeJointJacobians(model, data, q)``."""
         G = np.zeros((self.dim, model.nv))
         h = np.full(self.dim, np.inf)
-        pairs = self.provider.distances(q, detection=self.detection)
-        if len(pairs) > self.dim:
-            pairs = sorted(pairs, key=lambda p: p.distance)[: self.dim]
+        arrays = getattr(self.provider, "distance_arrays", None)
+        if arrays is not None:  # the fast path: arrays in the base frame, no tuples
+            d, p1, p2, n, j1, j2 = arrays(q, detection=self.detection)
+            if len(d) > self.dim:
+                keep = np.argsort(d)[: self.dim]
+                d, p1, p2, n, j1, j2 = d[keep], p1[keep], p2[keep], n[keep], j1[keep], j2[keep]
+            self.last_pairs = None
+        else:
+            pairs = self.provider.distances(q, detection=self.detection)
+            if len(pairs) > self.dim:
+                pairs = sorted(pairs, key=lambda p: p.distance)[: self.dim]
+            self.last_pairs = pairs
+            d = np.array([p.distance for p in pairs])
+            n = np.array([p.normal for p in pairs]).reshape(-1, 3)
+            p1 = np.array([p.point_robot for p in pairs]).reshape(-1, 3)
+            p2 = np.array([p.point_other for p in pairs]).reshape(-1, 3)
+            j1 = np.array([p.joint_robot for p in pairs], dtype=int)
+            j2 = np.array([p.joint_other for p in pairs], dtype=int)
+            B = None if self.robot._base_se3 is None else self.robot.base_se3
+            if B is not None and len(d):  # world -> base frame
+                Rt, t = B.rotation.T, B.translation
+                n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T
         # (every pair is kept: dropping a finger box whose normal repeats a nearer box's, which
         # would save ADMM iterations, let the clearance dip 2 mm below d_min when measured)
-        self.last_pairs = pairs
-        m = len(pairs)
+        m = len(d)
+        self.min_distance = float(d.min()) if m else math.inf
         if not m:
             return Constraint(G, h)
-        n = np.array([p.normal for p in pairs])  # (m, 3)
-        p1 = np.array([p.point_robot for p in pairs])
-        p2 = np.array([p.point_other for p in pairs])
-        B = None if self.robot._base_se3 is None else self.robot.base_se3
-        if B is not None:  # world -> base frame
-            Rt, t = B.rotation.T, B.translation
-            n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T
         # nᵀ ṗ for a point p of the body of joint j: with the WORLD-frame joint Jacobian data.J
         # (6, nv; spatial velocity [v; ω] at the origin), ṗ = v + ω × p, so nᵀ ṗ =
         # [n; p × n]ᵀ J over the columns that move joint j (its supports). G = −nᵀ(J₂ − J₁).
@@ -227,11 +241,9 @@ class CollisionAvoidanceLimit:
             w[:, 5] = pts[:, 0] * n[:, 1] - pts[:, 1] * n[:, 0]
             W[off:off + m] = sign * w
         rows = np.dot(W, data.J)  # (2m, nv)
-        j1 = [p.joint_robot for p in pairs]
-        j2 = [p.joint_other for p in pairs]
-        rows *= masks[j1 + j2]  # zero the columns that do not move each body (joint 0: all)
+        rows *= masks[np.concatenate([j1, j2])]  # only the columns that move each body
         G[:m] = rows[:m] + rows[m:]
-        gap = np.array([p.distance for p in pairs]) - self.d_min
+        gap = d - self.d_min
         h[:m] = np.where(gap > 0, self.gain * gap / dt, 0.0)
         return Constraint(G, h)
 
@@ -302,9 +314,12 @@ class ConvexPairDistances:
         env = pa[:, 1] >= n_r  # robot–environment pairs (the robot geometry comes first)
         order = np.concatenate([np.flatnonzero(env), np.flatnonzero(~env)])
         self._order = order  # pair indices: environment pairs first, then self pairs
+        self._pos = np.argsort(order)  # pair index -> position in the bound arrays
         self._pa, self._pb = pa[order, 0], pa[order, 1]
         self._n_env = int(env.sum())
         self._pa_of, self._pb_of = pa[:, 0].tolist(), pa[:, 1].tolist()  # by pair index
+        jarr = np.array(self.joints, dtype=int)
+        self._ja, self._jb = jarr[pa[:, 0]], jarr[pa[:, 1]]  # joints by pair index
         self._joint_list = sorted({self.joints[i] for i in range(n_r)} - {0})
         slot = {j: s for s, j in enumerate(self._joint_list)}
         self._slot = np.array([slot.get(self.joints[i], -1) for i in range(n_r)])
@@ -364,7 +379,8 @@ class ConvexPairDistances:
 
         Temporal coherence: the bounds of the last full pass stay valid, lowered by how far
         any point of the robot may have moved since (the joint travel ``Σ‖Δq‖₁`` times the
-        arm's span; twice for a self pair), until that reaches ``SLACK``.
+        arm's span; twice for a self pair), until that reaches ``SLACK``; a pair whose exact
+        distance was computed since has that distance as its bound.
         """
         base_moved = self.robot.base is not self._base_ref
         self._update_base()
@@ -401,9 +417,12 @@ class ConvexPairDistances:
         gm, gd = self.geom_model, self.geom_data
         pin.updateGeometryPlacements(self.model, self.data, gm, gd)
         B = None if self.robot._base_se3 is None else self.robot.base_se3
-        for k in near.tolist():
+        near = near.tolist()
+        every = []
+        for k in near:
             res = pin.computeDistance(gm, gd, k)
             d = res.min_distance
+            every.append(d)
             if d >= detection:
                 continue
             p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()  # fresh arrays
@@ -413,7 +432,50 @@ class ConvexPairDistances:
             i, j = self._pa_of[k], self._pb_of[k]
             out.append(PairDistance(d, p1, p2, n, self.names[i], self.names[j],
                                     self.joints[i], self.joints[j]))
+        self._tighten(near, every)
         return out
+
+    def _tighten(self, pairs: list, dists: list) -> None:
+        """Raise the bounds of just-computed pairs to their exact distances (a distance moves
+        no faster than the points, so ``d − travel·span`` stays a lower bound)."""
+        if self._lb is None or not pairs:
+            return
+        pos = self._pos[pairs]
+        self._lb[pos] = np.maximum(self._lb[pos],
+                                   np.asarray(dists) + self._travel * self._both[pos])
+
+    def distance_arrays(self, q: ArrayLike, *, detection: float = 0.10):
+        """The pairs within ``detection`` [m] at ``q`` (nq,) as arrays in the robot's **base**
+        frame (the controller's), for :class:`CollisionAvoidanceLimit`'s fast path.
+
+        Returns
+        -------
+        d : ndarray of shape (m,)
+        point_robot, point_other, normal : ndarray of shape (m, 3)
+        joint_robot, joint_other : ndarray of shape (m,), int
+        """
+        q = np.asarray(q, dtype=float)
+        near = self.candidates(q, detection).tolist()
+        ds, p1, p2, n, idx, every = [], [], [], [], [], []
+        if near:
+            gm, gd = self.geom_model, self.geom_data
+            pin.updateGeometryPlacements(self.model, self.data, gm, gd)
+            for pk in near:
+                res = pin.computeDistance(gm, gd, pk)
+                d = res.min_distance
+                every.append(d)
+                if d < detection:
+                    ds.append(d)
+                    p1.append(res.getNearestPoint1())
+                    p2.append(res.getNearestPoint2())
+                    n.append(res.normal.copy())
+                    idx.append(pk)
+        self._tighten(near, every)
+        if not ds:
+            z = np.zeros((0, 3))
+            return np.zeros(0), z, z, z, np.zeros(0, int), np.zeros(0, int)
+        return (np.array(ds), np.array(p1), np.array(p2), np.array(n), self._ja[idx],
+                self._jb[idx])
 
     def is_clear(self, q: ArrayLike, margin: float = 0.01) -> bool:
         """No pair closer than ``margin`` [m] at ``q`` (nq,), on the hulls: a validity checker
