@@ -2,29 +2,66 @@
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from graspplan.errors import InputError
 from graspplan.robot import load_robot
-from graspplan.robot.controller import ControllerSettings, ControlStep, QPController
+from graspplan.robot.collision import CollisionChecker
+from graspplan.robot.controller import (
+    STATUS_SOLVED,
+    ControllerSettings,
+    ControlStep,
+    QPController,
+    status_name,
+)
+from graspplan.robot.limits import (
+    AccelerationLimit,
+    CollisionAvoidanceLimit,
+    ConfigurationLimit,
+    Constraint,
+    ConvexPairDistances,
+    VelocityLimit,
+)
+from graspplan.robot.tasks import FrameTask, PostureTask
+from graspplan.robot.trajectory import plan_segment
+from graspplan.scene import Scene
 
 DT = 0.002
 
 
+def _error(robot, q, T_ref):
+    """The SE(3) error log6(M(q)⁻¹ T_ref) from a fresh FK (not the controller's code)."""
+    return pin.log6(robot.fk_se3(q).actInv(T_ref)).vector
+
+
+def _moved(T, v_ref, h):
+    """The reference moved for ``h`` seconds at the base-axes twist ``v_ref`` (origin velocity)."""
+    return pin.SE3(pin.exp3(v_ref[3:] * h) @ T.rotation, T.translation + v_ref[:3] * h)
+
+
+def _error_jacobian_fd(robot, q, T_ref, h=1e-6):
+    """∂e/∂q by central finite differences, shape (6, nv)."""
+    J = np.empty((6, robot.nv))
+    for i in range(robot.nv):
+        dq = np.zeros(robot.nq)
+        dq[i] = h
+        J[:, i] = (_error(robot, q + dq, T_ref) - _error(robot, q - dq, T_ref)) / (2 * h)
+    return J
+
+
 def _problem(robot, settings, q, T_ref, v_ref):
-    """P, c, lo, hi built independently from the world-aligned Jacobian (module docstring)."""
+    """P, c, lo, hi built independently: the error Jacobian and the feed-forward (the rate of
+    the error as the reference moves) by finite differences of the error."""
     s = settings
-    M = robot.fk_se3(q)
-    R = M.rotation
-    J_wa = robot.jacobian(q)  # LOCAL_WORLD_ALIGNED
-    J_local = np.vstack([R.T @ J_wa[:3], R.T @ J_wa[3:]])
-    X = M.actInv(T_ref)
-    e = pin.log6(X).vector
-    Jl = pin.Jlog6(X.inverse())
-    J = Jl @ J_local  # the Jacobian of -e
-    v_des = Jl @ np.concatenate([R.T @ v_ref[:3], R.T @ v_ref[3:]]) + s.gain * e
+    e = _error(robot, q, T_ref)
+    J = -_error_jacobian_fd(robot, q, T_ref)  # J_e with ∂e/∂q = −J_e
+    h = 1e-6
+    e_dot = (_error(robot, q, _moved(T_ref, v_ref, h))
+             - _error(robot, q, _moved(T_ref, v_ref, -h))) / (2 * h)
+    v_des = e_dot + s.gain * e
     W = np.diag([s.position_weight] * 3 + [s.orientation_weight] * 3)
     P = J.T @ W @ J + (s.damping + s.posture_weight) * np.eye(robot.nv)
     c = -J.T @ W @ v_des - s.posture_weight * s.posture_gain * (robot.q_home - q)
@@ -42,6 +79,52 @@ def _check_kkt(P, c, lo, hi, x, tol):
     assert np.all(np.abs(g[free]) <= tol * scale), g[free]
     assert np.all(g[at_lo] >= -tol * scale)
     assert np.all(g[at_hi] <= tol * scale)
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_error_jacobian_matches_finite_differences(name):
+    """Issue 12 item 11: FrameTask's J_e against finite differences of the error itself."""
+    r = load_robot(name)
+    task = FrameTask(r.grasp_frame_id)
+    data = r.model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q = r.random_configuration(rng)
+        T_ref = r.fk_se3(r.clip(q + rng.normal(size=r.nq) * 0.5))
+        task.set_target(T_ref)
+        pin.computeJointJacobians(r.model, data, q)
+        J_e = task.compute_jacobian(r.model, data)
+        assert np.allclose(task.compute_error(r.model, data), _error(r, q, T_ref), atol=1e-12)
+        np.testing.assert_allclose(-J_e, _error_jacobian_fd(r, q, T_ref), atol=1e-6)
+
+
+def test_feedforward_is_the_rate_of_the_error():
+    """The feed-forward (full adjoint) equals de/dt of a moving reference, by finite
+    differences, also far from the reference (where the rotation-only form is wrong)."""
+    r = load_robot("panda")
+    task = FrameTask(r.grasp_frame_id)
+    data = r.model.createData()
+    rng = np.random.default_rng(4)
+    worst_rot_only = 0.0
+    for _ in range(10):
+        q = r.random_configuration(rng)
+        T_ref = r.fk_se3(r.random_configuration(rng))
+        v_ref = rng.normal(size=6)
+        pin.computeJointJacobians(r.model, data, q)
+        M = pin.updateFramePlacement(r.model, data, r.grasp_frame_id)
+        X = M.actInv(T_ref)
+        task.set_target(T_ref, v_ref)
+        A, b = np.empty((6, r.nv)), np.empty(6)
+        task.gain = 0.0  # b is the feed-forward alone
+        task.compute_residual(r.model, data, A, b)
+        h = 1e-6
+        e_dot = (_error(r, q, _moved(T_ref, v_ref, h))
+                 - _error(r, q, _moved(T_ref, v_ref, -h))) / (2 * h)
+        np.testing.assert_allclose(b, e_dot, atol=1e-5)
+        R = M.rotation.T  # the former rotation-only feed-forward
+        ff = pin.Jlog6(X.inverse()) @ np.concatenate([R @ v_ref[:3], R @ v_ref[3:]])
+        worst_rot_only = max(worst_rot_only, float(np.abs(ff - e_dot).max()))
+    assert worst_rot_only > 1e-2  # the test can tell the two apart
 
 
 @pytest.mark.parametrize("name", ["panda", "ur5"])
@@ -122,3 +205,214 @@ def test_bad_settings():
         ControllerSettings(gain=-1.0)
     with pytest.raises(InputError):
         ControllerSettings(damping=0.0, posture_weight=0.0)
+
+
+# ---------------------------------------------------------------- limits, status, workspace
+def _box_scene(r, rotation=(1.0, 0.0, 0.0, 0.0)):
+    """A table and a box beside the hand at home: the scene's checker and the same bodies for
+    the independent check."""
+    pose = [0.35, 0.2, 0.55, *rotation]
+    scene = Scene.from_dict({"table": 0.0, "box": [
+        {"name": "box", "size": [0.2, 0.04, 0.3], "pose": pose}]})
+    R = pin.Quaternion(rotation[0], *rotation[1:]).matrix()
+    bodies = [("box", coal.Box(0.2, 0.04, 0.3), pin.SE3(R, np.array(pose[:3]))),
+              ("table", coal.Box(2.0, 2.0, 0.1), pin.SE3(np.eye(3), np.array([0, 0, -0.05])))]
+    return CollisionChecker(r, scene), bodies
+
+
+def test_collision_limit_keeps_its_clearance_through_a_box(mesh_clearance):
+    """A reference drawn straight through a box: the hand stops short of it, >= 1 cm away
+    (measured with coal on the meshes), after moving as far as the box allows."""
+    r = load_robot("panda")
+    checker, obstacles = _box_scene(r)
+    ref_check = mesh_clearance(r, obstacles)
+    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(checker))
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(r.v_max), lim))
+    A = r.fk_se3(r.q_home)
+    B = pin.SE3(A.rotation, A.translation + np.array([0.0, 0.4, 0.0]))  # through the box
+    seg = plan_segment(A, B, r.cartesian_limits)
+    straight = [seg.sample(t).pose.translation for t in np.linspace(0, seg.duration, 50)]
+    hand = r.fk_se3(r.q_home)
+    assert any(abs(p[1] - 0.2) < 0.02 and abs(p[0] - 0.35) < 0.1 for p in straight)
+    q = r.q_home.copy()
+    clearance = []
+    for k in range(int((seg.duration + 0.5) / DT)):
+        ref = seg.sample(k * DT)
+        st = ctl.step(q, ref.pose, ref.twist)
+        q = q + st.qdot * DT
+        if k % 10 == 0:
+            clearance.append(ref_check.distance(q))
+    clearance.append(ref_check.distance(q))
+    assert min(clearance) >= 0.01
+    moved = r.fk_se3(q).translation - hand.translation
+    assert moved[1] > 0.03  # it did move towards the box
+    assert ref_check.distance(q) < 0.03  # and stopped near it, not far away
+
+
+def test_collision_rows_are_the_distance_rate():
+    """G q̇ = −ḋ: each row against the finite-difference rate of the pair's distance (a box in
+    a generic orientation, so that no nearest features are parallel faces, where the distance
+    has no derivative)."""
+    r = load_robot("panda")
+    quat = pin.Quaternion(pin.exp3(np.array([0.3, 0.2, 0.5])))
+    checker, _ = _box_scene(r, (quat.w, quat.x, quat.y, quat.z))
+    prov = ConvexPairDistances(checker)
+
+    class ListOnly:  # the list path (PairDistance, world frame), as with the checker itself
+        def distances(self, q, *, detection):
+            return prov.distances(q, detection=detection)
+
+    lim = CollisionAvoidanceLimit(r, ListOnly(), detection=0.2, max_pairs=4)
+    data = r.model.createData()
+    q = r.q_home + np.random.default_rng(5).normal(size=r.nq) * 0.05
+    pin.computeJointJacobians(r.model, data, q)
+    con = lim.compute_qp_inequalities(r.model, data, q, DT)
+    pairs = lim.last_pairs
+    assert 0 < len(pairs) <= 4 and con.G.shape == (4, r.nv)
+    assert np.all(np.isinf(con.h[len(pairs):]))
+    assert lim.min_distance == pytest.approx(min(p.distance for p in pairs))
+    # the array fast path (ConvexPairDistances.distance_arrays) gives the same rows
+    fast = CollisionAvoidanceLimit(r, prov, detection=0.2, max_pairs=4)
+    con_fast = fast.compute_qp_inequalities(r.model, data, q, DT)
+
+    def by_h(c):
+        o = np.argsort(c.h)
+        return c.G[o], c.h[o]
+
+    for a, b in zip(by_h(con), by_h(con_fast)):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        v = rng.normal(size=r.nv)
+        h = 1e-5
+
+        def dist(qq, key):
+            return next(p.distance for p in prov.distances(qq, detection=0.3)
+                        if (p.robot_link, p.other) == key)
+
+        for i, p in enumerate(pairs):
+            key = (p.robot_link, p.other)
+            d_dot = (dist(q + h * v, key) - dist(q - h * v, key)) / (2 * h)
+            assert con.G[i] @ v == pytest.approx(-d_dot, abs=1e-4)
+
+
+def test_osqp_status_is_reported():
+    r = load_robot("panda")
+    ctl = QPController(r, DT, ControllerSettings(max_iter=1))
+    T = r.fk_se3(r.clip(r.q_home + 0.3))
+    st = ctl.step(r.q_home, T)
+    assert st.status == 7 and not st.solved  # maximum iterations reached
+    assert status_name(st.status) == "max iter reached"
+    assert np.all(np.isfinite(st.qdot))  # its iterate, projected onto the box
+    ok = QPController(r, DT).step(r.q_home, T)
+    assert ok.status == STATUS_SOLVED and ok.solved
+
+
+class _Contradiction:
+    """A limit no velocity meets (q̇₀ <= -1 and -q̇₀ <= -1): OSQP reports infeasibility."""
+
+    dim = 2
+
+    def compute_qp_inequalities(self, model, data, q, dt, qd_prev=None):
+        G = np.zeros((2, model.nv))
+        G[0, 0], G[1, 0] = 1.0, -1.0
+        return Constraint(G, np.array([-1.0, -1.0]))
+
+
+def test_infeasible_problem_stops_the_robot():
+    r = load_robot("panda")
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(r.v_max), _Contradiction()))
+    st = ctl.step(r.q_home, r.fk_se3(r.clip(r.q_home + 0.3)))
+    assert st.status == 3 and not st.solved  # primal infeasible
+    assert "infeasible" in status_name(st.status)
+    assert np.all(st.qdot == 0.0)
+
+
+def test_acceleration_limit_bounds_the_change_of_velocity():
+    r = load_robot("panda")
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(r.v_max), AccelerationLimit(r.a_max)))
+    q, prev = r.q_home.copy(), np.zeros(r.nv)
+    T = r.fk_se3(r.clip(r.q_home + 0.5))
+    for _ in range(100):
+        st = ctl.step(q, T)
+        assert np.all(np.abs(st.qdot - prev) <= r.a_max * DT + 1e-9)
+        prev = st.qdot
+        q = q + st.qdot * DT
+    assert np.abs(prev).max() > 0.1  # it accelerated
+
+
+def test_controller_owns_its_pinocchio_data():
+    r = load_robot("panda")
+    ctl = QPController(r, DT)
+    assert ctl.data is not r.data
+    pin.forwardKinematics(r.model, r.data, r.q_home)
+    before = r.data.oMi[7].homogeneous.copy()
+    ctl.step(r.clip(r.q_home + 0.4), r.fk_se3(r.q_home))  # fk_se3 uses r.data too
+    pin.forwardKinematics(r.model, r.data, r.q_home)
+    ctl.step(r.clip(r.q_home - 0.4), r.fk_se3(r.q_home))
+    assert np.allclose(r.data.oMi[7].homogeneous, before)
+
+
+def test_tasks_objectives_match_the_controller_problem():
+    """The tasks' Objective(H, c) summed (plus damping) is the problem the controller solves."""
+    r = load_robot("panda")
+    s = ControllerSettings(orientation_weight=0.5)
+    ctl = QPController(r, DT, s)
+    q = r.clip(r.q_home + 0.2)
+    T = r.fk_se3(r.q_home)
+    st = ctl.step(q, T)
+    data = r.model.createData()
+    pin.computeJointJacobians(r.model, data, q)
+    ft = FrameTask(r.grasp_frame_id, s.position_weight, s.orientation_weight, s.gain)
+    ft.set_target(T)
+    pt = PostureTask(r.q_home, s.posture_weight, s.posture_gain)
+    o1, o2 = ft.compute_qp_objective(r.model, data), pt.compute_qp_objective(r.model, data, q)
+    H = o1.H + o2.H + s.damping * np.eye(r.nv)
+    c = o1.c + o2.c
+    P, c_ref, lo, hi = _problem(r, s, q, T, np.zeros(6))
+    np.testing.assert_allclose(H, P, atol=1e-6)
+    np.testing.assert_allclose(c, c_ref, atol=1e-6)
+    _check_kkt(H, c, lo, hi, st.qdot, tol=1e-3)
+    box = ConfigurationLimit(r.q_min, r.q_max).compute_qp_inequalities(r.model, data, q, DT)
+    assert np.all(box.G @ st.qdot <= box.h + 1e-9)
+
+
+def test_reach_reports_unsolved_ticks():
+    from graspplan.robot import reach
+
+    r = load_robot("panda")
+    target = r.fk(r.clip(r.q_home + 0.2))
+    ok = reach(r, target, ik_check=False, settle_time=0.5)
+    assert ok.unsolved_ticks == 0 and ok.last_unsolved_status is None
+    bad = reach(r, target, ik_check=False, settle_time=0.5,
+                settings=ControllerSettings(max_iter=1))
+    assert bad.unsolved_ticks > 0
+    assert bad.last_unsolved_status in ("max iter reached", "solved inaccurate")
+    assert bad.to_dict()["unsolved_ticks"] == bad.unsolved_ticks
+    if not bad.converged:
+        assert "not solved by OSQP" in bad.reason
+
+
+def test_convex_distances_cover_the_checker_pairs():
+    """Along a motion (bounds reused between full passes), every pair the scene's checker finds
+    within the detection distance on the meshes is found on the hulls, never farther."""
+    r = load_robot("panda")
+    checker, _ = _box_scene(r)
+    fast = ConvexPairDistances(checker)
+    q = r.q_home.copy()
+    step = np.array([0.004, 0.002, -0.003, 0.003, 0.0, 0.002, 0.0])
+    seen = 0
+    for _ in range(120):
+        q = r.clip(q + step)
+        hull: dict = {}  # nearest per named pair (a link may have several geometries)
+        for p in fast.distances(q, detection=0.1):
+            key = (p.robot_link, p.other)
+            hull[key] = min(hull.get(key, np.inf), p.distance)
+        for p in checker.distances(q, detection=0.1):
+            assert (p.robot_link, p.other) in hull
+            assert hull[(p.robot_link, p.other)] <= p.distance + 1e-6  # a hull contains its mesh
+            seen += 1
+    assert seen > 100

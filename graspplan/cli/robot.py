@@ -158,7 +158,9 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
     target, source = target_from_args(args, robot)
     rng = np.random.default_rng(args.seed)
-    common = {"q0": q0, "rate": args.rate, "rng": rng}
+    planner = None if args.planner.lower() == "none" else args.planner
+    common = {"q0": q0, "rate": args.rate, "rng": rng, "planner": planner,
+              "planning_time": args.planning_time}
     if source["source"] == "model":  # drive to exactly the selected, collision-checked grasp
         sel = source.pop("_selector")
         cand = target
@@ -183,6 +185,11 @@ def _cmd_reach(args: argparse.Namespace) -> int:
                      f"{source['candidates']} feasible, score {c['score']:+.3f}"
                      + ("" if turn is None else f", turned {turn:.0f} deg about its free axis")
                      + ")")
+    if rep.planner is not None:
+        lines.append(f"  planned around the scene with {rep.planner} in "
+                     f"{rep.planning_time * 1e3:.0f} ms (path {rep.path_length:.2f} rad)")
+    if math.isfinite(rep.min_clearance):
+        lines.append(f"  smallest clearance along the motion {rep.min_clearance * 1e3:.1f} mm")
     lines += [
         f"  final error {rep.position_error * 1e3:.3f} mm, "
         f"{math.degrees(rep.orientation_error):.3f} deg",
@@ -233,7 +240,15 @@ def register(subparsers) -> None:
                    help="control rate (default 500)")
     p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
                    help="pre-grasp back-off along the approach axis (default 0.10 m)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the IK restarts")
+    p.add_argument("--seed", type=int, default=0, help="seed of the IK restarts and the "
+                                                       "planner (default 0)")
+    p.add_argument("--planner", default="RRTConnect", metavar="NAME",
+                   help="OMPL planner used when the straight move to the pre-grasp collides "
+                        "(RRTConnect, RRT, BKPIECE1, LBKPIECE1, KPIECE1, PRM, PRMstar, RRTstar, "
+                        "InformedRRTstar, BITstar, AORRTC; 'none': refuse instead; default "
+                        "%(default)s)")
+    p.add_argument("--planning-time", type=float, default=1.0, metavar="S",
+                   help="the planner's time limit [s] (default %(default)s)")
     p.add_argument("--trajectory", action="store_true",
                    help="include the joint trajectory (ts, qs) in the JSON output")
     add_json_flag(p)
