@@ -2,11 +2,13 @@
 
 ``run_demo()`` loads ``models/hammer.json`` (learned from the synthetic teacher); the Panda
 stands on a table (its base on the table top, z = 0) with the hammer lying on the table in front
-of it. It selects the best feasible ``handle`` grasp (reachable and collision-free: the girdle's
-free rotation resolved by reachability and the scene's collision checks), checks the motion to it
-against the scene, executes exactly that grasp's configurations with ruckig and the QP controller
-(gripper open on the approach, closed at the grasp), and builds the meshcat scene: robot, table,
-hammer, every cluster, the candidates, the target and the grasp-frame path, the reach animated.
+of it and a block beside the hammer. It selects the best feasible ``handle`` grasp (reachable and
+collision-free: the girdle's free rotation resolved by reachability and the scene's collision
+checks), checks the motion to it against the scene — the straight joint-space move hits the
+block, so OMPL plans around it — and executes exactly that grasp's configurations with ruckig and
+the QP controller (its collision limit on; gripper open on the approach, closed at the grasp).
+It builds the meshcat scene: robot, table, block, hammer, every cluster, the candidates, the
+target and the grasp-frame path, the reach animated.
 """
 
 from __future__ import annotations
@@ -20,10 +22,14 @@ import numpy as np
 from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text
 
-__all__ = ["DemoResult", "run_demo", "default_model_path", "HAMMER_POSE", "TABLE_HEIGHT"]
+__all__ = ["DemoResult", "run_demo", "default_model_path", "demo_scene", "HAMMER_POSE",
+           "TABLE_HEIGHT", "BLOCK"]
 
 #: [m] the table top: the Panda's base plane (the robot stands on the table).
 TABLE_HEIGHT = 0.0
+#: A block standing on the table beside the hammer, in the way of the straight joint-space
+#: move from home to the pre-grasp: the reach plans around it (OMPL) and keeps its clearance.
+BLOCK = {"name": "block", "size": [0.05, 0.12, 0.35], "pose": [0.40, 0.15, 0.175, 1, 0, 0, 0]}
 #: The hammer on the table in front of the Panda (the handle's radius lifts the object frame
 #: 1.5 cm above the table top), turned 30° about the vertical.
 HAMMER_POSE = np.concatenate([[0.45, 0.05, 0.015], quat.from_axis_angle([0, 0, 1.0],
@@ -36,6 +42,13 @@ def default_model_path() -> Path:
     from graspplan.robot.model import _data_dir
 
     return _data_dir("models") / "hammer.json"
+
+
+def demo_scene():
+    """The demo's :class:`~graspplan.scene.Scene`: the table and the block."""
+    from graspplan.scene import Scene
+
+    return Scene.from_dict({"table": TABLE_HEIGHT, "box": [BLOCK]}, source="the demo scene")
 
 
 @dataclass
@@ -62,7 +75,7 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     model = menu.model()
     robot = load_robot(robot_name)
     obj_pose = HAMMER_POSE if object_pose is None else np.asarray(object_pose, float)
-    sel = GraspSelector(menu, robot, table=TABLE_HEIGHT)
+    sel = GraspSelector(menu, robot, scene=demo_scene())
     res = sel.select(obj_pose, clusters=cluster, n_candidates=candidates,
                      rng=np.random.default_rng(seed), clearance=1)
     report = {"model": str(model_path), "object": model.object, "robot": robot.name,
@@ -79,6 +92,9 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     report.update(
         clearance_mm=None if best.clearance is None else float(best.clearance * 1e3),
         penetration_mm=float(best.penetration * 1e3), collision_free=rep.collision_free,
+        obstacles=[o.name for o in sel.scene.obstacles], planner=rep.planner,
+        planning_time_s=float(rep.planning_time),
+        min_clearance_mm=float(rep.min_clearance * 1e3),
         q_goal=[float(x) for x in best.q_goal],
         score=float(best.score), score_parts={k: float(v) for k, v in best.score_parts.items()},
         girdle_angle_deg=None if best.girdle_angle is None else float(np.rad2deg(

@@ -26,6 +26,11 @@ def _tf(pose) -> coal.Transform3s:
     return T
 
 
+def box(size, position):
+    """A world-aligned coal box of ``size`` (3,) at ``position`` (3,), with its transform."""
+    return coal.Box(*map(float, size)), _tf([*position, 1, 0, 0, 0])
+
+
 def object_shapes(geometry, object_pose):
     """(coal shape, world Transform3s) of a model file's geometry at ``object_pose``."""
     out = []
@@ -77,8 +82,12 @@ class Oracle:
         pin.updateGeometryPlacements(self.full, self.data, self.geom, self.gdata)
         return qf
 
-    def problems(self, q, *, table=None, objects=(), base_pose=None):
-        """The list of what is wrong at arm configuration ``q`` (empty: feasible)."""
+    def problems(self, q, *, table=None, objects=(), obstacles=(), base_pose=None):
+        """The list of what is wrong at arm configuration ``q`` (empty: feasible).
+
+        ``objects`` (the grasped object: the fingers may sink 1 mm into it) and ``obstacles``
+        (nothing may touch them) are ``(coal shape, world Transform3s)`` pairs.
+        """
         qf = self.placements(q)
         out = []
         if pin.computeCollisions(self.full, self.data, self.geom, self.gdata, qf, False):
@@ -93,6 +102,7 @@ class Oracle:
             env.append(("table", coal.Box(20.0, 20.0, 1.0),
                         _tf([0, 0, table - 0.5, 1, 0, 0, 0]), True))
         env += [(f"object[{i}]", s, T, False) for i, (s, T) in enumerate(objects)]
+        env += [(f"obstacle[{i}]", s, T, None) for i, (s, T) in enumerate(obstacles)]
         req = coal.CollisionRequest()
         dreq = coal.DistanceRequest()
         for i, go in enumerate(self.geom.geometryObjects):
@@ -103,7 +113,7 @@ class Oracle:
             for name, shape, Te, is_table in env:
                 if is_table and self.base[i]:
                     continue
-                if not is_table and self.finger[i]:
+                if is_table is False and self.finger[i]:
                     res = coal.DistanceResult()
                     d = coal.distance(go.geometry, T, shape, Te, dreq, res)
                     if d < -MAX_FINGER_PENETRATION:

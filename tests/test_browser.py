@@ -95,7 +95,9 @@ def test_page_in_chromium(demo_page, tmp_path):
     assert len(info["clusters"]) == n_clusters
     for c in info["clusters"]:
         assert "ellipsoid" in c["parts"] and "orientation" in c["parts"]
-    assert {"object", "target", "trajectory", "candidates"} <= names
+    assert {"object", "target", "trajectory", "candidates", "obstacles", "block"} <= names
+    assert rep["planner"] == "RRTConnect" and rep["obstacles"] == ["block"]
+    assert rep["min_clearance_mm"] > 0
     # the robot stands on the table: the table's top is the base's bottom, under all of it
     # (three.js is y-up: meshcat's world z is the page's y, its x and y the page's x and -z)
     table, base = info["table"], info["base"]

@@ -11,10 +11,11 @@ import math
 
 import numpy as np
 import pytest
-from collision_oracle import Oracle, object_shapes
+from collision_oracle import Oracle, box, object_shapes
 
 from graspplan import quaternion as Q
 from graspplan.cli import main
+from graspplan.errors import InputError
 from graspplan.menu import GraspMenu
 from graspplan.model import load_model
 from graspplan.robot import load_robot
@@ -135,22 +136,63 @@ def test_reach_executes_the_selected_configurations_without_collision(panda, ora
         assert _problems(oracle, q, 0.0, geometry, np.asarray(HAMMER_POSE)) == []
 
 
-def test_reach_refuses_a_move_through_an_obstacle(panda, oracle):
+def _blocked(panda, oracle, best):
+    """A 10 cm block where joint 7 passes half-way along the straight move from home to the
+    pre-grasp; start and goal stay clear of it and the straight move hits it (oracle)."""
+    import pinocchio as pin
+
+    m = panda.model
+    d = m.createData()
+    pin.forwardKinematics(m, d, 0.5 * (panda.q_home + best.q_pregrasp))
+    p = d.oMi[7].translation.copy()
+    block = box([0.1, 0.1, 0.1], p)
+    for q in (panda.q_home, best.q_pregrasp, best.q_goal):
+        assert oracle.problems(q, obstacles=[block]) == []
+    straight = [panda.q_home + t * (best.q_pregrasp - panda.q_home)
+                for t in np.linspace(0, 1, 101)]
+    assert any(oracle.problems(q, obstacles=[block]) for q in straight)
+    scene = Scene.from_dict({"table": 0.0, "box": [{"name": "block", "size": [0.1, 0.1, 0.1],
+                                                    "pose": [*p, 1, 0, 0, 0]}]})
+    return scene, block
+
+
+@pytest.fixture(scope="module")
+def handle_grasp(panda):
     menu = GraspMenu.load(MODELS / "hammer.json")
     sel = GraspSelector(menu, panda, table=0.0)
-    best = sel.select(HAMMER_POSE, clusters="handle", n_candidates=8,
-                      rng=np.random.default_rng(1), clearance=0).best
-    # a wall across the straight joint-space move: through the hand's path at mid-way
-    mid = 0.5 * (panda.q_home + best.q_pregrasp)
-    p = panda.fk(mid)[:3]
-    wall = Scene.from_dict({"table": 0.0, "box": [{"name": "wall", "size": [0.3, 0.3, 0.3],
-                                                   "pose": [*p, 1, 0, 0, 0]}]})
-    assert _problems(oracle, mid, None, [], HAMMER_POSE) == []  # (the wall is the only problem)
-    checker = GraspSelector(menu, panda, scene=wall).checker_at(HAMMER_POSE)
-    rep = reach(panda, candidate=best, checker=checker)
+    return menu, sel.select(HAMMER_POSE, clusters="handle", n_candidates=8,
+                            rng=np.random.default_rng(1), clearance=0).best
+
+
+def test_reach_refuses_a_blocked_move_without_a_planner(panda, oracle, handle_grasp):
+    menu, best = handle_grasp
+    scene, _ = _blocked(panda, oracle, best)
+    checker = GraspSelector(menu, panda, scene=scene).checker_at(HAMMER_POSE)
+    rep = reach(panda, candidate=best, checker=checker, planner=None)
     assert not rep.converged and rep.collision_free is False
-    assert "collides" in rep.reason and "wall" in rep.reason
+    assert "collides" in rep.reason and "block" in rep.reason and "planning is off" in rep.reason
     assert rep.ticks == 0 and np.allclose(rep.q_final, panda.q_home)
+
+
+def test_reach_plans_around_a_blocked_move(panda, oracle, handle_grasp):
+    menu, best = handle_grasp
+    scene, block = _blocked(panda, oracle, best)
+    checker = GraspSelector(menu, panda, scene=scene).checker_at(HAMMER_POSE)
+    rep = reach(panda, candidate=best, checker=checker, record_every=2,
+                rng=np.random.default_rng(0))
+    assert rep.converged and rep.collision_free, rep.reason
+    assert rep.planner == "RRTConnect" and 0 < rep.planning_time < 1.0
+    assert rep.path_length > np.linalg.norm(best.q_pregrasp - panda.q_home) - 1e-9
+    assert rep.min_clearance > 0
+    geometry = menu.model().extra["geometry"]
+    objects = object_shapes(geometry, np.asarray(HAMMER_POSE))
+    for q in rep.qs:  # every executed configuration, at 250 Hz: nothing touched
+        assert oracle.problems(q, table=0.0, objects=objects, obstacles=[block]) == []
+    # the same reach with a bad planner name or time is refused up front
+    with pytest.raises(InputError, match="RRTConnect"):
+        reach(panda, candidate=best, checker=checker, planner="RRTfast")
+    with pytest.raises(InputError, match="planning_time"):
+        reach(panda, candidate=best, checker=checker, planning_time=0.0)
 
 
 def test_base_is_read_per_call(panda):

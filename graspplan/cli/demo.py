@@ -53,6 +53,11 @@ def run(args) -> int:
         f"  checked    : collision-free at the table (clearance "
         f"{rep['clearance_mm']:.1f} mm, finger penetration {rep['penetration_mm']:.2f} mm)"
         if rep.get("clearance_mm") is not None else "  checked    : collision-free",
+        (f"  planned    : around the {', '.join(rep['obstacles'])} with {rep['planner']} in "
+         f"{rep['planning_time_s'] * 1e3:.0f} ms; smallest clearance along the motion "
+         f"{rep['min_clearance_mm']:.1f} mm") if rep.get("planner") else
+        f"  motion     : straight (collision-free); smallest clearance "
+        f"{rep.get('min_clearance_mm', float('nan')):.1f} mm",
         f"  reach      : {'converged' if rep['converged'] else 'NOT converged: ' + rep['reason']}"
         f", final error {rep['position_error_mm']:.2f} mm / {rep['orientation_error_deg']:.2f} "
         f"deg, duration {rep['duration_s']:.2f} s ({rep['ticks']} ticks at 500 Hz, median tick "

@@ -51,7 +51,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from graspplan.errors import TrajectoryError
+from graspplan.errors import InputError, TrajectoryError
 from graspplan.robot.ik import PREGRASP_OFFSET, pregrasp_pose
 from graspplan.robot.model import CartesianLimits
 
