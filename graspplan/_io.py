@@ -1,48 +1,199 @@
-"""Small file helpers: atomic writes, so a file being written is never left half-written."""
+"""Small file helpers: output targets checked up front, atomic writes, input reading.
+
+Every command that writes goes through :func:`check_output_path` (before any work) and
+:func:`atomic_write_bytes` / :func:`atomic_write_files` (after it):
+
+- an existing target that is not a regular file (a device, a FIFO, a socket, a folder) is
+  refused, never replaced;
+- the folder must exist and accept a new file (probed by creating and removing a temporary
+  file, so ``/proc``, ``/sys`` and read-only mounts are caught even for root);
+- a write error names the path and is an :class:`~graspplan.errors.InputError` (exit 2);
+- several outputs are written all or none: every temporary file is written first, then all
+  are renamed into place.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import os
+import stat
 import tempfile
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from graspplan.errors import InputError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "read_input_bytes", "read_input_text"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_files", "check_output_path",
+           "check_output_paths", "read_input_bytes", "read_input_text"]
+
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+          (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"))
+
+
+def _label(path: Path, what: str | None) -> str:
+    return f"{what} {path}" if what else str(path)
+
+
+def _why(e: OSError) -> str:
+    return e.strerror or str(e)
+
+
+def _folder(path: Path) -> Path:
+    return path.parent if str(path.parent) else Path(".")
+
+
+def _check_target_kind(path: Path, what: str | None) -> None:
+    """Refuse an existing ``path`` that is not a regular file (it would be replaced)."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError as e:
+        raise InputError(f"{_label(path, what)}: cannot write: {_why(e)}") from None
+    for test, kind in _KINDS:
+        if test(mode):
+            raise InputError(f"{_label(path, what)}: exists and is {kind}, not a regular file; "
+                             "refusing to replace it")
+    if not stat.S_ISREG(mode):  # pragma: no cover - every other kind is listed above
+        raise InputError(f"{_label(path, what)}: exists and is not a regular file")
+
+
+def check_output_path(path: str | os.PathLike, *, what: str | None = None) -> Path:
+    """An output file name that can be written, checked before any work.
+
+    The folder must exist and accept a new file (a temporary file is created there and removed
+    at once); an existing target must be a regular file.
+
+    Parameters
+    ----------
+    path : path-like
+    what : str, optional
+        The argument that named it (``"-o/--output"``), for the message.
+
+    Raises
+    ------
+    InputError
+        Naming the path and why it cannot be written.
+    """
+    path = Path(path)
+    if not str(path) or path.name in ("", ".", ".."):
+        raise InputError(f"{_label(path, what)}: not a file name")
+    folder = _folder(path)
+    if not folder.is_dir():
+        raise InputError(f"{_label(path, what)}: output folder {folder} does not exist")
+    _check_target_kind(path, what)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=folder)
+    except OSError as e:
+        raise InputError(f"{_label(path, what)}: cannot write in folder {folder}: "
+                         f"{_why(e)}") from None
+    os.close(fd)
+    try:
+        os.unlink(tmp)
+    except OSError:  # pragma: no cover - we just created it
+        pass
+    return path
+
+
+def check_output_paths(paths: Iterable[tuple[str | os.PathLike, str | None]]) -> list[Path]:
+    """:func:`check_output_path` for every ``(path, what)``; also refuses a path named twice."""
+    out, seen = [], {}
+    for p, what in paths:
+        q = check_output_path(p, what=what)
+        key = os.path.abspath(q)
+        if key in seen:
+            first = _label(*seen[key])
+            raise InputError(f"{_label(q, what)}: the same file as {first}")
+        seen[key] = (q, what)
+        out.append(q)
+    return out
+
+
+def _file_mode(path: Path) -> int:
+    """The mode a plain ``open()`` would give (an existing file's own mode when replacing)."""
+    try:
+        return path.stat().st_mode & 0o777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
+def _write_temp(path: Path, data: bytes) -> str:
+    """``data`` in a temporary file next to ``path`` (fsynced); returns its name."""
+    folder = _folder(path)
+    if not folder.is_dir():
+        raise InputError(f"{path}: folder {folder} does not exist")
+    _check_target_kind(path, None)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise InputError(f"{path}: cannot write in folder {folder}: {_why(e)}") from None
+    try:
+        os.chmod(tmp, _file_mode(path))  # mkstemp makes the file private (0600)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException as e:
+        _unlink(tmp)
+        if isinstance(e, OSError):
+            raise InputError(f"{path}: cannot write: {_why(e)}") from None
+        raise
+    return tmp
+
+
+def _unlink(tmp: str) -> None:
+    try:
+        os.unlink(tmp)
+    except OSError:
+        pass
+
+
+def atomic_write_files(files: Mapping[str | os.PathLike, bytes | str]) -> list[Path]:
+    """Write several files all or none: every temporary file first, then every rename.
+
+    Text is written as UTF-8. When any temporary file cannot be written, none of the targets
+    is touched.
+
+    Raises
+    ------
+    InputError
+        Naming the path that could not be written.
+    """
+    items = [(Path(p), d.encode("utf-8") if isinstance(d, str) else bytes(d))
+             for p, d in files.items()]
+    temps: list[tuple[str, Path]] = []
+    try:
+        for path, data in items:
+            temps.append((_write_temp(path, data), path))
+        for i, (tmp, path) in enumerate(temps):
+            _check_target_kind(path, None)  # may have appeared since
+            try:
+                os.replace(tmp, path)
+            except OSError as e:
+                raise InputError(f"{path}: cannot write: {_why(e)}") from None
+            temps[i] = ("", path)
+    finally:
+        for tmp, _ in temps:
+            if tmp:
+                _unlink(tmp)
+    return [p for p, _ in items]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
 
-    Either the whole new file is there afterwards or the old one (if any) is untouched.
+    Either the whole new file is there afterwards or the old one (if any) is untouched. An
+    existing target that is not a regular file (a device, a FIFO) is refused, never replaced.
+
+    Raises
+    ------
+    InputError
+        Naming the path when it cannot be written.
     """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{path}: folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        # mkstemp makes the file private (0600); give it the mode a plain open() would
-        try:
-            mode = path.stat().st_mode & 0o777
-        except FileNotFoundError:
-            umask = os.umask(0)
-            os.umask(umask)
-            mode = 0o666 & ~umask
-        os.chmod(tmp, mode)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    return atomic_write_files({path: data})[0]
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -54,9 +205,15 @@ def read_input_bytes(path: str | os.PathLike, error: type[InputError] = InputErr
     """The bytes of an input file; ``error`` names the file and why it cannot be read."""
     path = Path(path)
     try:
+        mode = os.stat(path).st_mode
+    except OSError as e:
+        raise error(f"{path}: cannot read: {_why(e)}") from None
+    if stat.S_ISDIR(mode):
+        raise error(f"{path}: cannot read: is a folder")
+    try:
         return path.read_bytes()
     except OSError as e:
-        raise error(f"{path}: cannot read: {e.strerror or e}") from None
+        raise error(f"{path}: cannot read: {_why(e)}") from None
 
 
 def read_input_text(path: str | os.PathLike,

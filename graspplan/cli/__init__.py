@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import os
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,7 +17,12 @@ from pathlib import Path
 from graspplan import __version__
 from graspplan.errors import GraspPlanError, InputError
 
-__all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path"]
+__all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path", "bounded_int",
+           "bounded_float", "seed_int", "json_safe", "MAX_SEED"]
+
+#: The largest ``--seed`` (numpy's SeedSequence takes any non-negative integer; 2**63 - 1 keeps
+#: it an int64 everywhere).
+MAX_SEED = 2**63 - 1
 
 #: Command modules under ``graspplan.cli``; each defines ``register(subparsers)``.
 _COMMAND_MODULES = (
@@ -46,17 +51,62 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def check_output_path(path) -> Path:
-    """An output file name whose folder exists and is writable (checked before any work)."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{path}: output folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"{path}: output folder {folder} is not writable")
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not a file name")
-    return path
+def check_output_path(path, *, what: str | None = None) -> Path:
+    """An output file name that can be written (checked before any work).
+
+    See :func:`graspplan._io.check_output_path`: the folder exists and accepts a new file, an
+    existing target is a regular file (a device, FIFO or folder is refused, never replaced).
+    """
+    from graspplan._io import check_output_path as _check
+
+    return _check(path, what=what)
+
+
+def _number_text(text) -> str:
+    return str(text).strip()
+
+
+def bounded_int(lo: int, hi: int | None, *, name: str = "value"):
+    """An argparse ``type=``: an integer in ``[lo, hi]`` (``hi=None``: no upper bound).
+
+    A bad value is an argparse error (exit 2) that states the bounds.
+    """
+    def parse(text):
+        t = _number_text(text)
+        try:
+            v = int(t)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            rng = f">= {lo}" if hi is None else f"between {lo} and {hi}"
+            raise argparse.ArgumentTypeError(f"must be {rng}, got {v}")
+        return v
+
+    parse.__name__ = name  # argparse names the type in some messages
+    return parse
+
+
+def bounded_float(lo: float, hi: float, *, name: str = "value", lo_open: bool = False):
+    """An argparse ``type=``: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
+    def parse(text):
+        t = _number_text(text)
+        try:
+            v = float(t)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+        if (v <= lo if lo_open else v < lo) or v > hi:
+            left = "(" if lo_open else "["
+            raise argparse.ArgumentTypeError(f"must be in {left}{lo:g}, {hi:g}], got {v:g}")
+        return v
+
+    parse.__name__ = name
+    return parse
+
+
+#: ``--seed``: a non-negative integer (numpy refuses negative seeds).
+seed_int = bounded_int(0, MAX_SEED, name="seed")
 
 
 def add_json_flag(p: argparse.ArgumentParser) -> None:
@@ -64,28 +114,56 @@ def add_json_flag(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
+def json_safe(obj):
+    """``obj`` with every non-finite float (NaN, ±inf) replaced by ``None`` (JSON ``null``).
+
+    Numpy scalars and arrays become plain Python numbers and lists.
+    """
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (bool, int, str)) or obj is None:
+        return obj
+    tolist = getattr(obj, "tolist", None)  # numpy scalars and arrays
+    if tolist is not None:
+        return json_safe(tolist())
+    return obj
+
+
 def emit(args: argparse.Namespace, obj: dict, text: str | None = None) -> None:
-    """Print ``obj`` as JSON when ``--json`` was given, otherwise ``text`` (or ``obj`` pretty)."""
+    """Print ``obj`` as JSON when ``--json`` was given, otherwise ``text`` (or ``obj`` pretty).
+
+    The JSON is always valid: a non-finite number is written as ``null``.
+    """
     if getattr(args, "json", False):
-        sys.stdout.write(json.dumps(obj, allow_nan=False) + "\n")
+        sys.stdout.write(json.dumps(json_safe(obj), allow_nan=False) + "\n")
     else:
-        sys.stdout.write((text if text is not None else json.dumps(obj, indent=2)) + "\n")
+        sys.stdout.write((text if text is not None
+                          else json.dumps(json_safe(obj), indent=2, allow_nan=False)) + "\n")
     sys.stdout.flush()
+
+
+def _interrupted(command: str | None) -> int:
+    print(f"graspplan{' ' + command if command else ''}: interrupted", file=sys.stderr)
+    return 130
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = None
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
         rc = args.func(args)
     except InputError as e:
-        print(f"graspplan {args.command}: error: {e}", file=sys.stderr)
+        print(f"graspplan {getattr(args, 'command', '')}: error: {e}", file=sys.stderr)
         return 2
     except GraspPlanError as e:
-        print(f"graspplan {args.command}: failed: {e}", file=sys.stderr)
+        print(f"graspplan {getattr(args, 'command', '')}: failed: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"graspplan {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted(getattr(args, "command", None))
     return int(rc or 0)

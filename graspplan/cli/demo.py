@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from graspplan.cli import add_json_flag, emit
-from graspplan.errors import InputError
+from graspplan.cli import add_json_flag, check_output_path, emit
 
 
 def register(sub) -> None:
@@ -27,10 +24,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from graspplan.demo import run_demo, write_html
 
-    html_path = Path(args.html)
-    folder = html_path.parent if str(html_path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"--html {html_path}: folder {folder} does not exist")
+    html_path = check_output_path(args.html, what="--html")
     serve = not args.no_serve
     res = run_demo(model_path=args.model, seed=args.seed, keep_scene=serve)
     rep = res.report

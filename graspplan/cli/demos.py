@@ -8,8 +8,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from graspplan.cli import add_json_flag, check_output_path, emit
@@ -112,8 +110,7 @@ def run_simulate(args) -> int:
     )
     from graspplan.learn.teacher import get_object, simulate_stream
 
-    out = Path(args.output)
-    check_output_path(out)
+    out = check_output_path(args.output, what="-o/--output")
     obj = get_object(args.object)
     if not args.duration > 0 or not args.rate > 0:
         raise InputError(f"--duration and --rate must be > 0, got {args.duration}, {args.rate}")
@@ -139,8 +136,7 @@ def run_convert(args) -> int:
     from graspplan.learn.streams import DEFAULT_WRIST_TO_GRASP, convert_stream, read_raw_stream
     from graspplan.quaternion import parse_pose
 
-    out = Path(args.output)
-    check_output_path(out)
+    out = check_output_path(args.output, what="-o/--output")
     kw = _conversion_kwargs(args)
     t_sg = (DEFAULT_WRIST_TO_GRASP if args.wrist_to_grasp is None
             else parse_pose(args.wrist_to_grasp, what="--wrist-to-grasp"))
@@ -156,8 +152,7 @@ def run_convert(args) -> int:
 def run_import_acronym(args) -> int:
     from graspplan.learn.acronym import read_acronym
 
-    out = Path(args.output)
-    check_output_path(out)
+    out = check_output_path(args.output, what="-o/--output")
     try:
         g = read_acronym(args.h5)
     except ImportError as e:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import shlex
 import sys
 from pathlib import Path
 
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import add_json_flag, check_output_path, emit
 from graspplan.errors import InputError
 
 
@@ -77,8 +78,20 @@ def run(args) -> int:
         raise InputError(f"--max-speed must be > 0, got {args.max_speed}")
     for o in args.objects or []:
         get_object(o)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
+    # the folder is made only when there is something to write in it: checked here, made below
+    anchor = next(p for p in (out, *out.absolute().parents) if p.exists())
+    if not anchor.is_dir():
+        raise InputError(f"-o/--output {out}: {anchor} is not a folder")
+    try:
+        check_output_path(anchor / "summary.json")
+    except InputError as e:
+        raise InputError(f"-o/--output {out}: cannot write there ({e})") from None
     if not args.no_plots:
         from graspplan.viz.plots import _pyplot
 
@@ -86,10 +99,6 @@ def run(args) -> int:
             _pyplot()
         except ImportError as e:
             raise InputError(f"{e} (or pass --no-plots)") from None
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"{out}: cannot create the folder: {e.strerror}") from None
     settings = ExperimentSettings(
         max_clusters=args.max_clusters, restarts=args.restarts, weight_ratio=args.weight_ratio,
         samples=args.samples, duration=args.duration,
@@ -109,6 +118,10 @@ def run(args) -> int:
 
     result = run_experiment(args.objects, args.trials, settings, progress)
     command = _command(args)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"{out}: cannot create the folder: {e.strerror}") from None
     files = write_report(result, out, command=command, plots=not args.no_plots)
     from graspplan.experiment import fig4_table
 

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import add_json_flag, check_output_path, emit
 from graspplan.errors import InputError
 
 
@@ -27,10 +25,7 @@ def run(args) -> int:
     from graspplan.model import load_model
     from graspplan.viz.plots import plot_model
 
-    out = Path(args.output)
-    folder = out.parent if str(out.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{out}: output folder {folder} does not exist")
+    out = check_output_path(args.output, what="-o/--output")
     if out.suffix.lower() != ".png":
         raise InputError(f"{out}: the figure is written as PNG; name it *.png")
     model = load_model(args.model)

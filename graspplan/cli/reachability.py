@@ -48,9 +48,16 @@ def parse_count(text, *, what: str, lo: int = 1, hi: int = 100_000) -> int:
     return v
 
 
+#: The defaults of :mod:`graspplan.reachability`, restated so that building the parser does not
+#: import the study (and Pinocchio); tests/test_hardening.py checks that they agree.
+DEFAULT_REGION = (0.2, 0.8, -0.5, 0.5, 0.05)
+DEFAULT_GRID = (8, 8)
+DEFAULT_YAWS = 4
+DEFAULT_SAMPLES = 16
+
+
 def register(sub) -> None:
     from graspplan.parallel import EXECUTORS
-    from graspplan.reachability import DEFAULT_GRID, DEFAULT_REGION, DEFAULT_SAMPLES, DEFAULT_YAWS
 
     region = " ".join(f"{v:g}" for v in DEFAULT_REGION)
     p = sub.add_parser(
@@ -151,7 +158,7 @@ def _table(report) -> str:
 
 
 def run(args) -> int:
-    from graspplan._io import atomic_write_bytes, atomic_write_text
+    from graspplan._io import atomic_write_files
     from graspplan.menu import GraspMenu
     from graspplan.quaternion import parse_pose
     from graspplan.reachability import (
@@ -210,13 +217,13 @@ def run(args) -> int:
         files.update({str(paths[k]): v for k, v in pngs.items()})
     import json
 
-    report_text = json.dumps(obj, indent=1, allow_nan=False) + "\n"
+    heatmaps = list(files)
     if out is not None:
-        atomic_write_text(out, report_text)
         obj["report"] = str(out)
-    for path, data in files.items():
-        atomic_write_bytes(path, data)
-    obj["heatmaps"] = list(files)
+        report_obj = {k: v for k, v in obj.items() if k != "report"}
+        files = {str(out): json.dumps(report_obj, indent=1, allow_nan=False) + "\n", **files}
+    atomic_write_files(files)  # all or none
+    obj["heatmaps"] = heatmaps
     text = _table(report)
     if out is not None:
         text += f"\nreport: {out}"

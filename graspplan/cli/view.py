@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import add_json_flag, check_output_path, emit
 from graspplan.errors import InputError
 
 
@@ -40,9 +38,7 @@ def run(args) -> int:
     if args.html is None and args.no_serve:
         raise InputError("nothing to do: --no-serve without --html")
     if args.html is not None:
-        folder = Path(args.html).parent
-        if str(folder) and not folder.is_dir():
-            raise InputError(f"--html {args.html}: folder {folder} does not exist")
+        check_output_path(args.html, what="--html")
     robot = None
     if args.robot:
         from graspplan.robot import load_robot
