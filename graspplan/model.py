@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,18 @@ VERSION = 1
 _TOP_KEYS = ("format", "version", "object", "quaternion_order", "units", "clusters",
              "selection", "provenance")
 _SELECTION_KEYS = ("max_clusters", "restarts", "weight_ratio", "criterion", "seed")
+
+#: Bounds a loaded model must keep (a value outside is refused with the key named):
+#: the learner's concentration cap (``graspplan.learn.distributions.KAPPA_MAX``; from about
+#: 1e154 Watson sampling never returns), positions within 1 km of the object frame (the
+#: demonstrations' bound), covariances whose condition number is at most 1e12, and a
+#: document at most 64 levels deep.
+MAX_CONCENTRATION = 1e6
+MAX_POSITION = 1e3
+MAX_CONDITION = 1e12
+MAX_DEPTH = 64
+GEOMETRY_SHAPES = {"box": ("size",), "cylinder": ("radius", "length"), "sphere": ("radius",)}
+_GEOMETRY_KEYS = {"shape", "pose", "color", "name", "size", "radius", "length"}
 
 
 def _frozen(a) -> NDArray:
@@ -235,6 +248,11 @@ def parse_model(text: str, *, source: str = "<text>") -> AffordanceModel:
     except json.JSONDecodeError as e:
         raise ModelFileError(f"{source}: not valid JSON: {e.msg} at line {e.lineno}, "
                              f"column {e.colno}") from None
+    except RecursionError:
+        raise ModelFileError(f"{source}: not a model: nested too deeply (at most {MAX_DEPTH} "
+                             "levels)") from None
+    except ValueError as e:  # e.g. an integer of more than 4300 digits
+        raise ModelFileError(f"{source}: not valid JSON: {e}") from None
     return model_from_dict(doc, source=source)
 
 
@@ -242,25 +260,58 @@ def _err(source, key, msg):
     return ModelFileError(f"{source}: {key}: {msg}")
 
 
-def _number(source, key, v, *, positive=False, nonneg=False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _err(source, key, f"must be a number, got {json.dumps(v)}")
-    if not math.isfinite(v):
-        raise _err(source, key, f"must be finite, got {v}")
-    if positive and not v > 0:
-        raise _err(source, key, f"must be > 0, got {v}")
-    if nonneg and v < 0:
-        raise _err(source, key, f"must be >= 0, got {v}")
-    return float(v)
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _number(source, key, v, *, positive=False, nonneg=False, hi=None) -> float:
+    if not _is_number(v):
+        raise _err(source, key, f"must be a number, got {_show(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise _err(source, key, f"must be finite, got an integer of {len(str(v))} "
+                                "digits") from None
+    if not math.isfinite(x):
+        raise _err(source, key, f"must be finite, got {x}")
+    if positive and not x > 0:
+        raise _err(source, key, f"must be > 0, got {x}")
+    if nonneg and x < 0:
+        raise _err(source, key, f"must be >= 0, got {x}")
+    if hi is not None and x > hi:
+        raise _err(source, key, f"must be <= {hi:g}, got {x:g}")
+    return x
+
+
+def _show(v, limit: int = 60) -> str:
+    """A short JSON-ish rendering of a bad value for a message."""
+    try:
+        t = json.dumps(v)
+    except (TypeError, ValueError, RecursionError):
+        t = repr(v)
+    return t if len(t) <= limit else t[:limit] + "…"
 
 
 def _array(source, key, v, shape) -> NDArray:
+    """A nested list of numbers (exactly: no booleans, no strings) of ``shape``, finite."""
+    def flat(x, depth):
+        if depth == len(shape):
+            if not _is_number(x):
+                raise _err(source, key, f"must be a numeric array of shape {shape}; found "
+                                        f"{_show(x)}")
+            return [x]
+        if not isinstance(x, (list, tuple)) or len(x) != shape[depth]:
+            got = f"{len(x)} entries" if isinstance(x, (list, tuple)) else _show(x)
+            raise _err(source, key, f"must have shape {shape}; got {got} at depth {depth}")
+        return [y for e in x for y in flat(e, depth + 1)]
+
+    if isinstance(v, np.ndarray) and v.dtype.kind in "fiu":
+        v = v.tolist()
+    vals = flat(v, 0)
     try:
-        a = np.array(v, dtype=float)
-    except (TypeError, ValueError):
-        raise _err(source, key, f"must be a numeric array of shape {shape}") from None
-    if a.shape != shape:
-        raise _err(source, key, f"must have shape {shape}, got {a.shape}")
+        a = np.array([float(x) for x in vals], dtype=float).reshape(shape)
+    except OverflowError:
+        raise _err(source, key, "must be finite (an integer too large for a float)") from None
     if not np.all(np.isfinite(a)):
         raise _err(source, key, "must be finite")
     return a
@@ -275,6 +326,74 @@ def _unit(source, key, v) -> NDArray:
     return a / n
 
 
+def _check_depth(source, doc) -> None:
+    """Refuse a document nested more than :data:`MAX_DEPTH` levels (named by its key path)."""
+    stack = [(doc, "", 0)]
+    while stack:
+        v, key, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise _err(source, key or "(top level)",
+                       f"nested more than {MAX_DEPTH} levels deep")
+        if isinstance(v, dict):
+            stack.extend((x, f"{key}.{k}" if key else str(k), depth + 1) for k, x in v.items())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((x, f"{key}[{i}]", depth + 1) for i, x in enumerate(v))
+
+
+def _covariance(source, key, v) -> NDArray:
+    cov = _array(source, key, v, (3, 3))
+    if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-12):
+        raise _err(source, key, "must be symmetric")
+    ev = np.linalg.eigvalsh(0.5 * (cov + cov.T))
+    if ev.min() <= 0:
+        raise _err(source, key, f"must be positive definite (smallest eigenvalue {ev.min():.3g})")
+    if ev.max() > MAX_POSITION ** 2:
+        raise _err(source, key, f"variance {ev.max():.3g} m² is larger than "
+                                f"{MAX_POSITION ** 2:g} m²")
+    if ev.max() / ev.min() > MAX_CONDITION:
+        raise _err(source, key, f"is ill-conditioned (condition number "
+                                f"{ev.max() / ev.min():.3g} > {MAX_CONDITION:g})")
+    return cov
+
+
+def _geometry(source, geo) -> None:
+    """Validate a model's optional ``geometry``: a list of box / cylinder / sphere primitives."""
+    if not isinstance(geo, list):
+        raise _err(source, "geometry", f"must be a list of shapes, got {_show(geo)}")
+    for i, g in enumerate(geo):
+        p = f"geometry[{i}]"
+        if not isinstance(g, dict):
+            raise _err(source, p, f"must be an object, got {_show(g)}")
+        shape = g.get("shape")
+        if shape not in GEOMETRY_SHAPES:
+            raise _err(source, p + ".shape", f"must be one of {', '.join(GEOMETRY_SHAPES)}, "
+                                             f"got {_show(shape)}")
+        unknown = sorted(set(g) - _GEOMETRY_KEYS)
+        if unknown:
+            raise _err(source, p, f"unknown key(s) {unknown}; known: {sorted(_GEOMETRY_KEYS)}")
+        for k in GEOMETRY_SHAPES[shape]:
+            if k not in g:
+                raise _err(source, f"{p}.{k}", f"required for a {shape}")
+            if k == "size":
+                a = _array(source, f"{p}.size", g["size"], (3,))
+                if not np.all(a > 0) or np.any(a > MAX_POSITION):
+                    raise _err(source, f"{p}.size", f"must be 3 sizes in (0, {MAX_POSITION:g}] m, "
+                                                    f"got {a.tolist()}")
+            else:
+                _number(source, f"{p}.{k}", g[k], positive=True, hi=MAX_POSITION)
+        if "pose" in g:
+            pose = _array(source, f"{p}.pose", g["pose"], (7,))
+            if np.any(np.abs(pose[:3]) > MAX_POSITION):
+                raise _err(source, f"{p}.pose", f"position beyond {MAX_POSITION:g} m")
+            _unit(source, f"{p}.pose[3:7]", pose[3:].tolist())
+        if "color" in g:
+            c = g["color"]
+            if not (isinstance(c, str) and re.fullmatch(r"#[0-9a-fA-F]{6}", c)):
+                raise _err(source, f"{p}.color", f"must be a '#rrggbb' string, got {_show(c)}")
+        if "name" in g and not isinstance(g["name"], str):
+            raise _err(source, f"{p}.name", f"must be a string, got {_show(g['name'])}")
+
+
 def _require(source, obj, key, prefix=""):
     if key not in obj:
         raise _err(source, f"{prefix}{key}", "required key is missing")
@@ -285,17 +404,19 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
     """Validate a decoded model document (see :func:`load_model`)."""
     if not isinstance(doc, dict):
         raise ModelFileError(f"{source}: the top level must be a JSON object")
+    _check_depth(source, doc)
     for k in _TOP_KEYS:
         _require(source, doc, k)
     if doc["format"] != FORMAT:
-        raise _err(source, "format", f"must be {FORMAT!r}, got {doc['format']!r}")
-    if doc["version"] != VERSION:
-        raise _err(source, "version", f"unsupported version {doc['version']!r}; this graspplan "
-                                      f"reads version {VERSION}")
+        raise _err(source, "format", f"must be {FORMAT!r}, got {_show(doc['format'])}")
+    if type(doc["version"]) is not int or doc["version"] != VERSION:
+        raise _err(source, "version", f"unsupported version {_show(doc['version'])}; this "
+                                      f"graspplan reads version {VERSION} (an integer)")
     if doc["quaternion_order"] != "wxyz":
-        raise _err(source, "quaternion_order", f"must be 'wxyz', got {doc['quaternion_order']!r}")
+        raise _err(source, "quaternion_order",
+                   f"must be 'wxyz', got {_show(doc['quaternion_order'])}")
     if doc["units"] != "m":
-        raise _err(source, "units", f"must be 'm', got {doc['units']!r}")
+        raise _err(source, "units", f"must be 'm', got {_show(doc['units'])}")
     if not isinstance(doc["object"], str) or not doc["object"]:
         raise _err(source, "object", "must be a non-empty string")
     sel = doc["selection"]
@@ -326,18 +447,18 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
             raise _err(source, p + "position", "must be an object")
         mean = _array(source, p + "position.mean", _require(source, pos, "mean", p + "position."),
                       (3,))
-        cov = _array(source, p + "position.covariance",
-                     _require(source, pos, "covariance", p + "position."), (3, 3))
-        if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-12):
-            raise _err(source, p + "position.covariance", "must be symmetric")
-        if np.linalg.eigvalsh(0.5 * (cov + cov.T)).min() <= 0:
-            raise _err(source, p + "position.covariance", "must be positive definite")
+        if np.any(np.abs(mean) > MAX_POSITION):
+            raise _err(source, p + "position.mean", f"beyond {MAX_POSITION:g} m of the object "
+                                                    f"frame: {mean.tolist()}")
+        cov = _covariance(source, p + "position.covariance",
+                          _require(source, pos, "covariance", p + "position."))
         ori = _require(source, c, "orientation", p)
         if not isinstance(ori, dict):
             raise _err(source, p + "orientation", "must be an object")
         t = _require(source, ori, "type", p + "orientation.")
         k = _number(source, p + "orientation.concentration",
-                    _require(source, ori, "concentration", p + "orientation."), nonneg=True)
+                    _require(source, ori, "concentration", p + "orientation."), nonneg=True,
+                    hi=MAX_CONCENTRATION)
         if t == "watson":
             axes = _unit(source, p + "orientation.mode",
                          _require(source, ori, "mode", p + "orientation."))[None]
@@ -351,13 +472,16 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
             axes[1] = axes[1] - (axes[1] @ axes[0]) * axes[0]
             axes[1] /= np.linalg.norm(axes[1])
         else:
-            raise _err(source, p + "orientation.type", f"must be 'watson' or 'girdle', got {t!r}")
+            raise _err(source, p + "orientation.type",
+                       f"must be 'watson' or 'girdle', got {_show(t)}")
         known = {"name", "weight", "position", "orientation"}
         extra = {kk: vv for kk, vv in c.items() if kk not in known}
         clusters.append(ClusterSpec(name, w, mean, cov, OrientationSpec(t, axes, k), extra))
     total = sum(c.weight for c in clusters)
     if abs(total - 1.0) > 1e-3:
         raise _err(source, "clusters", f"the weights sum to {total:.6g}, not 1")
+    if "geometry" in doc:
+        _geometry(source, doc["geometry"])
     extra = {k: v for k, v in doc.items() if k not in _TOP_KEYS}
     return AffordanceModel(doc["object"], tuple(clusters), dict(sel), dict(doc["provenance"]),
                            extra, source)
