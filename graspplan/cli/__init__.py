@@ -23,6 +23,10 @@ __all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path",
 #: The largest ``--seed`` (numpy's SeedSequence takes any non-negative integer; 2**63 - 1 keeps
 #: it an int64 everywhere).
 MAX_SEED = 2**63 - 1
+#: Bounds shared by the commands (stated in each option's --help).
+MAX_WORKERS = 4096
+MAX_CANDIDATES = 10_000  #: grasp poses sampled by ``select`` / ``reach --model``
+MAX_RATE = 10_000.0  #: control rate of ``reach`` [Hz]
 
 #: Command modules under ``graspplan.cli``; each defines ``register(subparsers)``.
 _COMMAND_MODULES = (

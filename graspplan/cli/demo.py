@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from graspplan.cli import add_json_flag, check_output_path, emit
+from graspplan.cli import add_json_flag, check_output_path, emit, seed_int
 
 
 def register(sub) -> None:
@@ -16,7 +16,7 @@ def register(sub) -> None:
     p.add_argument("--html", default="demo.html", help="static page to write (default "
                                                        "%(default)s)")
     p.add_argument("--no-serve", action="store_true", help="do not serve the live viewer")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0, help="random seed, 0 … 2**63-1")
     add_json_flag(p)
     p.set_defaults(func=run)
 

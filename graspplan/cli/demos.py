@@ -8,16 +8,44 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from graspplan.cli import add_json_flag, check_output_path, emit
+from graspplan.cli import (
+    add_json_flag,
+    bounded_float,
+    bounded_int,
+    check_output_path,
+    emit,
+    seed_int,
+)
 from graspplan.errors import InputError
 from graspplan.learn.demos import SEED_SPLIT, write_demonstrations
 
+#: ``demos simulate`` bounds: an hour of exploration at up to 240 Hz (under a million frames).
+MAX_DURATION = 3600.0
+MIN_RATE, MAX_RATE = 1.0, 240.0
+#: ``--samples`` at most a million rows.
+MAX_SAMPLES = 1_000_000
+
+
+def min_duration(obj) -> float:
+    """The shortest ``--duration`` [s] the teacher can fill for ``obj``.
+
+    Its schedule visits each grasp up to ``obj.visits[1]`` times with transitions of up to 1.4 s
+    between visits; a trial shorter than those transitions plus one second per visit leaves no
+    time to dwell.
+    """
+    n = len(obj.grasps) * obj.visits[1]
+    return 1.4 * (n - 1) + 1.0 * n
+
 
 def _add_conversion_args(p) -> None:
-    p.add_argument("--samples", type=int, default=sum(SEED_SPLIT), metavar="N",
-                   help="frames kept, at random (default %(default)s, split 1000/250/250)")
+    p.add_argument("--samples", type=bounded_int(6, MAX_SAMPLES, name="samples"),
+                   default=sum(SEED_SPLIT), metavar="N",
+                   help=f"frames kept, at random, 6 … {MAX_SAMPLES} (default %(default)s, "
+                        "split 1000/250/250)")
     p.add_argument("--all", action="store_true", help="keep every (dwell) frame")
     p.add_argument("--max-speed", type=float, default=None, metavar="V",
                    help="dwell filter: drop frames where the grasp point moves faster than V "
@@ -57,11 +85,17 @@ def register(sub) -> None:
     q.add_argument("-o", "--output", required=True, help="CSV file to write")
     q.add_argument("--raw", action="store_true",
                    help="write the raw stream (t, wrist and object sensor world poses, label)")
-    q.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
-    q.add_argument("--duration", type=float, default=300.0, metavar="S",
-                   help="trial length [s] (default %(default)s)")
-    q.add_argument("--rate", type=float, default=15.0, metavar="HZ",
-                   help="tracker rate [Hz] (default %(default)s)")
+    q.add_argument("--seed", type=seed_int, default=0,
+                   help="random seed, 0 … 2**63-1 (default %(default)s)")
+    q.add_argument("--duration", type=bounded_float(0, MAX_DURATION, lo_open=True,
+                                                    name="duration"),
+                   default=300.0, metavar="S",
+                   help=f"trial length [s], at most {MAX_DURATION:g} and long enough for the "
+                        f"object's visits and transitions (about 30 s for the hammer; default "
+                        f"%(default)s)")
+    q.add_argument("--rate", type=bounded_float(MIN_RATE, MAX_RATE, name="rate"), default=15.0,
+                   metavar="HZ",
+                   help=f"tracker rate [Hz], {MIN_RATE:g} … {MAX_RATE:g} (default %(default)s)")
     _add_conversion_args(q)
     add_json_flag(q)
     q.set_defaults(func=run_simulate)
@@ -73,7 +107,8 @@ def register(sub) -> None:
     c.add_argument("-o", "--output", required=True, help="demonstrations CSV to write")
     c.add_argument("--wrist-to-grasp", default=None, metavar='"x y z qw qx qy qz"',
                    help="wrist sensor → grasp frame transform (default: the teacher's glove)")
-    c.add_argument("--seed", type=int, default=0, help="seeds subsampling and split")
+    c.add_argument("--seed", type=seed_int, default=0,
+                   help="seeds subsampling and split, 0 … 2**63-1 (default %(default)s)")
     _add_conversion_args(c)
     add_json_flag(c)
     c.set_defaults(func=run_convert)
@@ -112,8 +147,16 @@ def run_simulate(args) -> int:
 
     out = check_output_path(args.output, what="-o/--output")
     obj = get_object(args.object)
-    if not args.duration > 0 or not args.rate > 0:
-        raise InputError(f"--duration and --rate must be > 0, got {args.duration}, {args.rate}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, "
+                         f"got {args.duration}")
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise InputError(f"--rate must be a positive number of Hz, got {args.rate}")
+    shortest = min_duration(obj)
+    if args.duration < shortest:
+        raise InputError(f"--duration {args.duration:g} s is too short for the {obj.name}: its "
+                         f"{len(obj.grasps)} grasps, up to {obj.visits[1]} visits each and the "
+                         f"transitions between them need at least {shortest:g} s")
     kw = None if args.raw else _conversion_kwargs(args)
     stream = simulate_stream(obj, seed=args.seed, duration=args.duration, rate=args.rate)
     if args.raw:

@@ -2,16 +2,30 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 from graspplan import __version__
-from graspplan.cli import add_json_flag, check_output_path, emit
+from graspplan.cli import (
+    MAX_WORKERS,
+    add_json_flag,
+    bounded_float,
+    bounded_int,
+    check_output_path,
+    emit,
+    seed_int,
+)
 from graspplan.errors import InputError
 from graspplan.learn.demos import read_demonstrations, split_demonstrations
 from graspplan.learn.distributions import KAPPA_METHODS
 from graspplan.learn.selection import DEFAULTS, select_model
 from graspplan.model import AffordanceModel
+
+#: Bounds of the command line (the seed's 65 structures for M = 10; 230 for M = 20).
+MAX_CLUSTERS = 20
+MAX_RESTARTS = 1000
+MAX_WEIGHT_RATIO = 1e6
 
 
 def register(sub) -> None:
@@ -23,16 +37,23 @@ def register(sub) -> None:
                     "max/min >= L.")
     p.add_argument("demos", help="demonstrations CSV (x,y,z,qw,qx,qy,qz[,split][,label])")
     p.add_argument("-o", "--output", required=True, help="model JSON file to write")
-    p.add_argument("--max-clusters", type=int, default=DEFAULTS["max_clusters"], metavar="M",
-                   help="largest number of clusters (default %(default)s)")
-    p.add_argument("--restarts", type=int, default=DEFAULTS["restarts"], metavar="R",
-                   help="EM restarts per structure (default %(default)s)")
+    p.add_argument("--max-clusters", type=bounded_int(1, MAX_CLUSTERS, name="max-clusters"),
+                   default=DEFAULTS["max_clusters"], metavar="M",
+                   help=f"largest number of clusters, 1 … {MAX_CLUSTERS} (default %(default)s)")
+    p.add_argument("--restarts", type=bounded_int(1, MAX_RESTARTS, name="restarts"),
+                   default=DEFAULTS["restarts"], metavar="R",
+                   help=f"EM restarts per structure, 1 … {MAX_RESTARTS} (default %(default)s)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--weight-ratio", type=float, default=DEFAULTS["weight_ratio"], metavar="L",
-                   help="discard structures with max(w)/min(w) >= L (default %(default)s)")
+    g.add_argument("--weight-ratio", type=bounded_float(1, MAX_WEIGHT_RATIO, lo_open=True,
+                                                        name="weight-ratio"),
+                   default=DEFAULTS["weight_ratio"], metavar="L",
+                   help=f"discard structures with max(w)/min(w) >= L, a finite number in "
+                        f"(1, {MAX_WEIGHT_RATIO:g}] (default %(default)s)")
     g.add_argument("--no-filter", action="store_true", help="turn the weight-ratio filter off")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="random seed, 0 … 2**63-1 (default %(default)s)")
+    p.add_argument("--workers", type=bounded_int(1, MAX_WORKERS, name="workers"), default=None,
+                   metavar="N",
                    help="worker processes (default: every CPU); the result does not depend "
                         "on it")
     p.add_argument("--object", default=None, help="object name (default: the file's stem)")
@@ -71,7 +92,7 @@ def run(args) -> int:
     if args.restarts < 1:
         raise InputError(f"--restarts must be >= 1, got {args.restarts}")
     ratio = None if args.no_filter else args.weight_ratio
-    if ratio is not None and not ratio > 1:
+    if ratio is not None and not (math.isfinite(ratio) and ratio > 1):
         raise InputError(f"--weight-ratio must be > 1, got {ratio}")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")

@@ -12,7 +12,15 @@ import math
 
 import numpy as np
 
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import (
+    MAX_CANDIDATES,
+    MAX_RATE,
+    add_json_flag,
+    bounded_float,
+    bounded_int,
+    emit,
+    seed_int,
+)
 from graspplan.errors import GraspPlanError, InputError
 from graspplan.quaternion import parse_pose
 
@@ -100,8 +108,9 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --model: a cluster to consider (repeatable; default: all)")
     g.add_argument("--base", metavar="POSE", default=None,
                    help="robot base in the world (default: the origin)")
-    g.add_argument("--candidates", type=int, default=32, metavar="N",
-                   help="with --model: grasp poses sampled (default 32)")
+    g.add_argument("--candidates", type=bounded_int(1, MAX_CANDIDATES, name="candidates"),
+                   default=32, metavar="N",
+                   help=f"with --model: grasp poses sampled, 1 … {MAX_CANDIDATES} (default 32)")
     g.add_argument("--floor", type=float, default=None, metavar="Z",
                    help="with --model: height of a table top to keep the gripper above [m]")
 
@@ -193,9 +202,11 @@ def register(subparsers) -> None:
     p.add_argument("--target", required=True, metavar="POSE",
                    help='"x y z qw qx qy qz" (m, wxyz quaternion)')
     p.add_argument("--q0", metavar="Q", help="first seed (default: the home configuration)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random restarts")
-    p.add_argument("--time-budget", type=float, default=0.05, metavar="S",
-                   help="seconds for all restarts (default 0.05)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed of the random restarts, 0 … 2**63-1 (default 0)")
+    p.add_argument("--time-budget", type=bounded_float(0, 60, lo_open=True, name="time-budget"),
+                   default=0.05, metavar="S",
+                   help="seconds for all restarts, at most 60 (default 0.05)")
     add_json_flag(p)
     p.set_defaults(func=_cmd_ik)
 
@@ -205,11 +216,12 @@ def register(subparsers) -> None:
     p.add_argument("--robot", required=True, help=robot_help)
     add_target_arguments(p)
     p.add_argument("--q0", metavar="Q", help="start configuration (default: home)")
-    p.add_argument("--rate", type=float, default=500.0, metavar="HZ",
-                   help="control rate (default 500)")
+    p.add_argument("--rate", type=bounded_float(1, MAX_RATE, name="rate"), default=500.0,
+                   metavar="HZ", help=f"control rate [Hz], 1 … {MAX_RATE:g} (default 500)")
     p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
                    help="pre-grasp back-off along the approach axis (default 0.10 m)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the IK restarts")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed of the IK restarts, 0 … 2**63-1 (default 0)")
     p.add_argument("--trajectory", action="store_true",
                    help="include the joint trajectory (ts, qs) in the JSON output")
     add_json_flag(p)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import MAX_CANDIDATES, add_json_flag, bounded_int, emit, seed_int
 from graspplan.errors import InputError
 from graspplan.quaternion import parse_pose
 
@@ -19,13 +19,15 @@ def add_selection_arguments(p) -> None:
                    help="robot base in the world (default: the origin)")
     p.add_argument("--cluster", action="append", default=None, metavar="NAME",
                    help="a cluster to consider (repeatable; default: all, by weight)")
-    p.add_argument("--candidates", type=int, default=32, metavar="N",
-                   help="grasp poses sampled (default %(default)s)")
+    p.add_argument("--candidates", type=bounded_int(1, MAX_CANDIDATES, name="candidates"),
+                   default=32, metavar="N",
+                   help=f"grasp poses sampled, 1 … {MAX_CANDIDATES} (default %(default)s)")
     p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
                    help="pre-grasp back-off along the approach axis (default 0.10 m)")
     p.add_argument("--floor", type=float, default=None, metavar="Z",
                    help="height of a table top the gripper must stay above [m]")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="random seed, 0 … 2**63-1 (default %(default)s)")
 
 
 def register(sub) -> None:
@@ -38,7 +40,8 @@ def register(sub) -> None:
     p.add_argument("--robot", required=True, help="robot name (robots/NAME.toml) or .toml path")
     p.add_argument("--object", default=None, help="object name, when MODEL is a folder")
     add_selection_arguments(p)
-    p.add_argument("-n", "--top", type=int, default=5, metavar="K",
+    p.add_argument("-n", "--top", type=bounded_int(1, MAX_CANDIDATES, name="top"), default=5,
+                   metavar="K",
                    help="candidates to print (default %(default)s)")
     add_json_flag(p)
     p.set_defaults(func=run)
