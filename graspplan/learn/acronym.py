@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from graspplan import quaternion as quat
 from graspplan._io import read_input_bytes
 from graspplan.errors import DemonstrationError
+from graspplan.learn.demos import MAX_POSITION
 
 __all__ = ["PANDA_GRASP_DEPTH", "GRIPPER_TO_GRASP", "AcronymGrasps", "read_acronym",
            "transforms_to_poses"]
@@ -62,6 +63,31 @@ def transforms_to_poses(transforms, gripper_to_grasp=GRIPPER_TO_GRASP) -> NDArra
     return out
 
 
+def _dataset(f, key: str, path):
+    """``f[key]`` when it is an HDF5 dataset (not a group, not a link to nowhere)."""
+    import h5py
+
+    try:
+        d = f[key]
+    except (KeyError, OSError, ValueError) as e:
+        raise DemonstrationError(f"{path}: {key}: cannot read ({e})") from None
+    if not isinstance(d, h5py.Dataset):
+        raise DemonstrationError(f"{path}: {key} must be a dataset, got a {type(d).__name__}")
+    return d
+
+
+def _numeric(f, key: str, path, kinds: str) -> NDArray:
+    """The array of dataset ``key``; its dtype must be of one of numpy's ``kinds``."""
+    d = _dataset(f, key, path)
+    if d.dtype.kind not in kinds:
+        raise DemonstrationError(f"{path}: {key} must hold numbers, got dtype {d.dtype}")
+    try:
+        a = np.asarray(d[()])
+    except (OSError, ValueError, TypeError) as e:
+        raise DemonstrationError(f"{path}: {key}: cannot read ({e})") from None
+    return a
+
+
 def read_acronym(path) -> AcronymGrasps:
     """Read an ACRONYM grasp file.
 
@@ -89,10 +115,16 @@ def read_acronym(path) -> AcronymGrasps:
             if key not in f:
                 raise DemonstrationError(f"{path}: dataset {key!r} is missing (an ACRONYM file "
                                          f"has {_TRANSFORMS} and {_SUCCESS})")
-        t = np.asarray(f[_TRANSFORMS][()], dtype=float)
-        s = np.asarray(f[_SUCCESS][()])
-        obj = f["object/file"][()] if "object/file" in f else b""
-        scale = float(f["object/scale"][()]) if "object/scale" in f else 1.0
+        t = _numeric(f, _TRANSFORMS, path, "iuf").astype(float)
+        s = _numeric(f, _SUCCESS, path, "biuf")
+        obj = _dataset(f, "object/file", path)[()] if "object/file" in f else b""
+        scale = 1.0
+        if "object/scale" in f:
+            sc = _numeric(f, "object/scale", path, "iuf")
+            if sc.size != 1 or not np.isfinite(sc).all() or not float(sc.reshape(-1)[0]) > 0:
+                raise DemonstrationError(f"{path}: object/scale must be one positive finite "
+                                         f"number, got {sc.tolist()!r}"[:300])
+            scale = float(sc.reshape(-1)[0])
     if t.ndim != 3 or t.shape[1:] != (4, 4) or len(t) == 0:
         raise DemonstrationError(f"{path}: {_TRANSFORMS} must have shape (n, 4, 4) with n >= 1, "
                                  f"got {t.shape}")
@@ -102,6 +134,11 @@ def read_acronym(path) -> AcronymGrasps:
     if bad.any():
         raise DemonstrationError(f"{path}: {_TRANSFORMS}[{int(np.flatnonzero(bad)[0])}] holds "
                                  "NaN or inf")
+    far = np.flatnonzero(np.abs(t[:, :3, 3]).max(axis=1) > MAX_POSITION)
+    if far.size:
+        i = int(far[0])
+        raise DemonstrationError(f"{path}: {_TRANSFORMS}[{i}]: translation beyond "
+                                 f"±{MAX_POSITION:g} m (positions are bounded)")
     rot = t[:, :3, :3]
     err = np.abs(rot @ np.swapaxes(rot, 1, 2) - np.eye(3)).max(axis=(1, 2))
     det = np.linalg.det(rot)
@@ -112,7 +149,11 @@ def read_acronym(path) -> AcronymGrasps:
                                  f"(|RRᵀ − I| = {err[i]:.2g}, det R = {det[i]:.3g})")
     if not np.all(np.isin(s, (0, 1))):
         raise DemonstrationError(f"{path}: {_SUCCESS} must hold 0/1 values")
+    if isinstance(obj, np.ndarray) and obj.shape == ():
+        obj = obj.item()
     if isinstance(obj, bytes):
         obj = obj.decode("utf-8", "replace")
+    if not isinstance(obj, str):
+        raise DemonstrationError(f"{path}: object/file must be a string, got {type(obj).__name__}")
     return AcronymGrasps(transforms_to_poses(t), s.astype(bool), str(obj), scale, str(path),
                          hashlib.sha256(raw).hexdigest())

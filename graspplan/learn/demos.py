@@ -2,9 +2,10 @@
 
 Format (DESIGN.md): a header is required; columns ``x,y,z,qw,qx,qy,qz`` (metres, unit wxyz
 quaternion) and optionally ``split`` (``train``, ``val1``, ``val2``) and ``label`` (a reference
-grasp name, empty for a transition). When ``split`` is absent the learner splits the rows
-itself, seeded: the seed's 1000/250/250 for 1500 rows, the same proportions (2/3, 1/6, 1/6)
-otherwise.
+grasp name, empty for a transition). Positions are bounded: ``|x|, |y|, |z| <=``
+:data:`MAX_POSITION` (1 km; a grasp is near its object). When ``split`` is absent the learner
+splits the rows itself, seeded: the seed's 1000/250/250 for 1500 rows, the same proportions
+(2/3, 1/6, 1/6) otherwise.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ __all__ = [
     "write_demonstrations",
     "split_demonstrations",
     "SEED_SPLIT",
+    "MAX_POSITION",
+    "check_positions",
 ]
 
 POSE_COLUMNS = ("x", "y", "z", "qw", "qx", "qy", "qz")
@@ -38,6 +41,24 @@ OPTIONAL_COLUMNS = ("split", "label")
 SPLITS = ("train", "val1", "val2")
 #: The seed's sample sizes.
 SEED_SPLIT = (1000, 250, 250)
+#: The largest position coordinate [m] a demonstration may have (an object-frame grasp is near
+#: its object; beyond this the learner's covariances lose their precision). The raw-stream
+#: reader, ``demos convert`` and ``demos import-acronym`` apply the same bound.
+MAX_POSITION = 1e3
+
+
+def check_positions(vals, names, source: str, where: str) -> None:
+    """Refuse a coordinate beyond :data:`MAX_POSITION` in ``vals`` (named by ``names``).
+
+    Raises
+    ------
+    DemonstrationError
+        ``"{source}: {where}, column {name}: {value} m is beyond ±1000 m"``.
+    """
+    for v, c in zip(vals, names):
+        if not abs(v) <= MAX_POSITION:
+            raise DemonstrationError(f"{source}: {where}, column {c}: {v:g} m is beyond "
+                                     f"±{MAX_POSITION:g} m (positions are bounded)")
 
 
 @dataclass(frozen=True)
@@ -70,7 +91,8 @@ def read_demonstrations(path: str | Path) -> Demonstrations:
     ------
     DemonstrationError
         Unreadable file, missing or unknown columns, a non-number, NaN/inf, a quaternion not
-        within 1e-3 of unit norm, a bad split value — naming the file, the line and the column.
+        within 1e-3 of unit norm, a position beyond :data:`MAX_POSITION`, a bad split value
+        — naming the file, the line and the column.
     """
     text, sha = read_input_text(path, DemonstrationError)
     return parse_demonstrations(text, source=str(path), sha256=sha)
@@ -115,6 +137,7 @@ def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "")
             if not row or all(not c.strip() for c in row):
                 continue
             vals = parse_number_cells(row, header, POSE_COLUMNS, idx, source, line)
+            check_positions(vals[:3], POSE_COLUMNS[:3], source, f"line {line}")
             norm = math.sqrt(sum(v * v for v in vals[3:]))
             if abs(norm - 1.0) > UNIT_TOLERANCE:
                 raise DemonstrationError(

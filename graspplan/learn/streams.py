@@ -43,7 +43,13 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text, read_input_text
 from graspplan.errors import DemonstrationError, InputError
-from graspplan.learn.demos import SEED_SPLIT, SPLITS, parse_number_cells
+from graspplan.learn.demos import (
+    MAX_POSITION,
+    SEED_SPLIT,
+    SPLITS,
+    check_positions,
+    parse_number_cells,
+)
 
 __all__ = [
     "RAW_COLUMNS",
@@ -74,6 +80,9 @@ RAW_COLUMNS = ("t",) + _WRIST + _OBJECT
 DEFAULT_WRIST_TO_GRASP = np.array(
     [0.02, -0.03, 0.09, math.cos(math.pi / 4), 0.0, 0.0, -math.sin(math.pi / 4)])
 
+
+#: The largest time stamp [s] of a raw stream (about 30 years).
+MAX_TIME = 1e9
 
 #: Default dwell-filter threshold on the grasp point's speed relative to the object [m/s].
 DEFAULT_MAX_SPEED = 0.08
@@ -143,6 +152,11 @@ def parse_raw_stream(text: str, *, source: str = "<text>", sha256: str = "") -> 
             if not row or all(not c.strip() for c in row):
                 continue
             vals = parse_number_cells(row, header, RAW_COLUMNS, idx, source, line)
+            check_positions(vals[1:4], _WRIST[:3], source, f"line {line}")
+            check_positions(vals[8:11], _OBJECT[:3], source, f"line {line}")
+            if not abs(vals[0]) <= MAX_TIME:
+                raise DemonstrationError(f"{source}: line {line}, column t: {vals[0]:g} s is "
+                                         f"beyond ±{MAX_TIME:g} s")
             for name, sl in (("wrist", slice(4, 8)), ("object", slice(11, 15))):
                 n = math.sqrt(sum(v * v for v in vals[sl]))
                 if abs(n - 1.0) > quat.UNIT_TOLERANCE:
@@ -324,6 +338,13 @@ def convert_stream(stream: RawStream, *, wrist_to_grasp: ArrayLike = DEFAULT_WRI
     label : ndarray of shape (n,) of str, or None
     """
     poses = stream_to_object_frame(stream.wrist, stream.object, wrist_to_grasp)
+    far = np.flatnonzero(~np.all(np.abs(poses[:, :3]) <= MAX_POSITION, axis=1))
+    if far.size:
+        i = int(far[0])
+        raise DemonstrationError(
+            f"{stream.source}: frame {i} (t = {stream.t[i]:g} s): the grasp lies "
+            f"{np.abs(poses[i, :3]).max():g} m from the object, beyond ±{MAX_POSITION:g} m "
+            "(positions are bounded)")
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x5AB,)))
     still = np.flatnonzero(dwell_mask(stream.t, poses, max_speed))
     if n_samples is None:
