@@ -62,10 +62,106 @@ ROBOTS_DIR = _data_dir("robots")
 ROBOT_PATH_ENV = "GRASPPLAN_ROBOT_PATH"
 
 _REQUIRED_KEYS = ("name", "urdf", "tool_frame", "home")
-_KNOWN_KEYS = {
-    "name", "description", "urdf", "tool_frame", "tool_to_grasp", "locked_joints", "home",
-    "limits", "cartesian", "gripper",
+
+
+# The robot file's schema: each known key (and each key of a known table) has a check that
+# raises RobotConfigError naming it. To add a key, add it here (``_KEYS`` or a table's dict).
+def _is_num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_str(key: str, v, path) -> None:
+    if not isinstance(v, str) or not v.strip():
+        raise RobotConfigError(f"{path}: {key} must be a non-empty string, got {_show(v)}")
+
+
+def _check_text(key: str, v, path) -> None:
+    if not isinstance(v, str):
+        raise RobotConfigError(f"{path}: {key} must be a string, got {_show(v)}")
+
+
+def _check_num(key: str, v, path) -> None:
+    if not _is_num(v) or not np.isfinite(float(v)):
+        raise RobotConfigError(f"{path}: {key} must be a finite number, got {_show(v)}")
+
+
+def _check_numbers(key: str, v, path, n: int | None = None) -> None:
+    if not isinstance(v, list) or not v:
+        raise RobotConfigError(f"{path}: {key} must be a list of numbers, got {_show(v)}")
+    for i, x in enumerate(v):
+        if not _is_num(x) or not np.isfinite(float(x)):
+            raise RobotConfigError(f"{path}: {key}[{i}] must be a finite number, got {_show(x)}")
+    if n is not None and len(v) != n:
+        raise RobotConfigError(f"{path}: {key} must have {n} numbers, got {len(v)}")
+
+
+def _check_num_or_numbers(key: str, v, path) -> None:
+    if isinstance(v, list):
+        _check_numbers(key, v, path)
+    else:
+        _check_num(key, v, path)
+
+
+def _check_strings(key: str, v, path) -> None:
+    if not isinstance(v, list) or not v:
+        raise RobotConfigError(f"{path}: {key} must be a list of names, got {_show(v)}")
+    for i, x in enumerate(v):
+        _check_str(f"{key}[{i}]", x, path)
+
+
+def _table(fields: dict, *, extra=None):
+    """A check for a TOML table with known ``fields`` (key → check); ``extra`` checks every
+    other key (``None``: other keys are refused)."""
+    def check(key: str, v, path) -> None:
+        if not isinstance(v, dict):
+            raise RobotConfigError(f"{path}: [{key}] must be a table, got {_show(v)}")
+        for k, x in v.items():
+            f = fields.get(k, extra)
+            if f is None:
+                raise RobotConfigError(f"{path}: unknown key {key}.{k}; known keys: "
+                                       f"{', '.join(sorted(fields)) or '(none)'}")
+            f(f"{key}.{k}", x, path)
+    return check
+
+
+_KEYS: dict = {
+    "name": _check_str,
+    "description": lambda k, v, p: _check_text(k, v, p),
+    "urdf": _check_str,
+    "tool_frame": _check_str,
+    "home": _check_numbers,
+    "tool_to_grasp": _table({
+        "position": lambda k, v, p: _check_numbers(k, v, p, 3),
+        "quat_wxyz": lambda k, v, p: _check_numbers(k, v, p, 4)}),
+    "locked_joints": _table({}, extra=_check_num),
+    "limits": _table({k: _check_num_or_numbers for k in ("velocity", "acceleration", "jerk")}),
+    "cartesian": _table({k: _check_num for k in (
+        "linear_velocity", "linear_acceleration", "linear_jerk", "angular_velocity",
+        "angular_acceleration", "angular_jerk")}),
+    "gripper": _table({"joints": _check_strings, "open": _check_numbers,
+                       "closed": _check_numbers}),
 }
+_KNOWN_KEYS = set(_KEYS)
+
+
+def _show(v, limit: int = 60) -> str:
+    t = repr(v)
+    return t if len(t) <= limit else t[:limit] + "…"
+
+
+def _validate_cfg(cfg: dict, path) -> None:
+    """Every key of a robot file: its type and shape (the counts against the URDF come later)."""
+    for k, v in cfg.items():
+        _KEYS[k](k, v, path)
+    g = cfg.get("gripper")
+    if g is not None:
+        for k in ("joints", "open", "closed"):
+            if k not in g:
+                raise RobotConfigError(f"{path}: gripper.{k} is missing")
+        if not len(g["open"]) == len(g["closed"]) == len(g["joints"]):
+            raise RobotConfigError(f"{path}: gripper.joints, gripper.open and gripper.closed "
+                                   f"must have the same length, got {len(g['joints'])}, "
+                                   f"{len(g['open'])} and {len(g['closed'])}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -130,7 +226,8 @@ def robot_file(name_or_path: str | os.PathLike) -> Path:
     if s.endswith(".toml") or os.sep in s:
         p = Path(s)
         if not p.is_file():
-            raise RobotConfigError(f"robot file {s} does not exist")
+            raise RobotConfigError(f"robot file {s} " + (
+                "is not a regular file" if p.exists() else "does not exist"))
         return p.resolve()
     for d in _search_dirs():
         p = d / f"{s}.toml"
@@ -170,10 +267,20 @@ class CartesianLimits:
 
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
-        with open(path, "rb") as f:
-            cfg = tomllib.load(f)
+        raw = path.read_bytes()
+    except OSError as e:
+        raise RobotConfigError(f"{path}: cannot read: {e.strerror or e}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise RobotConfigError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start}); a robot "
+                               "file is UTF-8 TOML") from None
+    try:
+        cfg = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise RobotConfigError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise RobotConfigError(f"{path}: not valid TOML: nested too deeply") from None
     for k in _REQUIRED_KEYS:
         if k not in cfg:
             raise RobotConfigError(f"{path}: missing key {k!r}")
@@ -182,6 +289,7 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise RobotConfigError(
             f"{path}: unknown key(s) {sorted(unknown)}; known keys: {sorted(_KNOWN_KEYS)}"
         )
+    _validate_cfg(cfg, path)
     return cfg
 
 
@@ -233,7 +341,10 @@ _CACHE: dict[tuple[str, float], _Built] = {}
 
 
 def _build(path: Path) -> _Built:
-    key = (str(path), path.stat().st_mtime)
+    try:
+        key = (str(path), path.stat().st_mtime)
+    except OSError as e:
+        raise RobotConfigError(f"{path}: cannot read: {e.strerror or e}") from None
     hit = _CACHE.get(key)
     if hit is not None:
         return hit
@@ -261,6 +372,13 @@ def _build(path: Path) -> _Built:
         raise RobotConfigError(
             f"{path}: nq={model.nq} != nv={model.nv} (continuous / free joints are not supported)"
         )
+    g = cfg.get("gripper")
+    for jname in [] if g is None else g["joints"]:
+        if not full.existJointName(jname):
+            raise RobotConfigError(f"{path}: gripper.joints: {jname!r} is not a joint of the "
+                                   f"URDF; joints: {list(full.names)[1:]}")
+        if full.joints[full.getJointId(jname)].nq != 1:
+            raise RobotConfigError(f"{path}: gripper.joints: {jname!r} is not a 1-DoF joint")
     tool = str(cfg["tool_frame"])
     if not model.existFrame(tool):
         frames = [f.name for f in model.frames]
