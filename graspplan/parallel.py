@@ -3,6 +3,12 @@
 Every long job in graspplan (model selection, reachability studies) is split into independent,
 deterministic work units and mapped through a :class:`concurrent.futures.Executor`, so results
 never depend on which executor or how many workers ran them.
+
+Children end with the parent: when the block using a process executor is left by an exception
+(a Ctrl-C, or the ``SIGTERM`` / ``SIGHUP`` the command line turns into :class:`Terminated`),
+the workers are terminated at once instead of finishing their work units; each worker also
+asks Linux for a parent-death signal, so even a ``SIGKILL`` of the parent (which ends the
+forkserver) ends them.
 """
 
 from __future__ import annotations
@@ -10,16 +16,144 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import signal
 import sys
+import time
 from collections.abc import Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 from graspplan.errors import InputError
 
-__all__ = ["EXECUTORS", "SerialExecutor", "make_executor", "default_workers"]
+__all__ = ["EXECUTORS", "SerialExecutor", "make_executor", "default_workers", "Terminated",
+           "terminate_on_signals", "restore_signals", "set_parent_death_signal", "process_alive"]
 
 EXECUTORS = ("process", "serial", "ray")
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+class Terminated(KeyboardInterrupt):
+    """A ``SIGTERM`` or ``SIGHUP`` turned into an exception, so that every ``finally`` (workers,
+    servers, temporary files) runs; ``signum`` is the signal. A :class:`KeyboardInterrupt`, so
+    code that cleans up after Ctrl-C cleans up after it too."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signum).name
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def terminate_on_signals(signums=("SIGTERM", "SIGHUP")) -> dict:
+    """Raise :class:`Terminated` in the main thread on each of ``signums`` (by name).
+
+    Call it from the main thread (the command line does, first thing). Signals the platform
+    lacks are skipped. Returns the previous handlers (``{signal: handler}``) for
+    :func:`restore_signals`.
+    """
+    old = {}
+    for name in signums:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            old[sig] = signal.signal(sig, _raise_terminated)
+    return old
+
+
+def restore_signals(old: dict) -> None:
+    """Put back the handlers :func:`terminate_on_signals` replaced."""
+    for sig, handler in old.items():
+        signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
+def set_parent_death_signal(sig: int = signal.SIGKILL) -> bool:
+    """Ask Linux to send ``sig`` to this process when its parent ends (``PR_SET_PDEATHSIG``).
+
+    Returns False where it is not available (not Linux, no libc). The signal is tied to the
+    *thread* that created the process, so use it only in processes whose parent is
+    single-threaded (a forkserver, a worker pool's manager) — see the meshcat server for a
+    watchdog instead.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        if libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
+            return False
+    except (OSError, AttributeError):  # pragma: no cover - no libc / prctl
+        return False
+    return True
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            stat = f.read()
+    except FileNotFoundError:
+        return False
+    except OSError:  # pragma: no cover - no /proc: ask the kernel
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+    state = stat[stat.rfind(b")") + 2:][:1]  # the field after "(comm)"
+    return state not in (b"Z", b"X")
+
+
+#: How often a worker checks that the process that owns its pool still runs [s].
+WATCH_INTERVAL = 0.25
+
+
+def watch_process(pid: int, interval: float = WATCH_INTERVAL):
+    """A daemon thread that ends this process (exit 1) as soon as process ``pid`` is gone."""
+    import threading
+
+    def run():
+        while process_alive(pid):
+            time.sleep(interval)
+        os._exit(1)
+
+    t = threading.Thread(target=run, name="graspplan-owner-watchdog", daemon=True)
+    t.start()
+    return t
+
+
+def _worker_init(owner: int) -> None:
+    """Runs first in every process-pool worker: end with the process that owns the pool.
+
+    A worker is a child of the forkserver, which lives as long as any worker holds its pipe;
+    so each worker watches the owner itself (a ``SIGKILL`` of the owner included) and asks for
+    a parent-death signal should the forkserver go first.
+    """
+    set_parent_death_signal(signal.SIGKILL)
+    if not process_alive(owner):  # pragma: no cover - the owner is already gone
+        os._exit(1)
+    watch_process(owner)
+
+
+def _terminate_workers(ex: ProcessPoolExecutor, timeout: float = 2.0) -> None:
+    """End a process pool's workers now (SIGTERM, then SIGKILL after ``timeout`` s)."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(timeout)
+            if p.is_alive():
+                p.kill()
+                p.join(timeout)
 
 
 class SerialExecutor(Executor):
@@ -126,9 +260,14 @@ def make_executor(kind: str = "process", workers: int | None = None) -> Iterator
         return
     method = "forkserver" if sys.platform.startswith("linux") else None
     ctx = multiprocessing.get_context(method)
-    with _single_threaded_children():
-        ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    with _single_threaded_children():  # workers start at the first submits: keep it on
+        ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
+                                 initargs=(os.getpid(),))
         try:
             yield ex
-        finally:
-            ex.shutdown(wait=True, cancel_futures=True)
+        except BaseException:
+            # an error, Ctrl-C or a termination signal: do not wait for the running work units
+            _terminate_workers(ex)
+            ex.shutdown(wait=False, cancel_futures=True)
+            raise
+        ex.shutdown(wait=True, cancel_futures=True)

@@ -11,6 +11,7 @@ import importlib
 import json
 import math
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -150,13 +151,36 @@ def emit(args: argparse.Namespace, obj: dict, text: str | None = None) -> None:
     sys.stdout.flush()
 
 
-def _interrupted(command: str | None) -> int:
-    print(f"graspplan{' ' + command if command else ''}: interrupted", file=sys.stderr)
-    return 130
+def _interrupted(command: str | None, e: BaseException) -> int:
+    """The message and exit code of Ctrl-C (130) or a termination signal (128 + its number)."""
+    who = f"graspplan{' ' + command if command else ''}"
+    signum = getattr(e, "signum", None)
+    if signum is None:
+        print(f"{who}: interrupted", file=sys.stderr)
+        return 130
+    print(f"{who}: terminated ({getattr(e, 'name', signum)})", file=sys.stderr)
+    return 128 + int(signum)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
+    old_handlers: dict = {}
+    try:
+        if threading.current_thread() is threading.main_thread():
+            from graspplan.parallel import terminate_on_signals
+
+            old_handlers = terminate_on_signals()  # SIGTERM / SIGHUP clean up like Ctrl-C
+        return _run(argv)
+    except KeyboardInterrupt as e:  # while installing the handlers
+        return _interrupted(None, e)
+    finally:
+        if old_handlers:
+            from graspplan.parallel import restore_signals
+
+            restore_signals(old_handlers)
+
+
+def _run(argv: Sequence[str] | None) -> int:
     args = None
     try:
         parser = build_parser()
@@ -168,6 +192,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GraspPlanError as e:
         print(f"graspplan {getattr(args, 'command', '')}: failed: {e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return _interrupted(getattr(args, "command", None))
+    except KeyboardInterrupt as e:  # also parallel.Terminated (SIGTERM, SIGHUP)
+        return _interrupted(getattr(args, "command", None), e)
     return int(rc or 0)

@@ -8,12 +8,51 @@ binds to 127.0.0.1.
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
+import threading
+import time
 
 LOOPBACK = "127.0.0.1"
+#: How often the watchdog looks for the parent [s].
+WATCH_INTERVAL = 0.2
 
 
-def main() -> None:
+def _parent_alive(parent: int) -> bool:
+    """Whether ``parent`` still is this process's parent (an orphan is adopted by init or a
+    subreaper, so its parent PID changes)."""
+    return os.getppid() == parent
+
+
+def watch_parent(parent: int, interval: float = WATCH_INTERVAL) -> threading.Thread:
+    """A daemon thread that ends this process as soon as ``parent`` is gone.
+
+    A watchdog rather than ``PR_SET_PDEATHSIG``: the death signal follows the *thread* that
+    started the server, which may end long before the process that owns the scene.
+    """
+    def run():
+        while _parent_alive(parent):
+            time.sleep(interval)
+        os._exit(0)
+
+    t = threading.Thread(target=run, name="graspplan-parent-watchdog", daemon=True)
+    t.start()
+    return t
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    parent = int(argv[argv.index("--parent") + 1]) if "--parent" in argv else None
+    if parent is not None:
+        if not _parent_alive(parent):
+            return
+        watch_parent(parent)
+    for name in ("SIGTERM", "SIGHUP"):  # end quietly (no traceback from tornado's loop)
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            signal.signal(sig, lambda *_: os._exit(0))
+
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
     class LoopbackBridge(ZMQWebSocketBridge):

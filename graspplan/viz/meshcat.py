@@ -14,6 +14,7 @@ markers), ``target`` and ``trajectory``.
 from __future__ import annotations
 
 import atexit
+import os
 import re
 import subprocess
 import sys
@@ -53,7 +54,10 @@ def _meshcat():
 
 def start_server(timeout: float = 20.0):
     """Start a loopback-only meshcat server; returns (process, zmq_url, web_url)."""
-    proc = subprocess.Popen([sys.executable, "-u", "-m", "graspplan.viz._meshcat_server"],
+    # its own session (a Ctrl-C in the terminal reaches this process, which stops it); it
+    # watches this process and exits as soon as it is gone, even after a SIGKILL
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "graspplan.viz._meshcat_server",
+                             "--parent", str(os.getpid())],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     urls = {}
@@ -100,10 +104,10 @@ class Scene:
 
     def close(self) -> None:
         """Stop the server (meshcat 0.3.2's ``Visualizer.close()`` is broken)."""
-        if self._proc is not None and self._proc.poll() is None:
-            self._proc.kill()
-            self._proc.wait()
-        self._proc = None
+        proc, self._proc = self._proc, None
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
     def __enter__(self):
         return self
@@ -118,8 +122,10 @@ class Scene:
         try:
             while True:
                 time.sleep(3600)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as e:
             print("stopped", file=sys.stderr)
+            if getattr(e, "signum", None) is not None:  # SIGTERM / SIGHUP: exit 128 + signal
+                raise
         finally:
             self.close()
 
