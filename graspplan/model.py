@@ -327,7 +327,9 @@ def _unit(source, key, v) -> NDArray:
 
 
 def _check_depth(source, doc) -> None:
-    """Refuse a document nested more than :data:`MAX_DEPTH` levels (named by its key path)."""
+    """Refuse a document nested more than :data:`MAX_DEPTH` levels, or holding a NaN / inf or
+    a value JSON cannot hold, anywhere (extra keys too: the model must save again); the error
+    names the key path."""
     stack = [(doc, "", 0)]
     while stack:
         v, key, depth = stack.pop()
@@ -335,9 +337,16 @@ def _check_depth(source, doc) -> None:
             raise _err(source, key or "(top level)",
                        f"nested more than {MAX_DEPTH} levels deep")
         if isinstance(v, dict):
+            for k in v:
+                if not isinstance(k, str):
+                    raise _err(source, key or "(top level)", f"key {_show(k)} is not a string")
             stack.extend((x, f"{key}.{k}" if key else str(k), depth + 1) for k, x in v.items())
         elif isinstance(v, (list, tuple)):
             stack.extend((x, f"{key}[{i}]", depth + 1) for i, x in enumerate(v))
+        elif isinstance(v, float) and not math.isfinite(v):
+            raise _err(source, key, f"must be finite, got {v}")
+        elif not (v is None or isinstance(v, (str, int, float))):
+            raise _err(source, key, f"is not a JSON value: {type(v).__name__}")
 
 
 def _covariance(source, key, v) -> NDArray:

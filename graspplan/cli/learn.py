@@ -54,8 +54,8 @@ def register(sub) -> None:
                    help="random seed, 0 … 2**63-1 (default %(default)s)")
     p.add_argument("--workers", type=bounded_int(1, MAX_WORKERS, name="workers"), default=None,
                    metavar="N",
-                   help="worker processes (default: every CPU); the result does not depend "
-                        "on it")
+                   help=f"worker processes, 1 … {MAX_WORKERS} (default: every CPU); the result "
+                        "does not depend on it")
     p.add_argument("--object", default=None, help="object name (default: the file's stem)")
     p.add_argument("--kappa-method", choices=sorted(KAPPA_METHODS), default="exact",
                    help="how EM solves for concentrations (default %(default)s)")

@@ -1,0 +1,386 @@
+"""Fuzzing the readers: whatever the input, the result is "parsed, or InputError" — never
+another exception, never a hang.
+
+Property-based (Hypothesis) generation for the demonstrations CSV and raw-stream readers, the
+model JSON reader, the robot TOML reader and the command-line pose / number parsers, and a table
+of hand-written cases (the probes of issue 13). Seeded (``derandomize=True``, no example
+database) and bounded (``max_examples``); the whole module runs in a few tens of seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import string
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from graspplan.cli import bounded_float, bounded_int, seed_int  # noqa: E402
+from graspplan.cli.reachability import parse_count, parse_region  # noqa: E402
+from graspplan.errors import InputError  # noqa: E402
+from graspplan.learn.demos import parse_demonstrations  # noqa: E402
+from graspplan.learn.streams import RAW_COLUMNS, parse_raw_stream  # noqa: E402
+from graspplan.model import model_from_dict, parse_model  # noqa: E402
+from graspplan.quaternion import parse_pose  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+HAMMER = json.loads((REPO / "models" / "hammer.json").read_text())
+PANDA_TOML = (REPO / "robots" / "panda.toml").read_text()
+
+
+def fuzz(n: int):
+    """Hypothesis settings: ``n`` examples, reproducible, no deadline, no database."""
+    return settings(max_examples=n, deadline=None, derandomize=True, database=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                           HealthCheck.filter_too_much])
+
+
+def parsed_or_input_error(fn, *args, **kwargs):
+    """Call ``fn``: a result or an InputError; anything else fails the test."""
+    try:
+        return fn(*args, **kwargs)
+    except InputError:
+        return None
+
+
+# ---------------------------------------------------------------------------- strategies
+NUMBER_TEXT = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(min_value=-10**30, max_value=10**30).map(str),
+    st.sampled_from(["nan", "inf", "-inf", "1e308", "1e309", "-1e400", "1e50", "0x10", "1_0",
+                     "", " ", "1e", ".", "-", "+1", "١", "1,5", "True", "None", "0" * 5000,
+                     "9" * 400]),
+    st.text(max_size=8),
+)
+UNIT_Q = st.sampled_from(["1,0,0,0", "0,1,0,0", "0.7071068,0.7071068,0,0", "0.5,0.5,0.5,0.5",
+                          "-1,0,0,0"])
+
+
+@st.composite
+def demos_csv(draw):
+    """Mostly well-formed demonstrations CSV with some cells, rows or the header broken."""
+    cols = ["x", "y", "z", "qw", "qx", "qy", "qz"]
+    extra = draw(st.lists(st.sampled_from(["split", "label", "x", "junk", ""]), max_size=2))
+    header = cols + extra if draw(st.booleans()) else draw(st.permutations(cols + extra))
+    if draw(st.integers(0, 9)) == 0:
+        header = draw(st.lists(st.text(max_size=4), max_size=9))
+    lines = [",".join(header)]
+    for _ in range(draw(st.integers(0, 12))):
+        if draw(st.integers(0, 3)):
+            pos = [draw(st.floats(-2, 2).map(repr)) for _ in range(3)]
+            cells = pos + draw(UNIT_Q).split(",")
+        else:
+            cells = [draw(NUMBER_TEXT) for _ in range(draw(st.integers(0, 8)))]
+        if "split" in header:
+            cells.append(draw(st.sampled_from(["train", "val1", "val2", "test", ""])))
+        if "label" in header:
+            cells.append(draw(st.text(string.printable, max_size=5)))
+        lines.append(",".join(cells))
+    text = "\n".join(lines)
+    if draw(st.integers(0, 5)) == 0:  # stray quotes, NULs, carriage returns, a BOM
+        i = draw(st.integers(0, len(text)))
+        text = text[:i] + draw(st.sampled_from(['"', '\x00', '\r', '\ufeff', '""', '\n\n'])) \
+            + text[i:]
+    return text
+
+
+@st.composite
+def raw_stream_csv(draw):
+    header = list(RAW_COLUMNS) + draw(st.sampled_from([[], ["label"], ["bogus"]]))
+    lines = [",".join(header)]
+    t = 0.0
+    for _ in range(draw(st.integers(0, 10))):
+        t += draw(st.sampled_from([0.0, 1 / 15, 1e-300, -1.0, 1e300]))
+        pos = lambda: [draw(st.sampled_from(["0", "0.3", "1e3", "1e200", "nan", "x"]))  # noqa
+                       for _ in range(3)]
+        cells = [repr(t)] + pos() + draw(UNIT_Q).split(",") + pos() + draw(UNIT_Q).split(",")
+        if draw(st.integers(0, 4)) == 0:
+            cells[draw(st.integers(0, len(cells) - 1))] = draw(NUMBER_TEXT)
+        if len(header) > len(RAW_COLUMNS):
+            cells.append("a")
+        lines.append(",".join(cells))
+    return "\n".join(lines)
+
+
+JSON_LEAF = st.one_of(
+    st.none(), st.booleans(), st.integers(min_value=-10**400, max_value=10**400),
+    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=6),
+    st.sampled_from([1e300, 1e6, 1e7, -1.0, 0.0, 1e-300, "big", "cylinder", "#ff0000"]))
+JSON_VALUE = st.recursive(JSON_LEAF, lambda c: st.one_of(
+    st.lists(c, max_size=4), st.dictionaries(st.text(max_size=5), c, max_size=3)),
+    max_leaves=12)
+
+
+def _paths(doc, prefix=()):
+    """Every path into a JSON document (keys and indices)."""
+    yield prefix
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from _paths(v, (*prefix, i))
+
+
+HAMMER_PATHS = [p for p in _paths(HAMMER) if p]
+
+
+@st.composite
+def mutated_model(draw):
+    """The hammer model with one to three values replaced, removed, or extra keys added."""
+    doc = json.loads(json.dumps(HAMMER))
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from(HAMMER_PATHS))
+        parent = doc
+        try:
+            for k in path[:-1]:
+                parent = parent[k]
+            action = draw(st.integers(0, 4))
+            if action == 0 and isinstance(parent, dict):
+                parent.pop(path[-1], None)
+            elif action == 1 and isinstance(parent[path[-1]], list):
+                parent[path[-1]] = parent[path[-1]][:draw(st.integers(0, 3))]
+            else:
+                parent[path[-1]] = draw(JSON_VALUE)
+        except (KeyError, IndexError, TypeError):  # an earlier mutation removed the path
+            pass
+    return doc
+
+
+# ---------------------------------------------------------------------------- CSV readers
+@fuzz(400)
+@given(demos_csv())
+def test_fuzz_demonstrations_csv(text):
+    d = parsed_or_input_error(parse_demonstrations, text)
+    if d is not None:
+        assert d.poses.shape[1] == 7 and np.all(np.isfinite(d.poses))
+        assert np.all(np.abs(d.poses[:, :3]) <= 1e3)
+        assert np.allclose(np.linalg.norm(d.poses[:, 3:], axis=1), 1)
+
+
+@fuzz(150)
+@given(st.text(max_size=300))
+def test_fuzz_demonstrations_csv_any_text(text):
+    parsed_or_input_error(parse_demonstrations, text)
+
+
+@fuzz(200)
+@given(raw_stream_csv())
+def test_fuzz_raw_stream_and_conversion(text):
+    from graspplan.learn.streams import convert_stream
+
+    s = parsed_or_input_error(parse_raw_stream, text)
+    if s is not None:
+        assert np.all(np.diff(s.t) > 0)
+        parsed_or_input_error(convert_stream, s, n_samples=None, max_speed=None)
+
+
+# ---------------------------------------------------------------------------- model JSON
+@fuzz(500)
+@given(mutated_model())
+def test_fuzz_model_dict(doc):
+    m = parsed_or_input_error(model_from_dict, doc, source="fuzz.json")
+    if m is not None:  # what loaded is usable: every cluster's numbers are in bounds
+        for c in m.clusters:
+            assert 0 <= c.orientation.concentration <= 1e6
+            assert np.all(np.linalg.eigvalsh(c.covariance) > 0)
+        m.to_json()
+
+
+@fuzz(150)
+@given(JSON_VALUE)
+def test_fuzz_model_any_json(doc):
+    parsed_or_input_error(model_from_dict, doc)
+    try:
+        text = json.dumps(doc)
+    except ValueError:
+        return
+    parsed_or_input_error(parse_model, text)
+
+
+@fuzz(100)
+@given(st.text(max_size=200))
+def test_fuzz_model_any_text(text):
+    parsed_or_input_error(parse_model, text)
+
+
+@fuzz(60)
+@given(mutated_model())
+def test_fuzz_model_then_menu_and_sampling(doc):
+    """A model that loads can be sampled and summarised (select / reach use these)."""
+    from graspplan.menu import GraspMenu
+    from graspplan.model import summarize_cluster
+
+    m = parsed_or_input_error(model_from_dict, doc)
+    if m is None:
+        return
+    for c in m.clusters:
+        summarize_cluster(c)
+    menu = GraspMenu([m])
+    for name in menu.cluster_names(m.object):
+        poses, _ = menu.sample(4, np.random.default_rng(0), clusters=name, obj=m.object)
+        assert np.all(np.isfinite(poses))
+
+
+# ---------------------------------------------------------------------------- robot TOML
+TOML_VALUES = st.sampled_from([
+    '"x"', "''", "1", "0", "-1", "1e400", "nan", "inf", "true", "[]", "[1, 2]", '["a"]',
+    "[nan, 0, 0, 0, 0, 0, 0]", "[true, 0, 0, 0, 0, 0, 0]", "{ a = 1 }", "[[1]]",
+    "1979-05-27", '"panda_hand"', "[0.0, 0.0, 0.0]", "[1.0, 0.0, 0.0, 0.0]",
+    '["panda_finger_joint1", "nope"]', "0.04", "[0.04]", "[1e300, 1e300]"])
+
+
+@st.composite
+def mutated_robot(draw):
+    lines = PANDA_TOML.splitlines()
+    for _ in range(draw(st.integers(1, 3))):
+        i = draw(st.integers(0, len(lines) - 1))
+        line = lines[i]
+        action = draw(st.integers(0, 5))
+        if "=" in line and action <= 3:
+            key = line.split("=")[0]
+            lines[i] = f"{key}= {draw(TOML_VALUES)}"
+        elif action == 4:
+            lines.insert(i, draw(st.sampled_from(["[extra]", "srdfx = 1", "bogus = 2",
+                                                  "[limits.x]", "[[gripper]]", "a.b.c = 1"])))
+        else:
+            del lines[i]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.fixture(scope="module")
+def robot_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("robots")
+
+
+_count = {"n": 0}
+
+
+@fuzz(120)
+@given(text=mutated_robot())
+def test_fuzz_robot_toml(text, robot_dir):
+    from graspplan.robot import load_robot
+
+    _count["n"] += 1
+    path = robot_dir / f"r{_count['n']}.toml"  # a new path: no cached build
+    path.write_text(text)
+    robot = parsed_or_input_error(load_robot, path)
+    if robot is not None:  # what loaded is usable
+        assert np.all(np.isfinite(robot.q_home))
+        robot.fk(robot.q_home)
+
+
+@fuzz(60)
+@given(data=st.binary(max_size=200))
+def test_fuzz_robot_file_bytes(data, robot_dir):
+    from graspplan.robot import load_robot
+
+    _count["n"] += 1
+    path = robot_dir / f"b{_count['n']}.toml"
+    path.write_bytes(data)
+    parsed_or_input_error(load_robot, path)
+
+
+# ---------------------------------------------------------------------------- CLI parsers
+WORDS = st.lists(NUMBER_TEXT, max_size=9).map(lambda xs: " ".join(xs))
+SEPARATED = st.lists(NUMBER_TEXT, max_size=9).map(lambda xs: ",".join(xs))
+
+
+@fuzz(300)
+@given(st.one_of(WORDS, SEPARATED, st.text(max_size=40)))
+def test_fuzz_pose_and_region_parsers(text):
+    p = parsed_or_input_error(parse_pose, text, what="--target")
+    if p is not None:
+        assert p.shape == (7,) and np.all(np.isfinite(p))
+        assert math.isclose(np.linalg.norm(p[3:]), 1, rel_tol=1e-9)
+    r = parsed_or_input_error(parse_region, text)
+    if r is not None:
+        assert len(r) == 5 and all(math.isfinite(v) for v in r)
+
+
+@fuzz(300)
+@given(NUMBER_TEXT)
+def test_fuzz_number_parsers(text):
+    """The argparse types refuse with ArgumentTypeError (argparse: exit 2), nothing else."""
+    for parse, lo, hi in ((bounded_int(1, 20), 1, 20), (seed_int, 0, 2**63 - 1),
+                          (bounded_float(0, 3600, lo_open=True), 0, 3600)):
+        try:
+            v = parse(text)
+        except argparse.ArgumentTypeError:
+            continue
+        assert lo <= v <= hi and math.isfinite(v)
+    v = parsed_or_input_error(parse_count, text, what="--yaws", hi=360)
+    assert v is None or 1 <= v <= 360
+
+
+# ---------------------------------------------------------------------------- hand-written
+HAND = [  # (reader, input, what the message names) — the probes of issue 13
+    ("csv", "x,y,z,qw,qx,qy,qz\n1e50,0,0,1,0,0,0\n", "line 2, column x"),
+    ("csv", "x,y,z,qw,qx,qy,qz\n0,1e308,0,1,0,0,0\n", "line 2, column y"),
+    ("csv", "x,y,z,qw,qx,qy,qz\n0,0,1e10,1,0,0,0\n", "column z"),
+    ("csv", "x,y,z,qw,qx,qy,qz\n0,0,nan,1,0,0,0\n", "column z"),
+    ("csv", "x,y,z,qw,qx,qy,qz\n0,0,0,0,0,0,0\n", "quaternion"),
+    ("csv", "x,y,z,qw,qx,qy,qz\n0,0,0,1,0,0\n", "fields"),
+    ("csv", "x,y,z,qw,qx,qy,qz\n\"0,0,0,1,0,0,0\n", "line"),
+    ("csv", "\x00\x01", "column"),
+    ("csv", "0,0,0,1,0,0,0\n", "header"),
+    ("raw", ",".join(RAW_COLUMNS) + "\n0,1e200,0,0,1,0,0,0,0,0,0,1,0,0,0\n", "wrist_x"),
+    ("raw", ",".join(RAW_COLUMNS) + "\n1e300,0,0,0,1,0,0,0,0,0,0,1,0,0,0\n", "column t"),
+    ("model", '{"version": true}', "format"),
+    ("model", "[" * 100_000 + "]" * 100_000, "nested"),
+    ("model", '{"a": ' + "9" * 5000 + "}", "JSON"),
+    ("model", "NaN", "top level"),
+    ("pose", "1 2 3", "expected 7"),
+    ("pose", "0 0 0 0 0 0 0", "--target"),
+    ("pose", "nan 0 0 1 0 0 0", "NaN"),
+    ("pose", "1e400 0 0 1 0 0 0", "NaN or inf"),
+    ("pose", "0 0 0 1 0 0 x", "not a number"),
+    ("region", "0 1 0 1", "5 numbers"),
+    ("region", "0 1 0 1 inf", "NaN or inf"),
+    ("count", "1e9", "integer"),
+    ("count", "-1", "between"),
+]
+
+
+def _reader(kind):
+    return {"csv": parse_demonstrations, "raw": parse_raw_stream,
+            "model": lambda t: parse_model(t, source="m.json"),
+            "pose": lambda t: parse_pose(t, what="--target"), "region": parse_region,
+            "count": lambda t: parse_count(t, what="--yaws", hi=360)}[kind]
+
+
+@pytest.mark.parametrize("kind, text, match", HAND, ids=[f"{k}:{t[:24]!r}" for k, t, _ in HAND])
+def test_hand_written_cases(kind, text, match):
+    with pytest.raises(InputError, match=match):
+        _reader(kind)(text)
+
+
+@pytest.mark.parametrize("text, ok", [
+    ("20", True), ("21", False), ("0", False), ("1e9", False), ("-1", False), ("", False),
+    (" 5 ", True), ("5.0", False), ("nan", False)])
+def test_hand_written_bounded_int(text, ok):
+    parse = bounded_int(1, 20)
+    if ok:
+        assert parse(text) == int(text)
+    else:
+        with pytest.raises(argparse.ArgumentTypeError):
+            parse(text)
+
+
+@pytest.mark.parametrize("text, ok", [
+    ("inf", False), ("nan", False), ("-inf", False), ("0", False), ("1e-300", True),
+    ("3600", True), ("3600.0001", False), ("1e309", False)])
+def test_hand_written_bounded_float(text, ok):
+    parse = bounded_float(0, 3600, lo_open=True)
+    if ok:
+        assert parse(text) == float(text)
+    else:
+        with pytest.raises(argparse.ArgumentTypeError):
+            parse(text)
