@@ -304,8 +304,9 @@ def test_finger_penetration_threshold(references, depth, ok):
     q = robot.q_home
     geometry, pose = _pad_and_box(ref, q, depth)
     scene = Scene().with_object(geometry, pose)
-    rep = CollisionChecker(robot, scene).check(q)
-    assert rep.ok == ok
+    checker = CollisionChecker(robot, scene)
+    rep = checker.check(q)
+    assert rep.ok == ok == checker.is_free(q) == (not checker.reference_collides(q))
     assert rep.penetration == pytest.approx(depth, abs=2e-5)
     if not ok:
         assert rep.reason == "panda_leftfinger sinks 2 mm into the object"

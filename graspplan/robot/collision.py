@@ -182,7 +182,8 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     """
     built = robot._built
     vals = finger_values(robot, fingers)
-    key = (str(built.path), str(built.urdf), vals)
+    key = (str(built.path), str(built.urdf), built.locked_ids,
+           tuple(np.asarray(built.q_full_ref).tolist()), vals)
     hit = _ROBOT_CACHE.get(key)
     if hit is not None:
         return hit
@@ -472,7 +473,8 @@ class CollisionChecker:
         """The first active pair in contact (placements already updated), or None; only pairs
         whose bounds overlap are tested."""
         gm, gd = self.geom_model, self.geom_data
-        for k in np.flatnonzero(gaps <= 0.0):
+        near = gaps <= 0.0
+        for k in (*np.flatnonzero(near), *np.flatnonzero(~near)):  # the far ones: a safety net
             if pin.computeCollision(gm, gd, int(k)):
                 return int(k)
         return None
