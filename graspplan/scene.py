@@ -104,7 +104,7 @@ def _pose(v: Any, where: str) -> NDArray[np.float64]:
     n = float(np.linalg.norm(p[3:]))
     if abs(n - 1.0) > _QUAT_TOL:
         raise SceneError(
-            f"{where}: the quaternion {_fmt(p[3:].tolist())} has norm {n:.6g}; "
+            f"{where}: the quaternion {_fmt(list(v[3:]))} has norm {n:.6g}; "
             f"a unit quaternion (w, x, y, z) within {_QUAT_TOL:g} is required"
         )
     p[3:] /= n
@@ -301,12 +301,17 @@ class Scene:
         may sink into them by at most the checker's ``max_finger_penetration``.
     source : str
         Where the scene came from (a file name), used in messages.
+    object_pose : ndarray of shape (7,) or None
+        The object frame in the world that :meth:`with_object` / :meth:`with_object_mesh`
+        placed the object at (None when the object shapes were given directly); it lets a
+        checker move the object (``CollisionChecker.set_object_pose``).
     """
 
     table: float | None = None
     obstacles: tuple[Shape, ...] = ()
     object: tuple[Shape, ...] = field(default=())
     source: str = "<scene>"
+    object_pose: NDArray[np.float64] | None = None
 
     def __post_init__(self):
         if self.table is not None:
@@ -320,6 +325,9 @@ class Scene:
                 if not isinstance(s, Shape):
                     raise SceneError(f"{self.source}: {what}: expected Shape, got {s!r}")
             object.__setattr__(self, what, shapes)
+        if self.object_pose is not None:
+            object.__setattr__(self, "object_pose", _pose(
+                np.asarray(self.object_pose, dtype=float).tolist(), f"{self.source}: object_pose"))
 
     # ------------------------------------------------------------------------ construction
     @classmethod
@@ -438,7 +446,7 @@ class Scene:
             doc.setdefault("pose", list(_IDENTITY))
             s = _shape_from_table(kind, doc, where, f"object[{i}]", None)
             shapes.append(s.moved(T_wo))
-        return replace(self, object=tuple(shapes))
+        return replace(self, object=tuple(shapes), object_pose=T_wo)
 
     def with_object_mesh(self, file: str | os.PathLike, object_pose: ArrayLike, *,
                          scale: float = 1.0) -> Scene:
@@ -450,14 +458,17 @@ class Scene:
                      if isinstance(object_pose, np.ndarray) else object_pose, "object_pose")
         path = _mesh_file(file, "object mesh", None)
         sc = _positive(scale, "object mesh scale", "a positive number")
-        return replace(self, object=(Shape("mesh", T_wo, "object", file=path, scale=sc),))
+        return replace(self, object=(Shape("mesh", T_wo, "object", file=path, scale=sc),),
+                       object_pose=T_wo)
 
     # ------------------------------------------------------------------------ export
     def to_dict(self) -> dict[str, Any]:
         """A JSON-safe description: ``table``, ``obstacles`` and ``object`` (lists of shapes)."""
         return {"source": self.source, "table": self.table,
                 "obstacles": [s.to_dict() for s in self.obstacles],
-                "object": [s.to_dict() for s in self.object]}
+                "object": [s.to_dict() for s in self.object],
+                "object_pose": None if self.object_pose is None
+                else [float(v) for v in self.object_pose]}
 
 
 def load_scene(path: str | os.PathLike) -> Scene:

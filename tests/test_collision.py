@@ -483,3 +483,28 @@ def test_the_shipped_xarm7_srdf_is_what_the_tool_computes(references):
             assert pair not in shipped, f"{sorted(pair)} collides sometimes but is disabled"
     assert adjacent <= set(shipped)
     assert any(any(h) for p, h in seen.items() if p not in shipped)  # some pairs are checked
+
+
+def test_set_object_pose_moves_the_object_like_a_fresh_checker(grasps):
+    robot = load_robot("panda")
+    scene, q = grasps["finger in the object"]
+    geometry = [{"shape": "box", "size": [0.05, 0.09, 0.10]}]
+    far = Scene(table=0.0).with_object(geometry, [-0.5, 0.3, 0.05, 1, 0, 0, 0])
+    checker = CollisionChecker(robot, far)
+    assert checker.check(q).ok
+    checker.distances(q)  # builds the hull model at the old pose
+    checker.set_object_pose([0.5, 0.0, 0.05, 1, 0, 0, 0])
+    fresh = CollisionChecker(robot, scene)
+    assert checker.check(q, distances=True) == fresh.check(q, distances=True)
+    assert "sinks 5 mm into the object" in checker.check(q).reason
+    for a, b in zip(checker.scene.object, scene.object):
+        np.testing.assert_allclose(a.pose, b.pose, atol=1e-12)
+    near = checker.distances(q, detection=0.05, include_fingers_object=True)
+    assert [(p.robot_link, p.other) for p in near] == [
+        (p.robot_link, p.other) for p in fresh.distances(q, detection=0.05,
+                                                         include_fingers_object=True)]
+    assert any(p.other == "the object" and p.distance < 0 for p in near)
+    qs = robot.random_configuration(np.random.default_rng(3), 50)
+    assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
+    with pytest.raises(ValueError, match="no object pose"):
+        CollisionChecker(robot, Scene(object=scene.object)).set_object_pose(IDENTITY)

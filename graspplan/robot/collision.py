@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -38,9 +39,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from graspplan import quaternion as quat
 from graspplan.errors import InputError, RobotConfigError, SceneError
 from graspplan.robot.model import Robot, pose_to_se3
-from graspplan.scene import Scene, Shape
+from graspplan.scene import Scene, Shape, _pose
 
 __all__ = [
     "TABLE_NAME",
@@ -234,8 +236,9 @@ def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     raise SceneError(f"{shape.name}: unknown shape kind {shape.kind!r}")  # pragma: no cover
 
 
-def _se3_to_transform(m: pin.SE3) -> coal.Transform3s:
-    return coal.Transform3s(np.asarray(m.rotation), np.asarray(m.translation))
+def quat_compose(new_pose: NDArray, old_pose: NDArray) -> NDArray:
+    """The world transform (7,) taking a body at ``old_pose`` to ``new_pose``."""
+    return quat.compose_poses(new_pose, quat.invert_pose(old_pose))
 
 
 # --------------------------------------------------------------------------------------------
@@ -308,7 +311,8 @@ class CollisionChecker:
 
         # environment: table, obstacles, object (placed in the base frame by _sync_base)
         self._env_world: list[pin.SE3] = []
-        env_names, env_kinds = [], []
+        env_names: list[str] = []
+        env_kinds: list[int] = []
         if scene.table is not None:
             box = coal.Box(_TABLE_SIDE, _TABLE_SIDE, _TABLE_THICKNESS)
             gm.addGeometryObject(pin.GeometryObject(TABLE_NAME, 0, 0, pin.SE3.Identity(), box))
@@ -326,6 +330,10 @@ class CollisionChecker:
                 env_kinds.append(kind)
         self.link_names += env_names
         self._env_kinds = env_kinds
+        self._object_env = [e for e, k in enumerate(env_kinds) if k == _OBJECT]
+        if scene.object_pose is not None:  # the object's shapes in the object frame
+            T_ow = pose_to_se3(scene.object_pose).inverse()
+            self._object_local = [T_ow * self._env_world[e] for e in self._object_env]
 
         # active pairs: environment pairs first (the reasons a user needs most), then self
         pairs: list[tuple[int, int, int]] = []
@@ -376,6 +384,7 @@ class CollisionChecker:
         self._broadphase = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self.geom_model, self.geom_data)
         self._base_ref: object = None
+        self._env_version = 0  # bumped whenever the environment's placements change
         self._hull: tuple | None = None
         self._base_se3 = pin.SE3.Identity()
         self._sync_base()
@@ -410,10 +419,33 @@ class CollisionChecker:
                 if model.frames[go.parentFrame].name in g.finger_links
                 or go.name in g.finger_geometries}
 
-    def _sync_base(self) -> None:
+    def set_object_pose(self, object_pose: ArrayLike) -> None:
+        """Move the grasped object to ``object_pose`` (7,) without rebuilding the checker.
+
+        The scene must come from :meth:`Scene.with_object` / :meth:`Scene.with_object_mesh`
+        (which record the object pose); :attr:`scene` is updated.
+
+        Raises
+        ------
+        InputError
+            When the scene has no object pose, or ``object_pose`` is not a pose.
+        """
+        if self.scene.object_pose is None:
+            raise InputError("set_object_pose: the scene's object has no object pose; build it "
+                             "with Scene.with_object(geometry, object_pose)")
+        pose = _pose(np.asarray(object_pose, dtype=float).tolist(), "object_pose")
+        T_wo = pose_to_se3(pose)
+        for e, T_os in zip(self._object_env, self._object_local):
+            self._env_world[e] = T_wo * T_os
+        moved = tuple(s.moved(quat_compose(pose, self.scene.object_pose)) for s in
+                      self.scene.object)
+        self.scene = replace(self.scene, object=moved, object_pose=pose)
+        self._sync_base(force=True)
+
+    def _sync_base(self, force: bool = False) -> None:
         """Place the environment in the base frame when ``robot.base`` was replaced."""
         base = self.robot.base
-        if base is self._base_ref:
+        if base is self._base_ref and not force:
             return
         T_wb = self.robot.base_se3
         T_bw = T_wb.inverse()
@@ -432,6 +464,7 @@ class CollisionChecker:
             self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self.scene.table])))
         self._base_se3 = T_wb
         self._base_ref = base
+        self._env_version += 1
 
     # ------------------------------------------------------------------------ checks
     def _q(self, q: ArrayLike) -> NDArray[np.float64]:
@@ -650,13 +683,13 @@ class CollisionChecker:
             hd = pin.GeometryData(hm)
             for req in hd.distanceRequests:
                 req.enable_signed_distance = True
-            self._hull = (hm, hd, None)
-        hm, hd, ref = self._hull
-        if ref is not self._base_ref:
+            self._hull = (hm, hd, -1)
+        hm, hd, version = self._hull
+        if version != self._env_version:
             src, dst = self.geom_model.geometryObjects, hm.geometryObjects
             for g in range(self.robot_geometries, len(src)):
                 dst[g].placement = src[g].placement
-            self._hull = (hm, hd, self._base_ref)
+            self._hull = (hm, hd, self._env_version)
         return hm, hd
 
     # ------------------------------------------------------------------------ reference
