@@ -209,7 +209,7 @@ def test_the_srdf_pairs_are_honoured():
 # Grasps on a table (Panda, configurations from solve_ik)
 # --------------------------------------------------------------------------------------------
 def _ik(robot, z, y=0.0):
-    res = solve_ik(robot, [0.5, y, z, *DOWN], rng=np.random.default_rng(0))
+    res = solve_ik(robot, [0.5, y, z, *DOWN], rng=np.random.default_rng(0), time_budget=5.0)
     assert res.success
     return res.q
 
@@ -402,9 +402,23 @@ def test_distances_match_coal_and_name_joints(references):
         if p.robot_link.startswith("panda_link"):  # panda_linkN moves with panda_jointN
             assert robot.model.names[p.joint_robot] == p.robot_link.replace("link", "joint")
     self_pairs = [p for p in out if p.other.startswith("panda_")]
+    assert self_pairs
+    gos = ref.geom.geometryObjects
     for p in self_pairs:
         assert np.linalg.norm(p.point_other - p.point_robot) == pytest.approx(p.distance,
                                                                              abs=1e-6)
+        # independently: coal's distance between the two links' meshes (convex for the Panda)
+        best = np.inf
+        for a in [k for k, n in enumerate(ref.links) if n == p.robot_link]:
+            for b in [k for k, n in enumerate(ref.links) if n == p.other]:
+                res = coal.DistanceResult()
+                coal.distance(gos[a].geometry, tfs[a], gos[b].geometry, tfs[b],
+                              coal.DistanceRequest(), res)
+                best = min(best, res.min_distance)
+        # one entry per geometry pair: the closest of the link pair's entries is coal's best
+        closest = min(e.distance for e in self_pairs
+                      if (e.robot_link, e.other) == (p.robot_link, p.other))
+        assert closest == pytest.approx(best, abs=1e-4)
     # the detection distance filters
     near = checker.distances(q, detection=0.05)
     assert all(p.distance <= 0.05 for p in near) and len(near) <= len(out)

@@ -214,6 +214,28 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     return model, geom
 
 
+_HULL_CACHE: dict[int, tuple[pin.GeometryModel, list]] = {}
+
+
+def _robot_hulls(rgeom: pin.GeometryModel) -> list:
+    """The convex hull (``coal.ConvexBase``) of each robot mesh, None for a primitive (cached
+    per cached robot geometry model)."""
+    hit = _HULL_CACHE.get(id(rgeom))
+    if hit is not None and hit[0] is rgeom:
+        return hit[1]
+    hulls = []
+    for go in rgeom.geometryObjects:
+        geo = go.geometry
+        if isinstance(geo, coal.BVHModelBase):
+            geo = geo.clone()
+            geo.buildConvexHull(False, "Qt")  # qhull: the true hull (not the mesh as convex)
+            hulls.append(geo.convex)
+        else:
+            hulls.append(None)
+    _HULL_CACHE[id(rgeom)] = (rgeom, hulls)
+    return hulls
+
+
 def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     """The coal geometry of a scene shape (centred at the shape's pose, axis along local z)."""
     if shape.kind == "box":
@@ -385,11 +407,28 @@ class CollisionChecker:
             self.model, self.geom_model, self.geom_data)
         self._base_ref: object = None
         self._env_version = 0  # bumped whenever the environment's placements change
-        self._hull: tuple | None = None
+        self._rgeom = rgeom
+        self._hull: tuple | None = None  # built by _hulls() on first use
         self._base_se3 = pin.SE3.Identity()
         self._sync_base()
 
     # ------------------------------------------------------------------------ construction
+    def _build_hulls(self, rgeom: pin.GeometryModel) -> tuple:
+        """(hull model, its data, its broadphase manager, env version): a copy of
+        :attr:`geom_model` whose robot meshes are their convex hulls (cached per robot)."""
+        hm = self.geom_model.copy()
+        hulls = _robot_hulls(rgeom)
+        for g, go in enumerate(list(hm.geometryObjects)[: self.robot_geometries]):
+            if hulls[g] is not None:
+                go.geometry = hulls[g]
+        hd = pin.GeometryData(hm)
+        for k in self._finger_pairs:
+            hd.collisionRequests[k].security_margin = -self.max_finger_penetration
+        for req in hd.distanceRequests:
+            req.enable_signed_distance = True
+        mgr = pin.BroadPhaseManager_NaiveCollisionManager(self.model, hm, hd)
+        return hm, hd, mgr, -1
+
     def _check_link_names(self, model: pin.Model, gm: pin.GeometryModel) -> None:
         links = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
         for pair in self.disabled_pairs:
@@ -477,7 +516,9 @@ class CollisionChecker:
         """Whether configuration ``q`` (nq,) has no forbidden contact (the fast path).
 
         C++ end to end: forward kinematics, an AABB broadphase over the active pairs, coal's
-        narrowphase on the overlapping ones; stops at the first contact.
+        narrowphase on the overlapping ones; stops at the first contact. (A first pass on the
+        links' convex hulls was tried: ~10 % faster on free configurations, 1.5x slower on
+        colliding ones.)
         """
         self._sync_base()
         return not pin.computeCollisions(self.model, self.data, self._broadphase,
@@ -637,9 +678,10 @@ class CollisionChecker:
         Pairs whose bounding spheres are farther apart than ``detection`` are skipped without
         a narrowphase; the table uses its plane. The robot's link meshes are replaced by their
         convex hulls here (GJK/EPA: ~7x faster than mesh–mesh distances; a hull distance never
-        exceeds the mesh's, so a collision limit built on it is conservative; for the Panda's
-        collision meshes the two agree within 0.1 mm). The finger–object pairs (which a grasp
-        must close) are left out unless ``include_fingers_object``.
+        exceeds the mesh's, so a collision limit built on it is conservative: the Panda's
+        collision meshes are convex and the two agree, the UR5's and xArm7's hulls come up to
+        3 cm closer than their meshes). The finger–object
+        pairs (which a grasp must close) are left out unless ``include_fingers_object``.
 
         Returns
         -------
@@ -670,26 +712,16 @@ class CollisionChecker:
         return out
 
     def _hulls(self) -> tuple[pin.GeometryModel, pin.GeometryData]:
-        """The geometry model with the robot's meshes replaced by their convex hulls (built on
-        first use; the environment's placements follow the base)."""
+        """The geometry model with the robot's meshes replaced by their convex hulls, its
+        environment placements kept in step with :attr:`geom_model`."""
         if self._hull is None:
-            hm = self.geom_model.copy()
-            for go in list(hm.geometryObjects)[: self.robot_geometries]:
-                geo = go.geometry
-                if isinstance(geo, coal.BVHModelBase):
-                    geo = geo.clone()
-                    geo.buildConvexRepresentation(False)
-                    go.geometry = geo.convex
-            hd = pin.GeometryData(hm)
-            for req in hd.distanceRequests:
-                req.enable_signed_distance = True
-            self._hull = (hm, hd, -1)
-        hm, hd, version = self._hull
+            self._hull = self._build_hulls(self._rgeom)
+        hm, hd, _, version = self._hull
         if version != self._env_version:
             src, dst = self.geom_model.geometryObjects, hm.geometryObjects
             for g in range(self.robot_geometries, len(src)):
                 dst[g].placement = src[g].placement
-            self._hull = (hm, hd, self._env_version)
+            self._hull = (hm, hd, self._hull[2], self._env_version)
         return hm, hd
 
     # ------------------------------------------------------------------------ reference
