@@ -522,3 +522,44 @@ def test_set_object_pose_moves_the_object_like_a_fresh_checker(grasps):
     assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
     with pytest.raises(ValueError, match="no object pose"):
         CollisionChecker(robot, Scene(object=scene.object)).set_object_pose(IDENTITY)
+
+
+def _coal_shape(s: Shape):
+    """The shape as coal geometry, built here from its fields (cylinder / capsule along z)."""
+    if s.kind == "box":
+        return coal.Box(*s.size)
+    if s.kind == "sphere":
+        return coal.Sphere(s.radius)
+    if s.kind == "cylinder":
+        return coal.Cylinder(s.radius, s.length)
+    if s.kind == "capsule":
+        return coal.Capsule(s.radius, s.length)
+    return coal.MeshLoader().load(str(s.file), np.full(3, s.scale))
+
+
+def test_every_obstacle_kind_agrees_with_coal(references, tmp_path):
+    """The example shelf scene plus a mesh, around the Panda: is_free == coal directly."""
+    from test_scene import CUBE_OBJ
+
+    (tmp_path / "cube.obj").write_text(CUBE_OBJ)
+    shelf = Scene.load(Path(__file__).resolve().parents[1] / "examples" / "scenes" / "shelf.toml")
+    cube = Scene.from_dict({"mesh": [{"file": "cube.obj", "scale": 0.2, "name": "crate",
+                                      "pose": [0.2, 0.3, 0.3, 0.9238795, 0.3826834, 0, 0]}]},
+                           base_dir=tmp_path)
+    scene = shelf.with_obstacles(cube.obstacles)
+    assert {s.kind for s in scene.obstacles} == {"box", "cylinder", "sphere", "capsule", "mesh"}
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, scene)
+    ref = references["panda"]
+    shapes = [(s.name, _coal_shape(s), _pose_matrix(s.pose)) for s in scene.obstacles]
+    qs = robot.random_configuration(np.random.default_rng(11), 150)
+    seen = set()
+    for q in qs:
+        hits = ref.contacts(q, table=scene.table, shapes=shapes)
+        rep = checker.check(q)
+        assert rep.ok == (not hits) == checker.is_free(q)
+        if hits:
+            assert rep.pair in hits
+            seen |= {b for _, b in hits}
+    # every kind was hit at least once: box, cylinder, sphere, capsule, mesh, table
+    assert {"shelf", "lamp-post", "lamp", "cable", "crate", "table"} <= seen, seen
