@@ -539,9 +539,11 @@ def _coal_shape(s: Shape):
 
 def test_every_obstacle_kind_agrees_with_coal(references, tmp_path):
     """The example shelf scene plus a mesh, around the Panda: is_free == coal directly."""
-    from test_scene import CUBE_OBJ
-
-    (tmp_path / "cube.obj").write_text(CUBE_OBJ)
+    corners = [(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)]  # a unit cube
+    faces = [(1, 2, 4), (1, 4, 3), (5, 8, 6), (5, 7, 8), (1, 6, 2), (1, 5, 6),
+             (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)]
+    (tmp_path / "cube.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                       + "".join(f"f {a} {b} {c}\n" for a, b, c in faces))
     shelf = Scene.load(Path(__file__).resolve().parents[1] / "examples" / "scenes" / "shelf.toml")
     cube = Scene.from_dict({"mesh": [{"file": "cube.obj", "scale": 0.2, "name": "crate",
                                       "pose": [0.2, 0.3, 0.3, 0.9238795, 0.3826834, 0, 0]}]},
