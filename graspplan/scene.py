@@ -52,11 +52,11 @@ MESH_SUFFIXES = (".obj", ".stl")
 #: The keys each shape kind takes (``name`` is optional everywhere, ``scale`` for meshes).
 _SHAPE_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # kind: (required, optional)
-    "box": (("size", "pose"), ("name",)),
-    "cylinder": (("radius", "length", "pose"), ("name",)),
-    "sphere": (("radius", "pose"), ("name",)),
-    "capsule": (("radius", "length", "pose"), ("name",)),
-    "mesh": (("file", "pose"), ("name", "scale")),
+    "box": (("size", "pose"), ("name", "support")),
+    "cylinder": (("radius", "length", "pose"), ("name", "support")),
+    "sphere": (("radius", "pose"), ("name", "support")),
+    "capsule": (("radius", "length", "pose"), ("name", "support")),
+    "mesh": (("file", "pose"), ("name", "scale", "support")),
 }
 _TOP_KEYS = ("table", *SHAPE_KINDS)
 _IDENTITY = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
@@ -191,6 +191,9 @@ class Shape:
         Mesh (OBJ / STL), an absolute path.
     scale : float
         Mesh: a uniform scale applied to the file's vertices.
+    support : bool
+        The robot stands on it (a pedestal): the links fixed to the robot's base may touch it,
+        as they may touch the table.
     """
 
     kind: str
@@ -201,6 +204,7 @@ class Shape:
     length: float | None = None
     file: Path | None = None
     scale: float = 1.0
+    support: bool = False
 
     def __post_init__(self):
         where = self.name or self.kind
@@ -221,6 +225,9 @@ class Shape:
             object.__setattr__(self, "file", Path(self.file))
             object.__setattr__(self, "scale", _positive(self.scale, f"{where}.scale",
                                                          "a positive number"))
+        if not isinstance(self.support, (bool, np.bool_)):
+            raise SceneError(f"{where}.support: must be true or false, got {_fmt(self.support)}")
+        object.__setattr__(self, "support", bool(self.support))
 
     @property
     def bounding_radius(self) -> float:
@@ -252,6 +259,8 @@ class Shape:
         if self.file is not None:
             d["file"] = str(self.file)
             d["scale"] = float(self.scale)
+        if self.support:
+            d["support"] = True
         return d
 
 
@@ -282,6 +291,10 @@ def _shape_from_table(kind: str, doc: Any, where: str, default_name: str,
         kw["file"] = _mesh_file(doc["file"], f"{where}.file", base_dir)
         if "scale" in doc:
             kw["scale"] = _positive(doc["scale"], f"{where}.scale", "a positive number")
+    if "support" in doc:
+        if not isinstance(doc["support"], bool):
+            raise SceneError(f"{where}.support: must be true or false, got {_fmt(doc['support'])}")
+        kw["support"] = doc["support"]
     return Shape(kind=kind, pose=pose, name=name, **kw)
 
 
@@ -443,6 +456,8 @@ class Scene:
                 raise SceneError(f"{where}.shape: unknown shape {_fmt(kind)}; "
                                  "choose box, cylinder, sphere or capsule")
             doc = {k: v for k, v in prim.items() if k not in ("shape", "color")}
+            if "support" in doc:
+                raise SceneError(f"{where}.support: the grasped object cannot support the robot")
             doc.setdefault("pose", list(_IDENTITY))
             s = _shape_from_table(kind, doc, where, f"object[{i}]", None)
             shapes.append(s.moved(T_wo))

@@ -565,3 +565,20 @@ def test_every_obstacle_kind_agrees_with_coal(references, tmp_path):
             seen |= {b for _, b in hits}
     # every kind was hit at least once: box, cylinder, sphere, capsule, mesh, table
     assert {"shelf", "lamp-post", "lamp", "cable", "crate", "table"} <= seen, seen
+
+
+def test_a_support_may_touch_the_links_fixed_to_the_base():
+    robot = load_robot("panda")
+    robot.base = [0.0, 0.0, 0.3, 1, 0, 0, 0]  # on a 0.3 m pedestal standing on the table
+    doc = {"table": 0.0, "box": [{"name": "pedestal", "size": [0.3, 0.3, 0.3],
+                                  "pose": [0.0, 0.0, 0.15, 1, 0, 0, 0], "support": True}]}
+    q = robot.q_home
+    assert CollisionChecker(robot, Scene.from_dict(doc)).check(q).ok
+    doc["box"][0]["support"] = False
+    rep = CollisionChecker(robot, Scene.from_dict(doc)).check(q)
+    assert rep.reason == "panda_link0 hits pedestal"
+    # a support still stops the moving links
+    q_down = np.array(KNOWN["panda"]["table"])
+    doc["box"][0].update(support=True, size=[2.0, 2.0, 0.3])
+    rep = CollisionChecker(robot, Scene.from_dict(doc)).check(q_down)
+    assert not rep.ok and rep.pair[1] == "pedestal"

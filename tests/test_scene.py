@@ -100,6 +100,19 @@ def test_every_shape_kind_is_read_with_its_values(full_scene):
         by_name["shelf"].pose[0] = 1.0
 
 
+def test_a_support_shape(tmp_path):
+    p = _write(tmp_path, "[[box]]\nname = 'pedestal'\nsize = [0.3, 0.3, 0.5]\n"
+                         "pose = [0, 0, 0.25, 1, 0, 0, 0]\nsupport = true\n")
+    (shape,) = Scene.load(p).obstacles
+    assert shape.support is True and shape.to_dict()["support"] is True
+    assert Scene.load(full_scene_text_free(tmp_path)).obstacles[0].support is False
+
+
+def full_scene_text_free(tmp_path):
+    return _write(tmp_path, "[[sphere]]\nradius = 0.1\npose = [0, 0, 0, 1, 0, 0, 0]\n",
+                  "plain.toml")
+
+
 def test_to_dict_is_json_and_keeps_the_values(full_scene):
     s = Scene.load(full_scene)
     d = json.loads(json.dumps(s.to_dict()))
@@ -187,6 +200,8 @@ def test_an_empty_scene_and_the_edits():
      "scene.toml: mesh[0].file: mesh 'empty.obj' is unreadable"),
     ("[[mesh]]\nfile = 'cube.obj'\nscale = 0\npose = [0, 0, 0, 1, 0, 0, 0]",
      "scene.toml: mesh[0].scale: must be a positive number, got 0"),
+    ("[[box]]\nsize = [1, 1, 1]\npose = [0, 0, 0, 1, 0, 0, 0]\nsupport = 1",
+     "scene.toml: box[0].support: must be true or false, got 1"),
 ])
 def test_bad_input_names_the_file_and_the_key(tmp_path, text, message):
     (tmp_path / "garbage.stl").write_bytes(b"\x00" * 80 + struct.pack("<I", 12) + b"\x00" * 10)

@@ -258,7 +258,7 @@ def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     raise SceneError(f"{shape.name}: unknown shape kind {shape.kind!r}")  # pragma: no cover
 
 
-def quat_compose(new_pose: NDArray, old_pose: NDArray) -> NDArray:
+def _pose_delta(new_pose: NDArray, old_pose: NDArray) -> NDArray:
     """The world transform (7,) taking a body at ``old_pose`` to ``new_pose``."""
     return quat.compose_poses(new_pose, quat.invert_pose(old_pose))
 
@@ -335,12 +335,14 @@ class CollisionChecker:
         self._env_world: list[pin.SE3] = []
         env_names: list[str] = []
         env_kinds: list[int] = []
+        supports: list[bool] = []  # the links fixed to the base may touch it
         if scene.table is not None:
             box = coal.Box(_TABLE_SIDE, _TABLE_SIDE, _TABLE_THICKNESS)
             gm.addGeometryObject(pin.GeometryObject(TABLE_NAME, 0, 0, pin.SE3.Identity(), box))
             self._env_world.append(pin.SE3.Identity())  # set per base
             env_names.append(TABLE_NAME)
             env_kinds.append(_TABLE)
+            supports.append(True)
         for what, shapes, kind in (("obstacle", scene.obstacles, _OBSTACLE),
                                    ("object", scene.object, _OBJECT)):
             for s in shapes:
@@ -350,6 +352,7 @@ class CollisionChecker:
                 self._env_world.append(pose_to_se3(s.pose))
                 env_names.append(s.name if kind == _OBSTACLE else OBJECT_NAME)
                 env_kinds.append(kind)
+                supports.append(s.support)
         self.link_names += env_names
         self._env_kinds = env_kinds
         self._object_env = [e for e, k in enumerate(env_kinds) if k == _OBJECT]
@@ -363,8 +366,8 @@ class CollisionChecker:
         for e, kind in enumerate(env_kinds):
             ge = n_r + e
             for i in range(n_r):
-                if kind == _TABLE and gos[i].parentJoint == 0:
-                    continue  # links fixed to the base may stand on the table
+                if supports[e] and gos[i].parentJoint == 0:
+                    continue  # links fixed to the base may stand on the table / a pedestal
                 k = _FINGER if (kind == _OBJECT and self._is_finger[i]) else kind
                 pairs.append((i, ge, k))
         for i in range(n_r):
@@ -476,7 +479,7 @@ class CollisionChecker:
         T_wo = pose_to_se3(pose)
         for e, T_os in zip(self._object_env, self._object_local):
             self._env_world[e] = T_wo * T_os
-        moved = tuple(s.moved(quat_compose(pose, self.scene.object_pose)) for s in
+        moved = tuple(s.moved(_pose_delta(pose, self.scene.object_pose)) for s in
                       self.scene.object)
         self.scene = replace(self.scene, object=moved, object_pose=pose)
         self._sync_base(force=True)
