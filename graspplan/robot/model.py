@@ -102,8 +102,8 @@ def _check_num_or_numbers(key: str, v, path) -> None:
         _check_num(key, v, path)
 
 
-def _check_strings(key: str, v, path) -> None:
-    if not isinstance(v, list) or not v:
+def _check_strings(key: str, v, path, *, empty: bool = False) -> None:
+    if not isinstance(v, list) or not (v or empty):
         raise RobotConfigError(f"{path}: {key} must be a list of names, got {_show(v)}")
     for i, x in enumerate(v):
         _check_str(f"{key}[{i}]", x, path)
@@ -139,7 +139,10 @@ _KEYS: dict = {
         "linear_velocity", "linear_acceleration", "linear_jerk", "angular_velocity",
         "angular_acceleration", "angular_jerk")}),
     "gripper": _table({"joints": _check_strings, "open": _check_numbers,
-                       "closed": _check_numbers}),
+                       "closed": _check_numbers,
+                       "finger_links": lambda k, v, p: _check_strings(k, v, p, empty=True),
+                       "finger_geometries": lambda k, v, p: _check_strings(k, v, p, empty=True)}),
+    "srdf": _check_str,
 }
 _KNOWN_KEYS = set(_KEYS)
 
@@ -155,13 +158,10 @@ def _validate_cfg(cfg: dict, path) -> None:
         _KEYS[k](k, v, path)
     g = cfg.get("gripper")
     if g is not None:
-        for k in ("joints", "open", "closed"):
-            if k not in g:
-                raise RobotConfigError(f"{path}: gripper.{k} is missing")
-        if not len(g["open"]) == len(g["closed"]) == len(g["joints"]):
+        n = [len(g.get(k, ())) for k in ("joints", "open", "closed")]
+        if not n[0] == n[1] == n[2]:
             raise RobotConfigError(f"{path}: gripper.joints, gripper.open and gripper.closed "
-                                   f"must have the same length, got {len(g['joints'])}, "
-                                   f"{len(g['open'])} and {len(g['closed'])}")
+                                   f"must have the same length, got {n[0]}, {n[1]} and {n[2]}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -241,11 +241,18 @@ def robot_file(name_or_path: str | os.PathLike) -> Path:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class GripperSpec:
-    """The gripper's finger joints and their open / closed values (for animation)."""
+    """The gripper's finger joints and their open / closed values, and its finger geometry.
+
+    ``finger_links`` (link names) and ``finger_geometries`` (collision-geometry names, for
+    fingers that share a link with other geometry) are the collision shapes that may touch the
+    grasped object (:mod:`graspplan.robot.collision`).
+    """
 
     joints: tuple[str, ...]
     open: tuple[float, ...]
     closed: tuple[float, ...]
+    finger_links: tuple[str, ...] = ()
+    finger_geometries: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -299,6 +306,19 @@ def _resolve_urdf(urdf: str, path: Path) -> Path:
         p = example_robot_data_dir() / "example-robot-data" / "robots" / urdf
     if not p.is_file():
         raise RobotConfigError(f"{path}: urdf {urdf!r} not found (looked at {p})")
+    return p
+
+
+def _resolve_srdf(srdf: str, path: Path) -> Path:
+    """An SRDF beside the robot file, else inside example-robot-data's ``robots/`` folder."""
+    p = Path(srdf)
+    if not p.is_absolute():
+        local = path.parent / srdf
+        p = local if local.is_file() else example_robot_data_dir() / "example-robot-data" / \
+            "robots" / srdf
+    if not p.is_file():
+        raise RobotConfigError(f"{path}: srdf {srdf!r} not found (looked beside the robot file "
+                               f"and at {p})")
     return p
 
 
@@ -373,7 +393,7 @@ def _build(path: Path) -> _Built:
             f"{path}: nq={model.nq} != nv={model.nv} (continuous / free joints are not supported)"
         )
     g = cfg.get("gripper")
-    for jname in [] if g is None else g["joints"]:
+    for jname in [] if g is None else g.get("joints", []):
         if not full.existJointName(jname):
             raise RobotConfigError(f"{path}: gripper.joints: {jname!r} is not a joint of the "
                                    f"URDF; joints: {list(full.names)[1:]}")
@@ -430,6 +450,8 @@ class Robot:
         The grasp frame in the tool frame, ``[x y z qw qx qy qz]``.
     cartesian_limits : CartesianLimits
     gripper : GripperSpec or None
+    srdf_path : Path or None
+        The SRDF holding the disabled self-collision pairs (the file's ``srdf`` key).
     grasp_frame_id : int
         The Pinocchio frame added for the grasp frame (``"graspplan_grasp"``).
     """
@@ -500,8 +522,14 @@ class Robot:
             raise RobotConfigError(f"{path}: [cartesian]: {e}") from None
         g = cfg.get("gripper")
         self.gripper = None if g is None else GripperSpec(
-            tuple(g["joints"]), tuple(map(float, g["open"])), tuple(map(float, g["closed"]))
+            tuple(g.get("joints", ())), tuple(map(float, g.get("open", ()))),
+            tuple(map(float, g.get("closed", ()))),
+            tuple(map(str, g.get("finger_links", ()))),
+            tuple(map(str, g.get("finger_geometries", ()))),
         )
+        srdf = cfg.get("srdf")
+        #: The SRDF with the disabled collision pairs (``srdf`` key), or None.
+        self.srdf_path = None if srdf is None else _resolve_srdf(str(srdf), path)
         self._base = _readonly([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
         self._base_se3: pin.SE3 | None = None  # None: identity (skip the product)
 
