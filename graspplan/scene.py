@@ -67,7 +67,11 @@ _QUAT_TOL = 1e-3
 # Validation helpers: each returns a clean value or raises SceneError naming `where`
 # --------------------------------------------------------------------------------------------
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    if isinstance(v, int) and not -1e308 < v < 1e308:  # math.isfinite would overflow
+        return False
+    return True
 
 
 def _fmt(v: Any) -> str:
@@ -363,6 +367,11 @@ class Scene:
             raise SceneError(f"{src}: cannot read the scene file: {e.strerror}") from None
         except tomllib.TOMLDecodeError as e:
             raise SceneError(f"{src}: not valid TOML: {e}") from None
+        except UnicodeDecodeError as e:
+            raise SceneError(f"{src}: not UTF-8 text ({e.reason} at byte {e.start}); a scene "
+                             "file is UTF-8 TOML") from None
+        except RecursionError:
+            raise SceneError(f"{src}: not valid TOML: nested too deeply") from None
         return cls.from_dict(doc, source=src, base_dir=p.resolve().parent)
 
     @classmethod

@@ -288,6 +288,89 @@ def test_fuzz_robot_file_bytes(data, robot_dir):
     parsed_or_input_error(load_robot, path)
 
 
+# ---------------------------------------------------------------------------- scene TOML
+SHELF = REPO / "examples" / "scenes" / "shelf.toml"
+
+
+def _scene_doc():
+    import tomllib
+
+    return tomllib.loads(SHELF.read_text())
+
+
+@st.composite
+def mutated_scene(draw):
+    """The example shelf scene (as parsed TOML) with one to three values replaced."""
+    doc = _scene_doc()
+    paths = [p for p in _paths(doc) if p]
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from(paths))
+        parent = doc
+        try:
+            for k in path[:-1]:
+                parent = parent[k]
+            if draw(st.integers(0, 4)) == 0 and isinstance(parent, dict):
+                parent.pop(path[-1], None)
+            else:
+                parent[path[-1]] = draw(JSON_VALUE)
+        except (KeyError, IndexError, TypeError):
+            pass
+    if draw(st.integers(0, 5)) == 0:
+        doc[draw(st.sampled_from(["mesh", "capsule", "bogus", "table"]))] = draw(JSON_VALUE)
+    return doc
+
+
+def _scene():
+    return pytest.importorskip("graspplan.scene")
+
+
+@fuzz(300)
+@given(doc=mutated_scene())
+def test_fuzz_scene_from_dict(doc, tmp_path_factory):
+    scene = _scene()
+    sc = parsed_or_input_error(scene.Scene.from_dict, doc, source="fuzz.toml",
+                               base_dir=REPO / "examples" / "scenes")
+    if sc is not None:
+        json.dumps(sc.to_dict(), allow_nan=False)  # what loaded is JSON-safe
+        for sh in sc.obstacles:
+            assert np.all(np.isfinite(sh.pose))
+
+
+@fuzz(120)
+@given(geo=JSON_VALUE)
+def test_fuzz_scene_with_object_geometry(geo):
+    scene = _scene()
+    base = scene.Scene()
+    parsed_or_input_error(base.with_object, geo if isinstance(geo, list) else [geo],
+                          [0.5, 0, 0, 1, 0, 0, 0])
+    geometry = json.loads(json.dumps(HAMMER["geometry"]))
+    geometry[0]["radius"] = geo
+    parsed_or_input_error(base.with_object, geometry, [0.5, 0, 0, 1, 0, 0, 0])
+
+
+@fuzz(150)
+@given(cut=st.integers(0, 2000), junk=st.sampled_from([
+    "", "[", "]]", "= 1", "\x00", "nan", "\n[[box]]\nsize = 1\n", "\n[box]\n", "\ntable = inf\n",
+    "\n[[mesh]]\nfile = '/etc/passwd'\npose = [0, 0, 0, 1, 0, 0, 0]\n", "\ntable = 1e400\n"]))
+def test_fuzz_scene_file_text(cut, junk, tmp_path_factory):
+    scene = _scene()
+    _count["n"] += 1
+    path = tmp_path_factory.getbasetemp() / f"s{_count['n']}.toml"
+    base = SHELF.read_text()
+    path.write_text(base[:cut] + junk + base[cut:])
+    parsed_or_input_error(scene.Scene.load, path)
+
+
+@fuzz(60)
+@given(data=st.one_of(st.binary(max_size=200), st.just(SHELF.read_text().encode("utf-16"))))
+def test_fuzz_scene_file_bytes(data, tmp_path_factory):
+    scene = _scene()
+    _count["n"] += 1
+    path = tmp_path_factory.getbasetemp() / f"sb{_count['n']}.toml"
+    path.write_bytes(data)
+    parsed_or_input_error(scene.Scene.load, path)
+
+
 # ---------------------------------------------------------------------------- CLI parsers
 WORDS = st.lists(NUMBER_TEXT, max_size=9).map(lambda xs: " ".join(xs))
 SEPARATED = st.lists(NUMBER_TEXT, max_size=9).map(lambda xs: ",".join(xs))
