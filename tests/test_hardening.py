@@ -220,18 +220,31 @@ def _wait_until(cond, timeout: float, step: float = 0.05) -> bool:
 
 
 def _start(args, **kw) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "graspplan", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO, **kw)
+    """``python -m graspplan ARGS``, its stdout and stderr in files (``p.out``, ``p.err``): a
+    surviving child holding a pipe could not block the test."""
+    import tempfile
+
+    out = tempfile.TemporaryFile()
+    err = tempfile.TemporaryFile()
+    p = subprocess.Popen([sys.executable, "-m", "graspplan", *map(str, args)],
+                         stdout=out, stderr=err, cwd=REPO, **kw)
+    p.out, p.err = out, err
+    return p
+
+
+def _read(f) -> str:
+    f.seek(0)
+    return f.read().decode("utf-8", "replace")
 
 
 def _finish(p: subprocess.Popen, timeout: float = 30) -> tuple[int, str]:
     try:
-        _, err = p.communicate(timeout=timeout)
+        p.wait(timeout=timeout)
     except subprocess.TimeoutExpired:  # pragma: no cover - a hang is a failure
         p.kill()
-        _, err = p.communicate()
-        raise AssertionError(f"did not end in {timeout} s: {err.decode()[-2000:]}") from None
-    return p.returncode, err.decode("utf-8", "replace")
+        p.wait(10)
+        raise AssertionError(f"did not end in {timeout} s: {_read(p.err)[-2000:]}") from None
+    return p.returncode, _read(p.err)
 
 
 def _kill_all(pids):
@@ -282,16 +295,9 @@ def test_learn_workers_and_forkserver_end_with_learn(sig, big_demos, tmp_path):
 
 def _viewer_up(p: subprocess.Popen, timeout: float = 60) -> None:
     """Wait for the 'live viewer' line (the server is listening)."""
-    import selectors
-
-    sel = selectors.DefaultSelector()
-    sel.register(p.stdout, selectors.EVENT_READ)
-    buf, end = b"", time.monotonic() + timeout
-    while b"live viewer" not in buf:
-        if time.monotonic() > end or p.poll() is not None:
-            raise AssertionError(f"viewer did not start: {buf!r} {p.stderr.read()!r}")
-        if sel.select(0.2):
-            buf += os.read(p.stdout.fileno(), 4096)
+    if not _wait_until(lambda: "live viewer" in _read(p.out) or p.poll() is not None, timeout,
+                       0.1) or p.poll() is not None:
+        raise AssertionError(f"viewer did not start: {_read(p.out)!r} {_read(p.err)!r}")
 
 
 @pytest.mark.parametrize("cmd", ["view", "demo"])
