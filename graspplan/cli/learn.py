@@ -35,7 +35,8 @@ def register(sub) -> None:
                     "vs Watson components), R restarts each, pick the best restart by ICL on "
                     "val1, compare structures by ICL on val2 and drop those whose weight ratio "
                     "max/min >= L.")
-    p.add_argument("demos", help="demonstrations CSV (x,y,z,qw,qx,qy,qz[,split][,label])")
+    p.add_argument("demos", help="demonstrations CSV (x,y,z,qw,qx,qy,qz[,split][,label]; "
+                                 "positions within ±1000 m)")
     p.add_argument("-o", "--output", required=True, help="model JSON file to write")
     p.add_argument("--max-clusters", type=bounded_int(1, MAX_CLUSTERS, name="max-clusters"),
                    default=DEFAULTS["max_clusters"], metavar="M",
