@@ -433,6 +433,17 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
         raise _err(source, "selection", "must be an object")
     for k in _SELECTION_KEYS:
         _require(source, sel, k, "selection.")
+    for k in ("max_clusters", "restarts"):
+        if type(sel[k]) is not int or sel[k] < 1:
+            raise _err(source, f"selection.{k}", f"must be an integer >= 1, got {_show(sel[k])}")
+    if sel["seed"] is not None and (type(sel["seed"]) is not int or sel["seed"] < 0):
+        raise _err(source, "selection.seed", f"must be null or an integer >= 0, got "
+                                             f"{_show(sel['seed'])}")
+    if sel["weight_ratio"] is not None:
+        _number(source, "selection.weight_ratio", sel["weight_ratio"])
+    if not isinstance(sel["criterion"], str):
+        raise _err(source, "selection.criterion", f"must be a string, got "
+                                                  f"{_show(sel['criterion'])}")
     if not isinstance(doc["provenance"], dict):
         raise _err(source, "provenance", "must be an object")
     cl = doc["clusters"]
