@@ -248,7 +248,9 @@ def _finish(p: subprocess.Popen, timeout: float = 30) -> tuple[int, str]:
 
 
 def _kill_all(pids):
-    for c in pids:  # only processes this test started
+    pids = set(pids)
+    pids |= {d for c in pids for d in _descendants(c)}  # e.g. the workers of an orphaned
+    for c in pids:  # forkserver; only processes this test started
         try:
             os.kill(c, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
