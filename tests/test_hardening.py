@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -458,7 +459,9 @@ def test_every_reader_refuses_a_bad_model(reader, case, tmp_path, capsys):
     if case == "deep":
         model.write_text(json.dumps(doc)[:-1] + ', "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
     elif case == "huge-int":
-        model.write_text(json.dumps(doc).replace('"weight": ', '"weight": ' + "9" * 400 + "", 1))
+        text = re.sub(r'"concentration": [0-9.e+-]+', '"concentration": ' + "9" * 400,
+                      json.dumps(doc), count=1)  # an integer too large for a float
+        model.write_text(text)
     else:
         write_json(model, doc)
     args = [reader[0], model] if reader[0] != "reach" else ["reach", "--model", model]
