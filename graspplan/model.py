@@ -433,9 +433,9 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
         raise _err(source, "selection", "must be an object")
     for k in _SELECTION_KEYS:
         _require(source, sel, k, "selection.")
-    for k in ("max_clusters", "restarts"):
-        if type(sel[k]) is not int or sel[k] < 1:
-            raise _err(source, f"selection.{k}", f"must be an integer >= 1, got {_show(sel[k])}")
+    for k in ("max_clusters", "restarts"):  # (a reference model, not fitted, has 0 restarts)
+        if type(sel[k]) is not int or sel[k] < 0:
+            raise _err(source, f"selection.{k}", f"must be an integer >= 0, got {_show(sel[k])}")
     if sel["seed"] is not None and (type(sel["seed"]) is not int or sel["seed"] < 0):
         raise _err(source, "selection.seed", f"must be null or an integer >= 0, got "
                                              f"{_show(sel['seed'])}")

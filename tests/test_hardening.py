@@ -400,6 +400,7 @@ BAD_MODELS = [
     (("selection", "seed"), True, "selection.seed"),
     (("selection", "seed"), -1, "selection.seed"),
     (("selection", "max_clusters"), 2.5, "selection.max_clusters"),
+    (("selection", "restarts"), -1, "selection.restarts"),
     (("selection", "weight_ratio"), "5", "selection.weight_ratio"),
     (("provenance", "samples"), float("nan"), "provenance.samples"),
     (("clusters", 0, "position", "mean"), [True, 0, 0], "position.mean"),

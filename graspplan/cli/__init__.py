@@ -184,7 +184,10 @@ def _run(argv: Sequence[str] | None) -> int:
     args = None
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as e:  # argparse: --help / --version (0) or a bad argument (2)
+            return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
         rc = args.func(args)
     except InputError as e:
         print(f"graspplan {getattr(args, 'command', '')}: error: {e}", file=sys.stderr)
