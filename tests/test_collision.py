@@ -209,7 +209,7 @@ def test_the_srdf_pairs_are_honoured():
 # Grasps on a table (Panda, configurations from solve_ik)
 # --------------------------------------------------------------------------------------------
 def _ik(robot, z, y=0.0):
-    res = solve_ik(robot, [0.5, y, z, *DOWN], rng=np.random.default_rng(0))
+    res = solve_ik(robot, [0.5, y, z, *DOWN], rng=np.random.default_rng(0), time_budget=5.0)
     assert res.success
     return res.q
 
@@ -304,8 +304,9 @@ def test_finger_penetration_threshold(references, depth, ok):
     q = robot.q_home
     geometry, pose = _pad_and_box(ref, q, depth)
     scene = Scene().with_object(geometry, pose)
-    rep = CollisionChecker(robot, scene).check(q)
-    assert rep.ok == ok
+    checker = CollisionChecker(robot, scene)
+    rep = checker.check(q)
+    assert rep.ok == ok == checker.is_free(q) == (not checker.reference_collides(q))
     assert rep.penetration == pytest.approx(depth, abs=2e-5)
     if not ok:
         assert rep.reason == "panda_leftfinger sinks 2 mm into the object"
@@ -401,9 +402,23 @@ def test_distances_match_coal_and_name_joints(references):
         if p.robot_link.startswith("panda_link"):  # panda_linkN moves with panda_jointN
             assert robot.model.names[p.joint_robot] == p.robot_link.replace("link", "joint")
     self_pairs = [p for p in out if p.other.startswith("panda_")]
+    assert self_pairs
+    gos = ref.geom.geometryObjects
     for p in self_pairs:
         assert np.linalg.norm(p.point_other - p.point_robot) == pytest.approx(p.distance,
                                                                              abs=1e-6)
+        # independently: coal's distance between the two links' meshes (convex for the Panda)
+        best = np.inf
+        for a in [k for k, n in enumerate(ref.links) if n == p.robot_link]:
+            for b in [k for k, n in enumerate(ref.links) if n == p.other]:
+                res = coal.DistanceResult()
+                coal.distance(gos[a].geometry, tfs[a], gos[b].geometry, tfs[b],
+                              coal.DistanceRequest(), res)
+                best = min(best, res.min_distance)
+        # one entry per geometry pair: the closest of the link pair's entries is coal's best
+        closest = min(e.distance for e in self_pairs
+                      if (e.robot_link, e.other) == (p.robot_link, p.other))
+        assert closest == pytest.approx(best, abs=1e-4)
     # the detection distance filters
     near = checker.distances(q, detection=0.05)
     assert all(p.distance <= 0.05 for p in near) and len(near) <= len(out)
@@ -482,3 +497,88 @@ def test_the_shipped_xarm7_srdf_is_what_the_tool_computes(references):
             assert pair not in shipped, f"{sorted(pair)} collides sometimes but is disabled"
     assert adjacent <= set(shipped)
     assert any(any(h) for p, h in seen.items() if p not in shipped)  # some pairs are checked
+
+
+def test_set_object_pose_moves_the_object_like_a_fresh_checker(grasps):
+    robot = load_robot("panda")
+    scene, q = grasps["finger in the object"]
+    geometry = [{"shape": "box", "size": [0.05, 0.09, 0.10]}]
+    far = Scene(table=0.0).with_object(geometry, [-0.5, 0.3, 0.05, 1, 0, 0, 0])
+    checker = CollisionChecker(robot, far)
+    assert checker.check(q).ok
+    checker.distances(q)  # builds the hull model at the old pose
+    checker.set_object_pose([0.5, 0.0, 0.05, 1, 0, 0, 0])
+    fresh = CollisionChecker(robot, scene)
+    assert checker.check(q, distances=True) == fresh.check(q, distances=True)
+    assert "sinks 5 mm into the object" in checker.check(q).reason
+    for a, b in zip(checker.scene.object, scene.object):
+        np.testing.assert_allclose(a.pose, b.pose, atol=1e-12)
+    near = checker.distances(q, detection=0.05, include_fingers_object=True)
+    assert [(p.robot_link, p.other) for p in near] == [
+        (p.robot_link, p.other) for p in fresh.distances(q, detection=0.05,
+                                                         include_fingers_object=True)]
+    assert any(p.other == "the object" and p.distance < 0 for p in near)
+    qs = robot.random_configuration(np.random.default_rng(3), 50)
+    assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
+    with pytest.raises(ValueError, match="no object pose"):
+        CollisionChecker(robot, Scene(object=scene.object)).set_object_pose(IDENTITY)
+
+
+def _coal_shape(s: Shape):
+    """The shape as coal geometry, built here from its fields (cylinder / capsule along z)."""
+    if s.kind == "box":
+        return coal.Box(*s.size)
+    if s.kind == "sphere":
+        return coal.Sphere(s.radius)
+    if s.kind == "cylinder":
+        return coal.Cylinder(s.radius, s.length)
+    if s.kind == "capsule":
+        return coal.Capsule(s.radius, s.length)
+    return coal.MeshLoader().load(str(s.file), np.full(3, s.scale))
+
+
+def test_every_obstacle_kind_agrees_with_coal(references, tmp_path):
+    """The example shelf scene plus a mesh, around the Panda: is_free == coal directly."""
+    corners = [(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)]  # a unit cube
+    faces = [(1, 2, 4), (1, 4, 3), (5, 8, 6), (5, 7, 8), (1, 6, 2), (1, 5, 6),
+             (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)]
+    (tmp_path / "cube.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                       + "".join(f"f {a} {b} {c}\n" for a, b, c in faces))
+    shelf = Scene.load(Path(__file__).resolve().parents[1] / "examples" / "scenes" / "shelf.toml")
+    cube = Scene.from_dict({"mesh": [{"file": "cube.obj", "scale": 0.2, "name": "crate",
+                                      "pose": [0.2, 0.3, 0.3, 0.9238795, 0.3826834, 0, 0]}]},
+                           base_dir=tmp_path)
+    scene = shelf.with_obstacles(cube.obstacles)
+    assert {s.kind for s in scene.obstacles} == {"box", "cylinder", "sphere", "capsule", "mesh"}
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, scene)
+    ref = references["panda"]
+    shapes = [(s.name, _coal_shape(s), _pose_matrix(s.pose)) for s in scene.obstacles]
+    qs = robot.random_configuration(np.random.default_rng(11), 150)
+    seen = set()
+    for q in qs:
+        hits = ref.contacts(q, table=scene.table, shapes=shapes)
+        rep = checker.check(q)
+        assert rep.ok == (not hits) == checker.is_free(q)
+        if hits:
+            assert rep.pair in hits
+            seen |= {b for _, b in hits}
+    # every kind was hit at least once: box, cylinder, sphere, capsule, mesh, table
+    assert {"shelf", "lamp-post", "lamp", "cable", "crate", "table"} <= seen, seen
+
+
+def test_a_support_may_touch_the_links_fixed_to_the_base():
+    robot = load_robot("panda")
+    robot.base = [0.0, 0.0, 0.3, 1, 0, 0, 0]  # on a 0.3 m pedestal standing on the table
+    doc = {"table": 0.0, "box": [{"name": "pedestal", "size": [0.3, 0.3, 0.3],
+                                  "pose": [0.0, 0.0, 0.15, 1, 0, 0, 0], "support": True}]}
+    q = robot.q_home
+    assert CollisionChecker(robot, Scene.from_dict(doc)).check(q).ok
+    doc["box"][0]["support"] = False
+    rep = CollisionChecker(robot, Scene.from_dict(doc)).check(q)
+    assert rep.reason == "panda_link0 hits pedestal"
+    # a support still stops the moving links
+    q_down = np.array(KNOWN["panda"]["table"])
+    doc["box"][0].update(support=True, size=[2.0, 2.0, 0.3])
+    rep = CollisionChecker(robot, Scene.from_dict(doc)).check(q_down)
+    assert not rep.ok and rep.pair[1] == "pedestal"

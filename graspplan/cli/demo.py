@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from graspplan.cli import add_json_flag, emit
-from graspplan.errors import InputError
+from graspplan.cli import add_json_flag, check_output_path, emit, seed_int
 
 
 def register(sub) -> None:
@@ -20,7 +17,7 @@ def register(sub) -> None:
     p.add_argument("--html", default="demo.html", help="static page to write (default "
                                                        "%(default)s)")
     p.add_argument("--no-serve", action="store_true", help="do not serve the live viewer")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0, help="random seed, 0 … 2**63-1")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -28,10 +25,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from graspplan.demo import run_demo, write_html
 
-    html_path = Path(args.html)
-    folder = html_path.parent if str(html_path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"--html {html_path}: folder {folder} does not exist")
+    html_path = check_output_path(args.html, what="--html")
     serve = not args.no_serve
     res = run_demo(model_path=args.model, seed=args.seed, keep_scene=serve)
     rep = res.report

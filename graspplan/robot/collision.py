@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -38,9 +39,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from graspplan import quaternion as quat
 from graspplan.errors import InputError, RobotConfigError, SceneError
 from graspplan.robot.model import Robot, pose_to_se3
-from graspplan.scene import Scene, Shape
+from graspplan.scene import Scene, Shape, _pose
 
 __all__ = [
     "TABLE_NAME",
@@ -182,7 +184,8 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     """
     built = robot._built
     vals = finger_values(robot, fingers)
-    key = (str(built.path), str(built.urdf), vals)
+    key = (str(built.path), str(built.urdf), built.locked_ids,
+           tuple(np.asarray(built.q_full_ref).tolist()), vals)
     hit = _ROBOT_CACHE.get(key)
     if hit is not None:
         return hit
@@ -211,6 +214,28 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     return model, geom
 
 
+_HULL_CACHE: dict[int, tuple[pin.GeometryModel, list]] = {}
+
+
+def _robot_hulls(rgeom: pin.GeometryModel) -> list:
+    """The convex hull (``coal.ConvexBase``) of each robot mesh, None for a primitive (cached
+    per cached robot geometry model)."""
+    hit = _HULL_CACHE.get(id(rgeom))
+    if hit is not None and hit[0] is rgeom:
+        return hit[1]
+    hulls = []
+    for go in rgeom.geometryObjects:
+        geo = go.geometry
+        if isinstance(geo, coal.BVHModelBase):
+            geo = geo.clone()
+            geo.buildConvexHull(False, "Qt")  # qhull: the true hull (not the mesh as convex)
+            hulls.append(geo.convex)
+        else:
+            hulls.append(None)
+    _HULL_CACHE[id(rgeom)] = (rgeom, hulls)
+    return hulls
+
+
 def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     """The coal geometry of a scene shape (centred at the shape's pose, axis along local z)."""
     if shape.kind == "box":
@@ -233,8 +258,9 @@ def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     raise SceneError(f"{shape.name}: unknown shape kind {shape.kind!r}")  # pragma: no cover
 
 
-def _se3_to_transform(m: pin.SE3) -> coal.Transform3s:
-    return coal.Transform3s(np.asarray(m.rotation), np.asarray(m.translation))
+def _pose_delta(new_pose: NDArray, old_pose: NDArray) -> NDArray:
+    """The world transform (7,) taking a body at ``old_pose`` to ``new_pose``."""
+    return quat.compose_poses(new_pose, quat.invert_pose(old_pose))
 
 
 # --------------------------------------------------------------------------------------------
@@ -307,13 +333,16 @@ class CollisionChecker:
 
         # environment: table, obstacles, object (placed in the base frame by _sync_base)
         self._env_world: list[pin.SE3] = []
-        env_names, env_kinds = [], []
+        env_names: list[str] = []
+        env_kinds: list[int] = []
+        supports: list[bool] = []  # the links fixed to the base may touch it
         if scene.table is not None:
             box = coal.Box(_TABLE_SIDE, _TABLE_SIDE, _TABLE_THICKNESS)
             gm.addGeometryObject(pin.GeometryObject(TABLE_NAME, 0, 0, pin.SE3.Identity(), box))
             self._env_world.append(pin.SE3.Identity())  # set per base
             env_names.append(TABLE_NAME)
             env_kinds.append(_TABLE)
+            supports.append(True)
         for what, shapes, kind in (("obstacle", scene.obstacles, _OBSTACLE),
                                    ("object", scene.object, _OBJECT)):
             for s in shapes:
@@ -323,8 +352,13 @@ class CollisionChecker:
                 self._env_world.append(pose_to_se3(s.pose))
                 env_names.append(s.name if kind == _OBSTACLE else OBJECT_NAME)
                 env_kinds.append(kind)
+                supports.append(s.support)
         self.link_names += env_names
         self._env_kinds = env_kinds
+        self._object_env = [e for e, k in enumerate(env_kinds) if k == _OBJECT]
+        if scene.object_pose is not None:  # the object's shapes in the object frame
+            T_ow = pose_to_se3(scene.object_pose).inverse()
+            self._object_local = [T_ow * self._env_world[e] for e in self._object_env]
 
         # active pairs: environment pairs first (the reasons a user needs most), then self
         pairs: list[tuple[int, int, int]] = []
@@ -332,8 +366,8 @@ class CollisionChecker:
         for e, kind in enumerate(env_kinds):
             ge = n_r + e
             for i in range(n_r):
-                if kind == _TABLE and gos[i].parentJoint == 0:
-                    continue  # links fixed to the base may stand on the table
+                if supports[e] and gos[i].parentJoint == 0:
+                    continue  # links fixed to the base may stand on the table / a pedestal
                 k = _FINGER if (kind == _OBJECT and self._is_finger[i]) else kind
                 pairs.append((i, ge, k))
         for i in range(n_r):
@@ -351,6 +385,9 @@ class CollisionChecker:
         self.geom_data = pin.GeometryData(gm)
         self.pair_kinds = np.array([k for _, _, k in pairs], dtype=int)
         self._pairs = [(i, j) for i, j, _ in pairs]
+        self._pi = np.array([i for i, _, _ in pairs], dtype=int)
+        self._pj = np.array([j for _, j, _ in pairs], dtype=int)
+        self._table_pair = self.pair_kinds == _TABLE
         self._finger_pairs = [p for p, (_, _, k) in enumerate(pairs) if k == _FINGER]
         self._env_pairs = [p for p, (_, _, k) in enumerate(pairs)
                            if k in (_TABLE, _OBSTACLE, _OBJECT)]
@@ -367,13 +404,34 @@ class CollisionChecker:
             radii.append(float(g.aabb_radius))
         self._centres = np.array(centres)
         self._radii = np.array(radii)
+        self._world_centres = np.zeros((len(gos), 3))  # base frame; the scene's set per base
+        self._table_plane = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
         self._broadphase = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self.geom_model, self.geom_data)
         self._base_ref: object = None
+        self._env_version = 0  # bumped whenever the environment's placements change
+        self._rgeom = rgeom
+        self._hull: tuple | None = None  # built by _hulls() on first use
         self._base_se3 = pin.SE3.Identity()
         self._sync_base()
 
     # ------------------------------------------------------------------------ construction
+    def _build_hulls(self, rgeom: pin.GeometryModel) -> tuple:
+        """(hull model, its data, its broadphase manager, env version): a copy of
+        :attr:`geom_model` whose robot meshes are their convex hulls (cached per robot)."""
+        hm = self.geom_model.copy()
+        hulls = _robot_hulls(rgeom)
+        for g, go in enumerate(list(hm.geometryObjects)[: self.robot_geometries]):
+            if hulls[g] is not None:
+                go.geometry = hulls[g]
+        hd = pin.GeometryData(hm)
+        for k in self._finger_pairs:
+            hd.collisionRequests[k].security_margin = -self.max_finger_penetration
+        for req in hd.distanceRequests:
+            req.enable_signed_distance = True
+        mgr = pin.BroadPhaseManager_NaiveCollisionManager(self.model, hm, hd)
+        return hm, hd, mgr, -1
+
     def _check_link_names(self, model: pin.Model, gm: pin.GeometryModel) -> None:
         links = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
         for pair in self.disabled_pairs:
@@ -403,10 +461,33 @@ class CollisionChecker:
                 if model.frames[go.parentFrame].name in g.finger_links
                 or go.name in g.finger_geometries}
 
-    def _sync_base(self) -> None:
+    def set_object_pose(self, object_pose: ArrayLike) -> None:
+        """Move the grasped object to ``object_pose`` (7,) without rebuilding the checker.
+
+        The scene must come from :meth:`Scene.with_object` / :meth:`Scene.with_object_mesh`
+        (which record the object pose); :attr:`scene` is updated.
+
+        Raises
+        ------
+        InputError
+            When the scene has no object pose, or ``object_pose`` is not a pose.
+        """
+        if self.scene.object_pose is None:
+            raise InputError("set_object_pose: the scene's object has no object pose; build it "
+                             "with Scene.with_object(geometry, object_pose)")
+        pose = _pose(np.asarray(object_pose, dtype=float).tolist(), "object_pose")
+        T_wo = pose_to_se3(pose)
+        for e, T_os in zip(self._object_env, self._object_local):
+            self._env_world[e] = T_wo * T_os
+        moved = tuple(s.moved(_pose_delta(pose, self.scene.object_pose)) for s in
+                      self.scene.object)
+        self.scene = replace(self.scene, object=moved, object_pose=pose)
+        self._sync_base(force=True)
+
+    def _sync_base(self, force: bool = False) -> None:
         """Place the environment in the base frame when ``robot.base`` was replaced."""
         base = self.robot.base
-        if base is self._base_ref:
+        if base is self._base_ref and not force:
             return
         T_wb = self.robot.base_se3
         T_bw = T_wb.inverse()
@@ -419,8 +500,13 @@ class CollisionChecker:
                                    self.scene.table - _TABLE_THICKNESS / 2])
                 T_ws = pin.SE3(np.eye(3), centre)
             gos[n_r + e].placement = T_bw * T_ws
+            self._world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
+        if self.scene.table is not None:
+            n_b = T_wb.rotation.T @ np.array([0.0, 0.0, 1.0])
+            self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self.scene.table])))
         self._base_se3 = T_wb
         self._base_ref = base
+        self._env_version += 1
 
     # ------------------------------------------------------------------------ checks
     def _q(self, q: ArrayLike) -> NDArray[np.float64]:
@@ -433,7 +519,9 @@ class CollisionChecker:
         """Whether configuration ``q`` (nq,) has no forbidden contact (the fast path).
 
         C++ end to end: forward kinematics, an AABB broadphase over the active pairs, coal's
-        narrowphase on the overlapping ones; stops at the first contact.
+        narrowphase on the overlapping ones; stops at the first contact. (A first pass on the
+        links' convex hulls was tried: ~10 % faster on free configurations, 1.5x slower on
+        colliding ones.)
         """
         self._sync_base()
         return not pin.computeCollisions(self.model, self.data, self._broadphase,
@@ -444,12 +532,28 @@ class CollisionChecker:
         pin.forwardKinematics(self.model, self.data, self._q(q))
         pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data)
 
-    def _first_contact(self) -> int | None:
-        """The first active pair in contact (placements already updated), or None."""
+    def _gaps(self) -> NDArray[np.float64]:
+        """A lower bound of each active pair's distance (n_pairs,) [m]: the gap between
+        bounding spheres, or between a sphere and the table plane (placements updated)."""
+        C, oMg = self._world_centres, self.geom_data.oMg
+        for g in range(self.robot_geometries):
+            C[g] = oMg[g].act(self._centres[g])
+        ci, cj = C[self._pi], C[self._pj]
+        gaps = np.linalg.norm(ci - cj, axis=1) - self._radii[self._pi] - self._radii[self._pj]
+        if self.scene.table is not None:
+            n_b, p_b = self._table_plane
+            t = self._table_pair
+            gaps[t] = (ci[t] - p_b) @ n_b - self._radii[self._pi[t]]
+        return gaps
+
+    def _first_contact(self, gaps: NDArray[np.float64]) -> int | None:
+        """The first active pair in contact (placements already updated), or None; only pairs
+        whose bounds overlap are tested."""
         gm, gd = self.geom_model, self.geom_data
-        for k in range(len(self._pairs)):
-            if pin.computeCollision(gm, gd, k):
-                return k
+        near = gaps <= 0.0
+        for k in (*np.flatnonzero(near), *np.flatnonzero(~near)):  # the far ones: a safety net
+            if pin.computeCollision(gm, gd, int(k)):
+                return int(k)
         return None
 
     def _pair_distance(self, k: int) -> coal.DistanceResult:
@@ -463,16 +567,22 @@ class CollisionChecker:
             return f"{a} sinks {depth * 1e3:.0f} mm into {b}", (a, b)
         return f"{a} hits {b}", (a, b)
 
-    def _penetration(self) -> float:
+    def _penetration(self, gaps: NDArray[np.float64]) -> float:
         depth = 0.0
         for k in self._finger_pairs:
-            depth = max(depth, -float(self._pair_distance(k).min_distance))
+            if gaps[k] <= 0.0:
+                depth = max(depth, -float(self._pair_distance(k).min_distance))
         return depth
 
-    def _clearance(self) -> float:
+    def _clearance(self, gaps: NDArray[np.float64]) -> float:
+        """The smallest robot–environment distance: pairs in order of their lower bound, until
+        the bound exceeds the best distance found."""
         c = math.inf
-        for k in self._env_pairs:
-            c = min(c, float(self._pair_distance(k).min_distance))
+        env = np.asarray(self._env_pairs, dtype=int)
+        for k in env[np.argsort(gaps[env])]:
+            if gaps[k] >= c:
+                break
+            c = min(c, float(self._pair_distance(int(k)).min_distance))
         return c
 
     def check(self, q: ArrayLike, *, distances: bool = False,
@@ -492,10 +602,12 @@ class CollisionChecker:
         -------
         CollisionReport
         """
+        free = self.is_free(q)
         self._update(q)
-        k = self._first_contact()
-        pen = self._penetration() if penetration else math.nan
-        clear = self._clearance() if distances else math.nan
+        gaps = self._gaps()
+        k = None if free else self._first_contact(gaps)
+        pen = self._penetration(gaps) if penetration else math.nan
+        clear = self._clearance(gaps) if distances else math.nan
         if k is None:
             return CollisionReport(True, None, None, clear, pen)
         reason, pair = self._reason(k)
@@ -531,9 +643,10 @@ class CollisionChecker:
         clear, pen = math.inf if distances else math.nan, 0.0
         for q in qs:
             self._update(q)
-            pen = max(pen, self._penetration())
+            gaps = self._gaps()
+            pen = max(pen, self._penetration(gaps))
             if distances:
-                clear = min(clear, self._clearance())
+                clear = min(clear, self._clearance(gaps))
         return CollisionReport(True, None, None, clear, pen)
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
@@ -572,8 +685,12 @@ class CollisionChecker:
         """The active pairs closer than ``detection`` [m] at ``q`` (nq,) (coal distances).
 
         Pairs whose bounding spheres are farther apart than ``detection`` are skipped without
-        a narrowphase; the table uses its plane. The finger–object pairs (which a grasp must
-        close) are left out unless ``include_fingers_object``.
+        a narrowphase; the table uses its plane. The robot's link meshes are replaced by their
+        convex hulls here (GJK/EPA: ~7x faster than mesh–mesh distances; a hull distance never
+        exceeds the mesh's, so a collision limit built on it is conservative: the Panda's
+        collision meshes are convex and the two agree, the UR5's and xArm7's hulls come up to
+        3 cm closer than their meshes). The finger–object
+        pairs (which a grasp must close) are left out unless ``include_fingers_object``.
 
         Returns
         -------
@@ -581,33 +698,17 @@ class CollisionChecker:
             World-frame witness points and normal (robot → other), sorted by distance.
         """
         self._update(q)
-        gd = self.geom_data
         gos = self.geom_model.geometryObjects
-        n_g = len(gos)
-        centres = np.empty((n_g, 3))
-        for g in range(n_g):
-            centres[g] = gd.oMg[g].act(self._centres[g])
+        near = self._gaps() <= detection
+        if not include_fingers_object:
+            near &= self.pair_kinds != _FINGER
+        hull_model, hull_data = self._hulls()
+        pin.updateGeometryPlacements(self.model, self.data, hull_model, hull_data)
         out = []
         T = self._base_se3
-        table_z = None
-        for k, (i, j) in enumerate(self._pairs):
-            kind = self.pair_kinds[k]
-            if kind == _FINGER and not include_fingers_object:
-                continue
-            if kind == _TABLE:
-                if table_z is None:
-                    # the table top in the base frame: a plane through p with normal n
-                    n_b = T.rotation.T @ np.array([0.0, 0.0, 1.0])
-                    p_b = T.actInv(np.array([0.0, 0.0, self.scene.table]))
-                    table_z = (n_b, p_b)
-                n_b, p_b = table_z
-                gap = float(n_b @ (centres[i] - p_b)) - self._radii[i]
-            else:
-                gap = float(np.linalg.norm(centres[i] - centres[j])) - self._radii[i] \
-                    - self._radii[j]
-            if gap > detection:
-                continue
-            res = self._pair_distance(k)
+        for k in np.flatnonzero(near):
+            i, j = self._pairs[k]
+            res = pin.computeDistance(hull_model, hull_data, int(k))
             d = float(res.min_distance)
             if d > detection:
                 continue
@@ -618,6 +719,19 @@ class CollisionChecker:
                                     int(gos[i].parentJoint), int(gos[j].parentJoint)))
         out.sort(key=lambda p: p.distance)
         return out
+
+    def _hulls(self) -> tuple[pin.GeometryModel, pin.GeometryData]:
+        """The geometry model with the robot's meshes replaced by their convex hulls, its
+        environment placements kept in step with :attr:`geom_model`."""
+        if self._hull is None:
+            self._hull = self._build_hulls(self._rgeom)
+        hm, hd, _, version = self._hull
+        if version != self._env_version:
+            src, dst = self.geom_model.geometryObjects, hm.geometryObjects
+            for g in range(self.robot_geometries, len(src)):
+                dst[g].placement = src[g].placement
+            self._hull = (hm, hd, self._hull[2], self._env_version)
+        return hm, hd
 
     # ------------------------------------------------------------------------ reference
     def reference_collides(self, q: ArrayLike) -> bool:
