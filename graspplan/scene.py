@@ -168,7 +168,7 @@ def _readonly(a: ArrayLike) -> NDArray[np.float64]:
 # --------------------------------------------------------------------------------------------
 # Shapes and scenes
 # --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Shape:
     """One rigid primitive in the world frame.
 
@@ -242,6 +242,12 @@ class Shape:
             return float(self.radius + self.length / 2)
         return math.inf
 
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Shape) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_dict()))
+
     def moved(self, transform: ArrayLike) -> Shape:
         """This shape with its pose composed on the left by ``transform`` (7,)."""
         return replace(self, pose=quat.compose_poses(np.asarray(transform, float), self.pose))
@@ -298,7 +304,7 @@ def _shape_from_table(kind: str, doc: Any, where: str, default_name: str,
     return Shape(kind=kind, pose=pose, name=name, **kw)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Scene:
     """A planning scene in the world frame: a table top, obstacles and the grasped object.
 
@@ -341,6 +347,12 @@ class Scene:
         if self.object_pose is not None:
             object.__setattr__(self, "object_pose", _pose(
                 np.asarray(self.object_pose, dtype=float).tolist(), f"{self.source}: object_pose"))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Scene) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_dict()))
 
     # ------------------------------------------------------------------------ construction
     @classmethod

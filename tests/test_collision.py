@@ -582,3 +582,15 @@ def test_a_support_may_touch_the_links_fixed_to_the_base():
     doc["box"][0].update(support=True, size=[2.0, 2.0, 0.3])
     rep = CollisionChecker(robot, Scene.from_dict(doc)).check(q_down)
     assert not rep.ok and rep.pair[1] == "pedestal"
+
+
+def test_a_checker_pickles_for_process_pools(grasps):
+    import pickle
+
+    robot = load_robot("panda")
+    robot.base = [0.0, 0.0, 0.0, 1, 0, 0, 0]
+    scene, q = grasps["finger in the object"]
+    checker = CollisionChecker(robot, scene, max_finger_penetration=2e-3)
+    clone = pickle.loads(pickle.dumps(checker))
+    assert clone.max_finger_penetration == 2e-3 and clone.scene == checker.scene
+    assert clone.check(q) == checker.check(q) and not clone.is_free(q)

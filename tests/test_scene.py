@@ -296,3 +296,10 @@ def test_the_example_scene_loads():
     for p in scenes:
         s = Scene.load(p)
         assert s.obstacles and s.source == str(p)
+
+
+def test_scenes_compare_by_value(full_scene):
+    a, b = Scene.load(full_scene), Scene.load(full_scene)
+    assert a == b and hash(a) == hash(b)
+    assert a != a.with_table(0.5) and a.obstacles[0] == b.obstacles[0]
+    assert a.obstacles[0] != a.obstacles[1]

@@ -735,7 +735,18 @@ class CollisionChecker:
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model,
                                           self.geom_data, self._q(q), True))
 
+    def __reduce__(self):
+        """Pickled as its arguments (for process pools): rebuilt on the other side."""
+        return (_rebuild_checker, (self.robot, self.scene, self.fingers,
+                                   self.max_finger_penetration))
+
     def __repr__(self) -> str:
         return (f"CollisionChecker({self.robot.name!r}, pairs={len(self._pairs)}, "
                 f"table={self.scene.table}, obstacles={len(self.scene.obstacles)}, "
                 f"object={len(self.scene.object)}, fingers={self.fingers!r})")
+
+
+def _rebuild_checker(robot: Robot, scene: Scene, fingers, max_finger_penetration: float
+                     ) -> CollisionChecker:
+    return CollisionChecker(robot, scene, fingers=fingers,
+                            max_finger_penetration=max_finger_penetration)
