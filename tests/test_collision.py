@@ -594,3 +594,16 @@ def test_a_checker_pickles_for_process_pools(grasps):
     clone = pickle.loads(pickle.dumps(checker))
     assert clone.max_finger_penetration == 2e-3 and clone.scene == checker.scene
     assert clone.check(q) == checker.check(q) and not clone.is_free(q)
+
+
+def test_penetration_can_be_skipped(grasps):
+    robot = load_robot("panda")
+    scene, q = grasps["finger in the object"]
+    checker = CollisionChecker(robot, scene)
+    fast = checker.check(q, penetration=False)
+    full = checker.check(q)
+    assert fast.reason == full.reason and np.isnan(fast.penetration) and full.penetration > 0
+    clean_scene, q_clean = grasps["clean"]
+    ok = CollisionChecker(robot, clean_scene).check_path([q_clean, q_clean], penetration=False)
+    assert ok.ok and np.isnan(ok.penetration) and np.isnan(ok.clearance)
+    assert checker.check_path([robot.q_home, q], penetration=False).index == 1

@@ -585,7 +585,8 @@ class CollisionChecker:
             c = min(c, float(self._pair_distance(int(k)).min_distance))
         return c
 
-    def check(self, q: ArrayLike, *, distances: bool = False) -> CollisionReport:
+    def check(self, q: ArrayLike, *, distances: bool = False,
+              penetration: bool = True) -> CollisionReport:
         """The verdict for configuration ``q`` (nq,), with the reason naming the links.
 
         Parameters
@@ -594,17 +595,20 @@ class CollisionChecker:
         distances : bool
             Also compute the clearance (smallest robot–environment distance, coal distances:
             slower) — without it ``clearance`` is ``nan``.
+        penetration : bool
+            Compute the deepest finger penetration (the fingers' few pairs); ``nan`` without.
 
         Returns
         -------
         CollisionReport
-            ``penetration`` is always computed (the fingers' few pairs).
         """
         free = self.is_free(q)
+        if free and not (distances or penetration):
+            return CollisionReport(True, None, None, math.nan, math.nan)
         self._update(q)
         gaps = self._gaps()
         k = None if free else self._first_contact(gaps)
-        pen = self._penetration(gaps)
+        pen = self._penetration(gaps) if penetration else math.nan
         clear = self._clearance(gaps) if distances else math.nan
         if k is None:
             return CollisionReport(True, None, None, clear, pen)
@@ -623,25 +627,30 @@ class CollisionChecker:
         free = np.array([self.is_free(q) for q in qs], dtype=bool)
         reasons: list[str | None] = [None] * len(qs)
         for i in np.flatnonzero(~free):
-            reasons[i] = self.check(qs[i]).reason
+            reasons[i] = self.check(qs[i], penetration=False).reason
         return free, reasons
 
-    def check_path(self, qs: ArrayLike, *, distances: bool = False) -> CollisionReport:
+    def check_path(self, qs: ArrayLike, *, distances: bool = False,
+                   penetration: bool = True) -> CollisionReport:
         """The first failing configuration of a path ``qs`` (n, nq), or ok with the smallest
-        clearance (``distances=True``) and the deepest finger penetration along it."""
+        clearance (``distances=True``) and the deepest finger penetration along it
+        (``penetration=False``: not computed, ``nan`` — the verdict alone is faster)."""
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         for idx, q in enumerate(qs):
             if not self.is_free(q):
-                r = self.check(q, distances=distances)
+                r = self.check(q, distances=distances, penetration=penetration)
                 return r._replace(index=idx)
+        if not (penetration or distances):
+            return CollisionReport(True, None, None, math.nan, math.nan)
         clear, pen = math.inf if distances else math.nan, 0.0
         for q in qs:
             self._update(q)
             gaps = self._gaps()
-            pen = max(pen, self._penetration(gaps))
+            if penetration:
+                pen = max(pen, self._penetration(gaps))
             if distances:
                 clear = min(clear, self._clearance(gaps))
-        return CollisionReport(True, None, None, clear, pen)
+        return CollisionReport(True, None, None, clear, pen if penetration else math.nan)
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> NDArray[np.float64]:
@@ -667,11 +676,11 @@ class CollisionChecker:
         return qs
 
     def check_motion(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
-                     max_angle: float = 0.02) -> CollisionReport:
+                     max_angle: float = 0.02, penetration: bool = True) -> CollisionReport:
         """:meth:`check_path` on the dense straight joint segment ``q_a → q_b``
         (:meth:`motion_steps`)."""
         return self.check_path(self.motion_steps(q_a, q_b, max_step=max_step,
-                                                 max_angle=max_angle))
+                                                 max_angle=max_angle), penetration=penetration)
 
     # ------------------------------------------------------------------------ distances
     def distances(self, q: ArrayLike, *, detection: float = 0.10,
