@@ -429,6 +429,11 @@ def test_bad_configurations_and_arguments():
     checker = CollisionChecker(robot, Scene())
     with pytest.raises(ValueError, match="7 joints"):
         checker.is_free([0.0, 0.0])
+    q_nan = robot.q_home.copy()
+    q_nan[3] = np.nan
+    for method in (checker.is_free, checker.check, checker.distances):
+        with pytest.raises(ValueError, match="NaN or inf"):  # never "free"
+            method(q_nan)
     with pytest.raises(ValueError, match="fingers"):
         CollisionChecker(robot, Scene(), fingers="half")
     with pytest.raises(ValueError, match="max_finger_penetration"):

@@ -511,8 +511,8 @@ class CollisionChecker:
     # ------------------------------------------------------------------------ checks
     def _q(self, q: ArrayLike) -> NDArray[np.float64]:
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.nq,):
-            self.robot.check_q(q)  # raises with the joint names
+        if q.shape != (self.model.nq,) or not math.isfinite(q.sum()):
+            self.robot.check_q(q)  # raises with the joint names / the NaN
         return q
 
     def is_free(self, q: ArrayLike) -> bool:
