@@ -612,3 +612,29 @@ def test_penetration_can_be_skipped(grasps):
     ok = CollisionChecker(robot, clean_scene).check_path([q_clean, q_clean], penetration=False)
     assert ok.ok and np.isnan(ok.penetration) and np.isnan(ok.clearance)
     assert checker.check_path([robot.q_home, q], penetration=False).index == 1
+
+
+def test_the_tool_reproduces_moveits_panda_srdf():
+    """MoveIt Setup Assistant's SRDF of the Panda: the same pairs for the same reasons, but for
+    its 'Default' pairs (in contact at its default state, fingers nearly closed: a rule the tool
+    does not use; with the fingers open the two fingers are 'Never' in contact)."""
+    robot = load_robot("panda")
+    moveit = {frozenset((e.get("link1"), e.get("link2"))): e.get("reason")
+              for e in ET.parse(robot.srdf_path).getroot().iter("disable_collisions")}
+    ours = dp.compute_disabled_pairs(robot)
+    assert set(ours) <= set(moveit)
+    for pair, why in moveit.items():
+        if why != "Default":
+            assert ours[pair] == why, (sorted(pair), why, ours.get(pair))
+    fingers = frozenset(("panda_leftfinger", "panda_rightfinger"))
+    assert moveit[fingers] == "Default" and ours[fingers] == "Never"
+
+
+def test_the_tool_command_line(tmp_path, capsys):
+    out = tmp_path / "x.srdf"
+    assert dp.main(["xarm7", "--samples", "50", "-o", str(out)]) == 0
+    pairs = {frozenset((e.get("link1"), e.get("link2")))
+             for e in ET.parse(out).getroot().iter("disable_collisions")}
+    assert set(dp.compute_disabled_pairs(load_robot("xarm7"), samples=50)) == pairs
+    assert dp.main(["no-such-robot"]) == 2
+    assert "unknown robot 'no-such-robot'" in capsys.readouterr().err

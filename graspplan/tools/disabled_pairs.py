@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from graspplan.errors import GraspPlanError
 from graspplan.robot.collision import robot_collision_model
 from graspplan.robot.model import Robot, load_robot
 
@@ -154,7 +155,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES)
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
     args = ap.parse_args(argv)
-    robot = load_robot(args.robot)
+    if args.samples < 1:
+        ap.error("--samples must be >= 1")
+    try:
+        robot = load_robot(args.robot)
+    except GraspPlanError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     disabled = compute_disabled_pairs(robot, samples=args.samples, seed=args.seed)
     text = srdf_text(robot, disabled, samples=args.samples, seed=args.seed)
     if args.output:
