@@ -11,6 +11,10 @@ A pair of links (both with collision geometry) is disabled when it is
   seeded: ``numpy.random.default_rng(seed)``);
 - **Always** in collision over those configurations.
 
+MoveIt's fourth rule ("Default": in contact at the default state) is not used. On the Panda
+this reproduces MoveIt's own SRDF (example-robot-data's ``panda.srdf``) pair for pair and reason
+for reason, but for its three "Default" pairs (``tests/test_collision.py``).
+
 The robot's locked joints (and the gripper, at ``fingers``) are held fixed, as in
 :class:`graspplan.robot.collision.CollisionChecker`. The samples are drawn as one
 ``(samples, nq)`` array, so the first ``k`` rows for a seed are the configurations a run with
