@@ -405,6 +405,13 @@ class CollisionChecker:
         self._centres = np.array(centres)
         self._radii = np.array(radii)
         self._world_centres = np.zeros((len(gos), 3))  # base frame; the scene's set per base
+        # for _gaps: robot bounding-sphere centres in their joint's frame, pair radii, table rows
+        self._geom_joint = np.array([gos[g].parentJoint for g in range(n_r)], dtype=int)
+        self._c_joint = np.array([gos[g].placement.act(self._centres[g]) for g in range(n_r)])
+        self._r_pair = self._radii[self._pi] + self._radii[self._pj]
+        self._t_idx = np.flatnonzero(self._table_pair)
+        self._t_geom = self._pi[self._t_idx]
+        self._t_r = self._radii[self._t_geom]
         self._table_plane = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
         self._broadphase = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self.geom_model, self.geom_data)
@@ -535,23 +542,25 @@ class CollisionChecker:
     def _gaps(self) -> NDArray[np.float64]:
         """A lower bound of each active pair's distance (n_pairs,) [m]: the gap between
         bounding spheres, or between a sphere and the table plane (placements updated)."""
-        C, oMg = self._world_centres, self.geom_data.oMg
-        for g in range(self.robot_geometries):
-            C[g] = oMg[g].act(self._centres[g])
-        ci, cj = C[self._pi], C[self._pj]
-        gaps = np.linalg.norm(ci - cj, axis=1) - self._radii[self._pi] - self._radii[self._pj]
-        if self.scene.table is not None:
+        H = np.array([m.homogeneous for m in self.data.oMi])  # (njoints, 4, 4)
+        Hg = H[self._geom_joint]  # (n_robot_geometries, 4, 4)
+        C = self._world_centres
+        C[: self.robot_geometries] = (np.einsum("gij,gj->gi", Hg[:, :3, :3], self._c_joint)
+                                      + Hg[:, :3, 3])
+        d = C[self._pi] - C[self._pj]
+        gaps = np.sqrt(np.einsum("ij,ij->i", d, d)) - self._r_pair
+        if self._t_idx.size:
             n_b, p_b = self._table_plane
-            t = self._table_pair
-            gaps[t] = (ci[t] - p_b) @ n_b - self._radii[self._pi[t]]
+            gaps[self._t_idx] = C[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r
         return gaps
 
-    def _first_contact(self, gaps: NDArray[np.float64]) -> int | None:
-        """The first active pair in contact (placements already updated), or None; only pairs
-        whose bounds overlap are tested."""
+    def _first_contact(self, gaps: NDArray[np.float64], *, far: bool = False) -> int | None:
+        """The first active pair in contact (placements already updated), or None: the pairs
+        whose bounds overlap, in pair order (then the others when ``far``)."""
         gm, gd = self.geom_model, self.geom_data
         near = gaps <= 0.0
-        for k in (*np.flatnonzero(near), *np.flatnonzero(~near)):  # the far ones: a safety net
+        order = (*np.flatnonzero(near), *np.flatnonzero(~near)) if far else np.flatnonzero(near)
+        for k in order:
             if pin.computeCollision(gm, gd, int(k)):
                 return int(k)
         return None
@@ -602,14 +611,18 @@ class CollisionChecker:
         -------
         CollisionReport
         """
-        free = self.is_free(q)
-        if free and not (distances or penetration):
-            return CollisionReport(True, None, None, math.nan, math.nan)
         self._update(q)
         gaps = self._gaps()
-        k = None if free else self._first_contact(gaps)
+        k = self._first_contact(gaps)  # only pairs whose bounding spheres overlap can touch
+        unnamed = False
+        if k is None and not self.is_free(q):  # a safety net: is_free has the last word
+            self._update(q)
+            k = self._first_contact(gaps, far=True)
+            unnamed = k is None
         pen = self._penetration(gaps) if penetration else math.nan
         clear = self._clearance(gaps) if distances else math.nan
+        if unnamed:  # pragma: no cover - the broadphase and the pairs never disagree in tests
+            return CollisionReport(False, "a contact no single pair reports", None, clear, pen)
         if k is None:
             return CollisionReport(True, None, None, clear, pen)
         reason, pair = self._reason(k)
