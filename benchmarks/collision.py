@@ -85,14 +85,18 @@ def main() -> None:
             t_pin.append(_per_config(pinocchio, group))
         mo, mp = float(np.median(t_ours)), float(np.median(t_pin))
         print(f"{name:<12} {mo:13.1f} {mp:27.1f} {mp / mo:16.1f}x")
-    sub = qs[: min(len(qs), 300)]
+    col = groups["colliding"][:300]
+    sub = qs[:300]
+    t_reason = np.median([_per_config(lambda q: checker.check(q, penetration=False), col)
+                          for _ in range(3)])
     t_check = np.median([_per_config(checker.check, sub) for _ in range(3)])
     t_dist = np.median([_per_config(lambda q: checker.check(q, distances=True), sub)
                         for _ in range(3)])
     t_near = np.median([_per_config(checker.distances, sub) for _ in range(3)])
-    print(f"check (verdict + reason + finger penetration): {t_check:.1f} µs;  "
-          f"check(distances=True): {t_dist:.1f} µs;  distances(detection=0.10): {t_near:.1f} µs "
-          f"per configuration")
+    print(f"check(penetration=False) on colliding configurations (verdict + reason): "
+          f"{t_reason:.1f} µs;  check() (+ finger penetration): {t_check:.1f} µs;  "
+          f"check(distances=True) (+ clearance): {t_dist:.1f} µs;  "
+          f"distances(detection=0.10): {t_near:.1f} µs per configuration")
 
 
 if __name__ == "__main__":
