@@ -51,6 +51,7 @@ __all__ = [
     "PairDistance",
     "CollisionChecker",
     "read_disabled_pairs",
+    "finger_values",
     "robot_collision_model",
     "shape_geometry",
 ]
