@@ -638,3 +638,38 @@ def test_the_tool_command_line(tmp_path, capsys):
     assert set(dp.compute_disabled_pairs(load_robot("xarm7"), samples=50)) == pairs
     assert dp.main(["no-such-robot"]) == 2
     assert "unknown robot 'no-such-robot'" in capsys.readouterr().err
+
+
+def test_the_hammer_handle_from_above_across_not_along(references):
+    """The handle's cylinder runs along the object's x axis (local z of its primitive, as the
+    viewer draws it): fingers closing across it straddle it, fingers closing along it sink in."""
+    import json
+
+    from graspplan import quaternion as quat
+
+    repo = Path(__file__).resolve().parents[1]
+    geometry = json.loads((repo / "models" / "hammer.json").read_text())["geometry"]
+    T_wo = np.array([0.45, 0.05, 0.015, 0.9659, 0, 0, 0.2588])
+    T_wo[3:] /= np.linalg.norm(T_wo[3:])
+    scene = Scene(table=0.0).with_object(geometry, T_wo)
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, scene)
+    axis = quat.to_matrix(T_wo[3:])[:, 0]
+    centre = quat.compose_poses(T_wo, np.array([-0.0175, 0, 0, 1, 0, 0, 0]))[:3]
+    z = np.array([0.0, 0.0, -1.0])
+    shapes = [("the object", coal.Cylinder(s.radius, s.length) if s.kind == "cylinder"
+               else coal.Box(*s.size), _pose_matrix(s.pose)) for s in scene.object]
+    for closing, ok in ((np.cross([0.0, 0.0, 1.0], axis), True), (axis, False)):
+        y = closing / np.linalg.norm(closing)
+        R = np.column_stack([np.cross(y, z), y, z])
+        target = np.r_[centre[:2], 0.02, quat.from_matrix(R)]
+        res = solve_ik(robot, target, rng=np.random.default_rng(0), time_budget=5.0)
+        assert res.success
+        rep = checker.check(res.q)
+        assert rep.ok == ok, rep
+        hits = references["panda"].contacts(res.q, table=0.0, shapes=shapes)
+        assert (not hits) == ok  # coal directly: the fingers overlap the handle, or nothing
+        if not ok:
+            assert rep.reason.startswith(("panda_leftfinger sinks", "panda_rightfinger sinks"))
+            assert rep.penetration > 0.005
+            assert {b for _, b in hits} == {"the object"}

@@ -591,7 +591,10 @@ class CollisionChecker:
         i, j = self._pairs[k]
         a, b = self.link_names[i], self.link_names[j]
         if self.pair_kinds[k] == _FINGER:
-            depth = max(0.0, -float(self._pair_distance(k).min_distance))
+            # the finger's deepest point: every geometry of that finger, every object shape
+            depth = max(0.0, max(-float(self._pair_distance(p).min_distance)
+                                 for p in self._finger_pairs
+                                 if self.link_names[self._pairs[p][0]] == a))
             return f"{a} sinks {depth * 1e3:.0f} mm into {b}", (a, b)
         return f"{a} hits {b}", (a, b)
 
