@@ -673,3 +673,24 @@ def test_the_hammer_handle_from_above_across_not_along(references):
             assert rep.reason.startswith(("panda_leftfinger sinks", "panda_rightfinger sinks"))
             assert rep.penetration > 0.005
             assert {b for _, b in hits} == {"the object"}
+
+
+def test_a_mesh_object_may_not_touch_the_fingers(references, tmp_path):
+    """coal has no negative security margin for meshes: a finger touching a mesh object is a
+    contact, however shallow; 2 mm away is free."""
+    robot = load_robot("panda")
+    corners = [(x, y, z) for z in (-.5, .5) for y in (-.5, .5) for x in (-.5, .5)]
+    faces = [(1, 2, 4), (1, 4, 3), (5, 8, 6), (5, 7, 8), (1, 6, 2), (1, 5, 6),
+             (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)]
+    (tmp_path / "c.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                    + "".join(f"f {a} {b} {c}\n" for a, b, c in faces))
+    q = robot.q_home
+    for depth, ok in ((0.0005, False), (-0.002, True)):
+        _, pose = _pad_and_box(references["panda"], q, depth)  # an 8 mm cube there
+        scene = Scene().with_object_mesh(tmp_path / "c.obj", pose, scale=0.008)
+        checker = CollisionChecker(robot, scene)
+        rep = checker.check(q)
+        assert rep.ok == ok == checker.is_free(q) == (not checker.reference_collides(q))
+        if not ok:
+            assert rep.reason == ("panda_leftfinger touches the object "
+                                  "(a mesh: no finger contact allowed)")

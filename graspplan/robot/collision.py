@@ -392,7 +392,12 @@ class CollisionChecker:
         self._finger_pairs = [p for p, (_, _, k) in enumerate(pairs) if k == _FINGER]
         self._env_pairs = [p for p, (_, _, k) in enumerate(pairs)
                            if k in (_TABLE, _OBSTACLE, _OBJECT)]
-        for p in self._finger_pairs:
+        # coal has no negative security margin for meshes (BVH): a finger may not touch a
+        # mesh object at all (and a mesh's penetration depth is not measured)
+        self._strict_fingers = {p for p in self._finger_pairs
+                                if isinstance(gos[self._pairs[p][1]].geometry, coal.BVHModelBase)}
+        self._soft_fingers = [p for p in self._finger_pairs if p not in self._strict_fingers]
+        for p in self._soft_fingers:
             self.geom_data.collisionRequests[p].security_margin = -mfp
         for req in self.geom_data.distanceRequests:
             req.enable_signed_distance = True
@@ -428,7 +433,7 @@ class CollisionChecker:
             bm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
         self._bp_model = bm
         self._bp_data = pin.GeometryData(bm)
-        for p in self._finger_pairs:
+        for p in self._soft_fingers:
             self._bp_data.collisionRequests[p].security_margin = -mfp
         self._n_env = n_e
         self._broadphase = pin.BroadPhaseManager_NaiveCollisionManager(
@@ -450,7 +455,7 @@ class CollisionChecker:
             if hulls[g] is not None:
                 go.geometry = hulls[g]
         hd = pin.GeometryData(hm)
-        for k in self._finger_pairs:
+        for k in self._soft_fingers:
             hd.collisionRequests[k].security_margin = -self.max_finger_penetration
         for req in hd.distanceRequests:
             req.enable_signed_distance = True
@@ -590,6 +595,8 @@ class CollisionChecker:
     def _reason(self, k: int) -> tuple[str, tuple[str, str]]:
         i, j = self._pairs[k]
         a, b = self.link_names[i], self.link_names[j]
+        if k in self._strict_fingers:
+            return f"{a} touches {b} (a mesh: no finger contact allowed)", (a, b)
         if self.pair_kinds[k] == _FINGER:
             # the finger's deepest point: every geometry of that finger, every object shape
             depth = max(0.0, max(-float(self._pair_distance(p).min_distance)
