@@ -525,6 +525,14 @@ def test_set_object_pose_moves_the_object_like_a_fresh_checker(grasps):
     assert any(p.other == "the object" and p.distance < 0 for p in near)
     qs = robot.random_configuration(np.random.default_rng(3), 50)
     assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
+    robot.base = [0.05, -0.02, 0.0, 0.9998477, 0, 0, 0.0174524]  # then the base moves
+    assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
+    assert checker.check(q, distances=True) == fresh.check(q, distances=True)
+    robot.base = IDENTITY
+    with pytest.raises(ValueError, match="object_pose: the quaternion"):
+        checker.set_object_pose([0.5, 0.0, 0.05, 2, 0, 0, 0])
+    with pytest.raises(ValueError, match="object_pose: must be 7 finite numbers"):
+        checker.set_object_pose([0.5, 0.0, 0.05])
     with pytest.raises(ValueError, match="no object pose"):
         CollisionChecker(robot, Scene(object=scene.object)).set_object_pose(IDENTITY)
 

@@ -150,6 +150,16 @@ def read_disabled_pairs(srdf: str | Path) -> set[frozenset[str]]:
     return pairs
 
 
+_SRDF_CACHE: dict[tuple[str, float], frozenset] = {}
+
+
+def _disabled_pairs_cached(srdf: Path) -> set[frozenset[str]]:
+    key = (str(srdf), Path(srdf).stat().st_mtime)
+    if key not in _SRDF_CACHE:
+        _SRDF_CACHE[key] = frozenset(read_disabled_pairs(srdf))
+    return set(_SRDF_CACHE[key])
+
+
 _ROBOT_CACHE: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
 
 
@@ -310,7 +320,9 @@ class CollisionChecker:
         if not (math.isfinite(mfp) and mfp >= 0):
             raise InputError(f"max_finger_penetration: must be >= 0 [m], got {mfp}")
         self.robot = robot
-        self.scene = scene
+        self._scene0 = scene  # as given; the object moves with set_object_pose
+        self._scene: Scene | None = scene
+        self._object_pose = scene.object_pose
         self.fingers = fingers
         self.max_finger_penetration = mfp
         model, rgeom = robot_collision_model(robot, fingers)
@@ -318,7 +330,7 @@ class CollisionChecker:
         self.data = model.createData()
         gm = rgeom.copy()
         self.robot_geometries = n_r = len(gm.geometryObjects)
-        self.disabled_pairs = (read_disabled_pairs(robot.srdf_path)
+        self.disabled_pairs = (_disabled_pairs_cached(robot.srdf_path)
                                if robot.srdf_path is not None else set())
         self._check_link_names(model, gm)
         finger_geoms = self._finger_geometries(model, gm)
@@ -502,17 +514,41 @@ class CollisionChecker:
         InputError
             When the scene has no object pose, or ``object_pose`` is not a pose.
         """
-        if self.scene.object_pose is None:
+        if self._object_pose is None:
             raise InputError("set_object_pose: the scene's object has no object pose; build it "
                              "with Scene.with_object(geometry, object_pose)")
-        pose = _pose(np.asarray(object_pose, dtype=float).tolist(), "object_pose")
+        pose = np.asarray(object_pose, dtype=float)
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            pose = _pose(np.asarray(object_pose).tolist(), "object_pose")  # raises
+        n = float(np.linalg.norm(pose[3:]))
+        if abs(n - 1.0) > 1e-3:
+            _pose(pose.tolist(), "object_pose")  # raises, naming the norm
+        pose = np.concatenate([pose[:3], pose[3:] / n])
+        self._sync_base()
         T_wo = pose_to_se3(pose)
+        T_bw = self._base_se3.inverse()
+        n_r, gos = self.robot_geometries, self.geom_model.geometryObjects
+        bps = self._bp_model.geometryObjects
         for e, T_os in zip(self._object_env, self._object_local):
-            self._env_world[e] = T_wo * T_os
-        moved = tuple(s.moved(_pose_delta(pose, self.scene.object_pose)) for s in
-                      self.scene.object)
-        self.scene = replace(self.scene, object=moved, object_pose=pose)
-        self._sync_base(force=True)
+            T_ws = T_wo * T_os
+            self._env_world[e] = T_ws
+            P = T_bw * T_ws
+            gos[n_r + e].placement = P
+            bps[e].placement = P
+            self._world_centres[n_r + e] = P.act(self._centres[n_r + e])
+        self._env_version += 1
+        self._object_pose = pose
+        self._scene = None  # rebuilt on demand
+
+    @property
+    def scene(self) -> Scene:
+        """The scene checked (its object where :meth:`set_object_pose` put it last)."""
+        if self._scene is None:
+            s0 = self._scene0
+            delta = _pose_delta(self._object_pose, s0.object_pose)
+            self._scene = replace(s0, object=tuple(s.moved(delta) for s in s0.object),
+                                  object_pose=self._object_pose)
+        return self._scene
 
     def _sync_base(self, force: bool = False) -> None:
         """Place the environment in the base frame when ``robot.base`` was replaced."""
@@ -527,14 +563,14 @@ class CollisionChecker:
             if self._env_kinds[e] == _TABLE:
                 # a world-aligned box under the base, its top at z = table
                 centre = np.array([T_wb.translation[0], T_wb.translation[1],
-                                   self.scene.table - _TABLE_THICKNESS / 2])
+                                   self._scene0.table - _TABLE_THICKNESS / 2])
                 T_ws = pin.SE3(np.eye(3), centre)
             gos[n_r + e].placement = T_bw * T_ws
             self._bp_model.geometryObjects[e].placement = gos[n_r + e].placement
             self._world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
-        if self.scene.table is not None:
+        if self._scene0.table is not None:
             n_b = T_wb.rotation.T @ np.array([0.0, 0.0, 1.0])
-            self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self.scene.table])))
+            self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self._scene0.table])))
         self._base_se3 = T_wb
         self._base_ref = base
         self._env_version += 1
