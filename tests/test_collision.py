@@ -702,3 +702,32 @@ def test_a_mesh_object_may_not_touch_the_fingers(references, tmp_path):
         if not ok:
             assert rep.reason == ("panda_leftfinger touches the object "
                                   "(a mesh: no finger contact allowed)")
+
+
+def _robot_variant(tmp_path, **edits) -> Path:
+    """A copy of robots/panda.toml with some lines replaced (key -> new line)."""
+    lines = (ROBOTS_DIR / "panda.toml").read_text().splitlines()
+    out = []
+    for line in lines:
+        key = line.split("=")[0].strip()
+        out.append(edits.get(key, line))
+    p = tmp_path / "variant.toml"
+    p.write_text("\n".join(out) + "\n")
+    return p
+
+
+def test_bad_srdf_and_finger_entries_are_named(tmp_path):
+    from graspplan.errors import RobotConfigError
+
+    with pytest.raises(RobotConfigError, match="srdf 'nope.srdf' not found"):
+        load_robot(_robot_variant(tmp_path, srdf='srdf = "nope.srdf"'))
+    (tmp_path / "bad.srdf").write_text(
+        '<robot name="panda"><disable_collisions link1="panda_link1" link2="panda_lnk2"/>'
+        "</robot>")
+    robot = load_robot(_robot_variant(tmp_path, srdf='srdf = "bad.srdf"'))
+    assert robot.srdf_path == tmp_path / "bad.srdf"  # beside the robot file
+    with pytest.raises(RobotConfigError, match="names link 'panda_lnk2'"):
+        CollisionChecker(robot, Scene())
+    robot = load_robot(_robot_variant(tmp_path, finger_links='finger_links = ["panda_thumb"]'))
+    with pytest.raises(RobotConfigError, match="finger_links: 'panda_thumb' is not a link"):
+        CollisionChecker(robot, Scene())
