@@ -8,17 +8,21 @@ disabled pairs, and the environment — a table top, obstacles and the grasped o
 What "free" means (issue 10, DESIGN.md "Scene and feasibility"):
 
 - no self-collision (pairs of links on different joints, minus the SRDF's disabled pairs);
-- no link touches the table (except the links fixed to the base, Pinocchio joint 0) or an obstacle;
+- no link touches the table (except the links fixed to the base, Pinocchio joint 0, which may
+  also touch obstacles marked ``support``) or an obstacle;
 - no link other than the fingers touches the object;
-- the fingers may sink at most ``max_finger_penetration`` into the object (signed distance).
+- the fingers may sink at most ``max_finger_penetration`` into the object (signed distance; an
+  object given as a mesh may not touch them at all: coal has no negative margin for meshes).
 
 Speed: :meth:`CollisionChecker.is_free` runs in C++ end to end — forward kinematics, the geometry
 placements, an axis-aligned bounding-box broadphase over the active pairs (Pinocchio's
 ``BroadPhaseManager_NaiveCollisionManager``: one AABB test per pair) and coal's narrowphase only for
-the pairs whose boxes overlap, stopping at the first contact. The finger–object allowance is a
-negative coal ``security_margin`` on those pairs (they count as colliding only when the shapes
-overlap by more than the allowance). ``benchmarks/collision.py`` compares it with
-``pin.computeCollisions`` on the same pairs.
+the pairs whose boxes overlap, stopping at the first contact (environment objects first). The
+finger–object allowance is a negative coal ``security_margin`` on those pairs (they count as
+colliding only when the shapes overlap by more than the allowance). ``benchmarks/collision.py``
+compares it with ``pin.computeCollisions`` on the same pairs. :meth:`CollisionChecker.check`
+names the pair (bounding-sphere bounds in numpy pick the candidates); :meth:`distances` works
+on the links' convex hulls; :meth:`set_object_pose` moves the object without a rebuild.
 
 Frames: the Pinocchio model lives in the robot's base frame; environment geometry is placed in it
 through ``robot.base`` (re-read on every call). Every point and normal this module returns is in
