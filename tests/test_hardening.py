@@ -364,6 +364,9 @@ def test_reachability_cli_defaults_are_the_study_defaults():
 
     for k in ("DEFAULT_REGION", "DEFAULT_GRID", "DEFAULT_YAWS", "DEFAULT_SAMPLES"):
         assert getattr(cli, k) == getattr(study, k), k
+    from graspplan.robot.ik import PREGRASP_OFFSET
+
+    assert cli.PREGRASP_OFFSET == PREGRASP_OFFSET
 
 
 def test_a_failing_pool_terminates_its_workers_at_once():

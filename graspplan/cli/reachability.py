@@ -54,6 +54,7 @@ DEFAULT_REGION = (0.2, 0.8, -0.5, 0.5, 0.05)
 DEFAULT_GRID = (8, 8)
 DEFAULT_YAWS = 4
 DEFAULT_SAMPLES = 16
+PREGRASP_OFFSET = 0.10  # [m] graspplan.robot.ik.PREGRASP_OFFSET
 
 
 def register(sub) -> None:

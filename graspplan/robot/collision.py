@@ -8,17 +8,21 @@ disabled pairs, and the environment — a table top, obstacles and the grasped o
 What "free" means (issue 10, DESIGN.md "Scene and feasibility"):
 
 - no self-collision (pairs of links on different joints, minus the SRDF's disabled pairs);
-- no link touches the table (except the links fixed to the base, Pinocchio joint 0) or an obstacle;
+- no link touches the table (except the links fixed to the base, Pinocchio joint 0, which may
+  also touch obstacles marked ``support``) or an obstacle;
 - no link other than the fingers touches the object;
-- the fingers may sink at most ``max_finger_penetration`` into the object (signed distance).
+- the fingers may sink at most ``max_finger_penetration`` into the object (signed distance; an
+  object given as a mesh may not touch them at all: coal has no negative margin for meshes).
 
 Speed: :meth:`CollisionChecker.is_free` runs in C++ end to end — forward kinematics, the geometry
 placements, an axis-aligned bounding-box broadphase over the active pairs (Pinocchio's
 ``BroadPhaseManager_NaiveCollisionManager``: one AABB test per pair) and coal's narrowphase only for
-the pairs whose boxes overlap, stopping at the first contact. The finger–object allowance is a
-negative coal ``security_margin`` on those pairs (they count as colliding only when the shapes
-overlap by more than the allowance). ``benchmarks/collision.py`` compares it with
-``pin.computeCollisions`` on the same pairs.
+the pairs whose boxes overlap, stopping at the first contact (environment objects first). The
+finger–object allowance is a negative coal ``security_margin`` on those pairs (they count as
+colliding only when the shapes overlap by more than the allowance). ``benchmarks/collision.py``
+compares it with ``pin.computeCollisions`` on the same pairs. :meth:`CollisionChecker.check`
+names the pair (bounding-sphere bounds in numpy pick the candidates); :meth:`distances` works
+on the links' convex hulls; :meth:`set_object_pose` moves the object without a rebuild.
 
 Frames: the Pinocchio model lives in the robot's base frame; environment geometry is placed in it
 through ``robot.base`` (re-read on every call). Every point and normal this module returns is in
@@ -51,6 +55,7 @@ __all__ = [
     "PairDistance",
     "CollisionChecker",
     "read_disabled_pairs",
+    "finger_values",
     "robot_collision_model",
     "shape_geometry",
 ]
@@ -147,6 +152,16 @@ def read_disabled_pairs(srdf: str | Path) -> set[frozenset[str]]:
             raise RobotConfigError(f"{srdf}: disable_collisions needs link1 and link2")
         pairs.add(frozenset((a, b)))
     return pairs
+
+
+_SRDF_CACHE: dict[tuple[str, float], frozenset] = {}
+
+
+def _disabled_pairs_cached(srdf: Path) -> set[frozenset[str]]:
+    key = (str(srdf), Path(srdf).stat().st_mtime)
+    if key not in _SRDF_CACHE:
+        _SRDF_CACHE[key] = frozenset(read_disabled_pairs(srdf))
+    return set(_SRDF_CACHE[key])
 
 
 _ROBOT_CACHE: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
@@ -309,7 +324,9 @@ class CollisionChecker:
         if not (math.isfinite(mfp) and mfp >= 0):
             raise InputError(f"max_finger_penetration: must be >= 0 [m], got {mfp}")
         self.robot = robot
-        self.scene = scene
+        self._scene0 = scene  # as given; the object moves with set_object_pose
+        self._scene: Scene | None = scene
+        self._object_pose = scene.object_pose
         self.fingers = fingers
         self.max_finger_penetration = mfp
         model, rgeom = robot_collision_model(robot, fingers)
@@ -317,7 +334,7 @@ class CollisionChecker:
         self.data = model.createData()
         gm = rgeom.copy()
         self.robot_geometries = n_r = len(gm.geometryObjects)
-        self.disabled_pairs = (read_disabled_pairs(robot.srdf_path)
+        self.disabled_pairs = (_disabled_pairs_cached(robot.srdf_path)
                                if robot.srdf_path is not None else set())
         self._check_link_names(model, gm)
         finger_geoms = self._finger_geometries(model, gm)
@@ -391,7 +408,12 @@ class CollisionChecker:
         self._finger_pairs = [p for p, (_, _, k) in enumerate(pairs) if k == _FINGER]
         self._env_pairs = [p for p, (_, _, k) in enumerate(pairs)
                            if k in (_TABLE, _OBSTACLE, _OBJECT)]
-        for p in self._finger_pairs:
+        # coal has no negative security margin for meshes (BVH): a finger may not touch a
+        # mesh object at all (and a mesh's penetration depth is not measured)
+        self._strict_fingers = {p for p in self._finger_pairs
+                                if isinstance(gos[self._pairs[p][1]].geometry, coal.BVHModelBase)}
+        self._soft_fingers = [p for p in self._finger_pairs if p not in self._strict_fingers]
+        for p in self._soft_fingers:
             self.geom_data.collisionRequests[p].security_margin = -mfp
         for req in self.geom_data.distanceRequests:
             req.enable_signed_distance = True
@@ -405,9 +427,33 @@ class CollisionChecker:
         self._centres = np.array(centres)
         self._radii = np.array(radii)
         self._world_centres = np.zeros((len(gos), 3))  # base frame; the scene's set per base
+        # for _gaps: robot bounding-sphere centres in their joint's frame, pair radii, table rows
+        self._geom_joint = np.array([gos[g].parentJoint for g in range(n_r)], dtype=int)
+        self._c_joint = np.array([gos[g].placement.act(self._centres[g]) for g in range(n_r)])
+        self._r_pair = self._radii[self._pi] + self._radii[self._pj]
+        self._t_idx = np.flatnonzero(self._table_pair)
+        self._t_geom = self._pi[self._t_idx]
+        self._t_r = self._radii[self._t_geom]
         self._table_plane = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
+        # is_free's broadphase runs on a copy with the environment's geometry first: the
+        # manager walks the objects in order, and the contacts met first (table, object) end
+        # a colliding check early (~25 % faster, free or not, than the robot-first order)
+        n_e = len(gos) - n_r
+        order = [*range(n_r, len(gos)), *range(n_r)]  # broadphase index -> geom_model index
+        self._bp_index = np.argsort(order)  # geom_model index -> broadphase index
+        bm = pin.GeometryModel()
+        for g in order:
+            bm.addGeometryObject(gos[g].copy())
+        for i, j in self._pairs:
+            a, b = int(self._bp_index[i]), int(self._bp_index[j])
+            bm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
+        self._bp_model = bm
+        self._bp_data = pin.GeometryData(bm)
+        for p in self._soft_fingers:
+            self._bp_data.collisionRequests[p].security_margin = -mfp
+        self._n_env = n_e
         self._broadphase = pin.BroadPhaseManager_NaiveCollisionManager(
-            self.model, self.geom_model, self.geom_data)
+            self.model, self._bp_model, self._bp_data)
         self._base_ref: object = None
         self._env_version = 0  # bumped whenever the environment's placements change
         self._rgeom = rgeom
@@ -425,7 +471,7 @@ class CollisionChecker:
             if hulls[g] is not None:
                 go.geometry = hulls[g]
         hd = pin.GeometryData(hm)
-        for k in self._finger_pairs:
+        for k in self._soft_fingers:
             hd.collisionRequests[k].security_margin = -self.max_finger_penetration
         for req in hd.distanceRequests:
             req.enable_signed_distance = True
@@ -472,17 +518,41 @@ class CollisionChecker:
         InputError
             When the scene has no object pose, or ``object_pose`` is not a pose.
         """
-        if self.scene.object_pose is None:
+        if self._object_pose is None:
             raise InputError("set_object_pose: the scene's object has no object pose; build it "
                              "with Scene.with_object(geometry, object_pose)")
-        pose = _pose(np.asarray(object_pose, dtype=float).tolist(), "object_pose")
+        pose = np.asarray(object_pose, dtype=float)
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            pose = _pose(np.asarray(object_pose).tolist(), "object_pose")  # raises
+        n = float(np.linalg.norm(pose[3:]))
+        if abs(n - 1.0) > 1e-3:
+            _pose(pose.tolist(), "object_pose")  # raises, naming the norm
+        pose = np.concatenate([pose[:3], pose[3:] / n])
+        self._sync_base()
         T_wo = pose_to_se3(pose)
+        T_bw = self._base_se3.inverse()
+        n_r, gos = self.robot_geometries, self.geom_model.geometryObjects
+        bps = self._bp_model.geometryObjects
         for e, T_os in zip(self._object_env, self._object_local):
-            self._env_world[e] = T_wo * T_os
-        moved = tuple(s.moved(_pose_delta(pose, self.scene.object_pose)) for s in
-                      self.scene.object)
-        self.scene = replace(self.scene, object=moved, object_pose=pose)
-        self._sync_base(force=True)
+            T_ws = T_wo * T_os
+            self._env_world[e] = T_ws
+            P = T_bw * T_ws
+            gos[n_r + e].placement = P
+            bps[e].placement = P
+            self._world_centres[n_r + e] = P.act(self._centres[n_r + e])
+        self._env_version += 1
+        self._object_pose = pose
+        self._scene = None  # rebuilt on demand
+
+    @property
+    def scene(self) -> Scene:
+        """The scene checked (its object where :meth:`set_object_pose` put it last)."""
+        if self._scene is None:
+            s0 = self._scene0
+            delta = _pose_delta(self._object_pose, s0.object_pose)
+            self._scene = replace(s0, object=tuple(s.moved(delta) for s in s0.object),
+                                  object_pose=self._object_pose)
+        return self._scene
 
     def _sync_base(self, force: bool = False) -> None:
         """Place the environment in the base frame when ``robot.base`` was replaced."""
@@ -497,13 +567,14 @@ class CollisionChecker:
             if self._env_kinds[e] == _TABLE:
                 # a world-aligned box under the base, its top at z = table
                 centre = np.array([T_wb.translation[0], T_wb.translation[1],
-                                   self.scene.table - _TABLE_THICKNESS / 2])
+                                   self._scene0.table - _TABLE_THICKNESS / 2])
                 T_ws = pin.SE3(np.eye(3), centre)
             gos[n_r + e].placement = T_bw * T_ws
+            self._bp_model.geometryObjects[e].placement = gos[n_r + e].placement
             self._world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
-        if self.scene.table is not None:
+        if self._scene0.table is not None:
             n_b = T_wb.rotation.T @ np.array([0.0, 0.0, 1.0])
-            self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self.scene.table])))
+            self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self._scene0.table])))
         self._base_se3 = T_wb
         self._base_ref = base
         self._env_version += 1
@@ -511,17 +582,17 @@ class CollisionChecker:
     # ------------------------------------------------------------------------ checks
     def _q(self, q: ArrayLike) -> NDArray[np.float64]:
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.nq,):
-            self.robot.check_q(q)  # raises with the joint names
+        if q.shape != (self.model.nq,) or not math.isfinite(q.sum()):
+            self.robot.check_q(q)  # raises with the joint names / the NaN
         return q
 
     def is_free(self, q: ArrayLike) -> bool:
         """Whether configuration ``q`` (nq,) has no forbidden contact (the fast path).
 
         C++ end to end: forward kinematics, an AABB broadphase over the active pairs, coal's
-        narrowphase on the overlapping ones; stops at the first contact. (A first pass on the
-        links' convex hulls was tried: ~10 % faster on free configurations, 1.5x slower on
-        colliding ones.)
+        narrowphase on the overlapping ones; stops at the first contact (environment pairs
+        first). (A first pass on the links' convex hulls was tried: ~10 % faster on free
+        configurations, 1.5x slower on colliding ones.)
         """
         self._sync_base()
         return not pin.computeCollisions(self.model, self.data, self._broadphase,
@@ -535,23 +606,25 @@ class CollisionChecker:
     def _gaps(self) -> NDArray[np.float64]:
         """A lower bound of each active pair's distance (n_pairs,) [m]: the gap between
         bounding spheres, or between a sphere and the table plane (placements updated)."""
-        C, oMg = self._world_centres, self.geom_data.oMg
-        for g in range(self.robot_geometries):
-            C[g] = oMg[g].act(self._centres[g])
-        ci, cj = C[self._pi], C[self._pj]
-        gaps = np.linalg.norm(ci - cj, axis=1) - self._radii[self._pi] - self._radii[self._pj]
-        if self.scene.table is not None:
+        H = np.array([m.homogeneous for m in self.data.oMi])  # (njoints, 4, 4)
+        Hg = H[self._geom_joint]  # (n_robot_geometries, 4, 4)
+        C = self._world_centres
+        C[: self.robot_geometries] = (np.einsum("gij,gj->gi", Hg[:, :3, :3], self._c_joint)
+                                      + Hg[:, :3, 3])
+        d = C[self._pi] - C[self._pj]
+        gaps = np.sqrt(np.einsum("ij,ij->i", d, d)) - self._r_pair
+        if self._t_idx.size:
             n_b, p_b = self._table_plane
-            t = self._table_pair
-            gaps[t] = (ci[t] - p_b) @ n_b - self._radii[self._pi[t]]
+            gaps[self._t_idx] = C[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r
         return gaps
 
-    def _first_contact(self, gaps: NDArray[np.float64]) -> int | None:
-        """The first active pair in contact (placements already updated), or None; only pairs
-        whose bounds overlap are tested."""
+    def _first_contact(self, gaps: NDArray[np.float64], *, far: bool = False) -> int | None:
+        """The first active pair in contact (placements already updated), or None: the pairs
+        whose bounds overlap, in pair order (then the others when ``far``)."""
         gm, gd = self.geom_model, self.geom_data
         near = gaps <= 0.0
-        for k in (*np.flatnonzero(near), *np.flatnonzero(~near)):  # the far ones: a safety net
+        order = (*np.flatnonzero(near), *np.flatnonzero(~near)) if far else np.flatnonzero(near)
+        for k in order:
             if pin.computeCollision(gm, gd, int(k)):
                 return int(k)
         return None
@@ -562,8 +635,13 @@ class CollisionChecker:
     def _reason(self, k: int) -> tuple[str, tuple[str, str]]:
         i, j = self._pairs[k]
         a, b = self.link_names[i], self.link_names[j]
+        if k in self._strict_fingers:
+            return f"{a} touches {b} (a mesh: no finger contact allowed)", (a, b)
         if self.pair_kinds[k] == _FINGER:
-            depth = max(0.0, -float(self._pair_distance(k).min_distance))
+            # the finger's deepest point: every geometry of that finger, every object shape
+            depth = max(0.0, max(-float(self._pair_distance(p).min_distance)
+                                 for p in self._finger_pairs
+                                 if self.link_names[self._pairs[p][0]] == a))
             return f"{a} sinks {depth * 1e3:.0f} mm into {b}", (a, b)
         return f"{a} hits {b}", (a, b)
 
@@ -602,12 +680,18 @@ class CollisionChecker:
         -------
         CollisionReport
         """
-        free = self.is_free(q)
         self._update(q)
         gaps = self._gaps()
-        k = None if free else self._first_contact(gaps)
+        k = self._first_contact(gaps)  # only pairs whose bounding spheres overlap can touch
+        unnamed = False
+        if k is None and not self.is_free(q):  # a safety net: is_free has the last word
+            self._update(q)
+            k = self._first_contact(gaps, far=True)
+            unnamed = k is None
         pen = self._penetration(gaps) if penetration else math.nan
         clear = self._clearance(gaps) if distances else math.nan
+        if unnamed:  # pragma: no cover - the broadphase and the pairs never disagree in tests
+            return CollisionReport(False, "a contact no single pair reports", None, clear, pen)
         if k is None:
             return CollisionReport(True, None, None, clear, pen)
         reason, pair = self._reason(k)
@@ -625,7 +709,7 @@ class CollisionChecker:
         free = np.array([self.is_free(q) for q in qs], dtype=bool)
         reasons: list[str | None] = [None] * len(qs)
         for i in np.flatnonzero(~free):
-            reasons[i] = self.check(qs[i]).reason
+            reasons[i] = self.check(qs[i], penetration=False).reason
         return free, reasons
 
     def check_path(self, qs: ArrayLike, *, distances: bool = False,
@@ -644,10 +728,11 @@ class CollisionChecker:
         for q in qs:
             self._update(q)
             gaps = self._gaps()
-            pen = max(pen, self._penetration(gaps))
+            if penetration:
+                pen = max(pen, self._penetration(gaps))
             if distances:
                 clear = min(clear, self._clearance(gaps))
-        return CollisionReport(True, None, None, clear, pen)
+        return CollisionReport(True, None, None, clear, pen if penetration else math.nan)
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> NDArray[np.float64]:
@@ -673,11 +758,11 @@ class CollisionChecker:
         return qs
 
     def check_motion(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
-                     max_angle: float = 0.02) -> CollisionReport:
+                     max_angle: float = 0.02, penetration: bool = True) -> CollisionReport:
         """:meth:`check_path` on the dense straight joint segment ``q_a → q_b``
         (:meth:`motion_steps`)."""
         return self.check_path(self.motion_steps(q_a, q_b, max_step=max_step,
-                                                 max_angle=max_angle))
+                                                 max_angle=max_angle), penetration=penetration)
 
     # ------------------------------------------------------------------------ distances
     def distances(self, q: ArrayLike, *, detection: float = 0.10,
@@ -741,7 +826,18 @@ class CollisionChecker:
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model,
                                           self.geom_data, self._q(q), True))
 
+    def __reduce__(self):
+        """Pickled as its arguments (for process pools): rebuilt on the other side."""
+        return (_rebuild_checker, (self.robot, self.scene, self.fingers,
+                                   self.max_finger_penetration))
+
     def __repr__(self) -> str:
         return (f"CollisionChecker({self.robot.name!r}, pairs={len(self._pairs)}, "
                 f"table={self.scene.table}, obstacles={len(self.scene.obstacles)}, "
                 f"object={len(self.scene.object)}, fingers={self.fingers!r})")
+
+
+def _rebuild_checker(robot: Robot, scene: Scene, fingers, max_finger_penetration: float
+                     ) -> CollisionChecker:
+    return CollisionChecker(robot, scene, fingers=fingers,
+                            max_finger_penetration=max_finger_penetration)
