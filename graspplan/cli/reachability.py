@@ -90,6 +90,13 @@ def register(sub) -> None:
     p.add_argument("--executor", choices=[e for e in EXECUTORS], default="process",
                    help="where the rows run: process (default: local processes), serial, or "
                         "ray (RAY_ADDRESS, else a local Ray)")
+    p.add_argument("--table", type=float, default=None, metavar="Z",
+                   help="table-top height [m] in the world: grasps are then collision-checked "
+                        "(overrides the scene's table; default: no table)")
+    p.add_argument("--scene", default=None, metavar="FILE.toml",
+                   help="scene TOML (table, obstacles; see docs/scene-format.md): grasps are "
+                        "then collision-checked, the object at each placement "
+                        "(default: no scene, IK only)")
     p.add_argument("--method", choices=["fast", "plain"], default="fast",
                    help="fast batched IK check (default) or the plain selector-style IK")
     p.add_argument("-o", "--output", default=None, metavar="REPORT.json",
@@ -131,6 +138,18 @@ class _Progress:
         sys.stderr.flush()
 
 
+def _collision_line(report) -> str:
+    if report.scene is None:
+        return "reachable = IK solutions inside the joint limits (no scene: no collision checks)"
+    sc = report.scene
+    parts = [f"table at z {sc['table']:g} m" if sc.get("table") is not None else "no table",
+             f"{len(sc.get('obstacles', []))} obstacles",
+             "the object at each placement" if report.object_in_scene
+             else "no object geometry in the model"]
+    return (f"reachable = IK solutions that are collision-free ({', '.join(parts)}; pre-grasp, "
+            f"grasp and {report.approach_waypoints} approach waypoints checked)")
+
+
 def _table(report) -> str:
     g = report.placements
     lines = [
@@ -140,6 +159,7 @@ def _table(report) -> str:
         f"x {len(report.clusters)} clusters x {report.samples} grasps = {report.n_queries} "
         f"queries in {report.elapsed:.1f} s ({report.n_queries / max(report.elapsed, 1e-9):.0f}"
         f"/s, {report.workers} {report.executor} worker{'s' if report.workers != 1 else ''})",
+        _collision_line(report),
         "",
         f"{'cluster':12s} {'type':7s} {'weight':>6s} {'reachable':>9s} {'placements: any':>16s} "
         f"{'all':>5s}",
@@ -196,6 +216,13 @@ def run(args) -> int:
         except ImportError:
             raise InputError("--plot needs matplotlib: try 'pip install graspplan[plot]' "
                              "(or pass --no-plot)") from None
+    if args.table is not None and not math.isfinite(args.table):
+        raise InputError(f"--table: must be a finite height [m], got {args.table}")
+    scene = None
+    if args.scene is not None:
+        from graspplan.scene import Scene
+
+        scene = Scene.load(args.scene)
     robot = load_robot(args.robot)
     if args.base is not None:
         robot.base = parse_pose(args.base, what="--base")
@@ -208,7 +235,7 @@ def run(args) -> int:
     report = compute_reachability(
         menu, robot, obj=name, placements=grid, samples=samples, seed=seed,
         executor=args.executor, workers=workers, method=args.method,
-        pregrasp_offset=args.pregrasp_offset, progress=progress)
+        pregrasp_offset=args.pregrasp_offset, progress=progress, scene=scene, table=args.table)
 
     # ---- render everything, then write each file atomically
     obj = {"model": args.model, **report.to_dict()}

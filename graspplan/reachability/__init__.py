@@ -66,8 +66,9 @@ from graspplan.reachability.grid import (
     PlacementGrid,
 )
 from graspplan.reachability.report import ReachabilityReport
-from graspplan.robot.ik import PREGRASP_OFFSET
+from graspplan.robot.ik import PREGRASP_OFFSET, approach_waypoints
 from graspplan.robot.model import Robot, load_robot
+from graspplan.scene import Scene
 
 __all__ = [
     "DEFAULT_REGION",
@@ -112,6 +113,8 @@ def compute_reachability(
     plain_restarts: int = 6,
     plain_stream: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    scene=None,
+    table: float | None = None,
 ) -> ReachabilityReport:
     """Reachable fraction of every cluster's sampled grasps at every placement.
 
@@ -148,6 +151,15 @@ def compute_reachability(
         ``SeedSequence(seed, spawn_key=(p, plain_stream))`` (another stream, same samples).
     progress : callable, optional
         Called as ``progress(done_rows, total_rows)`` as rows complete.
+    scene : graspplan.scene.Scene, optional
+        Obstacles (and a table) in the world. With a scene or a ``table``, a query is
+        reachable only when a candidate is also collision-free
+        (:class:`~graspplan.robot.collision.CollisionChecker`) at its pre-grasp and grasp
+        configurations and at approach waypoints solved every <= 5 mm of hand travel
+        (:func:`~graspplan.robot.ik.approach_waypoints`); the object is in the scene at each
+        placement (the model file's ``geometry``, when it has one).
+    table : float, optional
+        [m] table-top height (overrides the scene's ``table``).
 
     Returns
     -------
@@ -173,8 +185,17 @@ def compute_reachability(
         raise InputError(f"attempts must be an integer >= 1, got {attempts!r}")
     if isinstance(executor, str) and executor not in EXECUTORS:
         raise InputError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
+    if scene is not None and not isinstance(scene, Scene):
+        raise InputError(f"scene: expected a graspplan.scene.Scene, got {type(scene).__name__}")
+    if table is not None and not math.isfinite(float(table)):
+        raise InputError(f"table: must be a finite height [m], got {table!r}")
+    collide = scene is not None or table is not None
+    if collide:
+        scene = (scene or Scene()) if table is None else (scene or Scene()).with_table(
+            float(table))
     robot, path = _robot_path(robot)
     name = menu.model(obj).object
+    geometry = menu.model(name).extra.get("geometry") if collide else None
     mix = menu.mixture(name)
     names = tuple(menu.cluster_names(name))
     task = _Task(robot_path=path, base=tuple(float(v) for v in robot.base), mixture=mix,
@@ -182,7 +203,9 @@ def compute_reachability(
                  samples=int(samples), seed=int(seed), method=method,
                  pregrasp_offset=float(pregrasp_offset), sweep=int(sweep),
                  checker_opts=(("attempts", int(attempts)),), plain_restarts=int(plain_restarts),
-                 plain_stream=int(plain_stream))
+                 plain_stream=int(plain_stream), scene=scene,
+                 object_geometry=tuple(geometry) if geometry else None,
+                 waypoints=approach_waypoints(pregrasp_offset) if collide else 0)
     rows = [(k, iy) for k in range(placements.yaws) for iy in range(placements.ny)]
     reach = np.zeros((len(names), placements.yaws, placements.ny, placements.nx, samples), bool)
     stats: dict[str, int] = {}
@@ -221,7 +244,9 @@ def compute_reachability(
         cluster_types=tuple(mix.orientation_types_), weights=w / w.sum(),
         placements=placements, samples=int(samples), reachable=reach, seed=int(seed),
         method=method, pregrasp_offset=float(pregrasp_offset), sweep=int(sweep),
-        elapsed=time.perf_counter() - t0, executor=kind, workers=n_workers, stats=stats)
+        elapsed=time.perf_counter() - t0, executor=kind, workers=n_workers, stats=stats,
+        scene=None if scene is None else scene.to_dict(), object_in_scene=bool(geometry),
+        approach_waypoints=task.waypoints)
 
 
 # ============================================================================================

@@ -101,6 +101,33 @@ class _Task:
     checker_opts: tuple
     plain_restarts: int
     plain_stream: int = 1
+    scene: object = None  # graspplan.scene.Scene (table, obstacles) or None: IK only
+    object_geometry: tuple | None = None  # the model's "geometry" (object frame), or None
+    waypoints: int = 0  # approach waypoints solved and collision-checked (scene only)
+
+
+def _checkers(task: _Task, robot: Robot, object_poses: NDArray) -> list | None:
+    """One collision checker per placement of a row (the object at its placement), or None."""
+    if task.scene is None:
+        return None
+    from graspplan.robot.collision import CollisionChecker
+
+    out = []
+    for pose in object_poses:
+        scene = task.scene
+        if task.object_geometry:
+            scene = scene.with_object(list(task.object_geometry), pose)
+        out.append(CollisionChecker(robot, scene))
+    return out
+
+
+def _hand_links(checker) -> set[str]:
+    """The names a collision checker gives the geometry rigidly attached to the grasp frame."""
+    robot = checker.robot
+    j = robot.model.frames[robot.grasp_frame_id].parentJoint
+    gos = checker.geom_model.geometryObjects
+    return {checker.link_names[i] for i in range(checker.robot_geometries)
+            if gos[i].parentJoint == j}
 
 
 def _placement_samples(task: _Task, p: int) -> list[NDArray]:
@@ -168,6 +195,7 @@ def _run_row(task: _Task, k: int, iy: int) -> tuple[NDArray, dict]:
     if task.method == "plain":
         out = np.zeros((n_c, grid.nx, S), bool)
         robot = _robot_for(task.robot_path, task.base)
+        checkers = _checkers(task, robot, poses_obj)
         for ix in range(grid.nx):
             p = grid.index(k, iy, ix)
             samples = _placement_samples(task, p)
@@ -178,14 +206,17 @@ def _run_row(task: _Task, k: int, iy: int) -> tuple[NDArray, dict]:
                     out[c, ix, s] = plain_check(
                         robot, samples[c][s], poses_obj[ix], axes[c], rng, sweep=task.sweep,
                         pregrasp_offset=task.pregrasp_offset,
-                        ik_restarts=task.plain_restarts)
+                        ik_restarts=task.plain_restarts,
+                        checker=None if checkers is None else checkers[ix],
+                        waypoints=task.waypoints)
         return out, {"queries": out.size}
     chk = _checker_for(task.robot_path, task.base, task.checker_opts)
     cands = []
     for ix in range(grid.nx):
         samples = _placement_samples(task, grid.index(k, iy, ix))
         cands.append(_candidates(task, samples, axes, poses_obj[ix]))
-    ok, stats = _RowSolver(chk, cands, n_c * S, task).run()
+    checkers = _checkers(task, chk.robot, poses_obj)
+    ok, stats = _RowSolver(chk, cands, n_c * S, task, checkers).run()
     return ok.reshape(grid.nx, n_c, S).transpose(1, 0, 2), stats
 
 
@@ -205,8 +236,18 @@ class _RowSolver:
     outcome depends only on the row.
     """
 
-    def __init__(self, chk: _Checker, cands: list, n_q: int, task: _Task):
+    def __init__(self, chk: _Checker, cands: list, n_q: int, task: _Task,
+                 checkers: list | None = None):
         self.chk, self.chain = chk, chk.chain
+        self.checkers = checkers
+        W = self.W = int(task.waypoints) if checkers is not None else 0
+        # stations: 0 pre-grasp, 1 grasp, 2 … W + 1 the approach waypoints 1 … W; each one's
+        # fraction of the way from the pre-grasp to the grasp, and the station it starts from
+        self.frac = np.concatenate([[0.0, 1.0], np.arange(1, W + 1) / (W + 1)])
+        self.ref = np.concatenate([[0, 0], [0], np.arange(2, W + 1)]).astype(int)[:W + 2]
+        self.last = W + 1 if W else 1
+        self.hand_links = _hand_links(checkers[0]) if checkers else set()
+        self.collision_retries = 1  # seeds tried after an arm link's collision
         nx = len(cands)
         self.n_q, self.nx, self.sweep = n_q, nx, task.sweep
         self.qid = np.concatenate([ix * n_q + c[0] for ix, c in enumerate(cands)])
@@ -237,6 +278,8 @@ class _RowSolver:
         self.queue: list[int] = []
         self.stats = {"queries": NQ, "candidates": n, "prefiltered": int(n - vi.size),
                       "ik_iterations": 0, "ik_attempts": 0}
+        if checkers is not None:
+            self.stats.update(collision_checks=0, collision_rejected=0, ik_iterations_approach=0)
 
     # ---------------------------------------------------------------- query bookkeeping
     def _ready(self, g: int) -> None:
@@ -316,6 +359,28 @@ class _RowSolver:
         q[home] = self.chk.robot.q_home
         return q
 
+    def _free(self, c: int, path: NDArray, station: int) -> tuple[bool, bool]:
+        """Whether candidate ``c``'s solution of ``station`` is collision-free.
+
+        At the grasp station (1) the grasp and then the pre-grasp solution are checked (most
+        rejections are at the grasp), at a waypoint station that waypoint.
+
+        Returns
+        -------
+        free : bool
+        hopeless : bool
+            The contact involves a link rigidly attached to the grasp frame (the hand, the
+            fingers): the pose itself collides, on any IK branch.
+        """
+        chk = self.checkers[self.qid[c] // self.n_q]
+        for i in ((1, 0) if station == 1 else (station,)):
+            self.stats["collision_checks"] += 1
+            if not chk.is_free(path[i]):
+                self.stats["collision_rejected"] += 1
+                pair = chk.check(path[i]).pair or ()
+                return False, any(name in self.hand_links for name in pair)
+        return True, False
+
     # ---------------------------------------------------------------- the lane loop
     def run(self) -> tuple[NDArray, dict]:
         chk, ch = self.chk, self.chain
@@ -324,9 +389,10 @@ class _RowSolver:
             self._ready(j)
         lc = np.zeros(0, int)  # lane: candidate
         la = np.zeros(0, int)  # attempt
-        lph = np.zeros(0, np.int8)  # phase: 0 pre-grasp, 1 grasp
+        W, last, ref = self.W, self.last, self.ref
+        lph = np.zeros(0, int)  # station (see __init__)
         lq = np.zeros((0, nq))
-        lqp = np.zeros((0, nq))  # the pre-grasp solution (phase 1)
+        lpath = np.zeros((0, W + 2, nq))  # the stations' solutions so far
         lprev = np.zeros(0)
         lstall = np.zeros(0, int)
         lit = np.zeros(0, int)
@@ -342,9 +408,9 @@ class _RowSolver:
                     m = len(new)
                     lc = np.concatenate([lc, new])
                     la = np.concatenate([la, np.zeros(m, int)])
-                    lph = np.concatenate([lph, np.zeros(m, np.int8)])
+                    lph = np.concatenate([lph, np.zeros(m, int)])
                     lq = np.concatenate([lq, self._seed(new, np.zeros(m, int))])
-                    lqp = np.concatenate([lqp, np.zeros((m, nq))])
+                    lpath = np.concatenate([lpath, np.zeros((m, W + 2, nq))])
                     lprev = np.concatenate([lprev, np.full(m, np.inf)])
                     lstall = np.concatenate([lstall, np.zeros(m, int)])
                     lit = np.concatenate([lit, np.zeros(m, int)])
@@ -356,7 +422,14 @@ class _RowSolver:
             # one damped-least-squares iteration of every lane
             R, p, J = ch.fk(lq, jacobian=True)
             self.stats["ik_iterations"] += len(lc)
-            Tp = np.where(lph[:, None] == 1, self.pg[lc], self.pp[lc])
+            if W:
+                self.stats["ik_iterations_approach"] += int(np.count_nonzero(lph >= 2))
+            pp, pg = self.pp[lc], self.pg[lc]
+            if W:
+                Tp = pp + self.frac[lph][:, None] * (pg - pp)
+                Tp[lph == 1] = pg[lph == 1]
+            else:
+                Tp = np.where((lph == 1)[:, None], pg, pp)
             e, dp, ang = pose_error(R, p, self.R[lc], Tp)
             conv = (dp <= st.pos_tol) & (ang <= st.rot_tol)
             cost = ik_cost(dp, ang, st)
@@ -364,13 +437,33 @@ class _RowSolver:
             lstall = np.where(worse, lstall + 1, 0)
             lprev = np.where(worse, lprev, cost)
             done = conv | (lstall >= st.patience) | (lit >= st.max_iter - 1)
-            to_grasp = done & conv & (lph == 0)
-            succ = done & conv & (lph == 1)
-            if succ.any():  # one IK branch: whole turns towards the pre-grasp first
-                qg = nearest_turn(lq, lqp, qmin, qmax, ft)
-                succ &= np.abs(qg - lqp).max(axis=1) <= st.max_joint_step
-            fail = done & ~to_grasp & ~succ
-            restart = fail & (la + 1 < n_att)
+            solved = done & conv
+            adv = np.flatnonzero(solved & (lph > 0))
+            if adv.size:  # one IK branch: whole turns towards the reference station first
+                q_ref = lpath[adv, ref[lph[adv]]]
+                qa = nearest_turn(lq[adv], q_ref, qmin, qmax, ft)
+                lq[adv] = qa
+                good = np.abs(qa - q_ref).max(axis=1) <= st.max_joint_step
+                if W:  # the last waypoint must also join the grasp solution
+                    end = lph[adv] == W + 1
+                    good &= ~end | (np.abs(qa - lpath[adv, 1]).max(axis=1)
+                                    <= st.max_joint_step)
+                solved[adv[~good]] = False
+            sv = np.flatnonzero(solved)
+            lpath[sv, lph[sv]] = lq[sv]
+            hopeless = np.zeros(len(lc), bool)
+            if self.checkers is not None:  # each station as soon as it is solved
+                for j in np.flatnonzero(solved & (lph > 0)):
+                    if self.res[self.qid[lc[j]]]:
+                        continue
+                    free, hand = self._free(lc[j], lpath[j], int(lph[j]))
+                    solved[j] = free
+                    # a colliding hand collides on every branch; another link: one more seed
+                    hopeless[j] = not free and (hand or la[j] >= self.collision_retries)
+            to_next = solved & (lph < last)
+            succ = solved & (lph == last)
+            fail = done & ~to_next & ~succ
+            restart = fail & (la + 1 < n_att) & ~hopeless
             final = fail & ~restart
             # query events, in lane order
             for j in np.flatnonzero(succ | final):
@@ -379,7 +472,7 @@ class _RowSolver:
                 if self.res[g]:
                     continue
                 if succ[j]:
-                    self._resolve(g, True, lqp[j].copy(), int(self.ang[c]))
+                    self._resolve(g, True, lpath[j, 0].copy(), int(self.ang[c]))
                 else:
                     self._failed(c)
             open_ = self.res[self.qid[lc]] == 0
@@ -389,11 +482,13 @@ class _RowSolver:
                 lq[cont] = dls_step(J[cont], e[cont], lq[cont], qmin, qmax, ft, st)
                 lit[cont] += 1
             # phase changes and restarts keep their lane
-            tg = to_grasp & open_
+            tg = to_next & open_
             rs = restart & open_
             if tg.any():
-                lqp[tg] = lq[tg]
-                lph[tg] = 1
+                lph[tg] += 1
+                if W:  # the first waypoint starts from the pre-grasp solution
+                    w1 = np.flatnonzero(tg & (lph == 2))
+                    lq[w1] = lpath[w1, 0]
             if rs.any():
                 la[rs] += 1
                 lph[rs] = 0
@@ -405,7 +500,7 @@ class _RowSolver:
             lit[reset] = 0
             keep = cont | reset
             if not keep.all():
-                lc, la, lph, lq, lqp = lc[keep], la[keep], lph[keep], lq[keep], lqp[keep]
+                lc, la, lph, lq, lpath = lc[keep], la[keep], lph[keep], lq[keep], lpath[keep]
                 lprev, lstall, lit = lprev[keep], lstall[keep], lit[keep]
         assert np.all(self.res > 0)
         return self.res == 1, self.stats
@@ -417,14 +512,16 @@ class _RowSolver:
 def plain_check(robot: Robot, pose_object: ArrayLike, object_pose: ArrayLike,
                 girdle_axis: ArrayLike | None, rng: np.random.Generator, *, sweep: int = 16,
                 pregrasp_offset: float = PREGRASP_OFFSET, ik_restarts: int = 6,
-                max_joint_step: float = MAX_JOINT_STEP) -> bool:
+                max_joint_step: float = MAX_JOINT_STEP, checker=None,
+                waypoints: int = 0) -> bool:
     """Whether one sampled grasp is reachable, the way :class:`GraspSelector` checks it.
 
     The pre-grasp pose by :func:`~graspplan.robot.ik.solve_ik` with ``ik_restarts`` random
-    restarts (seeded from the last reachable angle's solution, the home configuration at
-    first), then the grasp pose from the pre-grasp solution without restarts; the joints must
-    stay within ``max_joint_step`` of it. A girdle sample is turned about ``girdle_axis``
-    (object frame) over ``sweep`` angles in order until one is reachable.
+    restarts (seeded from the home configuration), then each approach waypoint and the grasp
+    pose from the previous solution without restarts; the joints must stay within
+    ``max_joint_step`` of the previous solution and of the pre-grasp one. With a ``checker``
+    every solution must also be collision-free. A girdle sample is turned about
+    ``girdle_axis`` (object frame) over ``sweep`` angles in order until one is reachable.
 
     Parameters
     ----------
@@ -437,6 +534,10 @@ def plain_check(robot: Robot, pose_object: ArrayLike, object_pose: ArrayLike,
         The cluster's free axis (object frame); None for a Watson cluster.
     rng : numpy.random.Generator
         The restart seeds.
+    checker : graspplan.robot.collision.CollisionChecker, optional
+        The scene (with the object at ``object_pose``); None: IK only.
+    waypoints : int
+        Approach waypoints between the pre-grasp and the grasp pose.
 
     Returns
     -------
@@ -450,14 +551,24 @@ def plain_check(robot: Robot, pose_object: ArrayLike, object_pose: ArrayLike,
         xs = quat.turn_about_axis(x_o[None], girdle_axis, th)[0]
     poses_w = poses_to_world(xs, object_pose)
     seed = robot.q_home
+    frac = np.arange(1, waypoints + 2) / (waypoints + 1)  # the waypoints, then the grasp
     for pw in poses_w:
         pre = pregrasp_pose(pw, pregrasp_offset)
         r_pre = solve_ik(robot, pre, q0=seed, rng=rng, time_budget=1e9,
                          max_restarts=ik_restarts)
         if not r_pre.success:
             continue
-        r_g = solve_ik(robot, pw, q0=r_pre.q, rng=rng, time_budget=1e9, max_restarts=0)
-        if r_g.success and np.max(np.abs(r_g.q - r_pre.q)) <= max_joint_step:
-            return True
+        path = [r_pre.q]
+        for f in frac:
+            target = pw if f == 1.0 else np.concatenate([pre[:3] + f * (pw[:3] - pre[:3]),
+                                                          pw[3:]])
+            r = solve_ik(robot, target, q0=path[-1], rng=rng, time_budget=1e9, max_restarts=0)
+            if not (r.success and np.max(np.abs(r.q - path[-1])) <= max_joint_step):
+                break
+            path.append(r.q)
+        else:
+            if np.max(np.abs(path[-1] - r_pre.q)) > max_joint_step:
+                continue
+            if checker is None or all(checker.is_free(q) for q in (path[-1], *path[:-1])):
+                return True
     return False
-

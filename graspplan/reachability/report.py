@@ -43,7 +43,15 @@ class ReachabilityReport:
     executor : str
     workers : int
     stats : dict
-        Counters summed over the work units (``prefiltered``, ``ik_iterations``, …).
+        Counters summed over the work units (``prefiltered``, ``ik_iterations``, …;
+        ``collision_checks``, ``collision_rejected`` with a scene).
+    scene : dict or None
+        The scene the candidates were collision-checked in (:meth:`Scene.to_dict`, without
+        the object), or None: IK only.
+    object_in_scene : bool
+        Whether the object (the model's ``geometry``) was in the scene at each placement.
+    approach_waypoints : int
+        Approach waypoints solved and checked between pre-grasp and grasp.
     """
 
     object: str
@@ -63,6 +71,9 @@ class ReachabilityReport:
     executor: str = "serial"
     workers: int = 1
     stats: dict = field(default_factory=dict)
+    scene: dict | None = None
+    object_in_scene: bool = False
+    approach_waypoints: int = 0
 
     @property
     def fraction(self) -> NDArray:
@@ -79,6 +90,7 @@ class ReachabilityReport:
 
     @property
     def n_queries(self) -> int:
+        """The number of queries (clusters × placements × samples)."""
         return int(self.reachable.size)
 
     def cluster_summary(self) -> list[dict]:
@@ -116,5 +128,8 @@ class ReachabilityReport:
             "queries_per_s": float(self.n_queries / self.elapsed) if self.elapsed > 0 else None,
             "executor": self.executor, "workers": int(self.workers),
             "stats": {k: int(v) for k, v in self.stats.items()},
+            "collisions": None if self.scene is None else {
+                "scene": self.scene, "object_in_scene": bool(self.object_in_scene),
+                "approach_waypoints": int(self.approach_waypoints)},
         }
 
