@@ -248,3 +248,88 @@ def test_cli_help_states_every_default(capsys):
                  "--plot", "--no-plot"):
         seg = opts[opts.index(flag):]
         assert "default" in seg[:seg.index(" --", 3) if " --" in seg[3:] else None], flag
+
+
+# ------------------------------------------------------------------------------ collisions
+ON_TABLE = PlacementGrid(region=(0.35, 0.65, -0.15, 0.15, 0.015), nx=3, ny=2, yaws=2)
+
+
+@pytest.fixture(scope="module")
+def hammer():
+    from graspplan.menu import GraspMenu
+
+    return GraspMenu.load(Path(__file__).resolve().parents[1] / "models" / "hammer.json")
+
+
+@pytest.fixture(scope="module")
+def on_table(hammer, panda):
+    ik = compute_reachability(hammer, panda, placements=ON_TABLE, samples=4, executor="serial")
+    col = compute_reachability(hammer, panda, placements=ON_TABLE, samples=4, executor="serial",
+                               table=0.0)
+    return ik, col
+
+
+def test_collisions_only_remove_queries(on_table):
+    ik, col = on_table
+    assert col.scene is not None and col.object_in_scene and col.approach_waypoints == 19
+    assert ik.scene is None and ik.to_dict()["collisions"] is None
+    assert not np.any(col.reachable & ~ik.reachable)  # same samples: a subset
+    assert col.reachable.sum() < ik.reachable.sum()  # a hammer lying on a table: fewer grasps
+    assert col.reachable[col.clusters.index("handle")].any()  # the handle from above
+    assert col.stats["collision_rejected"] > 0 and col.stats["collision_checks"] > 0
+    d = json.loads(json.dumps(col.to_dict(), allow_nan=False))
+    assert d["collisions"]["scene"]["table"] == 0.0
+
+
+def test_an_object_under_the_table_is_never_reachable(hammer, panda):
+    grid = PlacementGrid(region=(0.45, 0.45, 0.0, 0.0, -0.10), nx=1, ny=1, yaws=1)
+    ik = compute_reachability(hammer, panda, placements=grid, samples=8, executor="serial")
+    col = compute_reachability(hammer, panda, placements=grid, samples=8, executor="serial",
+                               table=0.0)
+    assert ik.reachable.any() and not col.reachable.any()
+
+
+def test_an_obstacle_blocks_its_placement(hammer, panda):
+    from graspplan.scene import Scene
+
+    grid = PlacementGrid(region=(0.45, 0.45, 0.0, 0.0, 0.10), nx=1, ny=1, yaws=1)
+    wall = Scene.from_dict({"box": [{"name": "crate", "size": [0.5, 0.5, 0.5],
+                                     "pose": [0.45, 0.0, 0.10, 1, 0, 0, 0]}]})
+    free = compute_reachability(hammer, panda, placements=grid, samples=6, executor="serial",
+                                scene=Scene())
+    boxed = compute_reachability(hammer, panda, placements=grid, samples=6, executor="serial",
+                                 scene=wall)
+    assert free.reachable.any() and not boxed.reachable.any()
+    with pytest.raises(InputError, match="scene"):
+        compute_reachability(hammer, panda, placements=grid, executor="serial", scene="x.toml")
+
+
+def test_collision_fast_path_finds_what_the_plain_check_finds(hammer, panda, on_table):
+    grid = PlacementGrid(region=(0.4, 0.6, 0.0, 0.0, 0.015), nx=2, ny=1, yaws=1)
+    fast = compute_reachability(hammer, panda, placements=grid, samples=3, executor="serial",
+                                table=0.0)
+    plain = compute_reachability(hammer, panda, placements=grid, samples=3, executor="serial",
+                                 table=0.0, method="plain")
+    assert plain.reachable.any()
+    assert (plain.reachable & ~fast.reachable).sum() <= 1
+
+
+def test_collision_results_do_not_depend_on_the_executor(hammer, panda, on_table):
+    _, col = on_table
+    r = compute_reachability(hammer, panda, placements=ON_TABLE, samples=4, executor="process",
+                             workers=2, table=0.0)
+    np.testing.assert_array_equal(r.reachable, col.reachable)
+
+
+def test_cli_table_and_scene(tmp_path, capsys):
+    model = Path(__file__).resolve().parents[1] / "models" / "hammer.json"
+    base = ["reachability", str(model), "--robot", "panda", "--grid", "1", "1", "--yaws", "1",
+            "--samples", "2", "--region", "0.45 0.45 0 0 0.015", "--executor", "serial",
+            "--no-plot"]
+    assert main(base + ["--table", "0", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["collisions"]["scene"]["table"] == 0.0 and d["collisions"]["object_in_scene"]
+    bad = tmp_path / "scene.toml"
+    bad.write_text('[[box]]\nsize = [0.1, -1, 0.1]\npose = [0, 0, 0, 1, 0, 0, 0]\n')
+    assert main(base + ["--scene", str(bad)]) == 2
+    assert "size" in capsys.readouterr().err
