@@ -61,35 +61,62 @@ def main():
           f"{n_q} queries per run")
 
     # ---------------------------------------------------------------- 1. throughput
-    rates, ref = {}, None
-    for workers in (1, 2):
-        t = time.perf_counter()
-        with make_executor("process", workers) as ex:
-            # start every worker and build its robot / IK tables (not part of the rate)
-            compute_reachability(menu, robot, placements=PlacementGrid(
-                region=(0.4, 0.6, -0.1, 0.1, 0.05), nx=2, ny=2 * workers, yaws=1), samples=2,
-                executor=ex)
-            startup = time.perf_counter() - t
-            times = []
-            for _ in range(args.repeat):
-                r = compute_reachability(menu, robot, placements=grid, samples=args.samples,
-                                         executor=ex)
-                times.append(r.elapsed)
-                if ref is None:
-                    ref = r
-                assert np.array_equal(r.reachable, ref.reachable), "results depend on workers"
-        med = statistics.median(times)
-        rates[workers] = n_q / med
-        print(f"  fast path, {workers} process worker{'s' if workers > 1 else ' '}: "
-              f"median {med:.2f} s -> {rates[workers]:6.0f} queries/s "
-              f"(runs {', '.join(f'{x:.2f}' for x in times)} s; pool start-up {startup:.1f} s)")
-    print(f"  2 vs 1 workers: x{rates[2] / rates[1]:.2f}; results identical: yes")
-    st = ref.stats
-    print(f"  per run: {st['prefiltered']} of {st['candidates']} candidate poses removed by the "
-          f"workspace prefilter, {st['ik_attempts']} IK attempts, {st['ik_iterations']} "
-          f"batched IK iterations ({st['ik_iterations'] / n_q:.1f} per query)")
-    for row in ref.cluster_summary():
-        print(f"    {row['name']:10s} {row['type']:7s} reachable {row['mean']:.3f}")
+    def throughput(label, placements, **kw):
+        rates, ref = {}, None
+        for workers in (1, 2):
+            t = time.perf_counter()
+            with make_executor("process", workers) as ex:
+                # start every worker and build its robot / IK tables (not part of the rate)
+                compute_reachability(menu, robot, placements=PlacementGrid(
+                    region=(0.4, 0.6, -0.1, 0.1, placements.region[4]), nx=2, ny=2 * workers,
+                    yaws=1), samples=2, executor=ex, **kw)
+                startup = time.perf_counter() - t
+                times = []
+                for _ in range(args.repeat):
+                    r = compute_reachability(menu, robot, placements=placements,
+                                             samples=args.samples, executor=ex, **kw)
+                    times.append(r.elapsed)
+                    if ref is None:
+                        ref = r
+                    assert np.array_equal(r.reachable, ref.reachable), "results depend on workers"
+            med = statistics.median(times)
+            rates[workers] = n_q / med
+            print(f"  {label}, {workers} process worker{'s' if workers > 1 else ' '}: "
+                  f"median {med:.2f} s -> {rates[workers]:6.0f} queries/s "
+                  f"(runs {', '.join(f'{x:.2f}' for x in times)} s; pool start-up "
+                  f"{startup:.1f} s)")
+        print(f"  2 vs 1 workers: x{rates[2] / rates[1]:.2f}; results identical: yes "
+              f"(target >= 1000 queries/s on 2 workers)")
+        st = ref.stats
+        print(f"  per run: {st['prefiltered']} of {st['candidates']} candidate poses removed by "
+              f"the workspace prefilter, {st['ik_attempts']} IK attempts, {st['ik_iterations']} "
+              f"batched IK iterations ({st['ik_iterations'] / n_q:.1f} per query)")
+        if "collision_checks" in st:
+            print(f"  collisions: {st['collision_checks']} configurations checked, "
+                  f"{st['collision_rejected']} rejected; {st['ik_iterations_approach']} IK "
+                  f"iterations on the approach waypoints")
+        for row in ref.cluster_summary():
+            print(f"    {row['name']:10s} {row['type']:7s} reachable {row['mean']:.3f}")
+        return ref
+
+    print("IK only (no scene):")
+    throughput("fast path", grid)
+    on_table = PlacementGrid(region=(*grid.region[:4], 0.015), nx=grid.nx, ny=grid.ny,
+                             yaws=grid.yaws)
+    print("with collisions: the hammer lying on a table (object frame at z 0.015 m, table top "
+          "at 0), the object in the scene, pre-grasp + grasp + 19 approach waypoints checked:")
+    throughput("fast path + collisions", on_table, table=0.0)
+    from graspplan.robot.collision import CollisionChecker
+    from graspplan.scene import Scene
+
+    chk = CollisionChecker(robot, Scene(table=0.0).with_object(
+        menu.model().extra.get("geometry"), [0.5, 0.0, 0.015, 1, 0, 0, 0]))
+    qs = robot.random_configuration(np.random.default_rng(0), 2000)
+    t = time.perf_counter()
+    for q in qs:
+        chk.is_free(q)
+    print(f"  CollisionChecker.is_free: {(time.perf_counter() - t) / len(qs) * 1e6:.1f} us per "
+          "configuration (random configurations)")
 
     if args.skip_compare:
         return

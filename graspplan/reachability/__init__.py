@@ -37,6 +37,18 @@ The fast path (``method="fast"``, the default)
    its first reachable angle; the remaining angles of the unresolved queries are then tried all
    at once.
 
+Collisions
+----------
+With a ``scene`` (a :class:`graspplan.scene.Scene`: obstacles, a table) or a ``table`` height, a
+query is reachable only when one of its candidates is also collision-free: the object is in the
+scene at each placement (the model file's ``geometry``), the approach is solved at waypoints
+every <= 5 mm of hand travel (:func:`~graspplan.robot.ik.approach_waypoints`: 19 for 0.10 m),
+each from the previous one on the same IK branch, and
+:meth:`~graspplan.robot.collision.CollisionChecker.is_free` must hold at the grasp, the
+pre-grasp and every waypoint (checked as soon as each is solved). A contact of the hand or the
+fingers ends the candidate (the pose collides on every IK branch); a contact of another link
+gets one more seed.
+
 ``method="plain"`` runs the selector-style check instead (:func:`plain_check`: ``solve_ik`` with
 random restarts, every angle of the sweep in turn) — the slow reference.
 
