@@ -5,7 +5,16 @@ Poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**) in the world frame (t
 """
 
 from graspplan.robot.controller import ControllerSettings, ControlStep, QPController
-from graspplan.robot.ik import IKResult, solve_ik
+from graspplan.robot.ik import (
+    ApproachIK,
+    BatchIKResult,
+    IKResult,
+    IKSettings,
+    solve_approach_batch,
+    solve_ik,
+    solve_ik_batch,
+)
+from graspplan.robot.kinematics import KinematicChain
 from graspplan.robot.model import (
     CartesianLimits,
     GripperSpec,
@@ -27,6 +36,8 @@ from graspplan.robot.trajectory import (
 )
 
 __all__ = [
+    "ApproachIK",
+    "BatchIKResult",
     "CartesianLimits",
     "CartesianSegment",
     "CartesianTrajectory",
@@ -34,6 +45,8 @@ __all__ = [
     "ControllerSettings",
     "GripperSpec",
     "IKResult",
+    "IKSettings",
+    "KinematicChain",
     "JointSegment",
     "QPController",
     "ReachReport",
@@ -47,5 +60,7 @@ __all__ = [
     "pregrasp_pose",
     "reach",
     "se3_to_pose",
+    "solve_approach_batch",
     "solve_ik",
+    "solve_ik_batch",
 ]
