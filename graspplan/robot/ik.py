@@ -754,9 +754,10 @@ def solve_ik_batch(
     for a in range(attempts):
         if rows.size == 0:
             break
-        if a >= (2 if given else 1) and near is None:
+        if a >= (2 if given else 1) and near is None:  # only for the targets still open
             lib = seed_library(robot)
-            near, _ = lib.nearest(R_T, p_T, attempts)
+            near = np.zeros((n, attempts), int)
+            near[rows], _ = lib.nearest(R_T[rows], p_T[rows], attempts)
         q0 = _attempt_seeds(robot, lib, near, seeds_q, given, a, rows)
         o, qa, dpa, dra, st = _descend_batch(chain, R_T[rows], p_T[rows], q0, s)
         iters[rows] += st
@@ -847,10 +848,10 @@ def solve_approach_batch(
     for a in range(attempts):
         if rows.size == 0:
             break
-        if a >= (2 if given else 1) and near is None:
+        if a >= (2 if given else 1) and near is None:  # only for the candidates still open
             lib = seed_library(robot)
             near = np.zeros((n, attempts), int)
-            near[inside], _ = lib.nearest(R_T[inside], p_pre[inside], attempts)
+            near[rows], _ = lib.nearest(R_T[rows], p_pre[rows], attempts)
         q0 = _attempt_seeds(robot, lib, near, seeds_q, given, a, rows)
         o, q_pre, _, _, _ = _descend_batch(chain, R_T[rows], p_pre[rows], q0, s)
         q_pre = nearest_turn(q_pre, seeds_q[rows], qmin, qmax, ft)
