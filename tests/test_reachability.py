@@ -70,10 +70,14 @@ def test_process_pool_gives_the_serial_results(model, panda, small_serial):
     ref = small_serial.reachable
     assert ref.shape == (3, 2, 2, 4, 4)
     assert ref[:, :, :, 0].any() and not ref[:, :, :, -1].any()  # inside and outside
+    # 12 rows: three work units of ROWS_PER_UNIT rows, spread over the workers
+    grid = PlacementGrid(region=(0.3, 0.9, -0.4, 0.4, 0.10), nx=3, ny=6, yaws=2)
+    serial = compute_reachability(model, panda, placements=grid, samples=2, executor="serial")
+    assert serial.reachable.any() and not serial.reachable.all()
     for workers in (1, 2):
-        r = compute_reachability(model, panda, placements=SMALL, samples=4, executor="process",
+        r = compute_reachability(model, panda, placements=grid, samples=2, executor="process",
                                  workers=workers)
-        np.testing.assert_array_equal(r.reachable, ref, err_msg=f"process x{workers}")
+        np.testing.assert_array_equal(r.reachable, serial.reachable, err_msg=f"x{workers}")
         assert r.executor == "process" and r.workers == workers
 
 

@@ -13,11 +13,11 @@ Determinism
 -----------
 Samples are seeded **per placement**: placement ``p`` (index ``(yaw * ny + iy) * nx + ix``)
 draws its S grasps of every cluster, in menu order, from
-``default_rng(SeedSequence(seed, spawn_key=(p,)))``. The work unit is one **row** of placements
-(one yaw, one y, every x): the unit's IK warm-starts each placement from the previous one along
-the row, and every search is bounded by iteration and restart counts (never by wall-clock time),
-so the results depend only on the problem — not on the executor (serial, processes, Ray) nor on
-the number of workers.
+``default_rng(SeedSequence(seed, spawn_key=(p,)))``. The work unit is :data:`ROWS_PER_UNIT`
+**rows** of placements (one yaw, one y, every x; solved in one batch): the IK warm-starts each
+placement from the previous one along its row, and every search is bounded by iteration and
+restart counts (never by wall-clock time), so the results depend only on the problem — not on
+the executor (serial, processes, Ray) nor on the number of workers.
 
 The fast path (``method="fast"``, the default)
 ---------------------------------------------
@@ -70,7 +70,7 @@ import numpy as np
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu
 from graspplan.model import AffordanceModel
-from graspplan.reachability._solver import _run_row, _Task, plain_check
+from graspplan.reachability._solver import _run_rows, _Task, plain_check
 from graspplan.reachability.grid import (
     DEFAULT_GRID,
     DEFAULT_REGION,
@@ -101,6 +101,9 @@ __all__ = [
 DEFAULT_SAMPLES = 16
 #: ``method`` values of :func:`compute_reachability`.
 METHODS = ("fast", "plain")
+#: Rows of placements per work unit (solved in one batch; fixed, so that the results do not
+#: depend on the executor or the number of workers).
+ROWS_PER_UNIT = 4
 
 
 def _robot_path(robot: Robot | str) -> tuple[Robot, str]:
@@ -222,16 +225,18 @@ def compute_reachability(
     reach = np.zeros((len(names), placements.yaws, placements.ny, placements.nx, samples), bool)
     stats: dict[str, int] = {}
 
+    units = [tuple(rows[i:i + ROWS_PER_UNIT]) for i in range(0, len(rows), ROWS_PER_UNIT)]
+
     def run(ex):
-        futs = {ex.submit(_run_row, task, k, iy): (k, iy) for k, iy in rows}
+        futs = [ex.submit(_run_rows, task, unit) for unit in units]
         done = 0
         for f in as_completed(futs):
-            k, iy = futs[f]
             res, st = f.result()
-            reach[:, k, iy] = res
+            for k, iy, r in res:
+                reach[:, k, iy] = r
             for key, v in st.items():
                 stats[key] = stats.get(key, 0) + v
-            done += 1
+            done += len(res)
             if progress is not None:
                 progress(done, len(rows))
 

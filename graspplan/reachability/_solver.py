@@ -180,44 +180,62 @@ def _to_base(robot: Robot, poses_w: NDArray, offset: float):
     return R, pg, pp
 
 
-def _run_row(task: _Task, k: int, iy: int) -> tuple[NDArray, dict]:
-    """One work unit: every placement of row ``(yaw k, y iy)``, warm-started along x.
+def _run_rows(task: _Task, rows: tuple) -> tuple[list, dict]:
+    """One work unit: every placement of the rows ``((yaw k, y iy), …)``, warm-started along x.
+
+    The rows are solved in one batch (independent of each other but for the shared lanes).
 
     Returns
     -------
-    reachable : ndarray of bool, shape (n_clusters, nx, samples)
+    results : list of (k, iy, reachable)
+        ``reachable``: ndarray of bool, shape (n_clusters, nx, samples).
     stats : dict
     """
     grid = task.placements
     n_c, S = len(task.clusters), task.samples
     axes = _girdle_axes(task)
-    poses_obj = grid.object_poses(k, iy)
     if task.method == "plain":
-        out = np.zeros((n_c, grid.nx, S), bool)
-        robot = _robot_for(task.robot_path, task.base)
-        checkers = _checkers(task, robot, poses_obj)
-        for ix in range(grid.nx):
-            p = grid.index(k, iy, ix)
-            samples = _placement_samples(task, p)
-            rng = np.random.default_rng(
-                np.random.SeedSequence(task.seed, spawn_key=(p, task.plain_stream)))
-            for c in range(n_c):
-                for s in range(S):
-                    out[c, ix, s] = plain_check(
-                        robot, samples[c][s], poses_obj[ix], axes[c], rng, sweep=task.sweep,
-                        pregrasp_offset=task.pregrasp_offset,
-                        ik_restarts=task.plain_restarts,
-                        checker=None if checkers is None else checkers[ix],
-                        waypoints=task.waypoints)
-        return out, {"queries": out.size}
+        out, stats = [], {"queries": 0}
+        for k, iy in rows:
+            r = _plain_row(task, k, iy, axes)
+            out.append((k, iy, r))
+            stats["queries"] += r.size
+        return out, stats
     chk = _checker_for(task.robot_path, task.base, task.checker_opts)
-    cands = []
+    cands, checkers = [], [] if task.scene is not None else None
+    for k, iy in rows:
+        poses_obj = grid.object_poses(k, iy)
+        for ix in range(grid.nx):
+            samples = _placement_samples(task, grid.index(k, iy, ix))
+            cands.append(_candidates(task, samples, axes, poses_obj[ix]))
+        if checkers is not None:
+            checkers += _checkers(task, chk.robot, poses_obj)
+    ok, stats = _RowSolver(chk, cands, n_c * S, task, checkers, row_nx=grid.nx).run()
+    ok = ok.reshape(len(rows), grid.nx, n_c, S).transpose(0, 2, 1, 3)
+    return [(k, iy, ok[i]) for i, (k, iy) in enumerate(rows)], stats
+
+
+def _plain_row(task: _Task, k: int, iy: int, axes: list) -> NDArray:
+    """The plain check of every query of row ``(k, iy)``, bool (n_clusters, nx, samples)."""
+    grid = task.placements
+    n_c, S = len(task.clusters), task.samples
+    poses_obj = grid.object_poses(k, iy)
+    out = np.zeros((n_c, grid.nx, S), bool)
+    robot = _robot_for(task.robot_path, task.base)
+    checkers = _checkers(task, robot, poses_obj)
     for ix in range(grid.nx):
-        samples = _placement_samples(task, grid.index(k, iy, ix))
-        cands.append(_candidates(task, samples, axes, poses_obj[ix]))
-    checkers = _checkers(task, chk.robot, poses_obj)
-    ok, stats = _RowSolver(chk, cands, n_c * S, task, checkers).run()
-    return ok.reshape(grid.nx, n_c, S).transpose(1, 0, 2), stats
+        p = grid.index(k, iy, ix)
+        samples = _placement_samples(task, p)
+        rng = np.random.default_rng(
+            np.random.SeedSequence(task.seed, spawn_key=(p, task.plain_stream)))
+        for c in range(n_c):
+            for s in range(S):
+                out[c, ix, s] = plain_check(
+                    robot, samples[c][s], poses_obj[ix], axes[c], rng, sweep=task.sweep,
+                    pregrasp_offset=task.pregrasp_offset, ik_restarts=task.plain_restarts,
+                    checker=None if checkers is None else checkers[ix],
+                    waypoints=task.waypoints)
+    return out
 
 
 class _RowSolver:
@@ -237,8 +255,9 @@ class _RowSolver:
     """
 
     def __init__(self, chk: _Checker, cands: list, n_q: int, task: _Task,
-                 checkers: list | None = None):
+                 checkers: list | None = None, row_nx: int | None = None):
         self.chk, self.chain = chk, chk.chain
+        self.row_nx = len(cands) if row_nx is None else int(row_nx)  # placements per row
         self.checkers = checkers
         W = self.W = int(task.waypoints) if checkers is not None else 0
         # stations: 0 pre-grasp, 1 grasp, 2 … W + 1 the approach waypoints 1 … W; each one's
@@ -284,13 +303,17 @@ class _RowSolver:
     # ---------------------------------------------------------------- query bookkeeping
     def _ready(self, g: int) -> None:
         """Make query ``g`` ready, and the queries after it that resolve at once (loop)."""
-        while g < len(self.res) and self._start(g):
-            g += self.n_q
+        while g >= 0 and self._start(g):
+            g = self._next(g)
+
+    def _next(self, g: int) -> int:
+        """The same sample index at the next placement of the row, or -1 at the row's end."""
+        return g + self.n_q if (g // self.n_q) % self.row_nx < self.row_nx - 1 else -1
 
     def _start(self, g: int) -> bool:
         """Queue query ``g``'s first attempt; True when it has no candidate (unreachable)."""
         prev = g - self.n_q
-        if prev >= 0 and self.res[prev] == 1:
+        if (g // self.n_q) % self.row_nx > 0 and self.res[prev] == 1:
             self.warm[g] = self.q_res[prev]
             self.has_warm[g] = True
             wa = self.a_res[prev]
@@ -319,8 +342,8 @@ class _RowSolver:
             self.q_res[g] = q_pre
             self.a_res[g] = ang
         self.pending.pop(g, None)
-        nxt = g + self.n_q
-        if nxt < len(self.res):
+        nxt = self._next(g)
+        if nxt >= 0:
             self._ready(nxt)
 
     def _failed(self, c: int) -> None:
@@ -385,8 +408,9 @@ class _RowSolver:
     def run(self) -> tuple[NDArray, dict]:
         chk, ch = self.chk, self.chain
         nq = ch.nq
-        for j in range(self.n_q):
-            self._ready(j)
+        for first in range(0, len(self.res), self.row_nx * self.n_q):  # each row's start
+            for j in range(self.n_q):
+                self._ready(first + j)
         lc = np.zeros(0, int)  # lane: candidate
         la = np.zeros(0, int)  # attempt
         W, last, ref = self.W, self.last, self.ref
