@@ -70,8 +70,8 @@ def test_process_pool_gives_the_serial_results(model, panda, small_serial):
     ref = small_serial.reachable
     assert ref.shape == (3, 2, 2, 4, 4)
     assert ref[:, :, :, 0].any() and not ref[:, :, :, -1].any()  # inside and outside
-    # 12 rows: three work units of ROWS_PER_UNIT rows, spread over the workers
-    grid = PlacementGrid(region=(0.3, 0.9, -0.4, 0.4, 0.10), nx=3, ny=6, yaws=2)
+    # 20 rows: three work units of ROWS_PER_UNIT (8) rows, spread over the workers
+    grid = PlacementGrid(region=(0.3, 0.9, -0.4, 0.4, 0.10), nx=3, ny=10, yaws=2)
     serial = compute_reachability(model, panda, placements=grid, samples=2, executor="serial")
     assert serial.reachable.any() and not serial.reachable.all()
     for workers in (1, 2):

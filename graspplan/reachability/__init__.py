@@ -45,9 +45,8 @@ scene at each placement (the model file's ``geometry``), the approach is solved 
 every <= 5 mm of hand travel (:func:`~graspplan.robot.ik.approach_waypoints`: 19 for 0.10 m),
 each from the previous one on the same IK branch, and
 :meth:`~graspplan.robot.collision.CollisionChecker.is_free` must hold at the grasp, the
-pre-grasp and every waypoint (checked as soon as each is solved). A contact of the hand or the
-fingers ends the candidate (the pose collides on every IK branch); a contact of another link
-gets one more seed.
+pre-grasp and every waypoint (checked as soon as each is solved). A contact ends the candidate
+(no further seeds); the query's other candidates (girdle angles) are still tried.
 
 ``method="plain"`` runs the selector-style check instead (:func:`plain_check`: ``solve_ik`` with
 random restarts, every angle of the sweep in turn) — the slow reference.
@@ -103,7 +102,7 @@ DEFAULT_SAMPLES = 16
 METHODS = ("fast", "plain")
 #: Rows of placements per work unit (solved in one batch; fixed, so that the results do not
 #: depend on the executor or the number of workers).
-ROWS_PER_UNIT = 4
+ROWS_PER_UNIT = 8
 
 
 def _robot_path(robot: Robot | str) -> tuple[Robot, str]:

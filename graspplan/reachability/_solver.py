@@ -121,15 +121,6 @@ def _checkers(task: _Task, robot: Robot, object_poses: NDArray) -> list | None:
     return out
 
 
-def _hand_links(checker) -> set[str]:
-    """The names a collision checker gives the geometry rigidly attached to the grasp frame."""
-    robot = checker.robot
-    j = robot.model.frames[robot.grasp_frame_id].parentJoint
-    gos = checker.geom_model.geometryObjects
-    return {checker.link_names[i] for i in range(checker.robot_geometries)
-            if gos[i].parentJoint == j}
-
-
 def _placement_samples(task: _Task, p: int) -> list[NDArray]:
     """The object-frame samples (samples, 7) of every cluster at placement ``p``."""
     rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(p,)))
@@ -265,8 +256,6 @@ class _RowSolver:
         self.frac = np.concatenate([[0.0, 1.0], np.arange(1, W + 1) / (W + 1)])
         self.ref = np.concatenate([[0, 0], [0], np.arange(2, W + 1)]).astype(int)[:W + 2]
         self.last = W + 1 if W else 1
-        self.hand_links = _hand_links(checkers[0]) if checkers else set()
-        self.collision_retries = 1  # seeds tried after an arm link's collision
         nx = len(cands)
         self.n_q, self.nx, self.sweep = n_q, nx, task.sweep
         self.qid = np.concatenate([ix * n_q + c[0] for ix, c in enumerate(cands)])
@@ -382,27 +371,19 @@ class _RowSolver:
         q[home] = self.chk.robot.q_home
         return q
 
-    def _free(self, c: int, path: NDArray, station: int) -> tuple[bool, bool]:
+    def _free(self, c: int, path: NDArray, station: int) -> bool:
         """Whether candidate ``c``'s solution of ``station`` is collision-free.
 
         At the grasp station (1) the grasp and then the pre-grasp solution are checked (most
         rejections are at the grasp), at a waypoint station that waypoint.
-
-        Returns
-        -------
-        free : bool
-        hopeless : bool
-            The contact involves a link rigidly attached to the grasp frame (the hand, the
-            fingers): the pose itself collides, on any IK branch.
         """
         chk = self.checkers[self.qid[c] // self.n_q]
         for i in ((1, 0) if station == 1 else (station,)):
             self.stats["collision_checks"] += 1
             if not chk.is_free(path[i]):
                 self.stats["collision_rejected"] += 1
-                pair = chk.check(path[i]).pair or ()
-                return False, any(name in self.hand_links for name in pair)
-        return True, False
+                return False
+        return True
 
     # ---------------------------------------------------------------- the lane loop
     def run(self) -> tuple[NDArray, dict]:
@@ -475,19 +456,17 @@ class _RowSolver:
                 solved[adv[~good]] = False
             sv = np.flatnonzero(solved)
             lpath[sv, lph[sv]] = lq[sv]
-            hopeless = np.zeros(len(lc), bool)
+            collided = np.zeros(len(lc), bool)
             if self.checkers is not None:  # each station as soon as it is solved
                 for j in np.flatnonzero(solved & (lph > 0)):
-                    if self.res[self.qid[lc[j]]]:
-                        continue
-                    free, hand = self._free(lc[j], lpath[j], int(lph[j]))
-                    solved[j] = free
-                    # a colliding hand collides on every branch; another link: one more seed
-                    hopeless[j] = not free and (hand or la[j] >= self.collision_retries)
+                    if not self.res[self.qid[lc[j]]] and not self._free(lc[j], lpath[j],
+                                                                         int(lph[j])):
+                        solved[j] = False
+                        collided[j] = True  # the candidate ends: its other angles remain
             to_next = solved & (lph < last)
             succ = solved & (lph == last)
             fail = done & ~to_next & ~succ
-            restart = fail & (la + 1 < n_att) & ~hopeless
+            restart = fail & (la + 1 < n_att) & ~collided
             final = fail & ~restart
             # query events, in lane order
             for j in np.flatnonzero(succ | final):
