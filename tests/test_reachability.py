@@ -241,8 +241,7 @@ def test_robot_base_moves_the_reachable_region(model):
 
 
 def test_cli_help_states_every_default(capsys):
-    with pytest.raises(SystemExit):
-        main(["reachability", "--help"])
+    assert main(["reachability", "--help"]) == 0  # argparse's exit code, returned
     text = " ".join(capsys.readouterr().out.split())
     assert "['" not in text  # was "(default ['8', '8'])"
     assert "(default 8 8)" in text and "(default 0.1 m)" in text

@@ -161,7 +161,7 @@ def pose_error(R: NDArray, p: NDArray, R_target: NDArray, p_target: NDArray):
     d = p_target - p
     if d.ndim == 1:  # one pose: the same term through Pinocchio's log3 (less call overhead)
         w = pin.log3(np.dot(R_target, R.T))
-        return np.concatenate((d, w)), math.sqrt(d.dot(d)), math.sqrt(w.dot(w))
+        return np.concatenate((d, w)), math.hypot(d[0], d[1], d[2]), math.sqrt(w.dot(w))
     w, dr = log3(R_target @ np.swapaxes(R, -1, -2))
     dp = np.sqrt(np.einsum("...i,...i->...", d, d))
     return np.concatenate([d, w], axis=-1), dp, dr

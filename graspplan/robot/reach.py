@@ -29,7 +29,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
 from graspplan.robot.controller import ControllerSettings, QPController, status_name
-from graspplan.robot.ik import MAX_JOINT_STEP, PREGRASP_OFFSET, IKResult, check_target, solve_ik
+from graspplan.robot.ik import (
+    MAX_JOINT_STEP,
+    PREGRASP_OFFSET,
+    IKResult,
+    approach_waypoints,
+    check_target,
+    solve_approach_path,
+    solve_ik,
+)
 from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
 from graspplan.robot.trajectory import (
     CartesianSegment,
@@ -299,12 +307,11 @@ def reach(
                  "pos_tol": pos_tol, "rot_tol": rot_tol}
     if given:
         plan = _given_plan(robot, q, target, q_goal, q_pregrasp, pregrasp_offset, rng,
-                           ik_limits, reference_scale, checker is not None)
+                           ik_limits, reference_scale)
     else:
         if ik_check:
-            ik = solve_ik(robot, target, q0=q, rng=rng, **ik_limits)
-        plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale,
-                     checker is not None)
+            ik = _solve_goal(robot, target, q, rng, ik_limits)
+        plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale)
     collision_free = None
     planning = None
     if checker is not None:
@@ -435,6 +442,24 @@ def _planning_fields(planning) -> dict:
             "path_length": float(planning.length)}
 
 
+#: [rad] a goal closer than this to a joint limit is solved again from other seeds: the
+#: controller's configuration limit lets a joint approach its limit only asymptotically.
+_GOAL_LIMIT_MARGIN = 1e-3
+_GOAL_RETRIES = 4
+
+
+def _solve_goal(robot: Robot, target: NDArray, q: NDArray, rng, ik_limits) -> IKResult:
+    """IK of the grasp pose from ``q``, preferring a solution off the joint limits."""
+    ik = solve_ik(robot, target, q0=q, rng=rng, **ik_limits)
+    tries = 0
+    while ik.success and robot.limit_margin(ik.q) < _GOAL_LIMIT_MARGIN and tries < _GOAL_RETRIES:
+        tries += 1
+        alt = solve_ik(robot, target, q0=robot.random_configuration(rng), rng=rng, **ik_limits)
+        if alt.success and robot.limit_margin(alt.q) > robot.limit_margin(ik.q):
+            ik = alt
+    return ik
+
+
 def _refused(robot: Robot, q: NDArray, target: NDArray, rate: float, ik, reason: str,
              given: bool, planning=None) -> ReachReport:
     """The report of a reach refused before it started: the robot stays at ``q`` (nq,)."""
@@ -550,9 +575,8 @@ class _Plan(NamedTuple):
         return T_ref, J @ ref.qd, ref.q, ref.qd
 
 
-def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale, dense=False) -> _Plan:
-    """Choose the reference (see :func:`reach`); ``dense``: solve the approach's
-    configurations for the collision check."""
+def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan:
+    """Choose the reference (see :func:`reach`)."""
     T_goal = robot.world_to_base(pose_to_se3(target))
     limits = robot.cartesian_limits
     lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
@@ -575,42 +599,35 @@ def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale, dense=Fa
         pre_ik = solve_ik(robot, pre, q0=q_goal, rng=rng, **{**ik_limits, "max_restarts": 0})
         if not pre_ik.success:
             pre_ik = solve_ik(robot, pre, q0=q_goal, rng=rng, **ik_limits)
+        qs = None
         if pre_ik.success and float(np.max(np.abs(pre_ik.q - q_goal))) <= _MAX_APPROACH_JOINT:
+            # the straight line must stay on the branch too (no joint jumps along it)
+            qs = _approach_configurations(robot, pre_ik.q, q_goal, target, pregrasp_offset)
+        if qs is not None:
             T_pre = robot.world_to_base(pre_world)
             joint = plan_joint_segment(q, pre_ik.q, *lims)
             approach = plan_segment(T_pre, T_goal, limits)
-            qs = None
-            if dense:
-                qs = _approach_configurations(robot, pre_ik.q, target, pregrasp_offset, rng,
-                                              ik_limits)
-                qs = np.vstack([pre_ik.q, q_goal]) if qs is None else qs
             return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
                          "joint to pre-grasp, straight approach", qs)
     seg = plan_joint_segment(q, q_goal, *lims)
     return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint")
 
 
-def _approach_configurations(robot, q_pre, target, offset, rng, ik_limits, step=0.005):
-    """IK solutions along the straight approach, each from the previous one, (k, nq).
+def _approach_configurations(robot, q_pre, q_goal, target, offset):
+    """The straight approach's configurations, pre-grasp to grasp, (k, nq), or None.
 
-    From the pre-grasp configuration ``q_pre`` to the grasp pose ``target`` (7,) in steps of at
-    most ``step`` [m] of hand travel; None when a point has no solution on the branch.
+    :func:`~graspplan.robot.ik.solve_approach_path` solves the line's points ≤ 5 mm apart
+    between the two end configurations (every point on their IK branch); None when it cannot.
     """
-    n = max(1, int(math.ceil(offset / step)))
-    T = pose_to_se3(target)
-    q, out = q_pre, [q_pre]
-    for t in np.arange(1, n + 1) / n:
-        pose = se3_to_pose(pregrasp_pose(T, (1.0 - t) * offset))
-        r = solve_ik(robot, pose, q0=q, rng=rng, **{**ik_limits, "max_restarts": 0})
-        if not r.success:
-            return None
-        q = r.q
-        out.append(q)
-    return np.array(out)
+    n_way = approach_waypoints(offset)
+    ok, path = solve_approach_path(robot, np.asarray(target, float)[None], q_pre[None],
+                                   q_goal[None], waypoints=n_way, offset=offset)
+    if not ok[0]:
+        return None
+    return np.vstack([q_pre[None], path[0], q_goal[None]])
 
 
-def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale,
-                dense=False) -> _Plan:
+def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale) -> _Plan:
     """The reference to given pre-grasp / grasp configurations (a selected candidate)."""
     T_world = pose_to_se3(target)
     T_goal = robot.world_to_base(T_world)
@@ -633,10 +650,9 @@ def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale,
         _check_reaches(robot, q_pre, pre_world, tol, "q_pregrasp", "the pre-grasp pose")
     joint = plan_joint_segment(q, q_pre, *lims)
     approach = plan_segment(robot.world_to_base(pre_world), T_goal, robot.cartesian_limits)
-    qs = None
-    if dense:
-        qs = _approach_configurations(robot, q_pre, target, offset, rng, ik_limits)
-        qs = np.vstack([q_pre, q_goal]) if qs is None else qs
+    qs = _approach_configurations(robot, q_pre, q_goal, target, offset)
+    if qs is None:
+        raise InputError("the straight approach from q_pregrasp to q_goal leaves their IK branch")
     return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
                  "joint to pre-grasp, straight approach", qs)
 
