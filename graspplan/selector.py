@@ -405,7 +405,8 @@ class GraspSelector:
         poses_w = poses_to_world(poses_o, obj_pose)
         # a sweep has many angles: two seeds each (the current configuration, home) suffice
         attempts = self.ik_attempts if m == 1 else min(2, self.ik_attempts)
-        sol = self._solve(poses_w, np.broadcast_to(qc, (n * m, len(qc))), attempts, timing)
+        sol = self._solve(poses_w, np.broadcast_to(qc, (n * m, len(qc))), attempts, checker,
+                          timing)
         for r in sol.why[~sol.ok]:
             reasons[r] += 1
         score, parts = self._scores(sol, qc, np.repeat(density, m))
@@ -434,7 +435,7 @@ class GraspSelector:
         r_o = np.concatenate([self._turn(k, xs[i][None], th[j])[0] for j, i in enumerate(smp)])
         r_w = poses_to_world(r_o, obj_pose)
         seeds = np.repeat(np.array([chosen[i].q_pre for i in smp]), len(offs), axis=0)
-        sol = self._solve(r_w, seeds, 1, timing)
+        sol = self._solve(r_w, seeds, 1, checker, timing)
         score, parts = self._scores(sol, qc, np.repeat(density[smp], len(offs)))
         # only the angles that beat their sample's choice compete
         score[score <= np.repeat([chosen[i].score for i in smp], len(offs))] = -np.inf
@@ -538,12 +539,15 @@ class GraspSelector:
 
     # ------------------------------------------------------------------ inverse kinematics
 
-    def _solve(self, poses_w: NDArray, seeds: NDArray, attempts: int, timing) -> _Solved:
+    def _solve(self, poses_w: NDArray, seeds: NDArray, attempts: int, checker,
+               timing) -> _Solved:
         """Pre-grasp and grasp IK of world grasp poses (n, 7) on one branch (one batch),
         seeded from ``seeds`` (n, nq); poses whose grasp or pre-grasp point is below the
-        table top are not solved."""
+        table top, or whose hand is in the table there (``checker.table_hits``), are not
+        solved."""
         n = len(poses_w)
-        t1 = time.perf_counter()
+        t0 = time.perf_counter()
+        t_col = 0.0
         why = np.full(n, "ok", dtype=object)
         q_pre = np.full((n, self.robot.nq), np.nan)
         q_goal = np.full((n, self.robot.nq), np.nan)
@@ -551,10 +555,21 @@ class GraspSelector:
         try_ = np.ones(n, bool)
         z_table = self.scene.table
         if z_table is not None:
-            pre_z = pregrasp_pose(poses_w, self.pregrasp_offset)[:, 2]
-            below = np.minimum(poses_w[:, 2], pre_z) < z_table
+            pre_w = pregrasp_pose(poses_w, self.pregrasp_offset)
+            below = np.minimum(poses_w[:, 2], pre_w[:, 2]) < z_table
             why[below] = "the grasp point is below the table top"
             try_ &= ~below
+            # the hand moves with the grasp frame: where it is in the table, no arm helps
+            t1 = time.perf_counter()
+            rows = np.flatnonzero(try_)
+            for poses in (poses_w, pre_w):
+                for r, name in zip(rows, checker.table_hits(poses[rows])):
+                    if name is not None:
+                        why[r] = f"{name} hits table"
+                        try_[r] = False
+                rows = np.flatnonzero(try_)
+            t_col = time.perf_counter() - t1
+            timing["collision"] += t_col
         rows = np.flatnonzero(try_)
         if rows.size:
             app = solve_approach_batch(self.robot, poses_w[rows], offset=self.pregrasp_offset,
@@ -562,7 +577,7 @@ class GraspSelector:
             ok[rows] = app.success
             q_pre[rows], q_goal[rows] = app.q_pregrasp, app.q_grasp
             why[rows] = app.reason
-        timing["ik"] += time.perf_counter() - t1
+        timing["ik"] += time.perf_counter() - t0 - t_col
         return _Solved(ok, q_pre, q_goal, why)
 
 

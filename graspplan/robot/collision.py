@@ -458,6 +458,7 @@ class CollisionChecker:
         self._env_version = 0  # bumped whenever the environment's placements change
         self._rgeom = rgeom
         self._hull: tuple | None = None  # built by _hulls() on first use
+        self._tool: tuple | None = None  # built by _tool_points() on first use
         self._base_se3 = pin.SE3.Identity()
         self._sync_base()
 
@@ -819,6 +820,64 @@ class CollisionChecker:
         return hm, hd
 
     # ------------------------------------------------------------------------ reference
+    def _tool_points(self) -> tuple[list[str], NDArray[np.float64], NDArray[np.int64]]:
+        """The geometries rigid with the grasp frame (its parent joint's): their names, their
+        vertices in the grasp frame (hull points of meshes, box corners), and the geometry of
+        each vertex; cached."""
+        if self._tool is None:
+            rob = self.robot
+            f = rob.model.frames[rob.grasp_frame_id]
+            X_gj = f.placement.inverse()  # joint frame -> grasp frame
+            hulls = _robot_hulls(self._rgeom)
+            names, pts, owner = [], [], []
+            for g, go in enumerate(self.geom_model.geometryObjects[: self.robot_geometries]):
+                if go.parentJoint != f.parentJoint:
+                    continue
+                geo = go.geometry
+                if isinstance(geo, coal.Box):
+                    h = np.asarray(geo.halfSide, dtype=float)
+                    local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1)
+                                      for sz in (-1, 1)]) * h
+                elif hulls[g] is not None:
+                    local = np.asarray(hulls[g].points(), dtype=float).reshape(-1, 3)
+                else:
+                    continue
+                X = X_gj * go.placement
+                pts.append(local @ X.rotation.T + X.translation)
+                owner.append(np.full(len(local), len(names)))
+                names.append(self.link_names[g])
+            self._tool = (names, np.vstack(pts) if pts else np.zeros((0, 3)),
+                          np.concatenate(owner) if owner else np.zeros(0, int))
+        return self._tool
+
+    def table_hits(self, grasp_poses: ArrayLike) -> list[str | None]:
+        """Which link rigid with the grasp frame certainly hits the table at each grasp-frame
+        pose (n, 7) (world frame), whatever the arm's configuration: a vertex of its geometry
+        inside the table's box. None where none does (the pose may still collide).
+
+        A cheap, exact rejection before any IK: the hand, the fingers and the last link move
+        with the grasp frame, so their geometry at a pose does not depend on the arm.
+        """
+        poses = np.atleast_2d(np.asarray(grasp_poses, dtype=float))
+        out: list[str | None] = [None] * len(poses)
+        if self.scene.table is None or len(poses) == 0:
+            return out
+        names, pts, owner = self._tool_points()
+        if len(pts) == 0:
+            return out
+        from graspplan.quaternion import to_matrix
+
+        R = to_matrix(poses[:, 3:])  # (n, 3, 3)
+        W = R @ pts.T + poses[:, :3, None]  # (n, 3, P) the points in the world
+        base = np.asarray(self.robot.base[:2], dtype=float)
+        z = W[:, 2]
+        inside = ((z < self.scene.table) & (z > self.scene.table - _TABLE_THICKNESS)
+                  & (np.abs(W[:, 0] - base[0]) < _TABLE_SIDE / 2)
+                  & (np.abs(W[:, 1] - base[1]) < _TABLE_SIDE / 2))
+        for i in np.flatnonzero(inside.any(axis=1)):
+            out[i] = names[int(owner[np.argmax(inside[i])])]
+        return out
+
     def reference_collides(self, q: ArrayLike) -> bool:
         """Pinocchio's ``computeCollisions`` on the same pairs (no broadphase), the reference of
         :meth:`is_free` (True: some pair in contact)."""
