@@ -242,3 +242,26 @@ def test_demo_grasp_is_collision_free(panda, oracle):
     geometry = load_model(MODELS / "hammer.json").extra["geometry"]
     assert _problems(oracle, np.array(rep["q_goal"]), TABLE_HEIGHT, geometry, DEMO_POSE) == []
     assert rep["clearance_mm"] is not None and rep["penetration_mm"] <= 1.0
+
+
+def test_table_hits_are_real_table_contacts(panda, oracle):
+    """A pose the checker rejects by its hand alone is, at any IK solution, a table contact."""
+    from graspplan.robot.collision import CollisionChecker
+    from graspplan.robot.ik import solve_ik_batch
+
+    rng = np.random.default_rng(11)
+    n = 200
+    pos = np.column_stack([rng.uniform(0.3, 0.6, n), rng.uniform(-0.3, 0.3, n),
+                           rng.uniform(0.0, 0.08, n)])
+    poses = np.hstack([pos, Q.random_uniform(rng, n)])
+    hits = CollisionChecker(panda, Scene(table=0.0)).table_hits(poses)
+    assert 20 < sum(h is not None for h in hits) < n  # both kinds are sampled
+    sol = solve_ik_batch(panda, poses)
+    checked = 0
+    for i in np.flatnonzero(sol.success):
+        found = oracle.problems(sol.q[i], table=0.0)
+        if hits[i] is not None:
+            assert any(p.startswith(hits[i]) and p.endswith("hits table") for p in found), \
+                (hits[i], found)
+            checked += 1
+    assert checked >= 5
