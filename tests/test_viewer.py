@@ -1,6 +1,7 @@
 """The meshcat viewer: loopback-only server, scene contents, static export."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -97,3 +98,31 @@ def test_view_cli(tmp_path, capsys, truth, rng):
     assert main(["view", str(p), "--no-serve"]) == 2
     assert "nothing to do" in capsys.readouterr().err
     assert main(["view", str(p), "--html", str(tmp_path / "no" / "x.html"), "--no-serve"]) == 2
+
+
+def test_view_cli_draws_the_scene(tmp_path, capsys):
+    import json
+
+    from graspplan.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    scene = tmp_path / "s.toml"
+    scene.write_text('[[box]]\nname = "crate"\nsize = [0.2, 0.2, 0.2]\n'
+                     'pose = [0.6, 0.2, 0.1, 1, 0, 0, 0]\n')
+    out = tmp_path / "view.html"
+    rc = main(["view", str(root / "models" / "hammer.json"), "--table", "0", "--scene",
+               str(scene), "--html", str(out), "--no-serve", "--json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["scene"]["table"] == 0.0
+    assert [o["name"] for o in rep["scene"]["obstacles"]] == ["crate"]
+    import base64
+    import re
+
+    # the page embeds meshcat's commands base64-encoded: the crate and the table are drawn
+    page = b"".join(base64.b64decode(c)
+                    for c in re.findall(r"base64,([A-Za-z0-9+/=]+)", out.read_text()))
+    assert b"obstacles/crate" in page and b"/meshcat/table" in page
+    scene.write_text('[[box]]\nsize = [0.2, -1, 0.2]\npose = [0, 0, 0, 1, 0, 0, 0]\n')
+    assert main(["view", str(root / "models" / "hammer.json"), "--scene", str(scene),
+                 "--html", str(out), "--no-serve"]) == 2
+    assert "size" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from graspplan.cli import add_json_flag, check_output_path, emit
+from graspplan.cli.select import add_scene_arguments, scene_from_args
 from graspplan.errors import InputError
 
 
@@ -19,6 +20,7 @@ def register(sub) -> None:
     p.add_argument("--demos", default=None, metavar="CSV", help="demonstrations to show")
     p.add_argument("--max-demos", type=int, default=300, metavar="N",
                    help="at most this many demonstrations (default %(default)s)")
+    add_scene_arguments(p)
     p.add_argument("--html", default=None, metavar="OUT", help="write a static page")
     p.add_argument("--no-serve", action="store_true", help="do not serve the live viewer")
     add_json_flag(p)
@@ -45,8 +47,10 @@ def run(args) -> int:
 
         robot = load_robot(args.robot)
     demos = read_demonstrations(args.demos) if args.demos else None
+    env = scene_from_args(args)
     scene = Scene()
     try:
+        scene.add_environment(env)
         if robot is not None:
             scene.add_robot(robot)
         scene.add_object(model.extra.get("geometry", []), obj_pose)
@@ -59,7 +63,7 @@ def run(args) -> int:
             scene.add_grasps(poses_to_world(X, obj_pose), col, path="demos", size=0.4)
             n_demos = len(X)
         out = {"model": args.model, "object": model.object, "clusters": len(model.clusters),
-               "demonstrations": n_demos, "colors": colors}
+               "demonstrations": n_demos, "colors": colors, "scene": env.to_dict()}
         if args.html:
             atomic_write_text(args.html, scene.static_html())
             out["html"] = args.html
