@@ -21,10 +21,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, ModelFileError
-from graspplan.learn.mixture import check_poses
+from graspplan.learn.distributions import log_normalize
+from graspplan.learn.mixture import check_poses, sample_cluster
 from graspplan.model import AffordanceModel, load_model, summarize_cluster
 
-__all__ = ["GraspMenu", "Classification", "NONE", "poses_to_world", "poses_to_object"]
+__all__ = ["GraspMenu", "Classification", "NONE", "poses_to_world", "poses_to_object",
+           "sample_cluster"]
 
 #: The label of a pose that belongs to no cluster.
 NONE = "none"
@@ -68,22 +70,11 @@ class _Entry:
             mix = self.mixture
             tau = np.empty(len(self.names))
             for k in range(len(self.names)):
-                X = _sample_cluster(mix, k, 4000, rng)
+                X = sample_cluster(mix, k, 4000, rng)
                 lp = mix.component_log_density(X)[:, k]
                 tau[k] = np.quantile(lp, self._quantile)
             self._thresholds = tau
         return self._thresholds
-
-
-def _sample_cluster(mix, k: int, n: int, rng) -> NDArray:
-    from graspplan.learn.distributions import sample_gaussian, sample_girdle, sample_watson
-
-    pos = sample_gaussian(mix.means_[k], mix.covariances_[k], n, rng)
-    if mix.orientation_types_[k] == "girdle":
-        q = sample_girdle(mix.axes_[k], mix.kappas_[k], n, rng)
-    else:
-        q = sample_watson(mix.axes_[k, 0], mix.kappas_[k], n, rng)
-    return np.hstack([pos, quat.canonical(q)])
 
 
 class GraspMenu:
@@ -198,7 +189,7 @@ class GraspMenu:
         poses, names = [], []
         for k, c in zip(idx, counts):
             if c:
-                poses.append(_sample_cluster(e.mixture, k, int(c), rng))
+                poses.append(sample_cluster(e.mixture, k, int(c), rng))
                 names += [e.names[k]] * int(c)
         return np.vstack(poses), np.array(names)
 
@@ -225,14 +216,10 @@ class GraspMenu:
         X = check_poses(np.atleast_2d(poses), what="poses")
         mix = e.mixture
         lp = mix.component_log_density(X)  # (n, m)
-        weighted = lp + np.log(mix.weights_)
-        mx = weighted.max(axis=1, keepdims=True)
-        post = np.exp(weighted - mx)
-        tot = post.sum(axis=1, keepdims=True)
-        post /= tot
+        post, log_density = log_normalize(lp + np.log(mix.weights_), axis=1)
         inside = lp >= e.thresholds()[None, :]
         masked = np.where(inside, post, -1.0)
         best = np.argmax(masked, axis=1)
         labels = np.array([e.names[b] if inside[i, b] else NONE for i, b in enumerate(best)],
                           dtype=object)
-        return Classification(labels, post, (mx + np.log(tot))[:, 0], inside, e.names)
+        return Classification(labels, post, log_density, inside, e.names)

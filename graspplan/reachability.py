@@ -55,7 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
-from graspplan.menu import GraspMenu, _sample_cluster, poses_to_world
+from graspplan.menu import GraspMenu, poses_to_world, sample_cluster
 from graspplan.model import AffordanceModel, girdle_free_axis
 from graspplan.robot.ik import solve_ik
 from graspplan.robot.model import Robot, load_robot
@@ -592,7 +592,7 @@ class _Task:
 def _placement_samples(task: _Task, p: int) -> list[NDArray]:
     """The object-frame samples (samples, 7) of every cluster at placement ``p``."""
     rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(p,)))
-    return [_sample_cluster(task.mixture, k, task.samples, rng) for k in task.clusters]
+    return [sample_cluster(task.mixture, k, task.samples, rng) for k in task.clusters]
 
 
 def _girdle_axes(task: _Task) -> list[NDArray | None]:

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
-from graspplan.menu import GraspMenu, _sample_cluster, poses_to_world
+from graspplan.menu import GraspMenu, poses_to_world, sample_cluster
 from graspplan.model import AffordanceModel, girdle_free_axis
 from graspplan.robot.ik import check_target, solve_ik
 from graspplan.robot.model import Robot
@@ -352,7 +352,7 @@ class GraspSelector:
             reachable[name] = 0
             if n == 0:
                 continue
-            xs = _sample_cluster(self._mix, k, int(n), rng)
+            xs = sample_cluster(self._mix, k, int(n), rng)
             reasons: dict[str, int] = {}
             for x_o in xs:
                 if self._mix.orientation_types_[k] == "girdle":

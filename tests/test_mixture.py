@@ -181,3 +181,33 @@ def test_subspace_iteration_is_a_generalised_m_step(rng):
     b1, b2, bx = bem._top2_subspace(S, near, steps=30)
     np.testing.assert_allclose(b1, l1, atol=1e-6)
     np.testing.assert_allclose(b1 + b2, l1 + l2, atol=1e-6)
+
+
+def test_scikit_learn_clone_and_params(hammer_data):
+    """scikit-learn's estimator contract: get_params / set_params, clone, fit keeps them."""
+    from sklearn.base import clone
+
+    m = PoseMixture(4, n_girdle=1, max_iter=50, random_state=0)
+    params = m.get_params()
+    assert params["n_components"] == 4 and params["n_girdle"] == 1 and params["max_iter"] == 50
+    c = clone(m)
+    assert c is not m and c.get_params() == params
+    assert not hasattr(c, "weights_")
+    assert m.set_params(max_iter=60, tol=1e-4) is m and m.max_iter == 60 and m.tol == 1e-4
+    with pytest.raises(InputError, match="no parameter 'n_clusters'"):
+        m.set_params(n_clusters=3)
+    # fit never rewrites a hyperparameter, even for a mixture built from parameters
+    fitted = PoseMixture(3, n_girdle=1, random_state=0).fit(hammer_data[0][:300])
+    assert fitted.get_params()["n_components"] == 3 and fitted.n_girdle == 1
+    rebuilt = clone(fitted)
+    assert rebuilt.get_params() == fitted.get_params()
+    np.testing.assert_array_equal(rebuilt.fit(hammer_data[0][:300]).means_, fitted.means_)
+
+
+def test_fit_does_not_overwrite_hyperparameters(hammer_data):
+    m = PoseMixture(3, n_girdle=1, random_state=0)
+    before = m.get_params()
+    m.fit(hammer_data[0][:300])
+    assert m.get_params() == before
+    m.set_params(n_components=2, n_girdle=0).fit(hammer_data[0][:300])
+    assert m.weights_.shape == (2,) and m.orientation_types_ == ("watson", "watson")

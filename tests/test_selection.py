@@ -79,3 +79,16 @@ def test_bad_arguments(hammer_data):
         select_model(X, X, X, max_clusters=0)
     with pytest.raises(InputError, match="val1 split"):
         select_model(X, X[:, :6], X)
+
+
+def test_one_worker_starts_no_process_pool(hammer_data, monkeypatch):
+    """workers=1 runs in this process: a script needs no __main__ guard (README snippet)."""
+    import graspplan.parallel
+
+    def no_pool(*a, **k):
+        raise AssertionError("a process pool was started for workers=1")
+
+    monkeypatch.setattr(graspplan.parallel, "ProcessPoolExecutor", no_pool)
+    X = hammer_data[0]
+    res = select_model(X[:300], X[300:400], X[400:500], max_clusters=2, restarts=2, workers=1)
+    assert res.model.n_components >= 1

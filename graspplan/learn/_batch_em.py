@@ -34,6 +34,7 @@ from graspplan.learn.distributions import (
     KAPPA_MAX,
     check_kappa_method,
     girdle_log_normalizer,
+    log_normalize,
     watson_log_normalizer,
 )
 
@@ -212,16 +213,8 @@ def _e_step(F: NDArray, p: Params):
     The (B, m, N) layout keeps N contiguous, so the log-sum-exp over m is a reduction over
     whole rows (fast) rather than over many short strided runs.
     """
-    lp = estimate_log_prob(F, p)
-    mx = lp.max(axis=1)  # (B, N)
-    mx[~np.isfinite(mx)] = 0.0
-    np.subtract(lp, mx[:, None, :], out=lp)
-    np.exp(lp, out=lp)
-    tot = lp.sum(axis=1)  # (B, N)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        np.divide(lp, tot[:, None, :], out=lp)
-        ll = mx + np.log(tot)
-    return lp, ll
+    lp = estimate_log_prob(F, p)  # (B, m, N)
+    return log_normalize(lp, axis=1, out=lp)  # (B, m, N), (B, N)
 
 
 def _e_step_stats(F: NDArray, p: Params, block_elements: int = 1 << 19):
@@ -240,14 +233,8 @@ def _e_step_stats(F: NDArray, p: Params, block_elements: int = 1 << 19):
     for s0 in range(0, n, block):
         Fb = F[s0:s0 + block]
         lp = (C @ Fb.T).reshape(b, m, len(Fb))
-        mx = lp.max(axis=1)
-        mx[~np.isfinite(mx)] = 0.0
-        np.subtract(lp, mx[:, None, :], out=lp)
-        np.exp(lp, out=lp)
-        tot = lp.sum(axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(lp, tot[:, None, :], out=lp)
-            llsum += (mx + np.log(tot)).sum(axis=1, dtype=float)
+        lp, ll = log_normalize(lp, axis=1, out=lp)
+        llsum += ll.sum(axis=1, dtype=float)
         stats += lp.reshape(b * m, len(Fb)) @ Fb
     return llsum / n, stats
 

@@ -65,6 +65,7 @@ __all__ = [
     "fit_gaussian",
     "sample_gaussian",
     "orthonormal_complement",
+    "log_normalize",
 ]
 
 #: log of the surface area of S³, log(2π²).
@@ -586,3 +587,39 @@ def sample_gaussian(mean, cov, n_samples: int, rng: np.random.Generator) -> NDAr
     """Samples of a Gaussian, shape (n_samples, d)."""
     chol = np.linalg.cholesky(np.asarray(cov, float))
     return np.asarray(mean, float) + rng.standard_normal((n_samples, len(chol))) @ chol.T
+
+
+# --------------------------------------------------------------------------- log-sum-exp
+
+
+def log_normalize(log_p: NDArray, axis: int = -1, *, out: NDArray | None = None):
+    """Normalise log-weights along ``axis``: the posterior and the log-sum-exp, stably.
+
+    The one log-sum-exp of graspplan's mixtures (E-steps, scores, posteriors, the menu's
+    classifier). Slices that are ``-inf`` throughout give a zero posterior and ``-inf``.
+
+    Parameters
+    ----------
+    log_p : ndarray of shape (..., m, ...)
+        Log-weights, e.g. ``log π_k p_k(x_n)``.
+    axis : int
+        The axis summed over (the components).
+    out : ndarray, optional
+        Where to write the posterior; pass ``log_p`` itself to work in place (no copy).
+
+    Returns
+    -------
+    posterior : ndarray of the shape of ``log_p``
+        ``exp(log_p − logsumexp)``: sums to 1 along ``axis``.
+    log_norm : ndarray of ``log_p``'s shape without ``axis``
+        ``log Σ exp(log_p)`` along ``axis``.
+    """
+    mx = np.max(log_p, axis=axis, keepdims=True)
+    mx[~np.isfinite(mx)] = 0.0
+    p = np.subtract(log_p, mx, out=out)
+    np.exp(p, out=p)
+    tot = p.sum(axis=axis, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.divide(p, tot, out=p)
+        log_norm = mx + np.log(tot)
+    return p, np.squeeze(log_norm, axis=axis)

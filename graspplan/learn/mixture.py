@@ -14,8 +14,10 @@ Example
 
 from __future__ import annotations
 
+import inspect
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,12 +28,13 @@ from graspplan.learn import _batch_em as bem
 from graspplan.learn.distributions import (
     KAPPA_MAX,
     check_kappa_method,
+    log_normalize,
     sample_gaussian,
     sample_girdle,
     sample_watson,
 )
 
-__all__ = ["PoseMixture", "check_poses", "ORIENTATION_TYPES"]
+__all__ = ["PoseMixture", "check_poses", "sample_cluster", "icl_from_terms", "ORIENTATION_TYPES"]
 
 ORIENTATION_TYPES = ("watson", "girdle")
 
@@ -133,6 +136,49 @@ class PoseMixture:
         self.random_state = random_state
         self.warm_start = warm_start
 
+    # ------------------------------------------------------------------ scikit-learn contract
+
+    @classmethod
+    def _get_param_names(cls) -> list[str]:
+        sig = inspect.signature(cls.__init__)
+        return sorted(p.name for p in sig.parameters.values()
+                      if p.name != "self" and p.kind != p.VAR_KEYWORD)
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The hyperparameters (the arguments of ``__init__``), as scikit-learn's estimators.
+
+        Parameters
+        ----------
+        deep : bool
+            Accepted for scikit-learn compatibility (no parameter is itself an estimator).
+
+        Returns
+        -------
+        dict
+        """
+        return {name: getattr(self, name) for name in self._get_param_names()}
+
+    def set_params(self, **params) -> PoseMixture:
+        """Set hyperparameters by name (scikit-learn's contract); unknown names are errors.
+
+        Returns
+        -------
+        self
+        """
+        valid = self._get_param_names()
+        for name, value in params.items():
+            if name not in valid:
+                raise InputError(f"PoseMixture has no parameter {name!r}; valid: "
+                                 f"{', '.join(valid)}")
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        default = type(self)()
+        changed = [f"{k}={v!r}" for k, v in self.get_params().items()
+                   if k == "n_components" or not _same(v, getattr(default, k))]
+        return f"PoseMixture({', '.join(changed)})"
+
     # ------------------------------------------------------------------ construction
 
     @classmethod
@@ -166,13 +212,39 @@ class PoseMixture:
                 u2 = a[1] - (a[1] @ u1) * u1
                 ax[k] = np.vstack([u1, quat.normalize(u2)])
         w = np.asarray(weights, float)
-        obj = cls(m, n_girdle=sum(t == "girdle" for t in types), **kwargs)
         girdle = np.array([t == "girdle" for t in types])
         params = bem.Params(
             weights=(w / w.sum())[None], means=np.asarray(means, float)[None],
             covs=np.asarray(covariances, float)[None], axes=ax[None],
             kappas=np.asarray(kappas, float)[None], girdle=girdle[None])
-        obj._set_fitted(params, np.zeros(3), converged=True, n_iter=0, lower_bound=np.nan)
+        return cls.from_batch_params(params, np.zeros(3), converged=True, n_iter=0,
+                                     lower_bound=np.nan, **kwargs)
+
+    @classmethod
+    def from_batch_params(cls, params: bem.Params, center: ArrayLike, *, converged: bool,
+                          n_iter: int, lower_bound: float, **kwargs) -> PoseMixture:
+        """A fitted mixture from one fit of a batched EM run (model selection uses this).
+
+        Parameters
+        ----------
+        params : graspplan.learn._batch_em.Params
+            One fit (batch size B = 1), positions relative to ``center``.
+        center : array_like of shape (3,)
+            The centre the positions were taken relative to [m].
+        converged, n_iter, lower_bound
+            Become ``converged_``, ``n_iter_`` and ``lower_bound_``.
+        **kwargs
+            Other hyperparameters (``tol``, ``max_iter``, …).
+
+        Returns
+        -------
+        PoseMixture
+            With ``n_components`` and ``n_girdle`` set from ``params``.
+        """
+        girdle = np.asarray(params.girdle[0], bool)
+        obj = cls(len(girdle), n_girdle=int(girdle.sum()), **kwargs)
+        obj._store_fit(params, center, converged=converged, n_iter=n_iter,
+                       lower_bound=lower_bound)
         return obj
 
     def _girdle_mask(self) -> NDArray:
@@ -183,7 +255,7 @@ class PoseMixture:
             raise InputError(f"n_girdle must be in [0, n_components={m}], got {g}")
         return np.arange(m) < g
 
-    def _set_fitted(self, params: bem.Params, center, *, converged, n_iter, lower_bound):
+    def _store_fit(self, params: bem.Params, center, *, converged, n_iter, lower_bound):
         self._fitted = _Fitted(params, np.asarray(center, float))
         self.weights_ = params.weights[0].copy()
         self.means_ = params.means[0] + center
@@ -194,8 +266,6 @@ class PoseMixture:
         self.converged_ = bool(converged)
         self.n_iter_ = int(n_iter)
         self.lower_bound_ = float(lower_bound)
-        self.n_components = len(self.weights_)
-        self.n_girdle = int(np.sum(params.girdle[0]))
 
     def _check_fitted(self) -> _Fitted:
         f = getattr(self, "_fitted", None)
@@ -246,7 +316,7 @@ class PoseMixture:
             warnings.warn(
                 f"EM did not converge in max_iter={self.max_iter} iterations (tol={self.tol}); "
                 "increase max_iter or tol, or check the data", ConvergenceWarning, stacklevel=2)
-        self._set_fitted(res.params.take([best]), center, converged=res.converged[best],
+        self._store_fit(res.params.take([best]), center, converged=res.converged[best],
                          n_iter=res.n_iter[best], lower_bound=res.log_likelihood[best])
         return self
 
@@ -264,9 +334,7 @@ class PoseMixture:
 
     def score_samples(self, X: ArrayLike) -> NDArray:
         """Log-density of each pose under the mixture, shape (n_samples,)."""
-        lp = self._log_prob(X)
-        mx = lp.max(axis=1, keepdims=True)
-        return (mx + np.log(np.exp(lp - mx).sum(axis=1, keepdims=True)))[:, 0]
+        return log_normalize(self._log_prob(X), axis=1)[1]
 
     def score(self, X: ArrayLike, y=None) -> float:
         """Mean log-likelihood per sample."""
@@ -274,10 +342,7 @@ class PoseMixture:
 
     def predict_proba(self, X: ArrayLike) -> NDArray:
         """Posterior cluster probabilities, shape (n_samples, n_components)."""
-        lp = self._log_prob(X)
-        lp -= lp.max(axis=1, keepdims=True)
-        p = np.exp(lp)
-        return p / p.sum(axis=1, keepdims=True)
+        return log_normalize(self._log_prob(X), axis=1)[0]
 
     def predict(self, X: ArrayLike) -> NDArray:
         """Most likely cluster of each sample, shape (n_samples,)."""
@@ -311,12 +376,7 @@ class PoseMixture:
         for k, c in enumerate(counts):
             if c == 0:
                 continue
-            pos = sample_gaussian(self.means_[k], self.covariances_[k], c, rng)
-            if self.orientation_types_[k] == "girdle":
-                q = sample_girdle(self.axes_[k], self.kappas_[k], c, rng)
-            else:
-                q = sample_watson(self.axes_[k, 0], self.kappas_[k], c, rng)
-            xs.append(np.hstack([pos, quat.canonical(q)]))
+            xs.append(sample_cluster(self, k, int(c), rng))
             labels.append(np.full(c, k))
         return np.vstack(xs), np.concatenate(labels)
 
@@ -348,6 +408,41 @@ class PoseMixture:
         total, map_term, ent = bem.score_batch(bem.pose_features(X, f.center), f.params)
         return float(icl_from_terms(total[0], map_term[0], ent[0], self._n_parameters(),
                                     len(X), form))
+
+
+def sample_cluster(mixture: PoseMixture, k: int, n: int, rng: np.random.Generator) -> NDArray:
+    """Poses drawn from cluster ``k`` of a fitted mixture alone.
+
+    Parameters
+    ----------
+    mixture : PoseMixture
+        Fitted.
+    k : int
+        The cluster (component) index.
+    n : int
+        How many poses.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    ndarray of shape (n, 7)
+        ``[x, y, z, qw, qx, qy, qz]`` in the mixture's frame, quaternions sign-canonical
+        (w >= 0).
+    """
+    mixture._check_fitted()
+    pos = sample_gaussian(mixture.means_[k], mixture.covariances_[k], n, rng)
+    if mixture.orientation_types_[k] == "girdle":
+        q = sample_girdle(mixture.axes_[k], mixture.kappas_[k], n, rng)
+    else:
+        q = sample_watson(mixture.axes_[k, 0], mixture.kappas_[k], n, rng)
+    return np.hstack([pos, quat.canonical(q)])
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(a is b or a == b)
+    except (TypeError, ValueError):
+        return False
 
 
 def icl_from_terms(total_ll, map_term, soft_entropy, n_params, n_samples, form="map"):

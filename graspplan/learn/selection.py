@@ -21,12 +21,14 @@ result does not depend on the executor or the number of workers.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from graspplan.errors import InputError
 from graspplan.learn import _batch_em as bem
@@ -233,7 +235,9 @@ def select_model(
     seed : int
         Seeds every initialisation; the result is byte-identical for the same data and seed.
     workers : int or None
-        Processes (None: every CPU). The result does not depend on it.
+        Processes (None: every CPU). The result does not depend on it. With one worker (the
+        default) the process executor runs the work in this process, so a script needs no
+        ``if __name__ == "__main__":`` guard.
     executor : {"process", "serial", "ray"}
     tol, max_iter, reg_covar, kappa_max, kappa_method
         EM settings (see :class:`PoseMixture`).
@@ -276,7 +280,13 @@ def select_model(
     ]
     done = sum(r.skipped is not None for r in results.values())
     best: StructureResult | None = None
-    with make_executor(executor, workers) as ex:
+    with contextlib.ExitStack() as stack:
+        if executor == "process" and workers == 1:
+            # one worker: run here, no pool to start (a script needs no __main__ guard); one
+            # BLAS thread, as in a worker process, so the result is the same bytes
+            executor = "serial"
+            stack.enter_context(threadpool_limits(limits=1))
+        ex = stack.enter_context(make_executor(executor, workers))
         futures = {ex.submit(_fit_unit, t, train, val1, val2, center): t for t in tasks}
         from concurrent.futures import as_completed
 
@@ -328,7 +338,6 @@ def _better(a: StructureResult, b: StructureResult) -> bool:
 
 
 def _mixture_from_params(p: bem.Params, center, item, **kwargs) -> PoseMixture:
-    mix = PoseMixture(p.weights.shape[1], n_girdle=int(p.girdle[0].sum()), **kwargs)
-    mix._set_fitted(p, center, converged=item["polish_converged"],
-                    n_iter=item["polish_iter"], lower_bound=item["train_ll"])
-    return mix
+    return PoseMixture.from_batch_params(p, center, converged=item["polish_converged"],
+                                         n_iter=item["polish_iter"],
+                                         lower_bound=item["train_ll"], **kwargs)
