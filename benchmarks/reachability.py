@@ -26,20 +26,21 @@ from pathlib import Path
 
 import numpy as np
 
+from graspplan.learn import from_mixture
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 
 def _menu():
     from graspplan.menu import GraspMenu
-    from graspplan.model import AffordanceModel
 
     path = ROOT / "models" / "hammer.json"
     if path.is_file():
         return GraspMenu.load(path), str(path.relative_to(ROOT))
     from conftest import hammer_like_mixture
 
-    model = AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer",
+    model = from_mixture(hammer_like_mixture(), object="hammer",
                                          names=["handle", "head-a", "head-b"])
     return GraspMenu(model), "hammer-like test menu"
 

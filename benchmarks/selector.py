@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from graspplan.learn import from_mixture
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 
@@ -31,7 +33,6 @@ def main():
 
     from graspplan import quaternion as Q
     from graspplan.menu import GraspMenu
-    from graspplan.model import AffordanceModel
     from graspplan.robot import load_robot
     from graspplan.selector import GraspSelector
 
@@ -40,7 +41,7 @@ def main():
     else:
         from conftest import hammer_like_mixture
 
-        menu = GraspMenu(AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer",
+        menu = GraspMenu(from_mixture(hammer_like_mixture(), object="hammer",
                                                       names=["handle", "head-a", "head-b"]))
     girdle = [r["name"] for r in menu.clusters() if r["type"] == "girdle"][0]
     robot = load_robot("panda")

@@ -12,10 +12,10 @@ mixture structure up to M clusters, Ω restarts each, and keeps the best by ICL.
 
 import sys
 
+from graspplan.learn import from_mixture
 from graspplan.learn.demos import split_demonstrations
 from graspplan.learn.selection import select_model
 from graspplan.learn.teacher import simulate
-from graspplan.model import AffordanceModel
 
 
 def main(quick: bool = False) -> None:
@@ -26,7 +26,7 @@ def main(quick: bool = False) -> None:
                        restarts=8 if quick else 80,  # Ω [EM initialisations per structure]
                        weight_ratio=5.0)  # λ: drop structures with max(w)/min(w) >= λ
     print(f"selected {res.structure} ({res.fits} EM fits in {res.elapsed:.1f} s)")
-    model = AffordanceModel.from_mixture(res.model, object="hammer")
+    model = from_mixture(res.model, object="hammer")
     for c in model.clusters:
         print(f"  {c.name}: {c.orientation.type:6s} weight {c.weight:.2f} "
               f"mean {c.mean.round(3)} [m], kappa {c.orientation.concentration:.0f}")

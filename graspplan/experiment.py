@@ -193,9 +193,9 @@ def _csv(rows: list[dict]) -> str:
 
 
 def _bar_fig4(table, path):
-    from graspplan.viz.plots import _pyplot
+    from graspplan.viz.plots import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     objs = [r["object"] for r in table]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     x = np.arange(len(objs))
@@ -220,9 +220,9 @@ def _bar_fig4(table, path):
 
 
 def _bar_fig11(table, path):
-    from graspplan.viz.plots import _pyplot
+    from graspplan.viz.plots import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     metrics = ("tp", "fp", "fn", "tpr", "prc")
     objs = list(dict.fromkeys(r["object"] for r in table))
     fig, axes = plt.subplots(1, len(metrics), figsize=(14, 3.6))

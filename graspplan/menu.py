@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, ModelFileError
+from graspplan.learn.convert import to_mixture
 from graspplan.learn.distributions import log_normalize
 from graspplan.learn.mixture import check_poses, sample_cluster
 from graspplan.model import AffordanceModel, load_model, summarize_cluster
@@ -59,7 +60,7 @@ class _Entry:
 
     def __init__(self, model: AffordanceModel, quantile: float):
         self.model = model
-        self.mixture = model.to_mixture()
+        self.mixture = to_mixture(model)
         self.names = tuple(model.names)
         self._quantile = quantile
         self._thresholds: NDArray | None = None

@@ -1,9 +1,13 @@
-"""The affordance-model file (DESIGN.md "Files"): load, validate, save, and convert.
+"""The affordance-model file (docs/model-format.md): load, validate and save; pure data.
 
 A model is a list of clusters, each a weight, a Gaussian over the grasp position in the object
 frame and a Watson or girdle density over the grasp orientation (wxyz). Loading validates every
 required key and says which one is wrong (``clusters[2].orientation.axes``); extra keys are
 kept in :attr:`AffordanceModel.extra` and written back unchanged.
+
+This module depends on no learning code: :func:`graspplan.learn.to_mixture` and
+:func:`graspplan.learn.from_mixture` convert between a model and a fitted
+:class:`~graspplan.learn.PoseMixture`.
 """
 
 from __future__ import annotations
@@ -17,7 +21,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from graspplan import __version__
 from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text
 from graspplan.errors import ModelFileError
@@ -142,45 +145,6 @@ class AffordanceModel:
                 return c
         raise ModelFileError(f"{self.source}: no cluster {name!r}; available: "
                              f"{', '.join(self.names)}")
-
-    # ------------------------------------------------------------------ mixtures
-
-    def to_mixture(self):
-        """A fitted :class:`~graspplan.learn.PoseMixture` with these clusters (same order)."""
-        from graspplan.learn.mixture import PoseMixture
-
-        cs = self.clusters
-        return PoseMixture.from_parameters(
-            [c.weight for c in cs], [c.mean for c in cs], [c.covariance for c in cs],
-            [c.orientation.type for c in cs], [c.orientation.axes for c in cs],
-            [c.orientation.concentration for c in cs])
-
-    @classmethod
-    def from_mixture(cls, mixture, *, object: str, names=None, selection=None,
-                     provenance=None, extra=None, order: str = "weight") -> AffordanceModel:
-        """A model from a fitted mixture; clusters sorted by decreasing weight by default."""
-        m = mixture.n_components
-        idx = list(range(m))
-        if order == "weight":
-            idx.sort(key=lambda k: (-mixture.weights_[k], k))
-        names = list(names) if names is not None else [f"c{i}" for i in range(m)]
-        if len(names) != m or len(set(names)) != m:
-            raise ModelFileError(f"need {m} distinct cluster names, got {names}")
-        clusters = []
-        for name, k in zip(names, idx):
-            t = mixture.orientation_types_[k]
-            ax = mixture.axes_[k] if t == "girdle" else mixture.axes_[k, :1]
-            clusters.append(ClusterSpec(
-                name=name, weight=float(mixture.weights_[k]), mean=mixture.means_[k],
-                covariance=0.5 * (mixture.covariances_[k] + mixture.covariances_[k].T),
-                orientation=OrientationSpec(t, quat.canonical(ax),
-                                            float(mixture.kappas_[k]))))
-        sel = {"max_clusters": m, "restarts": 1, "weight_ratio": None, "criterion": "none",
-               "seed": None}
-        sel.update(selection or {})
-        return cls(object=object, clusters=tuple(clusters), selection=sel,
-                   provenance=dict(provenance or {"graspplan": __version__}),
-                   extra=dict(extra or {}))
 
     # ------------------------------------------------------------------ files
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from graspplan import quaternion as quat
+from graspplan.learn import to_mixture
 from graspplan.learn.evaluation import (
     girdle_distance,
     match_matrix,
@@ -34,7 +35,7 @@ def test_perfect(hammer):
     assert s.tpr == s.prc == 1.0 and s.fdr == 0.0
     assert sorted(n for _, n in s.pairs) == ["handle", "head-a", "head-b"]
     # also through a PoseMixture
-    s2 = score_model(hammer.to_mixture(), hammer)
+    s2 = score_model(to_mixture(hammer), hammer)
     assert (s2.tp, s2.fp, s2.fn) == (3, 0, 0)
 
 

@@ -9,6 +9,7 @@ import pytest
 from graspplan import quaternion as Q
 from graspplan.cli import main
 from graspplan.errors import InputError, ModelFileError
+from graspplan.learn import from_mixture
 from graspplan.menu import NONE, GraspMenu, poses_to_object, poses_to_world
 from graspplan.model import AffordanceModel, girdle_free_axis
 from graspplan.robot import load_robot
@@ -21,7 +22,7 @@ TABLE_POSE = np.array([0.5, 0.0, 0.10, 1.0, 0.0, 0.0, 0.0])  # in front of the P
 @pytest.fixture
 def model(truth):
     # the hammer-like truth is sorted by weight: handle (girdle), then the two heads
-    return AffordanceModel.from_mixture(truth, object="hammer", names=NAMES)
+    return from_mixture(truth, object="hammer", names=NAMES)
 
 
 @pytest.fixture

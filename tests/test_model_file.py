@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from graspplan.errors import ModelFileError
-from graspplan.model import AffordanceModel, load_model, model_from_dict, parse_model
+from graspplan.learn import from_mixture, to_mixture
+from graspplan.model import load_model, model_from_dict, parse_model
 
 DESIGN_EXAMPLE = {
     "format": "graspplan/affordance-model", "version": 1, "object": "hammer",
@@ -42,9 +43,9 @@ def test_design_example_loads_and_round_trips(tmp_path):
 
 
 def test_mixture_round_trip(truth, hammer_data, tmp_path):
-    m = AffordanceModel.from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    m = from_mixture(truth, object="hammer", names=["a", "b", "c"])
     p = m.save(tmp_path / "m.json")
-    mix = load_model(p).to_mixture()
+    mix = to_mixture(load_model(p))
     X = hammer_data[0][:100]
     order = np.argsort(-truth.weights_, kind="stable")
     np.testing.assert_allclose(mix.score_samples(X), truth.score_samples(X), atol=1e-9)
@@ -113,3 +114,18 @@ def test_girdle_free_axis():
     b, a = girdle_free_axis([[1, 0, 0, 0], [0, 1, 0, 0]])
     np.testing.assert_allclose(np.abs(b), [1, 0, 0]) and np.testing.assert_allclose(
         np.abs(a), [1, 0, 0])
+
+
+def test_model_module_is_pure_data():
+    """model.py imports no learning code (the dependency runs learn → model only)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, graspplan.model; "
+            "print(sorted(m for m in sys.modules if m.startswith('graspplan.learn')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    import graspplan.model as gm
+
+    assert not hasattr(gm.AffordanceModel, "to_mixture")
+    assert not hasattr(gm.AffordanceModel, "from_mixture")

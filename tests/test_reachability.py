@@ -8,7 +8,7 @@ from conftest import hammer_like_mixture
 
 from graspplan.cli import main
 from graspplan.errors import InputError
-from graspplan.model import AffordanceModel
+from graspplan.learn import from_mixture
 from graspplan.parallel import make_executor
 from graspplan.reachability import (
     PlacementGrid,
@@ -27,7 +27,7 @@ SMALL = PlacementGrid(region=(0.4, 1.6, -0.2, 0.2, 0.10), nx=4, ny=2, yaws=2)
 
 @pytest.fixture(scope="module")
 def model():
-    return AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer", names=NAMES)
+    return from_mixture(hammer_like_mixture(), object="hammer", names=NAMES)
 
 
 @pytest.fixture(scope="module")

@@ -80,10 +80,10 @@ def run(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
     if not args.no_plots:
-        from graspplan.viz.plots import _pyplot
+        from graspplan.viz.plots import pyplot
 
         try:
-            _pyplot()
+            pyplot()
         except ImportError as e:
             raise InputError(f"{e} (or pass --no-plots)") from None
     try:

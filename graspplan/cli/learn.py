@@ -8,10 +8,10 @@ from pathlib import Path
 from graspplan import __version__
 from graspplan.cli import add_json_flag, check_output_path, emit
 from graspplan.errors import InputError
+from graspplan.learn.convert import from_mixture
 from graspplan.learn.demos import read_demonstrations, split_demonstrations
 from graspplan.learn.distributions import KAPPA_METHODS
 from graspplan.learn.selection import DEFAULTS, select_model
-from graspplan.model import AffordanceModel
 
 
 def register(sub) -> None:
@@ -98,8 +98,7 @@ def run(args) -> int:
         "graspplan": __version__,
     }
     name = args.object or Path(args.demos).stem
-    model = AffordanceModel.from_mixture(res.model, object=name, selection=selection,
-                                         provenance=provenance)
+    model = from_mixture(res.model, object=name, selection=selection, provenance=provenance)
     model.save(out)
     summary = {
         "output": str(out), "object": name, "structure": str(res.structure),

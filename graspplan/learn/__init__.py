@@ -1,5 +1,6 @@
 """Learning grasp affordances: S³ densities, pose mixtures fitted by EM, ICL model selection."""
 
+from graspplan.learn.convert import from_mixture, to_mixture
 from graspplan.learn.distributions import (
     fit_girdle,
     fit_watson,
@@ -10,11 +11,14 @@ from graspplan.learn.distributions import (
     watson_log_normalizer,
     watson_logpdf,
 )
-from graspplan.learn.mixture import PoseMixture, check_poses
+from graspplan.learn.mixture import PoseMixture, check_poses, sample_cluster
 
 __all__ = [
     "PoseMixture",
     "check_poses",
+    "sample_cluster",
+    "to_mixture",
+    "from_mixture",
     "watson_log_normalizer",
     "girdle_log_normalizer",
     "watson_logpdf",

@@ -45,6 +45,7 @@ from graspplan.learn.streams import (
     RawStream,
     convert_stream,
 )
+from graspplan.model import AffordanceModel, ClusterSpec, OrientationSpec
 
 __all__ = [
     "ReferenceGrasp",
@@ -309,8 +310,6 @@ def reference_model(obj: TeacherObject | str):
     Weights are equal; each cluster carries its grasp's description. The geometry is the extra
     top-level key ``"geometry"``.
     """
-    from graspplan.model import AffordanceModel, ClusterSpec, OrientationSpec
-
     obj = get_object(obj) if isinstance(obj, str) else obj
     m = len(obj.grasps)
     clusters = tuple(

@@ -13,13 +13,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from graspplan import quaternion as quat
+from graspplan.learn.convert import to_mixture
 
-__all__ = ["plot_model", "palm_directions", "girdle_palm_circle", "ellipsoid_mesh"]
+__all__ = ["plot_model", "palm_directions", "girdle_palm_circle", "ellipsoid_mesh", "pyplot"]
 
 _Z = np.array([0.0, 0.0, 1.0])
 
 
-def _pyplot():
+def pyplot():
     """matplotlib.pyplot on the Agg backend, or an ImportError saying what to install."""
     try:
         import matplotlib
@@ -110,7 +111,7 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
     -------
     matplotlib.figure.Figure
     """
-    plt = _pyplot()
+    plt = pyplot()
     colors = plt.get_cmap("tab10").colors
     clusters = list(model.clusters)
     fig = plt.figure(figsize=(12, 5.6))
@@ -122,7 +123,7 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
         X = np.asarray(demos, float)
         if len(X) > max_points:
             X = X[np.linspace(0, len(X) - 1, max_points).astype(int)]
-        lab = model.to_mixture().predict(X)
+        lab = to_mixture(model).predict(X)
         col = [colors[k % 10] for k in lab]
         ax1.scatter(*X[:, :3].T, c=col, s=2, alpha=0.2, depthshade=False)
         ax2.scatter(*palm_directions(X[:, 3:]).T, c=col, s=2, alpha=0.25, depthshade=False)
