@@ -30,9 +30,9 @@ _CLOSE_TIME = 0.6  # [s] closing the gripper at the grasp
 
 def default_model_path() -> Path:
     """``models/hammer.json`` of this checkout, or the copy a wheel installs."""
-    from graspplan.robot.model import _data_dir
+    from graspplan.resources import data_dir
 
-    return _data_dir("models") / "hammer.json"
+    return data_dir("models") / "hammer.json"
 
 
 @dataclass

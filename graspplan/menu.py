@@ -14,7 +14,6 @@ model). Among the clusters a pose belongs to, the one with the highest posterior
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,7 +23,7 @@ from graspplan.errors import InputError, ModelFileError
 from graspplan.learn.convert import to_mixture
 from graspplan.learn.distributions import log_normalize
 from graspplan.learn.mixture import check_poses, sample_cluster
-from graspplan.model import AffordanceModel, load_model, summarize_cluster
+from graspplan.model import AffordanceModel, load_model, resolve_model_path, summarize_cluster
 
 __all__ = ["GraspMenu", "Classification", "NONE", "poses_to_world", "poses_to_object",
            "sample_cluster"]
@@ -104,9 +103,22 @@ class GraspMenu:
             raise InputError("a grasp menu needs at least one model")
 
     @classmethod
-    def load(cls, path, **kwargs) -> GraspMenu:
-        """A menu from a model file or a folder of ``*.json`` model files."""
-        p = Path(path)
+    def load(cls, path=None, **kwargs) -> GraspMenu:
+        """A menu from a model file, a folder of ``*.json`` model files or a shipped model.
+
+        Parameters
+        ----------
+        path : str, os.PathLike or None
+            A file or folder (relative to the working folder), else the name of a shipped
+            model (``"hammer"``); None (the default): every shipped model.
+        **kwargs
+            Passed to :class:`GraspMenu` (``outlier_quantile``).
+
+        Returns
+        -------
+        GraspMenu
+        """
+        p = resolve_model_path(path)
         if p.is_dir():
             files = sorted(p.glob("*.json"))
             if not files:

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text
 from graspplan.errors import ModelFileError
+from graspplan.resources import data_dir
 
 __all__ = [
     "FORMAT",
@@ -32,6 +33,9 @@ __all__ = [
     "ClusterSpec",
     "AffordanceModel",
     "load_model",
+    "MODELS_DIR",
+    "shipped_models",
+    "resolve_model_path",
     "parse_model",
     "girdle_free_axis",
     "summarize_cluster",
@@ -167,6 +171,53 @@ class AffordanceModel:
     def save(self, path) -> Path:
         """Write the model file atomically (never half-written)."""
         return atomic_write_text(path, self.to_json())
+
+
+# ---------------------------------------------------------------------------- shipped models
+
+#: The shipped models (the repository's ``models/``, or the copy a wheel installs).
+MODELS_DIR = data_dir("models")
+
+
+def shipped_models() -> dict[str, Path]:
+    """The models shipped with graspplan, by name (the file stem), sorted.
+
+    Returns
+    -------
+    dict of str to Path
+    """
+    return {p.stem: p for p in sorted(MODELS_DIR.glob("*.json"))}
+
+
+def resolve_model_path(name_or_path=None) -> Path:
+    """A model file or folder: an existing path, else a shipped model's name.
+
+    Parameters
+    ----------
+    name_or_path : str, os.PathLike or None
+        A file or folder that exists (used as is); otherwise the name of a shipped model
+        (``"hammer"`` or ``"hammer.json"``); None: the folder of every shipped model.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ModelFileError
+        Neither a path nor a shipped name; the message lists the shipped names.
+    """
+    if name_or_path is None:
+        return MODELS_DIR
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    shipped = shipped_models()
+    name = p.name[:-5] if p.name.endswith(".json") else p.name
+    if p.parent == Path(".") and name in shipped:
+        return shipped[name]
+    raise ModelFileError(f"{p}: no such file or folder, and not a shipped model (shipped: "
+                         f"{', '.join(shipped) or 'none'})")
 
 
 # ---------------------------------------------------------------------------- validation

@@ -129,3 +129,25 @@ def test_model_module_is_pure_data():
 
     assert not hasattr(gm.AffordanceModel, "to_mixture")
     assert not hasattr(gm.AffordanceModel, "from_mixture")
+
+
+def test_shipped_models_by_name_from_any_folder(tmp_path, monkeypatch, capsys):
+    from graspplan.cli import main
+    from graspplan.menu import GraspMenu
+    from graspplan.model import MODELS_DIR, resolve_model_path, shipped_models
+
+    monkeypatch.chdir(tmp_path)
+    assert set(shipped_models()) >= {"cylinder", "hammer", "heat_gun", "spray_bottle"}
+    assert GraspMenu.load().objects == sorted(shipped_models())
+    assert GraspMenu.load("hammer").objects == ["hammer"]
+    assert resolve_model_path("hammer.json") == MODELS_DIR / "hammer.json"
+    assert main(["menu", "hammer", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["object"] == "hammer"
+    # a path still wins over a shipped name
+    own = tmp_path / "hammer"
+    own.mkdir()
+    (own / "mine.json").write_text((MODELS_DIR / "cylinder.json").read_text())
+    assert GraspMenu.load("hammer").objects == ["cylinder"]
+    with pytest.raises(ModelFileError, match="not a shipped model .shipped: cylinder, hammer"):
+        resolve_model_path("hamer")
+    assert main(["menu", "hamer"]) == 2

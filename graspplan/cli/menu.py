@@ -3,7 +3,13 @@
 from __future__ import annotations
 
 from graspplan.cli import add_json_flag, emit
-from graspplan.model import format_table, load_model, summarize_cluster
+from graspplan.model import (
+    format_table,
+    load_model,
+    resolve_model_path,
+    shipped_models,
+    summarize_cluster,
+)
 
 
 def register(sub) -> None:
@@ -11,7 +17,8 @@ def register(sub) -> None:
                        description="List the clusters of an affordance model: type, weight, "
                                    "mean position [m], 1-sigma spread [m], concentration and "
                                    "a girdle's free rotation axis (object frame).")
-    p.add_argument("model", help="affordance-model JSON file")
+    p.add_argument("model", help="affordance-model JSON file, or the name of a shipped model "
+                                 f"({', '.join(shipped_models())})")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -21,9 +28,10 @@ def _vec(v, fmt="{:+.3f}"):
 
 
 def run(args) -> int:
-    model = load_model(args.model)
+    path = resolve_model_path(args.model)
+    model = load_model(path)
     rows = [summarize_cluster(c) for c in model.clusters]
-    obj = {"object": model.object, "file": args.model, "clusters": rows}
+    obj = {"object": model.object, "file": str(path), "clusters": rows}
     text_rows = [{
         "name": r["name"], "type": r["type"], "weight": f"{r['weight']:.3f}",
         "mean": _vec(r["mean"]), "spread": _vec([1e3 * s for s in r["spread"]], "{:.1f}") + " mm",
@@ -32,6 +40,6 @@ def run(args) -> int:
     } for r in rows]
     cols = [("name", "name"), ("type", "type"), ("weight", "weight"), ("mean", "mean [m]"),
             ("spread", "1-sigma spread"), ("kappa", "kappa"), ("axis", "free axis (girdle)")]
-    head = f"{model.object}: {len(rows)} grasp{'s' if len(rows) != 1 else ''} ({args.model})"
+    head = f"{model.object}: {len(rows)} grasp{'s' if len(rows) != 1 else ''} ({path})"
     emit(args, obj, head + "\n" + format_table(text_rows, cols))
     return 0

@@ -14,7 +14,8 @@ def register(sub) -> None:
         description="Left: grasp positions with each cluster's 1-sigma ellipsoid and the "
                     "object's geometry; right: palm directions on the unit sphere with girdle "
                     "circles and Watson mean directions; one colour per cluster.")
-    p.add_argument("model", help="affordance-model JSON file")
+    p.add_argument("model", help="affordance-model JSON file, or a shipped model's name "
+                                 "(graspplan menu NAME lists one)")
     p.add_argument("-o", "--output", required=True, help="PNG file to write")
     p.add_argument("--demos", default=None, help="demonstrations CSV to draw as well")
     p.add_argument("--title", default=None)
@@ -24,7 +25,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from graspplan.learn.demos import read_demonstrations
-    from graspplan.model import load_model
+    from graspplan.model import load_model, resolve_model_path
     from graspplan.viz.plots import plot_model
 
     out = Path(args.output)
@@ -33,7 +34,7 @@ def run(args) -> int:
         raise InputError(f"{out}: output folder {folder} does not exist")
     if out.suffix.lower() != ".png":
         raise InputError(f"{out}: the figure is written as PNG; name it *.png")
-    model = load_model(args.model)
+    model = load_model(resolve_model_path(args.model))
     demos = read_demonstrations(args.demos).poses if args.demos else None
     try:
         plot_model(model, out, demos=demos, title=args.title)

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError, RobotConfigError, UnknownRobotError
 from graspplan.quaternion import check_unit, from_xyzw, to_xyzw
+from graspplan.resources import data_dir
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -47,16 +48,8 @@ __all__ = [
     "se3_to_pose",
 ]
 
-#: The ``robots/`` folder of the graspplan checkout.
-def _data_dir(kind: str) -> Path:
-    """The repository's top-level ``kind/`` folder, or the copy a wheel installs as
-    ``graspplan/data/kind``."""
-    pkg = Path(__file__).resolve().parents[1]
-    repo = pkg.parent / kind
-    return repo if repo.is_dir() else pkg / "data" / kind
-
-
-ROBOTS_DIR = _data_dir("robots")
+#: The shipped ``robots/`` folder (checkout or wheel, see :mod:`graspplan.resources`).
+ROBOTS_DIR = data_dir("robots")
 
 #: Extra folders of robot files (``os.pathsep``-separated), searched before :data:`ROBOTS_DIR`.
 ROBOT_PATH_ENV = "GRASPPLAN_ROBOT_PATH"
