@@ -15,7 +15,7 @@ import sys
 from graspplan.learn import from_mixture
 from graspplan.learn.demos import split_demonstrations
 from graspplan.learn.selection import select_model
-from graspplan.learn.teacher import simulate
+from graspplan.synthetic import simulate
 
 
 def main(quick: bool = False) -> None:

@@ -16,8 +16,8 @@ from graspplan.learn.evaluation import (
     paired_bootstrap,
     score_model,
 )
-from graspplan.learn.teacher import reference_model
 from graspplan.model import ClusterSpec, OrientationSpec
+from graspplan.synthetic import reference_model
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from graspplan.cli import main
-from graspplan.experiment import (
+from graspplan.synthetic.experiment import (
     ExperimentSettings,
     fig4_table,
     fig11_table,

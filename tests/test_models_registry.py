@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from graspplan.learn.evaluation import score_model
-from graspplan.learn.teacher import OBJECTS, reference_model
 from graspplan.model import girdle_free_axis, load_model
+from graspplan.synthetic import OBJECTS, reference_model
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 EXPECTED = ["cylinder", "hammer", "heat_gun", "spray_bottle"]

@@ -7,7 +7,7 @@ import pytest
 
 from graspplan.cli import main
 from graspplan.learn.demos import write_demonstrations
-from graspplan.learn.teacher import reference_model, simulate
+from graspplan.synthetic import reference_model, simulate
 from graspplan.viz.plots import girdle_palm_circle, palm_directions
 
 pytest.importorskip("matplotlib")

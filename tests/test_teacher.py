@@ -9,14 +9,14 @@ from graspplan import quaternion as quat
 from graspplan.errors import InputError
 from graspplan.learn.evaluation import girdle_distance
 from graspplan.learn.streams import stream_to_object_frame
-from graspplan.learn.teacher import (
+from graspplan.model import girdle_free_axis, parse_model
+from graspplan.synthetic import (
     OBJECTS,
     get_object,
     reference_model,
     simulate,
     simulate_stream,
 )
-from graspplan.model import girdle_free_axis, parse_model
 
 SEED_GRASPS = {"cylinder": (4, 4, 0), "spray_bottle": (7, 0, 7), "hammer": (3, 1, 2),
                "heat_gun": (3, 2, 1)}  # grasps, girdle, Watson (seed §4)

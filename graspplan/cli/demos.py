@@ -49,7 +49,7 @@ def register(sub) -> None:
     s = p.add_subparsers(dest="demos_command", metavar="SUBCOMMAND")
     s.required = True
 
-    from graspplan.learn.teacher import OBJECTS
+    from graspplan.synthetic import OBJECTS
 
     q = s.add_parser("simulate", help="the synthetic teacher exploring an object",
                      description="A ~5-minute haptic exploration at 15 Hz (seed §3.1). Writes "
@@ -110,7 +110,7 @@ def run_simulate(args) -> int:
         parse_raw_stream,
         write_raw_stream,
     )
-    from graspplan.learn.teacher import get_object, simulate_stream
+    from graspplan.synthetic import get_object, simulate_stream
 
     out = Path(args.output)
     check_output_path(out)

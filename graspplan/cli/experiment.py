@@ -11,7 +11,7 @@ from graspplan.errors import InputError
 
 
 def register(sub) -> None:
-    from graspplan.learn.teacher import OBJECTS
+    from graspplan.synthetic import OBJECTS
 
     p = sub.add_parser(
         "experiment", help="reproduce the seed's experiments (Fig. 4 and Fig. 11)",
@@ -58,9 +58,9 @@ def _command(args) -> str:
 
 
 def run(args) -> int:
-    from graspplan.experiment import ExperimentSettings, run_experiment, write_report
     from graspplan.learn.streams import DEFAULT_MAX_SPEED
-    from graspplan.learn.teacher import get_object
+    from graspplan.synthetic import get_object
+    from graspplan.synthetic.experiment import ExperimentSettings, run_experiment, write_report
 
     out = Path(args.output)
     if args.trials < 1:
@@ -110,7 +110,7 @@ def run(args) -> int:
     result = run_experiment(args.objects, args.trials, settings, progress)
     command = _command(args)
     files = write_report(result, out, command=command, plots=not args.no_plots)
-    from graspplan.experiment import fig4_table
+    from graspplan.synthetic.experiment import fig4_table
 
     f4 = fig4_table(result)
     summary = {"output": str(out), "files": [str(f) for f in files],

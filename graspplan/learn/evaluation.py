@@ -174,7 +174,7 @@ def score_model(learned, reference, *, angle: float = MATCH_ANGLE,
     ----------
     learned : AffordanceModel, PoseMixture or list of ClusterSpec
     reference : AffordanceModel or list of ClusterSpec
-        E.g. :func:`graspplan.learn.teacher.reference_model`.
+        E.g. :func:`graspplan.synthetic.reference_model`.
     angle : float
         Orientation tolerance [rad].
     mahalanobis : float

@@ -1,6 +1,6 @@
 """Regenerate ``models/*.json`` (``make models``): teacher → ``graspplan learn`` → named clusters.
 
-For each object of :data:`graspplan.learn.teacher.OBJECTS`:
+For each object of :data:`graspplan.synthetic.OBJECTS`:
 
 1. ``graspplan demos simulate OBJECT --seed 0 -o OBJECT.csv`` (in a temporary folder),
 2. ``graspplan learn OBJECT.csv -o OBJECT.json --object OBJECT --seed 0`` (the full protocol),
@@ -25,8 +25,8 @@ import tempfile
 from pathlib import Path
 
 from graspplan.learn.evaluation import score_model
-from graspplan.learn.teacher import OBJECTS, get_object, reference_model
 from graspplan.model import AffordanceModel, load_model
+from graspplan.synthetic import OBJECTS, get_object, reference_model
 
 __all__ = ["build_model", "main"]
 

@@ -1,6 +1,6 @@
 """The seed's experiments reproduced with the synthetic teacher: its Fig. 4 and Fig. 11.
 
-One *trial* of an object: the teacher explores it (:func:`graspplan.learn.teacher.simulate_stream`,
+One *trial* of an object: the teacher explores it (:func:`graspplan.synthetic.simulate_stream`,
 seed = trial number), the raw stream is converted to object-frame grasps, dwell-filtered,
 subsampled to 1500 frames and split 1000/250/250 (:func:`graspplan.learn.streams.convert_stream`),
 and the seed's model selection runs (M = 10, Ω = 80, λ = 5 by default). One selection run holds
@@ -36,7 +36,7 @@ from graspplan.errors import InputError
 from graspplan.learn.evaluation import paired_bootstrap, score_model
 from graspplan.learn.selection import select_model
 from graspplan.learn.streams import DEFAULT_MAX_SPEED
-from graspplan.learn.teacher import OBJECTS, get_object, reference_model, simulate
+from graspplan.synthetic import OBJECTS, get_object, reference_model, simulate
 
 __all__ = [
     "ExperimentSettings",
