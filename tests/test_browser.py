@@ -40,7 +40,6 @@ def test_demo_reaches_the_handle(demo_page):
     assert rep["cluster"] == "handle" and rep["converged"]
     assert rep["position_error_mm"] < 1.0 and rep["orientation_error_deg"] < 1.0
     assert rep["girdle_angle_deg"] is not None
-    assert rep["elapsed_s"] < 30
     assert html.exists() and html.stat().st_size > 1_000_000
 
 

@@ -139,9 +139,17 @@ def test_bic_icl_and_parameter_count(truth, hammer_data):
     assert truth._n_parameters() == 9 * 3 + 5 + 4 * 2 + 2
     bic = truth.bic(X)
     assert bic == pytest.approx(-2 * truth.score_samples(X).sum() + 42 * np.log(500))
-    # well separated clusters: ICL barely exceeds BIC; the soft form is between
+    # ICL = BIC + 2 EC with EC >= 0; the soft EC (Shannon entropy of the responsibilities)
+    # is >= the MAP EC (-log max_k t_nk, the min-entropy), so BIC <= ICL(map) <= ICL(soft)
     icl, soft = truth.icl(X), truth.icl(X, form="soft")
-    assert bic <= icl + 1e-9 and bic <= soft + 1e-9
+    assert bic <= icl + 1e-9 <= soft + 2e-9
+    t = truth.predict_proba(X)
+    map_ec = -np.log(t.max(axis=1)).sum()
+    soft_ec = -np.sum(np.where(t > 0, t * np.log(np.where(t > 0, t, 1.0)), 0.0))
+    assert soft_ec >= map_ec >= 0
+    assert icl == pytest.approx(bic + 2 * map_ec, rel=1e-9)
+    assert soft == pytest.approx(bic + 2 * soft_ec, rel=1e-9)
+    # well separated clusters: ICL barely exceeds BIC
     assert icl - bic < 0.05 * abs(bic)
 
 
@@ -158,9 +166,28 @@ def test_errors():
         PoseMixture(1, kappa_method="magic").fit(np.tile([0, 0, 0, 1, 0, 0, 0.0], (10, 1)))
 
 
-def test_approx_kappa_option_runs(hammer_data):
-    m = PoseMixture(3, n_girdle=1, kappa_method="approx", random_state=0).fit(hammer_data[0])
-    assert np.all(np.isfinite(m.kappas_))
+def _with_kappas(mix, kappas, **kwargs):
+    ax = [mix.axes_[k] if t == "girdle" else mix.axes_[k, :1]
+          for k, t in enumerate(mix.orientation_types_)]
+    return PoseMixture.from_parameters(mix.weights_, mix.means_, mix.covariances_,
+                                       mix.orientation_types_, ax, kappas, **kwargs)
+
+
+def test_approx_kappa_method_is_off_by_its_documented_error(truth):
+    """kappa_method="approx": k = 3/(2z) (Watson), 1/z (girdle). At low k it is off from the
+    exact MLE by exactly the error benchmarks/kappa_approx.py tabulates for that k."""
+    from graspplan.learn import distributions as D
+
+    low = _with_kappas(truth, [4.0, 6.0, 8.0])  # girdle k=4 (+8 %), Watson 6 (-14 %), 8 (-10 %)
+    X, _ = low.sample(6000, np.random.default_rng(1))
+    a = _with_kappas(truth, [4.0, 6.0, 8.0], kappa_method="approx", warm_start=True).fit(X)
+    e = _with_kappas(truth, [4.0, 6.0, 8.0], warm_start=True).fit(X)
+    documented = {"watson": lambda k: D.watson_kappa_approx(D.watson_mean_t(k)) / k - 1,
+                  "girdle": lambda k: D.girdle_kappa_approx(D.girdle_mean_t(k)) / k - 1}
+    for k, t in enumerate(truth.orientation_types_):
+        err = documented[t](e.kappas_[k])
+        assert abs(err) > 0.05, (t, e.kappas_[k])  # a regime where the two differ
+        assert a.kappas_[k] / e.kappas_[k] - 1 == pytest.approx(err, abs=5e-3), t
 
 
 def test_subspace_iteration_is_a_generalised_m_step(rng):

@@ -49,7 +49,10 @@ def test_pyproject_lists_every_subpackage():
     """setuptools' explicit package list (needed to ship robots/ and models/) is complete."""
     from pathlib import Path
 
-    import tomllib
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10: the tomli backport (a dependency there)
+        import tomli as tomllib
 
     root = Path(graspplan.__file__).resolve().parents[1]
     cfg = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]

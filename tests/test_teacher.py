@@ -7,6 +7,7 @@ import pytest
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
+from graspplan.learn.distributions import fit_girdle
 from graspplan.learn.evaluation import girdle_distance
 from graspplan.learn.streams import stream_to_object_frame
 from graspplan.model import girdle_free_axis, parse_model
@@ -118,8 +119,9 @@ def test_dwell_frames_lie_in_their_reference_cluster(name):
         else:
             U = c.orientation.axes
             ang = 2 * np.arccos(np.clip(np.sqrt(((X[:, 3:] @ U.T) ** 2).sum(1)), 0, 1))
+            # the frames sweep the reference girdle's circle, not some other one
+            assert girdle_distance(fit_girdle(X[:, 3:])[0], U) < np.radians(10), c.name
         assert np.percentile(ang, 95) < np.radians(15), c.name
-        assert girdle_distance(np.eye(4)[:2], np.eye(4)[:2]) == 0.0
 
 
 def test_reference_model_is_a_valid_model_file():
