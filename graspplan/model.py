@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -149,6 +149,26 @@ class AffordanceModel:
                 return c
         raise ModelFileError(f"{self.source}: no cluster {name!r}; available: "
                              f"{', '.join(self.names)}")
+
+    def renamed(self, mapping: dict[str, str]) -> AffordanceModel:
+        """The same model with clusters renamed (``{"c0": "handle", …}``); order unchanged.
+
+        Raises
+        ------
+        ModelFileError
+            An old name that is not a cluster, an empty new name, or names no longer distinct.
+        """
+        for old, new in mapping.items():
+            self.cluster(old)  # names the available clusters when ``old`` is not one
+            if not isinstance(new, str) or not new.strip():
+                raise ModelFileError(f"{self.source}: the new name of {old!r} is empty")
+        names = [mapping.get(c.name, c.name) for c in self.clusters]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ModelFileError(f"{self.source}: renaming would give two clusters the name "
+                                 f"{dup[0]!r} (names after renaming: {', '.join(names)})")
+        return replace(self, clusters=tuple(replace(c, name=n)
+                                            for c, n in zip(self.clusters, names)))
 
     # ------------------------------------------------------------------ files
 

@@ -143,3 +143,43 @@ def test_console_script_and_progress_on_a_terminal(demos_csv, tmp_path):
     r = subprocess.run([exe, "learn", str(tmp_path / "none.csv"), "-o", str(tmp_path / "x")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "cannot read" in r.stderr and r.stdout == ""
+
+
+def test_learn_object_and_names_then_rename(demos_csv, tmp_path, capsys):
+    """Users' own models: --object, --names (by decreasing weight), graspplan rename."""
+    out_path = tmp_path / "mine.json"
+    rc, out, err = run(["learn", demos_csv, "-o", out_path, *FAST, "--object", "mallet",
+                        "--names", "handle", "head"], capsys)
+    assert rc == 0, err
+    model = load_model(out_path)
+    assert model.object == "mallet"
+    assert model.names == ["handle", "head", "c2"]
+    w = [c.weight for c in model.clusters]
+    assert w == sorted(w, reverse=True)
+    assert model.cluster("handle").orientation.type == "girdle"  # the heaviest: the handle
+    before = out_path.read_text()
+    rc, out, err = run(["rename", out_path, "c2=head-b", "head=head-a", "--json"], capsys)
+    assert rc == 0, err
+    assert json.loads(out)["clusters"] == ["handle", "head-a", "head-b"]
+    after = load_model(out_path)
+    assert after.names == ["handle", "head-a", "head-b"]
+    assert [c.weight for c in after.clusters] == w
+    assert after.selection == model.selection and after.provenance == model.provenance
+    # to another file; bad renames exit 2 and leave the file untouched
+    other = tmp_path / "other.json"
+    assert run(["rename", out_path, "handle=grip", "-o", other], capsys)[0] == 0
+    assert load_model(other).names[0] == "grip" and load_model(out_path).names[0] == "handle"
+    snapshot = out_path.read_text()
+    for bad, match in ((["nope=x"], "no cluster 'nope'"), (["handle=head-a"], "two clusters"),
+                       (["handle"], "expected OLD=NEW"), (["handle=a", "handle=b"], "twice")):
+        rc, _, err = run(["rename", out_path, *bad], capsys)
+        assert rc == 2 and match in err, (bad, err)
+    assert out_path.read_text() == snapshot != before
+
+
+def test_learn_names_errors(demos_csv, tmp_path, capsys):
+    out_path = tmp_path / "m.json"
+    rc, _, err = run(["learn", demos_csv, "-o", out_path, *FAST, "--names", "a", "a"], capsys)
+    assert rc == 2 and "distinct" in err
+    rc, _, err = run(["learn", demos_csv, "-o", out_path, *FAST, "--names", *"abcd"], capsys)
+    assert rc == 2 and "4 names but 3 clusters" in err and not out_path.exists()

@@ -23,6 +23,7 @@ __all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path"]
 _COMMAND_MODULES = (
     "learn", "menu", "robot", "demos", "experiment", "plot",
     "select", "reachability", "demo", "view",
+    "rename",
 )
 
 

@@ -35,7 +35,13 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (default: every CPU); the result does not depend "
                         "on it")
-    p.add_argument("--object", default=None, help="object name (default: the file's stem)")
+    p.add_argument("--object", default=None, metavar="NAME",
+                   help="the object's name in the model file and on the menu (default: the "
+                        "demonstrations file's stem, e.g. 'mug' for mug.csv)")
+    p.add_argument("--names", nargs="+", default=None, metavar="NAME",
+                   help="cluster names in order of decreasing weight (default c0, c1, …; "
+                        "fewer names than clusters leave the rest as c<i>); 'graspplan rename' "
+                        "renames them later")
     p.add_argument("--kappa-method", choices=sorted(KAPPA_METHODS), default="exact",
                    help="how EM solves for concentrations (default %(default)s)")
     p.add_argument("--icl-form", choices=("map", "soft"), default="map",
@@ -75,6 +81,8 @@ def run(args) -> int:
         raise InputError(f"--weight-ratio must be > 1, got {ratio}")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
+    if args.names is not None and len(set(args.names)) != len(args.names):
+        raise InputError(f"--names must be distinct, got {' '.join(args.names)}")
     demos = read_demonstrations(args.demos)
     train, val1, val2 = split_demonstrations(demos, seed=args.seed)
     progress = _Progress(sys.stderr.isatty() and not args.quiet and not args.json)
@@ -98,7 +106,14 @@ def run(args) -> int:
         "graspplan": __version__,
     }
     name = args.object or Path(args.demos).stem
-    model = from_mixture(res.model, object=name, selection=selection, provenance=provenance)
+    m = res.structure.n_components
+    if args.names is not None and len(args.names) > m:
+        raise InputError(f"--names gives {len(args.names)} names but {m} clusters were learned "
+                         "(nothing written; name them with 'graspplan rename')")
+    names = None if args.names is None else [*args.names, *(f"c{i}" for i in range(
+        len(args.names), m))]
+    model = from_mixture(res.model, object=name, names=names, selection=selection,
+                         provenance=provenance)
     model.save(out)
     summary = {
         "output": str(out), "object": name, "structure": str(res.structure),
