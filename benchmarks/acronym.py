@@ -1,12 +1,14 @@
 """ACRONYM Mug: does a learned grasp menu rank held-out successful grasps above failed ones?
 
-Reads the real ACRONYM sample in ``../shared/data/acronym/`` (not copied into this repository;
-override with ``--h5``). 60 % of the successful grasps train both models, split 2/3 : 1/6 : 1/6
-into train / val1 / val2 for graspplan's selection (the seed's protocol: M = 10, Ω = 80,
-λ = 5); the baseline, scikit-learn's ``GaussianMixture`` (full covariances, 1–10 components
-chosen by BIC, 7-D vectors ``[x y z qw qx qy qz]`` with ``qw >= 0``), is fitted on the same
-60 %. The test set is the other 40 % of the successful grasps (positives) and every failed
-grasp (negatives); the score is the model's log-density; the metric is the ROC AUC.
+Reads the real ACRONYM sample (CC BY-NC 4.0, not in this repository): ``--h5 FILE``, else
+:func:`graspplan.learn.acronym.find_sample` (``$GRASPPLAN_ACRONYM``, a file or a folder); exits
+with status 2 and says how to get it when it is missing. 60 % of the successful grasps train
+both models, split 2/3 : 1/6 : 1/6 into train / val1 / val2 for graspplan's selection (the
+seed's protocol: M = 10, Ω = 80, λ = 5); the baseline, scikit-learn's ``GaussianMixture`` (full
+covariances, 1–10 components chosen by BIC, 7-D vectors ``[x y z qw qx qy qz]`` with ``qw >=
+0``), is fitted on the same 60 %. The test set is the other 40 % of the successful grasps
+(positives) and every failed grasp (negatives); the score is the model's log-density; the metric
+is the ROC AUC.
 
 The Panda gripper is symmetric under a half-turn about its approach axis, so with ``--symmetric``
 (the default) every training grasp is also given turned by 180° about its grasp-frame z axis,
@@ -18,13 +20,11 @@ Run: ``.venv/bin/python benchmarks/acronym.py``.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
-
-DEFAULT_H5 = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "acronym"
-              / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5")
 
 
 def half_turn(poses):
@@ -53,17 +53,24 @@ def main(argv=None) -> int:
     from sklearn.metrics import roc_auc_score
 
     from graspplan import quaternion as quat
-    from graspplan.learn.acronym import read_acronym
+    from graspplan.learn.acronym import SAMPLE_HINT, find_sample, read_acronym
     from graspplan.learn.selection import select_model
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--h5", default=str(DEFAULT_H5))
+    p.add_argument("--h5", default=None, help="ACRONYM file (default: find_sample())")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--restarts", type=int, default=80)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--no-symmetric", action="store_true")
     args = p.parse_args(argv)
 
+    if args.h5 is None:
+        sample = find_sample()
+        if sample is None:
+            print(f"benchmarks/acronym.py: the ACRONYM sample is missing: {SAMPLE_HINT}",
+                  file=sys.stderr)
+            return 2
+        args.h5 = str(sample)
     g = read_acronym(args.h5)
     rng = np.random.default_rng(args.seed)
     pos = np.flatnonzero(g.success)

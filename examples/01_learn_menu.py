@@ -6,19 +6,21 @@
 A synthetic teacher demonstrates a hammer for ~5 minutes at 15 Hz; the learner fits every
 mixture structure up to M clusters, Ω restarts each, and keeps the best by ICL.
 
-    python examples/01_learn_menu.py            # the seed's full protocol (M = 10, Ω = 80)
-    python examples/01_learn_menu.py --quick    # M = 4, Ω = 8
+    python examples/01_learn_menu.py [OUT.json]          # the seed's protocol (M = 10, Ω = 80)
+    python examples/01_learn_menu.py [OUT.json] --quick  # M = 4, Ω = 8
+
+The model goes to OUT.json, by default into a new temporary folder (printed).
 """
 
 import sys
+import tempfile
+from pathlib import Path
 
-from graspplan.learn import from_mixture
-from graspplan.learn.demos import split_demonstrations
-from graspplan.learn.selection import select_model
+from graspplan import from_mixture, select_model, split_demonstrations
 from graspplan.synthetic import simulate
 
 
-def main(quick: bool = False) -> None:
+def main(out: str | None = None, quick: bool = False) -> None:
     demos = simulate("hammer", seed=0)  # object-frame hand poses, split 1000/250/250
     train, val1, val2 = split_demonstrations(demos)
     res = select_model(train, val1, val2,
@@ -30,9 +32,11 @@ def main(quick: bool = False) -> None:
     for c in model.clusters:
         print(f"  {c.name}: {c.orientation.type:6s} weight {c.weight:.2f} "
               f"mean {c.mean.round(3)} [m], kappa {c.orientation.concentration:.0f}")
-    model.save("hammer_learned.json")
-    print("wrote hammer_learned.json")
+    path = Path(out) if out else Path(tempfile.mkdtemp(prefix="graspplan-")) / "hammer.json"
+    model.save(path)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    main(args[0] if args else None, quick="--quick" in sys.argv)

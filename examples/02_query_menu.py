@@ -3,17 +3,19 @@
 # ///
 """Query a grasp menu: list its grasps, sample and score poses, classify an observed hand.
 
-    python examples/02_query_menu.py [models/hammer.json]
+    python examples/02_query_menu.py [MODEL]
+
+MODEL is a model file, or a shipped model's name (default: hammer).
 """
 
 import sys
 
 import numpy as np
 
-from graspplan.menu import GraspMenu
+from graspplan import GraspMenu
 
 
-def main(path: str = "models/hammer.json") -> None:
+def main(path: str = "hammer") -> None:
     menu = GraspMenu.load(path)
     for row in menu.clusters():
         free = row["free_axis"]
@@ -25,8 +27,11 @@ def main(path: str = "models/hammer.json") -> None:
     # another agent's hand pose, observed in the object frame: which grasp is it making?
     observed = np.vstack([poses[0], [0.0, 0.4, 0.0, 1.0, 0.0, 0.0, 0.0]])  # 2nd: 40 cm away
     cl = menu.classify(observed)
-    for lab, p in zip(cl.labels, cl.posterior):
-        print(f"  classified as {lab!r} (posterior {np.round(p, 3)})")
+    for lab, p, lp in zip(cl.labels, cl.posterior, cl.log_density):
+        if lab == "none":  # outside every cluster: no posterior to speak of
+            print(f"  classified as 'none': outside every grasp (log-density {lp:.0f})")
+        else:
+            print(f"  classified as {lab!r} (posterior {np.round(p, 3)} over {cl.names})")
 
 
 if __name__ == "__main__":

@@ -6,20 +6,14 @@
     python examples/03_select_grasp.py
 """
 
-from pathlib import Path
-
 import numpy as np
 
+from graspplan import GraspMenu, GraspSelector, load_robot
 from graspplan import quaternion as Q
-from graspplan.menu import GraspMenu
-from graspplan.robot import load_robot
-from graspplan.selector import GraspSelector
-
-MODELS = Path(__file__).resolve().parents[1] / "models"
 
 
 def main() -> None:
-    menu = GraspMenu.load(MODELS / "hammer.json")
+    menu = GraspMenu.load("hammer")  # a shipped model, by name
     panda = load_robot("panda")  # base at the world origin
     selector = GraspSelector(menu, panda, floor=0.0)  # the table top is at z = 0 [m]
     for yaw_deg in (0, 60, 120):  # the hammer lying on the table, turned about the vertical

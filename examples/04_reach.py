@@ -8,16 +8,13 @@
 
 import numpy as np
 
-from graspplan.menu import GraspMenu
-from graspplan.robot import load_robot
-from graspplan.robot.reach import reach
-from graspplan.selector import GraspSelector
+from graspplan import GraspMenu, GraspSelector, load_robot, reach
 
 
 def main() -> None:
     panda = load_robot("panda")
     hammer = np.array([0.5, -0.1, 0.015, 1.0, 0.0, 0.0, 0.0])  # [x y z qw qx qy qz]
-    best = GraspSelector(GraspMenu.load("models/hammer.json"), panda, floor=0.0).select(
+    best = GraspSelector(GraspMenu.load("hammer"), panda, floor=0.0).select(
         hammer, clusters="handle", n_candidates=8, rng=np.random.default_rng(1)).best
     rep = reach(panda, best.grasp_pose, rate=500.0,  # [Hz]
                 pregrasp_offset=0.10)  # [m] back-off along the approach axis

@@ -5,7 +5,10 @@
 
     python examples/05_acronym_menu.py [FILE.h5] [--quick]
 
-FILE.h5 defaults to the Mug sample in ../shared/data/acronym/ (CC BY-NC 4.0, not shipped).
+FILE.h5 defaults to the sample that ``graspplan.learn.acronym.find_sample()`` finds: the file
+or folder named by the environment variable GRASPPLAN_ACRONYM. The data set is CC BY-NC 4.0
+and not shipped with graspplan: without it this script says where to get it and exits with
+status 2.
 """
 
 import sys
@@ -13,15 +16,20 @@ from pathlib import Path
 
 import numpy as np
 
-from graspplan.learn.acronym import read_acronym
-from graspplan.learn.selection import select_model
-
-DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "acronym"
+from graspplan import GraspPlanError, select_model
+from graspplan.learn.acronym import SAMPLE_HINT, find_sample, read_acronym
 
 
-def main(path: str | None = None, quick: bool = False) -> None:
-    path = path or next(DEFAULT.glob("*.h5"))
-    data = read_acronym(path)
+def main(path: str | None = None, quick: bool = False) -> int:
+    try:
+        path = path or find_sample()
+        if path is None:
+            print(f"05_acronym_menu.py: no ACRONYM sample: {SAMPLE_HINT}", file=sys.stderr)
+            return 2
+        data = read_acronym(path)
+    except GraspPlanError as e:  # a missing or broken file: say so, exit 2
+        print(f"05_acronym_menu.py: {e} ({SAMPLE_HINT})", file=sys.stderr)
+        return 2
     good = data.poses[data.success]  # grasp-frame poses of the grasps that held the mug
     rng = np.random.default_rng(0)
     good = good[rng.permutation(len(good))]
@@ -33,8 +41,9 @@ def main(path: str | None = None, quick: bool = False) -> None:
     bad = data.poses[~data.success]
     print(f"mean log-density: held-out successful {res.model.score(val2):.1f}, "
           f"failed {res.model.score(bad):.1f}")
+    return 0
 
 
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    main(args[0] if args else None, quick="--quick" in sys.argv)
+    sys.exit(main(args[0] if args else None, quick="--quick" in sys.argv))

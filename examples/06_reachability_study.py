@@ -11,16 +11,12 @@ selector does). Work goes through local processes; ``executor="ray"`` scales it 
 """
 
 import sys
-from pathlib import Path
 
-from graspplan.menu import GraspMenu
-from graspplan.reachability import PlacementGrid, compute_reachability
-
-MODELS = Path(__file__).resolve().parents[1] / "models"
+from graspplan import GraspMenu, PlacementGrid, compute_reachability
 
 
 def main(quick: bool = False) -> None:
-    menu = GraspMenu.load(MODELS / "hammer.json")
+    menu = GraspMenu.load("hammer")  # a shipped model, by name
     grid = PlacementGrid(region=(0.3, 0.7, -0.3, 0.3, 0.05),  # xmin xmax ymin ymax z [m]
                          nx=3 if quick else 6, ny=3 if quick else 6, yaws=2 if quick else 4)
     report = compute_reachability(menu, "panda", placements=grid, samples=4 if quick else 16,

@@ -37,7 +37,7 @@ class DemonstrationError(InputError):
 
 
 class ModelFileError(InputError):
-    """An affordance-model file breaks the format of DESIGN.md; the message names the key."""
+    """An affordance-model file breaks docs/model-format.md; the message names the key."""
 
 
 class RobotConfigError(InputError):

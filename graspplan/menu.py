@@ -9,6 +9,11 @@ posterior over clusters, or ``"none"`` when the pose lies outside every cluster.
 ``log p_k(x) >= τ_k``, where ``τ_k`` is the ``outlier_quantile`` (default 0.5 %) quantile of
 ``log p_k`` over poses drawn from cluster k itself (seeded Monte Carlo, computed once per
 model). Among the clusters a pose belongs to, the one with the highest posterior wins.
+
+The posterior a classification reports is conditional on that test: over the clusters the pose
+lies inside (renormalised), and zero for a pose outside every cluster ("none"). The mixture's
+own posterior (:attr:`Classification.mixture_posterior`) always sums to 1, even for a pose a
+metre away, where it only says which cluster's Gaussian tail is heaviest.
 """
 
 from __future__ import annotations
@@ -48,10 +53,14 @@ class Classification:
     """Which grasp each observed pose is."""
 
     labels: NDArray  #: (n,) cluster names, or "none"
-    posterior: NDArray  #: (n, n_clusters) posterior over the clusters (rows sum to 1)
+    #: (n, n_clusters) posterior over the clusters the pose lies inside (rows sum to 1); a row
+    #: of zeros for a "none" pose
+    posterior: NDArray
     log_density: NDArray  #: (n,) log-density under the whole menu [per m³ per unit S³ area]
     inside: NDArray  #: (n, n_clusters) bool: log p_k(x) >= τ_k
     names: tuple[str, ...]  #: the cluster names, column order of ``posterior``
+    #: (n, n_clusters) the mixture's posterior ignoring the outlier test (rows sum to 1)
+    mixture_posterior: NDArray
 
 
 class _Entry:
@@ -229,10 +238,12 @@ class GraspMenu:
         X = check_poses(np.atleast_2d(poses), what="poses")
         mix = e.mixture
         lp = mix.component_log_density(X)  # (n, m)
-        post, log_density = log_normalize(lp + np.log(mix.weights_), axis=1)
+        weighted = lp + np.log(mix.weights_)  # (n, m)
+        mixture_post, log_density = log_normalize(weighted.copy(), axis=1)
         inside = lp >= e.thresholds()[None, :]
-        masked = np.where(inside, post, -1.0)
-        best = np.argmax(masked, axis=1)
-        labels = np.array([e.names[b] if inside[i, b] else NONE for i, b in enumerate(best)],
+        post, _ = log_normalize(np.where(inside, weighted, -np.inf), axis=1)
+        any_inside = inside.any(axis=1)
+        best = np.argmax(post, axis=1)
+        labels = np.array([e.names[b] if ok else NONE for b, ok in zip(best, any_inside)],
                           dtype=object)
-        return Classification(labels, post, log_density, inside, e.names)
+        return Classification(labels, post, log_density, inside, e.names, mixture_post)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -49,4 +51,25 @@ def demos_csv(tmp_path, hammer_data):
     """A demonstrations CSV (no split column) of 1500 hammer-like poses."""
     path = tmp_path / "hammer_demos.csv"
     write_demonstrations(path, hammer_data[0])
+    return path
+
+
+#: Set to 1 (``.ci/run`` does) to make a missing data sample a failure instead of a skip.
+REQUIRE_DATA_ENV = "GRASPPLAN_REQUIRE_DATA"
+
+
+@pytest.fixture(scope="session")
+def acronym_sample():
+    """The ACRONYM sample (not shipped: CC BY-NC), or a skip saying how to get it.
+
+    With ``GRASPPLAN_REQUIRE_DATA=1`` (CI) a missing sample fails the test instead.
+    """
+    from graspplan.learn.acronym import SAMPLE_HINT, find_sample
+
+    path = find_sample()
+    if path is None:
+        msg = f"the ACRONYM sample is not on this machine: {SAMPLE_HINT}"
+        if os.environ.get(REQUIRE_DATA_ENV) == "1":
+            pytest.fail(f"{msg} ({REQUIRE_DATA_ENV}=1 requires it)")
+        pytest.skip(msg)
     return path

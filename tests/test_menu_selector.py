@@ -51,7 +51,7 @@ def test_samples_classify_to_their_cluster(menu, rng):
         assert set(names) == {name}
         cl = menu.classify(X)
         assert np.mean(cl.labels == name) >= 0.95
-        np.testing.assert_allclose(cl.posterior.sum(axis=1), 1.0)
+        np.testing.assert_allclose(cl.posterior[cl.labels != NONE].sum(axis=1), 1.0)
     X, names = menu.sample(3000, rng)  # all clusters, by weight
     counts = {n: np.mean(names == n) for n in NAMES}
     assert counts["handle"] == pytest.approx(0.4, abs=0.03)
@@ -205,3 +205,20 @@ def test_reach_with_a_model(model, tmp_path, capsys):
     rc = main(["reach", "--robot", "panda", "--model", str(p), "--object-pose",
                "3 0 0 1 0 0 0", "--candidates", "3"])
     assert rc == 1 and "no reachable grasp" in capsys.readouterr().err
+
+
+def test_a_none_pose_has_no_posterior(menu, rng):
+    """The reported posterior is conditional on the outlier test: zero for a "none" pose
+    (the example used to print "classified as 'none' (posterior [0. 0. 1.])")."""
+    X, _ = menu.sample(50, rng)
+    far = X + [0.0, 0.5, 0.0, 0, 0, 0, 0]
+    cl = menu.classify(np.vstack([X, far]))
+    none = cl.labels == NONE
+    assert none[50:].all()
+    np.testing.assert_array_equal(cl.posterior[none], 0.0)
+    np.testing.assert_allclose(cl.posterior[~none].sum(axis=1), 1.0)
+    assert np.all(cl.posterior[~cl.inside] == 0.0)
+    np.testing.assert_allclose(cl.mixture_posterior.sum(axis=1), 1.0)
+    # inside a single cluster: certain of it
+    only = cl.inside.sum(axis=1) == 1
+    np.testing.assert_allclose(cl.posterior[only][cl.inside[only]], 1.0)

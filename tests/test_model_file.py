@@ -1,4 +1,4 @@
-"""The affordance-model file: round trip, DESIGN.md's example, validation naming the key."""
+"""The affordance-model file: round trip, the spec's example, validation naming the key."""
 
 import copy
 import json
@@ -151,3 +151,19 @@ def test_shipped_models_by_name_from_any_folder(tmp_path, monkeypatch, capsys):
     with pytest.raises(ModelFileError, match="not a shipped model .shipped: cylinder, hammer"):
         resolve_model_path("hamer")
     assert main(["menu", "hamer"]) == 2
+
+
+def test_the_format_spec_in_the_repository_is_valid():
+    """docs/model-format.md specifies the format inside the repository; its example loads."""
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "model-format.md").read_text()
+    block = re.search(r"```json\n(.*?)```", doc, re.S).group(1)
+    m = model_from_dict(json.loads(block))
+    assert m.object == "hammer" and [c.orientation.type for c in m.clusters] == ["girdle",
+                                                                                  "watson"]
+    for key in ("format", "version", "object", "quaternion_order", "units", "clusters",
+                "selection", "provenance", "position.mean", "position.covariance",
+                "orientation.mode", "orientation.axes", "orientation.concentration"):
+        assert f"`{key}`" in doc, key

@@ -5,7 +5,7 @@ Franka Panda parallel-jaw gripper (object mesh frame, metres), and
 ``grasps/qualities/flex/object_in_gripper`` (n,), 1 when the simulated grasp held the object.
 The gripper frame has +z as the approach direction with the point between the fingertips
 about :data:`PANDA_GRASP_DEPTH` along +z and the fingers closing along ±x. graspplan's grasp
-frame (DESIGN.md) has its origin between the fingertips and closes along +y, so
+frame (docs/model-format.md) has its origin between the fingertips and closes along +y, so
 
 .. math::
 
@@ -29,7 +29,7 @@ from graspplan._io import read_input_bytes
 from graspplan.errors import DemonstrationError
 
 __all__ = ["PANDA_GRASP_DEPTH", "GRIPPER_TO_GRASP", "AcronymGrasps", "read_acronym",
-           "transforms_to_poses"]
+           "transforms_to_poses", "find_sample", "ACRONYM_ENV", "SAMPLE_HINT"]
 
 #: Distance from the Panda gripper frame to the point between its fingertips, along +z [m].
 PANDA_GRASP_DEPTH = 0.1034
@@ -116,3 +116,58 @@ def read_acronym(path) -> AcronymGrasps:
         obj = obj.decode("utf-8", "replace")
     return AcronymGrasps(transforms_to_poses(t), s.astype(bool), str(obj), scale, str(path),
                          hashlib.sha256(raw).hexdigest())
+
+
+# --------------------------------------------------------------------------- the sample
+
+#: Environment variable naming the ACRONYM sample: an ``.h5`` file or a folder holding one.
+ACRONYM_ENV = "GRASPPLAN_ACRONYM"
+#: Where to get the sample when it is missing (it is CC BY-NC 4.0, so graspplan does not ship it).
+SAMPLE_HINT = (
+    f"set {ACRONYM_ENV} to an ACRONYM .h5 file or a folder of them, e.g. the Mug example "
+    "'Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5' from "
+    "https://github.com/NVlabs/acronym (folder data/examples/, CC BY-NC 4.0)")
+
+
+def find_sample(environ=None) -> Path | None:
+    """The ACRONYM sample file, or None when it is not on this machine.
+
+    Looked up, in order: ``$GRASPPLAN_ACRONYM`` (a ``.h5`` file, or a folder: its first
+    ``*.h5`` by name); then ``shared/data/acronym/`` in the folder that holds this checkout
+    (a development layout, only when graspplan runs from a checkout). The data set is
+    CC BY-NC 4.0 and not shipped; :data:`SAMPLE_HINT` says how to get it.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to read (default ``os.environ``).
+
+    Returns
+    -------
+    Path or None
+
+    Raises
+    ------
+    DemonstrationError
+        ``$GRASPPLAN_ACRONYM`` is set but names no ``.h5`` file.
+    """
+    import os
+
+    env = os.environ if environ is None else environ
+    given = env.get(ACRONYM_ENV)
+    if given:
+        p = Path(given).expanduser()
+        if p.is_file():
+            return p
+        if p.is_dir():
+            files = sorted(p.glob("*.h5"))
+            if files:
+                return files[0]
+        raise DemonstrationError(f"{ACRONYM_ENV}={given}: no such .h5 file, nor a folder "
+                                 f"holding one")
+    checkout = Path(__file__).resolve().parents[2]
+    if (checkout / "pyproject.toml").is_file():
+        files = sorted((checkout.parent / "shared" / "data" / "acronym").glob("*.h5"))
+        if files:
+            return files[0]
+    return None

@@ -1,9 +1,9 @@
 """Demonstration files: object-frame grasp poses as CSV, validated row by row, and the split.
 
-Format (DESIGN.md): a header is required; columns ``x,y,z,qw,qx,qy,qz`` (metres, unit wxyz
-quaternion) and optionally ``split`` (``train``, ``val1``, ``val2``) and ``label`` (a reference
-grasp name, empty for a transition). When ``split`` is absent the learner splits the rows
-itself, seeded: the seed's 1000/250/250 for 1500 rows, the same proportions (2/3, 1/6, 1/6)
+Format (docs/model-format.md): a header is required; columns ``x,y,z,qw,qx,qy,qz`` (metres, unit
+wxyz quaternion) and optionally ``split`` (``train``, ``val1``, ``val2``) and ``label`` (a
+reference grasp name, empty for a transition). When ``split`` is absent the learner splits the
+rows itself, seeded: the seed's 1000/250/250 for 1500 rows, the same proportions (2/3, 1/6, 1/6)
 otherwise.
 """
 

@@ -620,6 +620,6 @@ def log_normalize(log_p: NDArray, axis: int = -1, *, out: NDArray | None = None)
     np.exp(p, out=p)
     tot = p.sum(axis=axis, keepdims=True)
     with np.errstate(divide="ignore", invalid="ignore"):
-        np.divide(p, tot, out=p)
+        np.divide(p, tot, out=p, where=tot > 0)  # an all -inf slice stays 0
         log_norm = mx + np.log(tot)
     return p, np.squeeze(log_norm, axis=axis)

@@ -8,8 +8,9 @@ in the object frame is
 
     T_{og}(t) = T_{wo}(t)^{-1} \\, T_{ws}(t) \\, T_{sg}
 
-with ``T_sg`` the fixed transform from the wrist sensor to the grasp frame (DESIGN.md: origin
-between the fingertips of thumb and index finger, +z the approach direction, +y thumb → index).
+with ``T_sg`` the fixed transform from the wrist sensor to the grasp frame (docs/model-format.md:
+origin between the fingertips of thumb and index finger, +z the approach direction, +y
+thumb → index).
 
 Raw CSV format (header required, one row per frame, SI units, wxyz quaternions)::
 

@@ -1,10 +1,10 @@
 """Robots from ``robots/NAME.toml``: a Pinocchio model of the arm and its grasp frame.
 
 A robot file names a URDF inside the installed ``example-robot-data`` package (or an absolute
-path), the tool frame, the fixed tool→grasp-frame transform (DESIGN.md's grasp frame: origin
-between the fingers, +z approach, +y closing direction), the joints to lock, the home
-configuration and the joint velocity / acceleration / jerk limits. ``robots/README.md`` lists
-the keys.
+path), the tool frame, the fixed tool→grasp-frame transform (the grasp frame of
+docs/model-format.md: origin between the fingers, +z approach, +y closing direction), the joints
+to lock, the home configuration and the joint velocity / acceleration / jerk limits.
+``robots/README.md`` lists the keys.
 
 Conventions: poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**); Pinocchio's ``xyzw``
 coefficients never leave this module. Every pose and Jacobian is expressed in the *world* frame,
