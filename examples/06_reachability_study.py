@@ -1,5 +1,5 @@
 # /// script
-# dependencies = ["graspplan[plot]"]
+# dependencies = ["graspplan"]
 # ///
 """An offline reachability study: where on the table can the hammer lie so the Panda reaches it?
 

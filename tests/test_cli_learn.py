@@ -183,3 +183,21 @@ def test_learn_names_errors(demos_csv, tmp_path, capsys):
     assert rc == 2 and "distinct" in err
     rc, _, err = run(["learn", demos_csv, "-o", out_path, *FAST, "--names", *"abcd"], capsys)
     assert rc == 2 and "4 names but 3 clusters" in err and not out_path.exists()
+
+
+@pytest.mark.parametrize("command", ["learn", "experiment"])
+def test_help_states_every_default(command):
+    """Every option's help names its default (and units where it has them)."""
+    import argparse
+
+    from graspplan.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    p = sub.choices[command]
+    for a in p._actions:
+        if not a.option_strings or a.dest in ("help", "json") or a.required:
+            continue
+        assert a.help and "default" in a.help, f"{command} {a.option_strings[0]}: {a.help!r}"
+    text = p.format_help()
+    if command == "experiment":
+        assert "[s]" in text and "[m/s]" in text

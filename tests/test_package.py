@@ -62,3 +62,13 @@ def test_pyproject_lists_every_subpackage():
     assert found <= listed, f"add to pyproject's packages: {sorted(found - listed)}"
     assert cfg["package-dir"] == {"graspplan.data.robots": "robots",
                                   "graspplan.data.models": "models"}
+
+
+def test_plotting_needs_no_extra():
+    """matplotlib is a runtime dependency: plot, experiment and reachability draw figures by
+    default, so a plain install must not fail on them."""
+    from importlib.metadata import requires
+
+    deps = [r.split(";")[0].replace(" ", "") for r in requires("graspplan") or []
+            if "extra ==" not in r]
+    assert any(d.startswith("matplotlib") for d in deps), deps

@@ -11,7 +11,11 @@ from graspplan.errors import InputError
 
 
 def register(sub) -> None:
+    from graspplan.learn.streams import DEFAULT_MAX_SPEED
     from graspplan.synthetic import OBJECTS
+    from graspplan.synthetic.experiment import ExperimentSettings
+
+    d = ExperimentSettings()
 
     p = sub.add_parser(
         "experiment", help="reproduce the seed's experiments (Fig. 4 and Fig. 11)",
@@ -19,22 +23,34 @@ def register(sub) -> None:
                     "model selection, and the score of the filtered and unfiltered winners "
                     "against the reference grasps. Writes Markdown/CSV tables and PNG charts.")
     p.add_argument("-o", "--output", required=True, help="folder for the results (created)")
-    p.add_argument("--trials", type=int, default=10, help="trials per object (default 10)")
+    p.add_argument("--trials", type=int, default=10,
+                   help="trials per object; trial t uses seed t (default %(default)s)")
     p.add_argument("--objects", nargs="+", default=None, metavar="OBJECT",
                    help=f"objects (default: all of {', '.join(OBJECTS)})")
-    p.add_argument("--max-clusters", type=int, default=10, metavar="M")
-    p.add_argument("--restarts", type=int, default=80, metavar="R")
-    p.add_argument("--weight-ratio", type=float, default=5.0, metavar="L")
-    p.add_argument("--samples", type=int, default=1500, metavar="N")
-    p.add_argument("--duration", type=float, default=300.0, metavar="S",
-                   help="teacher trial length [s]")
+    p.add_argument("--max-clusters", type=int, default=d.max_clusters, metavar="M",
+                   help="largest number of clusters tried (default %(default)s)")
+    p.add_argument("--restarts", type=int, default=d.restarts, metavar="R",
+                   help="EM initialisations per structure (default %(default)s)")
+    p.add_argument("--weight-ratio", type=float, default=d.weight_ratio, metavar="L",
+                   help="the filtered winner drops structures whose max(w)/min(w) >= L "
+                        "(a ratio of cluster weights, unitless; default %(default)s)")
+    p.add_argument("--samples", type=int, default=d.samples, metavar="N",
+                   help="frames kept per trial after conversion, split 2/3 : 1/6 : 1/6 into "
+                        "train/val1/val2 (default %(default)s)")
+    p.add_argument("--duration", type=float, default=d.duration, metavar="S",
+                   help="teacher trial length [s] (default %(default)s)")
     p.add_argument("--max-speed", type=float, default=None, metavar="V",
-                   help="dwell filter threshold [m/s] (default 0.08)")
+                   help=f"dwell filter: drop frames where the hand moves faster than V [m/s] "
+                        f"relative to the object (default {DEFAULT_MAX_SPEED:g})")
     p.add_argument("--no-dwell-filter", action="store_true",
-                   help="keep transition frames (the seed's conversion)")
-    p.add_argument("--workers", type=int, default=None, metavar="N")
-    p.add_argument("--no-plots", action="store_true", help="tables only")
-    p.add_argument("-q", "--quiet", action="store_true")
+                   help="keep transition frames (the seed's conversion; default: filter)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes for model selection (default: every CPU); the "
+                        "results do not depend on it")
+    p.add_argument("--no-plots", action="store_true",
+                   help="tables only (default: also PNG charts)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no per-trial progress on stderr (default: shown)")
     add_json_flag(p)
     p.set_defaults(func=run)
 

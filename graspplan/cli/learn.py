@@ -21,17 +21,21 @@ def register(sub) -> None:
                     "vs Watson components), R restarts each, pick the best restart by ICL on "
                     "val1, compare structures by ICL on val2 and drop those whose weight ratio "
                     "max/min >= L.")
-    p.add_argument("demos", help="demonstrations CSV (x,y,z,qw,qx,qy,qz[,split][,label])")
-    p.add_argument("-o", "--output", required=True, help="model JSON file to write")
+    p.add_argument("demos", help="demonstrations CSV: x,y,z [m], qw,qx,qy,qz (unit, wxyz), "
+                                 "optional split and label columns (docs/model-format.md)")
+    p.add_argument("-o", "--output", required=True, help="model JSON file to write (required)")
     p.add_argument("--max-clusters", type=int, default=DEFAULTS["max_clusters"], metavar="M",
-                   help="largest number of clusters (default %(default)s)")
+                   help="largest number of clusters tried (default %(default)s)")
     p.add_argument("--restarts", type=int, default=DEFAULTS["restarts"], metavar="R",
-                   help="EM restarts per structure (default %(default)s)")
+                   help="EM initialisations per structure (default %(default)s)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--weight-ratio", type=float, default=DEFAULTS["weight_ratio"], metavar="L",
-                   help="discard structures with max(w)/min(w) >= L (default %(default)s)")
-    g.add_argument("--no-filter", action="store_true", help="turn the weight-ratio filter off")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+                   help="discard structures with max(w)/min(w) >= L (a ratio of cluster "
+                        "weights, unitless; default %(default)s)")
+    g.add_argument("--no-filter", action="store_true",
+                   help="turn the weight-ratio filter off (default: on)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seeds the split and every EM initialisation (default %(default)s)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (default: every CPU); the result does not depend "
                         "on it")
@@ -46,7 +50,8 @@ def register(sub) -> None:
                    help="how EM solves for concentrations (default %(default)s)")
     p.add_argument("--icl-form", choices=("map", "soft"), default="map",
                    help="classification-entropy term of ICL (default %(default)s)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress line on stderr (default: shown on a terminal)")
     add_json_flag(p)
     p.set_defaults(func=run)
 

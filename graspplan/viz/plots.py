@@ -28,7 +28,8 @@ def pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError("plotting needs matplotlib; try 'pip install graspplan[plot]'") from e
+        raise ImportError("plotting needs matplotlib (a dependency of graspplan): try "
+                          "'pip install matplotlib'") from e
     return plt
 
 
