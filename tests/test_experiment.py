@@ -74,3 +74,30 @@ def test_cli_bad_input(tmp_path, capsys):
     assert "teapot" in capsys.readouterr().err
     assert main(["experiment", "--trials", "0", "-o", str(out)]) == 2
     assert not out.exists()
+
+
+def test_redraw_from_the_saved_summary(result, tmp_path, capsys):
+    """Charts are redrawn from summary.json alone (no trial rerun); zero bars are labelled."""
+
+
+    write_report(result, tmp_path, command="graspplan experiment …")
+    for name in ("fig4.png", "fig11.png"):
+        (tmp_path / name).unlink()
+    assert main(["experiment", "--redraw", "-o", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert sorted(out["files"]) == sorted(str(tmp_path / n) for n in ("fig11.png", "fig4.png"))
+    assert all((tmp_path / n).read_bytes()[:4] == b"\x89PNG" for n in ("fig4.png", "fig11.png"))
+    assert main(["experiment", "--redraw", "-o", str(tmp_path / "nothing")]) == 2
+
+
+def test_zero_bars_are_labelled():
+    from graspplan.synthetic.experiment import _label_zero_bars
+    from graspplan.viz.plots import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots()
+    bars = ax.bar([0, 1, 2], [0.0, 0.5, 0.0])
+    _label_zero_bars(ax, bars, [0.0, 0.5, 0.0], 1.0)
+    assert [t.get_text() for t in ax.texts] == ["0", "0"]
+    assert [round(t.get_position()[0]) for t in ax.texts] == [0, 2]
+    plt.close(fig)

@@ -30,3 +30,26 @@ def test_plot_cli(tmp_path, capsys):
     assert main(["plot", str(model), "-o", str(tmp_path / "fig.pdf")]) == 2
     assert main(["plot", str(tmp_path / "none.json"), "-o", str(out)]) == 2
     assert "none.json" in capsys.readouterr().err
+
+
+def test_legend_clear_of_every_tick_label_and_a_b_pairs_apart():
+    """The spray bottle: the legend sits below both panels (it used to cover the right
+    panel's tick labels), and its a/b pairs, which share a palm direction, are told apart by
+    opposite closing-direction ticks."""
+    from graspplan.model import load_model, resolve_model_path
+    from graspplan.viz.plots import closing_directions, plot_model, pyplot
+
+    model = load_model(resolve_model_path("spray_bottle"))
+    fig = plot_model(model)
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    legend = fig.legends[0].get_window_extent(r)
+    for ax in fig.axes:
+        box = ax.get_tightbbox(r)  # the axes with their tick and axis labels
+        assert not legend.overlaps(box) and legend.y1 <= box.y0 + 1, (legend, box)
+    pyplot().close(fig)
+    for pair in (("top-a", "top-b"), ("bottom-a", "bottom-b")):
+        a, b = (model.cluster(n).orientation.mode for n in pair)
+        assert palm_directions(a) @ palm_directions(b) > 0.95  # one palm direction …
+        assert closing_directions(a) @ closing_directions(b) < -0.9  # … opposite closing
+    assert np.allclose(closing_directions([1.0, 0, 0, 0]), [0, 1, 0])

@@ -49,6 +49,9 @@ def register(sub) -> None:
                         "results do not depend on it")
     p.add_argument("--no-plots", action="store_true",
                    help="tables only (default: also PNG charts)")
+    p.add_argument("--redraw", action="store_true",
+                   help="run no trial: redraw fig4.png and fig11.png of the -o folder from its "
+                        "summary.json (default: run the experiment)")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no per-trial progress on stderr (default: shown)")
     add_json_flag(p)
@@ -79,6 +82,13 @@ def run(args) -> int:
     from graspplan.synthetic.experiment import ExperimentSettings, run_experiment, write_report
 
     out = Path(args.output)
+    if args.redraw:
+        from graspplan.synthetic.experiment import redraw_figures
+
+        files = redraw_figures(out)
+        emit(args, {"output": str(out), "files": [str(f) for f in files]},
+             f"redrew {', '.join(f.name for f in files)} in {out}")
+        return 0
     if args.trials < 1:
         raise InputError(f"--trials must be >= 1, got {args.trials}")
     for name, v, lo in (("--max-clusters", args.max_clusters, 1), ("--restarts", args.restarts, 1),

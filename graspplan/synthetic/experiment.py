@@ -46,6 +46,7 @@ __all__ = [
     "fig4_table",
     "fig11_table",
     "write_report",
+    "redraw_figures",
     "METRICS",
 ]
 
@@ -192,28 +193,44 @@ def _csv(rows: list[dict]) -> str:
     return out.getvalue()
 
 
+def _label_zero_bars(ax, bars, values, ymax):
+    """Write "0" over bars of height 0 (otherwise invisible)."""
+    for bar, v in zip(bars, values):
+        if v == 0:
+            ax.text(bar.get_x() + bar.get_width() / 2, 0.01 * ymax, "0", ha="center",
+                    va="bottom", fontsize=8, color=bar.get_facecolor())
+
+
 def _bar_fig4(table, path):
     from graspplan.viz.plots import pyplot
 
     plt = pyplot()
     objs = [r["object"] for r in table]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     x = np.arange(len(objs))
     w = 0.27
+    ymax0 = max(max(r["reference"], r["tp"] + r["tp_sd"]) for r in table) * 1.15
     for k, (m, c) in enumerate((("tp", "#4f81bd"), ("fp", "#c0504d"), ("fn", "#f0a000"))):
-        axes[0].bar(x + (k - 1) * w, [r[m] for r in table], w,
-                    yerr=[r[m + "_sd"] for r in table], label=m.upper(), color=c, capsize=2)
+        vals = [r[m] for r in table]
+        bars = axes[0].bar(x + (k - 1) * w, vals, w, yerr=[r[m + "_sd"] for r in table],
+                           label=m.upper(), color=c, capsize=2)
+        _label_zero_bars(axes[0], bars, vals, ymax0)
     axes[0].plot(x, [r["reference"] for r in table], "k_", ms=30, label="reference grasps")
     axes[0].set_xticks(x, objs)
+    axes[0].set_ylim(0, ymax0)
     axes[0].set_ylabel("clusters (mean over trials)")
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=8, loc="upper left", markerscale=0.5)
     for k, (m, c) in enumerate((("tpr", "#4f81bd"), ("prc", "#9bbb59"), ("fdr", "#c0504d"))):
-        axes[1].bar(x + (k - 1) * w, [r[m] for r in table], w, label=m.upper(), color=c)
+        vals = [r[m] for r in table]
+        bars = axes[1].bar(x + (k - 1) * w, vals, w, label=m.upper(), color=c)
+        _label_zero_bars(axes[1], bars, vals, 1.3)
     axes[1].axhline(0.95, color="k", lw=0.8, ls="--", label="goal 0.95")
     axes[1].set_xticks(x, objs)
-    axes[1].set_ylim(0, 1.05)
-    axes[1].legend(fontsize=8, loc="center right")
-    fig.suptitle("Fig. 4: learned models vs reference grasps (filtered, λ = 5)")
+    axes[1].set_ylim(0, 1.3)
+    axes[1].set_yticks(np.linspace(0, 1, 6))
+    axes[1].legend(fontsize=8, loc="upper center", ncol=4)
+    fig.suptitle("Fig. 4: learned models vs reference grasps (filtered, λ = 5; "
+                 "0 marks a zero bar)")
     fig.tight_layout()
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
@@ -225,23 +242,66 @@ def _bar_fig11(table, path):
     plt = pyplot()
     metrics = ("tp", "fp", "fn", "tpr", "prc")
     objs = list(dict.fromkeys(r["object"] for r in table))
-    fig, axes = plt.subplots(1, len(metrics), figsize=(14, 3.6))
+    fig, axes = plt.subplots(1, len(metrics), figsize=(17, 4.6))
     x = np.arange(len(objs))
     for ax, m in zip(axes, metrics):
         rs = {r["object"]: r for r in table if r["metric"] == m}
-        ax.bar(x - 0.2, [rs[o]["filtered"] for o in objs], 0.4, label="filtered", color="#4f81bd")
-        ax.bar(x + 0.2, [rs[o]["unfiltered"] for o in objs], 0.4, label="unfiltered",
-               color="#bbbbbb")
+        fv = [rs[o]["filtered"] for o in objs]
+        uv = [rs[o]["unfiltered"] for o in objs]
+        top = max(max(fv), max(uv))
+        ymax = 1.0 if top <= 0 else top * 1.25
+        bf = ax.bar(x - 0.2, fv, 0.4, label="filtered", color="#4f81bd")
+        bu = ax.bar(x + 0.2, uv, 0.4, label="unfiltered", color="#999999")
+        _label_zero_bars(ax, bf, fv, ymax)
+        _label_zero_bars(ax, bu, uv, ymax)
         for xi, o in zip(x, objs):
-            top = max(rs[o]["filtered"], rs[o]["unfiltered"])
-            ax.text(xi, top, f"p={rs[o]['p']:.2g}", ha="center", va="bottom", fontsize=6)
-        ax.set_xticks(x, objs, rotation=35, fontsize=7)
+            p = rs[o]["p"]
+            label = "p n/a" if p is None or not math.isfinite(p) else f"p={p:.2g}"
+            h = max(rs[o]["filtered"], rs[o]["unfiltered"])
+            ax.text(xi, h + 0.07 * ymax, label, ha="center", va="bottom", fontsize=8)
+        if top <= 0:
+            ax.text(0.5, 0.6, "0 for every object,\nfilter on and off", ha="center",
+                    va="center", transform=ax.transAxes, fontsize=9, color="#555555")
+        ax.set_ylim(0, ymax)
+        ax.set_xticks(x, objs, rotation=30, fontsize=8)
         ax.set_title(m.upper())
-    axes[0].legend(fontsize=7)
-    fig.suptitle("Fig. 11: weight-ratio filter on vs off (paired bootstrap p-values)")
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", fontsize=9, ncol=2, frameon=False)
+    fig.suptitle("Fig. 11: weight-ratio filter on vs off (means over trials; two-sided paired "
+                 "bootstrap p-values)")
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
+
+
+def redraw_figures(folder) -> list[Path]:
+    """Redraw fig4.png and fig11.png of a report folder from its ``summary.json``.
+
+    No trial is rerun: the charts are drawn from the saved tables.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A folder written by :func:`write_report`.
+
+    Returns
+    -------
+    list of Path
+        The two PNG files.
+    """
+    out = Path(folder)
+    try:
+        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+        tables = summary["fig4"], summary["fig11"]
+    except (OSError, ValueError, KeyError) as e:
+        raise InputError(f"{out}: no experiment summary to redraw from ({e})") from None
+    files = []
+    for name, fn, tab in (("fig4.png", _bar_fig4, tables[0]), ("fig11.png", _bar_fig11,
+                                                                 tables[1])):
+        buf = io.BytesIO()
+        fn(tab, buf)
+        files.append(atomic_write_bytes(out / name, buf.getvalue()))
+    return files
 
 
 def write_report(result: ExperimentResult, out_dir, *, command: str | None = None,

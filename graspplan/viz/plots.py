@@ -15,9 +15,13 @@ from numpy.typing import NDArray
 from graspplan import quaternion as quat
 from graspplan.learn.convert import to_mixture
 
-__all__ = ["plot_model", "palm_directions", "girdle_palm_circle", "ellipsoid_mesh", "pyplot"]
+__all__ = ["plot_model", "palm_directions", "closing_directions", "girdle_palm_circle",
+           "ellipsoid_mesh", "pyplot"]
 
+_Y = np.array([0.0, 1.0, 0.0])
 _Z = np.array([0.0, 0.0, 1.0])
+#: Length of the closing-direction tick drawn at a Watson mean (unit-sphere radii).
+_TICK = 0.35
 
 
 def pyplot():
@@ -37,6 +41,16 @@ def palm_directions(quats) -> NDArray:
     """The grasp frame's +z (palm → object) in the object frame, (n, 4) → (n, 3)."""
     q = np.asarray(quats, float)
     return quat.rotate(q, np.broadcast_to(_Z, q.shape[:-1] + (3,)))
+
+
+def closing_directions(quats) -> NDArray:
+    """The grasp frame's +y (closing: thumb → index finger) in the object frame, (n, 4) → (n, 3).
+
+    Two grasps with the same palm direction but turned by a half-turn about it (the spray
+    bottle's a/b pairs) have opposite closing directions.
+    """
+    q = np.asarray(quats, float)
+    return quat.rotate(q, np.broadcast_to(_Y, q.shape[:-1] + (3,)))
 
 
 def girdle_palm_circle(axes, n: int = 181) -> NDArray:
@@ -115,7 +129,7 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
     plt = pyplot()
     colors = plt.get_cmap("tab10").colors
     clusters = list(model.clusters)
-    fig = plt.figure(figsize=(12, 5.6))
+    fig = plt.figure(figsize=(12, 6.4))
     # draw in call order: demonstrations first, the clusters on top
     ax1 = fig.add_subplot(1, 2, 1, projection="3d", computed_zorder=False)
     ax2 = fig.add_subplot(1, 2, 2, projection="3d", computed_zorder=False)
@@ -150,20 +164,32 @@ def plot_model(model, path=None, *, demos=None, title: str | None = None, max_po
             d = palm_directions(c.orientation.mode)
             ax2.scatter(*d, color=col, s=160, marker="*", edgecolors="k", linewidths=0.6,
                         label=lbl, depthshade=False)
+            # the closing direction tells grasps with one palm direction apart (a/b pairs)
+            tick = np.stack([d, d + _TICK * closing_directions(c.orientation.mode)])
+            ax2.plot(*tick.T, color=col, lw=2.5, solid_capstyle="round")
+            ax2.scatter(*tick[1], color=col, s=22, marker="o", edgecolors="k",
+                        linewidths=0.4, depthshade=False)
     _equal_box(ax1, np.asarray(pts))
     for ax in (ax1, ax2):
         ax.set_xlabel("x")
         ax.set_ylabel("y")
         ax.set_zlabel("z")
     ax1.set_title("grasp positions [m] and 1-σ ellipsoids", fontsize=10)
-    ax2.set_title("palm directions (grasp +z): girdle circles, Watson means", fontsize=10)
+    ax2.set_title("palm directions (grasp +z): girdle circles, Watson means\n"
+                  "with a tick along the closing direction (grasp +y)", fontsize=10)
     ax2.set_xlim(-1, 1)
     ax2.set_ylim(-1, 1)
     ax2.set_zlim(-1, 1)
     ax2.set_box_aspect((1, 1, 1))
-    ax2.legend(loc="upper left", bbox_to_anchor=(0.95, 1.0), fontsize=8)
+    # the legend goes under both panels, clear of every tick label
+    handles, labels = ax2.get_legend_handles_labels()
+    ncol = min(4, max(len(labels), 1))
+    rows = -(-len(labels) // ncol)
+    bottom = 0.04 + 0.035 * rows
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 0.01))
     fig.suptitle(title or f"{model.object}: {len(clusters)} clusters")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, bottom, 1, 0.95))
     if path is not None:
         if hasattr(path, "write"):
             fig.savefig(path, dpi=110, format="png")
