@@ -1,4 +1,4 @@
-"""ACRONYM Mug: does a learned grasp menu rank held-out successful grasps above failed ones?
+"""ACRONYM Mug: does a learned grasp menu rank held-out successful grasps above failed ones.
 
 Reads the real ACRONYM sample (CC BY-NC 4.0, not in this repository): ``--h5 FILE``, else
 :func:`graspplan.learn.acronym.find_sample` (``$GRASPPLAN_ACRONYM``, a file or a folder); exits

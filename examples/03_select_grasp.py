@@ -3,7 +3,7 @@
 # ///
 """Select a reachable grasp for the Panda: the handle's free rotation resolved by reachability.
 
-    python examples/03_select_grasp.py
+python examples/03_select_grasp.py
 """
 
 import numpy as np

@@ -3,7 +3,7 @@
 # ///
 """Run a reach: ruckig jerk-limited reference to the pre-grasp and grasp, QP controller at 500 Hz.
 
-    python examples/04_reach.py
+python examples/04_reach.py
 """
 
 import numpy as np

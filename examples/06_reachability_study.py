@@ -1,7 +1,7 @@
 # /// script
 # dependencies = ["graspplan"]
 # ///
-"""An offline reachability study: where on the table can the hammer lie so the Panda reaches it?
+"""An offline reachability study: where the hammer can lie on the table for the Panda to reach it.
 
 For each placement (a grid × headings) and each grasp of the menu, the fraction of sampled
 grasps whose grasp and pre-grasp poses are reachable (a girdle's free rotation resolved as the

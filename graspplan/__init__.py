@@ -1,5 +1,7 @@
-"""graspplan: learn grasp affordances from human demonstration, serve them as a grasp menu,
-select a reachable grasp and drive a robot hand there.
+"""graspplan: grasp affordances learned from demonstration, a grasp menu, reach and control.
+
+Learn grasp affordances from human demonstration, serve them as a grasp menu, select a
+reachable grasp and drive a robot hand there.
 
 Quaternions are **w, x, y, z** everywhere in graspplan; units are SI.
 

@@ -163,6 +163,7 @@ class GraspMenu:
         return self._entry(obj).mixture
 
     def cluster_names(self, obj: str | None = None) -> list[str]:
+        """The cluster names of ``obj``, in the model file's order."""
         return list(self._entry(obj).names)
 
     def _indices(self, e: _Entry, clusters) -> list[int]:
@@ -181,8 +182,11 @@ class GraspMenu:
     # ------------------------------------------------------------------ listing
 
     def clusters(self, obj: str | None = None) -> list[dict]:
-        """One row per cluster: name, type, weight, mean [m], spread [m] (1-σ, principal axes),
-        concentration, free_axis (girdle, object frame), mode (Watson)."""
+        """One row per cluster (:func:`graspplan.model.summarize_cluster`).
+
+        Keys: name, type, weight, mean [m], spread [m] (1-σ, principal axes), concentration,
+        free_axis (girdle, object frame), mode (Watson).
+        """
         return [summarize_cluster(c) for c in self._entry(obj).model.clusters]
 
     # ------------------------------------------------------------------ sampling and scoring

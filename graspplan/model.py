@@ -95,6 +95,7 @@ class OrientationSpec:
         return self.axes[0]
 
     def to_dict(self) -> dict:
+        """The ``orientation`` object of the model file."""
         k = float(self.concentration)
         if self.type == "watson":
             return {"type": "watson", "mode": self.axes[0].tolist(), "concentration": k}
@@ -117,6 +118,7 @@ class ClusterSpec:
         object.__setattr__(self, "covariance", _frozen(self.covariance))
 
     def to_dict(self) -> dict:
+        """One entry of the model file's ``clusters`` (extra keys included)."""
         d = {"name": self.name, "weight": float(self.weight),
              "position": {"mean": self.mean.tolist(), "covariance": self.covariance.tolist()},
              "orientation": self.orientation.to_dict()}
@@ -140,6 +142,7 @@ class AffordanceModel:
 
     @property
     def names(self) -> list[str]:
+        """The cluster names, in file order."""
         return [c.name for c in self.clusters]
 
     def cluster(self, name: str) -> ClusterSpec:
@@ -173,6 +176,7 @@ class AffordanceModel:
     # ------------------------------------------------------------------ files
 
     def to_dict(self) -> dict:
+        """The model file's JSON document (extra keys included)."""
         d = {"format": FORMAT, "version": VERSION, "object": self.object,
              "quaternion_order": "wxyz", "units": "m",
              "clusters": [c.to_dict() for c in self.clusters],

@@ -9,6 +9,7 @@ from graspplan.errors import InputError
 
 
 def register(sub) -> None:
+    """Add the ``demo`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "demo", help="the main job: the Panda grasps a hammer's handle (meshcat)",
         description="Load models/hammer.json, place the hammer on a table in front of the "
@@ -25,6 +26,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """Run ``graspplan demo`` on parsed arguments; returns the exit code."""
     from graspplan.demo import run_demo, write_html
 
     html_path = Path(args.html)

@@ -43,6 +43,7 @@ def _conversion_kwargs(args) -> dict:
 
 
 def register(sub) -> None:
+    """Add the ``demos`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser("demos", help="make demonstration files (teacher, streams, ACRONYM)",
                        description="Simulate the synthetic teacher, convert raw world streams "
                                    "to object-frame demonstrations, or import ACRONYM grasps.")
@@ -104,6 +105,7 @@ def _summary(args, out, poses, split, label, extra):
 
 
 def run_simulate(args) -> int:
+    """Run ``graspplan demos simulate``; returns the exit code."""
     from graspplan.learn.streams import (
         convert_stream,
         format_raw_stream,
@@ -136,6 +138,7 @@ def run_simulate(args) -> int:
 
 
 def run_convert(args) -> int:
+    """Run ``graspplan demos convert``; returns the exit code."""
     from graspplan.learn.streams import DEFAULT_WRIST_TO_GRASP, convert_stream, read_raw_stream
     from graspplan.quaternion import parse_pose
 
@@ -154,6 +157,7 @@ def run_convert(args) -> int:
 
 
 def run_import_acronym(args) -> int:
+    """Run ``graspplan demos import-acronym``; returns the exit code."""
     from graspplan.learn.acronym import read_acronym
 
     out = Path(args.output)

@@ -11,6 +11,7 @@ from graspplan.errors import InputError
 
 
 def register(sub) -> None:
+    """Add the ``experiment`` command to the ``graspplan`` subparsers."""
     from graspplan.learn.streams import DEFAULT_MAX_SPEED
     from graspplan.synthetic import OBJECTS
     from graspplan.synthetic.experiment import ExperimentSettings
@@ -77,6 +78,7 @@ def _command(args) -> str:
 
 
 def run(args) -> int:
+    """Run ``graspplan experiment`` on parsed arguments; returns the exit code."""
     from graspplan.learn.streams import DEFAULT_MAX_SPEED
     from graspplan.synthetic import get_object
     from graspplan.synthetic.experiment import ExperimentSettings, run_experiment, write_report

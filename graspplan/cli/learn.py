@@ -15,6 +15,7 @@ from graspplan.learn.selection import DEFAULTS, select_model
 
 
 def register(sub) -> None:
+    """Add the ``learn`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "learn", help="learn an affordance model from demonstrations",
         description="Fit every mixture structure with up to M clusters (each count of girdle "
@@ -75,6 +76,7 @@ class _Progress:
 
 
 def run(args) -> int:
+    """Run ``graspplan learn`` on parsed arguments; returns the exit code."""
     out = Path(args.output)
     check_output_path(out)
     if args.max_clusters < 1:

@@ -13,6 +13,7 @@ from graspplan.model import (
 
 
 def register(sub) -> None:
+    """Add the ``menu`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser("menu", help="list the grasps (clusters) of an affordance model",
                        description="List the clusters of an affordance model: type, weight, "
                                    "mean position [m], 1-sigma spread [m], concentration and "
@@ -28,6 +29,7 @@ def _vec(v, fmt="{:+.3f}"):
 
 
 def run(args) -> int:
+    """Run ``graspplan menu`` on parsed arguments; returns the exit code."""
     path = resolve_model_path(args.model)
     model = load_model(path)
     rows = [summarize_cluster(c) for c in model.clusters]

@@ -9,6 +9,7 @@ from graspplan.errors import InputError
 
 
 def register(sub) -> None:
+    """Add the ``plot`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "plot", help="draw a model: position ellipsoids and palm directions",
         description="Left: grasp positions with each cluster's 1-sigma ellipsoid and the "
@@ -24,6 +25,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """Run ``graspplan plot`` on parsed arguments; returns the exit code."""
     from graspplan.learn.demos import read_demonstrations
     from graspplan.model import load_model, resolve_model_path
     from graspplan.viz.plots import plot_model

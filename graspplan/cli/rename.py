@@ -10,6 +10,7 @@ from graspplan.model import load_model
 
 
 def register(sub) -> None:
+    """Add the ``rename`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "rename", help="rename the clusters of a model file (e.g. c0=handle)",
         description="Give a model's clusters names (a learned model calls them c0, c1, … in "
@@ -40,6 +41,7 @@ def parse_renames(items: list[str]) -> dict[str, str]:
 
 
 def run(args) -> int:
+    """Run ``graspplan rename`` on parsed arguments; returns the exit code."""
     mapping = parse_renames(args.renames)
     out = Path(args.output or args.model)
     check_output_path(out)

@@ -46,7 +46,8 @@ def register(sub) -> None:
 
 def make_selection(args, robot):
     """Run the selector for parsed ``args`` on ``robot`` (its base already set); returns
-    (selector, selection). Shared by ``select`` and ``reach --model``."""
+    (selector, selection). Shared by ``select`` and ``reach --model``.
+    """
     from graspplan.menu import GraspMenu
     from graspplan.selector import GraspSelector
 

@@ -9,6 +9,7 @@ from graspplan.errors import InputError
 
 
 def register(sub) -> None:
+    """Add the ``view`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser("view", help="show a model (and demonstrations) in the browser",
                        description="The object's geometry, each cluster's 1-sigma ellipsoid and "
                                    "orientation marker, optionally the demonstrations as grasp "
@@ -28,6 +29,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """Run ``graspplan view`` on parsed arguments; returns the exit code."""
     from graspplan._io import atomic_write_text
     from graspplan.learn.demos import read_demonstrations
     from graspplan.menu import GraspMenu, poses_to_world

@@ -75,16 +75,19 @@ _EXPAND4 = _sym_expand_index(4)
 
 
 def _sym_from_features(f: NDArray, expand) -> NDArray:
-    """Symmetric (K, d, d) matrices from triu features (K, d(d+1)/2) whose off-diagonal
-    entries are doubled (as in the pose features)."""
+    """Symmetric (K, d, d) matrices from triu features (K, d(d+1)/2).
+
+    The features' off-diagonal entries are doubled (as in the pose features).
+    """
     idx, half = expand
     d = int(round(np.sqrt(len(idx))))
     return (f[:, idx] * half).reshape(-1, d, d)
 
 
 def _inv_logdet_sym3(c: NDArray):
-    """Inverse and log-determinant of symmetric positive-definite 3×3 matrices (K, 3, 3), in
-    closed form (adjugate / determinant): much faster than batched LAPACK for tiny matrices.
+    """Inverse and log-determinant of symmetric positive-definite 3×3 matrices (K, 3, 3).
+
+    In closed form (adjugate / determinant): much faster than batched LAPACK for tiny matrices.
 
     Returns
     -------
@@ -305,8 +308,10 @@ def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method,
 
 def _m_step_stats(s, p_old: Params, reg_covar, kappa_max, kappa_method,
                   exact_axes: bool = True) -> Params:
-    """M-step from the statistics s (B·m, 20): weights, Gaussians, axes, k (exact unless
-    ``exact_axes=False``)."""
+    """M-step from the statistics s (B·m, 20): weights, Gaussians, axes, k.
+
+    The axes are exact unless ``exact_axes=False``.
+    """
     b, m = p_old.weights.shape
     nk = s[:, _ONE]
     empty = nk < 1e-6  # a component with (almost) no responsibility keeps its parameters

@@ -159,6 +159,7 @@ class Score:
         return self.fp / (self.tp + self.fp) if self.tp + self.fp else float("nan")
 
     def to_dict(self) -> dict:
+        """The counts and rates as a JSON-safe dict."""
         return {"tp": self.tp, "fp": self.fp, "fn": self.fn, "tpr": self.tpr,
                 "prc": self.prc, "fdr": self.fdr,
                 "pairs": [[int(i), n] for i, n in self.pairs],

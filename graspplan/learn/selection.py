@@ -58,6 +58,7 @@ class Structure:
 
     @property
     def n_watson(self) -> int:
+        """How many clusters are Dimroth-Watson."""
         return self.n_components - self.n_girdle
 
     @property
@@ -129,6 +130,7 @@ class SelectionResult:
         return sum(r.restarts for r in self.results)
 
     def table(self) -> list[dict]:
+        """Every structure's summary (:meth:`StructureResult.to_dict`), structure order."""
         return [r.to_dict() for r in self.results]
 
 

@@ -69,6 +69,7 @@ class ExperimentSettings:
     n_boot: int = 10000
 
     def to_dict(self) -> dict:
+        """The settings as a JSON-safe dict."""
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 

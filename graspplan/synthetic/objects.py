@@ -96,6 +96,7 @@ class ReferenceGrasp:
 
     @property
     def full_circle(self) -> bool:
+        """Whether a girdle grasp's free angle covers the whole turn."""
         return self.arc[1] - self.arc[0] >= 2 * math.pi - 1e-9
 
     def axes(self) -> NDArray:
@@ -141,9 +142,11 @@ class TeacherObject:
 
     @property
     def names(self) -> list[str]:
+        """The reference grasps' names, in order."""
         return [g.name for g in self.grasps]
 
     def grasp(self, name: str) -> ReferenceGrasp:
+        """The reference grasp ``name``; the error lists the grasps."""
         for g in self.grasps:
             if g.name == name:
                 return g

@@ -219,8 +219,10 @@ def simulate_stream(obj: TeacherObject | str, *, seed: int = 0, duration: float 
 
 def simulate(obj: TeacherObject | str, *, seed: int = 0, n_samples: int | None = 1500,
              max_speed: float | None = DEFAULT_MAX_SPEED, **kwargs):
-    """Object-frame demonstrations of ``obj``: :func:`simulate_stream` then
-    :func:`~graspplan.learn.streams.convert_stream` (dwell filter, subsampling, split).
+    """Object-frame demonstrations of ``obj``: a simulated stream, converted.
+
+    :func:`simulate_stream`, then :func:`~graspplan.learn.streams.convert_stream` (dwell filter,
+    subsampling, split).
 
     Parameters
     ----------

@@ -82,6 +82,7 @@ def build_model(obj: str, folder: Path, *, seed: int = 0, workers: int | None = 
 
 
 def main(argv=None) -> int:
+    """Regenerate (or ``--check``) the shipped models; returns the exit code."""
     p = argparse.ArgumentParser(prog="python -m graspplan.tools.make_models",
                                 description=__doc__.splitlines()[0])
     p.add_argument("--out", default="models", help="folder (default %(default)s)")
