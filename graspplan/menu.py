@@ -246,8 +246,8 @@ class GraspMenu:
         mixture_post, log_density = log_normalize(weighted.copy(), axis=1)
         inside = lp >= e.thresholds()[None, :]
         post, _ = log_normalize(np.where(inside, weighted, -np.inf), axis=1)
-        any_inside = inside.any(axis=1)
-        best = np.argmax(post, axis=1)
-        labels = np.array([e.names[b] if ok else NONE for b, ok in zip(best, any_inside)],
-                          dtype=object)
+        any_inside: list[bool] = np.any(inside, axis=1).tolist()
+        best: list[int] = np.argmax(post, axis=1).tolist()
+        labels: NDArray = np.empty(len(best), dtype=object)
+        labels[:] = [e.names[b] if ok else NONE for b, ok in zip(best, any_inside)]
         return Classification(labels, post, log_density, inside, e.names, mixture_post)

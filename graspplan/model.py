@@ -375,7 +375,7 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
         if not isinstance(ori, dict):
             raise _err(source, p + "orientation", "must be an object")
         t = _require(source, ori, "type", p + "orientation.")
-        k = _number(source, p + "orientation.concentration",
+        kappa = _number(source, p + "orientation.concentration",
                     _require(source, ori, "concentration", p + "orientation."), nonneg=True)
         if t == "watson":
             axes = _unit(source, p + "orientation.mode",
@@ -393,7 +393,7 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
             raise _err(source, p + "orientation.type", f"must be 'watson' or 'girdle', got {t!r}")
         known = {"name", "weight", "position", "orientation"}
         extra = {kk: vv for kk, vv in c.items() if kk not in known}
-        clusters.append(ClusterSpec(name, w, mean, cov, OrientationSpec(t, axes, k), extra))
+        clusters.append(ClusterSpec(name, w, mean, cov, OrientationSpec(t, axes, kappa), extra))
     total = sum(c.weight for c in clusters)
     if abs(total - 1.0) > 1e-3:
         raise _err(source, "clusters", f"the weights sum to {total:.6g}, not 1")

@@ -218,10 +218,10 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
     -------
     ndarray of shape (..., 4)
     """
-    axis = np.asarray(axis, dtype=float)
-    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    u = np.asarray(axis, dtype=float)
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
     half = 0.5 * np.asarray(angle, dtype=float)[..., None]
-    return np.concatenate([np.cos(half) * np.ones(axis.shape[:-1] + (1,)), np.sin(half) * axis],
+    return np.concatenate([np.cos(half) * np.ones(u.shape[:-1] + (1,)), np.sin(half) * u],
                           axis=-1)
 
 

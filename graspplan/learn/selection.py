@@ -25,6 +25,7 @@ import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -163,8 +164,8 @@ def _fit_unit(task: _UnitTask, X_train, X_val1, X_val2, center):
     rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(m,)))
     F64 = bem.pose_features(X_train, center)
     F = F64.astype(np.float32) if task.single_precision else F64
-    kw = dict(reg_covar=task.reg_covar, kappa_max=task.kappa_max,
-              kappa_method=task.kappa_method)
+    kw: dict[str, Any] = dict(reg_covar=task.reg_covar, kappa_max=task.kappa_max,
+                              kappa_method=task.kappa_method)
     init = bem.kmeans_init(F, X_train, girdle, rng, share=len(gs), **kw)
     res = bem.run_em(F, init, tol=task.tol, max_iter=task.max_iter, **kw)
     V1 = bem.pose_features(X_val1, center)
@@ -331,6 +332,7 @@ def select_model(
         "max_iter": max_iter, "reg_covar": reg_covar, "kappa_max": kappa_max,
         "kappa_method": kappa_method,
     }
+    assert winner.model is not None  # candidates hold fitted structures only
     return SelectionResult(winner.model, winner.structure, ordered, settings,
                            time.perf_counter() - t0)
 
