@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +42,7 @@ class DemoResult:
 
     report: dict  #: JSON-safe summary
     html: str | None  #: the static page (None when not built)
-    scene: object | None  #: the live :class:`~graspplan.viz.meshcat.Scene` (if kept open)
+    scene: Any  #: None, or the live :class:`~graspplan.viz.meshcat.Scene` (if kept open)
 
 
 def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,

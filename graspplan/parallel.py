@@ -26,6 +26,7 @@ class SerialExecutor(Executor):
     """Runs each submitted call at once in this process (for ``workers=1`` and debugging)."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Call ``fn(*args, **kwargs)`` now; the future holds its result or exception."""
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
@@ -127,8 +128,8 @@ def make_executor(kind: str = "process", workers: int | None = None) -> Iterator
     method = "forkserver" if sys.platform.startswith("linux") else None
     ctx = multiprocessing.get_context(method)
     with _single_threaded_children():
-        ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
         try:
-            yield ex
+            yield pool
         finally:
-            ex.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(wait=True, cancel_futures=True)

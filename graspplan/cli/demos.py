@@ -119,7 +119,7 @@ def run_simulate(args) -> int:
     obj = get_object(args.object)
     if not args.duration > 0 or not args.rate > 0:
         raise InputError(f"--duration and --rate must be > 0, got {args.duration}, {args.rate}")
-    kw = None if args.raw else _conversion_kwargs(args)
+    kw: dict = {} if args.raw else _conversion_kwargs(args)
     stream = simulate_stream(obj, seed=args.seed, duration=args.duration, rate=args.rate)
     if args.raw:
         write_raw_stream(out, stream)

@@ -1,4 +1,4 @@
-"""Real grasp data: ACRONYM's HDF5 files (Eppner, Mousavian & Fox, ICRA 2021) as grasp poses.
+r"""Real grasp data: ACRONYM's HDF5 files (Eppner, Mousavian & Fox, ICRA 2021) as grasp poses.
 
 An ACRONYM file holds ``grasps/transforms`` (n, 4, 4), the object ← gripper transforms of a
 Franka Panda parallel-jaw gripper (object mesh frame, metres), and
@@ -9,7 +9,7 @@ frame (docs/model-format.md) has its origin between the fingertips and closes al
 
 .. math::
 
-    T_{og} = T_{o,\\mathrm{gripper}} \\; \\mathrm{Trans}(0, 0, d) \\; \\mathrm{Rot}_z(90°).
+    T_{og} = T_{o,\mathrm{gripper}} \; \mathrm{Trans}(0, 0, d) \; \mathrm{Rot}_z(90°).
 
 Needs h5py (``pip install graspplan[acronym]``).
 """

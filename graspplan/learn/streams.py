@@ -1,4 +1,4 @@
-"""Raw demonstration streams (seed §3.1): world poses of a wrist and an object sensor → grasps.
+r"""Raw demonstration streams (seed §3.1): world poses of a wrist and an object sensor → grasps.
 
 During a demonstration two 6-DoF trackers report their poses in the world frame at ~15 Hz:
 one on the back of the teacher's hand (the *wrist* sensor) and one on the object. A grasp pose
@@ -6,7 +6,7 @@ in the object frame is
 
 .. math::
 
-    T_{og}(t) = T_{wo}(t)^{-1} \\, T_{ws}(t) \\, T_{sg}
+    T_{og}(t) = T_{wo}(t)^{-1} \, T_{ws}(t) \, T_{sg}
 
 with ``T_sg`` the fixed transform from the wrist sensor to the grasp frame (docs/model-format.md:
 origin between the fingertips of thumb and index finger, +z the approach direction, +y
@@ -136,7 +136,8 @@ def parse_raw_stream(text: str, *, source: str = "<text>", sha256: str = "") -> 
         raise DemonstrationError(f"{source}: missing column(s) {', '.join(missing)}")
     idx = [header.index(c) for c in RAW_COLUMNS]
     i_label = header.index("label") if "label" in header else None
-    rows, labels = [], []
+    rows: list[list[float]] = []
+    labels: list[str] = []
     line = 1
     try:
         for row in reader:

@@ -104,7 +104,7 @@ def _search_dirs() -> list[Path]:
 
 def available_robots() -> list[str]:
     """The names of the robot files (``NAME.toml``) on the search path, sorted."""
-    names = set()
+    names: set[str] = set()
     for d in _search_dirs():
         if d.is_dir():
             names.update(p.stem for p in d.glob("*.toml"))

@@ -21,7 +21,7 @@ server; graspplan never sets ``intermediate_positions``: every segment is state 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -72,11 +72,11 @@ class CartesianSegment:
     length: float  # [m] L
     axis: NDArray[np.float64]  # (3,) unit rotation axis a, in start-frame axes
     angle: float  # [rad] Θ
-    trajectory: object  # ruckig.Trajectory with 2 DoFs (s, θ)
+    trajectory: Any  # ruckig.Trajectory with 2 DoFs (s, θ)
 
     @property
     def duration(self) -> float:
-        """[s]"""
+        """The duration [s]."""
         return float(self.trajectory.duration)
 
     def sample(self, t: float) -> Reference:
@@ -174,11 +174,11 @@ class JointSegment:
 
     start: NDArray[np.float64]  # (nq,)
     goal: NDArray[np.float64]  # (nq,)
-    trajectory: object  # ruckig.Trajectory with nq DoFs
+    trajectory: Any  # ruckig.Trajectory with nq DoFs
 
     @property
     def duration(self) -> float:
-        """[s]"""
+        """The duration [s]."""
         return float(self.trajectory.duration)
 
     def sample(self, t: float) -> JointReference:

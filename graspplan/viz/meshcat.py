@@ -56,7 +56,8 @@ def start_server(timeout: float = 20.0):
     proc = subprocess.Popen([sys.executable, "-u", "-m", "graspplan.viz._meshcat_server"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
-    urls = {}
+    urls: dict[str, str] = {}
+    assert proc.stdout is not None and proc.stderr is not None  # both are pipes
     while len(urls) < 2:
         line = proc.stdout.readline().decode("utf-8").strip()
         if not line and proc.poll() is not None:
