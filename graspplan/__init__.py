@@ -7,7 +7,7 @@ Quaternions are **w, x, y, z** everywhere in graspplan; units are SI.
 
 The main names are importable from here (``from graspplan import GraspMenu, load_robot``).
 They are loaded on first use (PEP 562), so ``import graspplan`` (and ``graspplan --help``)
-does not import Pinocchio or the learning code.
+imports neither numpy, Pinocchio nor the learning code.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-from graspplan import quaternion  # noqa: E402
 from graspplan.errors import (  # noqa: E402
     ConvergenceWarning,
     DegenerateComponentError,
@@ -34,6 +33,7 @@ from graspplan.errors import (  # noqa: E402
 
 #: Public name → the module that defines it (imported on first access).
 _LAZY = {
+    "quaternion": "graspplan",  # the submodule graspplan.quaternion (numpy: not at import)
     # learning
     "PoseMixture": "graspplan.learn.mixture",
     "select_model": "graspplan.learn.selection",
@@ -108,7 +108,10 @@ def __getattr__(name: str) -> Any:
         module = _LAZY[name]
     except KeyError:
         raise AttributeError(f"module 'graspplan' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module), name)
+    if module == "graspplan":  # a submodule
+        value = importlib.import_module(f"graspplan.{name}")
+    else:
+        value = getattr(importlib.import_module(module), name)
     globals()[name] = value  # later lookups skip __getattr__
     return value
 
@@ -118,6 +121,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # static analysers see the lazy names as ordinary imports
+    from graspplan import quaternion
     from graspplan.learn.convert import from_mixture, to_mixture
     from graspplan.learn.demos import (
         Demonstrations,

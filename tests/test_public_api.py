@@ -35,8 +35,8 @@ def test_subpackage_all_names_resolve():
 
 
 def test_import_is_lazy():
-    """``import graspplan`` loads neither Pinocchio nor the learning code."""
+    """``import graspplan`` loads neither numpy, Pinocchio nor the learning code."""
     code = ("import sys, graspplan; print(sorted(m for m in sys.modules "
-            "if m.split('.')[0] == 'pinocchio' or m.startswith('graspplan.learn')))")
+            "if m.split('.')[0] in ('pinocchio', 'numpy') or m.startswith('graspplan.learn')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
