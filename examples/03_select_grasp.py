@@ -15,7 +15,7 @@ from graspplan import quaternion as Q
 def main() -> None:
     menu = GraspMenu.load("hammer")  # a shipped model, by name
     panda = load_robot("panda")  # base at the world origin
-    selector = GraspSelector(menu, panda, floor=0.0)  # the table top is at z = 0 [m]
+    selector = GraspSelector(menu, panda, table=0.0)  # the table top is at z = 0 [m]
     for yaw_deg in (0, 60, 120):  # the hammer lying on the table, turned about the vertical
         turn = Q.from_axis_angle([0, 0, 1], np.deg2rad(yaw_deg))
         hammer = np.concatenate([[0.45, 0.1, 0.015], turn])  # [x y z qw qx qy qz]
