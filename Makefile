@@ -18,8 +18,10 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/graspplan demo
 
+# ruff (with pydocstyle, numpy convention) and mypy (its configuration is in pyproject.toml)
 lint: $(STAMP)
 	$(PY) -m ruff check graspplan tests benchmarks $(wildcard examples)
+	$(PY) -m mypy
 
 # The browser test drives Debian's chromium through playwright (no browser download).
 browser:

@@ -46,8 +46,10 @@ class RobotConfigError(InputError):
 
 
 class SceneError(InputError):
-    """A scene (TOML file, shape list, object geometry) is malformed; the message names the
-    file and the key."""
+    """A scene (TOML file, shape list, object geometry) is malformed.
+
+    The message names the file and the key.
+    """
 
 
 class UnknownRobotError(RobotConfigError):

@@ -226,17 +226,20 @@ class Shape:
     def bounding_radius(self) -> float:
         """The radius of a sphere about the shape's centre that holds it [m] (meshes: inf)."""
         if self.kind == "box":
+            assert self.size is not None  # validated in __post_init__
             return float(np.linalg.norm(self.size) / 2)
+        if self.kind == "mesh":
+            return math.inf
+        assert self.radius is not None  # validated in __post_init__
         if self.kind == "sphere":
             return float(self.radius)
+        assert self.length is not None
         if self.kind == "cylinder":
             return float(math.hypot(self.radius, self.length / 2))
-        if self.kind == "capsule":
-            return float(self.radius + self.length / 2)
-        return math.inf
+        return float(self.radius + self.length / 2)  # capsule
 
     def moved(self, transform: ArrayLike) -> Shape:
-        """This shape with its pose composed on the left by ``transform`` (7,)."""
+        """The shape with its pose composed on the left by ``transform`` (7,)."""
         return replace(self, pose=quat.compose_poses(np.asarray(transform, float), self.pose))
 
     def to_dict(self) -> dict[str, Any]:
@@ -391,16 +394,16 @@ class Scene:
 
     # ------------------------------------------------------------------------ edits
     def with_table(self, z: float | None) -> Scene:
-        """This scene with the table top at ``z`` [m] (``None``: no table)."""
+        """The scene with the table top at ``z`` [m] (``None``: no table)."""
         return replace(self, table=z)
 
     def with_obstacles(self, shapes: Sequence[Shape]) -> Scene:
-        """This scene with ``shapes`` added to its obstacles."""
+        """The scene with ``shapes`` added to its obstacles."""
         return replace(self, obstacles=(*self.obstacles, *shapes))
 
     def with_object(self, geometry: Sequence[Mapping[str, Any]] | None,
                     object_pose: ArrayLike) -> Scene:
-        """This scene with the grasped object replaced by a model file's ``geometry``.
+        """The scene with the grasped object replaced by a model file's ``geometry``.
 
         Parameters
         ----------
@@ -442,7 +445,7 @@ class Scene:
 
     def with_object_mesh(self, file: str | os.PathLike, object_pose: ArrayLike, *,
                          scale: float = 1.0) -> Scene:
-        """This scene with the grasped object replaced by a mesh (OBJ / STL) at ``object_pose``.
+        """The scene with the grasped object replaced by a mesh (OBJ / STL) at ``object_pose``.
 
         The mesh's vertices are in the object frame (times ``scale``).
         """

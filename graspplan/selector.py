@@ -378,8 +378,11 @@ class GraspSelector:
         return np.arange(self.sweep) * (2 * math.pi / self.sweep)
 
     def _turn(self, k: int, xs: NDArray, angles: NDArray) -> NDArray:
-        """Object-frame poses ``xs`` (n, 7) turned by ``angles`` (m,) about cluster k's free
-        axis through their grasp points, shape (n, m, 7); unchanged for a Watson cluster."""
+        """Object-frame poses ``xs`` (n, 7) turned by ``angles`` (m,), shape (n, m, 7).
+
+        The turn is about cluster k's free axis through the grasp points; a Watson cluster's
+        poses are unchanged.
+        """
         if self._mix.orientation_types_[k] != "girdle":
             return np.repeat(xs[:, None, :], len(angles), axis=1)
         axis = girdle_free_axis(self._mix.axes_[k])[0]
@@ -424,8 +427,11 @@ class GraspSelector:
                 for _, c in sorted(chosen.items())]
 
     def _refine(self, chosen: dict, k, xs, obj_pose, qc, density, checker, timing) -> None:
-        """Replace girdle choices by a better-scoring feasible angle among ``refine`` angles
-        on each side (within half a sweep step), all samples in one batch."""
+        """Replace girdle choices by a better-scoring feasible angle nearby.
+
+        Among ``refine`` angles on each side (within half a sweep step), all samples in one
+        batch.
+        """
         h = math.pi / self.sweep  # half the sweep step
         steps = h * np.arange(1, self.refine + 1) / self.refine
         offs = np.concatenate([steps, -steps])  # (2R,)
@@ -529,6 +535,7 @@ class GraspSelector:
                 done[g] = True
 
     def _with_clearance(self, c: Candidate, checker) -> Candidate:
+        assert c.q_approach is not None  # every feasible candidate has its approach
         rep = checker.check_path(np.vstack([c.q_goal, c.q_pregrasp, c.q_approach]),
                                  distances=True)
         return Candidate(c.cluster, c.score, c.score_parts, c.grasp_pose, c.pregrasp_pose,
@@ -539,9 +546,11 @@ class GraspSelector:
     # ------------------------------------------------------------------ inverse kinematics
 
     def _solve(self, poses_w: NDArray, seeds: NDArray, attempts: int, timing) -> _Solved:
-        """Pre-grasp and grasp IK of world grasp poses (n, 7) on one branch (one batch),
-        seeded from ``seeds`` (n, nq); poses whose grasp or pre-grasp point is below the
-        table top are not solved."""
+        """Pre-grasp and grasp IK of world grasp poses (n, 7) on one branch (one batch).
+
+        Seeded from ``seeds`` (n, nq); poses whose grasp or pre-grasp point is below the table
+        top are not solved.
+        """
         n = len(poses_w)
         t1 = time.perf_counter()
         why = np.full(n, "ok", dtype=object)

@@ -1,4 +1,4 @@
-"""``graspplan reachability MODEL.json --robot NAME``: where can the object go on the table?
+"""``graspplan reachability MODEL.json --robot NAME``: where the object can go on the table.
 
 For every placement of a grid over a table region × K yaws and every cluster of the model, the
 fraction of S sampled grasps whose grasp and pre-grasp poses the robot reaches
@@ -22,16 +22,18 @@ __all__ = ["register", "parse_region", "parse_count"]
 _DEFAULT_PLOT = "reachability.png"
 
 
-def parse_region(text: str, *, what: str = "--region") -> tuple[float, ...]:
+def parse_region(text: str, *, what: str = "--region"
+                 ) -> tuple[float, float, float, float, float]:
     """``"xmin xmax ymin ymax z"`` [m] (spaces or commas) → 5 floats, validated."""
     parts = text.replace(",", " ").split()
     if len(parts) != 5:
         raise InputError(f"{what}: expected 5 numbers 'xmin xmax ymin ymax z' (metres), "
                          f"got {len(parts)}: {text!r}")
     try:
-        vals = tuple(float(p) for p in parts)
+        x0, x1, y0, y1, z = (float(p) for p in parts)
     except ValueError as e:
         raise InputError(f"{what}: not a number in {text!r}: {e}") from None
+    vals = (x0, x1, y0, y1, z)
     if not all(math.isfinite(v) for v in vals):
         raise InputError(f"{what}: NaN or inf in {text!r}")
     return vals
@@ -49,6 +51,7 @@ def parse_count(text, *, what: str, lo: int = 1, hi: int = 100_000) -> int:
 
 
 def register(sub) -> None:
+    """Add the ``reachability`` command to the ``graspplan`` subparsers."""
     from graspplan.parallel import EXECUTORS
     from graspplan.reachability import DEFAULT_GRID, DEFAULT_REGION, DEFAULT_SAMPLES, DEFAULT_YAWS
     from graspplan.robot.ik import PREGRASP_OFFSET

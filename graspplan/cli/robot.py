@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
 import numpy as np
 
@@ -108,7 +109,7 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
     add_scene_arguments(g)
 
 
-def target_from_args(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]:
+def target_from_args(args: argparse.Namespace, robot) -> tuple[Any, dict]:
     """The grasp-frame target (7,) and a description of where it came from.
 
     Raises

@@ -62,6 +62,7 @@ def scene_from_args(args):
 
 
 def register(sub) -> None:
+    """Add the ``select`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "select", help="ranked reachable grasps of an object for a robot",
         description="Sample grasps from the model's clusters for the object's pose, resolve a "
@@ -78,9 +79,12 @@ def register(sub) -> None:
 
 
 def make_selection(args, robot, *, clearance: int | None = None):
-    """Run the selector for parsed ``args`` on ``robot`` (its base already set); returns
-    (selector, selection). Shared by ``select`` and ``reach --model``; ``clearance``: how many
-    of the best candidates get their clearance computed (all by default)."""
+    """Run the selector for parsed ``args`` on ``robot``; returns (selector, selection).
+
+    The robot's base is already set. Shared by ``select`` and ``reach --model``;
+    ``clearance``: how many of the best candidates get their clearance computed (all by
+    default).
+    """
     from graspplan.menu import GraspMenu
     from graspplan.selector import GraspSelector
 
@@ -106,6 +110,7 @@ def _fmt(v, d=3):
 
 
 def run(args) -> int:
+    """Run ``graspplan select`` on parsed arguments; returns the exit code."""
     from graspplan.robot import load_robot
 
     if args.top < 1:

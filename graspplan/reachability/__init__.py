@@ -1,4 +1,4 @@
-"""Offline reachability checks: where can an object be placed so that its grasps are reachable?
+"""Offline reachability checks: where an object can be placed so that its grasps are reachable.
 
 For each object **placement** (a grid over a table region × K yaws about the world vertical) and
 each cluster of the object's grasp menu, the fraction of S sampled grasps that the robot can

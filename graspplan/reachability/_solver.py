@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
+from graspplan.learn.mixture import PoseMixture
 from graspplan.menu import poses_to_world, sample_cluster
 from graspplan.model import girdle_free_axis
 from graspplan.reachability.grid import PlacementGrid
@@ -90,7 +91,7 @@ class _Task:
 
     robot_path: str
     base: tuple
-    mixture: object  # PoseMixture
+    mixture: PoseMixture
     clusters: tuple[int, ...]
     placements: PlacementGrid
     samples: int
@@ -373,9 +374,9 @@ class _RowSolver:
             restart = fail & (la + 1 < n_att)
             final = fail & ~restart
             # query events, in lane order
-            for j in np.flatnonzero(succ | final):
-                c = lc[j]
-                g = self.qid[c]
+            for j in np.flatnonzero(succ | final).tolist():
+                c = int(lc[j])
+                g = int(self.qid[c])
                 if self.res[g]:
                     continue
                 if succ[j]:

@@ -79,6 +79,7 @@ class PlacementGrid:
 
     @property
     def n_placements(self) -> int:
+        """How many placements: ``nx · ny · yaws``."""
         return self.nx * self.ny * self.yaws
 
     def index(self, k: int, iy: int, ix: int) -> int:
@@ -96,6 +97,7 @@ class PlacementGrid:
         return out
 
     def to_dict(self) -> dict:
+        """The grid as a JSON-safe dict."""
         return {"region": {"xmin": self.region[0], "xmax": self.region[1],
                            "ymin": self.region[2], "ymax": self.region[3], "z": self.region[4]},
                 "grid": [self.nx, self.ny], "x": self.xs.tolist(), "y": self.ys.tolist(),

@@ -79,6 +79,7 @@ class ReachabilityReport:
 
     @property
     def n_queries(self) -> int:
+        """How many reachability checks the report holds."""
         return int(self.reachable.size)
 
     def cluster_summary(self) -> list[dict]:

@@ -92,7 +92,7 @@ class CollisionReport(NamedTuple):
     pair: tuple[str, str] | None
     clearance: float
     penetration: float
-    index: int | None = None
+    index: int | None = None  # type: ignore[assignment]  # shadows tuple.index (a field)
 
 
 class PairDistance(NamedTuple):
@@ -151,8 +151,10 @@ _ROBOT_CACHE: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
 
 
 def finger_values(robot: Robot, fingers: str | float | Sequence[float]) -> tuple[float, ...]:
-    """The gripper joint values for ``fingers``: "open", "closed", a fraction (0 open … 1
-    closed) or the values themselves."""
+    """The gripper joint values for ``fingers``.
+
+    ``fingers`` is "open", "closed", a fraction (0 open … 1 closed) or the values themselves.
+    """
     g = robot.gripper
     if g is None or not g.joints:
         return ()
@@ -174,9 +176,9 @@ def finger_values(robot: Robot, fingers: str | float | Sequence[float]) -> tuple
 
 def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] = "open"
                           ) -> tuple[pin.Model, pin.GeometryModel]:
-    """The reduced kinematic model and its collision geometry (cached per robot file and
-    finger configuration; do not modify the returned objects).
+    """The reduced kinematic model and its collision geometry.
 
+    Cached per robot file and finger configuration; do not modify the returned objects.
     The URDF's collision geometry reduced with the robot's locked joints, the gripper joints
     (``[gripper] joints``) locked at ``fingers``.
     """
@@ -214,13 +216,15 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
 def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     """The coal geometry of a scene shape (centred at the shape's pose, axis along local z)."""
     if shape.kind == "box":
+        assert shape.size is not None  # Shape validates its fields per kind
         return coal.Box(*map(float, shape.size))
     if shape.kind == "sphere":
+        assert shape.radius is not None
         return coal.Sphere(float(shape.radius))
-    if shape.kind == "cylinder":
-        return coal.Cylinder(float(shape.radius), float(shape.length))
-    if shape.kind == "capsule":
-        return coal.Capsule(float(shape.radius), float(shape.length))
+    if shape.kind in ("cylinder", "capsule"):
+        assert shape.radius is not None and shape.length is not None
+        kind = coal.Cylinder if shape.kind == "cylinder" else coal.Capsule
+        return kind(float(shape.radius), float(shape.length))
     if shape.kind == "mesh":
         try:
             mesh = coal.MeshLoader().load(str(shape.file), np.full(3, float(shape.scale)))
@@ -415,6 +419,7 @@ class CollisionChecker:
         for e, T_ws in enumerate(self._env_world):
             if self._env_kinds[e] == _TABLE:
                 # a world-aligned box under the base, its top at z = table
+                assert self.scene.table is not None  # a table shape only with a table
                 centre = np.array([T_wb.translation[0], T_wb.translation[1],
                                    self.scene.table - _TABLE_THICKNESS / 2])
                 T_ws = pin.SE3(np.eye(3), centre)
@@ -518,9 +523,12 @@ class CollisionChecker:
 
     def check_path(self, qs: ArrayLike, *, distances: bool = False,
                    penetration: bool = True) -> CollisionReport:
-        """The first failing configuration of a path ``qs`` (n, nq), or ok with the smallest
-        clearance (``distances=True``) and the deepest finger penetration along it
-        (``penetration=False``: not computed, ``nan`` — the verdict alone is faster)."""
+        """The first failing configuration of a path ``qs`` (n, nq), or ok.
+
+        When ok: with the smallest clearance (``distances=True``) and the deepest finger
+        penetration along it (``penetration=False``: not computed, ``nan`` — the verdict alone
+        is faster).
+        """
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         for idx, q in enumerate(qs):
             if not self.is_free(q):
@@ -538,9 +546,10 @@ class CollisionChecker:
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> NDArray[np.float64]:
-        """Configurations along the straight joint segment ``q_a → q_b`` (both included), dense
-        enough that no joint moves more than ``max_angle`` [rad] and the grasp frame no more
-        than ``max_step`` [m] between two of them.
+        """Configurations along the straight joint segment ``q_a → q_b`` (both included).
+
+        Dense enough that no joint moves more than ``max_angle`` [rad] and the grasp frame no
+        more than ``max_step`` [m] between two of them.
 
         Returns
         -------
@@ -561,8 +570,10 @@ class CollisionChecker:
 
     def check_motion(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> CollisionReport:
-        """:meth:`check_path` on the dense straight joint segment ``q_a → q_b``
-        (:meth:`motion_steps`)."""
+        """:meth:`check_path` on the dense straight joint segment ``q_a → q_b``.
+
+        The segment's configurations are :meth:`motion_steps`.
+        """
         return self.check_path(self.motion_steps(q_a, q_b, max_step=max_step,
                                                  max_angle=max_angle))
 
@@ -621,8 +632,10 @@ class CollisionChecker:
 
     # ------------------------------------------------------------------------ reference
     def reference_collides(self, q: ArrayLike) -> bool:
-        """Pinocchio's ``computeCollisions`` on the same pairs (no broadphase), the reference of
-        :meth:`is_free` (True: some pair in contact)."""
+        """Pinocchio's ``computeCollisions`` on the same pairs (no broadphase).
+
+        The reference of :meth:`is_free` (True: some pair in contact).
+        """
         self._sync_base()
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model,
                                           self.geom_data, self._q(q), True))

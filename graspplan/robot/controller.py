@@ -1,4 +1,4 @@
-"""The QP resolved-rate controller: one persistent, warm-started OSQP problem per robot.
+r"""The QP resolved-rate controller: one persistent, warm-started OSQP problem per robot.
 
 Every tick, at configuration ``q``:
 
@@ -14,13 +14,13 @@ Every tick, at configuration ``q``:
 
 .. math::
 
-    \\min_{\\dot q}\\; \\tfrac12 \\lVert J_e\\dot q - v^*\\rVert_W^2
-        + \\tfrac{\\mu}{2}\\lVert\\dot q\\rVert^2
-        + \\tfrac{w_p}{2}\\lVert\\dot q - k_p (q_{post} - q)\\rVert^2
+    \min_{\dot q}\; \tfrac12 \lVert J_e\dot q - v^*\rVert_W^2
+        + \tfrac{\mu}{2}\lVert\dot q\rVert^2
+        + \tfrac{w_p}{2}\lVert\dot q - k_p (q_{post} - q)\rVert^2
 
-    \\text{s.t.}\\quad \\max\\!\\big(-\\dot q_{max}, \\tfrac{q_{min}-q}{\\Delta t}\\big)
-        \\le \\dot q \\le
-        \\min\\!\\big(\\dot q_{max}, \\tfrac{q_{max}-q}{\\Delta t}\\big)
+    \text{s.t.}\quad \max\!\big(-\dot q_{max}, \tfrac{q_{min}-q}{\Delta t}\big)
+        \le \dot q \le
+        \min\!\big(\dot q_{max}, \tfrac{q_{max}-q}{\Delta t}\big)
 
 i.e. ``P = J_eᵀWJ_e + (μ + w_p) I`` and ``c = -(J_eᵀW v* + w_p k_p (q_post - q))``; the posture
 ``q_post`` is the home configuration unless the caller passes another (e.g. an IK solution, or
@@ -132,9 +132,11 @@ class QPController:
         self._v_col = self._A[:6, -1]
         self._post_col = self._A[6:, -1]
         self._A_cols = self._A[:, :-1]
-        self._posture = (None, None)  # the (w_p, k_p) the posture rows currently hold
+        # the (w_p, k_p) the posture rows currently hold (none yet)
+        self._posture: tuple[float, float] | tuple[None, None] = (None, None)
         self._set_posture_rows(s.posture_weight, s.posture_gain)
-        self._posture_default = self._posture
+        self._posture_default: tuple[float, float] = (s.posture_weight, s.posture_gain)
+        self._posture = self._posture_default
         self._lo, self._hi, self._mq = np.empty(n), np.empty(n), np.empty(n)
         self._q_home = np.array(robot.q_home)
         self._vmax = np.array(robot.v_max)
@@ -143,7 +145,8 @@ class QPController:
         self._qmin_dt = np.array(robot.q_min) / self.dt
         self._qmax_dt = np.array(robot.q_max) / self.dt
         # upper triangle of P in CSC order: column j holds rows 0..j
-        rows, cols = [], []
+        rows: list[int] = []
+        cols: list[int] = []
         for j in range(n):
             rows.extend(range(j + 1))
             cols.extend([j] * (j + 1))

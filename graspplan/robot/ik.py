@@ -1,4 +1,4 @@
-"""Inverse kinematics of the grasp frame: ONE damped-least-squares core, scalar and batched.
+r"""Inverse kinematics of the grasp frame: ONE damped-least-squares core, scalar and batched.
 
 Every IK in graspplan (:func:`solve_ik` for one target on Pinocchio's kinematics,
 :func:`solve_ik_batch` and :func:`solve_approach_batch` for many at once on the batched chain
@@ -7,11 +7,11 @@ with the same constants (:class:`IKSettings`):
 
 .. math::
 
-    e(q) = \\begin{bmatrix} p_T - p(q) \\\\ \\log_3\\big(R_T R(q)^\\top\\big) \\end{bmatrix}
-    \\in \\mathbb{R}^6 \\quad \\text{(base axes, :func:`pose_error`)},
+    e(q) = \begin{bmatrix} p_T - p(q) \\ \log_3\big(R_T R(q)^\top\big) \end{bmatrix}
+    \in \mathbb{R}^6 \quad \text{(base axes, :func:`pose_error`)},
 
-    \\Delta q = J^\\top \\big(J J^\\top + \\lambda I_6\\big)^{-1} e, \\qquad
-    \\lambda = \\lambda_0 + c\\,\\lVert e \\rVert^2
+    \Delta q = J^\top \big(J J^\top + \lambda I_6\big)^{-1} e, \qquad
+    \lambda = \lambda_0 + c\,\lVert e \rVert^2
 
 with ``J`` the ``LOCAL_WORLD_ALIGNED`` grasp-frame Jacobian (the error-dependent damping of
 Sugihara 2011 keeps the step finite at singular poses; :func:`dls_step`). A joint at a limit
@@ -683,15 +683,19 @@ def _seeds_for(robot: Robot, seeds, n: int) -> tuple[NDArray, bool]:
     return robot.clip(q), True
 
 
-def _attempt_seeds(robot, lib: SeedLibrary, near: NDArray, seeds: NDArray, given: bool,
-                   a: int, rows: NDArray) -> NDArray:
-    """Seeds (m, nq) of attempt ``a`` for ``rows``: the seed, home, then the nearest library
-    configurations (without given seeds: home, then the library)."""
+def _attempt_seeds(robot, lib: SeedLibrary | None, near: NDArray | None, seeds: NDArray,
+                   given: bool, a: int, rows: NDArray) -> NDArray:
+    """Seeds (m, nq) of attempt ``a`` for ``rows``.
+
+    The seed, home, then the nearest library configurations (without given seeds: home, then
+    the library).
+    """
     if a == 0:
         return seeds[rows].copy()
     if given and a == 1:
         return np.broadcast_to(robot.q_home, (len(rows), robot.nq)).copy()
     k = a - 2 if given else a - 1
+    assert lib is not None and near is not None  # built before the first library attempt
     return lib.q[near[rows, min(k, near.shape[1] - 1)]].copy()
 
 
@@ -887,7 +891,7 @@ def solve_approach_batch(
         ok[w] = True
         out_pre[w] = q_pre[won]
         out_g[w] = prev[won]
-        if W:
+        if out_path is not None:  # W > 0
             out_path[w] = path[won]
         lost = ~won
         further = st_reached[lost] >= stage[rows[lost]]

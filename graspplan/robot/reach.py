@@ -21,7 +21,7 @@ reference then goes to the closest configuration the IK found and the robot stop
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -221,7 +221,7 @@ def reach(
     given = q_goal is not None
     if q_pregrasp is not None and not given:
         raise InputError("q_pregrasp needs q_goal")
-    if given:
+    if q_goal is not None:
         q_goal = robot.check_q(q_goal, what="q_goal", within_limits=True)
         if target_pose is None:
             target_pose = robot.fk(q_goal)
@@ -244,7 +244,7 @@ def reach(
     if not (0 < reference_scale <= 1):
         raise InputError(f"reference_scale must be in (0, 1], got {reference_scale!r}")
     ik = None
-    ik_limits = {"time_budget": ik_time_budget, "max_restarts": ik_max_restarts,
+    ik_limits: dict[str, Any] = {"time_budget": ik_time_budget, "max_restarts": ik_max_restarts,
                  "pos_tol": pos_tol, "rot_tol": rot_tol}
     if given:
         plan = _given_plan(robot, q, target, q_goal, q_pregrasp, pregrasp_offset, rng,
@@ -429,17 +429,19 @@ class _Plan(NamedTuple):
         if isinstance(seg, CartesianSegment):
             ref = seg.sample(t)
             return ref.pose, ref.twist, ph.posture, None
-        ref = seg.sample(t)  # joint space: the reference pose is FK of the reference joints
+        jref = seg.sample(t)  # joint space: the reference pose is FK of the reference joints
         m, fid = robot.model, robot.grasp_frame_id
-        pin.computeJointJacobians(m, data, ref.q)
+        pin.computeJointJacobians(m, data, jref.q)
         T_ref = pin.SE3(pin.updateFramePlacement(m, data, fid))
         J = pin.getFrameJacobian(m, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        return T_ref, J @ ref.qd, ref.q, ref.qd
+        return T_ref, J @ jref.qd, jref.q, jref.qd
 
 
 def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale, dense=False) -> _Plan:
-    """Choose the reference (see :func:`reach`); ``dense``: solve the approach's
-    configurations for the collision check."""
+    """Choose the reference (see :func:`reach`).
+
+    ``dense``: solve the approach's configurations for the collision check.
+    """
     T_goal = robot.world_to_base(pose_to_se3(target))
     limits = robot.cartesian_limits
     lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)

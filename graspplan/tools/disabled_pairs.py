@@ -104,9 +104,9 @@ def link_collisions(robot: Robot, qs: np.ndarray, *, fingers="open",
     results = gd.collisionResults
     for n, q in enumerate(np.asarray(qs, dtype=float)):
         pin.computeCollisions(model, data, gm, gd, q, False)
-        for k, p in enumerate(geo_pair):
+        for k, col in enumerate(geo_pair):
             if results[k].isCollision():
-                hits[n, p] = True
+                hits[n, col] = True
     return pairs, hits
 
 
@@ -147,6 +147,7 @@ def srdf_text(robot: Robot, disabled: dict[frozenset[str], str], *, samples: int
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Write a robot's disabled collision pairs; returns the exit code."""
     ap = argparse.ArgumentParser(prog="python -m graspplan.tools.disabled_pairs",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("robot", help="a robot name or a robots/*.toml file")
