@@ -2,7 +2,7 @@
 
 For each chosen cluster (all of them by default, candidates allotted by weight) object-frame
 grasp poses are sampled from the cluster and expressed in the world for the object's pose. A
-candidate is **feasible** (DESIGN.md, "Scene and feasibility") when
+candidate is **feasible** when
 
 1. its **pre-grasp** pose (backed off along the grasp frame's approach axis +z) and its
    **grasp** pose have IK solutions inside the joint limits on one IK branch (the grasp solved

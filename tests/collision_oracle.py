@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from graspplan import quaternion as Q
 
-#: [m] finger penetration into the object accepted (DESIGN.md: at most 1 mm), plus a tolerance
+#: [m] finger penetration into the object accepted (feasibility: at most 1 mm), plus a tolerance
 #: for the two implementations' different GJK/EPA settings.
 MAX_FINGER_PENETRATION = 1e-3 + 2e-4
 

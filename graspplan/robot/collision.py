@@ -5,7 +5,7 @@ and reachability query alike (MoveIt's planning scene): the robot's URDF collisi
 the gripper at the configuration the check needs), its self-collision pairs minus the SRDF's
 disabled pairs, and the environment — a table top, obstacles and the grasped object.
 
-What "free" means (issue 10, DESIGN.md "Scene and feasibility"):
+What "free" means (the feasibility rule of the grasp selector, :mod:`graspplan.selector`):
 
 - no self-collision (pairs of links on different joints, minus the SRDF's disabled pairs);
 - no link touches the table (except the links fixed to the base, Pinocchio joint 0) or an obstacle;
