@@ -327,7 +327,7 @@ def _m_step_stats(s, p_old: Params, reg_covar, kappa_max, kappa_method,
         lam1, lam2, axes = _top2_subspace(scat, p_old.axes.reshape(-1, 2, 4))
     girdle = p_old.girdle.reshape(-1)
     watson_k, girdle_k = check_kappa_method(kappa_method)
-    kap = np.empty(b * m)
+    kap: NDArray = np.empty(b * m)
     kap[~girdle] = watson_k(lam1[~girdle], kappa_max)
     kap[girdle] = girdle_k(lam1[girdle] + lam2[girdle], kappa_max)
 

@@ -129,7 +129,9 @@ def _candidates(task: _Task, samples: list[NDArray], axes: list, object_pose: ND
         Grasp poses in the world.
     """
     S, m = task.samples, task.sweep
-    qids, angs, xs = [], [], []
+    qids: list[NDArray] = []
+    angs: list[NDArray] = []
+    xs: list[NDArray] = []
     angles = np.arange(m) * (_TWO_PI / m)
     for c, (X, axis) in enumerate(zip(samples, axes)):
         base_q = c * S + np.arange(S)
@@ -323,14 +325,15 @@ class _RowSolver:
         nq = ch.nq
         for j in range(self.n_q):
             self._ready(j)
-        lc = np.zeros(0, int)  # lane: candidate
-        la = np.zeros(0, int)  # attempt
-        lph = np.zeros(0, np.int8)  # phase: 0 pre-grasp, 1 grasp
-        lq = np.zeros((0, nq))
-        lqp = np.zeros((0, nq))  # the pre-grasp solution (phase 1)
-        lprev = np.zeros(0)
-        lstall = np.zeros(0, int)
-        lit = np.zeros(0, int)
+        # (numpy's stubs type 1-D and n-D arrays apart in some versions: NDArray throughout)
+        lc: NDArray = np.zeros(0, int)  # lane: candidate
+        la: NDArray = np.zeros(0, int)  # attempt
+        lph: NDArray = np.zeros(0, np.int8)  # phase: 0 pre-grasp, 1 grasp
+        lq: NDArray = np.zeros((0, nq))
+        lqp: NDArray = np.zeros((0, nq))  # the pre-grasp solution (phase 1)
+        lprev: NDArray = np.zeros(0)
+        lstall: NDArray = np.zeros(0, int)
+        lit: NDArray = np.zeros(0, int)
         qmin, qmax, ft = ch.q_min, ch.q_max, ch.full_turn
         n_att = chk.attempts
         st = chk.settings
