@@ -3,25 +3,19 @@
 # ///
 """Select a reachable grasp for the Panda: the handle's free rotation resolved by reachability.
 
-    python examples/03_select_grasp.py
+python examples/03_select_grasp.py
 """
-
-from pathlib import Path
 
 import numpy as np
 
+from graspplan import GraspMenu, GraspSelector, load_robot
 from graspplan import quaternion as Q
-from graspplan.menu import GraspMenu
-from graspplan.robot import load_robot
-from graspplan.selector import GraspSelector
-
-MODELS = Path(__file__).resolve().parents[1] / "models"
 
 
 def main() -> None:
-    menu = GraspMenu.load(MODELS / "hammer.json")
+    menu = GraspMenu.load("hammer")  # a shipped model, by name
     panda = load_robot("panda")  # base at the world origin
-    selector = GraspSelector(menu, panda, floor=0.0)  # the table top is at z = 0 [m]
+    selector = GraspSelector(menu, panda, table=0.0)  # the table top is at z = 0 [m]
     for yaw_deg in (0, 60, 120):  # the hammer lying on the table, turned about the vertical
         turn = Q.from_axis_angle([0, 0, 1], np.deg2rad(yaw_deg))
         hammer = np.concatenate([[0.45, 0.1, 0.015], turn])  # [x y z qw qx qy qz]

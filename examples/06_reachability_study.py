@@ -1,7 +1,7 @@
 # /// script
-# dependencies = ["graspplan[plot]"]
+# dependencies = ["graspplan"]
 # ///
-"""An offline reachability study: where on the table can the hammer lie so the Panda reaches it?
+"""An offline reachability study: where the hammer can lie on the table for the Panda to reach it.
 
 For each placement (a grid × headings) and each grasp of the menu, the fraction of sampled
 grasps whose grasp and pre-grasp poses are reachable (a girdle's free rotation resolved as the
@@ -11,16 +11,12 @@ selector does). Work goes through local processes; ``executor="ray"`` scales it 
 """
 
 import sys
-from pathlib import Path
 
-from graspplan.menu import GraspMenu
-from graspplan.reachability import PlacementGrid, compute_reachability
-
-MODELS = Path(__file__).resolve().parents[1] / "models"
+from graspplan import GraspMenu, PlacementGrid, compute_reachability
 
 
 def main(quick: bool = False) -> None:
-    menu = GraspMenu.load(MODELS / "hammer.json")
+    menu = GraspMenu.load("hammer")  # a shipped model, by name
     grid = PlacementGrid(region=(0.3, 0.7, -0.3, 0.3, 0.05),  # xmin xmax ymin ymax z [m]
                          nx=3 if quick else 6, ny=3 if quick else 6, yaws=2 if quick else 4)
     report = compute_reachability(menu, "panda", placements=grid, samples=4 if quick else 16,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,9 +40,9 @@ _CLOSE_TIME = 0.6  # [s] closing the gripper at the grasp
 
 def default_model_path() -> Path:
     """``models/hammer.json`` of this checkout, or the copy a wheel installs."""
-    from graspplan.robot.model import _data_dir
+    from graspplan.resources import data_dir
 
-    return _data_dir("models") / "hammer.json"
+    return data_dir("models") / "hammer.json"
 
 
 def demo_scene():
@@ -57,7 +58,7 @@ class DemoResult:
 
     report: dict  #: JSON-safe summary
     html: str | None  #: the static page (None when not built)
-    scene: object | None  #: the live :class:`~graspplan.viz.meshcat.Scene` (if kept open)
+    scene: Any  #: None, or the live :class:`~graspplan.viz.meshcat.Scene` (if kept open)
 
 
 def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,

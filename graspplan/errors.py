@@ -38,7 +38,7 @@ class DemonstrationError(InputError):
 
 
 class ModelFileError(InputError):
-    """An affordance-model file breaks the format of DESIGN.md; the message names the key."""
+    """An affordance-model file breaks docs/model-format.md; the message names the key."""
 
 
 class RobotConfigError(InputError):
@@ -46,8 +46,10 @@ class RobotConfigError(InputError):
 
 
 class SceneError(InputError):
-    """A scene (TOML file, shape list, object geometry) is malformed; the message names the
-    file and the key."""
+    """A scene (TOML file, shape list, object geometry) is malformed.
+
+    The message names the file and the key.
+    """
 
 
 class UnknownRobotError(RobotConfigError):

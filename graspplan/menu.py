@@ -9,22 +9,29 @@ posterior over clusters, or ``"none"`` when the pose lies outside every cluster.
 ``log p_k(x) >= τ_k``, where ``τ_k`` is the ``outlier_quantile`` (default 0.5 %) quantile of
 ``log p_k`` over poses drawn from cluster k itself (seeded Monte Carlo, computed once per
 model). Among the clusters a pose belongs to, the one with the highest posterior wins.
+
+The posterior a classification reports is conditional on that test: over the clusters the pose
+lies inside (renormalised), and zero for a pose outside every cluster ("none"). The mixture's
+own posterior (:attr:`Classification.mixture_posterior`) always sums to 1, even for a pose a
+metre away, where it only says which cluster's Gaussian tail is heaviest.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, ModelFileError
-from graspplan.learn.mixture import check_poses
-from graspplan.model import AffordanceModel, load_model, summarize_cluster
+from graspplan.learn.convert import to_mixture
+from graspplan.learn.distributions import log_normalize
+from graspplan.learn.mixture import check_poses, sample_cluster
+from graspplan.model import AffordanceModel, load_model, resolve_model_path, summarize_cluster
 
-__all__ = ["GraspMenu", "Classification", "NONE", "poses_to_world", "poses_to_object"]
+__all__ = ["GraspMenu", "Classification", "NONE", "poses_to_world", "poses_to_object",
+           "sample_cluster"]
 
 #: The label of a pose that belongs to no cluster.
 NONE = "none"
@@ -46,10 +53,14 @@ class Classification:
     """Which grasp each observed pose is."""
 
     labels: NDArray  #: (n,) cluster names, or "none"
-    posterior: NDArray  #: (n, n_clusters) posterior over the clusters (rows sum to 1)
+    #: (n, n_clusters) posterior over the clusters the pose lies inside (rows sum to 1); a row
+    #: of zeros for a "none" pose
+    posterior: NDArray
     log_density: NDArray  #: (n,) log-density under the whole menu [per m³ per unit S³ area]
     inside: NDArray  #: (n, n_clusters) bool: log p_k(x) >= τ_k
     names: tuple[str, ...]  #: the cluster names, column order of ``posterior``
+    #: (n, n_clusters) the mixture's posterior ignoring the outlier test (rows sum to 1)
+    mixture_posterior: NDArray
 
 
 class _Entry:
@@ -57,7 +68,7 @@ class _Entry:
 
     def __init__(self, model: AffordanceModel, quantile: float):
         self.model = model
-        self.mixture = model.to_mixture()
+        self.mixture = to_mixture(model)
         self.names = tuple(model.names)
         self._quantile = quantile
         self._thresholds: NDArray | None = None
@@ -68,22 +79,11 @@ class _Entry:
             mix = self.mixture
             tau = np.empty(len(self.names))
             for k in range(len(self.names)):
-                X = _sample_cluster(mix, k, 4000, rng)
+                X = sample_cluster(mix, k, 4000, rng)
                 lp = mix.component_log_density(X)[:, k]
                 tau[k] = np.quantile(lp, self._quantile)
             self._thresholds = tau
         return self._thresholds
-
-
-def _sample_cluster(mix, k: int, n: int, rng) -> NDArray:
-    from graspplan.learn.distributions import sample_gaussian, sample_girdle, sample_watson
-
-    pos = sample_gaussian(mix.means_[k], mix.covariances_[k], n, rng)
-    if mix.orientation_types_[k] == "girdle":
-        q = sample_girdle(mix.axes_[k], mix.kappas_[k], n, rng)
-    else:
-        q = sample_watson(mix.axes_[k, 0], mix.kappas_[k], n, rng)
-    return np.hstack([pos, quat.canonical(q)])
 
 
 class GraspMenu:
@@ -112,9 +112,22 @@ class GraspMenu:
             raise InputError("a grasp menu needs at least one model")
 
     @classmethod
-    def load(cls, path, **kwargs) -> GraspMenu:
-        """A menu from a model file or a folder of ``*.json`` model files."""
-        p = Path(path)
+    def load(cls, path=None, **kwargs) -> GraspMenu:
+        """A menu from a model file, a folder of ``*.json`` model files or a shipped model.
+
+        Parameters
+        ----------
+        path : str, os.PathLike or None
+            A file or folder (relative to the working folder), else the name of a shipped
+            model (``"hammer"``); None (the default): every shipped model.
+        **kwargs
+            Passed to :class:`GraspMenu` (``outlier_quantile``).
+
+        Returns
+        -------
+        GraspMenu
+        """
+        p = resolve_model_path(path)
         if p.is_dir():
             files = sorted(p.glob("*.json"))
             if not files:
@@ -150,6 +163,7 @@ class GraspMenu:
         return self._entry(obj).mixture
 
     def cluster_names(self, obj: str | None = None) -> list[str]:
+        """The cluster names of ``obj``, in the model file's order."""
         return list(self._entry(obj).names)
 
     def _indices(self, e: _Entry, clusters) -> list[int]:
@@ -168,8 +182,11 @@ class GraspMenu:
     # ------------------------------------------------------------------ listing
 
     def clusters(self, obj: str | None = None) -> list[dict]:
-        """One row per cluster: name, type, weight, mean [m], spread [m] (1-σ, principal axes),
-        concentration, free_axis (girdle, object frame), mode (Watson)."""
+        """One row per cluster (:func:`graspplan.model.summarize_cluster`).
+
+        Keys: name, type, weight, mean [m], spread [m] (1-σ, principal axes), concentration,
+        free_axis (girdle, object frame), mode (Watson).
+        """
         return [summarize_cluster(c) for c in self._entry(obj).model.clusters]
 
     # ------------------------------------------------------------------ sampling and scoring
@@ -198,7 +215,7 @@ class GraspMenu:
         poses, names = [], []
         for k, c in zip(idx, counts):
             if c:
-                poses.append(_sample_cluster(e.mixture, k, int(c), rng))
+                poses.append(sample_cluster(e.mixture, k, int(c), rng))
                 names += [e.names[k]] * int(c)
         return np.vstack(poses), np.array(names)
 
@@ -225,14 +242,12 @@ class GraspMenu:
         X = check_poses(np.atleast_2d(poses), what="poses")
         mix = e.mixture
         lp = mix.component_log_density(X)  # (n, m)
-        weighted = lp + np.log(mix.weights_)
-        mx = weighted.max(axis=1, keepdims=True)
-        post = np.exp(weighted - mx)
-        tot = post.sum(axis=1, keepdims=True)
-        post /= tot
+        weighted = lp + np.log(mix.weights_)  # (n, m)
+        mixture_post, log_density = log_normalize(weighted.copy(), axis=1)
         inside = lp >= e.thresholds()[None, :]
-        masked = np.where(inside, post, -1.0)
-        best = np.argmax(masked, axis=1)
-        labels = np.array([e.names[b] if inside[i, b] else NONE for i, b in enumerate(best)],
-                          dtype=object)
-        return Classification(labels, post, (mx + np.log(tot))[:, 0], inside, e.names)
+        post, _ = log_normalize(np.where(inside, weighted, -np.inf), axis=1)
+        any_inside: list[bool] = np.any(inside, axis=1).tolist()
+        best: list[int] = np.argmax(post, axis=1).tolist()
+        labels: NDArray = np.empty(len(best), dtype=object)
+        labels[:] = [e.names[b] if ok else NONE for b, ok in zip(best, any_inside)]
+        return Classification(labels, post, log_density, inside, e.names, mixture_post)

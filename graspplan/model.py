@@ -1,9 +1,13 @@
-"""The affordance-model file (DESIGN.md "Files"): load, validate, save, and convert.
+"""The affordance-model file (docs/model-format.md): load, validate and save; pure data.
 
 A model is a list of clusters, each a weight, a Gaussian over the grasp position in the object
 frame and a Watson or girdle density over the grasp orientation (wxyz). Loading validates every
 required key and says which one is wrong (``clusters[2].orientation.axes``); extra keys are
 kept in :attr:`AffordanceModel.extra` and written back unchanged.
+
+This module depends on no learning code: :func:`graspplan.learn.to_mixture` and
+:func:`graspplan.learn.from_mixture` convert between a model and a fitted
+:class:`~graspplan.learn.PoseMixture`.
 """
 
 from __future__ import annotations
@@ -11,17 +15,17 @@ from __future__ import annotations
 import json
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from graspplan import __version__
 from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text
 from graspplan.errors import ModelFileError
+from graspplan.resources import data_dir
 
 __all__ = [
     "FORMAT",
@@ -30,6 +34,9 @@ __all__ = [
     "ClusterSpec",
     "AffordanceModel",
     "load_model",
+    "MODELS_DIR",
+    "shipped_models",
+    "resolve_model_path",
     "parse_model",
     "girdle_free_axis",
     "summarize_cluster",
@@ -101,6 +108,7 @@ class OrientationSpec:
         return self.axes[0]
 
     def to_dict(self) -> dict:
+        """The ``orientation`` object of the model file."""
         k = float(self.concentration)
         if self.type == "watson":
             return {"type": "watson", "mode": self.axes[0].tolist(), "concentration": k}
@@ -123,6 +131,7 @@ class ClusterSpec:
         object.__setattr__(self, "covariance", _frozen(self.covariance))
 
     def to_dict(self) -> dict:
+        """One entry of the model file's ``clusters`` (extra keys included)."""
         d = {"name": self.name, "weight": float(self.weight),
              "position": {"mean": self.mean.tolist(), "covariance": self.covariance.tolist()},
              "orientation": self.orientation.to_dict()}
@@ -146,6 +155,7 @@ class AffordanceModel:
 
     @property
     def names(self) -> list[str]:
+        """The cluster names, in file order."""
         return [c.name for c in self.clusters]
 
     def cluster(self, name: str) -> ClusterSpec:
@@ -156,48 +166,30 @@ class AffordanceModel:
         raise ModelFileError(f"{self.source}: no cluster {name!r}; available: "
                              f"{', '.join(self.names)}")
 
-    # ------------------------------------------------------------------ mixtures
+    def renamed(self, mapping: dict[str, str]) -> AffordanceModel:
+        """The same model with clusters renamed (``{"c0": "handle", …}``); order unchanged.
 
-    def to_mixture(self):
-        """A fitted :class:`~graspplan.learn.PoseMixture` with these clusters (same order)."""
-        from graspplan.learn.mixture import PoseMixture
-
-        cs = self.clusters
-        return PoseMixture.from_parameters(
-            [c.weight for c in cs], [c.mean for c in cs], [c.covariance for c in cs],
-            [c.orientation.type for c in cs], [c.orientation.axes for c in cs],
-            [c.orientation.concentration for c in cs])
-
-    @classmethod
-    def from_mixture(cls, mixture, *, object: str, names=None, selection=None,
-                     provenance=None, extra=None, order: str = "weight") -> AffordanceModel:
-        """A model from a fitted mixture; clusters sorted by decreasing weight by default."""
-        m = mixture.n_components
-        idx = list(range(m))
-        if order == "weight":
-            idx.sort(key=lambda k: (-mixture.weights_[k], k))
-        names = list(names) if names is not None else [f"c{i}" for i in range(m)]
-        if len(names) != m or len(set(names)) != m:
-            raise ModelFileError(f"need {m} distinct cluster names, got {names}")
-        clusters = []
-        for name, k in zip(names, idx):
-            t = mixture.orientation_types_[k]
-            ax = mixture.axes_[k] if t == "girdle" else mixture.axes_[k, :1]
-            clusters.append(ClusterSpec(
-                name=name, weight=float(mixture.weights_[k]), mean=mixture.means_[k],
-                covariance=0.5 * (mixture.covariances_[k] + mixture.covariances_[k].T),
-                orientation=OrientationSpec(t, quat.canonical(ax),
-                                            float(mixture.kappas_[k]))))
-        sel = {"max_clusters": m, "restarts": 1, "weight_ratio": None, "criterion": "none",
-               "seed": None}
-        sel.update(selection or {})
-        return cls(object=object, clusters=tuple(clusters), selection=sel,
-                   provenance=dict(provenance or {"graspplan": __version__}),
-                   extra=dict(extra or {}))
+        Raises
+        ------
+        ModelFileError
+            An old name that is not a cluster, an empty new name, or names no longer distinct.
+        """
+        for old, new in mapping.items():
+            self.cluster(old)  # names the available clusters when ``old`` is not one
+            if not isinstance(new, str) or not new.strip():
+                raise ModelFileError(f"{self.source}: the new name of {old!r} is empty")
+        names = [mapping.get(c.name, c.name) for c in self.clusters]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ModelFileError(f"{self.source}: renaming would give two clusters the name "
+                                 f"{dup[0]!r} (names after renaming: {', '.join(names)})")
+        return replace(self, clusters=tuple(replace(c, name=n)
+                                            for c, n in zip(self.clusters, names)))
 
     # ------------------------------------------------------------------ files
 
     def to_dict(self) -> dict:
+        """The model file's JSON document (extra keys included)."""
         d = {"format": FORMAT, "version": VERSION, "object": self.object,
              "quaternion_order": "wxyz", "units": "m",
              "clusters": [c.to_dict() for c in self.clusters],
@@ -216,6 +208,53 @@ class AffordanceModel:
     def save(self, path) -> Path:
         """Write the model file atomically (never half-written)."""
         return atomic_write_text(path, self.to_json())
+
+
+# ---------------------------------------------------------------------------- shipped models
+
+#: The shipped models (the repository's ``models/``, or the copy a wheel installs).
+MODELS_DIR = data_dir("models")
+
+
+def shipped_models() -> dict[str, Path]:
+    """The models shipped with graspplan, by name (the file stem), sorted.
+
+    Returns
+    -------
+    dict of str to Path
+    """
+    return {p.stem: p for p in sorted(MODELS_DIR.glob("*.json"))}
+
+
+def resolve_model_path(name_or_path=None) -> Path:
+    """A model file or folder: an existing path, else a shipped model's name.
+
+    Parameters
+    ----------
+    name_or_path : str, os.PathLike or None
+        A file or folder that exists (used as is); otherwise the name of a shipped model
+        (``"hammer"`` or ``"hammer.json"``); None: the folder of every shipped model.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ModelFileError
+        Neither a path nor a shipped name; the message lists the shipped names.
+    """
+    if name_or_path is None:
+        return MODELS_DIR
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    shipped = shipped_models()
+    name = p.name[:-5] if p.name.endswith(".json") else p.name
+    if p.parent == Path(".") and name in shipped:
+        return shipped[name]
+    raise ModelFileError(f"{p}: no such file or folder, and not a shipped model (shipped: "
+                         f"{', '.join(shipped) or 'none'})")
 
 
 # ---------------------------------------------------------------------------- validation
@@ -329,7 +368,8 @@ def _unit(source, key, v) -> NDArray:
 def _check_depth(source, doc) -> None:
     """Refuse a document nested more than :data:`MAX_DEPTH` levels, or holding a NaN / inf or
     a value JSON cannot hold, anywhere (extra keys too: the model must save again); the error
-    names the key path."""
+    names the key path.
+    """
     stack = [(doc, "", 0)]
     while stack:
         v, key, depth = stack.pop()
@@ -476,9 +516,9 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
         if not isinstance(ori, dict):
             raise _err(source, p + "orientation", "must be an object")
         t = _require(source, ori, "type", p + "orientation.")
-        k = _number(source, p + "orientation.concentration",
-                    _require(source, ori, "concentration", p + "orientation."), nonneg=True,
-                    hi=MAX_CONCENTRATION)
+        kappa = _number(source, p + "orientation.concentration",
+                        _require(source, ori, "concentration", p + "orientation."),
+                        nonneg=True, hi=MAX_CONCENTRATION)
         if t == "watson":
             axes = _unit(source, p + "orientation.mode",
                          _require(source, ori, "mode", p + "orientation."))[None]
@@ -496,7 +536,7 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
                        f"must be 'watson' or 'girdle', got {_show(t)}")
         known = {"name", "weight", "position", "orientation"}
         extra = {kk: vv for kk, vv in c.items() if kk not in known}
-        clusters.append(ClusterSpec(name, w, mean, cov, OrientationSpec(t, axes, k), extra))
+        clusters.append(ClusterSpec(name, w, mean, cov, OrientationSpec(t, axes, kappa), extra))
     total = sum(c.weight for c in clusters)
     if abs(total - 1.0) > 1e-3:
         raise _err(source, "clusters", f"the weights sum to {total:.6g}, not 1")

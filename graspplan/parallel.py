@@ -34,7 +34,8 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 class Terminated(KeyboardInterrupt):
     """A ``SIGTERM`` or ``SIGHUP`` turned into an exception, so that every ``finally`` (workers,
     servers, temporary files) runs; ``signum`` is the signal. A :class:`KeyboardInterrupt`, so
-    code that cleans up after Ctrl-C cleans up after it too."""
+    code that cleans up after Ctrl-C cleans up after it too.
+    """
 
     def __init__(self, signum: int):
         super().__init__(signum)
@@ -42,6 +43,7 @@ class Terminated(KeyboardInterrupt):
 
     @property
     def name(self) -> str:
+        """The signal's name ("SIGTERM", "SIGHUP")."""
         return signal.Signals(self.signum).name
 
 
@@ -160,6 +162,7 @@ class SerialExecutor(Executor):
     """Runs each submitted call at once in this process (for ``workers=1`` and debugging)."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Call ``fn(*args, **kwargs)`` now; the future holds its result or exception."""
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))

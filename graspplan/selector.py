@@ -2,7 +2,7 @@
 
 For each chosen cluster (all of them by default, candidates allotted by weight) object-frame
 grasp poses are sampled from the cluster and expressed in the world for the object's pose. A
-candidate is **feasible** (DESIGN.md, "Scene and feasibility") when
+candidate is **feasible** when
 
 1. its **pre-grasp** pose (backed off along the grasp frame's approach axis +z) and its
    **grasp** pose have IK solutions inside the joint limits on one IK branch (the grasp solved
@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
-from graspplan.menu import GraspMenu, _sample_cluster, poses_to_world
+from graspplan.menu import GraspMenu, poses_to_world, sample_cluster
 from graspplan.model import AffordanceModel, girdle_free_axis
 from graspplan.robot.ik import (
     APPROACH_STEP,
@@ -339,7 +339,7 @@ class GraspSelector:
             sampled[name], reachable[name] = int(n), 0
             if n == 0:
                 continue
-            xs = _sample_cluster(self._mix, k, int(n), rng)  # (n, 7) object frame
+            xs = sample_cluster(self._mix, k, int(n), rng)  # (n, 7) object frame
             reasons: Counter = Counter()
             found = self._cluster_candidates(k, xs, obj_pose, qc, checker, reasons, timing)
             cands += found
@@ -378,8 +378,11 @@ class GraspSelector:
         return np.arange(self.sweep) * (2 * math.pi / self.sweep)
 
     def _turn(self, k: int, xs: NDArray, angles: NDArray) -> NDArray:
-        """Object-frame poses ``xs`` (n, 7) turned by ``angles`` (m,) about cluster k's free
-        axis through their grasp points, shape (n, m, 7); unchanged for a Watson cluster."""
+        """Object-frame poses ``xs`` (n, 7) turned by ``angles`` (m,), shape (n, m, 7).
+
+        The turn is about cluster k's free axis through the grasp points; a Watson cluster's
+        poses are unchanged.
+        """
         if self._mix.orientation_types_[k] != "girdle":
             return np.repeat(xs[:, None, :], len(angles), axis=1)
         axis = girdle_free_axis(self._mix.axes_[k])[0]
@@ -425,8 +428,11 @@ class GraspSelector:
                 for _, c in sorted(chosen.items())]
 
     def _refine(self, chosen: dict, k, xs, obj_pose, qc, density, checker, timing) -> None:
-        """Replace girdle choices by a better-scoring feasible angle among ``refine`` angles
-        on each side (within half a sweep step), all samples in one batch."""
+        """Replace girdle choices by a better-scoring feasible angle nearby.
+
+        Among ``refine`` angles on each side (within half a sweep step), all samples in one
+        batch.
+        """
         h = math.pi / self.sweep  # half the sweep step
         steps = h * np.arange(1, self.refine + 1) / self.refine
         offs = np.concatenate([steps, -steps])  # (2R,)
@@ -530,6 +536,7 @@ class GraspSelector:
                 done[g] = True
 
     def _with_clearance(self, c: Candidate, checker) -> Candidate:
+        assert c.q_approach is not None  # every feasible candidate has its approach
         rep = checker.check_path(np.vstack([c.q_goal, c.q_pregrasp, c.q_approach]),
                                  distances=True)
         return Candidate(c.cluster, c.score, c.score_parts, c.grasp_pose, c.pregrasp_pose,
@@ -541,10 +548,11 @@ class GraspSelector:
 
     def _solve(self, poses_w: NDArray, seeds: NDArray, attempts: int, checker,
                timing) -> _Solved:
-        """Pre-grasp and grasp IK of world grasp poses (n, 7) on one branch (one batch),
-        seeded from ``seeds`` (n, nq); poses whose grasp or pre-grasp point is below the
-        table top, or whose hand is in the table there (``checker.table_hits``), are not
-        solved."""
+        """Pre-grasp and grasp IK of world grasp poses (n, 7) on one branch (one batch).
+
+        Seeded from ``seeds`` (n, nq); poses whose grasp or pre-grasp point is below the table
+        top, or whose hand is in the table there (``checker.table_hits``), are not solved.
+        """
         n = len(poses_w)
         t0 = time.perf_counter()
         t_col = 0.0

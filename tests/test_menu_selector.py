@@ -9,6 +9,7 @@ import pytest
 from graspplan import quaternion as Q
 from graspplan.cli import main
 from graspplan.errors import InputError, ModelFileError
+from graspplan.learn import from_mixture
 from graspplan.menu import NONE, GraspMenu, poses_to_object, poses_to_world
 from graspplan.model import AffordanceModel, girdle_free_axis
 from graspplan.robot import load_robot
@@ -22,7 +23,7 @@ TABLE_POSE = np.array([0.5, 0.0, 0.10, 1.0, 0.0, 0.0, 0.0])  # in front of the P
 @pytest.fixture
 def model(truth):
     # the hammer-like truth is sorted by weight: handle (girdle), then the two heads
-    return AffordanceModel.from_mixture(truth, object="hammer", names=NAMES)
+    return from_mixture(truth, object="hammer", names=NAMES)
 
 
 @pytest.fixture
@@ -51,7 +52,7 @@ def test_samples_classify_to_their_cluster(menu, rng):
         assert set(names) == {name}
         cl = menu.classify(X)
         assert np.mean(cl.labels == name) >= 0.95
-        np.testing.assert_allclose(cl.posterior.sum(axis=1), 1.0)
+        np.testing.assert_allclose(cl.posterior[cl.labels != NONE].sum(axis=1), 1.0)
     X, names = menu.sample(3000, rng)  # all clusters, by weight
     counts = {n: np.mean(names == n) for n in NAMES}
     assert counts["handle"] == pytest.approx(0.4, abs=0.03)
@@ -205,3 +206,20 @@ def test_reach_with_a_model(model, tmp_path, capsys):
     rc = main(["reach", "--robot", "panda", "--model", str(p), "--object-pose",
                "3 0 0 1 0 0 0", "--candidates", "3"])
     assert rc == 1 and "no feasible grasp" in capsys.readouterr().err
+
+
+def test_a_none_pose_has_no_posterior(menu, rng):
+    """The reported posterior is conditional on the outlier test: zero for a "none" pose
+    (the example used to print "classified as 'none' (posterior [0. 0. 1.])")."""
+    X, _ = menu.sample(50, rng)
+    far = X + [0.0, 0.5, 0.0, 0, 0, 0, 0]
+    cl = menu.classify(np.vstack([X, far]))
+    none = cl.labels == NONE
+    assert none[50:].all()
+    np.testing.assert_array_equal(cl.posterior[none], 0.0)
+    np.testing.assert_allclose(cl.posterior[~none].sum(axis=1), 1.0)
+    assert np.all(cl.posterior[~cl.inside] == 0.0)
+    np.testing.assert_allclose(cl.mixture_posterior.sum(axis=1), 1.0)
+    # inside a single cluster: certain of it
+    only = cl.inside.sum(axis=1) == 1
+    np.testing.assert_allclose(cl.posterior[only][cl.inside[only]], 1.0)

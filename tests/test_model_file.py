@@ -1,4 +1,4 @@
-"""The affordance-model file: round trip, DESIGN.md's example, validation naming the key."""
+"""The affordance-model file: round trip, the spec's example, validation naming the key."""
 
 import copy
 import json
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from graspplan.errors import ModelFileError
-from graspplan.model import AffordanceModel, load_model, model_from_dict, parse_model
+from graspplan.learn import from_mixture, to_mixture
+from graspplan.model import load_model, model_from_dict, parse_model
 
 DESIGN_EXAMPLE = {
     "format": "graspplan/affordance-model", "version": 1, "object": "hammer",
@@ -42,9 +43,9 @@ def test_design_example_loads_and_round_trips(tmp_path):
 
 
 def test_mixture_round_trip(truth, hammer_data, tmp_path):
-    m = AffordanceModel.from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    m = from_mixture(truth, object="hammer", names=["a", "b", "c"])
     p = m.save(tmp_path / "m.json")
-    mix = load_model(p).to_mixture()
+    mix = to_mixture(load_model(p))
     X = hammer_data[0][:100]
     order = np.argsort(-truth.weights_, kind="stable")
     np.testing.assert_allclose(mix.score_samples(X), truth.score_samples(X), atol=1e-9)
@@ -113,3 +114,56 @@ def test_girdle_free_axis():
     b, a = girdle_free_axis([[1, 0, 0, 0], [0, 1, 0, 0]])
     np.testing.assert_allclose(np.abs(b), [1, 0, 0]) and np.testing.assert_allclose(
         np.abs(a), [1, 0, 0])
+
+
+def test_model_module_is_pure_data():
+    """model.py imports no learning code (the dependency runs learn → model only)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, graspplan.model; "
+            "print(sorted(m for m in sys.modules if m.startswith('graspplan.learn')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    import graspplan.model as gm
+
+    assert not hasattr(gm.AffordanceModel, "to_mixture")
+    assert not hasattr(gm.AffordanceModel, "from_mixture")
+
+
+def test_shipped_models_by_name_from_any_folder(tmp_path, monkeypatch, capsys):
+    from graspplan.cli import main
+    from graspplan.menu import GraspMenu
+    from graspplan.model import MODELS_DIR, resolve_model_path, shipped_models
+
+    monkeypatch.chdir(tmp_path)
+    assert set(shipped_models()) >= {"cylinder", "hammer", "heat_gun", "spray_bottle"}
+    assert GraspMenu.load().objects == sorted(shipped_models())
+    assert GraspMenu.load("hammer").objects == ["hammer"]
+    assert resolve_model_path("hammer.json") == MODELS_DIR / "hammer.json"
+    assert main(["menu", "hammer", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["object"] == "hammer"
+    # a path still wins over a shipped name
+    own = tmp_path / "hammer"
+    own.mkdir()
+    (own / "mine.json").write_text((MODELS_DIR / "cylinder.json").read_text())
+    assert GraspMenu.load("hammer").objects == ["cylinder"]
+    with pytest.raises(ModelFileError, match="not a shipped model .shipped: cylinder, hammer"):
+        resolve_model_path("hamer")
+    assert main(["menu", "hamer"]) == 2
+
+
+def test_the_format_spec_in_the_repository_is_valid():
+    """docs/model-format.md specifies the format inside the repository; its example loads."""
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "model-format.md").read_text()
+    block = re.search(r"```json\n(.*?)```", doc, re.S).group(1)
+    m = model_from_dict(json.loads(block))
+    assert m.object == "hammer" and [c.orientation.type for c in m.clusters] == ["girdle",
+                                                                                  "watson"]
+    for key in ("format", "version", "object", "quaternion_order", "units", "clusters",
+                "selection", "provenance", "position.mean", "position.covariance",
+                "orientation.mode", "orientation.axes", "orientation.concentration"):
+        assert f"`{key}`" in doc, key

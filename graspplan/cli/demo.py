@@ -6,6 +6,7 @@ from graspplan.cli import add_json_flag, check_output_path, emit, seed_int
 
 
 def register(sub) -> None:
+    """Add the ``demo`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "demo", help="the main job: the Panda grasps a hammer's handle (meshcat)",
         description="Load models/hammer.json, stand the Panda on a table with the hammer "
@@ -23,6 +24,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """Run ``graspplan demo`` on parsed arguments; returns the exit code."""
     from graspplan.demo import run_demo, write_html
 
     html_path = check_output_path(args.html, what="--html")

@@ -12,7 +12,12 @@ from graspplan.errors import InputError
 
 
 def register(sub) -> None:
-    from graspplan.learn.teacher import OBJECTS
+    """Add the ``experiment`` command to the ``graspplan`` subparsers."""
+    from graspplan.learn.streams import DEFAULT_MAX_SPEED
+    from graspplan.synthetic import OBJECTS
+    from graspplan.synthetic.experiment import ExperimentSettings
+
+    d = ExperimentSettings()
 
     p = sub.add_parser(
         "experiment", help="reproduce the seed's experiments (Fig. 4 and Fig. 11)",
@@ -20,22 +25,37 @@ def register(sub) -> None:
                     "model selection, and the score of the filtered and unfiltered winners "
                     "against the reference grasps. Writes Markdown/CSV tables and PNG charts.")
     p.add_argument("-o", "--output", required=True, help="folder for the results (created)")
-    p.add_argument("--trials", type=int, default=10, help="trials per object (default 10)")
+    p.add_argument("--trials", type=int, default=10,
+                   help="trials per object; trial t uses seed t (default %(default)s)")
     p.add_argument("--objects", nargs="+", default=None, metavar="OBJECT",
                    help=f"objects (default: all of {', '.join(OBJECTS)})")
-    p.add_argument("--max-clusters", type=int, default=10, metavar="M")
-    p.add_argument("--restarts", type=int, default=80, metavar="R")
-    p.add_argument("--weight-ratio", type=float, default=5.0, metavar="L")
-    p.add_argument("--samples", type=int, default=1500, metavar="N")
-    p.add_argument("--duration", type=float, default=300.0, metavar="S",
-                   help="teacher trial length [s]")
+    p.add_argument("--max-clusters", type=int, default=d.max_clusters, metavar="M",
+                   help="largest number of clusters tried (default %(default)s)")
+    p.add_argument("--restarts", type=int, default=d.restarts, metavar="R",
+                   help="EM initialisations per structure (default %(default)s)")
+    p.add_argument("--weight-ratio", type=float, default=d.weight_ratio, metavar="L",
+                   help="the filtered winner drops structures whose max(w)/min(w) >= L "
+                        "(a ratio of cluster weights, unitless; default %(default)s)")
+    p.add_argument("--samples", type=int, default=d.samples, metavar="N",
+                   help="frames kept per trial after conversion, split 2/3 : 1/6 : 1/6 into "
+                        "train/val1/val2 (default %(default)s)")
+    p.add_argument("--duration", type=float, default=d.duration, metavar="S",
+                   help="teacher trial length [s] (default %(default)s)")
     p.add_argument("--max-speed", type=float, default=None, metavar="V",
-                   help="dwell filter threshold [m/s] (default 0.08)")
+                   help=f"dwell filter: drop frames where the hand moves faster than V [m/s] "
+                        f"relative to the object (default {DEFAULT_MAX_SPEED:g})")
     p.add_argument("--no-dwell-filter", action="store_true",
-                   help="keep transition frames (the seed's conversion)")
-    p.add_argument("--workers", type=int, default=None, metavar="N")
-    p.add_argument("--no-plots", action="store_true", help="tables only")
-    p.add_argument("-q", "--quiet", action="store_true")
+                   help="keep transition frames (the seed's conversion; default: filter)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes for model selection (default: every CPU); the "
+                        "results do not depend on it")
+    p.add_argument("--no-plots", action="store_true",
+                   help="tables only (default: also PNG charts)")
+    p.add_argument("--redraw", action="store_true",
+                   help="run no trial: redraw fig4.png and fig11.png of the -o folder from its "
+                        "summary.json (default: run the experiment)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no per-trial progress on stderr (default: shown)")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -59,11 +79,19 @@ def _command(args) -> str:
 
 
 def run(args) -> int:
-    from graspplan.experiment import ExperimentSettings, run_experiment, write_report
+    """Run ``graspplan experiment`` on parsed arguments; returns the exit code."""
     from graspplan.learn.streams import DEFAULT_MAX_SPEED
-    from graspplan.learn.teacher import get_object
+    from graspplan.synthetic import get_object
+    from graspplan.synthetic.experiment import ExperimentSettings, run_experiment, write_report
 
     out = Path(args.output)
+    if args.redraw:
+        from graspplan.synthetic.experiment import redraw_figures
+
+        files = redraw_figures(out)
+        emit(args, {"output": str(out), "files": [str(f) for f in files]},
+             f"redrew {', '.join(f.name for f in files)} in {out}")
+        return 0
     if args.trials < 1:
         raise InputError(f"--trials must be >= 1, got {args.trials}")
     for name, v, lo in (("--max-clusters", args.max_clusters, 1), ("--restarts", args.restarts, 1),
@@ -93,10 +121,10 @@ def run(args) -> int:
     except InputError as e:
         raise InputError(f"-o/--output {out}: cannot write there ({e})") from None
     if not args.no_plots:
-        from graspplan.viz.plots import _pyplot
+        from graspplan.viz.plots import pyplot
 
         try:
-            _pyplot()
+            pyplot()
         except ImportError as e:
             raise InputError(f"{e} (or pass --no-plots)") from None
     settings = ExperimentSettings(
@@ -123,7 +151,7 @@ def run(args) -> int:
     except OSError as e:
         raise InputError(f"{out}: cannot create the folder: {e.strerror}") from None
     files = write_report(result, out, command=command, plots=not args.no_plots)
-    from graspplan.experiment import fig4_table
+    from graspplan.synthetic.experiment import fig4_table
 
     f4 = fig4_table(result)
     summary = {"output": str(out), "files": [str(f) for f in files],

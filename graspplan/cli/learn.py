@@ -17,10 +17,10 @@ from graspplan.cli import (
     seed_int,
 )
 from graspplan.errors import InputError
+from graspplan.learn.convert import from_mixture
 from graspplan.learn.demos import read_demonstrations, split_demonstrations
 from graspplan.learn.distributions import KAPPA_METHODS
 from graspplan.learn.selection import DEFAULTS, select_model
-from graspplan.model import AffordanceModel
 
 #: Bounds of the command line (the seed's 65 structures for M = 10; 230 for M = 20).
 MAX_CLUSTERS = 20
@@ -29,40 +29,54 @@ MAX_WEIGHT_RATIO = 1e6
 
 
 def register(sub) -> None:
+    """Add the ``learn`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "learn", help="learn an affordance model from demonstrations",
         description="Fit every mixture structure with up to M clusters (each count of girdle "
                     "vs Watson components), R restarts each, pick the best restart by ICL on "
                     "val1, compare structures by ICL on val2 and drop those whose weight ratio "
                     "max/min >= L.")
-    p.add_argument("demos", help="demonstrations CSV (x,y,z,qw,qx,qy,qz[,split][,label]; "
-                                 "positions within ±1000 m)")
-    p.add_argument("-o", "--output", required=True, help="model JSON file to write")
+    p.add_argument("demos", help="demonstrations CSV: x,y,z [m], qw,qx,qy,qz (unit, wxyz), "
+                                 "optional split and label columns (docs/model-format.md); "
+                                 "positions within ±1000 m")
+    p.add_argument("-o", "--output", required=True, help="model JSON file to write (required)")
     p.add_argument("--max-clusters", type=bounded_int(1, MAX_CLUSTERS, name="max-clusters"),
                    default=DEFAULTS["max_clusters"], metavar="M",
-                   help=f"largest number of clusters, 1 … {MAX_CLUSTERS} (default %(default)s)")
+                   help=f"largest number of clusters tried, 1 … {MAX_CLUSTERS} (default "
+                        "%(default)s)")
     p.add_argument("--restarts", type=bounded_int(1, MAX_RESTARTS, name="restarts"),
                    default=DEFAULTS["restarts"], metavar="R",
-                   help=f"EM restarts per structure, 1 … {MAX_RESTARTS} (default %(default)s)")
+                   help=f"EM initialisations per structure, 1 … {MAX_RESTARTS} (default "
+                        "%(default)s)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--weight-ratio", type=bounded_float(1, MAX_WEIGHT_RATIO, lo_open=True,
                                                         name="weight-ratio"),
                    default=DEFAULTS["weight_ratio"], metavar="L",
-                   help=f"discard structures with max(w)/min(w) >= L, a finite number in "
-                        f"(1, {MAX_WEIGHT_RATIO:g}] (default %(default)s)")
-    g.add_argument("--no-filter", action="store_true", help="turn the weight-ratio filter off")
+                   help=f"discard structures with max(w)/min(w) >= L (a ratio of cluster "
+                        f"weights, unitless), a finite number in (1, {MAX_WEIGHT_RATIO:g}] "
+                        "(default %(default)s)")
+    g.add_argument("--no-filter", action="store_true",
+                   help="turn the weight-ratio filter off (default: on)")
     p.add_argument("--seed", type=seed_int, default=0,
-                   help="random seed, 0 … 2**63-1 (default %(default)s)")
+                   help="seeds the split and every EM initialisation, 0 … 2**63-1 (default "
+                        "%(default)s)")
     p.add_argument("--workers", type=bounded_int(1, MAX_WORKERS, name="workers"), default=None,
                    metavar="N",
                    help=f"worker processes, 1 … {MAX_WORKERS} (default: every CPU); the result "
                         "does not depend on it")
-    p.add_argument("--object", default=None, help="object name (default: the file's stem)")
+    p.add_argument("--object", default=None, metavar="NAME",
+                   help="the object's name in the model file and on the menu (default: the "
+                        "demonstrations file's stem, e.g. 'mug' for mug.csv)")
+    p.add_argument("--names", nargs="+", default=None, metavar="NAME",
+                   help="cluster names in order of decreasing weight (default c0, c1, …; "
+                        "fewer names than clusters leave the rest as c<i>); 'graspplan rename' "
+                        "renames them later")
     p.add_argument("--kappa-method", choices=sorted(KAPPA_METHODS), default="exact",
                    help="how EM solves for concentrations (default %(default)s)")
     p.add_argument("--icl-form", choices=("map", "soft"), default="map",
                    help="classification-entropy term of ICL (default %(default)s)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress line on stderr (default: shown on a terminal)")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -86,6 +100,7 @@ class _Progress:
 
 
 def run(args) -> int:
+    """Run ``graspplan learn`` on parsed arguments; returns the exit code."""
     out = Path(args.output)
     check_output_path(out)
     if args.max_clusters < 1:
@@ -97,6 +112,8 @@ def run(args) -> int:
         raise InputError(f"--weight-ratio must be > 1, got {ratio}")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
+    if args.names is not None and len(set(args.names)) != len(args.names):
+        raise InputError(f"--names must be distinct, got {' '.join(args.names)}")
     demos = read_demonstrations(args.demos)
     train, val1, val2 = split_demonstrations(demos, seed=args.seed)
     progress = _Progress(sys.stderr.isatty() and not args.quiet and not args.json)
@@ -120,8 +137,14 @@ def run(args) -> int:
         "graspplan": __version__,
     }
     name = args.object or Path(args.demos).stem
-    model = AffordanceModel.from_mixture(res.model, object=name, selection=selection,
-                                         provenance=provenance)
+    m = res.structure.n_components
+    if args.names is not None and len(args.names) > m:
+        raise InputError(f"--names gives {len(args.names)} names but {m} clusters were learned "
+                         "(nothing written; name them with 'graspplan rename')")
+    names = None if args.names is None else [*args.names, *(f"c{i}" for i in range(
+        len(args.names), m))]
+    model = from_mixture(res.model, object=name, names=names, selection=selection,
+                         provenance=provenance)
     model.save(out)
     summary = {
         "output": str(out), "object": name, "structure": str(res.structure),

@@ -34,6 +34,7 @@ from graspplan.learn.distributions import (
     KAPPA_MAX,
     check_kappa_method,
     girdle_log_normalizer,
+    log_normalize,
     watson_log_normalizer,
 )
 
@@ -74,16 +75,19 @@ _EXPAND4 = _sym_expand_index(4)
 
 
 def _sym_from_features(f: NDArray, expand) -> NDArray:
-    """Symmetric (K, d, d) matrices from triu features (K, d(d+1)/2) whose off-diagonal
-    entries are doubled (as in the pose features)."""
+    """Symmetric (K, d, d) matrices from triu features (K, d(d+1)/2).
+
+    The features' off-diagonal entries are doubled (as in the pose features).
+    """
     idx, half = expand
     d = int(round(np.sqrt(len(idx))))
     return (f[:, idx] * half).reshape(-1, d, d)
 
 
 def _inv_logdet_sym3(c: NDArray):
-    """Inverse and log-determinant of symmetric positive-definite 3×3 matrices (K, 3, 3), in
-    closed form (adjugate / determinant): much faster than batched LAPACK for tiny matrices.
+    """Inverse and log-determinant of symmetric positive-definite 3×3 matrices (K, 3, 3).
+
+    In closed form (adjugate / determinant): much faster than batched LAPACK for tiny matrices.
 
     Returns
     -------
@@ -212,16 +216,8 @@ def _e_step(F: NDArray, p: Params):
     The (B, m, N) layout keeps N contiguous, so the log-sum-exp over m is a reduction over
     whole rows (fast) rather than over many short strided runs.
     """
-    lp = estimate_log_prob(F, p)
-    mx = lp.max(axis=1)  # (B, N)
-    mx[~np.isfinite(mx)] = 0.0
-    np.subtract(lp, mx[:, None, :], out=lp)
-    np.exp(lp, out=lp)
-    tot = lp.sum(axis=1)  # (B, N)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        np.divide(lp, tot[:, None, :], out=lp)
-        ll = mx + np.log(tot)
-    return lp, ll
+    lp = estimate_log_prob(F, p)  # (B, m, N)
+    return log_normalize(lp, axis=1, out=lp)  # (B, m, N), (B, N)
 
 
 def _e_step_stats(F: NDArray, p: Params, block_elements: int = 1 << 19):
@@ -240,14 +236,8 @@ def _e_step_stats(F: NDArray, p: Params, block_elements: int = 1 << 19):
     for s0 in range(0, n, block):
         Fb = F[s0:s0 + block]
         lp = (C @ Fb.T).reshape(b, m, len(Fb))
-        mx = lp.max(axis=1)
-        mx[~np.isfinite(mx)] = 0.0
-        np.subtract(lp, mx[:, None, :], out=lp)
-        np.exp(lp, out=lp)
-        tot = lp.sum(axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(lp, tot[:, None, :], out=lp)
-            llsum += (mx + np.log(tot)).sum(axis=1, dtype=float)
+        lp, ll = log_normalize(lp, axis=1, out=lp)
+        llsum += ll.sum(axis=1, dtype=float)
         stats += lp.reshape(b * m, len(Fb)) @ Fb
     return llsum / n, stats
 
@@ -318,8 +308,10 @@ def _m_step(F, resp, p_old: Params, reg_covar, kappa_max, kappa_method,
 
 def _m_step_stats(s, p_old: Params, reg_covar, kappa_max, kappa_method,
                   exact_axes: bool = True) -> Params:
-    """M-step from the statistics s (B·m, 20): weights, Gaussians, axes, k (exact unless
-    ``exact_axes=False``)."""
+    """M-step from the statistics s (B·m, 20): weights, Gaussians, axes, k.
+
+    The axes are exact unless ``exact_axes=False``.
+    """
     b, m = p_old.weights.shape
     nk = s[:, _ONE]
     empty = nk < 1e-6  # a component with (almost) no responsibility keeps its parameters
@@ -335,7 +327,7 @@ def _m_step_stats(s, p_old: Params, reg_covar, kappa_max, kappa_method,
         lam1, lam2, axes = _top2_subspace(scat, p_old.axes.reshape(-1, 2, 4))
     girdle = p_old.girdle.reshape(-1)
     watson_k, girdle_k = check_kappa_method(kappa_method)
-    kap = np.empty(b * m)
+    kap: NDArray = np.empty(b * m)
     kap[~girdle] = watson_k(lam1[~girdle], kappa_max)
     kap[girdle] = girdle_k(lam1[girdle] + lam2[girdle], kappa_max)
 

@@ -21,12 +21,15 @@ result does not depend on the executor or the number of workers.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from graspplan.errors import InputError
 from graspplan.learn import _batch_em as bem
@@ -56,6 +59,7 @@ class Structure:
 
     @property
     def n_watson(self) -> int:
+        """How many clusters are Dimroth-Watson."""
         return self.n_components - self.n_girdle
 
     @property
@@ -127,6 +131,7 @@ class SelectionResult:
         return sum(r.restarts for r in self.results)
 
     def table(self) -> list[dict]:
+        """Every structure's summary (:meth:`StructureResult.to_dict`), structure order."""
         return [r.to_dict() for r in self.results]
 
 
@@ -159,8 +164,8 @@ def _fit_unit(task: _UnitTask, X_train, X_val1, X_val2, center):
     rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(m,)))
     F64 = bem.pose_features(X_train, center)
     F = F64.astype(np.float32) if task.single_precision else F64
-    kw = dict(reg_covar=task.reg_covar, kappa_max=task.kappa_max,
-              kappa_method=task.kappa_method)
+    kw: dict[str, Any] = dict(reg_covar=task.reg_covar, kappa_max=task.kappa_max,
+                              kappa_method=task.kappa_method)
     init = bem.kmeans_init(F, X_train, girdle, rng, share=len(gs), **kw)
     res = bem.run_em(F, init, tol=task.tol, max_iter=task.max_iter, **kw)
     V1 = bem.pose_features(X_val1, center)
@@ -233,7 +238,9 @@ def select_model(
     seed : int
         Seeds every initialisation; the result is byte-identical for the same data and seed.
     workers : int or None
-        Processes (None: every CPU). The result does not depend on it.
+        Processes (None: every CPU). The result does not depend on it. With one worker (the
+        default) the process executor runs the work in this process, so a script needs no
+        ``if __name__ == "__main__":`` guard.
     executor : {"process", "serial", "ray"}
     tol, max_iter, reg_covar, kappa_max, kappa_method
         EM settings (see :class:`PoseMixture`).
@@ -276,7 +283,13 @@ def select_model(
     ]
     done = sum(r.skipped is not None for r in results.values())
     best: StructureResult | None = None
-    with make_executor(executor, workers) as ex:
+    with contextlib.ExitStack() as stack:
+        if executor == "process" and workers == 1:
+            # one worker: run here, no pool to start (a script needs no __main__ guard); one
+            # BLAS thread, as in a worker process, so the result is the same bytes
+            executor = "serial"
+            stack.enter_context(threadpool_limits(limits=1))
+        ex = stack.enter_context(make_executor(executor, workers))
         futures = {ex.submit(_fit_unit, t, train, val1, val2, center): t for t in tasks}
         from concurrent.futures import as_completed
 
@@ -319,6 +332,7 @@ def select_model(
         "max_iter": max_iter, "reg_covar": reg_covar, "kappa_max": kappa_max,
         "kappa_method": kappa_method,
     }
+    assert winner.model is not None  # candidates hold fitted structures only
     return SelectionResult(winner.model, winner.structure, ordered, settings,
                            time.perf_counter() - t0)
 
@@ -328,7 +342,6 @@ def _better(a: StructureResult, b: StructureResult) -> bool:
 
 
 def _mixture_from_params(p: bem.Params, center, item, **kwargs) -> PoseMixture:
-    mix = PoseMixture(p.weights.shape[1], n_girdle=int(p.girdle[0].sum()), **kwargs)
-    mix._set_fitted(p, center, converged=item["polish_converged"],
-                    n_iter=item["polish_iter"], lower_bound=item["train_ll"])
-    return mix
+    return PoseMixture.from_batch_params(p, center, converged=item["polish_converged"],
+                                         n_iter=item["polish_iter"],
+                                         lower_bound=item["train_ll"], **kwargs)

@@ -14,7 +14,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
-from graspplan.menu import _sample_cluster, poses_to_world
+from graspplan.learn.mixture import PoseMixture
+from graspplan.menu import poses_to_world, sample_cluster
 from graspplan.model import girdle_free_axis
 from graspplan.reachability.grid import PlacementGrid
 from graspplan.robot.ik import (
@@ -90,7 +91,7 @@ class _Task:
 
     robot_path: str
     base: tuple
-    mixture: object  # PoseMixture
+    mixture: PoseMixture
     clusters: tuple[int, ...]
     placements: PlacementGrid
     samples: int
@@ -124,7 +125,7 @@ def _checkers(task: _Task, robot: Robot, object_poses: NDArray) -> list | None:
 def _placement_samples(task: _Task, p: int) -> list[NDArray]:
     """The object-frame samples (samples, 7) of every cluster at placement ``p``."""
     rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(p,)))
-    return [_sample_cluster(task.mixture, k, task.samples, rng) for k in task.clusters]
+    return [sample_cluster(task.mixture, k, task.samples, rng) for k in task.clusters]
 
 
 def _girdle_axes(task: _Task) -> list[NDArray | None]:
@@ -146,7 +147,9 @@ def _candidates(task: _Task, samples: list[NDArray], axes: list, object_pose: ND
         Grasp poses in the world.
     """
     S, m = task.samples, task.sweep
-    qids, angs, xs = [], [], []
+    qids: list[NDArray] = []
+    angs: list[NDArray] = []
+    xs: list[NDArray] = []
     angles = np.arange(m) * (_TWO_PI / m)
     for c, (X, axis) in enumerate(zip(samples, axes)):
         base_q = c * S + np.arange(S)
@@ -392,15 +395,15 @@ class _RowSolver:
         for first in range(0, len(self.res), self.row_nx * self.n_q):  # each row's start
             for j in range(self.n_q):
                 self._ready(first + j)
-        lc = np.zeros(0, int)  # lane: candidate
-        la = np.zeros(0, int)  # attempt
+        lc: NDArray = np.zeros(0, int)  # lane: candidate
+        la: NDArray = np.zeros(0, int)  # attempt
         W, last, ref = self.W, self.last, self.ref
-        lph = np.zeros(0, int)  # station (see __init__)
-        lq = np.zeros((0, nq))
-        lpath = np.zeros((0, W + 2, nq))  # the stations' solutions so far
-        lprev = np.zeros(0)
-        lstall = np.zeros(0, int)
-        lit = np.zeros(0, int)
+        lph: NDArray = np.zeros(0, int)  # station (see __init__)
+        lq: NDArray = np.zeros((0, nq))
+        lpath: NDArray = np.zeros((0, W + 2, nq))  # the stations' solutions so far
+        lprev: NDArray = np.zeros(0)
+        lstall: NDArray = np.zeros(0, int)
+        lit: NDArray = np.zeros(0, int)
         qmin, qmax, ft = ch.q_min, ch.q_max, ch.full_turn
         n_att = chk.attempts
         st = chk.settings
@@ -469,9 +472,9 @@ class _RowSolver:
             restart = fail & (la + 1 < n_att) & ~collided
             final = fail & ~restart
             # query events, in lane order
-            for j in np.flatnonzero(succ | final):
-                c = lc[j]
-                g = self.qid[c]
+            for j in np.flatnonzero(succ | final).tolist():
+                c = int(lc[j])
+                g = int(self.qid[c])
                 if self.res[g]:
                     continue
                 if succ[j]:

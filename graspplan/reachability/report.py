@@ -90,7 +90,7 @@ class ReachabilityReport:
 
     @property
     def n_queries(self) -> int:
-        """The number of queries (clusters × placements × samples)."""
+        """How many reachability checks the report holds."""
         return int(self.reachable.size)
 
     def cluster_summary(self) -> list[dict]:

@@ -1,4 +1,4 @@
-"""Limits of the QP controller: each one linear inequalities ``G q̇ ≤ h`` on joint velocities.
+r"""Limits of the QP controller: each one linear inequalities ``G q̇ ≤ h`` on joint velocities.
 
 A limit gives ``Constraint(G, h)`` (mink's ``Limit.compute_qp_inequalities``, pink's
 ``Limit``); the controller only stacks them. The box limits (configuration, velocity,
@@ -17,9 +17,9 @@ adds dense rows.
 
   .. math::
 
-      \\dot d = n^\\top (J_2(p_2) - J_1(p_1))\\,\\dot q \\ge -\\gamma \\frac{d - d_{min}}{\\Delta t}
-      \\quad\\Longleftrightarrow\\quad
-      -n^\\top (J_2 - J_1)\\,\\dot q \\le \\gamma \\frac{d - d_{min}}{\\Delta t}
+      \dot d = n^\top (J_2(p_2) - J_1(p_1))\,\dot q \ge -\gamma \frac{d - d_{min}}{\Delta t}
+      \quad\Longleftrightarrow\quad
+      -n^\top (J_2 - J_1)\,\dot q \le \gamma \frac{d - d_{min}}{\Delta t}
 
   (``h = 0`` once ``d ≤ d_min``: the pair may not get closer). ``J_k(p) = J_v − [p − o_k]_× J_ω``
   is the Jacobian of the point ``p`` fixed to joint ``k`` (``J_v, J_ω`` the joint's
@@ -108,7 +108,8 @@ class VelocityLimit:
 
 class AccelerationLimit:
     """``|q̇ − q̇_prev| ≤ a_max dt``, with ``a_max`` of shape (nv,); no bound without
-    ``q̇_prev``."""
+    ``q̇_prev``.
+    """
 
     def __init__(self, a_max: ArrayLike):
         self.a_max = np.array(a_max, dtype=float)
@@ -130,7 +131,9 @@ class AccelerationLimit:
 class DistanceProvider(Protocol):
     """Anything with the scene ``CollisionChecker``'s ``distances`` method."""
 
-    def distances(self, q: NDArray, *, detection: float = 0.10) -> list[PairDistance]: ...
+    def distances(self, q: NDArray, *, detection: float = 0.10) -> list[PairDistance]:
+        """The pairs within ``detection`` [m] at configuration ``q`` (nq,)."""
+        ...
 
 
 class CollisionAvoidanceLimit:
@@ -197,7 +200,8 @@ class CollisionAvoidanceLimit:
     def compute_qp_inequalities(self, model: pin.Model, data: pin.Data, q: NDArray,
                                 dt: float, qd_prev=None) -> Constraint:
         """``Constraint(G (max_pairs, nv), h (max_pairs,))``; ``data`` after
-        ``computeJointJacobians(model, data, q)``."""
+        ``computeJointJacobians(model, data, q)``.
+        """
         G = np.zeros((self.dim, model.nv))
         h = np.full(self.dim, np.inf)
         arrays = getattr(self.provider, "distance_arrays", None)
@@ -408,7 +412,8 @@ class ConvexPairDistances:
 
     def distances(self, q: ArrayLike, *, detection: float = 0.10) -> list[PairDistance]:
         """The pairs within ``detection`` [m] at ``q`` (nq,), world frame (as
-        ``CollisionChecker.distances``, on the hulls; not sorted)."""
+        ``CollisionChecker.distances``, on the hulls; not sorted).
+        """
         q = np.asarray(q, dtype=float)
         near = self.candidates(q, detection)
         out: list[PairDistance] = []
@@ -437,7 +442,8 @@ class ConvexPairDistances:
 
     def _tighten(self, pairs: list, dists: list) -> None:
         """Raise the bounds of just-computed pairs to their exact distances (a distance moves
-        no faster than the points, so ``d − travel·span`` stays a lower bound)."""
+        no faster than the points, so ``d − travel·span`` stays a lower bound).
+        """
         if self._lb is None or not pairs:
             return
         pos = self._pos[pairs]

@@ -1,10 +1,10 @@
 """Robots from ``robots/NAME.toml``: a Pinocchio model of the arm and its grasp frame.
 
 A robot file names a URDF inside the installed ``example-robot-data`` package (or an absolute
-path), the tool frame, the fixed tool→grasp-frame transform (DESIGN.md's grasp frame: origin
-between the fingers, +z approach, +y closing direction), the joints to lock, the home
-configuration and the joint velocity / acceleration / jerk limits. ``robots/README.md`` lists
-the keys.
+path), the tool frame, the fixed tool→grasp-frame transform (the grasp frame of
+docs/model-format.md: origin between the fingers, +z approach, +y closing direction), the joints
+to lock, the home configuration and the joint velocity / acceleration / jerk limits.
+``robots/README.md`` lists the keys.
 
 Conventions: poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**); Pinocchio's ``xyzw``
 coefficients never leave this module. Every pose and Jacobian is expressed in the *world* frame,
@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError, RobotConfigError, UnknownRobotError
 from graspplan.quaternion import check_unit, from_xyzw, to_xyzw
+from graspplan.resources import data_dir
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -47,16 +48,8 @@ __all__ = [
     "se3_to_pose",
 ]
 
-#: The ``robots/`` folder of the graspplan checkout.
-def _data_dir(kind: str) -> Path:
-    """The repository's top-level ``kind/`` folder, or the copy a wheel installs as
-    ``graspplan/data/kind``."""
-    pkg = Path(__file__).resolve().parents[1]
-    repo = pkg.parent / kind
-    return repo if repo.is_dir() else pkg / "data" / kind
-
-
-ROBOTS_DIR = _data_dir("robots")
+#: The shipped ``robots/`` folder (checkout or wheel, see :mod:`graspplan.resources`).
+ROBOTS_DIR = data_dir("robots")
 
 #: Extra folders of robot files (``os.pathsep``-separated), searched before :data:`ROBOTS_DIR`.
 ROBOT_PATH_ENV = "GRASPPLAN_ROBOT_PATH"
@@ -111,7 +104,8 @@ def _check_strings(key: str, v, path, *, empty: bool = False) -> None:
 
 def _table(fields: dict, *, extra=None):
     """A check for a TOML table with known ``fields`` (key → check); ``extra`` checks every
-    other key (``None``: other keys are refused)."""
+    other key (``None``: other keys are refused).
+    """
     def check(key: str, v, path) -> None:
         if not isinstance(v, dict):
             raise RobotConfigError(f"{path}: [{key}] must be a table, got {_show(v)}")
@@ -207,7 +201,7 @@ def _search_dirs() -> list[Path]:
 
 def available_robots() -> list[str]:
     """The names of the robot files (``NAME.toml``) on the search path, sorted."""
-    names = set()
+    names: set[str] = set()
     for d in _search_dirs():
         if d.is_dir():
             names.update(p.stem for p in d.glob("*.toml"))

@@ -21,7 +21,8 @@ WATCH_INTERVAL = 0.2
 
 def _parent_alive(parent: int) -> bool:
     """Whether ``parent`` still is this process's parent (an orphan is adopted by init or a
-    subreaper, so its parent PID changes)."""
+    subreaper, so its parent PID changes).
+    """
     return os.getppid() == parent
 
 
@@ -77,4 +78,5 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
+    sys.exit(0)
