@@ -709,9 +709,8 @@ def test_a_non_finite_or_non_positive_duration_is_exit_2(duration, tmp_path, cap
 
 
 def test_the_shortest_duration_works_for_every_object(tmp_path, capsys):
-    from graspplan.learn.teacher import OBJECTS, get_object
-
     from graspplan.cli.demos import min_duration
+    from graspplan.synthetic.objects import OBJECTS, get_object
 
     for name in OBJECTS:
         d = min_duration(get_object(name))
