@@ -22,7 +22,7 @@ __all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path"]
 #: Command modules under ``graspplan.cli``; each defines ``register(subparsers)``.
 _COMMAND_MODULES = (
     "learn", "menu", "robot", "demos", "experiment", "plot",
-    "select", "reachability", "demo", "view",
+    "select", "reachability", "demo", "view", "serve",
 )
 
 

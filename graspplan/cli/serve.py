@@ -1,0 +1,125 @@
+"""``graspplan serve``: the grasp menu, selector and reach as a local HTTP + JSON service.
+
+Binds 127.0.0.1 unless ``--host`` says otherwise; any other address prints a warning and needs a
+bearer token (``--token`` or ``GRASPPLAN_TOKEN``). FastAPI and uvicorn come with the optional
+extra: ``pip install 'graspplan[serve]'``. Ready when it prints
+``graspplan serve: listening on http://HOST:PORT``; SIGTERM or Ctrl-C stops it and its workers.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+import socket
+import sys
+
+from graspplan.errors import InputError
+
+__all__ = ["register", "run", "TOKEN_ENV", "is_loopback"]
+
+#: The environment variable holding the bearer token.
+TOKEN_ENV = "GRASPPLAN_TOKEN"
+_EXTRA_HINT = "try pip install 'graspplan[serve]'"
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "serve", help="serve the grasp menu, selector and reach over HTTP + JSON",
+        description="A local HTTP + JSON service (OpenAPI schema at /openapi.json, docs at "
+                    "/docs): GET /health, /objects, /objects/NAME/clusters; POST /sample, "
+                    "/classify, /select, /reach, /scene. Bodies are the CLI's --json objects.")
+    p.add_argument("--models", default=None, metavar="DIR",
+                   help="a model file or folder of them (default: the shipped models/)")
+    p.add_argument("--robot", action="append", default=None, metavar="NAME",
+                   help="a robot to serve (repeatable; default: every robot in robots/)")
+    p.add_argument("--scene", default=None, metavar="FILE.toml",
+                   help="scene TOML: table height and obstacles (meshes relative to it)")
+    p.add_argument("--mesh-dir", default=None, metavar="DIR",
+                   help="the only folder POST /scene may take meshes from (by file name)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1; others need a token)")
+    p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0: any free)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes for /select and /reach (default: one per core; "
+                        "0: threads of the server process)")
+    p.add_argument("--token", default=None,
+                   help=f"bearer token every endpoint but /health requires (or ${TOKEN_ENV})")
+    p.add_argument("--max-body", type=int, default=1 << 20, metavar="BYTES",
+                   help="request body limit (default 1 MiB; larger: 413)")
+    p.add_argument("--log-level", default="warning",
+                   choices=["critical", "error", "warning", "info", "debug"])
+    p.add_argument("--access-log", action="store_true", help="log every request")
+    p.set_defaults(func=run)
+
+
+def _check(args) -> tuple[str | None, int]:
+    """The token and the worker count, after the command line's checks."""
+    if not 0 <= args.port <= 65535:
+        raise InputError(f"--port must be in 0..65535, got {args.port}")
+    if args.max_body < 1024:
+        raise InputError(f"--max-body must be >= 1024 bytes, got {args.max_body}")
+    workers = (os.cpu_count() or 1) if args.workers is None else args.workers
+    if workers < 0:
+        raise InputError(f"--workers must be >= 0, got {workers}")
+    token = args.token if args.token is not None else os.environ.get(TOKEN_ENV) or None
+    if token is not None and (not token.strip() or not token.isascii() or " " in token):
+        raise InputError("--token must be a non-empty ASCII string without spaces")
+    if not is_loopback(args.host):
+        print(f"graspplan serve: WARNING: binding {args.host}, which is not a loopback address: "
+              f"anyone who can reach this machine can reach the service", file=sys.stderr)
+        if token is None:
+            raise InputError(f"--host {args.host} is not a loopback address: a bearer token is "
+                             f"required (--token TOKEN or ${TOKEN_ENV})")
+    return token, workers
+
+
+def run(args) -> int:
+    token, workers = _check(args)
+    try:
+        import fastapi  # noqa: F401
+        import pydantic  # noqa: F401
+        import uvicorn
+    except ImportError as e:
+        raise InputError(f"graspplan serve needs FastAPI and uvicorn ({e.name} is missing): "
+                         f"{_EXTRA_HINT}") from None
+    from graspplan.robot.model import _data_dir, available_robots
+    from graspplan.serve.app import create_app
+
+    models = args.models or str(_data_dir("models"))
+    robots = args.robot or available_robots()
+    family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((args.host, args.port))
+    except OSError as e:
+        sock.close()
+        raise InputError(f"cannot bind {args.host}:{args.port}: {e.strerror}") from None
+    sock.listen(512)
+    host, port = sock.getsockname()[:2]
+    app = create_app(models, robots, scene_file=args.scene, mesh_dir=args.mesh_dir,
+                     workers=workers, token=token, max_body=args.max_body)
+    url = f"http://[{host}]:{port}" if family == socket.AF_INET6 else f"http://{host}:{port}"
+
+    class Server(uvicorn.Server):
+        async def startup(self, sockets=None):
+            await super().startup(sockets=sockets)
+            if not self.should_exit:
+                print(f"graspplan serve: listening on {url} ({workers} worker "
+                      f"{'processes' if workers else 'threads: 0 processes'}; "
+                      f"docs at {url}/docs)", flush=True)
+
+    config = uvicorn.Config(app, log_level=args.log_level, access_log=args.access_log,
+                            timeout_graceful_shutdown=10, lifespan="on")
+    Server(config).run(sockets=[sock])
+    return 0
