@@ -9,7 +9,7 @@ keys in later versions (``extra="allow"``). Units SI, quaternions **w x y z**.
 
 from __future__ import annotations
 
-from typing import Literal, Union
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -33,7 +33,7 @@ MAX_RATE = 2_000.0
 
 #: A pose: 7 numbers ``[x, y, z, qw, qx, qy, qz]`` (m, unit wxyz quaternion), or the CLI's
 #: string ``"x y z qw qx qy qz"``.
-Pose = Union[list[float], str]
+Pose = list[float] | str
 
 
 class _Request(BaseModel):
@@ -53,7 +53,7 @@ class SampleRequest(_Request):
     n: int = Field(10, ge=1, le=MAX_SAMPLES, description="poses to draw")
     clusters: list[str] | str | None = Field(None, description="clusters to draw from "
                                                                "(default: all, by weight)")
-    seed: int = Field(0, description="seed of numpy.random.default_rng")
+    seed: int = Field(0, ge=0, description="seed of numpy.random.default_rng")
     object_pose: Pose | None = Field(None, description="when given, the poses are expressed in "
                                                        "the world for this object pose")
 
@@ -83,7 +83,7 @@ class SelectRequest(_Request):
     n: int = Field(5, ge=1, description="candidates returned (the CLI's -n/--top)")
     pregrasp_offset: float = Field(0.10, ge=0.0, le=1.0, description="[m] back-off along the "
                                                                      "approach axis")
-    seed: int = 0
+    seed: int = Field(0, ge=0)
     q_current: list[float] | None = Field(None, description="the robot's configuration now "
                                                             "(default: home)")
 
@@ -104,7 +104,7 @@ class ReachRequest(_Request):
     q0: list[float] | None = Field(None, description="start configuration (default: home)")
     rate: float = Field(500.0, gt=0.0, le=MAX_RATE, description="[Hz] control rate")
     pregrasp_offset: float = Field(0.10, ge=0.0, le=1.0)
-    seed: int = 0
+    seed: int = Field(0, ge=0)
     trajectory: bool = Field(False, description="include the joint trajectory (ts, qs)")
 
 
