@@ -47,11 +47,9 @@ class ServiceInputError(ServiceError, InputError):
 
 def _list(a) -> Any:
     """Arrays (numpy or nested sequences) as plain lists; strings and None unchanged."""
-    if a is None or isinstance(a, str):
-        return a
-    if hasattr(a, "tolist"):
-        return a.tolist()
-    return [_list(x) if isinstance(x, (list, tuple)) or hasattr(x, "tolist") else x for x in a]
+    if isinstance(a, (list, tuple)):
+        return [_list(x) for x in a]
+    return a.tolist() if hasattr(a, "tolist") else a
 
 
 class Client:
@@ -89,6 +87,10 @@ class Client:
             raise self._error(e) from None
         except (urllib.error.URLError, OSError) as e:
             reason = getattr(e, "reason", e)
+            if data is not None and isinstance(reason, (BrokenPipeError, ConnectionResetError)):
+                raise ServiceInputError(f"the server closed the connection while the request "
+                                        f"body of {len(data)} bytes was sent (over its size "
+                                        f"limit?): {reason}", field=None) from None
             raise ServiceError(f"cannot reach graspplan serve at {self.url}: {reason}") from None
 
     @staticmethod

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ipaddress
 import os
+import signal
 import socket
 import sys
 
@@ -124,5 +125,12 @@ def run(args) -> int:
 
     config = uvicorn.Config(app, log_level=args.log_level, access_log=args.access_log,
                             timeout_graceful_shutdown=10, lifespan="on")
+    # uvicorn stops gracefully on SIGTERM, restores the handler it found and raises the signal
+    # again: with this one the command then ends with exit code 0 (stopped as asked)
+    signal.signal(signal.SIGTERM, _stopped)
     Server(config).run(sockets=[sock])
     return 0
+
+
+def _stopped(signum, frame):
+    raise SystemExit(0)

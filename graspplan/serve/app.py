@@ -58,6 +58,7 @@ class _Guard:
         self.app = app
         self.token = None if token is None else token.encode("utf-8")
         self.max_body = int(max_body)
+        self.drain_limit = 16 * self.max_body
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -88,15 +89,15 @@ class _Guard:
         length = headers.get(b"content-length")
         if length is not None:
             try:
-                n = int(length)
+                declared = int(length)
             except ValueError:
                 return await reply(_error(400, "Content-Length is not a number", rid))
-            if n > self.max_body:
-                return await reply(_error(413, f"request body of {n} bytes is over the limit of "
-                                               f"{self.max_body} bytes", rid))
-        # read the body here (bounded), and hand it on
-        body, more = [], True
-        size = 0
+            if declared > self.drain_limit:  # not even read: the connection will be reset
+                return await reply(_error(413, f"request body of {declared} bytes is over the "
+                                               f"limit of {self.max_body} bytes", rid))
+        # read the body here (bounded), and hand it on; an oversized one is read and dropped
+        # (up to drain_limit) so that the client gets its 413 rather than a reset connection
+        body, more, size = [], True, 0
         if scope.get("method") in ("POST", "PUT", "PATCH"):
             while more:
                 msg = await receive()
@@ -104,11 +105,14 @@ class _Guard:
                     return
                 chunk = msg.get("body", b"")
                 size += len(chunk)
-                if size > self.max_body:
-                    return await reply(_error(413, f"request body is over the limit of "
-                                                   f"{self.max_body} bytes", rid))
-                body.append(chunk)
                 more = msg.get("more_body", False)
+                if size > self.max_body:
+                    body = []
+                    if size > self.drain_limit or not more:
+                        return await reply(_error(413, f"request body is over the limit of "
+                                                       f"{self.max_body} bytes", rid))
+                    continue
+                body.append(chunk)
         data = b"".join(body)
         delivered = False
 
