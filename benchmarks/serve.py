@@ -98,6 +98,7 @@ def run_clients(host, port, n_clients: int, jobs: list, *, timeout: float = 1800
     order, statuses, wall time [s])."""
     lat = [0.0] * len(jobs)
     status = [0] * len(jobs)
+    work = [0.0] * len(jobs)  # the selection's own elapsed_s, when the answer has one
     nxt = iter(range(len(jobs)))
     lock = threading.Lock()
 
@@ -111,10 +112,12 @@ def run_clients(host, port, n_clients: int, jobs: list, *, timeout: float = 1800
             m, p, b = jobs[i]
             t0 = time.perf_counter()
             try:
-                status[i], _ = c.call(m, p, b)
+                status[i], payload = c.call(m, p, b)
             except Exception:  # noqa: BLE001 - counted as an error
-                status[i] = -1
+                status[i], payload = -1, b""
             lat[i] = time.perf_counter() - t0
+            if p == "/select" and status[i] == 200:
+                work[i] = json.loads(payload)["elapsed_s"]
 
     threads = [threading.Thread(target=worker, daemon=True) for _ in range(n_clients)]
     t0 = time.perf_counter()
@@ -122,6 +125,7 @@ def run_clients(host, port, n_clients: int, jobs: list, *, timeout: float = 1800
         t.start()
     for t in threads:
         t.join(timeout)
+    run_clients.work = np.array(work)
     return np.array(lat), np.array(status), time.perf_counter() - t0
 
 
@@ -223,11 +227,14 @@ def measure(workers: int, n1: int, n8: int, seed: int) -> dict:
     try:
         run_clients(host, port, 2, select_jobs(6, 10**6))  # warm both workers' selectors
         l1, s1, w1 = run_clients(host, port, 1, select_jobs(n1, seed))
+        work1 = run_clients.work
+        lh, _, _ = run_clients(host, port, 1, [("GET", "/health", None)] * 200)
         l8, s8, w8 = run_clients(host, port, 8, select_jobs(n8, seed + n1))
         assert np.all(s1 == 200) and np.all(s8 == 200), (s1, s8)
         return {"proc": proc, "host": host, "port": port, "p50_1": pct(l1, 50),
                 "p99_1": pct(l1, 99), "thr_1": n1 / w1, "p50_8": pct(l8, 50),
-                "p99_8": pct(l8, 99), "thr_8": n8 / w8}
+                "p99_8": pct(l8, 99), "thr_8": n8 / w8, "work_1": pct(work1, 50),
+                "overhead_1": pct(l1 - work1, 50), "health_1": pct(lh, 50)}
     except BaseException:
         stop_server(proc)
         raise
@@ -290,6 +297,10 @@ def main() -> None:
               f"{'':20s}{1 / np.mean(ref):9.1f}")
         print(f"{'CLI per call (3 calls)':34s}{np.median(cli) * 1e3:8.0f}ms"
               f"{np.max(cli) * 1e3:8.0f}ms{'':20s}{1 / np.median(cli):9.2f}")
+        for name, r in (("processes", res), ("threads", thr)):
+            print(f"{name}, 1 client: the selection itself (elapsed_s) p50 {r['work_1']:.1f} ms; "
+                  f"the service around it (latency - elapsed_s) p50 {r['overhead_1']:.1f} ms; "
+                  f"GET /health p50 {r['health_1']:.2f} ms")
         print(f"\nprocesses vs threads with 8 clients: {res['thr_8'] / thr['thr_8']:.2f}x the "
               f"throughput; CLI per call / serve p50 (1 client): "
               f"{np.median(cli) * 1e3 / res['p50_1']:.1f}x; serve p50 - in-process p50: "
