@@ -247,8 +247,19 @@ def in_process(n: int, seed: int) -> np.ndarray:
     from graspplan.robot import load_robot
     from graspplan.selector import GraspSelector
 
-    sel = GraspSelector(GraspMenu.load(ROOT / "models"), load_robot("panda"), obj="hammer",
-                        floor=0.0)
+    menu = GraspMenu.load(ROOT / "models")
+    sel = GraspSelector(menu, load_robot("panda"), obj="hammer", floor=0.0)
+    # what a copy per request would cost: a Robot (its pin.Data; the model is cached per file)
+    # and a selector (its reach sphere and manipulability reference)
+    t0 = time.perf_counter()
+    robots = [load_robot("panda") for _ in range(20)]
+    t_robot = (time.perf_counter() - t0) / 20
+    t0 = time.perf_counter()
+    for r in robots[:5]:
+        GraspSelector(menu, r, obj="hammer", floor=0.0)
+    t_sel = (time.perf_counter() - t0) / 5
+    print(f"a copy per request would add: load_robot (cached model) {t_robot * 1e3:.2f} ms + "
+          f"GraspSelector() {t_sel * 1e3:.1f} ms; the service keeps one per worker instead")
     pose = parse_pose(POSE)
     out = []
     for i in range(n):

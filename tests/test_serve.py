@@ -363,7 +363,7 @@ def test_malformed_requests_leave_the_server_up(server):
     assert raw(server.url, "GET", "/health")[0] == 200 and server.proc.poll() is None
 
 
-def test_internal_failures_become_500_with_a_request_id():
+def test_internal_failures_become_500_with_a_request_id(caplog):
     from graspplan.serve.app import _answer
     from graspplan.serve.workers import call
 
@@ -373,8 +373,10 @@ def test_internal_failures_become_500_with_a_request_id():
 
     out = call(Broken(), "select", {}, None)
     assert out[0] == "error" and "ZeroDivisionError" in out[1]
-    resp = _answer(out, "abc123")
+    with caplog.at_level("ERROR", logger="graspplan.serve"):
+        resp = _answer(out, "abc123")
     assert resp.status_code == 500
+    assert "abc123" in caplog.text and "ZeroDivisionError: boom" in caplog.text  # logged
     body = json.loads(resp.body)
     assert body["request_id"] == "abc123" and "boom" not in body["error"]
 
@@ -459,3 +461,33 @@ def test_the_client_example_runs():
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "best grasp" in r.stdout and "converged: True" in r.stdout
+
+
+def test_the_guard_answers_500_when_the_app_itself_fails(caplog):
+    """The last resort: an exception escaping the app becomes a logged 500, not a crash."""
+    import asyncio
+
+    from graspplan.serve.app import _Guard
+
+    async def broken_app(scope, receive, send):
+        await receive()
+        raise RuntimeError("app bug")
+
+    sent = []
+
+    async def receive():
+        return {"type": "http.request", "body": b"{}", "more_body": False}
+
+    async def send(msg):
+        sent.append(msg)
+
+    scope = {"type": "http", "method": "POST", "path": "/select", "headers": []}
+    with caplog.at_level("ERROR", logger="graspplan.serve"):
+        asyncio.run(_Guard(broken_app, token=None, max_body=1024)(scope, receive, send))
+    start = next(m for m in sent if m["type"] == "http.response.start")
+    body = json.loads(b"".join(m.get("body", b"") for m in sent if m["type"] ==
+                               "http.response.body"))
+    rid = scope["state"]["request_id"]
+    assert start["status"] == 500 and body["request_id"] == rid
+    assert (b"x-request-id", rid.encode()) in start["headers"]
+    assert rid in caplog.text and "RuntimeError: app bug" in caplog.text

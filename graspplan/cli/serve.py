@@ -9,6 +9,7 @@ extra: ``pip install 'graspplan[serve]'``. Ready when it prints
 from __future__ import annotations
 
 import ipaddress
+import logging
 import os
 import signal
 import socket
@@ -96,6 +97,7 @@ def run(args) -> int:
     from graspplan.robot.model import _data_dir, available_robots
     from graspplan.serve.app import create_app
 
+    _log_to_stderr(args.log_level)
     models = args.models or str(_data_dir("models"))
     robots = args.robot or available_robots()
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
@@ -130,6 +132,18 @@ def run(args) -> int:
     signal.signal(signal.SIGTERM, _stopped)
     Server(config).run(sockets=[sock])
     return 0
+
+
+def _log_to_stderr(level: str) -> None:
+    """The service's own log (a failed request's traceback with its id) on stderr."""
+    log = logging.getLogger("graspplan.serve")
+    if not log.handlers:
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter("%(asctime)s graspplan serve %(levelname)s: "
+                                         "%(message)s"))
+        log.addHandler(h)
+        log.propagate = False
+    log.setLevel(level.upper())
 
 
 def _stopped(signum, frame):
