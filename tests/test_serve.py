@@ -404,12 +404,45 @@ def test_concurrent_clients_get_the_sequential_answers(client):
 
 
 # ------------------------------------------------------------------------------ the command
-def test_sigterm_stops_the_server_and_its_workers():
+def _workers(pid: int) -> list[int]:
+    """The pool's worker processes below ``pid`` (not multiprocessing's resource tracker)."""
+    out = []
+    for k in _descendants(pid):
+        try:
+            cmd = Path(f"/proc/{k}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"spawn_main" in cmd and b"resource_tracker" not in cmd:
+            out.append(k)
+    return sorted(out)
+
+
+def test_a_dead_worker_and_sigterm_leave_nothing_behind():
     s = Server("--robot", "panda", "--workers", "2")
+    try:
+        workers = _workers(s.proc.pid)
+        assert len(workers) == 2
+        c = Client(s.url)
+        assert c.select(POSE, obj="hammer", table=0.0, n=1, candidates=2)["candidates"]
+        os.kill(workers[0], signal.SIGKILL)  # a crash in native code, say
+        statuses = []
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            st, doc, _ = raw(s.url, "POST", "/select", {**SELECT, "candidates": 2}, token=None)
+            statuses.append(st)
+            if st == 200:
+                break
+            assert st == 500 and doc["request_id"], doc
+        assert statuses[-1] == 200 and s.proc.poll() is None  # answered again, still up
+        new = _workers(s.proc.pid)
+        assert workers[0] not in new
+    except BaseException:
+        s.stop()
+        raise
     kids = _descendants(s.proc.pid)
-    assert len(kids) >= 2  # the worker processes (and multiprocessing's helper)
+    assert len(kids) >= 2  # the (new) workers and multiprocessing's helper
     assert Client(s.url).health()["workers"] == 2
-    assert s.stop() == 0
+    assert s.stop() == 0  # SIGTERM: a graceful stop, exit code 0
     deadline = time.monotonic() + 30
     while any(_alive(k) for k in kids) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -491,3 +524,13 @@ def test_the_guard_answers_500_when_the_app_itself_fails(caplog):
     assert start["status"] == 500 and body["request_id"] == rid
     assert (b"x-request-id", rid.encode()) in start["headers"]
     assert rid in caplog.text and "RuntimeError: app bug" in caplog.text
+
+
+def test_a_bad_scene_file_is_refused_naming_the_key(tmp_path):
+    bad = tmp_path / "scene.toml"
+    bad.write_text('[[box]]\npose = "0.5 0 0.2 1 0 0 0"\nsize = [0.1, 0.1]\n')
+    r = _cli("serve", "--port", "0", "--robot", "panda", "--scene", str(bad))
+    assert r.returncode == 2 and str(bad) in r.stderr and "box[0].size" in r.stderr, r.stderr
+    bad.write_text('tabel = 0.0\n')
+    r = _cli("serve", "--port", "0", "--robot", "panda", "--scene", str(bad))
+    assert r.returncode == 2 and "tabel" in r.stderr, r.stderr
