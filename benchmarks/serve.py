@@ -289,6 +289,8 @@ def main() -> None:
     n_mix, n_bad = (1000, 200) if args.quick else (10_000, 1000)
     print(f"graspplan serve benchmark ({os.cpu_count()} cores; /select hammer on a table, "
           f"panda, 32 candidates; {n1} requests with 1 client, {n8} with 8)")
+    print("load average at the start (the machine is shared): "
+          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
     ref = in_process(n1, 0)
     cli = cli_per_call(3)
@@ -352,6 +354,7 @@ def main() -> None:
               f"(status counts {kinds}); server up after: {up}")
     finally:
         stop_server(proc)
+    print("load average at the end: " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 
 if __name__ == "__main__":
