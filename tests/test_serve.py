@@ -142,7 +142,8 @@ def menu():
 # ------------------------------------------------------------------------------ endpoints
 def test_health_objects_and_clusters(server, client, menu):
     st, h, _ = raw(server.url, "GET", "/health", token=None)  # open without the token
-    assert st == 200 and h["status"] == "ok" and h["workers"] == 2 and h["robots"] == ["panda"]
+    assert st == 200 and h["status"] == "ok" and h["robots"] == ["panda"]
+    assert h["workers"] == 2 and h["concurrency"] == "processes"
     assert client.objects() == menu.objects == h["objects"]
     assert client.clusters("hammer") == menu.clusters("hammer")
     st, doc, _ = raw(server.url, "GET", "/objects/hammer/clusters")
@@ -455,7 +456,7 @@ def test_threads_mode_answers_too():
     s = Server("--robot", "panda", "--workers", "0", env={"GRASPPLAN_TOKEN": TOKEN})
     try:
         c = Client(s.url, token=TOKEN)
-        assert c.health()["workers"] >= 1
+        assert c.health()["workers"] >= 1 and c.health()["concurrency"] == "threads"
         assert c.select(POSE, obj="hammer", table=0.0, n=1, candidates=4)["candidates"]
         assert raw(s.url, "GET", "/objects", token=None)[0] == 401  # the token from the env
     finally:

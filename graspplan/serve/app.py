@@ -231,6 +231,7 @@ def create_app(models, robots, *, scene_file=None, mesh_dir=None, workers: int =
     @app.get("/health", response_model=S.HealthResponse)
     async def health():
         return {"status": "ok", "version": __version__, "workers": dispatcher.n,
+                "concurrency": dispatcher.kind,
                 "objects": menu.objects, "robots": list(front.robots)}
 
     @app.get("/objects", response_model=S.ObjectsResponse, responses=err)

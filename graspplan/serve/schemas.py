@@ -140,6 +140,7 @@ class HealthResponse(_Response):
     status: Literal["ok"]
     version: str
     workers: int
+    concurrency: Literal["processes", "threads"]
     objects: list[str]
     robots: list[str]
 
