@@ -9,7 +9,8 @@ One run measures, on this machine:
    1 and with 8 concurrent clients (persistent HTTP/1.1 connections), for the two concurrency
    models — worker processes (``--workers 2``) and threads with per-thread robot copies
    (``--workers 0``) — beside the same selections run in this process (the work itself) and
-   the CLI per call (``graspplan select … --json``, a fresh process each time);
+   the CLI per call (``graspplan select … --json``, a fresh process each time); the two servers
+   and the in-process reference are measured in interleaved rounds (the machine is shared);
 2. 10 000 requests from 8 clients with 0 errors: a cheap mix (/health, /objects,
    /objects/hammer/clusters, /sample, /classify) with every 100th request a /select;
 3. 1000 malformed requests from a seeded generated corpus, all answered 4xx, the server up after.
@@ -222,35 +223,63 @@ def pct(a, q):
     return float(np.percentile(a, q)) * 1e3
 
 
-def measure(workers: int, n1: int, n8: int, seed: int) -> dict:
-    proc, host, port = start_server(workers)
-    try:
-        run_clients(host, port, 2, select_jobs(6, 10**6))  # warm both workers' selectors
-        l1, s1, w1 = run_clients(host, port, 1, select_jobs(n1, seed))
-        work1 = run_clients.work
-        lh, _, _ = run_clients(host, port, 1, [("GET", "/health", None)] * 200)
-        l8, s8, w8 = run_clients(host, port, 8, select_jobs(n8, seed + n1))
+class Mode:
+    """One running server and what was measured on it, accumulated over the rounds."""
+
+    def __init__(self, workers: int):
+        self.proc, self.host, self.port = start_server(workers)
+        run_clients(self.host, self.port, 2, select_jobs(6, 10**6))  # warm both workers
+        self.l1, self.work1, self.l8, self.lh = [], [], [], []
+        self.wall1 = self.wall8 = 0.0
+
+    def round(self, n1: int, n8: int, seed: int) -> None:
+        l1, s1, w1 = run_clients(self.host, self.port, 1, select_jobs(n1, seed))
+        self.work1 += list(run_clients.work)
+        l8, s8, w8 = run_clients(self.host, self.port, 8, select_jobs(n8, seed + n1))
         assert np.all(s1 == 200) and np.all(s8 == 200), (s1, s8)
-        return {"proc": proc, "host": host, "port": port, "p50_1": pct(l1, 50),
-                "p99_1": pct(l1, 99), "thr_1": n1 / w1, "p50_8": pct(l8, 50),
-                "p99_8": pct(l8, 99), "thr_8": n8 / w8, "work_1": pct(work1, 50),
-                "overhead_1": pct(l1 - work1, 50), "health_1": pct(lh, 50)}
-    except BaseException:
-        stop_server(proc)
-        raise
+        lh, _, _ = run_clients(self.host, self.port, 1, [("GET", "/health", None)] * 20)
+        self.l1 += list(l1)
+        self.l8 += list(l8)
+        self.lh += list(lh)
+        self.wall1 += w1
+        self.wall8 += w8
+
+    def summary(self) -> dict:
+        l1, l8 = np.array(self.l1), np.array(self.l8)
+        return {"p50_1": pct(l1, 50), "p99_1": pct(l1, 99), "thr_1": len(l1) / self.wall1,
+                "p50_8": pct(l8, 50), "p99_8": pct(l8, 99), "thr_8": len(l8) / self.wall8,
+                "work_1": pct(self.work1, 50), "overhead_1": pct(l1 - np.array(self.work1), 50),
+                "health_1": pct(self.lh, 50)}
 
 
-def in_process(n: int, seed: int) -> np.ndarray:
+class InProcess:
     """The same selections in this process (the work itself, no HTTP)."""
-    from graspplan.menu import GraspMenu
-    from graspplan.quaternion import parse_pose
+
+    def __init__(self):
+        from graspplan.menu import GraspMenu
+        from graspplan.quaternion import parse_pose
+        from graspplan.robot import load_robot
+        from graspplan.selector import GraspSelector
+
+        self.menu = GraspMenu.load(ROOT / "models")
+        self.sel = GraspSelector(self.menu, load_robot("panda"), obj="hammer", floor=0.0)
+        self.pose = parse_pose(POSE)
+
+    def run(self, n: int, seed: int) -> list:
+        out = []
+        for i in range(n):
+            t0 = time.perf_counter()
+            self.sel.select(self.pose, rng=np.random.default_rng(seed + i))
+            out.append(time.perf_counter() - t0)
+        return out
+
+
+def copy_cost(menu) -> None:
+    """What a copy per request would cost: a Robot (its pin.Data; the Pinocchio model is cached
+    per file) and a selector (its reach sphere and manipulability reference)."""
     from graspplan.robot import load_robot
     from graspplan.selector import GraspSelector
 
-    menu = GraspMenu.load(ROOT / "models")
-    sel = GraspSelector(menu, load_robot("panda"), obj="hammer", floor=0.0)
-    # what a copy per request would cost: a Robot (its pin.Data; the model is cached per file)
-    # and a selector (its reach sphere and manipulability reference)
     t0 = time.perf_counter()
     robots = [load_robot("panda") for _ in range(20)]
     t_robot = (time.perf_counter() - t0) / 20
@@ -260,13 +289,6 @@ def in_process(n: int, seed: int) -> np.ndarray:
     t_sel = (time.perf_counter() - t0) / 5
     print(f"a copy per request would add: load_robot (cached model) {t_robot * 1e3:.2f} ms + "
           f"GraspSelector() {t_sel * 1e3:.1f} ms; the service keeps one per worker instead")
-    pose = parse_pose(POSE)
-    out = []
-    for i in range(n):
-        t0 = time.perf_counter()
-        sel.select(pose, rng=np.random.default_rng(seed + i))
-        out.append(time.perf_counter() - t0)
-    return np.array(out)
 
 
 def cli_per_call(k: int) -> np.ndarray:
@@ -292,12 +314,27 @@ def main() -> None:
     print("load average at the start (the machine is shared): "
           + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
-    ref = in_process(n1, 0)
     cli = cli_per_call(3)
-    thr = measure(0, n1, n8, 0)
-    stop_server(thr["proc"])
-    res = measure(2, n1, n8, 0)
-    proc, host, port = res["proc"], res["host"], res["port"]
+    inproc = InProcess()
+    copy_cost(inproc.menu)
+    procs, thrs = Mode(2), Mode(0)
+    ref_t: list = []
+    try:
+        # the two models and the in-process reference in interleaved rounds: the machine is
+        # shared, and its load drifts over a run
+        rounds = 2 if args.quick else 4
+        for r in range(rounds):
+            seed = r * (n1 + n8) // rounds
+            for m in (procs, thrs) if r % 2 == 0 else (thrs, procs):
+                m.round(n1 // rounds, n8 // rounds, seed)
+            ref_t += inproc.run(n1 // rounds, seed)
+    except BaseException:
+        stop_server(procs.proc)
+        stop_server(thrs.proc)
+        raise
+    stop_server(thrs.proc)
+    res, thr, ref = procs.summary(), thrs.summary(), np.array(ref_t)
+    proc, host, port = procs.proc, procs.host, procs.port
     try:
         print(f"\n{'':34s}{'p50 1 cl':>10s}{'p99 1 cl':>10s}{'p50 8 cl':>10s}{'p99 8 cl':>10s}"
               f"{'req/s 1':>9s}{'req/s 8':>9s}{'8 vs 1':>8s}")
