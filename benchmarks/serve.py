@@ -262,7 +262,7 @@ class InProcess:
         from graspplan.selector import GraspSelector
 
         self.menu = GraspMenu.load(ROOT / "models")
-        self.sel = GraspSelector(self.menu, load_robot("panda"), obj="hammer", floor=0.0)
+        self.sel = GraspSelector(self.menu, load_robot("panda"), obj="hammer", table=0.0)
         self.pose = parse_pose(POSE)
 
     def run(self, n: int, seed: int) -> list:
@@ -285,7 +285,7 @@ def copy_cost(menu) -> None:
     t_robot = (time.perf_counter() - t0) / 20
     t0 = time.perf_counter()
     for r in robots[:5]:
-        GraspSelector(menu, r, obj="hammer", floor=0.0)
+        GraspSelector(menu, r, obj="hammer", table=0.0)
     t_sel = (time.perf_counter() - t0) / 5
     print(f"a copy per request would add: load_robot (cached model) {t_robot * 1e3:.2f} ms + "
           f"GraspSelector() {t_sel * 1e3:.1f} ms; the service keeps one per worker instead")
@@ -293,7 +293,7 @@ def copy_cost(menu) -> None:
 
 def cli_per_call(k: int) -> np.ndarray:
     cmd = [sys.executable, "-m", "graspplan", "select", "models/hammer.json", "--robot", "panda",
-           "--object-pose", POSE, "--floor", "0", "--json"]
+           "--object-pose", POSE, "--table", "0", "--json"]
     out = []
     for _ in range(k):
         t0 = time.perf_counter()

@@ -45,10 +45,11 @@ def main() -> None:
         sel = c.select(hammer, obj="hammer", robot="panda", table=0.0, n=3)
         best = sel["candidates"][0]
         print(f"best grasp: {best['cluster']}, score {best['score']:+.3f}, "
-              f"{sum(sel['reachable'].values())} reachable of {sum(sel['sampled'].values())} "
-              f"sampled in {sel['elapsed_s']:.2f} s")
+              f"{sum(sel['reachable'].values())} feasible (reachable, collision-free) of "
+              f"{sum(sel['sampled'].values())} sampled in {sel['elapsed_s']:.2f} s")
         print("  grasp pose", " ".join(f"{v:.3f}" for v in best["grasp_pose"]))
-        rep = c.reach(best["grasp_pose"], robot="panda")
+        # the reach drives to the best grasp's own vetted configurations, collision-checked
+        rep = c.reach(obj="hammer", object_pose=hammer, robot="panda", table=0.0)
         print(f"reach: converged: {rep['converged']}, final error "
               f"{rep['position_error'] * 1e3:.2f} mm in {rep['duration']:.2f} s")
     finally:

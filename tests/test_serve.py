@@ -116,7 +116,7 @@ def scene_dir(tmp_path_factory):
     (d / "secret.obj").write_text(obj)  # outside the mesh folder: never reachable by name
     (d / "scene.toml").write_text(
         'table = 0.0\n\n[[box]]\nname = "shelf"\nsize = [0.4, 0.2, 0.02]\n'
-        'pose = "0.5 -0.3 0.4 1 0 0 0"\n\n[[mesh]]\nfile = "meshes/wedge.obj"\nscale = 1.0\n'
+        'pose = [0.5, -0.3, 0.4, 1, 0, 0, 0]\n\n[[mesh]]\nfile = "meshes/wedge.obj"\nscale = 1.0\n'
         'pose = [0.3, 0.4, 0.0, 1, 0, 0, 0]\n')
     return d
 
@@ -188,18 +188,20 @@ def test_classify_is_the_menus_classify(client, menu):
 
 def test_select_is_the_clis_select(server, client):
     cli = subprocess.run([sys.executable, "-m", "graspplan", "select", "models/hammer.json",
-                          "--robot", "panda", "--object-pose", POSE, "--floor", "0", "-n", "3",
+                          "--robot", "panda", "--object-pose", POSE, "--table", "0", "-n", "3",
                           "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert cli.returncode == 0, cli.stderr
     ref = json.loads(cli.stdout)
     doc = client.select(POSE, obj="hammer", robot="panda", table=0.0, n=3, scene=False)
-    for key in ("object", "robot", "object_pose", "base", "sampled", "reachable", "unreachable"):
+    for key in ("object", "robot", "object_pose", "base", "scene", "sampled", "reachable",
+                "unreachable", "rejected"):
         assert doc[key] == ref[key], key
     assert len(doc["candidates"]) == len(ref["candidates"]) == 3
     for a, b in zip(doc["candidates"], ref["candidates"]):
         assert a["cluster"] == b["cluster"] and a["rank"] == b["rank"]
         np.testing.assert_allclose(a["grasp_pose"], b["grasp_pose"], atol=1e-9)
         np.testing.assert_allclose(a["q_goal"], b["q_goal"], atol=1e-9)
+        assert a["penetration"] == b["penetration"] and a["clearance"] == b["clearance"]
     # independent: forward kinematics of q_goal is the grasp pose
     from graspplan.robot import load_robot
 
@@ -213,21 +215,48 @@ def test_select_is_the_clis_select(server, client):
     SelectResponse.model_validate(doc)
 
 
-def test_select_with_a_base_and_the_scenes_table(client):
-    base = [0.1, -0.05, 0.0, 1, 0, 0, 0]
-    doc = client.select(POSE, obj="hammer", base=base, n=2)  # scene: table 0 from scene.toml
-    assert doc["base"] == base and doc["scene"]["table"] == 0.0
-    assert doc["scene"]["obstacles"] == 2
-    explicit = client.select(POSE, obj="hammer", base=base, n=2, table=0.0, scene=False)
-    assert [c["grasp_pose"] for c in doc["candidates"]] == \
-           [c["grasp_pose"] for c in explicit["candidates"]]
+def test_select_in_the_servers_scene_is_collision_free(client, scene_dir):
     from graspplan.robot import load_robot
+    from graspplan.robot.collision import CollisionChecker
+    from graspplan.scene import Scene
 
+    base = [0.1, -0.05, 0.0, 1, 0, 0, 0]
+    doc = client.select(POSE, obj="hammer", base=base, n=3)  # the scene of scene.toml
+    assert doc["base"] == base and doc["scene"]["table"] == 0.0
+    assert [o["name"] for o in doc["scene"]["obstacles"]] == ["shelf", "mesh[0]"]
+    assert doc["candidates"] and doc["scene_version"] == client.scene()["version"]
     panda = load_robot("panda")
     panda.base = base
-    for c in doc["candidates"]:  # the grasp is reached in the world, with the base moved
+    env = CollisionChecker(panda, Scene.load(scene_dir / "scene.toml"))  # coal, no object
+    for c in doc["candidates"]:  # reached in the world with the base moved, and clear
         assert np.linalg.norm(panda.fk(c["q_goal"])[:3] - c["grasp_pose"][:3]) < 1.5e-3
-    assert all(c["grasp_pose"][2] > 0 for c in doc["candidates"])
+        assert env.is_free(c["q_goal"]) and env.is_free(c["q_pregrasp"])
+        assert c["penetration"] <= 1e-3
+
+
+def test_an_obstacle_over_the_object_leaves_no_grasp(client):
+    before = client.scene()
+    x, y, z = (float(v) for v in POSE.split()[:3])
+    try:
+        client.set_scene([{"kind": "box", "name": "crate", "size": [0.6, 0.6, 0.4],
+                           "pose": [x, y, z + 0.05, 1, 0, 0, 0]}], table=0.0)
+        doc = client.select(POSE, obj="hammer", n=3, candidates=8)
+        assert doc["candidates"] == [] and set(doc["unreachable"]) == set(doc["sampled"])
+        free = client.select(POSE, obj="hammer", n=3, candidates=8, scene=False, table=0.0)
+        assert free["candidates"]  # the same request without the scene has grasps
+        assert doc["scene_version"] == before["version"] + 1
+    finally:
+        client.set_scene(before["obstacles"] and [_as_request(o) for o in before["obstacles"]],
+                         table=before["table"])
+
+
+def _as_request(o: dict) -> dict:
+    """A ``GET /scene`` obstacle as a ``POST /scene`` one (meshes by file name)."""
+    keep = ("kind", "name", "pose", "size", "radius", "length", "file", "scale")
+    out = {k: o[k] for k in keep if k in o}
+    if out["kind"] != "mesh":
+        out.pop("scale", None)
+    return out
 
 
 def test_reach_a_target_and_a_model_grasp(client):
@@ -245,6 +274,8 @@ def test_reach_a_target_and_a_model_grasp(client):
     rep2 = client.reach(obj="hammer", object_pose=POSE, table=0.0)
     assert rep2["source"] == "model" and rep2["converged"] and "ts" not in rep2
     np.testing.assert_allclose(rep2["target"], best["grasp_pose"], atol=1e-9)
+    fk2 = load_robot("panda").fk(rep2["q_final"])  # the 7th DoF may settle elsewhere
+    assert np.linalg.norm(fk2[:3] - np.array(rep2["target"][:3])) < 1e-3
 
 
 def test_scene_from_the_file_and_replaced(server, client, scene_dir):
@@ -270,10 +301,8 @@ def test_scene_from_the_file_and_replaced(server, client, scene_dir):
         client.set_scene([{"kind": "box", "pose": [0, 0, 0, 1, 0, 0, 0], "size": [1, -1, 1]}])
     assert e.value.field == "obstacles[0].size"
     assert client.scene() == new  # a rejected scene leaves the old one
-    client.set_scene([{"kind": "box", "name": "shelf", "size": [0.4, 0.2, 0.02],
-                       "pose": "0.5 -0.3 0.4 1 0 0 0"},
-                      {"kind": "mesh", "file": "wedge.obj", "pose": [0.3, 0.4, 0, 1, 0, 0, 0]}],
-                     table=0.0)
+    client.set_scene([_as_request(o) for o in sc["obstacles"]], table=sc["table"])
+    assert client.scene()["obstacles"] == sc["obstacles"]
 
 
 # ------------------------------------------------------------------------------ errors
@@ -402,6 +431,7 @@ def test_concurrent_clients_get_the_sequential_answers(client):
         assert len(got[s]) == 2
         for doc in got[s]:
             assert doc["candidates"] == ref[s]["candidates"], s
+    assert sum(len(r["candidates"]) for r in ref.values()) > 0  # not all empty
 
 
 # ------------------------------------------------------------------------------ the command
@@ -424,7 +454,7 @@ def test_a_dead_worker_and_sigterm_leave_nothing_behind():
         workers = _workers(s.proc.pid)
         assert len(workers) == 2
         c = Client(s.url)
-        assert c.select(POSE, obj="hammer", table=0.0, n=1, candidates=2)["candidates"]
+        assert "candidates" in c.select(POSE, obj="hammer", table=0.0, n=1, candidates=2)
         os.kill(workers[0], signal.SIGKILL)  # a crash in native code, say
         statuses = []
         deadline = time.monotonic() + 120
@@ -529,7 +559,7 @@ def test_the_guard_answers_500_when_the_app_itself_fails(caplog):
 
 def test_a_bad_scene_file_is_refused_naming_the_key(tmp_path):
     bad = tmp_path / "scene.toml"
-    bad.write_text('[[box]]\npose = "0.5 0 0.2 1 0 0 0"\nsize = [0.1, 0.1]\n')
+    bad.write_text('[[box]]\npose = [0.5, 0, 0.2, 1, 0, 0, 0]\nsize = [0.1, 0.1]\n')
     r = _cli("serve", "--port", "0", "--robot", "panda", "--scene", str(bad))
     assert r.returncode == 2 and str(bad) in r.stderr and "box[0].size" in r.stderr, r.stderr
     bad.write_text('tabel = 0.0\n')

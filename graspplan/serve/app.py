@@ -28,10 +28,11 @@ from graspplan.errors import InputError
 from graspplan.serve import schemas as S
 from graspplan.serve.engine import (
     Engine,
+    empty_scene,
     load_menu,
-    public_scene,
     scene_from_file,
     scene_from_request,
+    scene_state,
 )
 from graspplan.serve.workers import call, make_dispatcher
 
@@ -166,7 +167,8 @@ def create_app(models, robots, *, scene_file=None, mesh_dir=None, workers: int =
     robots : sequence of str
         Robot names or ``.toml`` paths; loaded once per worker.
     scene_file : path, optional
-        A scene TOML (table, obstacles); its meshes are relative to its folder.
+        A scene TOML (``docs/scene-format.md``: table, obstacles); its meshes are relative to
+        its folder.
     mesh_dir : path, optional
         The only folder ``POST /scene`` may take mesh files from (by file name).
     workers : int
@@ -185,8 +187,7 @@ def create_app(models, robots, *, scene_file=None, mesh_dir=None, workers: int =
     robots = list(robots)
     front = Engine(menu, robots)  # the menu endpoints (read-only) and the robot names
     mesh_dir = None if mesh_dir is None else Path(mesh_dir).resolve()
-    state = {"scene": scene_from_file(scene_file) if scene_file else
-             {"table": None, "obstacles": [], "version": 0}}
+    state = {"scene": scene_from_file(scene_file) if scene_file else empty_scene()}
     dispatcher = make_dispatcher(workers, models, menu, robots)
 
     @asynccontextmanager
@@ -262,7 +263,7 @@ def create_app(models, robots, *, scene_file=None, mesh_dir=None, workers: int =
 
     @app.get("/scene", response_model=S.SceneResponse)
     async def get_scene():
-        return public_scene(state["scene"])
+        return scene_state(state["scene"])
 
     @app.post("/scene", response_model=S.SceneResponse, responses=err)
     async def set_scene(request: Request, body: S.SceneRequest):
@@ -272,7 +273,7 @@ def create_app(models, robots, *, scene_file=None, mesh_dir=None, workers: int =
         except InputError as e:  # a FieldError names the field
             return _error(422, str(e), request.state.request_id, getattr(e, "field", None))
         state["scene"] = new  # replaced whole: a request in flight keeps the scene it got
-        return public_scene(new)
+        return scene_state(new)
 
     return app
 

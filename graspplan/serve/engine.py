@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import os
-import sys
+import re
 from collections import OrderedDict
 from collections.abc import Sequence
 from contextlib import contextmanager
@@ -31,19 +31,12 @@ from graspplan.menu import GraspMenu, poses_to_object, poses_to_world
 from graspplan.model import summarize_cluster
 from graspplan.quaternion import parse_pose
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - python 3.10
-    import tomli as tomllib
-
 __all__ = ["FieldError", "Engine", "empty_scene", "scene_from_request", "scene_from_file",
-           "scene_info", "MESH_SUFFIXES"]
+           "scene_state", "public_scene", "load_menu", "MESH_SUFFIXES"]
 
 #: Mesh files a scene may name.
 MESH_SUFFIXES = (".obj", ".stl")
 _IDENTITY = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
-_SHAPE_KEYS = {"box": ("size",), "cylinder": ("radius", "length"), "capsule": ("radius", "length"),
-               "sphere": ("radius",), "mesh": ("file",)}
 
 
 class FieldError(InputError):
@@ -101,137 +94,105 @@ def _clusters(value) -> list[str] | None:
 
 # ------------------------------------------------------------------------------------- scene
 def empty_scene() -> dict:
-    """The scene of a server started without ``--scene``: no table, no obstacles."""
-    return {"table": None, "obstacles": [], "version": 0}
+    """The scene of a server started without ``--scene``: no table, no obstacles (version 0).
 
+    The service's scene is ``{"scene": graspplan.scene.Scene, "version": int}``; a version is
+    never changed, only replaced (``POST /scene``), so it can key caches.
+    """
+    from graspplan.scene import Scene
 
-def _shape(doc: dict, where: str, *, mesh_dir: Path | None, base_dir: Path | None) -> dict:
-    """One validated obstacle (a dict of plain values; a mesh's ``file`` resolved absolute)."""
-    kind = doc.get("kind")
-    if kind not in _SHAPE_KEYS:
-        raise FieldError(f"{where}.kind", f"{where}.kind: one of {', '.join(_SHAPE_KEYS)}, "
-                                          f"got {kind!r}")
-    out = {"kind": kind, "name": doc.get("name") or where,
-           "pose": [float(v) for v in pose(doc.get("pose"), f"{where}.pose")]}
-    for key in _SHAPE_KEYS[kind]:
-        if doc.get(key) is None:
-            raise FieldError(f"{where}.{key}", f"{where}.{key}: required for a {kind}")
-    if kind == "box":
-        size = doc["size"]
-        if (not isinstance(size, (list, tuple)) or len(size) != 3
-                or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
-                           for v in size)):
-            raise FieldError(f"{where}.size", f"{where}.size: 3 positive extents [m], got {size!r}")
-        out["size"] = [float(v) for v in size]
-    for key in ("radius", "length"):
-        if key in _SHAPE_KEYS[kind]:
-            v = doc[key]
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise FieldError(f"{where}.{key}", f"{where}.{key}: a positive length [m], "
-                                                   f"got {v!r}")
-            out[key] = float(v)
-    if kind == "mesh":
-        out["file"] = str(_mesh_file(doc["file"], f"{where}.file", mesh_dir, base_dir))
-        scale = doc.get("scale", 1.0)
-        if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
-            raise FieldError(f"{where}.scale", f"{where}.scale: a positive factor, got {scale!r}")
-        out["scale"] = float(scale)
-    return out
-
-
-def _mesh_file(name, where: str, mesh_dir: Path | None, base_dir: Path | None) -> Path:
-    """A mesh file: from the server's own scene file (``base_dir``: its folder, any path), or a
-    plain file name inside the allow-listed ``mesh_dir`` (a request never names a path)."""
-    if not isinstance(name, str) or not name:
-        raise FieldError(where, f"{where}: a mesh file name, got {name!r}")
-    if base_dir is not None:
-        p = (base_dir / name).resolve()
-    else:
-        if mesh_dir is None:
-            raise FieldError(where, f"{where}: mesh obstacles from a request need the server's "
-                                    f"--mesh-dir (a folder of allowed meshes)")
-        if name != os.path.basename(name) or name in (".", "..") or "\\" in name:
-            raise FieldError(where, f"{where}: a file name in the server's mesh folder, not a "
-                                    f"path: {name!r}")
-        root = mesh_dir.resolve()
-        p = (root / name).resolve()
-        if p.parent != root:
-            raise FieldError(where, f"{where}: {name!r} is not in the server's mesh folder")
-    if p.suffix.lower() not in MESH_SUFFIXES:
-        raise FieldError(where, f"{where}: a mesh is {' or '.join(MESH_SUFFIXES)}, got {name!r}")
-    if not p.is_file():
-        raise FieldError(where, f"{where}: no mesh file {name!r}")
-    return p
-
-
-def scene_from_request(doc: dict, *, mesh_dir: Path | None, version: int) -> dict:
-    """A validated scene from a ``POST /scene`` body (``table``, ``obstacles``)."""
-    table = doc.get("table")
-    if table is not None and not math.isfinite(table):
-        raise FieldError("table", f"table: a finite height [m], got {table!r}")
-    obstacles = [_shape(o, f"obstacles[{i}]", mesh_dir=mesh_dir, base_dir=None)
-                 for i, o in enumerate(doc.get("obstacles") or [])]
-    return {"table": None if table is None else float(table), "obstacles": obstacles,
-            "version": int(version)}
+    return {"scene": Scene(), "version": 0}
 
 
 def scene_from_file(path) -> dict:
-    """A scene from a TOML file: ``table = Z`` and ``[[box]] size``, ``[[cylinder]]`` /
-    ``[[capsule]] radius length``, ``[[sphere]] radius``, ``[[mesh]] file scale`` tables, each
-    with ``pose`` (7 numbers or ``"x y z qw qx qy qz"``, world) and an optional ``name``.
-    Mesh files are relative to the scene file's folder.
+    """The server's scene from its ``--scene`` TOML file (``docs/scene-format.md``; meshes
+    relative to the file). Raises :class:`~graspplan.errors.SceneError` naming file and key."""
+    from graspplan.scene import Scene
 
-    Raises
-    ------
-    InputError
-        Naming the file and the key.
-    """
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise InputError(f"{path}: cannot read the scene file: {e.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: not valid TOML: {e}") from None
-    unknown = set(doc) - {"table", *_SHAPE_KEYS}
-    if unknown:
-        raise InputError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; a scene has "
-                         f"table and [[{']], [['.join(_SHAPE_KEYS)}]]")
+    return {"scene": Scene.load(path), "version": 0}
+
+
+def _mesh_file(name, where: str, mesh_dir: Path | None) -> Path:
+    """A mesh of a request: a plain file name inside the allow-listed ``mesh_dir`` (a request
+    never names a path)."""
+    if not isinstance(name, str) or not name:
+        raise FieldError(where, f"{where}: a mesh file name, got {name!r}")
+    if mesh_dir is None:
+        raise FieldError(where, f"{where}: mesh obstacles from a request need the server's "
+                                f"--mesh-dir (a folder of allowed meshes)")
+    if name != os.path.basename(name) or name in (".", "..") or "\\" in name:
+        raise FieldError(where, f"{where}: a file name in the server's mesh folder, not a "
+                                f"path: {name!r}")
+    root = mesh_dir.resolve()
+    p = (root / name).resolve()
+    if p.parent != root:
+        raise FieldError(where, f"{where}: {name!r} is not in the server's mesh folder")
+    if p.suffix.lower() not in MESH_SUFFIXES:
+        raise FieldError(where, f"{where}: a mesh is {' or '.join(MESH_SUFFIXES)}, got {name!r}")
+    if not p.is_file():
+        raise FieldError(where, f"{where}: no mesh file {name!r} in the server's mesh folder")
+    return p
+
+
+_WHERE = re.compile(r"^(obstacles\[\d+\](?:\.\w+)?)")
+
+
+def _obstacle_error(e: Exception, where: str, kind: str) -> FieldError:
+    """A SceneError about ``{kind: [item]}`` as a FieldError about ``where`` (its key)."""
+    msg = str(e).replace(f"{where}: {kind}[0]", where, 1).replace(f"{where}: name:",
+                                                                  f"{where}.name:", 1)
+    m = _WHERE.match(msg)
+    return FieldError(m.group(1) if m else where, msg)
+
+
+def scene_from_request(doc: dict, *, mesh_dir: Path | None, version: int) -> dict:
+    """A validated scene from a ``POST /scene`` body (``table``, ``obstacles``): each obstacle
+    goes through :meth:`graspplan.scene.Scene.from_dict` (its checks and messages), with the
+    field named ``obstacles[i].key``; mesh files only by name from ``mesh_dir``."""
+    from graspplan.errors import SceneError
+    from graspplan.scene import Scene
+
     table = doc.get("table")
-    if table is not None and not (isinstance(table, (int, float)) and math.isfinite(table)):
-        raise InputError(f"{path}: table: a finite height [m], got {table!r}")
-    obstacles = []
-    for kind in _SHAPE_KEYS:
-        entries = doc.get(kind, [])
-        if not isinstance(entries, list):
-            raise InputError(f"{path}: {kind}: use [[{kind}]] tables")
-        for i, e in enumerate(entries):
-            if not isinstance(e, dict):
-                raise InputError(f"{path}: {kind}[{i}]: a table, got {e!r}")
-            try:
-                obstacles.append(_shape({**e, "kind": kind, "name": e.get("name") or
-                                         f"{kind}[{i}]"}, f"{kind}[{i}]", mesh_dir=None,
-                                        base_dir=path.parent))
-            except InputError as err:
-                raise InputError(f"{path}: {err}") from None
-    return {"table": None if table is None else float(table), "obstacles": obstacles,
-            "version": 0}
+    if table is not None and not math.isfinite(table):
+        raise FieldError("table", f"table: a finite height [m], got {table!r}")
+    shapes, names = [], {}
+    for i, o in enumerate(doc.get("obstacles") or []):
+        where, kind = f"obstacles[{i}]", o.get("kind")
+        item = {k: o[k] for k in ("pose", "name", "size", "radius", "length", "file", "scale")
+                if o.get(k) is not None}
+        item.setdefault("name", where)
+        if isinstance(item.get("pose"), str):  # the CLI's "x y z qw qx qy qz" form
+            item["pose"] = pose(item["pose"], f"{where}.pose").tolist()
+        if kind == "mesh" and "file" in item:
+            item["file"] = str(_mesh_file(item["file"], f"{where}.file", mesh_dir))
+        try:
+            shape = Scene.from_dict({kind: [item]}, source=where).obstacles[0]
+        except SceneError as e:
+            raise _obstacle_error(e, where, kind) from None
+        if shape.name in names:
+            raise FieldError(f"{where}.name", f"{where}.name: {shape.name!r} is already the "
+                                              f"name of obstacles[{names[shape.name]}]")
+        names[shape.name] = i
+        shapes.append(shape)
+    scene = Scene(table=None if table is None else float(table), obstacles=tuple(shapes),
+                  source="POST /scene")
+    return {"scene": scene, "version": int(version)}
 
 
-def scene_info(scene: dict) -> dict:
-    """What a /select or /reach answer says about the scene it used."""
-    return {"table": scene["table"], "obstacles": len(scene["obstacles"]),
-            "version": scene["version"],
-            # today's selector knows only a table height (its ``floor``); obstacles are stored
-            # and served, and checked once the collision-aware selector is in
-            "collision_checked": False}
+def public_scene(d: dict) -> dict:
+    """A scene's ``to_dict()`` with mesh files by name only (never the server's paths)."""
+    out = dict(d)
+    for key in ("obstacles", "object"):
+        if key in out:
+            out[key] = [{**s, "file": Path(s["file"]).name} if s.get("file") else s
+                        for s in out[key]]
+    return out
 
 
-def public_scene(scene: dict) -> dict:
-    """The scene as ``GET /scene`` shows it: mesh files by name only (no server paths)."""
-    obs = [{**o, "file": Path(o["file"]).name} if o["kind"] == "mesh" else dict(o)
-           for o in scene["obstacles"]]
-    return {"table": scene["table"], "obstacles": obs, "version": scene["version"]}
+def scene_state(ctx: dict) -> dict:
+    """What ``GET /scene`` shows: table, obstacles (meshes by name), version."""
+    d = public_scene(ctx["scene"].to_dict())
+    return {"table": d["table"], "obstacles": d["obstacles"], "version": ctx["version"]}
 
 
 # ------------------------------------------------------------------------------------ engine
@@ -246,7 +207,8 @@ class Engine:
         Robot names or ``.toml`` paths (the server's ``--robot``); requests name them by
         ``Robot.name`` only.
     selector_cache : int
-        Selectors kept per engine (one per robot, object, base, table and pre-grasp offset).
+        Selectors and collision checkers kept per engine (one per robot, object, pre-grasp
+        offset, scene version and table height).
     """
 
     def __init__(self, menu: GraspMenu, robots: Sequence[str], *, selector_cache: int = 32):
@@ -343,86 +305,88 @@ class Engine:
                 "inside": [[bool(b) for b in row] for row in c.inside]}
 
     # ------------------------------------------------------------------ robot endpoints
-    def _selector(self, robot, obj: str, offset: float, floor: float | None):
-        from graspplan.selector import GraspSelector
-
-        key = (robot.name, obj, tuple(robot.base.tolist()), offset, floor)
-        sel = self._selectors.get(key)
-        if sel is None:  # its reach sphere is centred on the base at construction
-            sel = GraspSelector(self.menu, robot, obj=obj, pregrasp_offset=offset, floor=floor)
-            self._selectors[key] = sel
+    def _cached(self, key, make):
+        hit = self._selectors.get(key)
+        if hit is None:
+            hit = self._selectors[key] = make()
             while len(self._selectors) > self._cache_size:
                 self._selectors.popitem(last=False)
         else:
             self._selectors.move_to_end(key)
-        return sel
+        return hit
+
+    def _selector(self, robot, obj: str, offset: float, ctx: dict, table: float | None):
+        """The selector of a robot, object, pre-grasp offset and scene (version, table)."""
+        from graspplan.selector import GraspSelector
+
+        key = ("selector", robot.name, obj, offset, ctx["version"], table)
+        return self._cached(key, lambda: GraspSelector(self.menu, robot, obj=obj,
+                                                       scene=ctx["scene"], table=table,
+                                                       pregrasp_offset=offset))
+
+    def _checker(self, robot, ctx: dict, table: float | None):
+        """The collision checker of a robot in a scene (it reads the robot's base per call)."""
+        from graspplan.robot.collision import CollisionChecker
+
+        scene = ctx["scene"] if table is None else ctx["scene"].with_table(table)
+        key = ("checker", robot.name, ctx["version"], table)
+        return self._cached(key, lambda: CollisionChecker(robot, scene))
 
     def _setup(self, req: dict, scene: dict | None):
-        """The robot (its base set from the request), the table height and the scene used."""
+        """The robot (its base set from the request), the scene context and a table override."""
         robot = self._robot(req.get("robot"))
         base = _IDENTITY if req.get("base") is None else pose(req["base"], "base")
         with field("base"):
             robot.base = base
-        scene = scene if (scene is not None and req.get("scene", True)) else empty_scene()
+        if scene is None or not req.get("scene", True):
+            scene = {**empty_scene(), "version": -1}  # no scene: a key of its own
         table = req.get("table")
         if table is not None:
             if not (isinstance(table, (int, float)) and math.isfinite(table)):
                 raise FieldError("table", f"table: a finite height [m], got {table!r}")
             table = float(table)
-        else:
-            table = scene["table"]
-        return robot, table, scene
+        return robot, scene, table
 
-    def _select(self, req: dict, robot, table):
-        obj = self._object(req.get("object"))
-        obj_pose = pose(req.get("object_pose"), "object_pose")
-        clusters = self._check_clusters(obj, req.get("clusters"))
+    def _offset(self, req: dict) -> float:
         offset = float(req.get("pregrasp_offset", 0.10))
         if not (math.isfinite(offset) and offset >= 0):
             raise FieldError("pregrasp_offset", f"pregrasp_offset: must be >= 0 m, got {offset}")
+        return offset
+
+    def _select(self, req: dict, robot, ctx: dict, table, clearance: int):
+        obj = self._object(req.get("object"))
+        obj_pose = pose(req.get("object_pose"), "object_pose")
+        clusters = self._check_clusters(obj, req.get("clusters"))
         qc = None
         if req.get("q_current") is not None:
             with field("q_current"):
                 qc = robot.check_q(req["q_current"], what="q_current", within_limits=True)
-        sel = self._selector(robot, obj, offset, table)
+        sel = self._selector(robot, obj, self._offset(req), ctx, table)
         with field(None):
             res = sel.select(obj_pose, clusters=clusters,
                              n_candidates=int(req.get("candidates", 32)), q_current=qc,
-                             rng=np.random.default_rng(req.get("seed", 0)))
-        return obj, obj_pose, res
+                             rng=np.random.default_rng(req.get("seed", 0)), clearance=clearance)
+        return sel, obj_pose, res
 
     def select(self, req: dict, scene: dict | None = None) -> dict:
-        """``graspplan select … --json``'s object (plus ``scene``)."""
-        robot, table, scene = self._setup(req, scene)
-        obj, obj_pose, res = self._select(req, robot, table)
-        return {"model": self.model_file(obj), "object": obj, "robot": robot.name,
+        """``graspplan select … --json``'s object (plus ``scene_version``)."""
+        robot, ctx, table = self._setup(req, scene)
+        top = int(req.get("n", 5))
+        sel, obj_pose, res = self._select(req, robot, ctx, table, clearance=top)
+        return {"model": self.model_file(sel.obj), "object": sel.obj, "robot": robot.name,
                 "object_pose": _floats(obj_pose), "base": _floats(robot.base),
-                **res.to_dict(top=int(req.get("n", 5))), "scene": scene_info(scene)}
+                "scene": public_scene(sel.scene.to_dict()), **res.to_dict(top=top),
+                "scene_version": ctx["version"]}
 
     def reach(self, req: dict, scene: dict | None = None) -> dict:
-        """``graspplan reach … --json``'s object (plus ``scene``)."""
+        """``graspplan reach … --json``'s object (plus ``scene_version``): the move to the
+        pre-grasp and the approach are collision-checked in the scene."""
         from graspplan.robot.reach import reach
 
-        robot, table, scene = self._setup(req, scene)
+        robot, ctx, table = self._setup(req, scene)
         has_target = req.get("target") is not None
         if has_target and req.get("object_pose") is not None:
             raise FieldError("target", "target: give either target or object_pose, not both")
-        if has_target:
-            target = pose(req["target"], "target")
-            source = {"source": "target"}
-        elif req.get("object_pose") is not None:
-            obj, obj_pose, res = self._select(req, robot, table)
-            if res.best is None:
-                reasons = "; ".join(f"{k}: {v}" for k, v in res.unreachable.items())
-                raise GraspPlanError(f"no reachable grasp of {obj} for the object at "
-                                     f"{_floats(obj_pose)}: {reasons}")
-            target = res.best.grasp_pose
-            source = {"source": "model", "model": self.model_file(obj), "object": obj,
-                      "object_pose": _floats(obj_pose), "selected": res.best.to_dict(),
-                      "candidates": len(res.candidates)}
-        else:
-            raise FieldError("target", 'target: reach needs a target, or an object_pose (and '
-                                       'object) whose best reachable grasp is reached')
         q0 = None
         if req.get("q0") is not None:
             with field("q0"):
@@ -430,13 +394,33 @@ class Engine:
         rate = float(req.get("rate", 500.0))
         if not (math.isfinite(rate) and rate > 0):
             raise FieldError("rate", f"rate: must be a positive number of Hz, got {rate}")
-        with field(None):
-            rep = reach(robot, target, q0=q0, rate=rate,
-                        pregrasp_offset=float(req.get("pregrasp_offset", 0.10)),
-                        rng=np.random.default_rng(req.get("seed", 0)))
+        common = {"q0": q0, "rate": rate, "rng": np.random.default_rng(req.get("seed", 0))}
+        if has_target:
+            target = pose(req["target"], "target")
+            offset = self._offset(req)
+            source = {"source": "target"}
+            checker = self._checker(robot, ctx, table)
+            with field(None):
+                rep = reach(robot, target, pregrasp_offset=offset, checker=checker, **common)
+        elif req.get("object_pose") is not None:
+            sel, obj_pose, res = self._select(req, robot, ctx, table, clearance=1)
+            if res.best is None:
+                reasons = "; ".join(f"{k}: {v}" for k, v in res.unreachable.items())
+                raise GraspPlanError(f"no feasible grasp of {sel.obj} for the object at "
+                                     f"{_floats(obj_pose)}: {reasons}")
+            best = res.best
+            target = best.grasp_pose
+            source = {"source": "model", "model": self.model_file(sel.obj), "object": sel.obj,
+                      "object_pose": _floats(obj_pose), "selected": best.to_dict(),
+                      "candidates": len(res.candidates)}
+            with field(None):  # drive to exactly the selected, collision-checked grasp
+                rep = reach(robot, candidate=best, checker=sel.checker_at(obj_pose), **common)
+        else:
+            raise FieldError("target", 'target: reach needs a target, or an object_pose (and '
+                                       'object) whose best feasible grasp is reached')
         return {"robot": robot.name, "target": _floats(target), **source,
                 **rep.to_dict(include_trajectory=bool(req.get("trajectory", False))),
-                "scene": scene_info(scene)}
+                "scene_version": ctx["version"]}
 
 
 def load_menu(models) -> GraspMenu:

@@ -119,11 +119,12 @@ class Obstacle(_Request):
     length: float | None = Field(None, gt=0.0, description="cylinder / capsule, along local z")
     file: str | None = Field(None, max_length=255, description="mesh: a file NAME in the "
                                                              "server's --mesh-dir (no paths)")
-    scale: float = Field(1.0, gt=0.0)
+    scale: float | None = Field(None, gt=0.0, description="mesh: scale factor (default 1)")
 
 
 class SceneRequest(_Request):
-    """Replace the server's scene obstacles (and its table height)."""
+    """Replace the server's scene obstacles (and its table height). Each obstacle is checked by
+    ``graspplan.scene.Scene.from_dict`` (a scene TOML's rules, ``docs/scene-format.md``)."""
 
     table: float | None = Field(None, description="[m] table-top height (none: no table)")
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=MAX_OBSTACLES)
@@ -197,13 +198,8 @@ class CandidateOut(_Response):
     q_pregrasp: list[float]
     object_frame_pose: list[float]
     girdle_angle_deg: float | None
-
-
-class SceneInfo(_Response):
-    table: float | None
-    obstacles: int
-    version: int
-    collision_checked: bool
+    clearance: float | None
+    penetration: float
 
 
 class SelectResponse(_Response):
@@ -216,8 +212,10 @@ class SelectResponse(_Response):
     sampled: dict[str, int]
     reachable: dict[str, int]
     unreachable: dict[str, str]
+    rejected: dict[str, dict[str, int]]
     elapsed_s: float
-    scene: SceneInfo
+    scene: dict
+    scene_version: int
 
 
 class ReachResponse(_Response):
@@ -235,6 +233,7 @@ class ReachResponse(_Response):
     approach: str
     ts: list[float | None] | None = None
     qs: list[list[float | None]] | None = None
+    scene_version: int
 
 
 class SceneResponse(_Response):
