@@ -40,8 +40,8 @@ def main():
     import pinocchio as pin
 
     from graspplan import quaternion as Q
-    from graspplan.menu import GraspMenu
     from graspplan.demo import default_model_path
+    from graspplan.menu import GraspMenu
     from graspplan.robot import load_robot
     from graspplan.selector import GraspSelector
 
