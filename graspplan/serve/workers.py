@@ -4,8 +4,8 @@ Two models, chosen by ``--workers N``:
 
 - ``N >= 1`` (the default: one per core): a pool of ``N`` worker processes (``spawn``), each
   loading the menu and the robots once (its initializer) and answering one request at a time
-  with its own :class:`~graspplan.serve.engine.Engine`. Nothing mutable is shared; the scene
-  travels with each request.
+  with its own :class:`~graspplan.serve.engine.Engine`, with one BLAS thread. Nothing mutable
+  is shared; the scene travels with each request.
 - ``N = 0``: threads of the server process, each with its own engine (its own ``Robot`` copies
   and selectors; the read-only menu is shared). Python's GIL serialises most of the work.
 
@@ -71,6 +71,10 @@ def _ping(delay: float) -> int:
     return os.getpid()
 
 
+#: The environment variables that set the BLAS / OpenMP thread count of a worker process.
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 class ProcessDispatcher:
     """``n`` worker processes, each with its own engine."""
 
@@ -79,6 +83,10 @@ class ProcessDispatcher:
     def __init__(self, n: int, models: str, robots: Sequence[str]):
         self.n = int(n)
         self._args = (str(models), list(robots), os.getpid())
+        # one BLAS thread per worker (the workers are the parallelism; measured: ~20 % lower
+        # latency of a /select, the same throughput); an explicit setting is kept
+        for var in _BLAS_THREADS:
+            os.environ.setdefault(var, "1")
         self._pool = self._new_pool()
         self._lock = threading.Lock()
 
