@@ -244,6 +244,12 @@ class Mode:
         self.wall1 += w1
         self.wall8 += w8
 
+    def fast_round(self, n1: int, seed: int) -> None:
+        """1 client, the same request with ``"clearance": false`` (no distances)."""
+        l1, s1, _ = run_clients(self.host, self.port, 1, select_jobs(n1, seed, clearance=False))
+        assert np.all(s1 == 200), s1
+        self.lfast = getattr(self, "lfast", []) + list(l1)
+
     def summary(self) -> dict:
         l1, l8 = np.array(self.l1), np.array(self.l8)
         return {"p50_1": pct(l1, 50), "p99_1": pct(l1, 99), "thr_1": len(l1) / self.wall1,
@@ -327,6 +333,7 @@ def main() -> None:
             seed = r * (n1 + n8) // rounds
             for m in (procs, thrs) if r % 2 == 0 else (thrs, procs):
                 m.round(n1 // rounds, n8 // rounds, seed)
+            procs.fast_round(n1 // rounds, seed)
             ref_t += inproc.run(n1 // rounds, seed)
     except BaseException:
         stop_server(procs.proc)
@@ -347,6 +354,10 @@ def main() -> None:
               f"{'':20s}{1 / np.mean(ref):9.1f}")
         print(f"{'CLI per call (3 calls)':34s}{np.median(cli) * 1e3:8.0f}ms"
               f"{np.max(cli) * 1e3:8.0f}ms{'':20s}{1 / np.median(cli):9.2f}")
+        lf = np.array(procs.lfast)
+        label = 'processes, "clearance": false'
+        print(f"{label:34s}{pct(lf, 50):8.1f}ms{pct(lf, 99):8.1f}ms"
+              f"{'':20s}{len(lf) / lf.sum():9.1f}   (no distances for the top n)")
         for name, r in (("processes", res), ("threads", thr)):
             print(f"{name}, 1 client: the selection itself (elapsed_s) p50 {r['work_1']:.1f} ms; "
                   f"the service around it (latency - elapsed_s) p50 {r['overhead_1']:.1f} ms; "

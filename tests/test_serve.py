@@ -213,6 +213,12 @@ def test_select_is_the_clis_select(server, client):
     from graspplan.serve.schemas import SelectResponse
 
     SelectResponse.model_validate(doc)
+    fast = client.select(POSE, obj="hammer", robot="panda", table=0.0, n=3, scene=False,
+                         clearance=False)  # the same grasps, without their clearance
+    assert [c["grasp_pose"] for c in fast["candidates"]] == \
+           [c["grasp_pose"] for c in doc["candidates"]]
+    assert all(c["clearance"] is None for c in fast["candidates"])
+    assert all(c["clearance"] is not None and c["clearance"] > 0 for c in doc["candidates"])
 
 
 def test_select_in_the_servers_scene_is_collision_free(client, scene_dir):

@@ -372,7 +372,8 @@ class Engine:
         """``graspplan select … --json``'s object (plus ``scene_version``)."""
         robot, ctx, table = self._setup(req, scene)
         top = int(req.get("n", 5))
-        sel, obj_pose, res = self._select(req, robot, ctx, table, clearance=top)
+        sel, obj_pose, res = self._select(req, robot, ctx, table,
+                                          clearance=top if req.get("clearance", True) else 0)
         return {"model": self.model_file(sel.obj), "object": sel.obj, "robot": robot.name,
                 "object_pose": _floats(obj_pose), "base": _floats(robot.base),
                 "scene": public_scene(sel.scene.to_dict()), **res.to_dict(top=top),
