@@ -20,18 +20,24 @@ Targets (issue 14): p50 <= 30 ms with one client; throughput with 8 clients >= 1
 
 from __future__ import annotations
 
-import argparse
-import http.client
-import json
 import os
-import signal
-import subprocess
-import sys
-import threading
-import time
-from pathlib import Path
 
-import numpy as np
+# one BLAS thread everywhere, as the service's worker processes have (graspplan.serve.workers):
+# the in-process reference and the threads mode are then measured in the same configuration
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import http.client  # noqa: E402
+import json  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 POSE = "0.45 0.05 0.015 0.9659 0 0 0.2588"
