@@ -209,7 +209,7 @@ def test_the_srdf_pairs_are_honoured():
 # Grasps on a table (Panda, configurations from solve_ik)
 # --------------------------------------------------------------------------------------------
 def _ik(robot, z, y=0.0):
-    res = solve_ik(robot, [0.5, y, z, *DOWN], rng=np.random.default_rng(0))
+    res = solve_ik(robot, [0.5, y, z, *DOWN], rng=np.random.default_rng(0), time_budget=5.0)
     assert res.success
     return res.q
 
@@ -304,8 +304,9 @@ def test_finger_penetration_threshold(references, depth, ok):
     q = robot.q_home
     geometry, pose = _pad_and_box(ref, q, depth)
     scene = Scene().with_object(geometry, pose)
-    rep = CollisionChecker(robot, scene).check(q)
-    assert rep.ok == ok
+    checker = CollisionChecker(robot, scene)
+    rep = checker.check(q)
+    assert rep.ok == ok == checker.is_free(q) == (not checker.reference_collides(q))
     assert rep.penetration == pytest.approx(depth, abs=2e-5)
     if not ok:
         assert rep.reason == "panda_leftfinger sinks 2 mm into the object"
@@ -401,9 +402,23 @@ def test_distances_match_coal_and_name_joints(references):
         if p.robot_link.startswith("panda_link"):  # panda_linkN moves with panda_jointN
             assert robot.model.names[p.joint_robot] == p.robot_link.replace("link", "joint")
     self_pairs = [p for p in out if p.other.startswith("panda_")]
+    assert self_pairs
+    gos = ref.geom.geometryObjects
     for p in self_pairs:
         assert np.linalg.norm(p.point_other - p.point_robot) == pytest.approx(p.distance,
                                                                              abs=1e-6)
+        # independently: coal's distance between the two links' meshes (convex for the Panda)
+        best = np.inf
+        for a in [k for k, n in enumerate(ref.links) if n == p.robot_link]:
+            for b in [k for k, n in enumerate(ref.links) if n == p.other]:
+                res = coal.DistanceResult()
+                coal.distance(gos[a].geometry, tfs[a], gos[b].geometry, tfs[b],
+                              coal.DistanceRequest(), res)
+                best = min(best, res.min_distance)
+        # one entry per geometry pair: the closest of the link pair's entries is coal's best
+        closest = min(e.distance for e in self_pairs
+                      if (e.robot_link, e.other) == (p.robot_link, p.other))
+        assert closest == pytest.approx(best, abs=1e-4)
     # the detection distance filters
     near = checker.distances(q, detection=0.05)
     assert all(p.distance <= 0.05 for p in near) and len(near) <= len(out)
@@ -414,6 +429,11 @@ def test_bad_configurations_and_arguments():
     checker = CollisionChecker(robot, Scene())
     with pytest.raises(ValueError, match="7 joints"):
         checker.is_free([0.0, 0.0])
+    q_nan = robot.q_home.copy()
+    q_nan[3] = np.nan
+    for method in (checker.is_free, checker.check, checker.distances):
+        with pytest.raises(ValueError, match="NaN or inf"):  # never "free"
+            method(q_nan)
     with pytest.raises(ValueError, match="fingers"):
         CollisionChecker(robot, Scene(), fingers="half")
     with pytest.raises(ValueError, match="max_finger_penetration"):
@@ -482,3 +502,232 @@ def test_the_shipped_xarm7_srdf_is_what_the_tool_computes(references):
             assert pair not in shipped, f"{sorted(pair)} collides sometimes but is disabled"
     assert adjacent <= set(shipped)
     assert any(any(h) for p, h in seen.items() if p not in shipped)  # some pairs are checked
+
+
+def test_set_object_pose_moves_the_object_like_a_fresh_checker(grasps):
+    robot = load_robot("panda")
+    scene, q = grasps["finger in the object"]
+    geometry = [{"shape": "box", "size": [0.05, 0.09, 0.10]}]
+    far = Scene(table=0.0).with_object(geometry, [-0.5, 0.3, 0.05, 1, 0, 0, 0])
+    checker = CollisionChecker(robot, far)
+    assert checker.check(q).ok
+    checker.distances(q)  # builds the hull model at the old pose
+    checker.set_object_pose([0.5, 0.0, 0.05, 1, 0, 0, 0])
+    fresh = CollisionChecker(robot, scene)
+    assert checker.check(q, distances=True) == fresh.check(q, distances=True)
+    assert "sinks 5 mm into the object" in checker.check(q).reason
+    for a, b in zip(checker.scene.object, scene.object):
+        np.testing.assert_allclose(a.pose, b.pose, atol=1e-12)
+    near = checker.distances(q, detection=0.05, include_fingers_object=True)
+    assert [(p.robot_link, p.other) for p in near] == [
+        (p.robot_link, p.other) for p in fresh.distances(q, detection=0.05,
+                                                         include_fingers_object=True)]
+    assert any(p.other == "the object" and p.distance < 0 for p in near)
+    qs = robot.random_configuration(np.random.default_rng(3), 50)
+    assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
+    robot.base = [0.05, -0.02, 0.0, 0.9998477, 0, 0, 0.0174524]  # then the base moves
+    assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
+    assert checker.check(q, distances=True) == fresh.check(q, distances=True)
+    robot.base = IDENTITY
+    with pytest.raises(ValueError, match="object_pose: the quaternion"):
+        checker.set_object_pose([0.5, 0.0, 0.05, 2, 0, 0, 0])
+    with pytest.raises(ValueError, match="object_pose: must be 7 finite numbers"):
+        checker.set_object_pose([0.5, 0.0, 0.05])
+    with pytest.raises(ValueError, match="no object pose"):
+        CollisionChecker(robot, Scene(object=scene.object)).set_object_pose(IDENTITY)
+
+
+def _coal_shape(s: Shape):
+    """The shape as coal geometry, built here from its fields (cylinder / capsule along z)."""
+    if s.kind == "box":
+        return coal.Box(*s.size)
+    if s.kind == "sphere":
+        return coal.Sphere(s.radius)
+    if s.kind == "cylinder":
+        return coal.Cylinder(s.radius, s.length)
+    if s.kind == "capsule":
+        return coal.Capsule(s.radius, s.length)
+    return coal.MeshLoader().load(str(s.file), np.full(3, s.scale))
+
+
+def test_every_obstacle_kind_agrees_with_coal(references, tmp_path):
+    """The example shelf scene plus a mesh, around the Panda: is_free == coal directly."""
+    corners = [(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)]  # a unit cube
+    faces = [(1, 2, 4), (1, 4, 3), (5, 8, 6), (5, 7, 8), (1, 6, 2), (1, 5, 6),
+             (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)]
+    (tmp_path / "cube.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                       + "".join(f"f {a} {b} {c}\n" for a, b, c in faces))
+    shelf = Scene.load(Path(__file__).resolve().parents[1] / "examples" / "scenes" / "shelf.toml")
+    cube = Scene.from_dict({"mesh": [{"file": "cube.obj", "scale": 0.2, "name": "crate",
+                                      "pose": [0.2, 0.3, 0.3, 0.9238795, 0.3826834, 0, 0]}]},
+                           base_dir=tmp_path)
+    scene = shelf.with_obstacles(cube.obstacles)
+    assert {s.kind for s in scene.obstacles} == {"box", "cylinder", "sphere", "capsule", "mesh"}
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, scene)
+    ref = references["panda"]
+    shapes = [(s.name, _coal_shape(s), _pose_matrix(s.pose)) for s in scene.obstacles]
+    qs = robot.random_configuration(np.random.default_rng(11), 150)
+    seen = set()
+    for q in qs:
+        hits = ref.contacts(q, table=scene.table, shapes=shapes)
+        rep = checker.check(q)
+        assert rep.ok == (not hits) == checker.is_free(q)
+        if hits:
+            assert rep.pair in hits
+            seen |= {b for _, b in hits}
+    # every kind was hit at least once: box, cylinder, sphere, capsule, mesh, table
+    assert {"shelf", "lamp-post", "lamp", "cable", "crate", "table"} <= seen, seen
+
+
+def test_a_support_may_touch_the_links_fixed_to_the_base():
+    robot = load_robot("panda")
+    robot.base = [0.0, 0.0, 0.3, 1, 0, 0, 0]  # on a 0.3 m pedestal standing on the table
+    doc = {"table": 0.0, "box": [{"name": "pedestal", "size": [0.3, 0.3, 0.3],
+                                  "pose": [0.0, 0.0, 0.15, 1, 0, 0, 0], "support": True}]}
+    q = robot.q_home
+    assert CollisionChecker(robot, Scene.from_dict(doc)).check(q).ok
+    doc["box"][0]["support"] = False
+    rep = CollisionChecker(robot, Scene.from_dict(doc)).check(q)
+    assert rep.reason == "panda_link0 hits pedestal"
+    # a support still stops the moving links
+    q_down = np.array(KNOWN["panda"]["table"])
+    doc["box"][0].update(support=True, size=[2.0, 2.0, 0.3])
+    rep = CollisionChecker(robot, Scene.from_dict(doc)).check(q_down)
+    assert not rep.ok and rep.pair[1] == "pedestal"
+
+
+def test_a_checker_pickles_for_process_pools(grasps):
+    import pickle
+
+    robot = load_robot("panda")
+    robot.base = [0.0, 0.0, 0.0, 1, 0, 0, 0]
+    scene, q = grasps["finger in the object"]
+    checker = CollisionChecker(robot, scene, max_finger_penetration=2e-3)
+    clone = pickle.loads(pickle.dumps(checker))
+    assert clone.max_finger_penetration == 2e-3 and clone.scene == checker.scene
+    assert clone.check(q) == checker.check(q) and not clone.is_free(q)
+
+
+def test_penetration_can_be_skipped(grasps):
+    robot = load_robot("panda")
+    scene, q = grasps["finger in the object"]
+    checker = CollisionChecker(robot, scene)
+    fast = checker.check(q, penetration=False)
+    full = checker.check(q)
+    assert fast.reason == full.reason and np.isnan(fast.penetration) and full.penetration > 0
+    clean_scene, q_clean = grasps["clean"]
+    ok = CollisionChecker(robot, clean_scene).check_path([q_clean, q_clean], penetration=False)
+    assert ok.ok and np.isnan(ok.penetration) and np.isnan(ok.clearance)
+    assert checker.check_path([robot.q_home, q], penetration=False).index == 1
+
+
+def test_the_tool_reproduces_moveits_panda_srdf():
+    """MoveIt Setup Assistant's SRDF of the Panda: the same pairs for the same reasons, but for
+    its 'Default' pairs (in contact at its default state, fingers nearly closed: a rule the tool
+    does not use; with the fingers open the two fingers are 'Never' in contact)."""
+    robot = load_robot("panda")
+    moveit = {frozenset((e.get("link1"), e.get("link2"))): e.get("reason")
+              for e in ET.parse(robot.srdf_path).getroot().iter("disable_collisions")}
+    ours = dp.compute_disabled_pairs(robot)
+    assert set(ours) <= set(moveit)
+    for pair, why in moveit.items():
+        if why != "Default":
+            assert ours[pair] == why, (sorted(pair), why, ours.get(pair))
+    fingers = frozenset(("panda_leftfinger", "panda_rightfinger"))
+    assert moveit[fingers] == "Default" and ours[fingers] == "Never"
+
+
+def test_the_tool_command_line(tmp_path, capsys):
+    out = tmp_path / "x.srdf"
+    assert dp.main(["xarm7", "--samples", "50", "-o", str(out)]) == 0
+    pairs = {frozenset((e.get("link1"), e.get("link2")))
+             for e in ET.parse(out).getroot().iter("disable_collisions")}
+    assert set(dp.compute_disabled_pairs(load_robot("xarm7"), samples=50)) == pairs
+    assert dp.main(["no-such-robot"]) == 2
+    assert "unknown robot 'no-such-robot'" in capsys.readouterr().err
+
+
+def test_the_hammer_handle_from_above_across_not_along(references):
+    """The handle's cylinder runs along the object's x axis (local z of its primitive, as the
+    viewer draws it): fingers closing across it straddle it, fingers closing along it sink in."""
+    import json
+
+    from graspplan import quaternion as quat
+
+    repo = Path(__file__).resolve().parents[1]
+    geometry = json.loads((repo / "models" / "hammer.json").read_text())["geometry"]
+    T_wo = np.array([0.45, 0.05, 0.015, 0.9659, 0, 0, 0.2588])
+    T_wo[3:] /= np.linalg.norm(T_wo[3:])
+    scene = Scene(table=0.0).with_object(geometry, T_wo)
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, scene)
+    axis = quat.to_matrix(T_wo[3:])[:, 0]
+    centre = quat.compose_poses(T_wo, np.array([-0.0175, 0, 0, 1, 0, 0, 0]))[:3]
+    z = np.array([0.0, 0.0, -1.0])
+    shapes = [("the object", coal.Cylinder(s.radius, s.length) if s.kind == "cylinder"
+               else coal.Box(*s.size), _pose_matrix(s.pose)) for s in scene.object]
+    for closing, ok in ((np.cross([0.0, 0.0, 1.0], axis), True), (axis, False)):
+        y = closing / np.linalg.norm(closing)
+        R = np.column_stack([np.cross(y, z), y, z])
+        target = np.r_[centre[:2], 0.02, quat.from_matrix(R)]
+        res = solve_ik(robot, target, rng=np.random.default_rng(0), time_budget=5.0)
+        assert res.success
+        rep = checker.check(res.q)
+        assert rep.ok == ok, rep
+        hits = references["panda"].contacts(res.q, table=0.0, shapes=shapes)
+        assert (not hits) == ok  # coal directly: the fingers overlap the handle, or nothing
+        if not ok:
+            assert rep.reason.startswith(("panda_leftfinger sinks", "panda_rightfinger sinks"))
+            assert rep.penetration > 0.005
+            assert {b for _, b in hits} == {"the object"}
+
+
+def test_a_mesh_object_may_not_touch_the_fingers(references, tmp_path):
+    """coal has no negative security margin for meshes: a finger touching a mesh object is a
+    contact, however shallow; 2 mm away is free."""
+    robot = load_robot("panda")
+    corners = [(x, y, z) for z in (-.5, .5) for y in (-.5, .5) for x in (-.5, .5)]
+    faces = [(1, 2, 4), (1, 4, 3), (5, 8, 6), (5, 7, 8), (1, 6, 2), (1, 5, 6),
+             (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)]
+    (tmp_path / "c.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                    + "".join(f"f {a} {b} {c}\n" for a, b, c in faces))
+    q = robot.q_home
+    for depth, ok in ((0.0005, False), (-0.002, True)):
+        _, pose = _pad_and_box(references["panda"], q, depth)  # an 8 mm cube there
+        scene = Scene().with_object_mesh(tmp_path / "c.obj", pose, scale=0.008)
+        checker = CollisionChecker(robot, scene)
+        rep = checker.check(q)
+        assert rep.ok == ok == checker.is_free(q) == (not checker.reference_collides(q))
+        if not ok:
+            assert rep.reason == ("panda_leftfinger touches the object "
+                                  "(a mesh: no finger contact allowed)")
+
+
+def _robot_variant(tmp_path, **edits) -> Path:
+    """A copy of robots/panda.toml with some lines replaced (key -> new line)."""
+    lines = (ROBOTS_DIR / "panda.toml").read_text().splitlines()
+    out = []
+    for line in lines:
+        key = line.split("=")[0].strip()
+        out.append(edits.get(key, line))
+    p = tmp_path / "variant.toml"
+    p.write_text("\n".join(out) + "\n")
+    return p
+
+
+def test_bad_srdf_and_finger_entries_are_named(tmp_path):
+    from graspplan.errors import RobotConfigError
+
+    with pytest.raises(RobotConfigError, match="srdf 'nope.srdf' not found"):
+        load_robot(_robot_variant(tmp_path, srdf='srdf = "nope.srdf"'))
+    (tmp_path / "bad.srdf").write_text(
+        '<robot name="panda"><disable_collisions link1="panda_link1" link2="panda_lnk2"/>'
+        "</robot>")
+    robot = load_robot(_robot_variant(tmp_path, srdf='srdf = "bad.srdf"'))
+    assert robot.srdf_path == tmp_path / "bad.srdf"  # beside the robot file
+    with pytest.raises(RobotConfigError, match="names link 'panda_lnk2'"):
+        CollisionChecker(robot, Scene())
+    robot = load_robot(_robot_variant(tmp_path, finger_links='finger_links = ["panda_thumb"]'))
+    with pytest.raises(RobotConfigError, match="finger_links: 'panda_thumb' is not a link"):
+        CollisionChecker(robot, Scene())

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from graspplan.cli import add_json_flag, emit
-from graspplan.errors import InputError
+from graspplan.cli import add_json_flag, check_output_path, emit, seed_int
 
 
 def register(sub) -> None:
@@ -20,7 +17,7 @@ def register(sub) -> None:
     p.add_argument("--html", default="demo.html", help="static page to write (default "
                                                        "%(default)s)")
     p.add_argument("--no-serve", action="store_true", help="do not serve the live viewer")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0, help="random seed, 0 … 2**63-1")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -28,10 +25,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from graspplan.demo import run_demo, write_html
 
-    html_path = Path(args.html)
-    folder = html_path.parent if str(html_path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"--html {html_path}: folder {folder} does not exist")
+    html_path = check_output_path(args.html, what="--html")
     serve = not args.no_serve
     res = run_demo(model_path=args.model, seed=args.seed, keep_scene=serve)
     rep = res.report
@@ -53,6 +47,11 @@ def run(args) -> int:
         f"  checked    : collision-free at the table (clearance "
         f"{rep['clearance_mm']:.1f} mm, finger penetration {rep['penetration_mm']:.2f} mm)"
         if rep.get("clearance_mm") is not None else "  checked    : collision-free",
+        (f"  planned    : around the {', '.join(rep['obstacles'])} with {rep['planner']} in "
+         f"{rep['planning_time_s'] * 1e3:.0f} ms; smallest clearance along the motion "
+         f"{rep['min_clearance_mm']:.1f} mm") if rep.get("planner") else
+        f"  motion     : straight (collision-free); smallest clearance "
+        f"{rep.get('min_clearance_mm', float('nan')):.1f} mm",
         f"  reach      : {'converged' if rep['converged'] else 'NOT converged: ' + rep['reason']}"
         f", final error {rep['position_error_mm']:.2f} mm / {rep['orientation_error_deg']:.2f} "
         f"deg, duration {rep['duration_s']:.2f} s ({rep['ticks']} ticks at 500 Hz, median tick "

@@ -5,7 +5,16 @@ Poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**) in the world frame (t
 """
 
 from graspplan.robot.controller import ControllerSettings, ControlStep, QPController
-from graspplan.robot.ik import IKResult, solve_ik
+from graspplan.robot.ik import (
+    ApproachIK,
+    BatchIKResult,
+    IKResult,
+    IKSettings,
+    solve_approach_batch,
+    solve_ik,
+    solve_ik_batch,
+)
+from graspplan.robot.kinematics import KinematicChain
 from graspplan.robot.model import (
     CartesianLimits,
     GripperSpec,
@@ -15,18 +24,23 @@ from graspplan.robot.model import (
     pose_to_se3,
     se3_to_pose,
 )
+from graspplan.robot.planning import MotionPlan, PlanResult, plan_motion, plan_path
 from graspplan.robot.reach import ReachReport, reach
 from graspplan.robot.trajectory import (
     CartesianSegment,
     CartesianTrajectory,
     JointSegment,
+    JointTrajectory,
     plan_approach,
     plan_joint_segment,
     plan_segment,
     pregrasp_pose,
+    time_parametrize,
 )
 
 __all__ = [
+    "ApproachIK",
+    "BatchIKResult",
     "CartesianLimits",
     "CartesianSegment",
     "CartesianTrajectory",
@@ -34,18 +48,28 @@ __all__ = [
     "ControllerSettings",
     "GripperSpec",
     "IKResult",
+    "IKSettings",
+    "KinematicChain",
     "JointSegment",
+    "JointTrajectory",
+    "MotionPlan",
+    "PlanResult",
     "QPController",
     "ReachReport",
     "Robot",
     "available_robots",
     "load_robot",
     "plan_approach",
+    "plan_motion",
+    "plan_path",
     "plan_joint_segment",
     "plan_segment",
     "pose_to_se3",
     "pregrasp_pose",
     "reach",
     "se3_to_pose",
+    "solve_approach_batch",
     "solve_ik",
+    "solve_ik_batch",
+    "time_parametrize",
 ]

@@ -8,17 +8,21 @@ disabled pairs, and the environment — a table top, obstacles and the grasped o
 What "free" means (issue 10, DESIGN.md "Scene and feasibility"):
 
 - no self-collision (pairs of links on different joints, minus the SRDF's disabled pairs);
-- no link touches the table (except the links fixed to the base, Pinocchio joint 0) or an obstacle;
+- no link touches the table (except the links fixed to the base, Pinocchio joint 0, which may
+  also touch obstacles marked ``support``) or an obstacle;
 - no link other than the fingers touches the object;
-- the fingers may sink at most ``max_finger_penetration`` into the object (signed distance).
+- the fingers may sink at most ``max_finger_penetration`` into the object (signed distance; an
+  object given as a mesh may not touch them at all: coal has no negative margin for meshes).
 
 Speed: :meth:`CollisionChecker.is_free` runs in C++ end to end — forward kinematics, the geometry
 placements, an axis-aligned bounding-box broadphase over the active pairs (Pinocchio's
 ``BroadPhaseManager_NaiveCollisionManager``: one AABB test per pair) and coal's narrowphase only for
-the pairs whose boxes overlap, stopping at the first contact. The finger–object allowance is a
-negative coal ``security_margin`` on those pairs (they count as colliding only when the shapes
-overlap by more than the allowance). ``benchmarks/collision.py`` compares it with
-``pin.computeCollisions`` on the same pairs.
+the pairs whose boxes overlap, stopping at the first contact (environment objects first). The
+finger–object allowance is a negative coal ``security_margin`` on those pairs (they count as
+colliding only when the shapes overlap by more than the allowance). ``benchmarks/collision.py``
+compares it with ``pin.computeCollisions`` on the same pairs. :meth:`CollisionChecker.check`
+names the pair (bounding-sphere bounds in numpy pick the candidates); :meth:`distances` works
+on the links' convex hulls; :meth:`set_object_pose` moves the object without a rebuild.
 
 Frames: the Pinocchio model lives in the robot's base frame; environment geometry is placed in it
 through ``robot.base`` (re-read on every call). Every point and normal this module returns is in
@@ -30,6 +34,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -38,9 +43,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from graspplan import quaternion as quat
 from graspplan.errors import InputError, RobotConfigError, SceneError
 from graspplan.robot.model import Robot, pose_to_se3
-from graspplan.scene import Scene, Shape
+from graspplan.scene import Scene, Shape, _pose
 
 __all__ = [
     "TABLE_NAME",
@@ -49,6 +55,7 @@ __all__ = [
     "PairDistance",
     "CollisionChecker",
     "read_disabled_pairs",
+    "finger_values",
     "robot_collision_model",
     "shape_geometry",
 ]
@@ -147,6 +154,16 @@ def read_disabled_pairs(srdf: str | Path) -> set[frozenset[str]]:
     return pairs
 
 
+_SRDF_CACHE: dict[tuple[str, float], frozenset] = {}
+
+
+def _disabled_pairs_cached(srdf: Path) -> set[frozenset[str]]:
+    key = (str(srdf), Path(srdf).stat().st_mtime)
+    if key not in _SRDF_CACHE:
+        _SRDF_CACHE[key] = frozenset(read_disabled_pairs(srdf))
+    return set(_SRDF_CACHE[key])
+
+
 _ROBOT_CACHE: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
 
 
@@ -182,7 +199,8 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     """
     built = robot._built
     vals = finger_values(robot, fingers)
-    key = (str(built.path), str(built.urdf), vals)
+    key = (str(built.path), str(built.urdf), built.locked_ids,
+           tuple(np.asarray(built.q_full_ref).tolist()), vals)
     hit = _ROBOT_CACHE.get(key)
     if hit is not None:
         return hit
@@ -211,6 +229,28 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     return model, geom
 
 
+_HULL_CACHE: dict[int, tuple[pin.GeometryModel, list]] = {}
+
+
+def _robot_hulls(rgeom: pin.GeometryModel) -> list:
+    """The convex hull (``coal.ConvexBase``) of each robot mesh, None for a primitive (cached
+    per cached robot geometry model)."""
+    hit = _HULL_CACHE.get(id(rgeom))
+    if hit is not None and hit[0] is rgeom:
+        return hit[1]
+    hulls = []
+    for go in rgeom.geometryObjects:
+        geo = go.geometry
+        if isinstance(geo, coal.BVHModelBase):
+            geo = geo.clone()
+            geo.buildConvexHull(False, "Qt")  # qhull: the true hull (not the mesh as convex)
+            hulls.append(geo.convex)
+        else:
+            hulls.append(None)
+    _HULL_CACHE[id(rgeom)] = (rgeom, hulls)
+    return hulls
+
+
 def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     """The coal geometry of a scene shape (centred at the shape's pose, axis along local z)."""
     if shape.kind == "box":
@@ -233,8 +273,9 @@ def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     raise SceneError(f"{shape.name}: unknown shape kind {shape.kind!r}")  # pragma: no cover
 
 
-def _se3_to_transform(m: pin.SE3) -> coal.Transform3s:
-    return coal.Transform3s(np.asarray(m.rotation), np.asarray(m.translation))
+def _pose_delta(new_pose: NDArray, old_pose: NDArray) -> NDArray:
+    """The world transform (7,) taking a body at ``old_pose`` to ``new_pose``."""
+    return quat.compose_poses(new_pose, quat.invert_pose(old_pose))
 
 
 # --------------------------------------------------------------------------------------------
@@ -283,7 +324,9 @@ class CollisionChecker:
         if not (math.isfinite(mfp) and mfp >= 0):
             raise InputError(f"max_finger_penetration: must be >= 0 [m], got {mfp}")
         self.robot = robot
-        self.scene = scene
+        self._scene0 = scene  # as given; the object moves with set_object_pose
+        self._scene: Scene | None = scene
+        self._object_pose = scene.object_pose
         self.fingers = fingers
         self.max_finger_penetration = mfp
         model, rgeom = robot_collision_model(robot, fingers)
@@ -291,7 +334,7 @@ class CollisionChecker:
         self.data = model.createData()
         gm = rgeom.copy()
         self.robot_geometries = n_r = len(gm.geometryObjects)
-        self.disabled_pairs = (read_disabled_pairs(robot.srdf_path)
+        self.disabled_pairs = (_disabled_pairs_cached(robot.srdf_path)
                                if robot.srdf_path is not None else set())
         self._check_link_names(model, gm)
         finger_geoms = self._finger_geometries(model, gm)
@@ -307,13 +350,16 @@ class CollisionChecker:
 
         # environment: table, obstacles, object (placed in the base frame by _sync_base)
         self._env_world: list[pin.SE3] = []
-        env_names, env_kinds = [], []
+        env_names: list[str] = []
+        env_kinds: list[int] = []
+        supports: list[bool] = []  # the links fixed to the base may touch it
         if scene.table is not None:
             box = coal.Box(_TABLE_SIDE, _TABLE_SIDE, _TABLE_THICKNESS)
             gm.addGeometryObject(pin.GeometryObject(TABLE_NAME, 0, 0, pin.SE3.Identity(), box))
             self._env_world.append(pin.SE3.Identity())  # set per base
             env_names.append(TABLE_NAME)
             env_kinds.append(_TABLE)
+            supports.append(True)
         for what, shapes, kind in (("obstacle", scene.obstacles, _OBSTACLE),
                                    ("object", scene.object, _OBJECT)):
             for s in shapes:
@@ -323,8 +369,13 @@ class CollisionChecker:
                 self._env_world.append(pose_to_se3(s.pose))
                 env_names.append(s.name if kind == _OBSTACLE else OBJECT_NAME)
                 env_kinds.append(kind)
+                supports.append(s.support)
         self.link_names += env_names
         self._env_kinds = env_kinds
+        self._object_env = [e for e, k in enumerate(env_kinds) if k == _OBJECT]
+        if scene.object_pose is not None:  # the object's shapes in the object frame
+            T_ow = pose_to_se3(scene.object_pose).inverse()
+            self._object_local = [T_ow * self._env_world[e] for e in self._object_env]
 
         # active pairs: environment pairs first (the reasons a user needs most), then self
         pairs: list[tuple[int, int, int]] = []
@@ -332,8 +383,8 @@ class CollisionChecker:
         for e, kind in enumerate(env_kinds):
             ge = n_r + e
             for i in range(n_r):
-                if kind == _TABLE and gos[i].parentJoint == 0:
-                    continue  # links fixed to the base may stand on the table
+                if supports[e] and gos[i].parentJoint == 0:
+                    continue  # links fixed to the base may stand on the table / a pedestal
                 k = _FINGER if (kind == _OBJECT and self._is_finger[i]) else kind
                 pairs.append((i, ge, k))
         for i in range(n_r):
@@ -351,10 +402,18 @@ class CollisionChecker:
         self.geom_data = pin.GeometryData(gm)
         self.pair_kinds = np.array([k for _, _, k in pairs], dtype=int)
         self._pairs = [(i, j) for i, j, _ in pairs]
+        self._pi = np.array([i for i, _, _ in pairs], dtype=int)
+        self._pj = np.array([j for _, j, _ in pairs], dtype=int)
+        self._table_pair = self.pair_kinds == _TABLE
         self._finger_pairs = [p for p, (_, _, k) in enumerate(pairs) if k == _FINGER]
         self._env_pairs = [p for p, (_, _, k) in enumerate(pairs)
                            if k in (_TABLE, _OBSTACLE, _OBJECT)]
-        for p in self._finger_pairs:
+        # coal has no negative security margin for meshes (BVH): a finger may not touch a
+        # mesh object at all (and a mesh's penetration depth is not measured)
+        self._strict_fingers = {p for p in self._finger_pairs
+                                if isinstance(gos[self._pairs[p][1]].geometry, coal.BVHModelBase)}
+        self._soft_fingers = [p for p in self._finger_pairs if p not in self._strict_fingers]
+        for p in self._soft_fingers:
             self.geom_data.collisionRequests[p].security_margin = -mfp
         for req in self.geom_data.distanceRequests:
             req.enable_signed_distance = True
@@ -367,13 +426,58 @@ class CollisionChecker:
             radii.append(float(g.aabb_radius))
         self._centres = np.array(centres)
         self._radii = np.array(radii)
+        self._world_centres = np.zeros((len(gos), 3))  # base frame; the scene's set per base
+        # for _gaps: robot bounding-sphere centres in their joint's frame, pair radii, table rows
+        self._geom_joint = np.array([gos[g].parentJoint for g in range(n_r)], dtype=int)
+        self._c_joint = np.array([gos[g].placement.act(self._centres[g]) for g in range(n_r)])
+        self._r_pair = self._radii[self._pi] + self._radii[self._pj]
+        self._t_idx = np.flatnonzero(self._table_pair)
+        self._t_geom = self._pi[self._t_idx]
+        self._t_r = self._radii[self._t_geom]
+        self._table_plane = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
+        # is_free's broadphase runs on a copy with the environment's geometry first: the
+        # manager walks the objects in order, and the contacts met first (table, object) end
+        # a colliding check early (~25 % faster, free or not, than the robot-first order)
+        n_e = len(gos) - n_r
+        order = [*range(n_r, len(gos)), *range(n_r)]  # broadphase index -> geom_model index
+        self._bp_index = np.argsort(order)  # geom_model index -> broadphase index
+        bm = pin.GeometryModel()
+        for g in order:
+            bm.addGeometryObject(gos[g].copy())
+        for i, j in self._pairs:
+            a, b = int(self._bp_index[i]), int(self._bp_index[j])
+            bm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
+        self._bp_model = bm
+        self._bp_data = pin.GeometryData(bm)
+        for p in self._soft_fingers:
+            self._bp_data.collisionRequests[p].security_margin = -mfp
+        self._n_env = n_e
         self._broadphase = pin.BroadPhaseManager_NaiveCollisionManager(
-            self.model, self.geom_model, self.geom_data)
+            self.model, self._bp_model, self._bp_data)
         self._base_ref: object = None
+        self._env_version = 0  # bumped whenever the environment's placements change
+        self._rgeom = rgeom
+        self._hull: tuple | None = None  # built by _hulls() on first use
         self._base_se3 = pin.SE3.Identity()
         self._sync_base()
 
     # ------------------------------------------------------------------------ construction
+    def _build_hulls(self, rgeom: pin.GeometryModel) -> tuple:
+        """(hull model, its data, its broadphase manager, env version): a copy of
+        :attr:`geom_model` whose robot meshes are their convex hulls (cached per robot)."""
+        hm = self.geom_model.copy()
+        hulls = _robot_hulls(rgeom)
+        for g, go in enumerate(list(hm.geometryObjects)[: self.robot_geometries]):
+            if hulls[g] is not None:
+                go.geometry = hulls[g]
+        hd = pin.GeometryData(hm)
+        for k in self._soft_fingers:
+            hd.collisionRequests[k].security_margin = -self.max_finger_penetration
+        for req in hd.distanceRequests:
+            req.enable_signed_distance = True
+        mgr = pin.BroadPhaseManager_NaiveCollisionManager(self.model, hm, hd)
+        return hm, hd, mgr, -1
+
     def _check_link_names(self, model: pin.Model, gm: pin.GeometryModel) -> None:
         links = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
         for pair in self.disabled_pairs:
@@ -403,10 +507,57 @@ class CollisionChecker:
                 if model.frames[go.parentFrame].name in g.finger_links
                 or go.name in g.finger_geometries}
 
-    def _sync_base(self) -> None:
+    def set_object_pose(self, object_pose: ArrayLike) -> None:
+        """Move the grasped object to ``object_pose`` (7,) without rebuilding the checker.
+
+        The scene must come from :meth:`Scene.with_object` / :meth:`Scene.with_object_mesh`
+        (which record the object pose); :attr:`scene` is updated.
+
+        Raises
+        ------
+        InputError
+            When the scene has no object pose, or ``object_pose`` is not a pose.
+        """
+        if self._object_pose is None:
+            raise InputError("set_object_pose: the scene's object has no object pose; build it "
+                             "with Scene.with_object(geometry, object_pose)")
+        pose = np.asarray(object_pose, dtype=float)
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            pose = _pose(np.asarray(object_pose).tolist(), "object_pose")  # raises
+        n = float(np.linalg.norm(pose[3:]))
+        if abs(n - 1.0) > 1e-3:
+            _pose(pose.tolist(), "object_pose")  # raises, naming the norm
+        pose = np.concatenate([pose[:3], pose[3:] / n])
+        self._sync_base()
+        T_wo = pose_to_se3(pose)
+        T_bw = self._base_se3.inverse()
+        n_r, gos = self.robot_geometries, self.geom_model.geometryObjects
+        bps = self._bp_model.geometryObjects
+        for e, T_os in zip(self._object_env, self._object_local):
+            T_ws = T_wo * T_os
+            self._env_world[e] = T_ws
+            P = T_bw * T_ws
+            gos[n_r + e].placement = P
+            bps[e].placement = P
+            self._world_centres[n_r + e] = P.act(self._centres[n_r + e])
+        self._env_version += 1
+        self._object_pose = pose
+        self._scene = None  # rebuilt on demand
+
+    @property
+    def scene(self) -> Scene:
+        """The scene checked (its object where :meth:`set_object_pose` put it last)."""
+        if self._scene is None:
+            s0 = self._scene0
+            delta = _pose_delta(self._object_pose, s0.object_pose)
+            self._scene = replace(s0, object=tuple(s.moved(delta) for s in s0.object),
+                                  object_pose=self._object_pose)
+        return self._scene
+
+    def _sync_base(self, force: bool = False) -> None:
         """Place the environment in the base frame when ``robot.base`` was replaced."""
         base = self.robot.base
-        if base is self._base_ref:
+        if base is self._base_ref and not force:
             return
         T_wb = self.robot.base_se3
         T_bw = T_wb.inverse()
@@ -416,24 +567,32 @@ class CollisionChecker:
             if self._env_kinds[e] == _TABLE:
                 # a world-aligned box under the base, its top at z = table
                 centre = np.array([T_wb.translation[0], T_wb.translation[1],
-                                   self.scene.table - _TABLE_THICKNESS / 2])
+                                   self._scene0.table - _TABLE_THICKNESS / 2])
                 T_ws = pin.SE3(np.eye(3), centre)
             gos[n_r + e].placement = T_bw * T_ws
+            self._bp_model.geometryObjects[e].placement = gos[n_r + e].placement
+            self._world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
+        if self._scene0.table is not None:
+            n_b = T_wb.rotation.T @ np.array([0.0, 0.0, 1.0])
+            self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self._scene0.table])))
         self._base_se3 = T_wb
         self._base_ref = base
+        self._env_version += 1
 
     # ------------------------------------------------------------------------ checks
     def _q(self, q: ArrayLike) -> NDArray[np.float64]:
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.nq,):
-            self.robot.check_q(q)  # raises with the joint names
+        if q.shape != (self.model.nq,) or not math.isfinite(q.sum()):
+            self.robot.check_q(q)  # raises with the joint names / the NaN
         return q
 
     def is_free(self, q: ArrayLike) -> bool:
         """Whether configuration ``q`` (nq,) has no forbidden contact (the fast path).
 
         C++ end to end: forward kinematics, an AABB broadphase over the active pairs, coal's
-        narrowphase on the overlapping ones; stops at the first contact.
+        narrowphase on the overlapping ones; stops at the first contact (environment pairs
+        first). (A first pass on the links' convex hulls was tried: ~10 % faster on free
+        configurations, 1.5x slower on colliding ones.)
         """
         self._sync_base()
         return not pin.computeCollisions(self.model, self.data, self._broadphase,
@@ -444,12 +603,30 @@ class CollisionChecker:
         pin.forwardKinematics(self.model, self.data, self._q(q))
         pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data)
 
-    def _first_contact(self) -> int | None:
-        """The first active pair in contact (placements already updated), or None."""
+    def _gaps(self) -> NDArray[np.float64]:
+        """A lower bound of each active pair's distance (n_pairs,) [m]: the gap between
+        bounding spheres, or between a sphere and the table plane (placements updated)."""
+        H = np.array([m.homogeneous for m in self.data.oMi])  # (njoints, 4, 4)
+        Hg = H[self._geom_joint]  # (n_robot_geometries, 4, 4)
+        C = self._world_centres
+        C[: self.robot_geometries] = (np.einsum("gij,gj->gi", Hg[:, :3, :3], self._c_joint)
+                                      + Hg[:, :3, 3])
+        d = C[self._pi] - C[self._pj]
+        gaps = np.sqrt(np.einsum("ij,ij->i", d, d)) - self._r_pair
+        if self._t_idx.size:
+            n_b, p_b = self._table_plane
+            gaps[self._t_idx] = C[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r
+        return gaps
+
+    def _first_contact(self, gaps: NDArray[np.float64], *, far: bool = False) -> int | None:
+        """The first active pair in contact (placements already updated), or None: the pairs
+        whose bounds overlap, in pair order (then the others when ``far``)."""
         gm, gd = self.geom_model, self.geom_data
-        for k in range(len(self._pairs)):
-            if pin.computeCollision(gm, gd, k):
-                return k
+        near = gaps <= 0.0
+        order = (*np.flatnonzero(near), *np.flatnonzero(~near)) if far else np.flatnonzero(near)
+        for k in order:
+            if pin.computeCollision(gm, gd, int(k)):
+                return int(k)
         return None
 
     def _pair_distance(self, k: int) -> coal.DistanceResult:
@@ -458,21 +635,32 @@ class CollisionChecker:
     def _reason(self, k: int) -> tuple[str, tuple[str, str]]:
         i, j = self._pairs[k]
         a, b = self.link_names[i], self.link_names[j]
+        if k in self._strict_fingers:
+            return f"{a} touches {b} (a mesh: no finger contact allowed)", (a, b)
         if self.pair_kinds[k] == _FINGER:
-            depth = max(0.0, -float(self._pair_distance(k).min_distance))
+            # the finger's deepest point: every geometry of that finger, every object shape
+            depth = max(0.0, max(-float(self._pair_distance(p).min_distance)
+                                 for p in self._finger_pairs
+                                 if self.link_names[self._pairs[p][0]] == a))
             return f"{a} sinks {depth * 1e3:.0f} mm into {b}", (a, b)
         return f"{a} hits {b}", (a, b)
 
-    def _penetration(self) -> float:
+    def _penetration(self, gaps: NDArray[np.float64]) -> float:
         depth = 0.0
         for k in self._finger_pairs:
-            depth = max(depth, -float(self._pair_distance(k).min_distance))
+            if gaps[k] <= 0.0:
+                depth = max(depth, -float(self._pair_distance(k).min_distance))
         return depth
 
-    def _clearance(self) -> float:
+    def _clearance(self, gaps: NDArray[np.float64]) -> float:
+        """The smallest robot–environment distance: pairs in order of their lower bound, until
+        the bound exceeds the best distance found."""
         c = math.inf
-        for k in self._env_pairs:
-            c = min(c, float(self._pair_distance(k).min_distance))
+        env = np.asarray(self._env_pairs, dtype=int)
+        for k in env[np.argsort(gaps[env])]:
+            if gaps[k] >= c:
+                break
+            c = min(c, float(self._pair_distance(int(k)).min_distance))
         return c
 
     def check(self, q: ArrayLike, *, distances: bool = False,
@@ -493,9 +681,17 @@ class CollisionChecker:
         CollisionReport
         """
         self._update(q)
-        k = self._first_contact()
-        pen = self._penetration() if penetration else math.nan
-        clear = self._clearance() if distances else math.nan
+        gaps = self._gaps()
+        k = self._first_contact(gaps)  # only pairs whose bounding spheres overlap can touch
+        unnamed = False
+        if k is None and not self.is_free(q):  # a safety net: is_free has the last word
+            self._update(q)
+            k = self._first_contact(gaps, far=True)
+            unnamed = k is None
+        pen = self._penetration(gaps) if penetration else math.nan
+        clear = self._clearance(gaps) if distances else math.nan
+        if unnamed:  # pragma: no cover - the broadphase and the pairs never disagree in tests
+            return CollisionReport(False, "a contact no single pair reports", None, clear, pen)
         if k is None:
             return CollisionReport(True, None, None, clear, pen)
         reason, pair = self._reason(k)
@@ -513,7 +709,7 @@ class CollisionChecker:
         free = np.array([self.is_free(q) for q in qs], dtype=bool)
         reasons: list[str | None] = [None] * len(qs)
         for i in np.flatnonzero(~free):
-            reasons[i] = self.check(qs[i]).reason
+            reasons[i] = self.check(qs[i], penetration=False).reason
         return free, reasons
 
     def check_path(self, qs: ArrayLike, *, distances: bool = False,
@@ -531,10 +727,12 @@ class CollisionChecker:
         clear, pen = math.inf if distances else math.nan, 0.0
         for q in qs:
             self._update(q)
-            pen = max(pen, self._penetration())
+            gaps = self._gaps()
+            if penetration:
+                pen = max(pen, self._penetration(gaps))
             if distances:
-                clear = min(clear, self._clearance())
-        return CollisionReport(True, None, None, clear, pen)
+                clear = min(clear, self._clearance(gaps))
+        return CollisionReport(True, None, None, clear, pen if penetration else math.nan)
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> NDArray[np.float64]:
@@ -560,11 +758,11 @@ class CollisionChecker:
         return qs
 
     def check_motion(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
-                     max_angle: float = 0.02) -> CollisionReport:
+                     max_angle: float = 0.02, penetration: bool = True) -> CollisionReport:
         """:meth:`check_path` on the dense straight joint segment ``q_a → q_b``
         (:meth:`motion_steps`)."""
         return self.check_path(self.motion_steps(q_a, q_b, max_step=max_step,
-                                                 max_angle=max_angle))
+                                                 max_angle=max_angle), penetration=penetration)
 
     # ------------------------------------------------------------------------ distances
     def distances(self, q: ArrayLike, *, detection: float = 0.10,
@@ -572,8 +770,12 @@ class CollisionChecker:
         """The active pairs closer than ``detection`` [m] at ``q`` (nq,) (coal distances).
 
         Pairs whose bounding spheres are farther apart than ``detection`` are skipped without
-        a narrowphase; the table uses its plane. The finger–object pairs (which a grasp must
-        close) are left out unless ``include_fingers_object``.
+        a narrowphase; the table uses its plane. The robot's link meshes are replaced by their
+        convex hulls here (GJK/EPA: ~7x faster than mesh–mesh distances; a hull distance never
+        exceeds the mesh's, so a collision limit built on it is conservative: the Panda's
+        collision meshes are convex and the two agree, the UR5's and xArm7's hulls come up to
+        3 cm closer than their meshes). The finger–object
+        pairs (which a grasp must close) are left out unless ``include_fingers_object``.
 
         Returns
         -------
@@ -581,33 +783,17 @@ class CollisionChecker:
             World-frame witness points and normal (robot → other), sorted by distance.
         """
         self._update(q)
-        gd = self.geom_data
         gos = self.geom_model.geometryObjects
-        n_g = len(gos)
-        centres = np.empty((n_g, 3))
-        for g in range(n_g):
-            centres[g] = gd.oMg[g].act(self._centres[g])
+        near = self._gaps() <= detection
+        if not include_fingers_object:
+            near &= self.pair_kinds != _FINGER
+        hull_model, hull_data = self._hulls()
+        pin.updateGeometryPlacements(self.model, self.data, hull_model, hull_data)
         out = []
         T = self._base_se3
-        table_z = None
-        for k, (i, j) in enumerate(self._pairs):
-            kind = self.pair_kinds[k]
-            if kind == _FINGER and not include_fingers_object:
-                continue
-            if kind == _TABLE:
-                if table_z is None:
-                    # the table top in the base frame: a plane through p with normal n
-                    n_b = T.rotation.T @ np.array([0.0, 0.0, 1.0])
-                    p_b = T.actInv(np.array([0.0, 0.0, self.scene.table]))
-                    table_z = (n_b, p_b)
-                n_b, p_b = table_z
-                gap = float(n_b @ (centres[i] - p_b)) - self._radii[i]
-            else:
-                gap = float(np.linalg.norm(centres[i] - centres[j])) - self._radii[i] \
-                    - self._radii[j]
-            if gap > detection:
-                continue
-            res = self._pair_distance(k)
+        for k in np.flatnonzero(near):
+            i, j = self._pairs[k]
+            res = pin.computeDistance(hull_model, hull_data, int(k))
             d = float(res.min_distance)
             if d > detection:
                 continue
@@ -619,6 +805,19 @@ class CollisionChecker:
         out.sort(key=lambda p: p.distance)
         return out
 
+    def _hulls(self) -> tuple[pin.GeometryModel, pin.GeometryData]:
+        """The geometry model with the robot's meshes replaced by their convex hulls, its
+        environment placements kept in step with :attr:`geom_model`."""
+        if self._hull is None:
+            self._hull = self._build_hulls(self._rgeom)
+        hm, hd, _, version = self._hull
+        if version != self._env_version:
+            src, dst = self.geom_model.geometryObjects, hm.geometryObjects
+            for g in range(self.robot_geometries, len(src)):
+                dst[g].placement = src[g].placement
+            self._hull = (hm, hd, self._hull[2], self._env_version)
+        return hm, hd
+
     # ------------------------------------------------------------------------ reference
     def reference_collides(self, q: ArrayLike) -> bool:
         """Pinocchio's ``computeCollisions`` on the same pairs (no broadphase), the reference of
@@ -627,7 +826,18 @@ class CollisionChecker:
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model,
                                           self.geom_data, self._q(q), True))
 
+    def __reduce__(self):
+        """Pickled as its arguments (for process pools): rebuilt on the other side."""
+        return (_rebuild_checker, (self.robot, self.scene, self.fingers,
+                                   self.max_finger_penetration))
+
     def __repr__(self) -> str:
         return (f"CollisionChecker({self.robot.name!r}, pairs={len(self._pairs)}, "
                 f"table={self.scene.table}, obstacles={len(self.scene.obstacles)}, "
                 f"object={len(self.scene.object)}, fingers={self.fingers!r})")
+
+
+def _rebuild_checker(robot: Robot, scene: Scene, fingers, max_finger_penetration: float
+                     ) -> CollisionChecker:
+    return CollisionChecker(robot, scene, fingers=fingers,
+                            max_finger_penetration=max_finger_penetration)

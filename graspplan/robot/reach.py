@@ -28,8 +28,16 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
-from graspplan.robot.controller import ControllerSettings, QPController
-from graspplan.robot.ik import MAX_JOINT_STEP, PREGRASP_OFFSET, IKResult, check_target, solve_ik
+from graspplan.robot.controller import ControllerSettings, QPController, status_name
+from graspplan.robot.ik import (
+    MAX_JOINT_STEP,
+    PREGRASP_OFFSET,
+    IKResult,
+    approach_waypoints,
+    check_target,
+    solve_approach_path,
+    solve_ik,
+)
 from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
 from graspplan.robot.trajectory import (
     CartesianSegment,
@@ -101,6 +109,22 @@ class ReachReport(NamedTuple):
     given_configurations: bool = False
     """Whether the pre-grasp / grasp configurations were given (a selected candidate) rather than
     solved here."""
+    unsolved_ticks: int = 0
+    """Controller ticks whose QP OSQP did not solve to its tolerances (``ControlStep.solved``
+    false: an inaccurate or iteration-limited iterate was used, or the robot was stopped)."""
+    last_unsolved_status: str | None = None
+    """OSQP's status of the last such tick (:func:`~graspplan.robot.controller.status_name`)."""
+    planner: str | None = None
+    """The OMPL planner that found the move to the pre-grasp (None: the straight move was
+    collision-free, or there was no scene)."""
+    planning_time: float = 0.0
+    """[s] the planner's time (0 when it did not run)."""
+    path_length: float = math.nan
+    """[rad] the planned path's length in joint space (nan: no planning)."""
+    min_clearance: float = math.nan
+    """[m] the smallest distance between a link and the environment (table, obstacles, the
+    object for the links that are not fingers) along the executed trajectory, measured by the
+    scene every ``clearance_every`` ticks (nan: no scene)."""
 
     def to_dict(self, *, include_trajectory: bool = False) -> dict:
         """A JSON-safe dict: plain floats and lists; a non-finite value would become ``None``."""
@@ -124,6 +148,12 @@ class ReachReport(NamedTuple):
             "approach": self.approach,
             "collision_free": self.collision_free,
             "given_configurations": bool(self.given_configurations),
+            "unsolved_ticks": int(self.unsolved_ticks),
+            "last_unsolved_status": self.last_unsolved_status,
+            "planner": self.planner,
+            "planning_time": _num(self.planning_time),
+            "path_length": _num(self.path_length),
+            "min_clearance": _num(self.min_clearance),
             "ik": None if self.ik is None else self.ik.to_dict(),
         }
         if include_trajectory:
@@ -145,6 +175,10 @@ def reach(
     q_goal: ArrayLike | None = None,
     q_pregrasp: ArrayLike | None = None,
     checker=None,
+    planner: str | None = "RRTConnect",
+    planning_time: float = 1.0,
+    collision_limit: bool = True,
+    clearance_every: int = 10,
     q0: ArrayLike | None = None,
     rate: float = 500.0,
     pregrasp_offset: float = PREGRASP_OFFSET,
@@ -178,7 +212,23 @@ def reach(
     checker : graspplan.robot.collision.CollisionChecker, optional
         The scene: the joint-space move from the start to the pre-grasp configuration and the
         straight approach are collision-checked before anything moves; a collision ends the
-        reach at the start with ``converged = False`` and the colliding pair as the reason.
+        reach at the start with ``converged = False`` and the colliding pair as the reason —
+        unless ``planner`` finds a way around (then the planned, time-parametrised path is
+        followed). With a checker the controller keeps its collision limit on the joint-space
+        moves, and the clearance of the executed trajectory is measured.
+    planner : str or None
+        The OMPL planner used when the straight joint-space move to the pre-grasp collides
+        (:data:`graspplan.robot.planning.PLANNERS`); None: no planning (a colliding move is
+        refused).
+    planning_time : float
+        [s] the planner's time limit.
+    collision_limit : bool
+        With a checker: the controller's velocity damper on the nearest robot–environment and
+        self pairs during the joint-space moves (the straight approach to the grasp, which the
+        checker vetted, runs without it: there the fingers must come close to the object).
+    clearance_every : int
+        With a checker: the scene's clearance is measured every this many ticks (and at the
+        last one).
     q0 : array_like of shape (nq,), optional
         Start configuration (inside the limits); the home configuration by default.
     rate : float
@@ -230,6 +280,15 @@ def reach(
     target = check_target(target_pose)
     if not (math.isfinite(pregrasp_offset) and pregrasp_offset >= 0):
         raise InputError(f"pregrasp_offset must be >= 0 m, got {pregrasp_offset!r}")
+    if planner is not None:
+        from graspplan.robot.planning import PLANNERS
+
+        if planner not in PLANNERS:
+            raise InputError(f"planner {planner!r} is not available; choose one of "
+                             f"{', '.join(PLANNERS)}")
+    if not (math.isfinite(planning_time) and planning_time > 0):
+        raise InputError(f"planning_time must be a positive number of seconds, got "
+                         f"{planning_time!r}")
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
     q = np.array(robot.q_home if q0 is None else robot.check_q(q0, what="q0", within_limits=True))
@@ -248,20 +307,30 @@ def reach(
                  "pos_tol": pos_tol, "rot_tol": rot_tol}
     if given:
         plan = _given_plan(robot, q, target, q_goal, q_pregrasp, pregrasp_offset, rng,
-                           ik_limits, reference_scale, checker is not None)
+                           ik_limits, reference_scale)
     else:
         if ik_check:
-            ik = solve_ik(robot, target, q0=q, rng=rng, **ik_limits)
-        plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale,
-                     checker is not None)
+            ik = _solve_goal(robot, target, q, rng, ik_limits)
+        plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale)
     collision_free = None
+    planning = None
     if checker is not None:
-        hit = _check_plan(checker, q, plan)
+        seed = int(rng.integers(2**31 - 1))
+        plan, planning, hit = _check_plan(robot, checker, plan, planner, planning_time, seed)
         collision_free = hit is None
         if hit is not None:
-            return _refused(robot, q, target, rate, ik, hit, given)
+            return _refused(robot, q, target, rate, ik, hit, given, planning)
     t_ref_end = plan.duration
     ctl = QPController(robot, dt, settings)
+    guard = ctl  # the controller of the joint-space moves
+    if checker is not None and collision_limit:
+        from graspplan.robot.limits import collision_limit as make_limit
+        from graspplan.robot.limits import default_limits
+
+        guard = QPController(robot, dt, settings,
+                             limits=default_limits(robot) + (make_limit(checker),))
+    min_clearance = math.inf
+    every = max(1, int(clearance_every))
     ref_data = robot.model.createData()
     v_max = np.asarray(robot.v_max)
     q_min, q_max = robot.q_min, robot.q_max
@@ -276,6 +345,7 @@ def reach(
     speed = 0.0
     reason = ""
     converged = False
+    unsolved, last_status = 0, None
     k = 0
     while True:
         t = k * dt
@@ -287,9 +357,12 @@ def reach(
             if qd_post is None:
                 st = ctl.step(q, T_ref, v_ref, q_post)
             else:  # a joint-space phase: track the joint reference as closely as the pose
-                st = ctl.step(q, T_ref, v_ref, q_post, qd_post, _JOINT_TRACKING_WEIGHT,
-                              settings.gain)
+                st = guard.step(q, T_ref, v_ref, q_post, qd_post, _JOINT_TRACKING_WEIGHT,
+                                settings.gain)
         tick_times[k] = st.tick_time
+        if not st.solved:
+            unsolved += 1
+            last_status = status_name(st.status)
         k += 1
         if (after and plan.reachable and st.position_error <= pos_tol
                 and st.orientation_error <= rot_tol):
@@ -303,6 +376,8 @@ def reach(
         if k % record_every == 0:
             qs.append(q.copy())
             ts.append(k * dt)
+        if checker is not None and k % every == 0:
+            min_clearance = min(min_clearance, checker.check(q, distances=True).clearance)
         if after:
             still = still + 1 if speed < stall_speed else 0
             if still >= n_still:
@@ -316,12 +391,17 @@ def reach(
     if ts[-1] != k * dt:
         qs.append(q.copy())
         ts.append(k * dt)
+    if checker is not None:
+        min_clearance = min(min_clearance, checker.check(q, distances=True).clearance)
     M = robot.fk_se3(q)
     T_world = pose_to_se3(target)
     dp = float(np.linalg.norm(M.translation - T_world.translation))
     dr = float(np.linalg.norm(pin.log3(M.rotation.T @ T_world.rotation)))
     if not converged:
         reason = f"{reason}, {dp * 1e3:.1f} mm / {math.degrees(dr):.1f} deg from the target"
+        if unsolved:
+            reason = (f"{reason} ({unsolved} of {k} controller ticks not solved by OSQP, the "
+                      f"last {last_status})")
         if ik is not None and not ik.success:
             reason = f"target unreachable (IK: {ik.reason}); {reason}"
     tt = tick_times[:k] * 1e6
@@ -347,11 +427,41 @@ def reach(
         approach=plan.approach,
         collision_free=collision_free,
         given_configurations=given,
+        unsolved_ticks=unsolved,
+        last_unsolved_status=last_status,
+        **_planning_fields(planning),
+        min_clearance=min_clearance if checker is not None else math.nan,
     )
 
 
+def _planning_fields(planning) -> dict:
+    """The report's planning fields of a :class:`~graspplan.robot.planning.PlanResult`."""
+    if planning is None:
+        return {}
+    return {"planner": planning.planner, "planning_time": float(planning.planning_time),
+            "path_length": float(planning.length)}
+
+
+#: [rad] a goal closer than this to a joint limit is solved again from other seeds: the
+#: controller's configuration limit lets a joint approach its limit only asymptotically.
+_GOAL_LIMIT_MARGIN = 1e-3
+_GOAL_RETRIES = 4
+
+
+def _solve_goal(robot: Robot, target: NDArray, q: NDArray, rng, ik_limits) -> IKResult:
+    """IK of the grasp pose from ``q``, preferring a solution off the joint limits."""
+    ik = solve_ik(robot, target, q0=q, rng=rng, **ik_limits)
+    tries = 0
+    while ik.success and robot.limit_margin(ik.q) < _GOAL_LIMIT_MARGIN and tries < _GOAL_RETRIES:
+        tries += 1
+        alt = solve_ik(robot, target, q0=robot.random_configuration(rng), rng=rng, **ik_limits)
+        if alt.success and robot.limit_margin(alt.q) > robot.limit_margin(ik.q):
+            ik = alt
+    return ik
+
+
 def _refused(robot: Robot, q: NDArray, target: NDArray, rate: float, ik, reason: str,
-             given: bool) -> ReachReport:
+             given: bool, planning=None) -> ReachReport:
     """The report of a reach refused before it started: the robot stays at ``q`` (nq,)."""
     M = robot.fk_se3(q)
     T_world = pose_to_se3(target)
@@ -363,7 +473,8 @@ def _refused(robot: Robot, q: NDArray, target: NDArray, rate: float, ik, reason:
         min_limit_margin=robot.limit_margin(q), final_speed=0.0, ticks=0,
         tick_time_median_us=float("nan"), tick_time_p99_us=float("nan"), rate=float(rate),
         q_final=q, pose_final=se3_to_pose(M), qs=q[None].copy(), ts=np.zeros(1), ik=ik,
-        approach="none", collision_free=False, given_configurations=given)
+        approach="none", collision_free=False, given_configurations=given,
+        **_planning_fields(planning))
 
 
 #: [rad] largest joint travel between two collision-checked samples of a joint segment.
@@ -380,24 +491,51 @@ def _dense_samples(seg: JointSegment) -> NDArray:
     return qs
 
 
-def _check_plan(checker, q: NDArray, plan: _Plan) -> str | None:
-    """Collision-check a plan before it runs; the reason of the first collision, or None.
+def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
+    """Collision-check a plan before it runs, planning around what blocks a joint move.
 
     The joint-space segments are checked at their Ruckig reference sampled every
-    ``_CHECK_STEP`` of joint travel (what the controller tracks); the straight approach at the
-    configurations solved along the line (``plan.approach_qs``).
+    ``_CHECK_STEP`` of joint travel (what the controller tracks); one that collides is replaced
+    by the time-parametrised path of :func:`~graspplan.robot.planning.plan_motion` (when a
+    ``planner`` is given). The straight approach is checked at the configurations solved along
+    the line (``plan.approach_qs``).
+
+    Returns
+    -------
+    plan : _Plan
+        With planned joint phases where the straight ones collided.
+    planning : PlanResult or None
+        The planner's outcome (None: no planning was needed).
+    reason : str or None
+        Why the motion is refused (None: it is collision-free).
     """
-    for ph in plan.phases:
+    phases = list(plan.phases)
+    planning = None
+    for i, ph in enumerate(phases):
         seg = ph.segment
-        if isinstance(seg, JointSegment):
-            rep = checker.check_path(_dense_samples(seg))
-            if not rep.ok:
-                return f"the move to the pre-grasp collides: {rep.reason}"
+        if not isinstance(seg, JointSegment):
+            continue
+        rep = checker.check_path(_dense_samples(seg), penetration=False)
+        if rep.ok:
+            continue
+        what = "the move to the pre-grasp" if i + 1 < len(phases) else "the joint move"
+        if planner is None:
+            return plan, None, f"{what} collides: {rep.reason} (planning is off)"
+        from graspplan.robot.planning import plan_motion
+
+        mp = plan_motion(robot, checker, seg.start, seg.goal, planner=planner,
+                         time_limit=planning_time, seed=seed)
+        planning = mp.result
+        if not mp.result.success:
+            return plan, planning, (f"{what} collides ({rep.reason}) and {planner} found no "
+                                    f"way around: {mp.result.reason}")
+        phases[i] = _Phase(mp.trajectory, ph.posture)
+    plan = plan._replace(phases=tuple(phases))
     if plan.approach_qs is not None and len(plan.approach_qs):
-        rep = checker.check_path(plan.approach_qs)
+        rep = checker.check_path(plan.approach_qs, penetration=False)
         if not rep.ok:
-            return f"the straight approach collides: {rep.reason}"
-    return None
+            return plan, planning, f"the straight approach collides: {rep.reason}"
+    return plan, planning, None
 
 
 class _Phase(NamedTuple):
@@ -437,9 +575,8 @@ class _Plan(NamedTuple):
         return T_ref, J @ ref.qd, ref.q, ref.qd
 
 
-def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale, dense=False) -> _Plan:
-    """Choose the reference (see :func:`reach`); ``dense``: solve the approach's
-    configurations for the collision check."""
+def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan:
+    """Choose the reference (see :func:`reach`)."""
     T_goal = robot.world_to_base(pose_to_se3(target))
     limits = robot.cartesian_limits
     lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
@@ -462,42 +599,35 @@ def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale, dense=Fa
         pre_ik = solve_ik(robot, pre, q0=q_goal, rng=rng, **{**ik_limits, "max_restarts": 0})
         if not pre_ik.success:
             pre_ik = solve_ik(robot, pre, q0=q_goal, rng=rng, **ik_limits)
+        qs = None
         if pre_ik.success and float(np.max(np.abs(pre_ik.q - q_goal))) <= _MAX_APPROACH_JOINT:
+            # the straight line must stay on the branch too (no joint jumps along it)
+            qs = _approach_configurations(robot, pre_ik.q, q_goal, target, pregrasp_offset)
+        if qs is not None:
             T_pre = robot.world_to_base(pre_world)
             joint = plan_joint_segment(q, pre_ik.q, *lims)
             approach = plan_segment(T_pre, T_goal, limits)
-            qs = None
-            if dense:
-                qs = _approach_configurations(robot, pre_ik.q, target, pregrasp_offset, rng,
-                                              ik_limits)
-                qs = np.vstack([pre_ik.q, q_goal]) if qs is None else qs
             return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
                          "joint to pre-grasp, straight approach", qs)
     seg = plan_joint_segment(q, q_goal, *lims)
     return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint")
 
 
-def _approach_configurations(robot, q_pre, target, offset, rng, ik_limits, step=0.005):
-    """IK solutions along the straight approach, each from the previous one, (k, nq).
+def _approach_configurations(robot, q_pre, q_goal, target, offset):
+    """The straight approach's configurations, pre-grasp to grasp, (k, nq), or None.
 
-    From the pre-grasp configuration ``q_pre`` to the grasp pose ``target`` (7,) in steps of at
-    most ``step`` [m] of hand travel; None when a point has no solution on the branch.
+    :func:`~graspplan.robot.ik.solve_approach_path` solves the line's points ≤ 5 mm apart
+    between the two end configurations (every point on their IK branch); None when it cannot.
     """
-    n = max(1, int(math.ceil(offset / step)))
-    T = pose_to_se3(target)
-    q, out = q_pre, [q_pre]
-    for t in np.arange(1, n + 1) / n:
-        pose = se3_to_pose(pregrasp_pose(T, (1.0 - t) * offset))
-        r = solve_ik(robot, pose, q0=q, rng=rng, **{**ik_limits, "max_restarts": 0})
-        if not r.success:
-            return None
-        q = r.q
-        out.append(q)
-    return np.array(out)
+    n_way = approach_waypoints(offset)
+    ok, path = solve_approach_path(robot, np.asarray(target, float)[None], q_pre[None],
+                                   q_goal[None], waypoints=n_way, offset=offset)
+    if not ok[0]:
+        return None
+    return np.vstack([q_pre[None], path[0], q_goal[None]])
 
 
-def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale,
-                dense=False) -> _Plan:
+def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale) -> _Plan:
     """The reference to given pre-grasp / grasp configurations (a selected candidate)."""
     T_world = pose_to_se3(target)
     T_goal = robot.world_to_base(T_world)
@@ -520,10 +650,9 @@ def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale,
         _check_reaches(robot, q_pre, pre_world, tol, "q_pregrasp", "the pre-grasp pose")
     joint = plan_joint_segment(q, q_pre, *lims)
     approach = plan_segment(robot.world_to_base(pre_world), T_goal, robot.cartesian_limits)
-    qs = None
-    if dense:
-        qs = _approach_configurations(robot, q_pre, target, offset, rng, ik_limits)
-        qs = np.vstack([q_pre, q_goal]) if qs is None else qs
+    qs = _approach_configurations(robot, q_pre, q_goal, target, offset)
+    if qs is None:
+        raise InputError("the straight approach from q_pregrasp to q_goal leaves their IK branch")
     return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
                  "joint to pre-grasp, straight approach", qs)
 
