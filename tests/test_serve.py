@@ -328,6 +328,7 @@ SELECT = {"object": "hammer", "object_pose": POSE}
     ("/select", {**SELECT, "floor": 0.0}, "floor"),
     ("/select", {**SELECT, "table": "low"}, "table"),
     ("/select", {**SELECT, "seed": -1}, "seed"),
+    ("/select", {**SELECT, "seed": 2**64}, "seed"),
     ("/select", {**SELECT, "q_current": [0.0, 0.1]}, "q_current"),
     ("/select", {**SELECT, "q_current": [9.0] * 7}, "q_current"),
     ("/select", {**SELECT, "base": [0, 0, 0, 0, 0, 0, 0]}, "base"),

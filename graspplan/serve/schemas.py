@@ -13,6 +13,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from graspplan.cli import MAX_SEED
+
 __all__ = [
     "MAX_CANDIDATES", "MAX_SAMPLES", "MAX_POSES", "MAX_OBSTACLES", "MAX_RATE",
     "Pose", "SampleRequest", "ClassifyRequest", "SelectRequest", "ReachRequest", "Obstacle",
@@ -20,7 +22,8 @@ __all__ = [
     "SampleResponse", "ClassifyResponse", "SelectResponse", "ReachResponse", "SceneResponse",
 ]
 
-#: Grasp poses one /select may sample (the CLI has no bound; a service needs one).
+#: Grasp poses one /select may sample (the CLI allows 10 000: a service keeps a request from
+#: holding a worker for minutes).
 MAX_CANDIDATES = 512
 #: Poses one /sample may draw.
 MAX_SAMPLES = 10_000
@@ -28,7 +31,8 @@ MAX_SAMPLES = 10_000
 MAX_POSES = 10_000
 #: Obstacles one /scene may hold.
 MAX_OBSTACLES = 1_000
-#: [Hz] the highest control rate one /reach may simulate (ticks = rate × duration).
+#: [Hz] the highest control rate one /reach may simulate (ticks = rate × duration; the CLI
+#: allows 10 kHz).
 MAX_RATE = 2_000.0
 
 #: A pose: 7 numbers ``[x, y, z, qw, qx, qy, qz]`` (m, unit wxyz quaternion), or the CLI's
@@ -53,7 +57,7 @@ class SampleRequest(_Request):
     n: int = Field(10, ge=1, le=MAX_SAMPLES, description="poses to draw")
     clusters: list[str] | str | None = Field(None, description="clusters to draw from "
                                                                "(default: all, by weight)")
-    seed: int = Field(0, ge=0, description="seed of numpy.random.default_rng")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of numpy.random.default_rng")
     object_pose: Pose | None = Field(None, description="when given, the poses are expressed in "
                                                        "the world for this object pose")
 
@@ -87,7 +91,7 @@ class SelectRequest(_Request):
                                               "their clearance is null")
     pregrasp_offset: float = Field(0.10, ge=0.0, le=1.0, description="[m] back-off along the "
                                                                      "approach axis")
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, le=MAX_SEED)
     q_current: list[float] | None = Field(None, description="the robot's configuration now "
                                                             "(default: home)")
 
@@ -108,7 +112,7 @@ class ReachRequest(_Request):
     q0: list[float] | None = Field(None, description="start configuration (default: home)")
     rate: float = Field(500.0, gt=0.0, le=MAX_RATE, description="[Hz] control rate")
     pregrasp_offset: float = Field(0.10, ge=0.0, le=1.0)
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, le=MAX_SEED)
     trajectory: bool = Field(False, description="include the joint trajectory (ts, qs)")
 
 
