@@ -32,7 +32,7 @@ MAX_RATE = 10_000.0  #: control rate of ``reach`` [Hz]
 #: Command modules under ``graspplan.cli``; each defines ``register(subparsers)``.
 _COMMAND_MODULES = (
     "learn", "menu", "robot", "demos", "experiment", "plot",
-    "select", "reachability", "demo", "view",
+    "select", "reachability", "demo", "view", "serve",
     "rename",
 )
 
