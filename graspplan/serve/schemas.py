@@ -98,7 +98,8 @@ class SelectRequest(_Request):
 
 class ReachRequest(_Request):
     """A simulated reach (``graspplan reach … --json``): to ``target``, or to the best grasp of
-    ``object`` at ``object_pose``."""
+    ``object`` at ``object_pose``.
+    """
 
     robot: str | None = None
     target: Pose | None = Field(None, description="grasp-frame target in the world")
@@ -132,7 +133,8 @@ class Obstacle(_Request):
 
 class SceneRequest(_Request):
     """Replace the server's scene obstacles (and its table height). Each obstacle is checked by
-    ``graspplan.scene.Scene.from_dict`` (a scene TOML's rules, ``docs/scene-format.md``)."""
+    ``graspplan.scene.Scene.from_dict`` (a scene TOML's rules, ``docs/scene-format.md``).
+    """
 
     table: float | None = Field(None, description="[m] table-top height (none: no table)")
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=MAX_OBSTACLES)
