@@ -542,9 +542,39 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
         raise _err(source, "clusters", f"the weights sum to {total:.6g}, not 1")
     if "geometry" in doc:
         _geometry(source, doc["geometry"])
+    if "object_mesh" in doc:
+        _object_mesh(source, doc["object_mesh"])
     extra = {k: v for k, v in doc.items() if k not in _TOP_KEYS}
     return AffordanceModel(doc["object"], tuple(clusters), dict(sel), dict(doc["provenance"]),
                            extra, source)
+
+
+def _object_mesh(source, v) -> None:
+    """Validate a model's optional ``object_mesh``: ``{"file": path, "scale": s}`` (the path
+    relative to the model file's folder, or absolute; s > 0, mesh units × s = metres).
+    """
+    if not isinstance(v, dict):
+        raise _err(source, "object_mesh", f"must be an object {{file, scale}}, got {_show(v)}")
+    unknown = set(v) - {"file", "scale"}
+    if unknown:
+        raise _err(source, "object_mesh", f"unknown key(s) {sorted(unknown)}; known: file, scale")
+    f = _require(source, v, "file", "object_mesh.")
+    if not isinstance(f, str) or not f:
+        raise _err(source, "object_mesh.file", f"must be a path, got {_show(f)}")
+    _number(source, "object_mesh.scale", v.get("scale", 1.0), positive=True)
+
+
+def object_mesh_path(model: AffordanceModel) -> tuple[Path, float] | None:
+    """The model's ``object_mesh`` (resolved against the model file's folder) and its scale,
+    or None when the model names no mesh.
+    """
+    entry = model.extra.get("object_mesh")
+    if not entry:
+        return None
+    p = Path(entry["file"])
+    if not p.is_absolute() and not model.source.startswith("<"):
+        p = (Path(model.source).resolve().parent / p).resolve()
+    return p, float(entry.get("scale", 1.0))
 
 
 def summarize_cluster(c: ClusterSpec) -> dict:

@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu, poses_to_world, sample_cluster
-from graspplan.model import AffordanceModel, girdle_free_axis
+from graspplan.model import AffordanceModel, girdle_free_axis, object_mesh_path
 from graspplan.robot.ik import (
     APPROACH_STEP,
     MAX_JOINT_STEP,
@@ -247,6 +247,7 @@ class GraspSelector:
                                       pregrasp_offset=self.pregrasp_offset)
         model = menu.model(self.obj)
         self._geometry = model.extra.get("geometry") if hasattr(model, "extra") else None
+        self._model_mesh = object_mesh_path(model)
         self._mix = menu.mixture(self.obj)
         self._names = menu.cluster_names(self.obj)
         # each cluster's log-density at its centre (mode), for the density score
@@ -265,11 +266,16 @@ class GraspSelector:
     # ------------------------------------------------------------------ the scene of a call
 
     def scene_at(self, object_pose: ArrayLike) -> Scene:
-        """The scene with the object placed at ``object_pose`` (7,)."""
+        """The scene with the object placed at ``object_pose`` (7,): the ``object_mesh`` given,
+        else the model file's ``geometry``, else its ``object_mesh``; no object without any.
+        """
         if self.object_mesh is not None:
             return self.scene.with_object_mesh(self.object_mesh, object_pose)
         if self._geometry:
             return self.scene.with_object(self._geometry, object_pose)
+        if self._model_mesh is not None:
+            return self.scene.with_object_mesh(self._model_mesh[0], object_pose,
+                                               scale=self._model_mesh[1])
         return self.scene
 
     def checker_at(self, object_pose: ArrayLike):

@@ -80,3 +80,51 @@ def test_not_hdf5(tmp_path):
     p.write_text("hello")
     with pytest.raises(DemonstrationError, match="not an HDF5 file"):
         read_acronym(p)
+
+
+CUBE_OBJ = "".join(f"v {x} {y} {z}\n" for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)) + (
+    "f 1 2 4 3\nf 5 7 8 6\nf 1 5 6 2\nf 3 4 8 7\nf 1 3 7 5\nf 2 6 8 4\n")
+
+
+def test_the_mesh_path_goes_from_the_import_to_the_collision_scene(tmp_path, capsys):
+    """import-acronym reports the object's mesh; learn --object-mesh keeps it in the model; the
+    selector puts that mesh in the collision scene."""
+    import json
+
+    from graspplan.menu import GraspMenu
+    from graspplan.model import load_model, object_mesh_path
+    from graspplan.robot import load_robot
+    from graspplan.selector import GraspSelector
+
+    rng = np.random.default_rng(3)
+    _write_fixture(tmp_path / "g.h5", rng, n=300)
+    (tmp_path / "meshes" / "Mug").mkdir(parents=True)
+    (tmp_path / "meshes" / "Mug" / "x.obj").write_text(CUBE_OBJ)
+    demos = tmp_path / "d.csv"
+    assert main(["demos", "import-acronym", str(tmp_path / "g.h5"), "-o", str(demos),
+                 "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    mesh = tmp_path / "meshes" / "Mug" / "x.obj"
+    assert rep["object_mesh"] == str(mesh) and rep["mesh_scale"] == 0.01
+    out = tmp_path / "models" / "mug.json"
+    out.parent.mkdir()
+    assert main(["learn", str(demos), "-o", str(out), "--max-clusters", "2", "--restarts", "2",
+                 "--object-mesh", rep["object_mesh"], "--mesh-scale", "0.01", "--json"]) == 0
+    capsys.readouterr()
+    doc = json.loads(out.read_text())
+    assert doc["object_mesh"] == {"file": "../meshes/Mug/x.obj", "scale": 0.01}
+    model = load_model(out)
+    assert object_mesh_path(model) == (mesh.resolve(), 0.01)
+    sel = GraspSelector(GraspMenu(model), load_robot("panda"), table=0.0)
+    scene = sel.scene_at([0.5, 0.0, 0.05, 1, 0, 0, 0])
+    assert [(s.kind, s.file, s.scale) for s in scene.object] == [("mesh", mesh.resolve(), 0.01)]
+    # a bad entry is refused on load, naming the key
+    doc["object_mesh"] = {"file": "", "scale": 1}
+    out.write_text(json.dumps(doc))
+    assert main(["menu", str(out)]) == 2
+    assert "object_mesh.file" in capsys.readouterr().err
+    # without the mesh on this machine the import says nothing about it
+    mesh.unlink()
+    assert main(["demos", "import-acronym", str(tmp_path / "g.h5"), "-o", str(demos),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["object_mesh"] is None

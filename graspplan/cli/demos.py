@@ -197,7 +197,7 @@ def run_convert(args) -> int:
 
 def run_import_acronym(args) -> int:
     """Run ``graspplan demos import-acronym``; returns the exit code."""
-    from graspplan.learn.acronym import read_acronym
+    from graspplan.learn.acronym import find_mesh, read_acronym
 
     out = check_output_path(args.output, what="-o/--output")
     try:
@@ -209,9 +209,17 @@ def run_import_acronym(args) -> int:
         raise InputError(f"{args.h5}: no successful grasps to import")
     label = np.where(g.success, "success", "failure")[keep]
     write_demonstrations(out, g.poses[keep], None, label)
+    mesh = find_mesh(g)
     summary = _summary(args, out, g.poses[keep], None, label,
                        {"source": str(args.h5), "grasps": len(g.poses),
-                        "successful": int(g.success.sum())})
-    emit(args, summary, f"wrote {out}: {int(keep.sum())} of {len(g.poses)} grasps "
-                        f"({int(g.success.sum())} successful)")
+                        "successful": int(g.success.sum()), "object_file": g.object_file,
+                        "object_mesh": None if mesh is None else str(mesh),
+                        "mesh_scale": g.scale})
+    text = (f"wrote {out}: {int(keep.sum())} of {len(g.poses)} grasps "
+            f"({int(g.success.sum())} successful)")
+    if mesh is not None:  # the collision checks can use the object's own mesh
+        text += (f"\nobject mesh: {mesh} (scale {g.scale:g}); keep it in the model with "
+                 f"'graspplan learn {out} -o MODEL.json --object-mesh {mesh} "
+                 f"--mesh-scale {g.scale:g}'")
+    emit(args, summary, text)
     return 0

@@ -67,6 +67,13 @@ def register(sub) -> None:
     p.add_argument("--object", default=None, metavar="NAME",
                    help="the object's name in the model file and on the menu (default: the "
                         "demonstrations file's stem, e.g. 'mug' for mug.csv)")
+    p.add_argument("--object-mesh", default=None, metavar="FILE",
+                   help="the object's mesh (OBJ / STL, object frame; e.g. the one 'demos "
+                        "import-acronym' reports), kept in the model for the collision checks "
+                        "(default: none)")
+    p.add_argument("--mesh-scale", type=bounded_float(0.0, 1e6, lo_open=True, name="mesh-scale"),
+                   default=1.0, metavar="S",
+                   help="mesh units times S = metres (default %(default)s)")
     p.add_argument("--names", nargs="+", default=None, metavar="NAME",
                    help="cluster names in order of decreasing weight (default c0, c1, …; "
                         "fewer names than clusters leave the rest as c<i>); 'graspplan rename' "
@@ -114,6 +121,9 @@ def run(args) -> int:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
     if args.names is not None and len(set(args.names)) != len(args.names):
         raise InputError(f"--names must be distinct, got {' '.join(args.names)}")
+    extra = None
+    if args.object_mesh is not None:
+        extra = {"object_mesh": object_mesh_entry(args.object_mesh, args.mesh_scale, out)}
     demos = read_demonstrations(args.demos)
     train, val1, val2 = split_demonstrations(demos, seed=args.seed)
     progress = _Progress(sys.stderr.isatty() and not args.quiet and not args.json)
@@ -144,7 +154,7 @@ def run(args) -> int:
     names = None if args.names is None else [*args.names, *(f"c{i}" for i in range(
         len(args.names), m))]
     model = from_mixture(res.model, object=name, names=names, selection=selection,
-                         provenance=provenance)
+                         provenance=provenance, extra=extra)
     model.save(out)
     summary = {
         "output": str(out), "object": name, "structure": str(res.structure),
@@ -166,3 +176,27 @@ def run(args) -> int:
                      f"(e.g. {skipped[0].structure}: {skipped[0].skipped})")
     emit(args, summary, "\n".join(lines))
     return 0
+
+
+def object_mesh_entry(file, scale: float, model_path: Path) -> dict:
+    """The model file's ``object_mesh`` entry: the mesh's path relative to the model's folder
+    (absolute when it is on another branch of the file system) and its scale.
+
+    Raises
+    ------
+    InputError
+        When the mesh is not a readable OBJ / STL file (the scene's check).
+    """
+    import os
+
+    from graspplan.scene import Scene
+
+    mesh = Path(file).resolve()
+    Scene().with_object_mesh(mesh, [0, 0, 0, 1, 0, 0, 0], scale=scale)  # validates the file
+    folder = model_path.resolve().parent
+    try:
+        rel = os.path.relpath(mesh, folder)
+    except ValueError:  # pragma: no cover - another drive (Windows)
+        rel = str(mesh)
+    return {"file": rel, "scale": float(scale)}
+

@@ -159,6 +159,23 @@ def read_acronym(path) -> AcronymGrasps:
                          hashlib.sha256(raw).hexdigest())
 
 
+def find_mesh(grasps: AcronymGrasps) -> Path | None:
+    """The object mesh an ACRONYM file names (``object/file``), when it is on this machine.
+
+    ``object/file`` is relative to the ACRONYM data folder (``meshes/Mug/<id>.obj``): it is
+    looked for beside the ``.h5`` file and in its parent folders, then by its file name beside
+    the ``.h5`` file. None when it is not found (the grasps do not need it).
+    """
+    if not grasps.object_file:
+        return None
+    rel = Path(grasps.object_file)
+    h5 = Path(grasps.source).resolve().parent
+    for folder in (h5, *h5.parents[:2]):
+        if (folder / rel).is_file():
+            return folder / rel
+    return h5 / rel.name if (h5 / rel.name).is_file() else None
+
+
 # --------------------------------------------------------------------------- the sample
 
 #: Environment variable naming the ACRONYM sample: an ``.h5`` file or a folder holding one.
