@@ -283,10 +283,16 @@ class GraspSelector:
     def _score_parts(self, q_goal: NDArray, q_current: NDArray, density: NDArray) -> dict:
         """Score parts of configurations ``q_goal`` (n, nq); see the module docstring."""
         rob = self.robot
-        span = rob.q_max - rob.q_min
-        margin = np.min(np.minimum(q_goal - rob.q_min, rob.q_max - q_goal) / span, axis=1) * 2.0
+        lim = np.isfinite(rob.q_max - rob.q_min)  # a continuous joint has no limit to keep off
+        lo, hi = rob.q_min[lim], rob.q_max[lim]
+        margin = (np.min(np.minimum(q_goal[:, lim] - lo, hi - q_goal[:, lim]) / (hi - lo),
+                         axis=1) * 2.0 if lim.any() else np.ones(len(q_goal)))
         manip = _manipulability(rob, q_goal) / self._manip_ref
-        dist = -np.linalg.norm(q_goal - q_current, axis=1) / (math.pi * math.sqrt(rob.nq))
+        step = q_goal - q_current
+        if getattr(rob, "continuous", np.zeros(0, bool)).any():  # the short way round
+            c = rob.continuous
+            step[:, c] -= 2 * math.pi * np.round(step[:, c] / (2 * math.pi))
+        dist = -np.linalg.norm(step, axis=1) / (math.pi * math.sqrt(rob.nq))
         return {"limit_margin": margin, "manipulability": manip, "distance": dist,
                 "density": np.asarray(density, float)}
 

@@ -21,7 +21,7 @@ def test_all_names_resolve():
 
 def test_registry_sorted_and_has_the_three_arms():
     assert ROBOTS == sorted(ROBOTS)
-    assert {"panda", "ur5", "xarm7"} <= set(ROBOTS)
+    assert {"kinova_jaco2", "panda", "ur5", "xarm7", "z1"} <= set(ROBOTS)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -31,14 +31,20 @@ def test_every_entry_loads(name):
     assert r.nq == r.nv == len(r.joint_names)
     for a in (r.q_min, r.q_max, r.v_max, r.a_max, r.j_max, r.q_home):
         assert a.shape == (r.nq,)
-        assert np.all(np.isfinite(a))
+        assert np.all(np.isfinite(a) | r.continuous)  # a continuous joint: -inf … inf
         assert not a.flags.writeable
+    assert np.all(np.isinf(r.q_min[r.continuous]) & np.isinf(r.q_max[r.continuous]))
+    assert np.all(np.isfinite(r.v_max))
     assert np.all(r.v_max > 0) and np.all(r.a_max > 0) and np.all(r.j_max > 0)
     assert np.all((r.q_home >= r.q_min) & (r.q_home <= r.q_max))
     pose = r.fk(r.q_home)
     assert pose.shape == (7,) and np.all(np.isfinite(pose))
     assert np.isclose(np.linalg.norm(pose[3:]), 1.0)
     assert r.model.existFrame(r.tool_frame)
+    assert r.model.nq == r.model.nv == r.nq  # one angle per joint (continuous ones too)
+    q_pin = r.to_pinocchio(r.q_home)
+    assert q_pin.shape == (r.native_model.nq,)
+    assert np.allclose(r.from_pinocchio(q_pin), r.wrap(r.q_home), atol=1e-12)
 
 
 def test_panda_is_seven_dof_with_fingers_locked():

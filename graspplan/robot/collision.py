@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, RobotConfigError, SceneError
-from graspplan.robot.model import Robot, pose_to_se3
+from graspplan.robot.model import Robot, angle_model, pose_to_se3
 from graspplan.scene import Scene, Shape, _pose
 
 __all__ = [
@@ -195,7 +195,8 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     finger configuration; do not modify the returned objects).
 
     The URDF's collision geometry reduced with the robot's locked joints, the gripper joints
-    (``[gripper] joints``) locked at ``fingers``.
+    (``[gripper] joints``) locked at ``fingers``; the model speaks one angle per joint
+    (:func:`graspplan.robot.model.angle_model`), as :attr:`Robot.model`.
     """
     built = robot._built
     vals = finger_values(robot, fingers)
@@ -221,6 +222,7 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
         model, (geom,) = pin.buildReducedModel(full, [geom], ids, q_ref)
     else:
         model = full
+    model = angle_model(model)  # one angle per continuous joint, as the robot's model
     names = [model.names[i] for i in range(1, model.njoints)]
     if names != robot.joint_names:  # pragma: no cover - same reduction as Robot
         raise RobotConfigError(f"{built.path}: collision model joints {names} differ from "

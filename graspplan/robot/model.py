@@ -45,6 +45,9 @@ __all__ = [
     "example_robot_data_dir",
     "pose_to_se3",
     "se3_to_pose",
+    "angle_model",
+    "continuous_joints",
+    "resolve_frame",
 ]
 
 #: The ``robots/`` folder of the graspplan checkout.
@@ -181,6 +184,101 @@ def se3_to_pose(m: pin.SE3) -> NDArray[np.float64]:
     if quat[0] < 0:
         quat = -quat
     return np.concatenate([xyzq[:3], quat])
+
+
+# --------------------------------------------------------------------------------------------
+# Pinocchio boundary: continuous joints as one angle
+# --------------------------------------------------------------------------------------------
+_UNBOUNDED = {"RUBX": pin.JointModelRX, "RUBY": pin.JointModelRY, "RUBZ": pin.JointModelRZ}
+_UNBOUNDED_UNALIGNED = "RevoluteUnboundedUnaligned"
+
+
+def _short(jm) -> str:
+    return jm.shortname().replace("JointModel", "")
+
+
+def continuous_joints(model: pin.Model) -> list[int]:
+    """The ids of the model's continuous (revolute-unbounded, ``(cos, sin)``) joints."""
+    return [j for j in range(1, model.njoints)
+            if _short(model.joints[j]) in (*_UNBOUNDED, _UNBOUNDED_UNALIGNED)]
+
+
+def angle_model(model: pin.Model) -> pin.Model:
+    """The same kinematic tree with each continuous joint as a revolute joint of one angle.
+
+    Pinocchio's continuous joint (``JointModelRUB*``) has two coordinates ``(cos θ, sin θ)``
+    (``nq = 2, nv = 1``); here it becomes the revolute joint about the same axis
+    (``JointModelR*`` / ``JointModelRevoluteUnaligned``) whose one coordinate is ``θ``, with
+    position limits ``−inf … +inf`` and the same velocity and effort limits. Joint, body and frame
+    indices are the same as in ``model``, so a ``GeometryModel`` built for ``model`` is valid
+    for the returned one; kinematics, Jacobians and dynamics are identical at ``θ`` and at
+    ``(cos θ, sin θ)``. ``model`` itself is returned when it has no continuous joint.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+
+    Returns
+    -------
+    pinocchio.Model
+        ``nq == nv`` when every joint of ``model`` is 1-DoF.
+    """
+    cont = set(continuous_joints(model))
+    if not cont:
+        return model
+    new = pin.Model()
+    new.name = model.name
+    new.gravity = model.gravity
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        if j in cont:
+            short = _short(jm)
+            jn = _UNBOUNDED[short]() if short in _UNBOUNDED else \
+                pin.JointModelRevoluteUnaligned(np.asarray(jm.axis, float))
+            lo, hi = np.array([-np.inf]), np.array([np.inf])
+        else:
+            jn = jm
+            lo = model.lowerPositionLimit[jm.idx_q:jm.idx_q + jm.nq]
+            hi = model.upperPositionLimit[jm.idx_q:jm.idx_q + jm.nq]
+        sv = slice(jm.idx_v, jm.idx_v + jm.nv)
+        jid = new.addJoint(model.parents[j], jn, model.jointPlacements[j], model.names[j],
+                           model.effortLimit[sv], model.velocityLimit[sv], lo, hi)
+        new.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
+    for f in list(model.frames)[1:]:
+        new.addFrame(pin.Frame(f), False)  # the joints' inertias already hold the bodies'
+    for name in ("armature", "rotorInertia", "rotorGearRatio", "friction", "damping"):
+        setattr(new, name, np.array(getattr(model, name)))
+    return new
+
+
+def resolve_frame(model: pin.Model, name: str, *, what: str = "tool_frame") -> int:
+    """The id of frame ``name``: a link (BODY) frame first, else an operational frame, else the
+    one frame of that name.
+
+    Raises
+    ------
+    RobotConfigError
+        When no frame, or several frames of one type, are named so; the message lists the
+        candidates (the frames of that name with their types, or the link frames).
+    """
+    same = [(i, f) for i, f in enumerate(model.frames) if f.name == name]
+    for ftype in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+        hits = [i for i, f in same if f.type == ftype]
+        if len(hits) == 1:
+            return hits[0]
+        if len(hits) > 1:
+            break
+    if len(same) == 1:
+        return same[0][0]
+    if same:
+        cands = ", ".join(f"{f.name} ({str(f.type).rsplit('.', 1)[-1]}, frame {i})"
+                          for i, f in same)
+        raise RobotConfigError(f"{what} {name!r} matches several frames: {cands}")
+    links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+    ops = [f.name for f in model.frames if f.type == pin.FrameType.OP_FRAME]
+    raise RobotConfigError(f"{what} {name!r} is not a frame of the model; links: "
+                           f"{', '.join(links)}" + (f"; other frames: {', '.join(ops)}"
+                                                    if ops else ""))
 
 
 def example_robot_data_dir() -> Path:
@@ -352,7 +450,9 @@ class _Built:
     cfg: dict
     urdf: Path
     full_model: pin.Model
-    model: pin.Model
+    native_model: pin.Model  # the reduced model as Pinocchio reads the URDF ((cos, sin) joints)
+    model: pin.Model  # the same with one angle per continuous joint (angle_model)
+    tool_id: int
     locked_ids: tuple[int, ...]
     q_full_ref: NDArray[np.float64]
 
@@ -383,15 +483,21 @@ def _build(path: Path) -> _Built:
                 f"{path}: locked joint {jname!r} not in the URDF; joints: {list(full.names)[1:]}"
             )
         jid = full.getJointId(jname)
-        if full.joints[jid].nq != 1:
+        jm, val = full.joints[jid], float(val)
+        if jid in continuous_joints(full):
+            q_ref[jm.idx_q:jm.idx_q + 2] = [np.cos(val), np.sin(val)]
+        elif jm.nq != 1:
             raise RobotConfigError(f"{path}: locked joint {jname!r} is not a 1-DoF joint")
-        q_ref[full.joints[jid].idx_q] = float(val)
+        else:
+            q_ref[jm.idx_q] = val
         ids.append(jid)
-    model = pin.buildReducedModel(full, ids, q_ref) if ids else full.copy()
-    if model.nq != model.nv:
-        raise RobotConfigError(
-            f"{path}: nq={model.nq} != nv={model.nv} (continuous / free joints are not supported)"
-        )
+    native = pin.buildReducedModel(full, ids, q_ref) if ids else full.copy()
+    model = angle_model(native)
+    if model.nq != model.nv or any(model.joints[j].nq != 1 for j in range(1, model.njoints)):
+        bad = [f"{model.names[j]} ({_short(model.joints[j])})" for j in range(1, model.njoints)
+               if model.joints[j].nq != 1]
+        raise RobotConfigError(f"{path}: only 1-DoF joints (revolute, continuous, prismatic) "
+                               f"are supported; not {', '.join(bad)}")
     g = cfg.get("gripper")
     for jname in [] if g is None else g.get("joints", []):
         if not full.existJointName(jname):
@@ -399,11 +505,11 @@ def _build(path: Path) -> _Built:
                                    f"URDF; joints: {list(full.names)[1:]}")
         if full.joints[full.getJointId(jname)].nq != 1:
             raise RobotConfigError(f"{path}: gripper.joints: {jname!r} is not a 1-DoF joint")
-    tool = str(cfg["tool_frame"])
-    if not model.existFrame(tool):
-        frames = [f.name for f in model.frames]
-        raise RobotConfigError(f"{path}: tool_frame {tool!r} not in the model; frames: {frames}")
-    built = _Built(path, cfg, urdf, full, model, tuple(ids), q_ref)
+    try:
+        tool_id = resolve_frame(model, str(cfg["tool_frame"]))
+    except RobotConfigError as e:
+        raise RobotConfigError(f"{path}: {e}") from None
+    built = _Built(path, cfg, urdf, full, native, model, tool_id, tuple(ids), q_ref)
     _CACHE[key] = built
     return built
 
@@ -435,13 +541,18 @@ class Robot:
     name : str
     description : str
     model : pinocchio.Model
-        The reduced (locked joints removed) kinematic model; shared, do not modify.
+        The reduced (locked joints removed) kinematic model, one coordinate per joint: a
+        continuous joint is a revolute joint of unbounded angle (:func:`angle_model`), so
+        ``model.nq == model.nv == nq``. :attr:`native_model` is Pinocchio's own (``(cos, sin)``
+        pairs). This robot's copy (it holds the grasp frame); do not modify.
     data : pinocchio.Data
         This robot's own workspace.
     nq, nv : int
     joint_names : list of str, length nq
     q_min, q_max : ndarray of shape (nq,)
-        Position limits [rad or m] (read-only).
+        Position limits [rad or m] (read-only); ``-inf`` / ``inf`` for a continuous joint.
+    continuous : ndarray of bool, shape (nq,)
+        The continuous (unbounded revolute) joints.
     v_max, a_max, j_max : ndarray of shape (nv,)
         Velocity, acceleration and jerk limits (read-only).
     q_home : ndarray of shape (nq,)
@@ -466,7 +577,7 @@ class Robot:
         cfg, path = built.cfg, built.path
         model = built.model.copy()
         tool = str(cfg["tool_frame"])
-        tool_id = model.getFrameId(tool)
+        tool_id = built.tool_id
         t2g = cfg.get("tool_to_grasp", {})
         pos = np.asarray(t2g.get("position", [0.0, 0.0, 0.0]), dtype=float)
         quat = np.asarray(t2g.get("quat_wxyz", [1.0, 0.0, 0.0, 0.0]), dtype=float)
@@ -491,10 +602,16 @@ class Robot:
         self.nq = model.nq
         self.nv = model.nv
         self.joint_names = [model.names[i] for i in range(1, model.njoints)]
+        cont = np.zeros(self.nq, bool)
+        for j in continuous_joints(built.native_model):
+            cont[model.joints[j].idx_q] = True
+        cont.setflags(write=False)
+        #: Continuous (unbounded revolute) joints, bool (nq,): limits −inf … +inf.
+        self.continuous = cont
         self.q_min = _readonly(model.lowerPositionLimit)
         self.q_max = _readonly(model.upperPositionLimit)
         finite = np.isfinite(self.q_min) & np.isfinite(self.q_max)
-        if not np.all(finite & (self.q_min < self.q_max)):
+        if not np.all((finite & (self.q_min < self.q_max)) | cont):
             raise RobotConfigError(f"{path}: the URDF's position limits are missing or empty")
 
         lim = cfg.get("limits", {})
@@ -511,7 +628,7 @@ class Robot:
             raise RobotConfigError(f"{path}: limits.acceleration and limits.jerk are required")
         self.v_max, self.a_max, self.j_max = _readonly(v), _readonly(a), _readonly(j)
 
-        home = np.asarray(cfg["home"], dtype=float)
+        home = np.asarray(cfg["home"], dtype=float)  # a continuous joint: any angle
         if home.shape != (self.nq,):
             raise RobotConfigError(f"{path}: home has {home.size} values, the robot has {self.nq}")
         if np.any(home < self.q_min) or np.any(home > self.q_max):
@@ -619,9 +736,63 @@ class Robot:
         return J
 
     def random_configuration(self, rng: np.random.Generator, size: int | None = None):
-        """Uniform configurations inside the joint limits, shape (nq,) or (size, nq)."""
+        """Uniform configurations inside the joint limits, shape (nq,) or (size, nq); a
+        continuous joint's angle uniform in (−π, π]."""
         shape = (self.nq,) if size is None else (size, self.nq)
-        return rng.uniform(self.q_min, self.q_max, size=shape)
+        if not self.continuous.any():
+            return rng.uniform(self.q_min, self.q_max, size=shape)
+        c = self.continuous
+        q = rng.uniform(np.where(c, -np.pi, self.q_min), np.where(c, np.pi, self.q_max),
+                        size=shape)
+        return np.where(c, -q, q)  # [−π, π) → (−π, π]
+
+    def wrap(self, q: ArrayLike, q_ref: ArrayLike | None = None) -> NDArray[np.float64]:
+        """The continuous joints' angles wrapped to ``(−π, π]``, or to ``(q_ref − π, q_ref + π]``
+        (the equivalent nearest ``q_ref``); the other joints unchanged. Shape (..., nq)."""
+        q = np.array(q, dtype=float)
+        if not self.continuous.any():
+            return q
+        ref = 0.0 if q_ref is None else np.asarray(q_ref, dtype=float)
+        w = ref - (np.remainder(ref - q + np.pi, 2 * np.pi) - np.pi)  # [ref − π, ref + π)
+        w = np.where(w <= ref - np.pi, w + 2 * np.pi, w)  # (ref − π, ref + π]
+        return np.where(self.continuous, w, q)
+
+    # ------------------------------------------------------------ the Pinocchio boundary
+    @property
+    def native_model(self) -> pin.Model:
+        """The reduced model as Pinocchio builds it from the URDF: a continuous joint has two
+        coordinates ``(cos θ, sin θ)`` (``native_model.nq >= nq``). graspplan itself computes on
+        :attr:`model` (one angle per joint); use :meth:`to_pinocchio` / :meth:`from_pinocchio`
+        to exchange configurations with code written for the native model."""
+        return self._built.native_model
+
+    def to_pinocchio(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Angles (..., nq) → configurations of :attr:`native_model` (..., native_model.nq)."""
+        q = np.asarray(q, dtype=float)
+        nat = self._built.native_model
+        out = np.empty(q.shape[:-1] + (nat.nq,))
+        for j in range(1, nat.njoints):
+            jn, ja = nat.joints[j], self.model.joints[j]
+            if jn.nq == 2 and ja.nq == 1:
+                out[..., jn.idx_q] = np.cos(q[..., ja.idx_q])
+                out[..., jn.idx_q + 1] = np.sin(q[..., ja.idx_q])
+            else:
+                out[..., jn.idx_q:jn.idx_q + jn.nq] = q[..., ja.idx_q:ja.idx_q + ja.nq]
+        return out
+
+    def from_pinocchio(self, q_pin: ArrayLike) -> NDArray[np.float64]:
+        """Configurations of :attr:`native_model` (..., native_model.nq) → angles (..., nq); a
+        continuous joint's angle in (−π, π]."""
+        q_pin = np.asarray(q_pin, dtype=float)
+        nat = self._built.native_model
+        out = np.empty(q_pin.shape[:-1] + (self.nq,))
+        for j in range(1, nat.njoints):
+            jn, ja = nat.joints[j], self.model.joints[j]
+            if jn.nq == 2 and ja.nq == 1:
+                out[..., ja.idx_q] = np.arctan2(q_pin[..., jn.idx_q + 1], q_pin[..., jn.idx_q])
+            else:
+                out[..., ja.idx_q:ja.idx_q + ja.nq] = q_pin[..., jn.idx_q:jn.idx_q + jn.nq]
+        return self.wrap(out)
 
     def clip(self, q: ArrayLike) -> NDArray[np.float64]:
         """``q`` clipped into the joint limits, shape (..., nq)."""

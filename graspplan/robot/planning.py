@@ -121,6 +121,28 @@ def _planner(og, si, name: str):
     return cls(si)
 
 
+def _short_way(q_start: NDArray, q_goal: NDArray, continuous: NDArray) -> NDArray:
+    """``q_goal`` (nq,) with each continuous joint's angle moved by whole turns to the
+    equivalent nearest ``q_start`` (nq,): ``|q_goal − q_start| <= π`` there (the short way)."""
+    if not np.any(continuous):
+        return q_goal
+    d = q_goal - q_start
+    d = d - 2 * math.pi * np.round(d / (2 * math.pi))
+    return np.where(continuous, q_start + d, q_goal)
+
+
+def _bounds(q_min: NDArray, q_max: NDArray, q_start: NDArray, q_goal: NDArray,
+            continuous: NDArray) -> tuple[NDArray, NDArray]:
+    """The planner's box (nq,) each: the joint limits; for a continuous joint (unbounded), its
+    start-to-goal interval (the short way, :func:`_short_way`) widened by half a turn at each
+    end: a finite box for the sampler, room to swing back past the start or beyond the goal
+    (an OMPL real-vector bound rather than an SO2 subspace, so the path stays one continuous
+    angle the trajectory and controller follow as is)."""
+    lo = np.where(continuous, np.minimum(q_start, q_goal) - math.pi, q_min)
+    hi = np.where(continuous, np.maximum(q_start, q_goal) + math.pi, q_max)
+    return lo, hi
+
+
 def plan_path(
     robot: Robot,
     q_start: ArrayLike,
@@ -141,7 +163,9 @@ def plan_path(
     robot : Robot
         Its joint bounds define the state space.
     q_start, q_goal : array_like of shape (nq,)
-        Inside the joint limits.
+        Inside the joint limits. A continuous joint's goal angle is taken at its equivalent
+        nearest the start (the short way round, ``|goal − start| <= π``): the path ends there,
+        at the same pose as ``q_goal``.
     is_valid : callable
         ``is_valid(q) -> bool`` for ``q`` of shape (nq,): the scene's check
         (``CollisionChecker.is_free``). It must not keep a reference to ``q``.
@@ -181,6 +205,9 @@ def plan_path(
         raise InputError(f"unknown planner {planner!r}; valid planners: {', '.join(PLANNERS)}")
     qa = robot.check_q(q_start, what="q_start", within_limits=True)
     qb = robot.check_q(q_goal, what="q_goal", within_limits=True)
+    cont = getattr(robot, "continuous", np.zeros(robot.nq, bool))
+    qb = _short_way(qa, qb, cont)
+    lo, hi = _bounds(robot.q_min, robot.q_max, qa, qb, cont)
     n = robot.nq
     empty = np.zeros((0, n))
 
@@ -203,8 +230,8 @@ def plan_path(
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):
-        bounds.setLow(i, float(robot.q_min[i]))
-        bounds.setHigh(i, float(robot.q_max[i]))
+        bounds.setLow(i, float(lo[i]))
+        bounds.setHigh(i, float(hi[i]))
     space.setBounds(bounds)
     ss = og.SimpleSetup(space)
     errors: list[BaseException] = []
@@ -343,7 +370,8 @@ def plan_motion(
         return MotionPlan(res, None, used)
     traj = time_parametrize(res.path, scale * robot.v_max, scale * robot.a_max,
                             scale * robot.j_max, is_valid=is_valid, q_min=robot.q_min,
-                            q_max=robot.q_max, resolution=resolution)
+                            q_max=robot.q_max, resolution=resolution,
+                            continuous=getattr(robot, "continuous", None))
     return MotionPlan(res, traj, used)
 
 

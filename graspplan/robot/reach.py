@@ -587,7 +587,7 @@ def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan
                        for seg in traj.segments)
         return _Plan(phases, T_goal, np.array(robot.q_home), True, "cartesian")
     if not ik.success:  # go to the closest configuration found and stop there
-        seg = plan_joint_segment(q, ik.q, *lims)
+        seg = plan_joint_segment(q, ik.q, *lims, continuous=robot.continuous)
         goal = robot.world_to_base(robot.fk_se3(ik.q))
         return _Plan((_Phase(seg, None),), goal, ik.q, False, "joint (closest configuration)")
     q_goal = ik.q
@@ -605,11 +605,11 @@ def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan
             qs = _approach_configurations(robot, pre_ik.q, q_goal, target, pregrasp_offset)
         if qs is not None:
             T_pre = robot.world_to_base(pre_world)
-            joint = plan_joint_segment(q, pre_ik.q, *lims)
+            joint = plan_joint_segment(q, pre_ik.q, *lims, continuous=robot.continuous)
             approach = plan_segment(T_pre, T_goal, limits)
             return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
                          "joint to pre-grasp, straight approach", qs)
-    seg = plan_joint_segment(q, q_goal, *lims)
+    seg = plan_joint_segment(q, q_goal, *lims, continuous=robot.continuous)
     return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint")
 
 
@@ -633,9 +633,10 @@ def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale) 
     T_goal = robot.world_to_base(T_world)
     tol = (ik_limits["pos_tol"], ik_limits["rot_tol"])
     _check_reaches(robot, q_goal, T_world, tol, "q_goal", "the target")
+    q_goal = robot.wrap(q_goal, q if q_pre is None else robot.wrap(q_pre, q))  # the short way
     lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
     if offset <= 0:
-        seg = plan_joint_segment(q, q_goal, *lims)
+        seg = plan_joint_segment(q, q_goal, *lims, continuous=robot.continuous)
         return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint", q_goal[None])
     pre_world = pregrasp_pose(T_world, offset)
     if q_pre is None:
@@ -647,8 +648,9 @@ def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale) 
         q_pre = r.q
     else:
         q_pre = robot.check_q(q_pre, what="q_pregrasp", within_limits=True)
+        q_pre = robot.wrap(q_pre, q)  # continuous joints: the short way from q
         _check_reaches(robot, q_pre, pre_world, tol, "q_pregrasp", "the pre-grasp pose")
-    joint = plan_joint_segment(q, q_pre, *lims)
+    joint = plan_joint_segment(q, q_pre, *lims, continuous=robot.continuous)
     approach = plan_segment(robot.world_to_base(pre_world), T_goal, robot.cartesian_limits)
     qs = _approach_configurations(robot, q_pre, q_goal, target, offset)
     if qs is None:

@@ -49,7 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError, TrajectoryError
 from graspplan.robot.ik import PREGRASP_OFFSET, pregrasp_pose
@@ -57,6 +57,7 @@ from graspplan.robot.model import CartesianLimits
 
 __all__ = [
     "Reference",
+    "short_way",
     "JointReference",
     "JointSegment",
     "plan_joint_segment",
@@ -215,17 +216,48 @@ class JointSegment:
         return JointReference(np.array(pos), np.array(vel), np.array(acc))
 
 
+def short_way(path: ArrayLike, continuous: ArrayLike | None) -> NDArray[np.float64]:
+    """Waypoints with each continuous joint's angle moved by whole turns to the equivalent
+    nearest the previous waypoint's (the short way round), shape (k, nq) like ``path``.
+
+    Parameters
+    ----------
+    path : array_like of shape (k, nq)
+    continuous : array_like of bool, shape (nq,), or None
+        The continuous (unbounded) joints (``Robot.continuous``); None: none.
+
+    Returns
+    -------
+    ndarray of shape (k, nq)
+        The first waypoint unchanged; ``|Δq| <= π`` between consecutive waypoints on every
+        continuous joint; the other joints unchanged.
+    """
+    w = np.array(path, dtype=float)
+    if continuous is None or not np.any(continuous) or len(w) < 2:
+        return w
+    c = np.asarray(continuous, bool)
+    d = np.diff(w[:, c], axis=0)
+    d -= 2 * np.pi * np.round(d / (2 * np.pi))
+    w[1:, c] = w[0, c] + np.cumsum(d, axis=0)
+    return w
+
+
 def plan_joint_segment(
     q_start: NDArray[np.float64],
     q_goal: NDArray[np.float64],
     v_max: NDArray[np.float64],
     a_max: NDArray[np.float64],
     j_max: NDArray[np.float64],
+    *,
+    continuous: ArrayLike | None = None,
 ) -> JointSegment:
     """A jerk-limited rest-to-rest joint trajectory (every array of shape (nq,)).
 
     The joints move in a straight line between two configurations inside the (box) limits and
     a rest-to-rest Ruckig profile does not overshoot, so the reference stays inside the limits.
+    ``continuous`` (bool (nq,), ``Robot.continuous``): those joints' goal angles are taken at
+    the equivalent nearest the start (:func:`short_way`), so they turn at most half a turn; the
+    segment's ``q_goal`` is that equivalent.
 
     Raises
     ------
@@ -233,6 +265,7 @@ def plan_joint_segment(
         With Ruckig's result code and inputs in ``details``.
     """
     ruckig = _ruckig()
+    q_goal = short_way(np.stack([q_start, q_goal]), continuous)[1]
     n = len(q_start)
     otg = ruckig.Ruckig(n)
     inp = ruckig.InputParameter(n)
@@ -444,6 +477,7 @@ def time_parametrize(
     resolution: float = 0.02,
     blend: float = 0.9,
     max_halvings: int = 3,
+    continuous=None,
 ) -> JointTrajectory:
     """A jerk-limited trajectory through the waypoints of a joint path (module docstring).
 
@@ -468,6 +502,9 @@ def time_parametrize(
         every waypoint, straight edges).
     max_halvings : int
         Halvings of a corner velocity before it is set to zero.
+    continuous : array_like of bool, shape (nq,), optional
+        Continuous joints (``Robot.continuous``): their waypoints are first moved by whole
+        turns to the short way round (:func:`short_way`).
 
     Returns
     -------
@@ -484,6 +521,7 @@ def time_parametrize(
     w = np.asarray(path, dtype=float)
     if w.ndim != 2 or len(w) < 2 or not np.all(np.isfinite(w)):
         raise InputError(f"path must be a finite array of shape (k >= 2, nq), got {w.shape}")
+    w = short_way(w, continuous)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(w, axis=0), axis=1) > 1e-12])
     w = w[keep]
     if len(w) == 1:

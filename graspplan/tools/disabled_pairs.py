@@ -72,9 +72,9 @@ def adjacent_links(robot: Robot) -> set[frozenset[str]]:
 
 
 def sample_configurations(robot: Robot, samples: int, seed: int) -> np.ndarray:
-    """``samples`` configurations (samples, nq), uniform in the joint limits, seeded."""
-    rng = np.random.default_rng(seed)
-    return rng.uniform(robot.q_min, robot.q_max, size=(samples, robot.nq))
+    """``samples`` configurations (samples, nq), uniform in the joint limits (a continuous
+    joint in (−π, π]), seeded."""
+    return robot.random_configuration(np.random.default_rng(seed), samples)
 
 
 def link_collisions(robot: Robot, qs: np.ndarray, *, fingers="open",
