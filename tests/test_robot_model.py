@@ -94,7 +94,7 @@ def test_fk_is_tool_frame_times_tool_to_grasp(name):
     r = load_robot(name)
     q = r.random_configuration(np.random.default_rng(1))
     pin.framesForwardKinematics(r.model, r.data, q)
-    tool = r.data.oMf[r.model.getFrameId(r.tool_frame)]
+    tool = r.data.oMf[r.tool_frame_id]
     expected = tool * pose_to_se3(r.tool_to_grasp)
     assert r.fk_se3(q).isApprox(expected, 1e-12)
 

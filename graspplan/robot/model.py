@@ -563,6 +563,8 @@ class Robot:
     gripper : GripperSpec or None
     srdf_path : Path or None
         The SRDF holding the disabled self-collision pairs (the file's ``srdf`` key).
+    tool_frame_id : int
+        The tool frame's id in :attr:`model` (:func:`resolve_frame`: a link first).
     grasp_frame_id : int
         The Pinocchio frame added for the grasp frame (``"graspplan_grasp"``).
     source : pathlib.Path
@@ -592,6 +594,8 @@ class Robot:
         placement = tool_frame.placement * pose_to_se3(self.tool_to_grasp)
         frame = pin.Frame(self.GRASP_FRAME, tool_frame.parentJoint, tool_id, placement,
                           pin.FrameType.OP_FRAME)
+        #: The tool frame's id in :attr:`model` (a link frame first: :func:`resolve_frame`).
+        self.tool_frame_id = tool_id
         self.grasp_frame_id = model.addFrame(frame)
         self.model = model
         self.data = model.createData()

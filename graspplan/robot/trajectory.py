@@ -257,7 +257,7 @@ def plan_joint_segment(
     a rest-to-rest Ruckig profile does not overshoot, so the reference stays inside the limits.
     ``continuous`` (bool (nq,), ``Robot.continuous``): those joints' goal angles are taken at
     the equivalent nearest the start (:func:`short_way`), so they turn at most half a turn; the
-    segment's ``q_goal`` is that equivalent.
+    segment's ``goal`` is that equivalent.
 
     Raises
     ------
