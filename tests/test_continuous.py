@@ -325,3 +325,26 @@ def test_bad_tool_frame_exits_2_listing_the_candidates(tmp_path, capsys):
     assert "Traceback" not in err
     p = _bad_file(tmp_path, "gripperStator")
     assert main(["fk", "--robot", str(p), "--q", "0 0 0 0 0 0"]) == 0
+
+
+def test_controller_bounds_a_continuous_joint_by_velocity_only(jaco):
+    from graspplan.robot.controller import QPController
+
+    ctl = QPController(jaco, dt=0.002)
+    q = np.array(jaco.q_home)
+    q[0] = 50.0  # far outside any range: a continuous joint has none
+    q[5] = jaco.q_home[5] + 2 * math.pi - 0.1  # posture: 0.1 rad away the short way
+    T_ref = jaco.fk_se3(q)
+    T_ref.translation = T_ref.translation + np.array([0.3, 0.0, 0.0])  # a far reference
+    step = ctl.step(q, T_ref)
+    assert np.all(np.isfinite(step.qdot))
+    assert np.all(np.abs(step.qdot) <= jaco.v_max * (1 + 1e-6))
+    assert np.max(np.abs(step.qdot) / jaco.v_max) > 0.99  # the velocity limit binds
+    # the same command at every equivalent of the continuous joints: no position bound, and the
+    # posture pull (towards home) taken the short way round
+    q2 = jaco.wrap(q, jaco.q_home)
+    assert not np.allclose(q2, q)
+    for T in (T_ref, jaco.fk_se3(q)):
+        a = ctl.step(q, T, posture_weight=1.0).qdot
+        b = ctl.step(q2, T, posture_weight=1.0).qdot
+        assert np.allclose(a, b, atol=1e-4), (a, b)  # (OSQP tolerance)

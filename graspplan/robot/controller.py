@@ -31,7 +31,9 @@ Every tick, at configuration ``q``:
 
 i.e. ``P = J_eᵀWJ_e + (μ + w_p) I`` and ``c = -(J_eᵀW v* + w_p k_p (q_post - q))``; the posture
 ``q_post`` is the home configuration unless the caller passes another (e.g. an IK solution, or
-a joint reference with its velocity as feed-forward). ``W`` weighs the translational and the
+a joint reference with its velocity as feed-forward); on a continuous joint ``q_post − q`` is
+taken the short way round (in (−π, π]), and its position bounds are ±inf, so only the velocity
+limit binds there. ``W`` weighs the translational and the
 rotational block each isotropically, so for small errors (``Jlog6 ≈ I``) the cost is the same
 as in LOCAL_WORLD_ALIGNED axes; :meth:`Robot.jacobian` gives that Jacobian. The damping μ keeps
 ``P`` positive definite at singular poses, so the step is always finite.
@@ -84,6 +86,7 @@ STATUS_NOT_FINITE = -1000
 #: Statuses whose iterate is used (projected onto the box): solved, solved inaccurate, the
 #: iteration limit and the time limit. Any other status stops the robot for that tick.
 _USABLE = (1, 2, 7, 8)
+_TWO_PI = 2.0 * np.pi
 
 
 def status_name(status: int) -> str:
@@ -213,6 +216,8 @@ class QPController:
         self._posture_default = self._posture
         self._lo, self._hi, self._mq = np.empty(n), np.empty(n), np.empty(n)
         self._q_home = np.array(robot.q_home)
+        cont = np.asarray(getattr(robot, "continuous", np.zeros(n, bool)), bool)
+        self._cont = cont if cont.any() else None  # no position limit there (±inf)
         self._vmax = np.array(robot.v_max)
         self._neg_vmax = -self._vmax
         self._inv_dt = 1.0 / self.dt
@@ -359,6 +364,9 @@ class QPController:
             )
         post = self._post_col  # (w_p / s) (q̇_post + k_p (q_post - q))
         np.subtract(self._q_home if q_posture is None else q_posture, q, out=post)
+        if self._cont is not None:  # a continuous joint is pulled the short way round
+            pc = post[self._cont]
+            post[self._cont] = pc - _TWO_PI * np.round(pc / _TWO_PI)
         post *= self._post_scale * self._post_kp
         if qd_posture is not None:
             post += self._post_scale * np.asarray(qd_posture, dtype=float)
