@@ -1,7 +1,8 @@
 """Controller tick time and convergence: graspplan's QP controller vs pink (daqp, osqp).
 
-The same seeded reachable Panda targets (FK of random configurations inside the limits) are
-regulated from the home configuration at ``--rate`` Hz by
+On the Panda and the Kinova Jaco2 (joints 1, 4, 6 continuous: no position limit, only their
+velocity limit). The same seeded reachable targets (FK of random configurations inside the
+limits) are regulated from the home configuration at ``--rate`` Hz by
 
 * graspplan's :class:`~graspplan.robot.controller.QPController` (one persistent OSQP problem),
 * pink 4.x ``solve_ik`` with a ``FrameTask`` + ``PostureTask`` (default configuration and
@@ -27,7 +28,10 @@ The tick is timed from the configuration to the command: for ours FK + Jacobians
 limit rows + QP update + solve; for pink ``Configuration.update`` (FK, collisions and distances
 of every pair) + ``solve_ik``. Clearance: the smallest hull distance over the run.
 
-Run: ``.venv/bin/python benchmarks/controller.py [--targets 30] [--max-steps 3000]``
+The collision-limit comparison runs on the Panda.
+
+Run: ``.venv/bin/python benchmarks/controller.py [--targets 30] [--max-steps 3000]
+[--robots panda kinova_jaco2]``
 """
 
 from __future__ import annotations
@@ -118,16 +122,23 @@ def main() -> None:
     ap.add_argument("--skip-pink-osqp", action="store_true", help="it takes ~1.7 ms a step")
     ap.add_argument("--collision-runs", type=int, default=5,
                     help="runs of the collision-limit comparison (0: skip it)")
+    ap.add_argument("--robots", nargs="+", default=["panda", "kinova_jaco2"])
     args = ap.parse_args()
     warnings.filterwarnings("ignore", module="qpsolvers")
-    robot = load_robot("panda")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs "
           "(wall-clock timings; a busy machine inflates every column)")
+    for name in args.robots:
+        run_robot(load_robot(name), args)
+        print()
+
+
+def run_robot(robot, args) -> None:
+    """The regulation comparison on one robot (and the collision one on the Panda)."""
     dt = 1.0 / args.rate
     rng = np.random.default_rng(args.seed)
     targets = [robot.fk_se3(q) for q in robot.random_configuration(rng, args.targets)]
     settings = ControllerSettings(gain=1.0 / dt)
-    print(f"Panda, {args.targets} seeded targets from home, {args.rate:g} Hz, "
+    print(f"{robot.name}, {args.targets} seeded targets from home, {args.rate:g} Hz, "
           f"dead-beat gain, converged = {POS_TOL * 1e3:g} mm / {np.rad2deg(ROT_TOL):g} deg; "
           "the solvers run one after the other on each target (same load)")
     ctl = QPController(robot, dt, settings)
@@ -154,7 +165,7 @@ def main() -> None:
         print(f"steps to converge, ours <= pink+daqp on {fewer}/{len(both)} targets both "
               f"converged on; converged ours {sum(x is not None for x in s_ours)}, "
               f"pink+daqp {sum(x is not None for x in s_daqp)}")
-    if args.collision_runs > 0:
+    if args.collision_runs > 0 and robot.name == "panda":
         collision_benchmark(robot, dt, args.collision_runs)
 
 D_MIN = 0.012  # [m]

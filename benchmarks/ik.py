@@ -1,4 +1,5 @@
-"""IK success rate and solve time: graspplan vs TRAC-IK (pytracik) vs pink (daqp) on the Panda.
+"""IK success rate and solve time: graspplan vs TRAC-IK (pytracik) vs pink (daqp), on the Panda
+and the Kinova Jaco2 (joints 1, 4, 6 continuous).
 
 Targets are the grasp-frame poses of seeded random configurations inside the joint limits
 (1000 by default), so every one is reachable. Each solver starts from the home configuration
@@ -7,13 +8,16 @@ and gets the same 5 ms per target; a solution counts when its grasp frame is wit
 slack for the call). The solvers take turns on each target, so they see the same load.
 
 * graspplan: :func:`graspplan.robot.ik.solve_ik` (damped least squares + random restarts).
-* TRAC-IK: pytracik on the same URDF, chain ``panda_link0`` → ``panda_hand_tcp`` (the Panda's
-  grasp frame), ``Speed`` mode, timeout 5 ms. It reads example-robot-data's Panda limits as
-  zero, so they are set from the robot file.
+* TRAC-IK: pytracik on the same URDF, chain root link → tool frame (``panda_link0`` →
+  ``panda_hand_tcp``, the Panda's grasp frame; ``base`` → ``j2s6s200_end_effector`` on the
+  Jaco2, the target moved by the robot file's ``tool_to_grasp``), ``Speed`` mode, timeout 5 ms.
+  It reads example-robot-data's Panda limits as zero, so they are set from the robot file; a
+  continuous joint is left unbounded (±FLT_MAX, as TRAC-IK reads the Jaco2's itself).
 * pink: ``solve_ik`` with one ``FrameTask`` and the configuration limit, solver daqp, iterated
   from home as an IK loop (``dt = 1``: one step is a Gauss–Newton step) until 1 mm / 1° or 5 ms.
 
-Run: ``.venv/bin/python benchmarks/ik.py [--targets 1000] [--budget 0.005]``
+Run: ``.venv/bin/python benchmarks/ik.py [--targets 1000] [--budget 0.005]
+[--robots panda kinova_jaco2]``
 """
 
 from __future__ import annotations
@@ -57,16 +61,23 @@ def make_ours(robot, budget, seed):
 def make_tracik(robot, budget):
     import pytracik
 
-    solver = pytracik.TRAC_IK("panda_link0", "panda_hand_tcp",
-                              robot.urdf_path.read_text(), budget, 1e-5, pytracik.SolveType.Speed)
-    pytracik.set_joint_limits(solver, list(robot.q_min), list(robot.q_max))
-    # the tool frame (panda_hand_tcp) is the Panda's grasp frame (tool_to_grasp = identity)
-    assert np.allclose(robot.tool_to_grasp, [0, 0, 0, 1, 0, 0, 0])
+    root = next(f.name for f in robot.model.frames if f.type == pin.FrameType.BODY)
+    solver = pytracik.TRAC_IK(root, robot.tool_frame, robot.urdf_path.read_text(), budget, 1e-5,
+                              pytracik.SolveType.Speed)
+    # the robot file's limits (example-robot-data's Panda ones are read as zero); a continuous
+    # joint unbounded, as TRAC-IK reads one itself (±FLT_MAX)
+    big = float(np.finfo(np.float32).max)
+    pytracik.set_joint_limits(solver, list(np.where(robot.continuous, -big, robot.q_min)),
+                              list(np.where(robot.continuous, big, robot.q_max)))
+    # TRAC-IK solves for the tool frame: T_tool = T_grasp · tool_to_grasp⁻¹
+    g_inv = pin.XYZQUATToSE3(np.concatenate([robot.tool_to_grasp[:3],
+                                             robot.tool_to_grasp[[4, 5, 6, 3]]])).inverse()
     seed = np.array(robot.q_home)
 
     def solve(T, pose):
-        x, y, z = T.translation
-        qx, qy, qz, qw = pin.Quaternion(T.rotation).coeffs()
+        M = T * g_inv
+        x, y, z = M.translation
+        qx, qy, qz, qw = pin.Quaternion(M.rotation).coeffs()
         r = pytracik.ik(solver, seed, x, y, z, qx, qy, qz, qw)
         return np.asarray(r[1:]) if r[0] >= 0 else None
 
@@ -117,18 +128,26 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=0.005, help="seconds per target")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-pink", action="store_true")
+    ap.add_argument("--robots", nargs="+", default=["panda", "kinova_jaco2"])
     args = ap.parse_args()
     warnings.filterwarnings("ignore", module="qpsolvers")
-    robot = load_robot("panda")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs "
           "(wall-clock timings; a busy machine inflates every column)")
+    for name in args.robots:
+        run_robot(load_robot(name), args)
+        print()
+
+
+def run_robot(robot, args) -> None:
+    """The comparison on one robot."""
     rng = np.random.default_rng(args.seed)
     targets = []
     for q in robot.random_configuration(rng, args.targets):
         T = robot.fk_se3(q)
         targets.append((T, robot.fk(q)))
-    print(f"Panda, {args.targets} seeded reachable targets, {args.budget * 1e3:g} ms per target, "
-          f"success = {POS_TOL * 1e3:g} mm / {np.rad2deg(ROT_TOL):g} deg inside the limits")
+    print(f"{robot.name}, {args.targets} seeded reachable targets, "
+          f"{args.budget * 1e3:g} ms per target, success = {POS_TOL * 1e3:g} mm / "
+          f"{np.rad2deg(ROT_TOL):g} deg inside the limits")
     solvers = {"graspplan": make_ours(robot, args.budget, args.seed + 1),
                "TRAC-IK (pytracik)": make_tracik(robot, args.budget)}
     if not args.skip_pink:

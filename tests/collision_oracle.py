@@ -64,6 +64,10 @@ class Oracle:
         self.gdata = pin.GeometryData(geom)
         self.robot = robot
         self.arm_idx = [full.joints[full.getJointId(n)].idx_q for n in robot.joint_names]
+        # a continuous joint: Pinocchio's (cos θ, sin θ) pair from the robot's one angle θ
+        self.cont = [(i, full.joints[full.getJointId(n)].idx_q)
+                     for i, n in enumerate(robot.joint_names)
+                     if full.joints[full.getJointId(n)].nq == 2]
         self.q_full = pin.neutral(full)
         for n, v in robot._built.cfg.get("locked_joints", {}).items():
             self.q_full[full.joints[full.getJointId(n)].idx_q] = float(v)
@@ -78,6 +82,8 @@ class Oracle:
     def placements(self, q):
         qf = self.q_full.copy()
         qf[self.arm_idx] = q
+        for i, k in self.cont:
+            qf[k:k + 2] = np.cos(q[i]), np.sin(q[i])
         pin.forwardKinematics(self.full, self.data, qf)
         pin.updateGeometryPlacements(self.full, self.data, self.geom, self.gdata)
         return qf

@@ -167,7 +167,7 @@ def test_ik_on_the_jaco_checked_with_the_urdf_fk(jaco, fk):
     qs = jaco.random_configuration(rng, 40)
     targets = np.array([_pose(fk(q)) for q in qs])
     for T in targets[:20]:
-        res = solve_ik(jaco, T, rng=rng)
+        res = solve_ik(jaco, T, rng=rng, time_budget=1e9)  # restarts end it, not time
         assert res.success
         dp, dr = _err(fk(res.q), T)
         assert dp <= POS_TOL and dr <= ROT_TOL
@@ -193,7 +193,8 @@ def _past_pi_target(jaco, fk):
 
 def test_ik_past_pi_returns_the_angle_nearest_the_seed(jaco, fk):
     q0, q_goal, T = _past_pi_target(jaco, fk)
-    res = solve_ik(jaco, T, q0=q0, rng=np.random.default_rng(0), max_restarts=0)
+    res = solve_ik(jaco, T, q0=q0, rng=np.random.default_rng(0), max_restarts=0,
+                   time_budget=1e9)
     assert res.success
     assert abs(res.q[5] - q0[5]) < 1.0  # 3.7, not −2.58
     assert _err(fk(res.q), T)[0] <= POS_TOL
@@ -204,7 +205,7 @@ def test_ik_past_pi_returns_the_angle_nearest_the_seed(jaco, fk):
 def test_reach_past_pi_takes_the_short_way(jaco, fk):
     q0, q_goal, T = _past_pi_target(jaco, fk)
     for kw in ({}, {"q_goal": q_goal, "pregrasp_offset": 0.0}):
-        rep = reach(jaco, T, q0=q0, rate=250.0, **kw)
+        rep = reach(jaco, T, q0=q0, rate=250.0, ik_time_budget=30.0, **kw)
         assert rep.converged, rep
         travel = np.abs(rep.qs[:, jaco.continuous] - q0[jaco.continuous]).max(axis=0)
         assert np.all(travel < math.pi), travel  # joints 1, 4, 6 each turn less than π
@@ -218,7 +219,7 @@ def test_reach_on_the_jaco_converges_and_checks_with_the_urdf_fk(jaco, fk):
     for _ in range(3):
         q = jaco.clip(jaco.q_home + rng.normal(size=6) * 0.5)
         T = _pose(fk(q))
-        rep = reach(jaco, T, rate=250.0, rng=rng)
+        rep = reach(jaco, T, rate=250.0, rng=rng, ik_time_budget=30.0)
         assert rep.converged
         dp, dr = _err(fk(rep.q_final), T)
         assert dp <= 2 * POS_TOL and dr <= 2 * ROT_TOL
@@ -348,3 +349,33 @@ def test_controller_bounds_a_continuous_joint_by_velocity_only(jaco):
         a = ctl.step(q, T, posture_weight=1.0).qdot
         b = ctl.step(q2, T, posture_weight=1.0).qdot
         assert np.allclose(a, b, atol=1e-4), (a, b)  # (OSQP tolerance)
+
+
+def test_collision_checker_agrees_with_coal_on_the_native_model(jaco):
+    """The checker (angle model) against coal on Pinocchio's own (cos, sin) model."""
+    from collision_oracle import Oracle
+
+    from graspplan.robot.collision import CollisionChecker
+    from graspplan.scene import Scene
+
+    table = -0.05
+    chk = CollisionChecker(jaco, Scene(table=table))
+    oracle = Oracle(jaco, str(jaco.srdf_path))
+    rng = np.random.default_rng(5)
+    qs = jaco.random_configuration(rng, 150)
+    qs[:, jaco.continuous] += 2 * math.pi * rng.integers(-3, 4, (150, 3))
+    free = [chk.is_free(q) for q in qs]
+    truth = [not oracle.problems(q, table=table) for q in qs]
+    assert 10 < sum(free) < 140  # both kinds
+    assert free == truth
+
+
+@pytest.mark.parametrize("name", ["kinova_jaco2", "z1"])
+def test_the_shipped_srdf_is_what_the_tool_computes(name):
+    from graspplan.robot.model import ROBOTS_DIR
+    from graspplan.tools import disabled_pairs as dp
+
+    robot = load_robot(name)
+    disabled = dp.compute_disabled_pairs(robot)  # 10 000 samples, seed 0
+    assert dp.srdf_text(robot, disabled, samples=dp.DEFAULT_SAMPLES,
+                        seed=dp.DEFAULT_SEED) == (ROBOTS_DIR / f"{name}.srdf").read_text()

@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.lapack import dposv
 
 from graspplan import quaternion as quat
-from graspplan.errors import InputError
+from graspplan.errors import InputError, RobotConfigError
 from graspplan.quaternion import check_unit
 from graspplan.robot.kinematics import chain_of, full_turn_joints, log3
 from graspplan.robot.model import Robot, pose_to_se3
@@ -77,6 +77,7 @@ APPROACH_STEP = 0.005
 _TWO_PI = 2.0 * math.pi
 _DIAG = np.arange(6)
 _LIBRARY_SIZE = 2048  # configurations of the seed library
+_LIBRARY_RESTARTS = 4  # solve_ik's first restarts: the library's configurations nearest the target
 _LIBRARY_SEED = 20240607
 _ROT_WEIGHT = 0.25  # [m/rad]-ish weight of the orientation in the seed-library distance
 
@@ -402,6 +403,17 @@ class IKResult(NamedTuple):
         }
 
 
+def _library_seeds(robot: Robot, T: pin.SE3):
+    """The :data:`_LIBRARY_RESTARTS` seed-library configurations nearest ``T`` (base frame),
+    (k, nq); False when the robot has no batched chain (then the restarts are all random)."""
+    try:
+        lib = seed_library(robot)
+    except RobotConfigError:
+        return False
+    idx, _ = lib.nearest(T.rotation[None], T.translation[None], _LIBRARY_RESTARTS)
+    return lib.q[idx[0]]
+
+
 def solve_ik(
     robot: Robot,
     target_pose: ArrayLike,
@@ -419,8 +431,10 @@ def solve_ik(
 ) -> IKResult:
     """A configuration inside the joint limits whose grasp frame reaches ``target_pose``.
 
-    Runs the IK core (module docstring) on Pinocchio's kinematics, from ``q0`` and then from
-    uniformly random configurations, until success, the time budget or the restart limit.
+    Runs the IK core (module docstring) on Pinocchio's kinematics, from ``q0``, then from the
+    seed library's configurations nearest the target (:func:`seed_library`, the first 4
+    restarts), then from uniformly random configurations, until success, the time budget or the
+    restart limit.
 
     Parameters
     ----------
@@ -460,6 +474,7 @@ def solve_ik(
     best = (np.inf, q_seed, np.inf, np.inf)  # (cost, q, dp, dr)
     iterations = restarts = 0
     q = q_seed
+    lib_seeds = None  # the seed library's configurations nearest the target (first restarts)
     while True:
         ok, att, n = _descend(robot, T.rotation, T.translation, q, deadline, s, ft)
         iterations += n
@@ -477,7 +492,13 @@ def solve_ik(
             reason = f"{max_restarts} random restarts spent"
             break
         restarts += 1
-        q = robot.random_configuration(rng)
+        if restarts <= _LIBRARY_RESTARTS and lib_seeds is not False:
+            if lib_seeds is None:
+                lib_seeds = _library_seeds(robot, T)
+            q = lib_seeds[restarts - 1] if lib_seeds is not False else \
+                robot.random_configuration(rng)
+        else:
+            q = robot.random_configuration(rng)
     _, q, dp, dr = best
     q = nearest_turn(q, q_seed, robot.q_min, robot.q_max, ft)
     return IKResult(
