@@ -379,3 +379,48 @@ def test_the_shipped_srdf_is_what_the_tool_computes(name):
     disabled = dp.compute_disabled_pairs(robot)  # 10 000 samples, seed 0
     assert dp.srdf_text(robot, disabled, samples=dp.DEFAULT_SAMPLES,
                         seed=dp.DEFAULT_SEED) == (ROBOTS_DIR / f"{name}.srdf").read_text()
+
+
+# --------------------------------------------------------------------------- reachability
+def test_reachability_on_the_jaco_fast_path_finds_what_the_plain_check_finds(jaco):
+    from conftest import hammer_like_mixture
+
+    from graspplan.model import AffordanceModel
+    from graspplan.reachability import PlacementGrid, compute_reachability
+    from graspplan.robot.kinematics import KinematicChain
+
+    model = AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer",
+                                         names=["handle", "head-a", "head-b"])
+    grid = PlacementGrid(region=(0.3, 0.9, -0.3, 0.3, 0.10), nx=3, ny=2, yaws=2)
+    fast = compute_reachability(model, jaco, placements=grid, samples=3, executor="serial")
+    plain = compute_reachability(model, jaco, placements=grid, samples=3, executor="serial",
+                                 method="plain")
+    assert 0 < fast.reachable.sum() < fast.reachable.size  # both kinds
+    lost = plain.reachable & ~fast.reachable
+    assert lost.sum() <= 1, np.argwhere(lost)
+    # the workspace prefilter's bound holds at any angle of the continuous joints
+    chain = KinematicChain(jaco)
+    qs = jaco.random_configuration(np.random.default_rng(4), 3000)
+    qs[:, jaco.continuous] *= 5.0
+    R, p = chain.fk(qs)
+    assert np.all(np.linalg.norm(chain.parent_origin(R, p) - chain.centre, axis=1)
+                  <= chain.radius)
+
+
+# --------------------------------------------------------------------------------- viewer
+def test_viewer_places_the_jaco_from_angles(jaco):
+    from graspplan.viz.meshcat import Scene
+
+    q = np.array(jaco.q_home)
+    q[[0, 3, 5]] = [3.0, -4.0, 9.0]  # continuous joints at any angle
+    with Scene() as s:
+        s.add_robot(jaco, q)
+        viz = s._robot_viz
+        nat = jaco.native_model
+        d = nat.createData()
+        pin.forwardKinematics(nat, d, jaco.to_pinocchio(q))  # Pinocchio's own model
+        for name in jaco.joint_names:
+            a = viz.data.oMi[viz.model.getJointId(name)]
+            assert np.allclose(a.homogeneous, d.oMi[nat.getJointId(name)].homogeneous,
+                               atol=1e-12)
+        assert "MeshCat.Viewer" in s.static_html()
