@@ -424,3 +424,48 @@ def test_viewer_places_the_jaco_from_angles(jaco):
             assert np.allclose(a.homogeneous, d.oMi[nat.getJointId(name)].homogeneous,
                                atol=1e-12)
         assert "MeshCat.Viewer" in s.static_html()
+
+
+# ------------------------------------------------------------------------ command line
+def test_cli_fk_ik_reach_on_the_jaco_in_angles(capsys, jaco, fk):
+    import json
+
+    from graspplan.cli import main
+
+    q = jaco.clip(jaco.q_home + np.random.default_rng(11).normal(size=6) * 0.4)
+    q_text = " ".join(f"{x:.10f}" for x in q + 2 * math.pi * jaco.continuous)  # any angle
+    assert main(["fk", "--robot", "kinova_jaco2", "--q", q_text, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["within_limits"] is True
+    target = " ".join(f"{x:.10f}" for x in d["pose"])
+    dp, dr = _err(fk(q), np.array(d["pose"]))
+    assert dp < 1e-9 and dr < 1e-8
+    assert main(["ik", "--robot", "kinova_jaco2", "--target", target, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert len(d["q"]) == 6 and d["success"]
+    assert _err(fk(np.array(d["q"])), _pose(fk(q)))[0] <= POS_TOL
+    assert main(["reach", "--robot", "kinova_jaco2", "--target", target, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["converged"] is True and len(d["q_final"]) == 6
+    dp, dr = _err(fk(np.array(d["q_final"])), _pose(fk(q)))
+    assert dp <= 2 * POS_TOL and dr <= 2 * ROT_TOL
+
+
+def test_z1_jaw_open_and_closed_in_the_collision_model():
+    from graspplan.robot.collision import finger_values, robot_collision_model
+
+    z1 = load_robot("z1")
+    assert finger_values(z1, "open") == (-0.8,) and finger_values(z1, "closed") == (0.0,)
+    assert finger_values(z1, 0.5) == (-0.4,)
+    placements = []
+    for fingers in ("open", "closed"):
+        model, geom = robot_collision_model(z1, fingers)
+        data, gdata = model.createData(), pin.GeometryData(geom)
+        pin.forwardKinematics(model, data, z1.q_home)
+        pin.updateGeometryPlacements(model, data, geom, gdata)
+        k = next(i for i, g in enumerate(geom.geometryObjects)
+                 if model.frames[g.parentFrame].name == "gripperMover")
+        placements.append(gdata.oMg[k])
+    # the jaw turns by 0.8 rad about the stator's y axis between open and closed
+    rel = placements[0].actInv(placements[1])
+    assert np.linalg.norm(pin.log3(rel.rotation)) == pytest.approx(0.8, abs=1e-9)
