@@ -469,3 +469,22 @@ def test_z1_jaw_open_and_closed_in_the_collision_model():
     # the jaw turns by 0.8 rad about the stator's y axis between open and closed
     rel = placements[0].actInv(placements[1])
     assert np.linalg.norm(pin.log3(rel.rotation)) == pytest.approx(0.8, abs=1e-9)
+
+
+def test_mesh_fingers_touching_a_primitive_object_are_reported_not_raised(jaco):
+    """The Jaco2's fingers are meshes: coal has no negative margin for them, so they may not
+    touch the object at all (a primitive here), and the check says so instead of raising."""
+    from graspplan.robot.collision import CollisionChecker
+    from graspplan.scene import Scene
+
+    d = jaco.model.createData()
+    pin.framesForwardKinematics(jaco.model, d, jaco.q_home)
+    tip = d.oMf[jaco.model.getFrameId("j2s6s200_link_finger_tip_1")].translation
+    for centre, hit in ((tip, True), (tip + [0.0, 0.0, 1.0], False)):
+        scene = Scene().with_object([{"shape": "box", "size": [0.02, 0.02, 0.02]}],
+                                    [*centre, 1.0, 0.0, 0.0, 0.0])
+        chk = CollisionChecker(jaco, scene)
+        rep = chk.check(jaco.q_home)
+        assert rep.ok is not hit and chk.is_free(jaco.q_home) is not hit
+        if hit:
+            assert "finger" in rep.reason and "no finger contact allowed" in rep.reason

@@ -410,10 +410,12 @@ class CollisionChecker:
         self._finger_pairs = [p for p, (_, _, k) in enumerate(pairs) if k == _FINGER]
         self._env_pairs = [p for p, (_, _, k) in enumerate(pairs)
                            if k in (_TABLE, _OBSTACLE, _OBJECT)]
-        # coal has no negative security margin for meshes (BVH): a finger may not touch a
-        # mesh object at all (and a mesh's penetration depth is not measured)
+        # coal has no negative security margin for meshes (BVH): a mesh finger (the Jaco2's,
+        # the Z1's jaws) or a mesh object may not touch at all (and a mesh's penetration depth
+        # is not measured)
         self._strict_fingers = {p for p in self._finger_pairs
-                                if isinstance(gos[self._pairs[p][1]].geometry, coal.BVHModelBase)}
+                                if any(isinstance(gos[g].geometry, coal.BVHModelBase)
+                                       for g in self._pairs[p])}
         self._soft_fingers = [p for p in self._finger_pairs if p not in self._strict_fingers]
         for p in self._soft_fingers:
             self.geom_data.collisionRequests[p].security_margin = -mfp
