@@ -135,10 +135,15 @@ def main() -> None:
 def run_robot(robot, args) -> None:
     """The regulation comparison on one robot (and the collision one on the Panda)."""
     dt = 1.0 / args.rate
+    # --max-steps is the Panda's; a slower arm (the Jaco2: 0.63-0.84 rad/s) gets more ticks in
+    # proportion to its median velocity limit, so that both may travel as far
+    panda_v = float(np.median(load_robot("panda").v_max))
+    max_steps = int(round(args.max_steps * max(1.0, panda_v / float(np.median(robot.v_max)))))
     rng = np.random.default_rng(args.seed)
     targets = [robot.fk_se3(q) for q in robot.random_configuration(rng, args.targets)]
     settings = ControllerSettings(gain=1.0 / dt)
     print(f"{robot.name}, {args.targets} seeded targets from home, {args.rate:g} Hz, "
+          f"at most {max_steps} ticks, "
           f"dead-beat gain, converged = {POS_TOL * 1e3:g} mm / {np.rad2deg(ROT_TOL):g} deg; "
           "the solvers run one after the other on each target (same load)")
     ctl = QPController(robot, dt, settings)
@@ -148,9 +153,9 @@ def run_robot(robot, args) -> None:
     for T in targets:
         for name, (times, steps) in runs.items():
             if name.startswith("graspplan"):
-                t, n = run_ours(ctl, robot, T, dt, args.max_steps)
+                t, n = run_ours(ctl, robot, T, dt, max_steps)
             else:
-                t, n = run_pink(robot, T, dt, args.max_steps, settings, name.split()[-1])
+                t, n = run_pink(robot, T, dt, max_steps, settings, name.split()[-1])
             times.extend(t)
             steps.append(n)
     med = {name: summary(name, np.array(t), s) for name, (t, s) in runs.items()}
