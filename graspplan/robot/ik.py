@@ -21,9 +21,10 @@ leaves its range is turned back by 2π, any other is clamped. An attempt ends wh
 frame is within ``pos_tol`` / ``rot_tol``, after ``patience`` steps without a 10 % decrease of
 ``dp / pos_tol + dr / rot_tol``, or after ``max_iter`` evaluations.
 
-Joints with a range of 2π or more: the solution is shifted by whole turns towards the seed
-(:func:`nearest_turn`), never a full turn away from it when a nearer equivalent is inside the
-limits.
+Joints with a range of 2π or more, continuous (unbounded, ``Robot.continuous``) joints included:
+the solution is shifted by whole turns towards the seed (:func:`nearest_turn`), never a full turn
+away from it when a nearer equivalent is inside the limits; a continuous joint's output angle is
+always within π of the seed's.
 """
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ def full_turn_joints(q_min: NDArray, q_max: NDArray, revolute: NDArray) -> NDArr
     """Revolute joints whose range spans a full turn (2π) or more, bool (nq,).
 
     Such a joint reaches the same pose at ``q`` and ``q ± 2π`` whenever both are inside its
-    limits, so an IK solution may be shifted by whole turns (towards the seed).
+    limits, so an IK solution may be shifted by whole turns (towards the seed). A continuous
+    joint (limits ``−inf … inf``) is one.
     """
     return np.asarray(revolute, bool) & ((np.asarray(q_max) - np.asarray(q_min))
                                          >= _TWO_PI - 1e-9)

@@ -9,6 +9,14 @@ the keys.
 Conventions: poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**); Pinocchio's ``xyzw``
 coefficients never leave this module. Every pose and Jacobian is expressed in the *world* frame,
 which is the robot's base frame moved by :attr:`Robot.base` (identity by default).
+
+Configurations are one number per joint everywhere (robot files, ``--q``, JSON, the API): a
+continuous joint (Pinocchio's ``(cos θ, sin θ)`` joint) is its angle ``θ``. :attr:`Robot.model`
+is Pinocchio's model with each continuous joint rebuilt as the revolute joint about the same
+axis (:func:`angle_model`: unbounded limits, the same indices, identical kinematics and
+dynamics), so every Pinocchio call of the package takes the angles directly;
+:attr:`Robot.native_model` and :meth:`Robot.to_pinocchio` / :meth:`Robot.from_pinocchio` are the
+bridge to Pinocchio's own representation.
 """
 
 from __future__ import annotations
@@ -548,6 +556,8 @@ class Robot:
     data : pinocchio.Data
         This robot's own workspace.
     nq, nv : int
+        The number of joints: one coordinate (an angle or a length) each, ``nq == nv``
+        (Pinocchio's own count, with two per continuous joint, is ``native_model.nq``).
     joint_names : list of str, length nq
     q_min, q_max : ndarray of shape (nq,)
         Position limits [rad or m] (read-only); ``-inf`` / ``inf`` for a continuous joint.
