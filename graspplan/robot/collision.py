@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, RobotConfigError, SceneError
-from graspplan.robot.model import Robot, pose_to_se3
+from graspplan.robot.model import Robot, angle_model, pose_to_se3
 from graspplan.scene import Scene, Shape, _pose
 
 __all__ = [
@@ -197,7 +197,8 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
 
     Cached per robot file and finger configuration; do not modify the returned objects.
     The URDF's collision geometry reduced with the robot's locked joints, the gripper joints
-    (``[gripper] joints``) locked at ``fingers``.
+    (``[gripper] joints``) locked at ``fingers``; the model speaks one angle per joint
+    (:func:`graspplan.robot.model.angle_model`), as :attr:`Robot.model`.
     """
     built = robot._built
     vals = finger_values(robot, fingers)
@@ -223,6 +224,7 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
         model, (geom,) = pin.buildReducedModel(full, [geom], ids, q_ref)
     else:
         model = full
+    model = angle_model(model)  # one angle per continuous joint, as the robot's model
     names = [model.names[i] for i in range(1, model.njoints)]
     if names != robot.joint_names:  # pragma: no cover - same reduction as Robot
         raise RobotConfigError(f"{built.path}: collision model joints {names} differ from "
@@ -413,10 +415,12 @@ class CollisionChecker:
         self._finger_pairs = [p for p, (_, _, k) in enumerate(pairs) if k == _FINGER]
         self._env_pairs = [p for p, (_, _, k) in enumerate(pairs)
                            if k in (_TABLE, _OBSTACLE, _OBJECT)]
-        # coal has no negative security margin for meshes (BVH): a finger may not touch a
-        # mesh object at all (and a mesh's penetration depth is not measured)
+        # coal has no negative security margin for meshes (BVH): a mesh finger (the Jaco2's,
+        # the Z1's jaws) or a mesh object may not touch at all (and a mesh's penetration depth
+        # is not measured)
         self._strict_fingers = {p for p in self._finger_pairs
-                                if isinstance(gos[self._pairs[p][1]].geometry, coal.BVHModelBase)}
+                                if any(isinstance(gos[g].geometry, coal.BVHModelBase)
+                                       for g in self._pairs[p])}
         self._soft_fingers = [p for p in self._finger_pairs if p not in self._strict_fingers]
         for p in self._soft_fingers:
             self.geom_data.collisionRequests[p].security_margin = -mfp
