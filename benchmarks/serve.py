@@ -102,7 +102,8 @@ class Conn:
 
 def run_clients(host, port, n_clients: int, jobs: list, *, timeout: float = 1800.0):
     """Send ``jobs`` ((method, path, body)) from ``n_clients`` threads; (latencies [s] in job
-    order, statuses, wall time [s])."""
+    order, statuses, wall time [s]).
+    """
     lat = [0.0] * len(jobs)
     status = [0] * len(jobs)
     work = [0.0] * len(jobs)  # the selection's own elapsed_s, when the answer has one
@@ -288,7 +289,8 @@ class InProcess:
 
 def copy_cost(menu) -> None:
     """What a copy per request would cost: a Robot (its pin.Data; the Pinocchio model is cached
-    per file) and a selector (its reach sphere and manipulability reference)."""
+    per file) and a selector (its reach sphere and manipulability reference).
+    """
     from graspplan.robot import load_robot
     from graspplan.selector import GraspSelector
 

@@ -124,7 +124,8 @@ class Client:
     def sample(self, n: int, *, clusters=None, obj: str | None = None, seed: int = 0,
                object_pose=None):
         """``n`` grasp poses (object frame; the world with ``object_pose``) from the named
-        clusters, by weight, as ``GraspMenu.sample``: (poses (n, 7), names (n,)) arrays."""
+        clusters, by weight, as ``GraspMenu.sample``: (poses (n, 7), names (n,)) arrays.
+        """
         import numpy as np
 
         doc = self.request("POST", "/sample", {"object": obj, "n": int(n), "seed": int(seed),
@@ -134,7 +135,8 @@ class Client:
 
     def classify(self, poses, obj: str | None = None, *, object_pose=None) -> dict:
         """Which grasp each hand pose (n, 7) is: names, labels ("none" outside every cluster),
-        posterior (n, m), log_density (n,), inside (n, m)."""
+        posterior (n, m), log_density (n,), inside (n, m).
+        """
         import numpy as np
 
         rows = np.atleast_2d(np.asarray(poses, dtype=float)).tolist()
@@ -148,7 +150,8 @@ class Client:
                seed: int = 0, q_current=None, clearance: bool = True) -> dict:
         """Ranked reachable grasps (``graspplan select --json``): ``candidates`` (best first),
         ``sampled``, ``reachable``, ``unreachable``, ``rejected``, ``elapsed_s``, ``scene``;
-        ``clearance=False`` skips the candidates' clearance (distances: the costly part)."""
+        ``clearance=False`` skips the candidates' clearance (distances: the costly part).
+        """
         return self.request("POST", "/select", {
             "object": obj, "robot": robot, "object_pose": _list(object_pose),
             "base": _list(base), "table": table, "scene": bool(scene),
@@ -161,7 +164,8 @@ class Client:
               table: float | None = None, scene: bool = True, q0=None, rate: float = 500.0,
               pregrasp_offset: float = 0.10, seed: int = 0, trajectory: bool = False) -> dict:
         """A simulated reach (``graspplan reach --json``) to ``target``, or to the best grasp of
-        ``obj`` at ``object_pose``; with ``trajectory`` the joint path (``ts``, ``qs``)."""
+        ``obj`` at ``object_pose``; with ``trajectory`` the joint path (``ts``, ``qs``).
+        """
         return self.request("POST", "/reach", {
             "robot": robot, "target": _list(target), "object": obj,
             "object_pose": _list(object_pose), "clusters": _list(clusters),
@@ -178,6 +182,7 @@ class Client:
     def set_scene(self, obstacles=(), *, table: float | None = None) -> dict:
         """Replace the scene's obstacles (dicts: ``kind`` box / cylinder / sphere / capsule /
         mesh, ``pose``, ``size`` / ``radius`` / ``length`` / ``file`` (a name in the server's
-        --mesh-dir) / ``scale``, ``name``) and its table height."""
+        --mesh-dir) / ``scale``, ``name``) and its table height.
+        """
         obs = [{k: _list(v) for k, v in o.items()} for o in obstacles]
         return self.request("POST", "/scene", {"table": table, "obstacles": obs})
