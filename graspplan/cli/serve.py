@@ -35,6 +35,7 @@ def is_loopback(host: str) -> bool:
 
 
 def register(sub) -> None:
+    """Add the ``serve`` command to the ``graspplan`` subparsers."""
     p = sub.add_parser(
         "serve", help="serve the grasp menu, selector and reach over HTTP + JSON",
         description="A local HTTP + JSON service (OpenAPI schema at /openapi.json, docs at "
@@ -86,6 +87,7 @@ def _check(args) -> tuple[str | None, int]:
 
 
 def run(args) -> int:
+    """Run ``graspplan serve`` on parsed arguments until stopped; returns the exit code."""
     token, workers = _check(args)
     try:
         import fastapi  # noqa: F401

@@ -106,7 +106,8 @@ def empty_scene() -> dict:
 
 def scene_from_file(path) -> dict:
     """The server's scene from its ``--scene`` TOML file (``docs/scene-format.md``; meshes
-    relative to the file). Raises :class:`~graspplan.errors.SceneError` naming file and key."""
+    relative to the file). Raises :class:`~graspplan.errors.SceneError` naming file and key.
+    """
     from graspplan.scene import Scene
 
     return {"scene": Scene.load(path), "version": 0}
@@ -114,7 +115,8 @@ def scene_from_file(path) -> dict:
 
 def _mesh_file(name, where: str, mesh_dir: Path | None) -> Path:
     """A mesh of a request: a plain file name inside the allow-listed ``mesh_dir`` (a request
-    never names a path)."""
+    never names a path).
+    """
     if not isinstance(name, str) or not name:
         raise FieldError(where, f"{where}: a mesh file name, got {name!r}")
     if mesh_dir is None:
@@ -148,7 +150,8 @@ def _obstacle_error(e: Exception, where: str, kind: str) -> FieldError:
 def scene_from_request(doc: dict, *, mesh_dir: Path | None, version: int) -> dict:
     """A validated scene from a ``POST /scene`` body (``table``, ``obstacles``): each obstacle
     goes through :meth:`graspplan.scene.Scene.from_dict` (its checks and messages), with the
-    field named ``obstacles[i].key``; mesh files only by name from ``mesh_dir``."""
+    field named ``obstacles[i].key``; mesh files only by name from ``mesh_dir``.
+    """
     from graspplan.errors import SceneError
     from graspplan.scene import Scene
 
@@ -259,16 +262,23 @@ class Engine:
 
     # ------------------------------------------------------------------ menu endpoints
     def objects(self, req=None, scene=None) -> dict:
+        """The menu's objects, each with its model file name and cluster names (GET /objects)."""
         return {"objects": [{"object": o, "model": self.model_file(o),
                              "clusters": self.menu.cluster_names(o)}
                             for o in self.menu.objects]}
 
     def clusters(self, req: dict, scene=None) -> dict:
+        """One object's clusters (GET /objects/NAME/clusters), with its model's file name: a
+        :func:`~graspplan.model.summarize_cluster` row each (mean and spread in m).
+        """
         obj = self._object(req.get("object"))
         return {"object": obj, "file": self.model_file(obj), "clusters":
                 [summarize_cluster(c) for c in self.menu.model(obj).clusters]}
 
     def sample(self, req: dict, scene=None) -> dict:
+        """``n`` grasp poses (n, 7) drawn from the object's clusters by weight, with each one's
+        cluster name; in the world frame when the request gives ``object_pose``.
+        """
         obj = self._object(req.get("object"))
         clusters = self._check_clusters(obj, req.get("clusters"))
         with field("n"):
@@ -283,6 +293,9 @@ class Engine:
                 "clusters": [str(n) for n in names]}
 
     def classify(self, req: dict, scene=None) -> dict:
+        """Which grasp each hand pose (n, 7) is: labels, posterior (n, m), log_density (n,) and
+        inside (n, m) over the object's m clusters.
+        """
         obj = self._object(req.get("object"))
         rows = req.get("poses")
         if not isinstance(rows, list) or not rows:
@@ -381,7 +394,8 @@ class Engine:
 
     def reach(self, req: dict, scene: dict | None = None) -> dict:
         """``graspplan reach … --json``'s object (plus ``scene_version``): the move to the
-        pre-grasp and the approach are collision-checked in the scene."""
+        pre-grasp and the approach are collision-checked in the scene.
+        """
         from graspplan.robot.reach import reach
 
         robot, ctx, table = self._setup(req, scene)
@@ -426,7 +440,8 @@ class Engine:
 
 def load_menu(models) -> GraspMenu:
     """The menu of a model file or folder, with every object's outlier thresholds computed (so
-    that it is only read afterwards)."""
+    that it is only read afterwards).
+    """
     menu = GraspMenu.load(models)
     for obj in menu.objects:
         menu.classify(np.array([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]), obj)

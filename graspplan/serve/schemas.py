@@ -98,7 +98,8 @@ class SelectRequest(_Request):
 
 class ReachRequest(_Request):
     """A simulated reach (``graspplan reach … --json``): to ``target``, or to the best grasp of
-    ``object`` at ``object_pose``."""
+    ``object`` at ``object_pose``.
+    """
 
     robot: str | None = None
     target: Pose | None = Field(None, description="grasp-frame target in the world")
@@ -132,7 +133,8 @@ class Obstacle(_Request):
 
 class SceneRequest(_Request):
     """Replace the server's scene obstacles (and its table height). Each obstacle is checked by
-    ``graspplan.scene.Scene.from_dict`` (a scene TOML's rules, ``docs/scene-format.md``)."""
+    ``graspplan.scene.Scene.from_dict`` (a scene TOML's rules, ``docs/scene-format.md``).
+    """
 
     table: float | None = Field(None, description="[m] table-top height (none: no table)")
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=MAX_OBSTACLES)
@@ -140,12 +142,20 @@ class SceneRequest(_Request):
 
 # --------------------------------------------------------------------------------- responses
 class ErrorResponse(_Response):
+    """Every error's body: the message, the request field it is about (None: the whole body) and
+    the request's id (as in the server's log).
+    """
+
     error: str
     field: str | None = None
     request_id: str | None = None
 
 
 class HealthResponse(_Response):
+    """GET /health: the service's version, worker count and kind, and the objects and robots it
+    serves.
+    """
+
     status: Literal["ok"]
     version: str
     workers: int
@@ -155,16 +165,24 @@ class HealthResponse(_Response):
 
 
 class ObjectOut(_Response):
+    """One object on the menu: its model file name (never the server's path) and cluster names."""
+
     object: str
     model: str
     clusters: list[str]
 
 
 class ObjectsResponse(_Response):
+    """GET /objects: every object on the menu."""
+
     objects: list[ObjectOut]
 
 
 class ClusterRow(_Response):
+    """One cluster of a model, as ``graspplan menu --json``: mean [m] (3,), spread [m] (3,: 1-σ
+    along the covariance's principal axes, largest first), orientation type and concentration.
+    """
+
     name: str
     type: str
     weight: float
@@ -174,12 +192,16 @@ class ClusterRow(_Response):
 
 
 class ClustersResponse(_Response):
+    """GET /objects/NAME/clusters: the object's model file name and its clusters."""
+
     object: str
     file: str
     clusters: list[ClusterRow]
 
 
 class SampleResponse(_Response):
+    """POST /sample: the drawn poses (n, 7) in ``frame`` and each one's cluster name (n,)."""
+
     object: str
     frame: Literal["object", "world"]
     poses: list[list[float]]
@@ -187,6 +209,10 @@ class SampleResponse(_Response):
 
 
 class ClassifyResponse(_Response):
+    """POST /classify: for n poses and the object's m clusters (``names``), the labels (n,:
+    ``"none"`` outside every cluster), posterior (n, m), log_density (n,) and inside (n, m).
+    """
+
     object: str
     names: list[str]
     labels: list[str]
@@ -196,6 +222,10 @@ class ClassifyResponse(_Response):
 
 
 class CandidateOut(_Response):
+    """One ranked feasible grasp: its score (and parts), grasp and pre-grasp poses (7,) in the
+    world, goal and pre-grasp configurations (nq,), clearance [m] and penetration [m].
+    """
+
     rank: int
     cluster: str
     score: float
@@ -211,6 +241,10 @@ class CandidateOut(_Response):
 
 
 class SelectResponse(_Response):
+    """POST /select: ``graspplan select --json``'s object (candidates best first; per cluster
+    what was sampled, reachable, unreachable and rejected) and the scene version it used.
+    """
+
     model: str
     object: str
     robot: str
@@ -227,6 +261,10 @@ class SelectResponse(_Response):
 
 
 class ReachResponse(_Response):
+    """POST /reach: ``graspplan reach --json``'s object (SI units, angles in rad), the target
+    (7,), its source, and with ``trajectory`` the joint path ``ts`` (n,) [s], ``qs`` (n, nq).
+    """
+
     robot: str
     target: list[float]
     source: Literal["target", "model"]
@@ -245,6 +283,10 @@ class ReachResponse(_Response):
 
 
 class SceneResponse(_Response):
+    """GET and POST /scene: the table height [m] (None: no table), the obstacles (meshes by file
+    name) and the scene's version (one more on every accepted POST).
+    """
+
     table: float | None
     obstacles: list[dict]
     version: int

@@ -107,6 +107,9 @@ class ProcessDispatcher:
                 seen.add(f.result())
 
     async def run(self, method: str, payload: dict, scene: dict | None):
+        """Answer one request in a worker process: the tagged tuple of
+        ``engine.method(payload, scene)``; a worker that died restarts the pool (an ``"error"``).
+        """
         pool = self._pool
         try:
             return await asyncio.wrap_future(pool.submit(_run, method, payload, scene))
@@ -118,9 +121,11 @@ class ProcessDispatcher:
             return ("error", "a worker process died while answering; the pool was restarted")
 
     def pids(self) -> list[int]:
+        """The process ids of the pool's live workers, ascending."""
         return sorted(p.pid for p in list(getattr(self._pool, "_processes", {}).values()))
 
     def close(self) -> None:
+        """Stop the workers: queued requests are cancelled, running ones finish first."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -149,17 +154,23 @@ class ThreadDispatcher:
         return call(self._engine(), method, payload, scene)
 
     def warm(self, timeout: float = 120.0) -> None:
+        """Start the threads and build their engines, waiting at most ``timeout`` [s]."""
         futs = [self._pool.submit(lambda: (self._engine(), time.sleep(0.05)))
                 for _ in range(self.n)]
         cf.wait(futs, timeout=timeout)
 
     async def run(self, method: str, payload: dict, scene: dict | None):
+        """Answer one request on a pool thread: the tagged tuple of
+        ``engine.method(payload, scene)``.
+        """
         return await asyncio.wrap_future(self._pool.submit(self._run, method, payload, scene))
 
     def pids(self) -> list[int]:
+        """No worker processes: an empty list."""
         return []
 
     def close(self) -> None:
+        """Stop the threads: queued requests are cancelled, running ones finish first."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
