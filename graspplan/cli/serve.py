@@ -96,11 +96,12 @@ def run(args) -> int:
     except ImportError as e:
         raise InputError(f"graspplan serve needs FastAPI and uvicorn ({e.name} is missing): "
                          f"{_EXTRA_HINT}") from None
-    from graspplan.robot.model import _data_dir, available_robots
+    from graspplan.resources import data_dir
+    from graspplan.robot.model import available_robots
     from graspplan.serve.app import create_app
 
     _log_to_stderr(args.log_level)
-    models = args.models or str(_data_dir("models"))
+    models = args.models or str(data_dir("models"))
     robots = args.robot or available_robots()
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
     # proto IPPROTO_TCP: asyncio sets TCP_NODELAY only on sockets that say so, and without it
