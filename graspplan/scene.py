@@ -22,6 +22,7 @@ This module is pure data (no Pinocchio, no coal):
 
 from __future__ import annotations
 
+import builtins
 import math
 import os
 import sys
@@ -355,7 +356,7 @@ class Scene:
             object.__setattr__(self, "object_pose", _pose(
                 np.asarray(self.object_pose, dtype=float).tolist(), f"{self.source}: object_pose"))
 
-    def __eq__(self, other: object) -> bool:
+    def __eq__(self, other: builtins.object) -> bool:  # `object` is a field here
         return isinstance(other, Scene) and self.to_dict() == other.to_dict()
 
     def __hash__(self) -> int:
