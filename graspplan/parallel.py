@@ -255,11 +255,11 @@ def make_executor(kind: str = "process", workers: int | None = None) -> Iterator
         yield SerialExecutor()
         return
     if kind == "ray":
-        ex = _RayExecutor(n)
+        ray_ex = _RayExecutor(n)
         try:
-            yield ex
+            yield ray_ex
         finally:
-            ex.shutdown()
+            ray_ex.shutdown()
         return
     method = "forkserver" if sys.platform.startswith("linux") else None
     ctx = multiprocessing.get_context(method)
