@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,6 +33,10 @@ from graspplan.robot.ik import (
 )
 from graspplan.robot.kinematics import chain_of
 from graspplan.robot.model import Robot, load_robot
+
+if TYPE_CHECKING:
+    from graspplan.robot.collision import CollisionChecker
+    from graspplan.scene import Scene
 
 __all__ = ["plain_check"]
 
@@ -102,12 +107,12 @@ class _Task:
     checker_opts: tuple
     plain_restarts: int
     plain_stream: int = 1
-    scene: object = None  # graspplan.scene.Scene (table, obstacles) or None: IK only
+    scene: Scene | None = None  # graspplan.scene.Scene (table, obstacles) or None: IK only
     object_geometry: tuple | None = None  # the model's "geometry" (object frame), or None
     waypoints: int = 0  # approach waypoints solved and collision-checked (scene only)
 
 
-def _checkers(task: _Task, robot: Robot, object_poses: NDArray) -> list | None:
+def _checkers(task: _Task, robot: Robot, object_poses: NDArray) -> list[CollisionChecker] | None:
     """One collision checker per placement of a row (the object at its placement), or None."""
     if task.scene is None:
         return None
@@ -196,14 +201,17 @@ def _run_rows(task: _Task, rows: tuple) -> tuple[list, dict]:
             stats["queries"] += r.size
         return out, stats
     chk = _checker_for(task.robot_path, task.base, task.checker_opts)
-    cands, checkers = [], [] if task.scene is not None else None
+    cands: list = []
+    checkers: list[CollisionChecker] | None = [] if task.scene is not None else None
     for k, iy in rows:
         poses_obj = grid.object_poses(k, iy)
         for ix in range(grid.nx):
             samples = _placement_samples(task, grid.index(k, iy, ix))
             cands.append(_candidates(task, samples, axes, poses_obj[ix]))
         if checkers is not None:
-            checkers += _checkers(task, chk.robot, poses_obj)
+            row_checkers = _checkers(task, chk.robot, poses_obj)
+            assert row_checkers is not None  # task.scene is set
+            checkers += row_checkers
     ok, stats = _RowSolver(chk, cands, n_c * S, task, checkers, row_nx=grid.nx).run()
     ok = ok.reshape(len(rows), grid.nx, n_c, S).transpose(0, 2, 1, 3)
     return [(k, iy, ok[i]) for i, (k, iy) in enumerate(rows)], stats
@@ -380,6 +388,7 @@ class _RowSolver:
         At the grasp station (1) the grasp and then the pre-grasp solution are checked (most
         rejections are at the grasp), at a waypoint station that waypoint.
         """
+        assert self.checkers is not None  # called only with a scene
         chk = self.checkers[self.qid[c] // self.n_q]
         for i in ((1, 0) if station == 1 else (station,)):
             self.stats["collision_checks"] += 1
@@ -461,7 +470,7 @@ class _RowSolver:
             lpath[sv, lph[sv]] = lq[sv]
             collided = np.zeros(len(lc), bool)
             if self.checkers is not None:  # each station as soon as it is solved
-                for j in np.flatnonzero(solved & (lph > 0)):
+                for j in np.flatnonzero(solved & (lph > 0)).tolist():
                     if not self.res[self.qid[lc[j]]] and not self._free(lc[j], lpath[j],
                                                                          int(lph[j])):
                         solved[j] = False

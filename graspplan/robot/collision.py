@@ -556,6 +556,8 @@ class CollisionChecker:
         """The scene checked (its object where :meth:`set_object_pose` put it last)."""
         if self._scene is None:
             s0 = self._scene0
+            # _scene is None only after set_object_pose, which needs the scene's object pose
+            assert self._object_pose is not None and s0.object_pose is not None
             delta = _pose_delta(self._object_pose, s0.object_pose)
             self._scene = replace(s0, object=tuple(s.moved(delta) for s in s0.object),
                                   object_pose=self._object_pose)
@@ -573,7 +575,7 @@ class CollisionChecker:
         for e, T_ws in enumerate(self._env_world):
             if self._env_kinds[e] == _TABLE:
                 # a world-aligned box under the base, its top at z = table
-                assert self.scene.table is not None  # a table shape only with a table
+                assert self._scene0.table is not None  # a table shape only with a table
                 centre = np.array([T_wb.translation[0], T_wb.translation[1],
                                    self._scene0.table - _TABLE_THICKNESS / 2])
                 T_ws = pin.SE3(np.eye(3), centre)
@@ -847,7 +849,9 @@ class CollisionChecker:
             f = rob.model.frames[rob.grasp_frame_id]
             X_gj = f.placement.inverse()  # joint frame -> grasp frame
             hulls = _robot_hulls(self._rgeom)
-            names, pts, owner = [], [], []
+            names: list[str] = []
+            pts: list[NDArray[np.float64]] = []
+            owner: list[NDArray[np.int64]] = []
             for g, go in enumerate(self.geom_model.geometryObjects[: self.robot_geometries]):
                 if go.parentJoint != f.parentJoint:
                     continue
