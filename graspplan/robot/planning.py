@@ -32,13 +32,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
 from graspplan.robot.model import Robot
+
+if TYPE_CHECKING:
+    from graspplan.robot.trajectory import JointTrajectory
 
 __all__ = ["PLANNERS", "PlanResult", "MotionPlan", "plan_path", "plan_motion", "path_length",
            "check_path_dense"]
@@ -263,7 +266,7 @@ class MotionPlan(NamedTuple):
 
     result: PlanResult
     """The planner's outcome (``result.success``, ``result.reason``, …)."""
-    trajectory: object | None
+    trajectory: JointTrajectory | None
     """The :class:`~graspplan.robot.trajectory.JointTrajectory` through ``result.path``
     (``sample(t) -> JointReference(q, qd, qdd)``, ``duration``); None on failure."""
     margin: float

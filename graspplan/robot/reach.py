@@ -42,6 +42,7 @@ from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
 from graspplan.robot.trajectory import (
     CartesianSegment,
     JointSegment,
+    JointTrajectory,
     plan_approach,
     plan_joint_segment,
     plan_segment,
@@ -529,6 +530,7 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
         if not mp.result.success:
             return plan, planning, (f"{what} collides ({rep.reason}) and {planner} found no "
                                     f"way around: {mp.result.reason}")
+        assert mp.trajectory is not None  # a successful plan has its trajectory
         phases[i] = _Phase(mp.trajectory, ph.posture)
     plan = plan._replace(phases=tuple(phases))
     if plan.approach_qs is not None and len(plan.approach_qs):
@@ -539,7 +541,7 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
 
 
 class _Phase(NamedTuple):
-    segment: CartesianSegment | JointSegment
+    segment: CartesianSegment | JointSegment | JointTrajectory  # a planned move: a trajectory
     posture: NDArray[np.float64] | None  # None: follow the joint reference (joint phases)
 
 
