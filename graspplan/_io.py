@@ -20,11 +20,15 @@ import stat
 import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import TypeVar
 
 from graspplan.errors import InputError
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_files", "check_output_path",
            "check_output_paths", "read_input_bytes", "read_input_text"]
+
+#: A file name: ``str`` or path-like (a mapping's key type: ``Mapping`` is invariant in it).
+_PathT = TypeVar("_PathT", bound="str | os.PathLike")
 
 _KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
           (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
@@ -98,7 +102,8 @@ def check_output_path(path: str | os.PathLike, *, what: str | None = None) -> Pa
 
 def check_output_paths(paths: Iterable[tuple[str | os.PathLike, str | None]]) -> list[Path]:
     """:func:`check_output_path` for every ``(path, what)``; also refuses a path named twice."""
-    out, seen = [], {}
+    out: list[Path] = []
+    seen: dict[str, tuple[Path, str | None]] = {}
     for p, what in paths:
         q = check_output_path(p, what=what)
         key = os.path.abspath(q)
@@ -151,7 +156,7 @@ def _unlink(tmp: str) -> None:
         pass
 
 
-def atomic_write_files(files: Mapping[str | os.PathLike, bytes | str]) -> list[Path]:
+def atomic_write_files(files: Mapping[_PathT, bytes | str]) -> list[Path]:
     """Write several files all or none: every temporary file first, then every rename.
 
     Text is written as UTF-8. When any temporary file cannot be written, none of the targets

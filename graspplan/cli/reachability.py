@@ -249,7 +249,7 @@ def run(args) -> int:
 
     # ---- render everything, then write each file atomically
     obj = {"model": args.model, **report.to_dict()}
-    files = {}
+    files: dict[str, bytes | str] = {}  # path -> PNG bytes or JSON text
     if plot is not None:
         paths = heatmap_paths(report, plot)
         pngs = plot_heatmaps(report)
