@@ -16,6 +16,7 @@ import traceback
 import uuid
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -204,7 +205,8 @@ def create_app(models, robots, *, scene_file=None, mesh_dir=None, workers: int =
                               "Request and response bodies are the CLI's --json objects.")
     app.state.dispatcher = dispatcher
     app.add_middleware(_Guard, token=token, max_body=max_body)
-    err = {422: {"model": S.ErrorResponse}, 500: {"model": S.ErrorResponse}}
+    err: dict[int | str, dict[str, Any]] = {422: {"model": S.ErrorResponse},
+                                            500: {"model": S.ErrorResponse}}
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError):

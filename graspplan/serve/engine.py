@@ -22,7 +22,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from graspplan.errors import GraspPlanError, InputError
 from graspplan.menu import GraspMenu, poses_to_object, poses_to_world
 from graspplan.model import summarize_cluster
 from graspplan.quaternion import parse_pose
+
+if TYPE_CHECKING:
+    from graspplan.robot import Robot
 
 __all__ = ["FieldError", "Engine", "empty_scene", "scene_from_request", "scene_from_file",
            "scene_state", "public_scene", "load_menu", "MESH_SUFFIXES"]
@@ -158,7 +161,8 @@ def scene_from_request(doc: dict, *, mesh_dir: Path | None, version: int) -> dic
     table = doc.get("table")
     if table is not None and not math.isfinite(table):
         raise FieldError("table", f"table: a finite height [m], got {table!r}")
-    shapes, names = [], {}
+    shapes = []
+    names: dict[str, int] = {}  # obstacle name -> its index
     for i, o in enumerate(doc.get("obstacles") or []):
         where, kind = f"obstacles[{i}]", o.get("kind")
         item = {k: o[k] for k in ("pose", "name", "size", "radius", "length", "file", "scale")
@@ -218,7 +222,7 @@ class Engine:
         from graspplan.robot import load_robot
 
         self.menu = menu
-        self.robots = {}
+        self.robots: dict[str, Robot] = {}  # by Robot.name
         for r in robots:
             robot = load_robot(r)
             self.robots.setdefault(robot.name, robot)
@@ -409,11 +413,12 @@ class Engine:
         rate = float(req.get("rate", 500.0))
         if not (math.isfinite(rate) and rate > 0):
             raise FieldError("rate", f"rate: must be a positive number of Hz, got {rate}")
-        common = {"q0": q0, "rate": rate, "rng": np.random.default_rng(req.get("seed", 0))}
+        common: dict[str, Any] = {"q0": q0, "rate": rate,
+                                  "rng": np.random.default_rng(req.get("seed", 0))}
         if has_target:
             target = pose(req["target"], "target")
             offset = self._offset(req)
-            source = {"source": "target"}
+            source: dict[str, Any] = {"source": "target"}
             checker = self._checker(robot, ctx, table)
             with field(None):
                 rep = reach(robot, target, pregrasp_offset=offset, checker=checker, **common)

@@ -155,8 +155,11 @@ class ThreadDispatcher:
 
     def warm(self, timeout: float = 120.0) -> None:
         """Start the threads and build their engines, waiting at most ``timeout`` [s]."""
-        futs = [self._pool.submit(lambda: (self._engine(), time.sleep(0.05)))
-                for _ in range(self.n)]
+        def build() -> None:  # the pause lets every thread of the pool take one
+            self._engine()
+            time.sleep(0.05)
+
+        futs = [self._pool.submit(build) for _ in range(self.n)]
         cf.wait(futs, timeout=timeout)
 
     async def run(self, method: str, payload: dict, scene: dict | None):
