@@ -22,7 +22,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from graspplan.errors import GraspPlanError, InputError
 from graspplan.menu import GraspMenu, poses_to_object, poses_to_world
 from graspplan.model import summarize_cluster
 from graspplan.quaternion import parse_pose
+
+if TYPE_CHECKING:
+    from graspplan.robot import Robot
 
 __all__ = ["FieldError", "Engine", "empty_scene", "scene_from_request", "scene_from_file",
            "scene_state", "public_scene", "load_menu", "MESH_SUFFIXES"]
@@ -158,7 +161,8 @@ def scene_from_request(doc: dict, *, mesh_dir: Path | None, version: int) -> dic
     table = doc.get("table")
     if table is not None and not math.isfinite(table):
         raise FieldError("table", f"table: a finite height [m], got {table!r}")
-    shapes, names = [], {}
+    shapes = []
+    names: dict[str, int] = {}  # obstacle name -> its index
     for i, o in enumerate(doc.get("obstacles") or []):
         where, kind = f"obstacles[{i}]", o.get("kind")
         item = {k: o[k] for k in ("pose", "name", "size", "radius", "length", "file", "scale")
@@ -218,7 +222,7 @@ class Engine:
         from graspplan.robot import load_robot
 
         self.menu = menu
-        self.robots = {}
+        self.robots: dict[str, Robot] = {}  # by Robot.name
         for r in robots:
             robot = load_robot(r)
             self.robots.setdefault(robot.name, robot)
@@ -262,16 +266,23 @@ class Engine:
 
     # ------------------------------------------------------------------ menu endpoints
     def objects(self, req=None, scene=None) -> dict:
+        """The menu's objects, each with its model file name and cluster names (GET /objects)."""
         return {"objects": [{"object": o, "model": self.model_file(o),
                              "clusters": self.menu.cluster_names(o)}
                             for o in self.menu.objects]}
 
     def clusters(self, req: dict, scene=None) -> dict:
+        """One object's clusters (GET /objects/NAME/clusters), with its model's file name: a
+        :func:`~graspplan.model.summarize_cluster` row each (mean and spread in m).
+        """
         obj = self._object(req.get("object"))
         return {"object": obj, "file": self.model_file(obj), "clusters":
                 [summarize_cluster(c) for c in self.menu.model(obj).clusters]}
 
     def sample(self, req: dict, scene=None) -> dict:
+        """``n`` grasp poses (n, 7) drawn from the object's clusters by weight, with each one's
+        cluster name; in the world frame when the request gives ``object_pose``.
+        """
         obj = self._object(req.get("object"))
         clusters = self._check_clusters(obj, req.get("clusters"))
         with field("n"):
@@ -286,6 +297,9 @@ class Engine:
                 "clusters": [str(n) for n in names]}
 
     def classify(self, req: dict, scene=None) -> dict:
+        """Which grasp each hand pose (n, 7) is: labels, posterior (n, m), log_density (n,) and
+        inside (n, m) over the object's m clusters.
+        """
         obj = self._object(req.get("object"))
         rows = req.get("poses")
         if not isinstance(rows, list) or not rows:
@@ -399,11 +413,12 @@ class Engine:
         rate = float(req.get("rate", 500.0))
         if not (math.isfinite(rate) and rate > 0):
             raise FieldError("rate", f"rate: must be a positive number of Hz, got {rate}")
-        common = {"q0": q0, "rate": rate, "rng": np.random.default_rng(req.get("seed", 0))}
+        common: dict[str, Any] = {"q0": q0, "rate": rate,
+                                  "rng": np.random.default_rng(req.get("seed", 0))}
         if has_target:
             target = pose(req["target"], "target")
             offset = self._offset(req)
-            source = {"source": "target"}
+            source: dict[str, Any] = {"source": "target"}
             checker = self._checker(robot, ctx, table)
             with field(None):
                 rep = reach(robot, target, pregrasp_offset=offset, checker=checker, **common)
