@@ -406,7 +406,8 @@ class IKResult(NamedTuple):
 
 def _library_seeds(robot: Robot, T: pin.SE3):
     """The :data:`_LIBRARY_RESTARTS` seed-library configurations nearest ``T`` (base frame),
-    (k, nq); False when the robot has no batched chain (then the restarts are all random)."""
+    (k, nq); False when the robot has no batched chain (then the restarts are all random).
+    """
     try:
         lib = seed_library(robot)
     except RobotConfigError:

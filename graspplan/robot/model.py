@@ -631,10 +631,10 @@ class Robot:
                     f"{path}: the URDF has no velocity limits; set limits.velocity"
                 )
         a = _per_joint(lim.get("acceleration"), self.nv, "limits.acceleration", path)
-        j = _per_joint(lim.get("jerk"), self.nv, "limits.jerk", path)
-        if a is None or j is None:
+        jerk = _per_joint(lim.get("jerk"), self.nv, "limits.jerk", path)
+        if a is None or jerk is None:
             raise RobotConfigError(f"{path}: limits.acceleration and limits.jerk are required")
-        self.v_max, self.a_max, self.j_max = _readonly(v), _readonly(a), _readonly(j)
+        self.v_max, self.a_max, self.j_max = _readonly(v), _readonly(a), _readonly(jerk)
 
         home = np.asarray(cfg["home"], dtype=float)  # a continuous joint: any angle
         if home.shape != (self.nq,):
@@ -745,7 +745,8 @@ class Robot:
 
     def random_configuration(self, rng: np.random.Generator, size: int | None = None):
         """Uniform configurations inside the joint limits, shape (nq,) or (size, nq); a
-        continuous joint's angle uniform in (−π, π]."""
+        continuous joint's angle uniform in (−π, π].
+        """
         shape = (self.nq,) if size is None else (size, self.nq)
         if not self.continuous.any():
             return rng.uniform(self.q_min, self.q_max, size=shape)
@@ -756,7 +757,8 @@ class Robot:
 
     def wrap(self, q: ArrayLike, q_ref: ArrayLike | None = None) -> NDArray[np.float64]:
         """The continuous joints' angles wrapped to ``(−π, π]``, or to ``(q_ref − π, q_ref + π]``
-        (the equivalent nearest ``q_ref``); the other joints unchanged. Shape (..., nq)."""
+        (the equivalent nearest ``q_ref``); the other joints unchanged. Shape (..., nq).
+        """
         q = np.array(q, dtype=float)
         if not self.continuous.any():
             return q
@@ -771,7 +773,8 @@ class Robot:
         """The reduced model as Pinocchio builds it from the URDF: a continuous joint has two
         coordinates ``(cos θ, sin θ)`` (``native_model.nq >= nq``). graspplan itself computes on
         :attr:`model` (one angle per joint); use :meth:`to_pinocchio` / :meth:`from_pinocchio`
-        to exchange configurations with code written for the native model."""
+        to exchange configurations with code written for the native model.
+        """
         return self._built.native_model
 
     def to_pinocchio(self, q: ArrayLike) -> NDArray[np.float64]:
@@ -790,7 +793,8 @@ class Robot:
 
     def from_pinocchio(self, q_pin: ArrayLike) -> NDArray[np.float64]:
         """Configurations of :attr:`native_model` (..., native_model.nq) → angles (..., nq); a
-        continuous joint's angle in (−π, π]."""
+        continuous joint's angle in (−π, π].
+        """
         q_pin = np.asarray(q_pin, dtype=float)
         nat = self._built.native_model
         out = np.empty(q_pin.shape[:-1] + (self.nq,))

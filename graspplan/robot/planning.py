@@ -126,7 +126,8 @@ def _planner(og, si, name: str):
 
 def _short_way(q_start: NDArray, q_goal: NDArray, continuous: NDArray) -> NDArray:
     """``q_goal`` (nq,) with each continuous joint's angle moved by whole turns to the
-    equivalent nearest ``q_start`` (nq,): ``|q_goal − q_start| <= π`` there (the short way)."""
+    equivalent nearest ``q_start`` (nq,): ``|q_goal − q_start| <= π`` there (the short way).
+    """
     if not np.any(continuous):
         return q_goal
     d = q_goal - q_start
@@ -140,7 +141,8 @@ def _bounds(q_min: NDArray, q_max: NDArray, q_start: NDArray, q_goal: NDArray,
     start-to-goal interval (the short way, :func:`_short_way`) widened by half a turn at each
     end: a finite box for the sampler, room to swing back past the start or beyond the goal
     (an OMPL real-vector bound rather than an SO2 subspace, so the path stays one continuous
-    angle the trajectory and controller follow as is)."""
+    angle the trajectory and controller follow as is).
+    """
     lo = np.where(continuous, np.minimum(q_start, q_goal) - math.pi, q_min)
     hi = np.where(continuous, np.maximum(q_start, q_goal) + math.pi, q_max)
     return lo, hi

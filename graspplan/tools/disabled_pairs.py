@@ -73,7 +73,8 @@ def adjacent_links(robot: Robot) -> set[frozenset[str]]:
 
 def sample_configurations(robot: Robot, samples: int, seed: int) -> np.ndarray:
     """``samples`` configurations (samples, nq), uniform in the joint limits (a continuous
-    joint in (−π, π]), seeded."""
+    joint in (−π, π]), seeded.
+    """
     return robot.random_configuration(np.random.default_rng(seed), samples)
 
 
