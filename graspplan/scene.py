@@ -52,11 +52,11 @@ MESH_SUFFIXES = (".obj", ".stl")
 #: The keys each shape kind takes (``name`` is optional everywhere, ``scale`` for meshes).
 _SHAPE_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # kind: (required, optional)
-    "box": (("size", "pose"), ("name",)),
-    "cylinder": (("radius", "length", "pose"), ("name",)),
-    "sphere": (("radius", "pose"), ("name",)),
-    "capsule": (("radius", "length", "pose"), ("name",)),
-    "mesh": (("file", "pose"), ("name", "scale")),
+    "box": (("size", "pose"), ("name", "support")),
+    "cylinder": (("radius", "length", "pose"), ("name", "support")),
+    "sphere": (("radius", "pose"), ("name", "support")),
+    "capsule": (("radius", "length", "pose"), ("name", "support")),
+    "mesh": (("file", "pose"), ("name", "scale", "support")),
 }
 _TOP_KEYS = ("table", *SHAPE_KINDS)
 _IDENTITY = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
@@ -67,7 +67,11 @@ _QUAT_TOL = 1e-3
 # Validation helpers: each returns a clean value or raises SceneError naming `where`
 # --------------------------------------------------------------------------------------------
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    if isinstance(v, int) and not -1e308 < v < 1e308:  # math.isfinite would overflow
+        return False
+    return True
 
 
 def _fmt(v: Any) -> str:
@@ -104,7 +108,7 @@ def _pose(v: Any, where: str) -> NDArray[np.float64]:
     n = float(np.linalg.norm(p[3:]))
     if abs(n - 1.0) > _QUAT_TOL:
         raise SceneError(
-            f"{where}: the quaternion {_fmt(p[3:].tolist())} has norm {n:.6g}; "
+            f"{where}: the quaternion {_fmt(list(v[3:]))} has norm {n:.6g}; "
             f"a unit quaternion (w, x, y, z) within {_QUAT_TOL:g} is required"
         )
     p[3:] /= n
@@ -168,7 +172,7 @@ def _readonly(a: ArrayLike) -> NDArray[np.float64]:
 # --------------------------------------------------------------------------------------------
 # Shapes and scenes
 # --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Shape:
     """One rigid primitive in the world frame.
 
@@ -191,6 +195,9 @@ class Shape:
         Mesh (OBJ / STL), an absolute path.
     scale : float
         Mesh: a uniform scale applied to the file's vertices.
+    support : bool
+        The robot stands on it (a pedestal): the links fixed to the robot's base may touch it,
+        as they may touch the table.
     """
 
     kind: str
@@ -201,6 +208,7 @@ class Shape:
     length: float | None = None
     file: Path | None = None
     scale: float = 1.0
+    support: bool = False
 
     def __post_init__(self):
         where = self.name or self.kind
@@ -221,6 +229,9 @@ class Shape:
             object.__setattr__(self, "file", Path(self.file))
             object.__setattr__(self, "scale", _positive(self.scale, f"{where}.scale",
                                                          "a positive number"))
+        if not isinstance(self.support, (bool, np.bool_)):
+            raise SceneError(f"{where}.support: must be true or false, got {_fmt(self.support)}")
+        object.__setattr__(self, "support", bool(self.support))
 
     @property
     def bounding_radius(self) -> float:
@@ -237,6 +248,12 @@ class Shape:
         if self.kind == "cylinder":
             return float(math.hypot(self.radius, self.length / 2))
         return float(self.radius + self.length / 2)  # capsule
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Shape) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_dict()))
 
     def moved(self, transform: ArrayLike) -> Shape:
         """The shape with its pose composed on the left by ``transform`` (7,)."""
@@ -255,6 +272,8 @@ class Shape:
         if self.file is not None:
             d["file"] = str(self.file)
             d["scale"] = float(self.scale)
+        if self.support:
+            d["support"] = True
         return d
 
 
@@ -285,10 +304,14 @@ def _shape_from_table(kind: str, doc: Any, where: str, default_name: str,
         kw["file"] = _mesh_file(doc["file"], f"{where}.file", base_dir)
         if "scale" in doc:
             kw["scale"] = _positive(doc["scale"], f"{where}.scale", "a positive number")
+    if "support" in doc:
+        if not isinstance(doc["support"], bool):
+            raise SceneError(f"{where}.support: must be true or false, got {_fmt(doc['support'])}")
+        kw["support"] = doc["support"]
     return Shape(kind=kind, pose=pose, name=name, **kw)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Scene:
     """A planning scene in the world frame: a table top, obstacles and the grasped object.
 
@@ -304,12 +327,17 @@ class Scene:
         may sink into them by at most the checker's ``max_finger_penetration``.
     source : str
         Where the scene came from (a file name), used in messages.
+    object_pose : ndarray of shape (7,) or None
+        The object frame in the world that :meth:`with_object` / :meth:`with_object_mesh`
+        placed the object at (None when the object shapes were given directly); it lets a
+        checker move the object (``CollisionChecker.set_object_pose``).
     """
 
     table: float | None = None
     obstacles: tuple[Shape, ...] = ()
     object: tuple[Shape, ...] = field(default=())
     source: str = "<scene>"
+    object_pose: NDArray[np.float64] | None = None
 
     def __post_init__(self):
         if self.table is not None:
@@ -323,6 +351,15 @@ class Scene:
                 if not isinstance(s, Shape):
                     raise SceneError(f"{self.source}: {what}: expected Shape, got {s!r}")
             object.__setattr__(self, what, shapes)
+        if self.object_pose is not None:
+            object.__setattr__(self, "object_pose", _pose(
+                np.asarray(self.object_pose, dtype=float).tolist(), f"{self.source}: object_pose"))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Scene) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(repr(self.to_dict()))
 
     # ------------------------------------------------------------------------ construction
     @classmethod
@@ -345,6 +382,11 @@ class Scene:
             raise SceneError(f"{src}: cannot read the scene file: {e.strerror}") from None
         except tomllib.TOMLDecodeError as e:
             raise SceneError(f"{src}: not valid TOML: {e}") from None
+        except UnicodeDecodeError as e:
+            raise SceneError(f"{src}: not UTF-8 text ({e.reason} at byte {e.start}); a scene "
+                             "file is UTF-8 TOML") from None
+        except RecursionError:
+            raise SceneError(f"{src}: not valid TOML: nested too deeply") from None
         return cls.from_dict(doc, source=src, base_dir=p.resolve().parent)
 
     @classmethod
@@ -438,10 +480,12 @@ class Scene:
                 raise SceneError(f"{where}.shape: unknown shape {_fmt(kind)}; "
                                  "choose box, cylinder, sphere or capsule")
             doc = {k: v for k, v in prim.items() if k not in ("shape", "color")}
+            if "support" in doc:
+                raise SceneError(f"{where}.support: the grasped object cannot support the robot")
             doc.setdefault("pose", list(_IDENTITY))
             s = _shape_from_table(kind, doc, where, f"object[{i}]", None)
             shapes.append(s.moved(T_wo))
-        return replace(self, object=tuple(shapes))
+        return replace(self, object=tuple(shapes), object_pose=T_wo)
 
     def with_object_mesh(self, file: str | os.PathLike, object_pose: ArrayLike, *,
                          scale: float = 1.0) -> Scene:
@@ -453,14 +497,17 @@ class Scene:
                      if isinstance(object_pose, np.ndarray) else object_pose, "object_pose")
         path = _mesh_file(file, "object mesh", None)
         sc = _positive(scale, "object mesh scale", "a positive number")
-        return replace(self, object=(Shape("mesh", T_wo, "object", file=path, scale=sc),))
+        return replace(self, object=(Shape("mesh", T_wo, "object", file=path, scale=sc),),
+                       object_pose=T_wo)
 
     # ------------------------------------------------------------------------ export
     def to_dict(self) -> dict[str, Any]:
         """A JSON-safe description: ``table``, ``obstacles`` and ``object`` (lists of shapes)."""
         return {"source": self.source, "table": self.table,
                 "obstacles": [s.to_dict() for s in self.obstacles],
-                "object": [s.to_dict() for s in self.object]}
+                "object": [s.to_dict() for s in self.object],
+                "object_pose": None if self.object_pose is None
+                else [float(v) for v in self.object_pose]}
 
 
 def load_scene(path: str | os.PathLike) -> Scene:

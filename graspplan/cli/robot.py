@@ -13,7 +13,15 @@ from typing import Any
 
 import numpy as np
 
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import (
+    MAX_CANDIDATES,
+    MAX_RATE,
+    add_json_flag,
+    bounded_float,
+    bounded_int,
+    emit,
+    seed_int,
+)
 from graspplan.cli.select import add_scene_arguments, scene_from_args
 from graspplan.errors import GraspPlanError, InputError
 from graspplan.quaternion import parse_pose
@@ -102,8 +110,9 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --model: a cluster to consider (repeatable; default: all)")
     g.add_argument("--base", metavar="POSE", default=None,
                    help="robot base in the world (default: the origin)")
-    g.add_argument("--candidates", type=int, default=32, metavar="N",
-                   help="with --model: grasp poses sampled (default 32)")
+    g.add_argument("--candidates", type=bounded_int(1, MAX_CANDIDATES, name="candidates"),
+                   default=32, metavar="N",
+                   help=f"with --model: grasp poses sampled, 1 … {MAX_CANDIDATES} (default 32)")
     g.add_argument("--object-mesh", metavar="FILE", default=None,
                    help="with --model: OBJ / STL mesh of the object for the collision checks")
     add_scene_arguments(g)
@@ -159,7 +168,9 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
     target, source = target_from_args(args, robot)
     rng = np.random.default_rng(args.seed)
-    common = {"q0": q0, "rate": args.rate, "rng": rng}
+    planner = None if args.planner.lower() == "none" else args.planner
+    common = {"q0": q0, "rate": args.rate, "rng": rng, "planner": planner,
+              "planning_time": args.planning_time}
     if source["source"] == "model":  # drive to exactly the selected, collision-checked grasp
         sel = source.pop("_selector")
         cand = target
@@ -184,6 +195,11 @@ def _cmd_reach(args: argparse.Namespace) -> int:
                      f"{source['candidates']} feasible, score {c['score']:+.3f}"
                      + ("" if turn is None else f", turned {turn:.0f} deg about its free axis")
                      + ")")
+    if rep.planner is not None:
+        lines.append(f"  planned around the scene with {rep.planner} in "
+                     f"{rep.planning_time * 1e3:.0f} ms (path {rep.path_length:.2f} rad)")
+    if math.isfinite(rep.min_clearance):
+        lines.append(f"  smallest clearance along the motion {rep.min_clearance * 1e3:.1f} mm")
     lines += [
         f"  final error {rep.position_error * 1e3:.3f} mm, "
         f"{math.degrees(rep.orientation_error):.3f} deg",
@@ -218,9 +234,11 @@ def register(subparsers) -> None:
     p.add_argument("--target", required=True, metavar="POSE",
                    help='"x y z qw qx qy qz" (m, wxyz quaternion)')
     p.add_argument("--q0", metavar="Q", help="first seed (default: the home configuration)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random restarts")
-    p.add_argument("--time-budget", type=float, default=0.05, metavar="S",
-                   help="seconds for all restarts (default 0.05)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed of the random restarts, 0 … 2**63-1 (default 0)")
+    p.add_argument("--time-budget", type=bounded_float(0, 60, lo_open=True, name="time-budget"),
+                   default=0.05, metavar="S",
+                   help="seconds for all restarts, at most 60 (default 0.05)")
     add_json_flag(p)
     p.set_defaults(func=_cmd_ik)
 
@@ -230,11 +248,20 @@ def register(subparsers) -> None:
     p.add_argument("--robot", required=True, help=robot_help)
     add_target_arguments(p)
     p.add_argument("--q0", metavar="Q", help="start configuration (default: home)")
-    p.add_argument("--rate", type=float, default=500.0, metavar="HZ",
-                   help="control rate (default 500)")
+    p.add_argument("--rate", type=bounded_float(1, MAX_RATE, name="rate"), default=500.0,
+                   metavar="HZ", help=f"control rate [Hz], 1 … {MAX_RATE:g} (default 500)")
     p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
                    help="pre-grasp back-off along the approach axis (default 0.10 m)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the IK restarts")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed of the IK restarts and the planner, 0 … 2**63-1 (default 0)")
+    p.add_argument("--planner", default="RRTConnect", metavar="NAME",
+                   help="OMPL planner used when the straight move to the pre-grasp collides "
+                        "(RRTConnect, RRT, BKPIECE1, LBKPIECE1, KPIECE1, PRM, PRMstar, RRTstar, "
+                        "InformedRRTstar, BITstar, AORRTC; 'none': refuse instead; default "
+                        "%(default)s)")
+    p.add_argument("--planning-time", type=bounded_float(1e-3, 60.0, name="planning-time"),
+                   default=1.0, metavar="S",
+                   help="the planner's time limit [s], 0.001 … 60 (default %(default)s)")
     p.add_argument("--trajectory", action="store_true",
                    help="include the joint trajectory (ts, qs) in the JSON output")
     add_json_flag(p)

@@ -13,11 +13,11 @@ Determinism
 -----------
 Samples are seeded **per placement**: placement ``p`` (index ``(yaw * ny + iy) * nx + ix``)
 draws its S grasps of every cluster, in menu order, from
-``default_rng(SeedSequence(seed, spawn_key=(p,)))``. The work unit is one **row** of placements
-(one yaw, one y, every x): the unit's IK warm-starts each placement from the previous one along
-the row, and every search is bounded by iteration and restart counts (never by wall-clock time),
-so the results depend only on the problem — not on the executor (serial, processes, Ray) nor on
-the number of workers.
+``default_rng(SeedSequence(seed, spawn_key=(p,)))``. The work unit is :data:`ROWS_PER_UNIT`
+**rows** of placements (one yaw, one y, every x; solved in one batch): the IK warm-starts each
+placement from the previous one along its row, and every search is bounded by iteration and
+restart counts (never by wall-clock time), so the results depend only on the problem — not on
+the executor (serial, processes, Ray) nor on the number of workers.
 
 The fast path (``method="fast"``, the default)
 ---------------------------------------------
@@ -36,6 +36,17 @@ The fast path (``method="fast"``, the default)
    configurations (instead of uniform random ones). A query stops at
    its first reachable angle; the remaining angles of the unresolved queries are then tried all
    at once.
+
+Collisions
+----------
+With a ``scene`` (a :class:`graspplan.scene.Scene`: obstacles, a table) or a ``table`` height, a
+query is reachable only when one of its candidates is also collision-free: the object is in the
+scene at each placement (the model file's ``geometry``), the approach is solved at waypoints
+every <= 5 mm of hand travel (:func:`~graspplan.robot.ik.approach_waypoints`: 19 for 0.10 m),
+each from the previous one on the same IK branch, and
+:meth:`~graspplan.robot.collision.CollisionChecker.is_free` must hold at the grasp, the
+pre-grasp and every waypoint (checked as soon as each is solved). A contact ends the candidate
+(no further seeds); the query's other candidates (girdle angles) are still tried.
 
 ``method="plain"`` runs the selector-style check instead (:func:`plain_check`: ``solve_ik`` with
 random restarts, every angle of the sweep in turn) — the slow reference.
@@ -58,7 +69,7 @@ import numpy as np
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu
 from graspplan.model import AffordanceModel
-from graspplan.reachability._solver import _run_row, _Task, plain_check
+from graspplan.reachability._solver import _run_rows, _Task, plain_check
 from graspplan.reachability.grid import (
     DEFAULT_GRID,
     DEFAULT_REGION,
@@ -66,8 +77,9 @@ from graspplan.reachability.grid import (
     PlacementGrid,
 )
 from graspplan.reachability.report import ReachabilityReport
-from graspplan.robot.ik import PREGRASP_OFFSET
+from graspplan.robot.ik import PREGRASP_OFFSET, approach_waypoints
 from graspplan.robot.model import Robot, load_robot
+from graspplan.scene import Scene
 
 __all__ = [
     "DEFAULT_REGION",
@@ -88,6 +100,9 @@ __all__ = [
 DEFAULT_SAMPLES = 16
 #: ``method`` values of :func:`compute_reachability`.
 METHODS = ("fast", "plain")
+#: Rows of placements per work unit (solved in one batch; fixed, so that the results do not
+#: depend on the executor or the number of workers).
+ROWS_PER_UNIT = 8
 
 
 def _robot_path(robot: Robot | str) -> tuple[Robot, str]:
@@ -112,6 +127,8 @@ def compute_reachability(
     plain_restarts: int = 6,
     plain_stream: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    scene=None,
+    table: float | None = None,
 ) -> ReachabilityReport:
     """Reachable fraction of every cluster's sampled grasps at every placement.
 
@@ -148,6 +165,15 @@ def compute_reachability(
         ``SeedSequence(seed, spawn_key=(p, plain_stream))`` (another stream, same samples).
     progress : callable, optional
         Called as ``progress(done_rows, total_rows)`` as rows complete.
+    scene : graspplan.scene.Scene, optional
+        Obstacles (and a table) in the world. With a scene or a ``table``, a query is
+        reachable only when a candidate is also collision-free
+        (:class:`~graspplan.robot.collision.CollisionChecker`) at its pre-grasp and grasp
+        configurations and at approach waypoints solved every <= 5 mm of hand travel
+        (:func:`~graspplan.robot.ik.approach_waypoints`); the object is in the scene at each
+        placement (the model file's ``geometry``, when it has one).
+    table : float, optional
+        [m] table-top height (overrides the scene's ``table``).
 
     Returns
     -------
@@ -173,8 +199,17 @@ def compute_reachability(
         raise InputError(f"attempts must be an integer >= 1, got {attempts!r}")
     if isinstance(executor, str) and executor not in EXECUTORS:
         raise InputError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
+    if scene is not None and not isinstance(scene, Scene):
+        raise InputError(f"scene: expected a graspplan.scene.Scene, got {type(scene).__name__}")
+    if table is not None and not math.isfinite(float(table)):
+        raise InputError(f"table: must be a finite height [m], got {table!r}")
+    collide = scene is not None or table is not None
+    if collide:
+        scene = (scene or Scene()) if table is None else (scene or Scene()).with_table(
+            float(table))
     robot, path = _robot_path(robot)
     name = menu.model(obj).object
+    geometry = menu.model(name).extra.get("geometry") if collide else None
     mix = menu.mixture(name)
     names = tuple(menu.cluster_names(name))
     task = _Task(robot_path=path, base=tuple(float(v) for v in robot.base), mixture=mix,
@@ -182,21 +217,25 @@ def compute_reachability(
                  samples=int(samples), seed=int(seed), method=method,
                  pregrasp_offset=float(pregrasp_offset), sweep=int(sweep),
                  checker_opts=(("attempts", int(attempts)),), plain_restarts=int(plain_restarts),
-                 plain_stream=int(plain_stream))
+                 plain_stream=int(plain_stream), scene=scene,
+                 object_geometry=tuple(geometry) if geometry else None,
+                 waypoints=approach_waypoints(pregrasp_offset) if collide else 0)
     rows = [(k, iy) for k in range(placements.yaws) for iy in range(placements.ny)]
     reach = np.zeros((len(names), placements.yaws, placements.ny, placements.nx, samples), bool)
     stats: dict[str, int] = {}
 
+    units = [tuple(rows[i:i + ROWS_PER_UNIT]) for i in range(0, len(rows), ROWS_PER_UNIT)]
+
     def run(ex):
-        futs = {ex.submit(_run_row, task, k, iy): (k, iy) for k, iy in rows}
+        futs = [ex.submit(_run_rows, task, unit) for unit in units]
         done = 0
         for f in as_completed(futs):
-            k, iy = futs[f]
             res, st = f.result()
-            reach[:, k, iy] = res
+            for k, iy, r in res:
+                reach[:, k, iy] = r
             for key, v in st.items():
                 stats[key] = stats.get(key, 0) + v
-            done += 1
+            done += len(res)
             if progress is not None:
                 progress(done, len(rows))
 
@@ -221,7 +260,9 @@ def compute_reachability(
         cluster_types=tuple(mix.orientation_types_), weights=w / w.sum(),
         placements=placements, samples=int(samples), reachable=reach, seed=int(seed),
         method=method, pregrasp_offset=float(pregrasp_offset), sweep=int(sweep),
-        elapsed=time.perf_counter() - t0, executor=kind, workers=n_workers, stats=stats)
+        elapsed=time.perf_counter() - t0, executor=kind, workers=n_workers, stats=stats,
+        scene=None if scene is None else scene.to_dict(), object_in_scene=bool(geometry),
+        approach_waypoints=task.waypoints)
 
 
 # ============================================================================================

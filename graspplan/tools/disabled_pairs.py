@@ -11,6 +11,10 @@ A pair of links (both with collision geometry) is disabled when it is
   seeded: ``numpy.random.default_rng(seed)``);
 - **Always** in collision over those configurations.
 
+MoveIt's fourth rule ("Default": in contact at the default state) is not used. On the Panda
+this reproduces MoveIt's own SRDF (example-robot-data's ``panda.srdf``) pair for pair and reason
+for reason, but for its three "Default" pairs (``tests/test_collision.py``).
+
 The robot's locked joints (and the gripper, at ``fingers``) are held fixed, as in
 :class:`graspplan.robot.collision.CollisionChecker`. The samples are drawn as one
 ``(samples, nq)`` array, so the first ``k`` rows for a seed are the configurations a run with
@@ -27,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from graspplan.errors import GraspPlanError
 from graspplan.robot.collision import robot_collision_model
 from graspplan.robot.model import Robot, load_robot
 
@@ -155,7 +160,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES)
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
     args = ap.parse_args(argv)
-    robot = load_robot(args.robot)
+    if args.samples < 1:
+        ap.error("--samples must be >= 1")
+    try:
+        robot = load_robot(args.robot)
+    except GraspPlanError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     disabled = compute_disabled_pairs(robot, samples=args.samples, seed=args.seed)
     text = srdf_text(robot, disabled, samples=args.samples, seed=args.seed)
     if args.output:
