@@ -110,8 +110,9 @@ def shelf_problem(robot, rng, margin):
 
 
 def make_problems(robot, n, n_table, seed, margin=0.01):
-    """``n`` problems (scene, q_goal, label): start and goal ``margin`` [m] clear of everything,
-    the straight segment between them colliding.
+    """``n`` problems (scene, q_goal, label).
+
+    Start and goal ``margin`` [m] clear of everything, the straight segment between them colliding.
     """
     rng = np.random.default_rng(seed)
     out = []

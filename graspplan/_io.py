@@ -98,7 +98,8 @@ def check_output_path(path: str | os.PathLike, *, what: str | None = None) -> Pa
 
 def check_output_paths(paths: Iterable[tuple[str | os.PathLike, str | None]]) -> list[Path]:
     """:func:`check_output_path` for every ``(path, what)``; also refuses a path named twice."""
-    out, seen = [], {}
+    out: list[Path] = []
+    seen: dict = {}
     for p, what in paths:
         q = check_output_path(p, what=what)
         key = os.path.abspath(q)

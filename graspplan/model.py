@@ -366,9 +366,10 @@ def _unit(source, key, v) -> NDArray:
 
 
 def _check_depth(source, doc) -> None:
-    """Refuse a document nested more than :data:`MAX_DEPTH` levels, or holding a NaN / inf or
-    a value JSON cannot hold, anywhere (extra keys too: the model must save again); the error
-    names the key path.
+    """Refuse a document nested too deep or holding a value JSON cannot hold; names the key.
+
+    Nested more than :data:`MAX_DEPTH` levels, or a NaN / inf or a value JSON cannot hold,
+    anywhere (extra keys too: the model must save again); the error names the key path.
     """
     stack = [(doc, "", 0)]
     while stack:

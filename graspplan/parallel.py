@@ -32,9 +32,10 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class Terminated(KeyboardInterrupt):
-    """A ``SIGTERM`` or ``SIGHUP`` turned into an exception, so that every ``finally`` (workers,
-    servers, temporary files) runs; ``signum`` is the signal. A :class:`KeyboardInterrupt`, so
-    code that cleans up after Ctrl-C cleans up after it too.
+    """A ``SIGTERM`` or ``SIGHUP`` turned into an exception; ``signum`` is the signal.
+
+    So every ``finally`` (workers, servers, temporary files) runs. A :class:`KeyboardInterrupt`,
+    so code that cleans up after Ctrl-C cleans up after it too.
     """
 
     def __init__(self, signum: int):
@@ -43,6 +44,7 @@ class Terminated(KeyboardInterrupt):
 
     @property
     def name(self) -> str:
+        """The signal's name, e.g. ``"SIGTERM"``."""
         return signal.Signals(self.signum).name
 
 
@@ -161,6 +163,7 @@ class SerialExecutor(Executor):
     """Runs each submitted call at once in this process (for ``workers=1`` and debugging)."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Call ``fn(*args, **kwargs)`` now; the future holds its result or exception."""
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
@@ -262,13 +265,13 @@ def make_executor(kind: str = "process", workers: int | None = None) -> Iterator
     method = "forkserver" if sys.platform.startswith("linux") else None
     ctx = multiprocessing.get_context(method)
     with _single_threaded_children():  # workers start at the first submits: keep it on
-        ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
                                  initargs=(os.getpid(),))
         try:
-            yield ex
+            yield pool
         except BaseException:
             # an error, Ctrl-C or a termination signal: do not wait for the running work units
-            _terminate_workers(ex)
-            ex.shutdown(wait=False, cancel_futures=True)
+            _terminate_workers(pool)
+            pool.shutdown(wait=False, cancel_futures=True)
             raise
-        ex.shutdown(wait=True, cancel_futures=True)
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -355,7 +355,7 @@ class Scene:
             object.__setattr__(self, "object_pose", _pose(
                 np.asarray(self.object_pose, dtype=float).tolist(), f"{self.source}: object_pose"))
 
-    def __eq__(self, other: object) -> bool:
+    def __eq__(self, other: Any) -> bool:  # (``object`` is a field name here)
         return isinstance(other, Scene) and self.to_dict() == other.to_dict()
 
     def __hash__(self) -> int:

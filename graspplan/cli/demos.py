@@ -69,6 +69,7 @@ def _conversion_kwargs(args) -> dict:
 
 
 def register(sub) -> None:
+    """Add the ``demos`` commands to the ``graspplan`` subparsers."""
     p = sub.add_parser("demos", help="make demonstration files (teacher, streams, ACRONYM)",
                        description="Simulate the synthetic teacher, convert raw world streams "
                                    "to object-frame demonstrations, or import ACRONYM grasps.")
@@ -137,6 +138,7 @@ def _summary(args, out, poses, split, label, extra):
 
 
 def run_simulate(args) -> int:
+    """Run ``graspplan demos simulate``; returns the exit code."""
     from graspplan.learn.streams import (
         convert_stream,
         format_raw_stream,
@@ -157,7 +159,7 @@ def run_simulate(args) -> int:
         raise InputError(f"--duration {args.duration:g} s is too short for the {obj.name}: its "
                          f"{len(obj.grasps)} grasps, up to {obj.visits[1]} visits each and the "
                          f"transitions between them need at least {shortest:g} s")
-    kw = None if args.raw else _conversion_kwargs(args)
+    kw: dict = {} if args.raw else _conversion_kwargs(args)
     stream = simulate_stream(obj, seed=args.seed, duration=args.duration, rate=args.rate)
     if args.raw:
         write_raw_stream(out, stream)
@@ -176,6 +178,7 @@ def run_simulate(args) -> int:
 
 
 def run_convert(args) -> int:
+    """Run ``graspplan demos convert``; returns the exit code."""
     from graspplan.learn.streams import DEFAULT_WRIST_TO_GRASP, convert_stream, read_raw_stream
     from graspplan.quaternion import parse_pose
 
@@ -193,6 +196,7 @@ def run_convert(args) -> int:
 
 
 def run_import_acronym(args) -> int:
+    """Run ``graspplan demos import-acronym``; returns the exit code."""
     from graspplan.learn.acronym import read_acronym
 
     out = check_output_path(args.output, what="-o/--output")

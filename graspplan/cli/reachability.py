@@ -10,6 +10,7 @@ Exit codes: 0 done, 2 bad input (nothing written).
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -249,7 +250,7 @@ def run(args) -> int:
 
     # ---- render everything, then write each file atomically
     obj = {"model": args.model, **report.to_dict()}
-    files = {}
+    files: dict[str | os.PathLike, bytes | str] = {}
     if plot is not None:
         paths = heatmap_paths(report, plot)
         pngs = plot_heatmaps(report)
@@ -267,6 +268,6 @@ def run(args) -> int:
     if out is not None:
         text += f"\nreport: {out}"
     if files:
-        text += "\nheatmaps: " + ", ".join(files)
+        text += "\nheatmaps: " + ", ".join(str(f) for f in files)
     emit(args, obj, text)
     return 0

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
+from graspplan.learn.mixture import PoseMixture
 from graspplan.menu import poses_to_world, sample_cluster
 from graspplan.model import girdle_free_axis
 from graspplan.reachability.grid import PlacementGrid
@@ -31,6 +32,7 @@ from graspplan.robot.ik import (
 )
 from graspplan.robot.kinematics import chain_of
 from graspplan.robot.model import Robot, load_robot
+from graspplan.scene import Scene
 
 __all__ = ["plain_check"]
 
@@ -90,7 +92,7 @@ class _Task:
 
     robot_path: str
     base: tuple
-    mixture: object  # PoseMixture
+    mixture: PoseMixture
     clusters: tuple[int, ...]
     placements: PlacementGrid
     samples: int
@@ -101,7 +103,7 @@ class _Task:
     checker_opts: tuple
     plain_restarts: int
     plain_stream: int = 1
-    scene: object = None  # graspplan.scene.Scene (table, obstacles) or None: IK only
+    scene: Scene | None = None  # table, obstacles; None: IK only
     object_geometry: tuple | None = None  # the model's "geometry" (object frame), or None
     waypoints: int = 0  # approach waypoints solved and collision-checked (scene only)
 
@@ -146,7 +148,9 @@ def _candidates(task: _Task, samples: list[NDArray], axes: list, object_pose: ND
         Grasp poses in the world.
     """
     S, m = task.samples, task.sweep
-    qids, angs, xs = [], [], []
+    qids: list[NDArray] = []
+    angs: list[NDArray] = []
+    xs: list[NDArray] = []
     angles = np.arange(m) * (_TWO_PI / m)
     for c, (X, axis) in enumerate(zip(samples, axes)):
         base_q = c * S + np.arange(S)
@@ -193,14 +197,15 @@ def _run_rows(task: _Task, rows: tuple) -> tuple[list, dict]:
             stats["queries"] += r.size
         return out, stats
     chk = _checker_for(task.robot_path, task.base, task.checker_opts)
-    cands, checkers = [], [] if task.scene is not None else None
+    cands: list = []
+    checkers: list | None = [] if task.scene is not None else None
     for k, iy in rows:
         poses_obj = grid.object_poses(k, iy)
         for ix in range(grid.nx):
             samples = _placement_samples(task, grid.index(k, iy, ix))
             cands.append(_candidates(task, samples, axes, poses_obj[ix]))
         if checkers is not None:
-            checkers += _checkers(task, chk.robot, poses_obj)
+            checkers += _checkers(task, chk.robot, poses_obj) or []
     ok, stats = _RowSolver(chk, cands, n_c * S, task, checkers, row_nx=grid.nx).run()
     ok = ok.reshape(len(rows), grid.nx, n_c, S).transpose(0, 2, 1, 3)
     return [(k, iy, ok[i]) for i, (k, iy) in enumerate(rows)], stats
@@ -377,6 +382,7 @@ class _RowSolver:
         At the grasp station (1) the grasp and then the pre-grasp solution are checked (most
         rejections are at the grasp), at a waypoint station that waypoint.
         """
+        assert self.checkers is not None  # collision stations only with a scene
         chk = self.checkers[self.qid[c] // self.n_q]
         for i in ((1, 0) if station == 1 else (station,)):
             self.stats["collision_checks"] += 1
@@ -392,15 +398,15 @@ class _RowSolver:
         for first in range(0, len(self.res), self.row_nx * self.n_q):  # each row's start
             for j in range(self.n_q):
                 self._ready(first + j)
-        lc = np.zeros(0, int)  # lane: candidate
-        la = np.zeros(0, int)  # attempt
+        lc: NDArray = np.zeros(0, int)  # lane: candidate
+        la: NDArray = np.zeros(0, int)  # attempt
         W, last, ref = self.W, self.last, self.ref
-        lph = np.zeros(0, int)  # station (see __init__)
-        lq = np.zeros((0, nq))
-        lpath = np.zeros((0, W + 2, nq))  # the stations' solutions so far
-        lprev = np.zeros(0)
-        lstall = np.zeros(0, int)
-        lit = np.zeros(0, int)
+        lph: NDArray = np.zeros(0, int)  # station (see __init__)
+        lq: NDArray = np.zeros((0, nq))
+        lpath: NDArray = np.zeros((0, W + 2, nq))  # the stations' solutions so far
+        lprev: NDArray = np.zeros(0)
+        lstall: NDArray = np.zeros(0, int)
+        lit: NDArray = np.zeros(0, int)
         qmin, qmax, ft = ch.q_min, ch.q_max, ch.full_turn
         n_att = chk.attempts
         st = chk.settings
@@ -458,7 +464,7 @@ class _RowSolver:
             lpath[sv, lph[sv]] = lq[sv]
             collided = np.zeros(len(lc), bool)
             if self.checkers is not None:  # each station as soon as it is solved
-                for j in np.flatnonzero(solved & (lph > 0)):
+                for j in np.flatnonzero(solved & (lph > 0)).tolist():
                     if not self.res[self.qid[lc[j]]] and not self._free(lc[j], lpath[j],
                                                                          int(lph[j])):
                         solved[j] = False
@@ -469,7 +475,7 @@ class _RowSolver:
             restart = fail & (la + 1 < n_att) & ~collided
             final = fail & ~restart
             # query events, in lane order
-            for j in np.flatnonzero(succ | final):
+            for j in np.flatnonzero(succ | final).tolist():
                 c = lc[j]
                 g = self.qid[c]
                 if self.res[g]:

@@ -99,7 +99,7 @@ class CollisionReport(NamedTuple):
     pair: tuple[str, str] | None
     clearance: float
     penetration: float
-    index: int | None = None
+    index: int | None = None  # type: ignore[assignment]  # shadows tuple.index (a field)
 
 
 class PairDistance(NamedTuple):
@@ -168,8 +168,9 @@ _ROBOT_CACHE: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
 
 
 def finger_values(robot: Robot, fingers: str | float | Sequence[float]) -> tuple[float, ...]:
-    """The gripper joint values for ``fingers``: "open", "closed", a fraction (0 open … 1
-    closed) or the values themselves.
+    """The gripper joint values for ``fingers``.
+
+    "open", "closed", a fraction (0 open … 1 closed) or the values themselves.
     """
     g = robot.gripper
     if g is None or not g.joints:
@@ -192,8 +193,9 @@ def finger_values(robot: Robot, fingers: str | float | Sequence[float]) -> tuple
 
 def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] = "open"
                           ) -> tuple[pin.Model, pin.GeometryModel]:
-    """The reduced kinematic model and its collision geometry (cached per robot file and
-    finger configuration; do not modify the returned objects).
+    """The reduced kinematic model and its collision geometry.
+
+    Cached per robot file and finger configuration; do not modify the returned objects.
 
     The URDF's collision geometry reduced with the robot's locked joints, the gripper joints
     (``[gripper] joints``) locked at ``fingers``.
@@ -234,8 +236,9 @@ _HULL_CACHE: dict[int, tuple[pin.GeometryModel, list]] = {}
 
 
 def _robot_hulls(rgeom: pin.GeometryModel) -> list:
-    """The convex hull (``coal.ConvexBase``) of each robot mesh, None for a primitive (cached
-    per cached robot geometry model).
+    """The convex hull (``coal.ConvexBase``) of each robot mesh, None for a primitive.
+
+    Cached per cached robot geometry model.
     """
     hit = _HULL_CACHE.get(id(rgeom))
     if hit is not None and hit[0] is rgeom:
@@ -256,13 +259,15 @@ def _robot_hulls(rgeom: pin.GeometryModel) -> list:
 def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     """The coal geometry of a scene shape (centred at the shape's pose, axis along local z)."""
     if shape.kind == "box":
+        assert shape.size is not None  # Shape validates its fields per kind
         return coal.Box(*map(float, shape.size))
     if shape.kind == "sphere":
+        assert shape.radius is not None
         return coal.Sphere(float(shape.radius))
-    if shape.kind == "cylinder":
-        return coal.Cylinder(float(shape.radius), float(shape.length))
-    if shape.kind == "capsule":
-        return coal.Capsule(float(shape.radius), float(shape.length))
+    if shape.kind in ("cylinder", "capsule"):
+        assert shape.radius is not None and shape.length is not None
+        kind = coal.Cylinder if shape.kind == "cylinder" else coal.Capsule
+        return kind(float(shape.radius), float(shape.length))
     if shape.kind == "mesh":
         try:
             mesh = coal.MeshLoader().load(str(shape.file), np.full(3, float(shape.scale)))
@@ -465,8 +470,9 @@ class CollisionChecker:
 
     # ------------------------------------------------------------------------ construction
     def _build_hulls(self, rgeom: pin.GeometryModel) -> tuple:
-        """(hull model, its data, its broadphase manager, env version): a copy of
-        :attr:`geom_model` whose robot meshes are their convex hulls (cached per robot).
+        """(hull model, its data, its broadphase manager, env version).
+
+        A copy of :attr:`geom_model` whose robot meshes are their convex hulls (cached per robot).
         """
         hm = self.geom_model.copy()
         hulls = _robot_hulls(rgeom)
@@ -552,6 +558,7 @@ class CollisionChecker:
         """The scene checked (its object where :meth:`set_object_pose` put it last)."""
         if self._scene is None:
             s0 = self._scene0
+            assert self._object_pose is not None and s0.object_pose is not None  # moved before
             delta = _pose_delta(self._object_pose, s0.object_pose)
             self._scene = replace(s0, object=tuple(s.moved(delta) for s in s0.object),
                                   object_pose=self._object_pose)
@@ -569,6 +576,7 @@ class CollisionChecker:
         for e, T_ws in enumerate(self._env_world):
             if self._env_kinds[e] == _TABLE:
                 # a world-aligned box under the base, its top at z = table
+                assert self._scene0.table is not None  # a table shape only with a table
                 centre = np.array([T_wb.translation[0], T_wb.translation[1],
                                    self._scene0.table - _TABLE_THICKNESS / 2])
                 T_ws = pin.SE3(np.eye(3), centre)
@@ -607,8 +615,10 @@ class CollisionChecker:
         pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data)
 
     def _gaps(self) -> NDArray[np.float64]:
-        """A lower bound of each active pair's distance (n_pairs,) [m]: the gap between
-        bounding spheres, or between a sphere and the table plane (placements updated).
+        """A lower bound of each active pair's distance (n_pairs,) [m].
+
+        The gap between bounding spheres, or between a sphere and the table plane (placements
+        updated).
         """
         H = np.array([m.homogeneous for m in self.data.oMi])  # (njoints, 4, 4)
         Hg = H[self._geom_joint]  # (n_robot_geometries, 4, 4)
@@ -623,8 +633,9 @@ class CollisionChecker:
         return gaps
 
     def _first_contact(self, gaps: NDArray[np.float64], *, far: bool = False) -> int | None:
-        """The first active pair in contact (placements already updated), or None: the pairs
-        whose bounds overlap, in pair order (then the others when ``far``).
+        """The first active pair in contact (placements already updated), or None.
+
+        The pairs whose bounds overlap, in pair order (then the others when ``far``).
         """
         gm, gd = self.geom_model, self.geom_data
         near = gaps <= 0.0
@@ -658,8 +669,9 @@ class CollisionChecker:
         return depth
 
     def _clearance(self, gaps: NDArray[np.float64]) -> float:
-        """The smallest robot–environment distance: pairs in order of their lower bound, until
-        the bound exceeds the best distance found.
+        """The smallest robot–environment distance.
+
+        Pairs in order of their lower bound, until the bound exceeds the best distance found.
         """
         c = math.inf
         env = np.asarray(self._env_pairs, dtype=int)
@@ -720,9 +732,11 @@ class CollisionChecker:
 
     def check_path(self, qs: ArrayLike, *, distances: bool = False,
                    penetration: bool = True) -> CollisionReport:
-        """The first failing configuration of a path ``qs`` (n, nq), or ok with the smallest
-        clearance (``distances=True``) and the deepest finger penetration along it
-        (``penetration=False``: not computed, ``nan`` — the verdict alone is faster).
+        """The first failing configuration of a path ``qs`` (n, nq), or ok.
+
+        When ok: with the smallest clearance (``distances=True``) and the deepest finger
+        penetration along it (``penetration=False``: not computed, ``nan`` — the verdict alone
+        is faster).
         """
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         for idx, q in enumerate(qs):
@@ -743,9 +757,10 @@ class CollisionChecker:
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> NDArray[np.float64]:
-        """Configurations along the straight joint segment ``q_a → q_b`` (both included), dense
-        enough that no joint moves more than ``max_angle`` [rad] and the grasp frame no more
-        than ``max_step`` [m] between two of them.
+        """Configurations along the straight joint segment ``q_a → q_b`` (both included).
+
+        Dense enough that no joint moves more than ``max_angle`` [rad] and the grasp frame no
+        more than ``max_step`` [m] between two of them.
 
         Returns
         -------
@@ -766,8 +781,9 @@ class CollisionChecker:
 
     def check_motion(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02, penetration: bool = True) -> CollisionReport:
-        """:meth:`check_path` on the dense straight joint segment ``q_a → q_b``
-        (:meth:`motion_steps`).
+        """:meth:`check_path` on the dense straight joint segment ``q_a → q_b``.
+
+        The segment's configurations are :meth:`motion_steps`.
         """
         return self.check_path(self.motion_steps(q_a, q_b, max_step=max_step,
                                                  max_angle=max_angle), penetration=penetration)
@@ -814,8 +830,9 @@ class CollisionChecker:
         return out
 
     def _hulls(self) -> tuple[pin.GeometryModel, pin.GeometryData]:
-        """The geometry model with the robot's meshes replaced by their convex hulls, its
-        environment placements kept in step with :attr:`geom_model`.
+        """The geometry model with the robot's meshes replaced by their convex hulls.
+
+        Its environment placements are kept in step with :attr:`geom_model`.
         """
         if self._hull is None:
             self._hull = self._build_hulls(self._rgeom)
@@ -829,8 +846,9 @@ class CollisionChecker:
 
     # ------------------------------------------------------------------------ reference
     def reference_collides(self, q: ArrayLike) -> bool:
-        """Pinocchio's ``computeCollisions`` on the same pairs (no broadphase), the reference of
-        :meth:`is_free` (True: some pair in contact).
+        """Pinocchio's ``computeCollisions`` on the same pairs (no broadphase).
+
+        The reference of :meth:`is_free` (True: some pair in contact).
         """
         self._sync_base()
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model,

@@ -1,4 +1,4 @@
-"""The QP resolved-rate controller: tasks and limits stacked into one persistent OSQP problem.
+r"""The QP resolved-rate controller: tasks and limits stacked into one persistent OSQP problem.
 
 The cost is a sum of tasks (:mod:`graspplan.robot.tasks`: :class:`FrameTask` on the grasp
 frame, :class:`PostureTask`) and a damping ``μ/2‖q̇‖²``; the constraints are limits
@@ -21,13 +21,13 @@ Every tick, at configuration ``q``:
 
 .. math::
 
-    \\min_{\\dot q}\\; \\tfrac12 \\lVert J_e\\dot q - v^*\\rVert_W^2
-        + \\tfrac{\\mu}{2}\\lVert\\dot q\\rVert^2
-        + \\tfrac{w_p}{2}\\lVert\\dot q - k_p (q_{post} - q)\\rVert^2
+    \min_{\dot q}\; \tfrac12 \lVert J_e\dot q - v^*\rVert_W^2
+        + \tfrac{\mu}{2}\lVert\dot q\rVert^2
+        + \tfrac{w_p}{2}\lVert\dot q - k_p (q_{post} - q)\rVert^2
 
-    \\text{s.t.}\\quad \\max\\!\\big(-\\dot q_{max}, \\tfrac{q_{min}-q}{\\Delta t}\\big)
-        \\le \\dot q \\le
-        \\min\\!\\big(\\dot q_{max}, \\tfrac{q_{max}-q}{\\Delta t}\\big)
+    \text{s.t.}\quad \max\!\big(-\dot q_{max}, \tfrac{q_{min}-q}{\Delta t}\big)
+        \le \dot q \le
+        \min\!\big(\dot q_{max}, \tfrac{q_{max}-q}{\Delta t}\big)
 
 i.e. ``P = J_eᵀWJ_e + (μ + w_p) I`` and ``c = -(J_eᵀW v* + w_p k_p (q_post - q))``; the posture
 ``q_post`` is the home configuration unless the caller passes another (e.g. an IK solution, or
@@ -208,9 +208,11 @@ class QPController:
         self._v_col = self._A[:6, -1]
         self._post_col = self._A[6:, -1]
         self._A_cols = self._A[:, :-1]
-        self._posture = (None, None)  # the (w_p, k_p) the posture rows currently hold
+        # the (w_p, k_p) the posture rows currently hold (none yet)
+        self._posture: tuple[float, float] | tuple[None, None] = (None, None)
         self._set_posture_rows(s.posture_weight, s.posture_gain)
-        self._posture_default = self._posture
+        self._posture_default: tuple[float, float] = (s.posture_weight, s.posture_gain)
+        self._posture = self._posture_default
         self._lo, self._hi, self._mq = np.empty(n), np.empty(n), np.empty(n)
         self._q_home = np.array(robot.q_home)
         self._vmax = np.array(robot.v_max)
@@ -223,7 +225,8 @@ class QPController:
             self._vmax = np.array(vl.v_max)
             self._neg_vmax = -self._vmax
         # upper triangle of P in CSC order: column j holds rows 0..j
-        rows, cols = [], []
+        rows: list[int] = []
+        cols: list[int] = []
         for j in range(n):
             rows.extend(range(j + 1))
             cols.extend([j] * (j + 1))

@@ -1,4 +1,4 @@
-"""Limits of the QP controller: each one linear inequalities ``G q̇ ≤ h`` on joint velocities.
+r"""Limits of the QP controller: each one linear inequalities ``G q̇ ≤ h`` on joint velocities.
 
 A limit gives ``Constraint(G, h)`` (mink's ``Limit.compute_qp_inequalities``, pink's
 ``Limit``); the controller only stacks them. The box limits (configuration, velocity,
@@ -17,9 +17,9 @@ adds dense rows.
 
   .. math::
 
-      \\dot d = n^\\top (J_2(p_2) - J_1(p_1))\\,\\dot q \\ge -\\gamma \\frac{d - d_{min}}{\\Delta t}
-      \\quad\\Longleftrightarrow\\quad
-      -n^\\top (J_2 - J_1)\\,\\dot q \\le \\gamma \\frac{d - d_{min}}{\\Delta t}
+      \dot d = n^\top (J_2(p_2) - J_1(p_1))\,\dot q \ge -\gamma \frac{d - d_{min}}{\Delta t}
+      \quad\Longleftrightarrow\quad
+      -n^\top (J_2 - J_1)\,\dot q \le \gamma \frac{d - d_{min}}{\Delta t}
 
   (``h = 0`` once ``d ≤ d_min``: the pair may not get closer). ``J_k(p) = J_v − [p − o_k]_× J_ω``
   is the Jacobian of the point ``p`` fixed to joint ``k`` (``J_v, J_ω`` the joint's
@@ -107,8 +107,9 @@ class VelocityLimit:
 
 
 class AccelerationLimit:
-    """``|q̇ − q̇_prev| ≤ a_max dt``, with ``a_max`` of shape (nv,); no bound without
-    ``q̇_prev``.
+    """``|q̇ − q̇_prev| ≤ a_max dt``, with ``a_max`` of shape (nv,).
+
+    No bound without ``q̇_prev``.
     """
 
     def __init__(self, a_max: ArrayLike):
@@ -131,7 +132,9 @@ class AccelerationLimit:
 class DistanceProvider(Protocol):
     """Anything with the scene ``CollisionChecker``'s ``distances`` method."""
 
-    def distances(self, q: NDArray, *, detection: float = 0.10) -> list[PairDistance]: ...
+    def distances(self, q: NDArray, *, detection: float = 0.10) -> list[PairDistance]:
+        """The pairs within ``detection`` [m] at ``q``."""
+        ...
 
 
 class CollisionAvoidanceLimit:
@@ -197,8 +200,9 @@ class CollisionAvoidanceLimit:
 
     def compute_qp_inequalities(self, model: pin.Model, data: pin.Data, q: NDArray,
                                 dt: float, qd_prev=None) -> Constraint:
-        """``Constraint(G (max_pairs, nv), h (max_pairs,))``; ``data`` after
-        ``computeJointJacobians(model, data, q)``.
+        """``Constraint(G (max_pairs, nv), h (max_pairs,))``.
+
+        ``data`` after ``computeJointJacobians(model, data, q)``.
         """
         G = np.zeros((self.dim, model.nv))
         h = np.full(self.dim, np.inf)
@@ -264,8 +268,7 @@ _FINGER_OBJECT = 4
 
 
 class ConvexPairDistances:
-    """The :class:`~graspplan.robot.collision.CollisionChecker`'s pairs, fast enough for a
-    control tick.
+    """The :class:`~graspplan.robot.collision.CollisionChecker`'s pairs, fast enough for a tick.
 
     The same pairs as the checker (its SRDF-disabled and welded pairs left out, the
     finger–object pairs too) on a copy of its geometry model in which the robot's meshes are
@@ -409,8 +412,9 @@ class ConvexPairDistances:
         return self._order[lb < detection]
 
     def distances(self, q: ArrayLike, *, detection: float = 0.10) -> list[PairDistance]:
-        """The pairs within ``detection`` [m] at ``q`` (nq,), world frame (as
-        ``CollisionChecker.distances``, on the hulls; not sorted).
+        """The pairs within ``detection`` [m] at ``q`` (nq,), world frame.
+
+        As ``CollisionChecker.distances``, on the hulls; not sorted.
         """
         q = np.asarray(q, dtype=float)
         near = self.candidates(q, detection)
@@ -439,8 +443,9 @@ class ConvexPairDistances:
         return out
 
     def _tighten(self, pairs: list, dists: list) -> None:
-        """Raise the bounds of just-computed pairs to their exact distances (a distance moves
-        no faster than the points, so ``d − travel·span`` stays a lower bound).
+        """Raise the bounds of just-computed pairs to their exact distances.
+
+        A distance moves no faster than the points, so ``d − travel·span`` stays a lower bound.
         """
         if self._lb is None or not pairs:
             return
@@ -449,8 +454,10 @@ class ConvexPairDistances:
                                    np.asarray(dists) + self._travel * self._both[pos])
 
     def distance_arrays(self, q: ArrayLike, *, detection: float = 0.10):
-        """The pairs within ``detection`` [m] at ``q`` (nq,) as arrays in the robot's **base**
-        frame (the controller's), for :class:`CollisionAvoidanceLimit`'s fast path.
+        """The pairs within ``detection`` [m] at ``q`` (nq,) as base-frame arrays.
+
+        In the robot's **base** frame (the controller's), for
+        :class:`CollisionAvoidanceLimit`'s fast path.
 
         Returns
         -------
@@ -482,8 +489,9 @@ class ConvexPairDistances:
                 self._jb[idx])
 
     def is_clear(self, q: ArrayLike, margin: float = 0.01) -> bool:
-        """No pair closer than ``margin`` [m] at ``q`` (nq,), on the hulls: a validity checker
-        for a planner that leaves the collision limit room.
+        """No pair closer than ``margin`` [m] at ``q`` (nq,), on the hulls.
+
+        A validity checker for a planner that leaves the collision limit room.
 
         coal's collision test with a security margin on every pair, in C++ (Pinocchio's
         ``computeCollisions``), stopping at the first pair within the margin.
@@ -506,8 +514,10 @@ def default_limits(robot) -> tuple:
 
 def collision_limit(checker, *, gain: float = 0.5, d_min: float = 0.012,
                     detection: float = 0.10, max_pairs: int = 8) -> CollisionAvoidanceLimit:
-    """The collision limit for a scene: the damper over :class:`ConvexPairDistances` of
-    ``checker`` (a :class:`~graspplan.robot.collision.CollisionChecker`).
+    """The collision limit for a scene.
+
+    The damper over :class:`ConvexPairDistances` of ``checker`` (a
+    :class:`~graspplan.robot.collision.CollisionChecker`).
 
     Use it as ``QPController(robot, dt, limits=default_limits(robot) +
     (collision_limit(checker),))``.

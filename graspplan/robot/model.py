@@ -103,8 +103,9 @@ def _check_strings(key: str, v, path, *, empty: bool = False) -> None:
 
 
 def _table(fields: dict, *, extra=None):
-    """A check for a TOML table with known ``fields`` (key → check); ``extra`` checks every
-    other key (``None``: other keys are refused).
+    """A check for a TOML table with known ``fields`` (key → check).
+
+    ``extra`` checks every other key (``None``: other keys are refused).
     """
     def check(key: str, v, path) -> None:
         if not isinstance(v, dict):

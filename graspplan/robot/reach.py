@@ -21,7 +21,7 @@ reference then goes to the closest configuration the IK found and the robot stop
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -271,7 +271,7 @@ def reach(
     given = q_goal is not None
     if q_pregrasp is not None and not given:
         raise InputError("q_pregrasp needs q_goal")
-    if given:
+    if q_goal is not None:
         q_goal = robot.check_q(q_goal, what="q_goal", within_limits=True)
         if target_pose is None:
             target_pose = robot.fk(q_goal)
@@ -529,7 +529,8 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
         if not mp.result.success:
             return plan, planning, (f"{what} collides ({rep.reason}) and {planner} found no "
                                     f"way around: {mp.result.reason}")
-        phases[i] = _Phase(mp.trajectory, ph.posture)
+        traj: Any = mp.trajectory  # a JointTrajectory: the plan succeeded
+        phases[i] = _Phase(traj, ph.posture)
     plan = plan._replace(phases=tuple(phases))
     if plan.approach_qs is not None and len(plan.approach_qs):
         rep = checker.check_path(plan.approach_qs, penetration=False)
@@ -567,12 +568,12 @@ class _Plan(NamedTuple):
         if isinstance(seg, CartesianSegment):
             ref = seg.sample(t)
             return ref.pose, ref.twist, ph.posture, None
-        ref = seg.sample(t)  # joint space: the reference pose is FK of the reference joints
+        jref = seg.sample(t)  # joint space: the reference pose is FK of the reference joints
         m, fid = robot.model, robot.grasp_frame_id
-        pin.computeJointJacobians(m, data, ref.q)
+        pin.computeJointJacobians(m, data, jref.q)
         T_ref = pin.SE3(pin.updateFramePlacement(m, data, fid))
         J = pin.getFrameJacobian(m, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        return T_ref, J @ ref.qd, ref.q, ref.qd
+        return T_ref, J @ jref.qd, jref.q, jref.qd
 
 
 def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan:

@@ -104,6 +104,7 @@ class FrameTask:
         """``Jlog6(X⁻¹) Ad_X ν_T`` (6,): the rate of the error due to the moving reference."""
         R = T_ref.rotation.T
         v = self.v_ref
+        assert v is not None  # the feed-forward needs the reference velocity
         nu_T = np.concatenate([R @ v[:3], R @ v[3:]])  # body twist of the reference
         return np.dot(Jl, np.dot(X.action, nu_T))
 

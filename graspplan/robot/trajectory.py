@@ -301,7 +301,7 @@ class JointTrajectory:
 
     @property
     def duration(self) -> float:
-        """[s]"""
+        """The duration [s]."""
         return float(self.boundaries[-1])
 
     def sample(self, t: float) -> JointReference:

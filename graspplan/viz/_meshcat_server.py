@@ -20,8 +20,9 @@ WATCH_INTERVAL = 0.2
 
 
 def _parent_alive(parent: int) -> bool:
-    """Whether ``parent`` still is this process's parent (an orphan is adopted by init or a
-    subreaper, so its parent PID changes).
+    """Whether ``parent`` still is this process's parent.
+
+    An orphan is adopted by init or a subreaper, so its parent PID changes.
     """
     return os.getppid() == parent
 
