@@ -385,12 +385,12 @@ def test_the_shipped_srdf_is_what_the_tool_computes(name):
 def test_reachability_on_the_jaco_fast_path_finds_what_the_plain_check_finds(jaco):
     from conftest import hammer_like_mixture
 
-    from graspplan.model import AffordanceModel
+    from graspplan.learn.convert import from_mixture
     from graspplan.reachability import PlacementGrid, compute_reachability
     from graspplan.robot.kinematics import KinematicChain
 
-    model = AffordanceModel.from_mixture(hammer_like_mixture(), object="hammer",
-                                         names=["handle", "head-a", "head-b"])
+    model = from_mixture(hammer_like_mixture(), object="hammer",
+                         names=["handle", "head-a", "head-b"])
     grid = PlacementGrid(region=(0.3, 0.9, -0.3, 0.3, 0.10), nx=3, ny=2, yaws=2)
     fast = compute_reachability(model, jaco, placements=grid, samples=3, executor="serial")
     plain = compute_reachability(model, jaco, placements=grid, samples=3, executor="serial",

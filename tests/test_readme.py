@@ -33,6 +33,7 @@ def test_snippet_runs_as_a_script(tmp_path):
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     lines = r.stdout.strip().splitlines()
-    assert lines[-1] == "True"  # the reach converged
+    converged, clearance = lines[-1].split()
+    assert converged == "True" and float(clearance) > 0  # the reach converged, nothing touched
     assert "'handle'" in lines[-2] and "'none'" in lines[-2]  # the two observed poses
     assert (tmp_path / "hammer.json").is_file()
