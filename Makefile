@@ -37,8 +37,11 @@ bench: $(STAMP)
 	$(PY) benchmarks/kappa_approx.py
 	$(PY) benchmarks/ik.py
 	$(PY) benchmarks/controller.py
+	$(PY) benchmarks/collision.py
 	$(PY) benchmarks/selector.py
 	$(PY) benchmarks/reachability.py
+	$(PY) benchmarks/planning.py
+	$(PY) benchmarks/serve.py
 	$(PY) benchmarks/acronym.py
 
 models: $(STAMP)
