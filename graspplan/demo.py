@@ -63,8 +63,11 @@ class DemoResult:
 
 def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
              cluster: str = "handle", candidates: int = 16, seed: int = 0,
-             keep_scene: bool = False, build_scene: bool = True) -> DemoResult:
-    """Select, plan, execute and show one grasp (see the module docstring)."""
+             keep_scene: bool = False, build_scene: bool = True, scene=None) -> DemoResult:
+    """Select, plan, execute and show one grasp (see the module docstring).
+
+    ``scene`` (a :class:`~graspplan.scene.Scene`) replaces the demo's table and block.
+    """
     from graspplan.menu import GraspMenu
     from graspplan.robot import load_robot
     from graspplan.robot.reach import reach
@@ -76,12 +79,12 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     model = menu.model()
     robot = load_robot(robot_name)
     obj_pose = HAMMER_POSE if object_pose is None else np.asarray(object_pose, float)
-    sel = GraspSelector(menu, robot, scene=demo_scene())
+    sel = GraspSelector(menu, robot, scene=demo_scene() if scene is None else scene)
     res = sel.select(obj_pose, clusters=cluster, n_candidates=candidates,
                      rng=np.random.default_rng(seed), clearance=1)
     report = {"model": str(model_path), "object": model.object, "robot": robot.name,
               "object_pose": [float(x) for x in obj_pose], "cluster": cluster,
-              "table": TABLE_HEIGHT, "candidates": len(res.candidates),
+              "table": sel.scene.table, "candidates": len(res.candidates),
               "sampled": sum(res.sampled.values()), "select_s": round(res.elapsed, 3)}
     best = res.best
     if best is None:

@@ -265,3 +265,16 @@ def test_table_hits_are_real_table_contacts(panda, oracle):
                 (hits[i], found)
             checked += 1
     assert checked >= 5
+
+
+def test_demo_takes_a_scene(tmp_path, capsys):
+    scene = tmp_path / "s.toml"
+    scene.write_text("table = 0.0\n")  # the table alone: no block to plan around
+    rc = main(["demo", "--no-serve", "--html", str(tmp_path / "d.html"), "--scene", str(scene),
+               "--json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rc == 0 and rep["converged"] and rep["obstacles"] == [] and rep["planner"] is None
+    scene.write_text("table = 'high'\n")
+    assert main(["demo", "--no-serve", "--html", str(tmp_path / "d.html"), "--scene",
+                 str(scene)]) == 2
+    assert "table" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from graspplan.cli import add_json_flag, check_output_path, emit, seed_int
+from graspplan.cli.select import add_scene_arguments, scene_from_args
 
 
 def register(sub) -> None:
@@ -19,6 +20,7 @@ def register(sub) -> None:
                                                        "%(default)s)")
     p.add_argument("--no-serve", action="store_true", help="do not serve the live viewer")
     p.add_argument("--seed", type=seed_int, default=0, help="random seed, 0 … 2**63-1")
+    add_scene_arguments(p)  # default: the demo's own table (z = 0) and block
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -29,7 +31,14 @@ def run(args) -> int:
 
     html_path = check_output_path(args.html, what="--html")
     serve = not args.no_serve
-    res = run_demo(model_path=args.model, seed=args.seed, keep_scene=serve)
+    scene = None
+    if args.scene is not None or args.table is not None or args.floor is not None:
+        from graspplan.demo import demo_scene
+
+        scene = scene_from_args(args)  # validated; --table overrides the file's table
+        if args.scene is None:  # the demo's block stays, on a table at the height given
+            scene = demo_scene().with_table(scene.table)
+    res = run_demo(model_path=args.model, seed=args.seed, keep_scene=serve, scene=scene)
     rep = res.report
     if res.html is not None:
         write_html(html_path, res.html)
