@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from graspplan.cli.select import add_scene_arguments, scene_from_args
 from graspplan.errors import GraspPlanError, InputError
 from graspplan.quaternion import parse_pose
 
-__all__ = ["register", "parse_q", "add_target_arguments", "target_from_args"]
+__all__ = ["register", "parse_q", "add_target_arguments", "target_from_args", "ReachTarget"]
 
 
 def parse_q(text: str, robot, *, what: str = "--q", within_limits: bool = False) -> np.ndarray:
@@ -118,8 +118,21 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
     add_scene_arguments(g)
 
 
-def target_from_args(args: argparse.Namespace, robot) -> tuple[Any, dict]:
-    """The grasp-frame target (7,) and a description of where it came from.
+class ReachTarget(NamedTuple):
+    """Where ``reach`` goes: a pose, or a selected grasp with the selector that vetted it."""
+
+    pose: np.ndarray
+    """Shape (7,): the grasp-frame target in the world ``[x y z qw qx qy qz]``."""
+    source: dict
+    """JSON-safe: where the target came from (``"target"`` or ``"model"`` and its selection)."""
+    candidate: Any = None
+    """The selected :class:`~graspplan.selector.Candidate` (``--model``), else None."""
+    selector: Any = None
+    """The :class:`~graspplan.selector.GraspSelector` that selected it, else None."""
+
+
+def target_from_args(args: argparse.Namespace, robot) -> ReachTarget:
+    """The reach's target: ``--target``, or the best feasible grasp of ``--model``.
 
     Raises
     ------
@@ -132,16 +145,15 @@ def target_from_args(args: argparse.Namespace, robot) -> tuple[Any, dict]:
     if getattr(args, "target", None) is not None:
         if has_model:
             raise InputError("give either --target or --model, not both")
-        pose = parse_pose(args.target, what="--target")
-        return pose, {"source": "target"}
+        return ReachTarget(parse_pose(args.target, what="--target"), {"source": "target"})
     if has_model:
         return _target_from_model(args, robot)
     raise InputError('reach needs a target: --target "x y z qw qx qy qz", or --model MODEL.json '
                      '--object-pose "x y z qw qx qy qz"')
 
 
-def _target_from_model(args: argparse.Namespace, robot) -> tuple[np.ndarray, dict]:
-    """Select the best reachable grasp of ``--model`` for the object at ``--object-pose``."""
+def _target_from_model(args: argparse.Namespace, robot) -> ReachTarget:
+    """Select the best feasible grasp of ``--model`` for the object at ``--object-pose``."""
     from graspplan.cli.select import make_selection
 
     sel, res = make_selection(args, robot, clearance=1)
@@ -150,10 +162,10 @@ def _target_from_model(args: argparse.Namespace, robot) -> tuple[np.ndarray, dic
         raise GraspPlanError(f"no feasible grasp of {args.model} for the object at "
                              f"{args.object_pose}: {reasons}")
     b = res.best
-    return b, {"source": "model", "model": args.model, "object": sel.obj,
-               "object_pose": [float(x) for x in parse_pose(args.object_pose)],
-               "selected": b.to_dict(), "candidates": len(res.candidates),
-               "_selector": sel}
+    source = {"source": "model", "model": args.model, "object": sel.obj,
+              "object_pose": [float(x) for x in parse_pose(args.object_pose)],
+              "selected": b.to_dict(), "candidates": len(res.candidates)}
+    return ReachTarget(np.asarray(b.grasp_pose), source, b, sel)
 
 
 def _cmd_reach(args: argparse.Namespace) -> int:
@@ -166,17 +178,15 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         raise InputError(f"--rate must be a positive number of Hz, got {args.rate}")
     if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
         raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
-    target, source = target_from_args(args, robot)
+    goal = target_from_args(args, robot)
+    target, source = goal.pose, goal.source
     rng = np.random.default_rng(args.seed)
     planner = None if args.planner.lower() == "none" else args.planner
     common = {"q0": q0, "rate": args.rate, "rng": rng, "planner": planner,
               "planning_time": args.planning_time}
-    if source["source"] == "model":  # drive to exactly the selected, collision-checked grasp
-        sel = source.pop("_selector")
-        cand = target
-        target = cand.grasp_pose
-        checker = sel.checker_at(parse_pose(args.object_pose))
-        rep = reach(robot, candidate=cand, checker=checker, **common)
+    if goal.candidate is not None:  # drive to exactly the selected, collision-checked grasp
+        checker = goal.selector.checker_at(parse_pose(args.object_pose))
+        rep = reach(robot, candidate=goal.candidate, checker=checker, **common)
     else:
         scene = scene_from_args(args)
         checker = CollisionChecker(robot, scene)
