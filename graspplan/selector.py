@@ -397,11 +397,7 @@ class GraspSelector:
         """
         if self._mix.orientation_types_[k] != "girdle":
             return np.repeat(xs[:, None, :], len(angles), axis=1)
-        axis = girdle_free_axis(self._mix.axes_[k])[0]
-        r = quat.from_axis_angle(np.broadcast_to(axis, (len(angles), 3)), angles)  # (m, 4)
-        qo = quat.multiply(r[None, :, :], xs[:, None, 3:])  # (n, m, 4)
-        pos = np.broadcast_to(xs[:, None, :3], (len(xs), len(angles), 3))
-        return np.concatenate([pos, qo], axis=2)
+        return quat.turn_about_axis(xs, girdle_free_axis(self._mix.axes_[k])[0], angles)
 
     def _cluster_candidates(self, k, xs, obj_pose, qc, checker, reasons, timing):
         """The feasible candidate of each sample of cluster ``k`` (at most one per sample).
