@@ -19,7 +19,7 @@ from graspplan import __version__
 from graspplan.errors import GraspPlanError, InputError
 
 __all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path", "bounded_int",
-           "bounded_float", "seed_int", "json_safe", "MAX_SEED"]
+           "bounded_float", "seed_int", "json_safe", "interrupted_exit", "MAX_SEED"]
 
 #: The largest ``--seed`` (numpy's SeedSequence takes any non-negative integer; 2**63 - 1 keeps
 #: it an int64 everywhere).
@@ -152,7 +152,7 @@ def emit(args: argparse.Namespace, obj: dict, text: str | None = None) -> None:
     sys.stdout.flush()
 
 
-def _interrupted(command: str | None, e: BaseException) -> int:
+def interrupted_exit(command: str | None, e: BaseException) -> int:
     """The message and exit code of Ctrl-C (130) or a termination signal (128 + its number)."""
     who = f"graspplan{' ' + command if command else ''}"
     signum = getattr(e, "signum", None)
@@ -173,7 +173,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             old_handlers = terminate_on_signals()  # SIGTERM / SIGHUP clean up like Ctrl-C
         return _run(argv)
     except KeyboardInterrupt as e:  # while installing the handlers
-        return _interrupted(None, e)
+        return interrupted_exit(None, e)
     finally:
         if old_handlers:
             from graspplan.parallel import restore_signals
@@ -197,5 +197,5 @@ def _run(argv: Sequence[str] | None) -> int:
         print(f"graspplan {getattr(args, 'command', '')}: failed: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as e:  # also parallel.Terminated (SIGTERM, SIGHUP)
-        return _interrupted(getattr(args, "command", None), e)
+        return interrupted_exit(getattr(args, "command", None), e)
     return int(rc or 0)
