@@ -86,6 +86,8 @@ STATUS_NOT_FINITE = -1000
 #: Statuses whose iterate is used (projected onto the box): solved, solved inaccurate, the
 #: iteration limit and the time limit. Any other status stops the robot for that tick.
 _USABLE = (1, 2, 7, 8)
+#: Primal infeasible (and its inaccurate variant).
+_INFEASIBLE = (3, 4)
 _TWO_PI = 2.0 * np.pi
 
 
@@ -201,6 +203,12 @@ class QPController:
         self._default_box = kinds == [ConfigurationLimit, VelocityLimit]
         m = sum(int(lim.dim) for lim in self._rows)
         self._m = m
+        # rows whose negative bounds push a pair back out (CollisionAvoidanceLimit.restore):
+        # relaxed to 0 if that makes the problem infeasible (see step)
+        relax = []
+        for lim in self._rows:
+            relax += [getattr(lim, "restore", 0.0) > 0] * int(lim.dim)
+        self._relax = np.flatnonzero(relax) + n if any(relax) else None
         self._qd_prev = np.zeros(n)
         # The QP's cost as one least-squares matrix, so that P and c come out of one product:
         #   A = [ √W J_e | √W v*                                  ]   (6 rows, the frame task)
@@ -216,7 +224,7 @@ class QPController:
         self._set_posture_rows(s.posture_weight, s.posture_gain)
         self._posture_default: tuple[float, float] = (s.posture_weight, s.posture_gain)
         self._posture = self._posture_default
-        self._lo, self._hi, self._mq = np.empty(n), np.empty(n), np.empty(n)
+        self._mq = np.empty(n)
         self._q_home = np.array(robot.q_home)
         cont = np.asarray(getattr(robot, "continuous", np.zeros(n, bool)), bool)
         self._cont = cont if cont.any() else None  # no position limit there (±inf)
@@ -252,6 +260,8 @@ class QPController:
             A = sp.identity(n, format="csc")
         self._l = np.full(n + m, -INF)
         self._u = np.full(n + m, INF)
+        # the box bounds are views into the bounds of the whole problem (no copy per tick)
+        self._lo, self._hi = self._l[:n], self._u[:n]
         self._qp = osqp.OSQP()
         opts = dict(
             verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter),
@@ -262,10 +272,10 @@ class QPController:
             scaling=0, adaptive_rho=True, adaptive_rho_interval=25,
         )
         if m:
-            # with the collision rows (unit normals times lever arms next to the identity) Ruiz
-            # scaling and a slower ρ adaptation cut the iterations ~2x at the same tolerances
-            # (measured on benchmarks/controller.py's scene: median ~220 -> ~100 per tick)
-            opts.update(scaling=10, adaptive_rho_interval=50)
+            # with the dense rows (unit-norm, see _condition_rows) ρ adapts every 100
+            # iterations: measured on benchmarks/controller.py's scene, median ~25 iterations
+            # a tick (every 25: several times more; Ruiz scaling on top: ~5x more)
+            opts.update(adaptive_rho_interval=100)
         self._qp.setup(P, np.zeros(n), A, self._l, self._u, **opts)
         if m:  # the first tick's values (pattern set above with ones)
             self._qp.update(Ax=self._Ax.ravel().copy())
@@ -297,6 +307,23 @@ class QPController:
         n = self.robot.nv
         self._qp.warm_start(x=np.zeros(n), y=np.zeros(n + self._m))
         self._qd_prev = np.zeros(n)
+
+    def _condition_rows(self, n: int) -> None:
+        """Scale the dense rows ``G q̇ ≤ h`` to unit norm (``G/‖G‖ ≤ h/‖G‖``, the same
+        feasible set), so that OSQP sees rows of one scale next to the identity and needs no
+        Ruiz scaling: measured on ``benchmarks/controller.py``'s scene, median ~100 -> ~20
+        OSQP iterations a tick at the same tolerances. (Also dropping the rows no velocity in
+        the box can violate gave no fewer iterations.)
+
+        A zero row keeps its meaning: ``h = ∞`` or ``0`` stay, a negative ``h`` (infeasible)
+        becomes ``-∞``-like and OSQP reports the infeasibility.
+        """
+        Gt = self._Ax[:, 1:]  # (nv, m) = Gᵀ, a view
+        h = self._u[n:]
+        scale = np.divide(1.0, np.sqrt(np.einsum("ij,ij->j", Gt, Gt) + 1e-300))  # (m,)
+        h *= scale
+        Gt *= scale
+        np.minimum(h, INF, out=h)
 
     def _bounds(self, q: NDArray) -> tuple[NDArray, NDArray]:
         lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
@@ -389,16 +416,19 @@ class QPController:
         ext = self._ext
         if self._m:
             l, u = self._l, self._u
-            l[:n], u[:n] = lo, hi
-            r0 = n
+            if lo.base is not l:  # (a custom box limit's own arrays)
+                l[:n], u[:n] = lo, hi
+            r0 = 1
+            D = self._Ax  # (nv, 1 + m): column 0 the identity's ones, then the rows' Gᵀ
             for lim in self._rows:
                 con = lim.compute_qp_inequalities(model, data, q, self.dt)
                 k = len(con.h)
-                self._Ax[:, 1 + r0 - n:1 + r0 - n + k] = con.G.T
-                u[r0:r0 + k] = np.minimum(con.h, INF)
+                D[:, r0:r0 + k] = con.G.T
+                u[n + r0 - 1:n + r0 - 1 + k] = con.h
                 r0 += k
                 d_min = min(d_min, getattr(lim, "min_distance", d_min))
-            Ax = self._Ax.ravel()
+            self._condition_rows(n)
+            Ax = D.ravel()
             if ext is not None:
                 ext.update_data_vec(c, l, u)
                 ext.update_data_mat(Px, None, Ax, None)
@@ -417,6 +447,17 @@ class QPController:
             res = self._qp.solve(raise_error=False)
             x, info = res.x, res.info
         status_val = int(info.status_val)
+        iters = int(info.iter)
+        if status_val in _INFEASIBLE and self._relax is not None and ext is not None:
+            u = self._u
+            ur = u[self._relax]
+            if (ur < 0).any():  # the push-back cannot be met: only forbid getting closer
+                u[self._relax] = np.maximum(ur, 0.0)
+                ext.update_data_vec(None, None, u)
+                ext.solve()
+                x, info = ext.solution.x, ext.info
+                status_val = int(info.status_val)
+                iters += int(info.iter)
         if x is None or not isfinite(x.dot(x)):  # never propagate a NaN or inf: stop instead
             x, status_val = np.zeros(n), STATUS_NOT_FINITE
         elif status_val not in _USABLE:  # infeasible, non-convex, unsolved: stop
@@ -428,5 +469,5 @@ class QPController:
         e = ft.error
         d = T_ref.translation - ft.M.translation
         w = e[3:]
-        return ControlStep(qdot, e, sqrt(d @ d), sqrt(w @ w), status_val, int(info.iter), tick,
+        return ControlStep(qdot, e, sqrt(d @ d), sqrt(w @ w), status_val, iters, tick,
                            d_min)

@@ -21,7 +21,14 @@ adds dense rows.
       \quad\Longleftrightarrow\quad
       -n^\top (J_2 - J_1)\,\dot q \le \gamma \frac{d - d_{min}}{\Delta t}
 
-  (``h = 0`` once ``d ≤ d_min``: the pair may not get closer). ``J_k(p) = J_v − [p − o_k]_× J_ω``
+  Below ``d_min`` the bound turns negative, pushing the pair back out, but at most at
+  ``restore`` [m/s]: one witness point per pair does not see every feature of a face that
+  slides along a face (the first-order rate of the witness is zero while an edge of the same
+  body closes in), so a damper that only forbids getting closer (``h = 0`` once
+  ``d ≤ d_min``, as mink's) drifts inwards — measured on ``benchmarks/controller.py``'s
+  scene: 2.3 mm below ``d_min`` in 0.8 s of sliding, and more the longer it slides. If the
+  push-back makes the problem infeasible, the controller solves it once more with those
+  bounds at 0 (no closer). ``J_k(p) = J_v − [p − o_k]_× J_ω``
   is the Jacobian of the point ``p`` fixed to joint ``k`` (``J_v, J_ω`` the joint's
   LOCAL_WORLD_ALIGNED Jacobian at its origin ``o_k``; zero for the world). Rows of inactive
   pairs have ``h = ∞``. The distances come from a provider with
@@ -35,6 +42,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Protocol
 
+import coal
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +57,7 @@ __all__ = [
     "AccelerationLimit",
     "CollisionAvoidanceLimit",
     "PairDistance",
+    "PairArrays",
     "DistanceProvider",
     "ConvexPairDistances",
     "default_limits",
@@ -128,6 +137,27 @@ class AccelerationLimit:
         return _box_constraint(*self.compute_qp_bounds(np.asarray(q, float), dt, qd_prev))
 
 
+class PairArrays(NamedTuple):
+    """The pairs within the detection distance as arrays in the robot's **base** frame
+    (:meth:`ConvexPairDistances.distance_arrays`), ``m`` pairs.
+    """
+
+    distance: NDArray[np.float64]
+    """Shape (m,) [m], signed (negative: penetrating)."""
+    point_robot: NDArray[np.float64]
+    """Shape (m, 3): the witness points on the robot link."""
+    point_other: NDArray[np.float64]
+    """Shape (m, 3): on the other body (``point_robot + distance * normal``)."""
+    normal: NDArray[np.float64]
+    """Shape (m, 3): unit normals from the robot link towards the other body."""
+    joint_robot: NDArray[np.int64]
+    """Shape (m,): the joint each robot link is fixed to."""
+    joint_other: NDArray[np.int64]
+    """Shape (m,): the other body's joint (0: the environment)."""
+    pair: NDArray[np.int64]
+    """Shape (m,): the pair indices in the provider's geometry model."""
+
+
 class DistanceProvider(Protocol):
     """Anything with the scene ``CollisionChecker``'s ``distances`` method."""
 
@@ -154,10 +184,14 @@ class CollisionAvoidanceLimit:
         [m] pairs farther than this are inactive.
     max_pairs : int
         Rows of the limit (the nearest pairs are kept).
+    restore : float
+        [m/s] the fastest a pair closer than ``d_min`` is pushed back out (0: only kept from
+        getting closer).
     """
 
     def __init__(self, robot, provider: DistanceProvider, *, gain: float = 0.5,
-                 d_min: float = 0.012, detection: float = 0.10, max_pairs: int = 8):
+                 d_min: float = 0.012, detection: float = 0.10, max_pairs: int = 8,
+                 restore: float = 0.02):
         if not (0 < gain <= 1):
             raise InputError(f"collision gain must be in (0, 1], got {gain!r}")
         if not (math.isfinite(d_min) and d_min >= 0 and detection > d_min):
@@ -165,12 +199,16 @@ class CollisionAvoidanceLimit:
                              f"detection={detection!r}")
         if int(max_pairs) < 1:
             raise InputError(f"max_pairs must be >= 1, got {max_pairs!r}")
+        if not (math.isfinite(restore) and restore >= 0):
+            raise InputError(f"restore must be a speed >= 0 [m/s], got {restore!r}")
         self.robot = robot
+        self.restore = float(restore)
         self.provider = provider
         self.gain = float(gain)
         self.d_min = float(d_min)
         self.detection = float(detection)
         self.dim = int(max_pairs)
+        self._h_inactive = np.full(self.dim, np.inf)
         self.last_pairs: list[PairDistance] | None = []
         """The pairs the last call used (None with a provider's ``distance_arrays``)."""
         self.min_distance = math.inf
@@ -203,10 +241,11 @@ class CollisionAvoidanceLimit:
         ``computeJointJacobians(model, data, q)``.
         """
         G = np.zeros((self.dim, model.nv))
-        h = np.full(self.dim, np.inf)
+        h = self._h_inactive.copy()
         arrays = getattr(self.provider, "distance_arrays", None)
         if arrays is not None:  # the fast path: arrays in the base frame, no tuples
-            d, p1, p2, n, j1, j2 = arrays(q, detection=self.detection)
+            pa = arrays(q, detection=self.detection, max_pairs=self.dim)
+            d, p1, p2, n, j1, j2 = pa[:6]
             if len(d) > self.dim:
                 keep = np.argsort(d)[: self.dim]
                 d, p1, p2, n, j1, j2 = d[keep], p1[keep], p2[keep], n[keep], j1[keep], j2[keep]
@@ -226,35 +265,136 @@ class CollisionAvoidanceLimit:
             if B is not None and len(d):  # world -> base frame
                 Rt, t = B.rotation.T, B.translation
                 n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T
-        # (every pair is kept: dropping a finger box whose normal repeats a nearer box's, which
-        # would save ADMM iterations, let the clearance dip 2 mm below d_min when measured)
         m = len(d)
-        self.min_distance = float(d.min()) if m else math.inf
         if not m:
+            self.min_distance = math.inf
             return Constraint(G, h)
+        self.min_distance = float(np.minimum.reduce(d))
         # nᵀ ṗ for a point p of the body of joint j: with the WORLD-frame joint Jacobian data.J
         # (6, nv; spatial velocity [v; ω] at the origin), ṗ = v + ω × p, so nᵀ ṗ =
-        # [n; p × n]ᵀ J over the columns that move joint j (its supports). G = −nᵀ(J₂ − J₁).
+        # [n; p × n]ᵀ J over the columns that move joint j (its supports). G = −nᵀ(J₂ − J₁):
+        # the robot side's rows minus the other side's (zero for the environment, joint 0).
         masks = self._masks(model)
-        w = np.empty((m, 6))
-        W = np.zeros((2 * m, 6))  # robot side rows, then the other side's
-        for pts, off, sign in ((p1, 0, 1.0), (p2, m, -1.0)):
-            w[:, :3] = n
-            w[:, 3] = pts[:, 1] * n[:, 2] - pts[:, 2] * n[:, 1]
-            w[:, 4] = pts[:, 2] * n[:, 0] - pts[:, 0] * n[:, 2]
-            w[:, 5] = pts[:, 0] * n[:, 1] - pts[:, 1] * n[:, 0]
-            W[off:off + m] = sign * w
-        rows = np.dot(W, data.J)  # (2m, nv)
-        rows *= masks[np.concatenate([j1, j2])]  # only the columns that move each body
-        G[:m] = rows[:m] + rows[m:]
+        J = data.J
+        np.multiply(_lever_rows(n, p1, J), masks[j1], out=G[:m])
+        if j2.any():  # self pairs: minus the other link's side
+            other = np.flatnonzero(j2)
+            G[other] -= _lever_rows(n[other], p2[other], J) * masks[j2[other]]
         gap = d - self.d_min
-        h[:m] = np.where(gap > 0, self.gain * gap / dt, 0.0)
+        np.maximum(np.multiply(gap, self.gain / dt, out=gap), -self.restore, out=h[:m])
         return Constraint(G, h)
+
+
+#: The Levi-Civita symbol as a (9, 3) matrix: ``(p ⊗ n).ravel() @ _LEVI = p × n``.
+_LEVI = np.zeros((3, 3, 3))
+_LEVI[0, 1, 2] = _LEVI[1, 2, 0] = _LEVI[2, 0, 1] = 1.0
+_LEVI[0, 2, 1] = _LEVI[2, 1, 0] = _LEVI[1, 0, 2] = -1.0
+_LEVI = np.ascontiguousarray(_LEVI.reshape(3, 9).T)
+
+
+def _lever_rows(n: NDArray, p: NDArray, J: NDArray) -> NDArray[np.float64]:
+    """``nᵀ J_v + (p × n)ᵀ J_ω``: (m, nv) for normals and points (m, 3) and a WORLD joint
+    Jacobian ``J = [J_v; J_ω]`` (6, nv) (the cross products as one product with the
+    Levi-Civita symbol: fewer numpy calls on these small arrays).
+    """
+    pn = np.multiply(p[:, :, None], n[:, None, :]).reshape(len(p), 9)
+    return np.dot(n, J[:3]) + np.dot(pn, np.dot(_LEVI, J[3:]))
 
 
 # --------------------------------------------------------------------------------------------
 # A fast distance provider over the scene's CollisionChecker (convex hulls, vectorised culling)
 # --------------------------------------------------------------------------------------------
+def _vertices(go) -> NDArray[np.float64] | None:
+    """The vertices (k, 3) of a box or convex geometry object in its joint's frame (None for
+    other shapes, whose hull would need a circumscribed approximation)."""
+    geo = go.geometry
+    if isinstance(geo, coal.Box):
+        hs = np.asarray(geo.halfSide, dtype=float)
+        pts = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hs
+    elif isinstance(geo, coal.ConvexBase):
+        if geo.getSweptSphereRadius() > 0:
+            return None
+        pts = np.asarray(geo.points(), dtype=float).reshape(-1, 3)
+    else:
+        return None
+    M = go.placement
+    return pts @ M.rotation.T + M.translation
+
+
+def _merge_links(src: pin.GeometryModel, n_robot: int, names: list[str]):
+    """A geometry model in which the robot geometries of one link on one joint (the Panda's
+    four finger boxes) are replaced by the convex hull of them all: one pair per link and
+    body instead of several nearly parallel ones (conservative: the hull contains them).
+
+    Returns ``(model without pairs, names per new geometry, new index of every old one)``.
+    """
+    groups: dict[tuple[str, int], list[int]] = {}
+    for i, go in enumerate(list(src.geometryObjects)[:n_robot]):
+        groups.setdefault((names[i], int(go.parentJoint)), []).append(i)
+    gm = pin.GeometryModel()
+    new_names: list[str] = []
+    new_of = np.empty(len(src.geometryObjects), dtype=int)
+    gos = list(src.geometryObjects)
+    for (link, _), members in groups.items():
+        first = gos[members[0]]
+        verts = [_vertices(gos[i]) for i in members]
+        if len(members) > 1 and all(v is not None for v in verts):
+            hull = coal.Convex.convexHull(list(np.vstack(verts)), False, None)
+            go = pin.GeometryObject(f"{link}_hull", int(first.parentJoint),
+                                    int(first.parentFrame), pin.SE3.Identity(), hull)
+            idx = gm.addGeometryObject(go)
+            new_of[members] = idx
+        else:
+            for i in members:
+                new_of[i] = gm.addGeometryObject(pin.GeometryObject(gos[i]))
+        new_names += [link] * (len(gm.geometryObjects) - len(new_names))
+    for i in range(n_robot, len(gos)):
+        new_of[i] = gm.addGeometryObject(pin.GeometryObject(gos[i]))
+        new_names.append(names[i])
+    return gm, new_names, new_of
+
+
+def _reach_weights(model: pin.Model, geom_joints: list[int], centres: NDArray,
+                   radii: NDArray) -> NDArray[np.float64]:
+    """Per velocity coordinate (nv,), how far a point of the robot may move per unit of it.
+
+    For a revolute joint ``j``: an upper bound of the distance from its origin to any point of
+    the geometries it moves (the link offsets down the chain plus the bounding sphere), so
+    that a point moves at most ``Σ_j |Δq_j| r_j``. A prismatic coordinate moves a point by
+    itself (1); prismatic joints further down add their stroke to the reach (an unbounded
+    stroke: every weight is infinite, i.e. the bounds are recomputed every tick).
+
+    ``geom_joints`` (n,), ``centres`` (n, 3) in their joints' frames, ``radii`` (n,).
+    """
+    def is_prismatic(j: int) -> bool:
+        return "Prismatic" in model.joints[j].shortname() or "JointModelP" in \
+            model.joints[j].shortname()
+
+    def stroke(j: int) -> float:
+        jm = model.joints[j]
+        lo = model.lowerPositionLimit[jm.idx_q:jm.idx_q + jm.nq]
+        hi = model.upperPositionLimit[jm.idx_q:jm.idx_q + jm.nq]
+        return float(np.max(np.maximum(np.abs(lo), np.abs(hi))))
+
+    w = np.zeros(model.nv)
+    for g, k in enumerate(geom_joints):
+        if k == 0:
+            continue
+        chain = [j for j in model.supports[k] if j > 0]  # base ... k
+        extent = float(np.linalg.norm(centres[g]) + radii[g])
+        for pos in range(len(chain) - 1, -1, -1):  # from k back to the first joint
+            j = chain[pos]
+            jm = model.joints[j]
+            weight = 1.0 if is_prismatic(j) else extent
+            sl = slice(jm.idx_v, jm.idx_v + jm.nv)
+            w[sl] = np.maximum(w[sl], weight)
+            # the reach from the joint before j: one more link offset (and j's stroke)
+            extent += float(np.linalg.norm(model.jointPlacements[j].translation))
+            if is_prismatic(j):
+                extent += stroke(j)
+    return w
+
+
 def _bounding_sphere(geo) -> tuple[NDArray, float]:
     """A sphere (centre in the geometry's frame (3,), radius) containing ``geo``."""
     geo.computeLocalAABB()
@@ -284,7 +424,7 @@ class ConvexPairDistances:
         every call.
     """
 
-    #: [m] how far the robot may move before the bounds are recomputed (see candidates).
+    #: [m] how far the robot may move before the bounds are recomputed (see _advance).
     SLACK = 0.02
 
     def __init__(self, checker):
@@ -292,23 +432,24 @@ class ConvexPairDistances:
         self.robot = checker.robot
         self.model = checker.model
         self.data = checker.model.createData()
-        gm = checker.geom_model.copy()
-        n_r = checker.robot_geometries
-        for g in list(gm.geometryObjects)[:n_r]:
+        src = checker.geom_model.copy()
+        n_src = checker.robot_geometries
+        for g in list(src.geometryObjects)[:n_src]:
             geo = g.geometry
             if hasattr(geo, "buildConvexRepresentation"):  # a mesh: its hull
                 geo.buildConvexRepresentation(False)
                 g.geometry = geo.convex
         keep = np.flatnonzero(np.asarray(checker.pair_kinds) != _FINGER_OBJECT)
-        pairs = [(int(gm.collisionPairs[int(k)].first), int(gm.collisionPairs[int(k)].second))
-                 for k in keep]
-        gm.removeAllCollisionPairs()
+        gm, names, new_of = _merge_links(src, n_src, list(checker.link_names))
+        n_r = int(max(new_of[:n_src])) + 1
+        pairs = sorted({(int(new_of[src.collisionPairs[int(k)].first]),
+                         int(new_of[src.collisionPairs[int(k)].second])) for k in keep})
         for i, j in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
         gos = list(gm.geometryObjects)
-        self.names = list(checker.link_names)
+        self.names = names
         self.joints = [int(g.parentJoint) for g in gos]
         spheres = [_bounding_sphere(g.geometry) for g in gos[:n_r]]
         # bounding-sphere centres in their joint's frame, radii
@@ -332,18 +473,25 @@ class ConvexPairDistances:
         self._c_mov = self._c_joint[self._mov][:, :, None]  # (n_moving, 3, 1)
         self._c_fixed = self._c_joint.copy()  # the base-fixed ones stay in the base frame
         self._n_robot = n_r
+        self._n_src_robot = n_src
         self._base_ref: object = None
         self._margin: float | None = None
         # temporal coherence of the bounds (see candidates): an upper bound of the distance
         # from any joint axis to any point of the robot, the pair weights (2: self pair)
         m = self.model
-        self._span = float(sum(np.linalg.norm(m.jointPlacements[j].translation)
-                               for j in range(1, m.njoints))
-                           + np.max(np.linalg.norm(self._c_joint, axis=1) + self._radii))
+        self._reach = _reach_weights(m, self.joints[:n_r], self._c_joint, self._radii)
         self._both = np.where(np.arange(len(self._pa)) < self._n_env, 1.0, 2.0)
         self._lb: NDArray | None = None
+        self._ub = np.zeros(0)  # upper bounds like _lb (inf: no exact distance yet)
         self._q_last = np.zeros(m.nq)
         self._travel = 0.0
+        # the candidate lists (see _candidate_lists), for detection distances <= _cdet
+        self._cdet = -math.inf
+        self._cpos: list[int] = []
+        self._cpair: list[int] = []
+        self._cw: list[float] = []
+        self._clb: list[float] = []
+        self._cub: list[float] = []
 
     def _update_base(self) -> None:
         """Place the environment in the base frame (the model's frame) when the base moved."""
@@ -355,8 +503,9 @@ class ConvexPairDistances:
         src = self.checker.geom_model.geometryObjects
         gos = self.geom_model.geometryObjects
         lo, hi = [], []
+        shift = self._n_src_robot - self._n_robot  # the checker's index of environment body e
         for e in range(self._n_robot, len(gos)):
-            Mb = pin.SE3(src[e].placement)
+            Mb = pin.SE3(src[e + shift].placement)
             gos[e].placement = Mb
             geo = gos[e].geometry
             geo.computeLocalAABB()
@@ -378,22 +527,35 @@ class ConvexPairDistances:
         c[self._mov] = (Hs[:, :3, :3] @ self._c_mov)[:, :, 0] + Hs[:, :3, 3]
         return c
 
-    def candidates(self, q: NDArray, detection: float) -> NDArray[np.int64]:
-        """Pair indices (of :attr:`geom_model`) whose lower bound is below ``detection``.
+    # ---------------------------------------------------------------- temporal coherence
+    # Every pair has a stored lower bound ``lb`` and upper bound ``ub`` of its distance: at
+    # a joint travel T since the last full pass (T = Σ_j |Δq_j| r_j, how far any point of the
+    # robot may have moved; see _reach_weights) its distance lies in
+    # [lb − T·w, ub + T·w], w = 1 for a robot–environment pair and 2 for a self pair. A full
+    # pass (when T reaches SLACK, or the base moved) recomputes the bounding-sphere bounds
+    # for every pair at once in numpy (keeping the larger of those and the carried ones) and
+    # resets T. Between full passes only the pairs that may come within the detection
+    # distance before T reaches SLACK can matter; they are kept in Python lists (a handful
+    # of pairs: cheaper per tick than numpy calls on every pair), and a pair whose exact
+    # distance d is computed stores lb = d + T·w, ub = d − T·w.
 
-        Temporal coherence: the bounds of the last full pass stay valid, lowered by how far
-        any point of the robot may have moved since (the joint travel ``Σ‖Δq‖₁`` times the
-        arm's span; twice for a self pair), until that reaches ``SLACK``; a pair whose exact
-        distance was computed since has that distance as its bound.
-        """
-        base_moved = self.robot.base is not self._base_ref
-        self._update_base()
+    def _advance(self, q: NDArray) -> None:
+        """Forward kinematics at ``q`` (nq,) and the travel since the last full pass; a full
+        pass when it reaches :attr:`SLACK` or the base moved."""
+        self._update_base()  # (drops the bounds when the base moved)
         pin.forwardKinematics(self.model, self.data, q)
-        if self._lb is not None and not base_moved:
-            self._travel += float(np.abs(q - self._q_last).sum()) * self._span
+        if self._lb is not None:
+            dq = pin.difference(self.model, self._q_last, q)  # (nv,)
+            self._travel += float(np.dot(np.abs(dq, out=dq), self._reach))
             self._q_last = q.copy()
             if self._travel < self.SLACK:
-                return self._order[self._lb - self._travel * self._both < detection]
+                return
+            self._sync()
+        self._full_pass(q)
+
+    def _full_pass(self, q: NDArray) -> None:
+        """Bounding-sphere lower bounds of every pair (in :attr:`_order`), the carried ones
+        kept where larger; resets the travel."""
         c = self._centres()
         a, b = self._pa, self._pb
         lb = np.empty(len(a))
@@ -407,81 +569,129 @@ class ConvexPairDistances:
             sa, sb = a[ne:], b[ne:]
             v = c[sa] - c[sb]
             lb[ne:] = np.sqrt((v * v).sum(axis=1)) - self._radii[sa] - self._radii[sb]
+        if self._lb is not None:  # carry the exact distances over
+            moved = self._travel * self._both
+            np.maximum(lb, self._lb - moved, out=lb)
+            self._ub = self._ub + moved
+        else:
+            self._ub = np.full(len(a), np.inf)
         self._lb, self._q_last, self._travel = lb, q.copy(), 0.0
-        return self._order[lb < detection]
+        self._cdet = -math.inf  # the candidate lists are stale (and already synced)
+        self._cpos = []
+
+    def _sync(self) -> None:
+        """Write the candidate lists' bounds back into the arrays."""
+        if self._cpos:
+            self._lb[self._cpos] = self._clb
+            self._ub[self._cpos] = self._cub
+
+    def _candidate_lists(self, detection: float) -> None:
+        """The pairs that may come within ``detection`` before the travel reaches SLACK."""
+        if detection <= self._cdet:
+            return
+        self._sync()
+        reach = self._lb - (self.SLACK + 1e-9) * self._both  # the lowest each bound may get
+        pos = np.flatnonzero(reach < detection)
+        self._cpos = pos.tolist()
+        self._cpair = self._order[pos].tolist()
+        self._cw = self._both[pos].tolist()
+        self._clb = self._lb[pos].tolist()
+        self._cub = self._ub[pos].tolist()
+        self._cdet = detection
+
+    def _near(self, q: NDArray, detection: float, max_pairs: int | None = None) -> list[int]:
+        """Indices into the candidate lists of the pairs to evaluate at ``q``: lower bound
+        below ``detection`` and, with ``max_pairs``, below the ``max_pairs``-th smallest upper
+        bound (so that the ``max_pairs`` nearest are among them)."""
+        self._advance(q)
+        self._candidate_lists(detection)
+        T, clb, cw = self._travel, self._clb, self._cw
+        sel = [i for i in range(len(clb)) if clb[i] - T * cw[i] < detection]
+        if max_pairs is not None and len(sel) > max_pairs:
+            cub = self._cub
+            tau = sorted(cub[i] + T * cw[i] for i in sel)[max_pairs - 1]
+            if tau < detection:
+                sel = [i for i in sel if clb[i] - T * cw[i] <= tau]
+        return sel
+
+    def _store(self, i: int, d: float) -> None:
+        """The exact distance ``d`` of candidate ``i`` as its bounds."""
+        moved = self._travel * self._cw[i]
+        self._clb[i] = d + moved
+        self._cub[i] = d - moved
+
+    def candidates(self, q: NDArray, detection: float) -> NDArray[np.int64]:
+        """Pair indices (of :attr:`geom_model`) whose lower bound at ``q`` (nq,) is below
+        ``detection`` (see the temporal coherence notes in the source)."""
+        sel = self._near(np.asarray(q, dtype=float), detection)
+        return np.array([self._cpair[i] for i in sel], dtype=np.int64)
 
     def distances(self, q: ArrayLike, *, detection: float = 0.10) -> list[PairDistance]:
         """The pairs within ``detection`` [m] at ``q`` (nq,), world frame (as
         ``CollisionChecker.distances``, on the hulls; not sorted).
         """
-        q = np.asarray(q, dtype=float)
-        near = self.candidates(q, detection)
+        sel = self._near(np.asarray(q, dtype=float), detection)
         out: list[PairDistance] = []
-        if not len(near):
+        if not sel:
             return out
         gm, gd = self.geom_model, self.geom_data
         pin.updateGeometryPlacements(self.model, self.data, gm, gd)
         B = None if self.robot._base_se3 is None else self.robot.base_se3
-        near = near.tolist()
-        every = []
-        for k in near:
+        for i in sel:
+            k = self._cpair[i]
             res = pin.computeDistance(gm, gd, k)
             d = res.min_distance
-            every.append(d)
+            self._store(i, d)
             if d >= detection:
                 continue
             p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()  # fresh arrays
             n = res.normal.copy()  # a view into the result; from the robot link to the other
             if B is not None:
                 p1, p2, n = B.act(p1), B.act(p2), B.rotation @ n
-            i, j = self._pa_of[k], self._pb_of[k]
-            out.append(PairDistance(d, p1, p2, n, self.names[i], self.names[j],
-                                    self.joints[i], self.joints[j]))
-        self._tighten(near, every)
+            a, b = self._pa_of[k], self._pb_of[k]
+            out.append(PairDistance(d, p1, p2, n, self.names[a], self.names[b],
+                                    self.joints[a], self.joints[b]))
         return out
 
-    def _tighten(self, pairs: list, dists: list) -> None:
-        """Raise the bounds of just-computed pairs to their exact distances (a distance moves
-        no faster than the points, so ``d − travel·span`` stays a lower bound).
-        """
-        if self._lb is None or not pairs:
-            return
-        pos = self._pos[pairs]
-        self._lb[pos] = np.maximum(self._lb[pos],
-                                   np.asarray(dists) + self._travel * self._both[pos])
-
-    def distance_arrays(self, q: ArrayLike, *, detection: float = 0.10):
+    def distance_arrays(self, q: ArrayLike, *, detection: float = 0.10,
+                        max_pairs: int | None = None) -> PairArrays:
         """The pairs within ``detection`` [m] at ``q`` (nq,) as arrays in the robot's **base**
         frame (the controller's), for :class:`CollisionAvoidanceLimit`'s fast path.
 
-        Returns
-        -------
-        d : ndarray of shape (m,)
-        point_robot, point_other, normal : ndarray of shape (m, 3)
-        joint_robot, joint_other : ndarray of shape (m,), int
+        With ``max_pairs``, a pair is evaluated only if it may be among the ``max_pairs``
+        nearest: its lower bound is below the ``max_pairs``-th smallest upper bound (the
+        exact distance of an earlier tick plus the travel since). The nearest ``max_pairs``
+        are always among those returned.
         """
-        q = np.asarray(q, dtype=float)
-        near = self.candidates(q, detection).tolist()
-        ds, p1, p2, n, idx, every = [], [], [], [], [], []
-        if near:
+        sel = self._near(np.asarray(q, dtype=float), detection, max_pairs)
+        ds: list[float] = []
+        p1: list = []
+        n: list = []
+        idx: list[int] = []
+        if sel:
             gm, gd = self.geom_model, self.geom_data
             pin.updateGeometryPlacements(self.model, self.data, gm, gd)
-            for pk in near:
-                res = pin.computeDistance(gm, gd, pk)
+            distance = pin.computeDistance
+            T, cw, clb, cub, cpair = self._travel, self._cw, self._clb, self._cub, self._cpair
+            for i in sel:
+                k = cpair[i]
+                res = distance(gm, gd, k)
                 d = res.min_distance
-                every.append(d)
+                clb[i] = d + T * cw[i]  # (_store, inlined)
+                cub[i] = d - T * cw[i]
                 if d < detection:
                     ds.append(d)
                     p1.append(res.getNearestPoint1())
-                    p2.append(res.getNearestPoint2())
-                    n.append(res.normal.copy())
-                    idx.append(pk)
-        self._tighten(near, every)
+                    n.append(res.normal)  # a view into this pair's result; stacked below
+                    idx.append(k)
         if not ds:
             z = np.zeros((0, 3))
-            return np.zeros(0), z, z, z, np.zeros(0, int), np.zeros(0, int)
-        return (np.array(ds), np.array(p1), np.array(p2), np.array(n), self._ja[idx],
-                self._jb[idx])
+            e = np.zeros(0, dtype=np.int64)
+            return PairArrays(np.zeros(0), z, z, z, e, e, e)
+        d_a, p1_a, n_a = np.array(ds), np.array(p1), np.array(n)
+        idx_a = np.array(idx)
+        return PairArrays(d_a, p1_a, p1_a + d_a[:, None] * n_a, n_a, self._ja[idx_a],
+                          self._jb[idx_a], idx_a)
 
     def is_clear(self, q: ArrayLike, margin: float = 0.01) -> bool:
         """No pair closer than ``margin`` [m] at ``q`` (nq,), on the hulls: a validity checker
@@ -507,7 +717,8 @@ def default_limits(robot) -> tuple:
 
 
 def collision_limit(checker, *, gain: float = 0.5, d_min: float = 0.012,
-                    detection: float = 0.10, max_pairs: int = 8) -> CollisionAvoidanceLimit:
+                    detection: float = 0.10, max_pairs: int = 8,
+                    restore: float = 0.02) -> CollisionAvoidanceLimit:
     """The collision limit for a scene: the damper over :class:`ConvexPairDistances` of
     ``checker`` (a :class:`~graspplan.robot.collision.CollisionChecker`).
 
@@ -515,4 +726,5 @@ def collision_limit(checker, *, gain: float = 0.5, d_min: float = 0.012,
     (collision_limit(checker),))``.
     """
     return CollisionAvoidanceLimit(checker.robot, ConvexPairDistances(checker), gain=gain,
-                                   d_min=d_min, detection=detection, max_pairs=max_pairs)
+                                   d_min=d_min, detection=detection, max_pairs=max_pairs,
+                                   restore=restore)
