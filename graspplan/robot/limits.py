@@ -306,7 +306,8 @@ def _lever_rows(n: NDArray, p: NDArray, J: NDArray) -> NDArray[np.float64]:
 # --------------------------------------------------------------------------------------------
 def _vertices(go) -> NDArray[np.float64] | None:
     """The vertices (k, 3) of a box or convex geometry object in its joint's frame (None for
-    other shapes, whose hull would need a circumscribed approximation)."""
+    other shapes, whose hull would need a circumscribed approximation).
+    """
     geo = go.geometry
     if isinstance(geo, coal.Box):
         hs = np.asarray(geo.halfSide, dtype=float)
@@ -541,7 +542,8 @@ class ConvexPairDistances:
 
     def _advance(self, q: NDArray) -> None:
         """Forward kinematics at ``q`` (nq,) and the travel since the last full pass; a full
-        pass when it reaches :attr:`SLACK` or the base moved."""
+        pass when it reaches :attr:`SLACK` or the base moved.
+        """
         self._update_base()  # (drops the bounds when the base moved)
         pin.forwardKinematics(self.model, self.data, q)
         if self._lb is not None:
@@ -555,7 +557,8 @@ class ConvexPairDistances:
 
     def _full_pass(self, q: NDArray) -> None:
         """Bounding-sphere lower bounds of every pair (in :attr:`_order`), the carried ones
-        kept where larger; resets the travel."""
+        kept where larger; resets the travel.
+        """
         c = self._centres()
         a, b = self._pa, self._pb
         lb = np.empty(len(a))
@@ -602,7 +605,8 @@ class ConvexPairDistances:
     def _near(self, q: NDArray, detection: float, max_pairs: int | None = None) -> list[int]:
         """Indices into the candidate lists of the pairs to evaluate at ``q``: lower bound
         below ``detection`` and, with ``max_pairs``, below the ``max_pairs``-th smallest upper
-        bound (so that the ``max_pairs`` nearest are among them)."""
+        bound (so that the ``max_pairs`` nearest are among them).
+        """
         self._advance(q)
         self._candidate_lists(detection)
         T, clb, cw = self._travel, self._clb, self._cw
@@ -622,7 +626,8 @@ class ConvexPairDistances:
 
     def candidates(self, q: NDArray, detection: float) -> NDArray[np.int64]:
         """Pair indices (of :attr:`geom_model`) whose lower bound at ``q`` (nq,) is below
-        ``detection`` (see the temporal coherence notes in the source)."""
+        ``detection`` (see the temporal coherence notes in the source).
+        """
         sel = self._near(np.asarray(q, dtype=float), detection)
         return np.array([self._cpair[i] for i in sel], dtype=np.int64)
 
