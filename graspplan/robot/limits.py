@@ -338,8 +338,9 @@ def _merge_links(src: pin.GeometryModel, n_robot: int, names: list[str]):
     gos = list(src.geometryObjects)
     for (link, _), members in groups.items():
         first = gos[members[0]]
-        verts = [_vertices(gos[i]) for i in members]
-        if len(members) > 1 and all(v is not None for v in verts):
+        found = [_vertices(gos[i]) for i in members]
+        verts = [v for v in found if v is not None]
+        if len(members) > 1 and len(verts) == len(members):
             hull = coal.Convex.convexHull(list(np.vstack(verts)), False, None)
             go = pin.GeometryObject(f"{link}_hull", int(first.parentJoint),
                                     int(first.parentFrame), pin.SE3.Identity(), hull)
