@@ -585,7 +585,7 @@ class ConvexPairDistances:
 
     def _sync(self) -> None:
         """Write the candidate lists' bounds back into the arrays."""
-        if self._cpos:
+        if self._cpos and self._lb is not None:
             self._lb[self._cpos] = self._clb
             self._ub[self._cpos] = self._cub
 
@@ -594,6 +594,7 @@ class ConvexPairDistances:
         if detection <= self._cdet:
             return
         self._sync()
+        assert self._lb is not None  # (after _advance)
         reach = self._lb - (self.SLACK + 1e-9) * self._both  # the lowest each bound may get
         pos = np.flatnonzero(reach < detection)
         self._cpos = pos.tolist()
