@@ -416,3 +416,180 @@ def test_convex_distances_cover_the_checker_pairs():
             assert hull[(p.robot_link, p.other)] <= p.distance + 1e-6  # a hull contains its mesh
             seen += 1
     assert seen > 100
+
+
+# ------------------------------------------- the collision limit's fast path and its bounds
+def _block_scene(r, dy=0.15):
+    """The benchmark's scene: a table, a hammer-sized box and a block ``dy`` beside the hand."""
+    p = r.fk_se3(r.q_home).translation
+    scene = Scene.from_dict({"table": 0.0, "box": [
+        {"name": "block", "size": [0.2, 0.04, 0.2],
+         "pose": [p[0] + 0.04, p[1] + dy, p[2] - 0.06, 1, 0, 0, 0]},
+        {"name": "hammer", "size": [0.25, 0.03, 0.03],
+         "pose": [p[0], p[1] - 0.1, 0.015, 1, 0, 0, 0]}]})
+    bodies = [("block", coal.Box(0.2, 0.04, 0.2),
+               pin.SE3(np.eye(3), np.array([p[0] + 0.04, p[1] + dy, p[2] - 0.06]))),
+              ("table", coal.Box(2.0, 2.0, 0.1), pin.SE3(np.eye(3), np.array([0, 0, -0.05])))]
+    return CollisionChecker(r, scene), bodies
+
+
+def test_collision_limit_holds_while_sliding_along_a_face(mesh_clearance):
+    """The reference goes on through the block for 2 s after the hand meets it: the finger
+    slides along the face. A damper that only forbids getting closer drifted inwards here (a
+    single witness point per pair misses the edge that closes in), 2.3 mm in 0.8 s; with the
+    push-back the clearance (coal on the meshes, independently) stays >= 1 cm throughout."""
+    r = load_robot("panda")
+    checker, bodies = _block_scene(r)
+    ref_check = mesh_clearance(r, bodies)
+    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(checker))
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(r.v_max), lim))
+    A = r.fk_se3(r.q_home)
+    seg = plan_segment(A, pin.SE3(A.rotation, A.translation + np.array([0.0, 0.4, 0.0])),
+                       r.cartesian_limits)
+    q = r.q_home.copy()
+    clearance, hull = [], []
+    for k in range(int((seg.duration + 2.0) / DT)):
+        ref = seg.sample(k * DT)
+        st = ctl.step(q, ref.pose, ref.twist)
+        assert st.solved
+        q = q + st.qdot * DT
+        hull.append(st.min_distance)
+        if k % 25 == 0:
+            clearance.append(ref_check.distance(q))
+    assert min(clearance) >= 0.01
+    assert min(hull) >= lim.d_min - 5e-4  # the hulls themselves held d_min
+    assert ref_check.distance(q) < 0.02  # it pressed on to the block, not stopped far away
+
+
+def test_written_rows_are_the_limit_rows_at_unit_norm():
+    """The controller's in-place rows (write_qp_rows) are compute_qp_inequalities' rows, each
+    scaled to unit norm with its bound; the rest inactive."""
+    r = load_robot("panda")
+    checker, _ = _block_scene(r, dy=0.06)
+    q = r.q_home.copy()
+    fast = ConvexPairDistances(checker)
+    pairs = fast.distance_arrays(q, detection=0.2, max_pairs=8)
+
+    class Frozen:  # the same pairs on both calls (GJK's witness points of parallel faces, or
+        # in penetration, may differ between calls from its warm start)
+        def distance_arrays(self, q, *, detection, max_pairs=None):
+            return pairs
+
+    lim = CollisionAvoidanceLimit(r, Frozen(), detection=0.2)
+    data = r.model.createData()
+    pin.computeJointJacobians(r.model, data, q)
+    con = lim.compute_qp_inequalities(r.model, data, q, DT)
+    Gt, h = np.full((r.nv, lim.dim), 7.0), np.full(lim.dim, 7.0)
+    lim.write_qp_rows(r.model, data, q, DT, Gt, h)
+    m = int(np.isfinite(con.h).sum())
+    assert m >= 2
+    norm = np.linalg.norm(con.G[:m], axis=1)
+    moving = norm > 0
+    expect = [(g / nm, hh / nm) for g, hh, nm in zip(con.G[:m][moving], con.h[:m][moving],
+                                                    norm[moving])]
+    written = [(Gt[:, i], h[i]) for i in range(m) if np.any(Gt[:, i] != 0)]
+    assert len(written) == len(expect)  # (the pairs come in another order on a 2nd call)
+    for g, hh in written:
+        assert any(np.allclose(g, ge, atol=1e-12) and np.isclose(hh, he, rtol=1e-12)
+                   for ge, he in expect)
+    # a row the robot cannot move (link0 to the hammer): zero, its bound still l <= u (and
+    # inactive, as its h > 0 here)
+    zero = [i for i in range(m) if not np.any(Gt[:, i] != 0)]
+    assert len(zero) == int((~moving).sum()) and all(h[i] == 1e30 for i in zero)
+    assert np.all(Gt[:, m:] == 0) and np.all(h[m:] >= 1e30)
+
+
+def test_push_back_that_cannot_be_met_is_relaxed_to_no_closer():
+    """A pair inside d_min whose push-back speed the velocity box cannot give: the first
+    problem is infeasible, the controller solves it again with 'no closer' and moves on."""
+    r = load_robot("panda")
+    checker, _ = _block_scene(r, dy=0.06)
+    fast = ConvexPairDistances(checker)
+    d0 = min(p.distance for p in fast.distances(r.q_home, detection=0.2))
+    lim = CollisionAvoidanceLimit(r, fast, d_min=max(d0, 0.0) + 0.02, detection=0.2, restore=1e3)
+    slow = r.v_max * 1e-3  # so slow that no push-back of 1e3 m/s is possible
+    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                      VelocityLimit(slow), lim))
+    A = r.fk_se3(r.q_home)
+    T = pin.SE3(A.rotation, A.translation + [0.0, 0.1, 0.0])
+    stiff = QPController(r, DT, limits=ctl.limits)
+    stiff._relax = None  # without the relaxation: infeasible, the robot is stopped
+    st = stiff.step(r.q_home, T)
+    assert st.status == 3 and np.all(st.qdot == 0)
+    st = ctl.step(r.q_home, T)
+    assert st.status == STATUS_SOLVED  # the relaxed problem
+    assert np.all(np.abs(st.qdot) <= slow + 1e-12)
+    pin.computeJointJacobians(r.model, data := r.model.createData(), r.q_home)
+    con = lim.compute_qp_inequalities(r.model, data, r.q_home, DT)
+    inside = con.h < 0
+    assert inside.any()  # pushing back was asked for ...
+    # ... and 'no closer' holds (to 0.1 mm/s: OSQP's tolerance, and the penetration
+    # witnesses of this fresh call differ a little from the controller's)
+    assert np.all(con.G[inside] @ st.qdot <= 1e-4)
+    act = np.isfinite(con.h) & ~inside
+    assert np.all(con.G[act] @ st.qdot <= con.h[act] + 1e-4)
+
+
+def _ball_distance(geo, M, ball, centre):
+    """coal's distance from ``geo`` at ``M`` to ``ball`` at ``centre`` (3,)."""
+    return coal.distance(geo, coal.Transform3s(M.rotation, M.translation), ball,
+                         coal.Transform3s(np.eye(3), centre), coal.DistanceRequest(),
+                         coal.DistanceResult())
+
+
+def _vertex_positions(model, data, verts, q):
+    """World positions of the vertices ``[(joint, (k, 3) in its frame)]`` at ``q``."""
+    pin.forwardKinematics(model, data, q)
+    return np.vstack([v @ data.oMi[j].rotation.T + data.oMi[j].translation
+                      for j, v in verts if v is not None])
+
+
+def test_link_hulls_contain_their_geometries():
+    """The Panda's four finger boxes become one hull per finger: its distance to a body is
+    never larger than the nearest box's (checked with coal on the boxes directly)."""
+    r = load_robot("panda")
+    checker, _ = _block_scene(r, dy=0.06)
+    fast = ConvexPairDistances(checker)
+    assert fast.names.count("panda_leftfinger") == 1
+    assert checker.link_names.count("panda_leftfinger") == 4
+    rng = np.random.default_rng(1)
+    ball = coal.Sphere(0.01)
+    src = checker.geom_model
+    gd_src = pin.GeometryData(src)
+    data = r.model.createData()
+    for q in r.random_configuration(rng, 20):
+        pin.forwardKinematics(r.model, data, q)
+        pin.updateGeometryPlacements(r.model, data, src, gd_src)
+        pin.updateGeometryPlacements(r.model, data, fast.geom_model, fast.geom_data)
+        for link in ("panda_leftfinger", "panda_rightfinger"):
+            hull_i = fast.names.index(link)
+            boxes = [i for i, nm in enumerate(checker.link_names) if nm == link]
+            centre = gd_src.oMg[boxes[0]].translation + rng.normal(size=3) * 0.05
+            d_boxes = min(_ball_distance(src.geometryObjects[i].geometry, gd_src.oMg[i],
+                                         ball, centre) for i in boxes)
+            d_hull = _ball_distance(fast.geom_model.geometryObjects[hull_i].geometry,
+                                    fast.geom_data.oMg[hull_i], ball, centre)
+            assert d_hull <= d_boxes + 1e-9
+
+
+def test_reach_weights_bound_every_point_motion():
+    """Σ_j |Δq_j| r_j bounds how far any vertex of the robot's hulls moves between two
+    configurations (the bound the coherence of the pair bounds rests on)."""
+    from graspplan.robot.limits import _vertices
+
+    for name in ("panda", "ur5", "kinova_jaco2"):
+        r = load_robot(name)
+        checker = CollisionChecker(r, Scene.from_dict({"table": 0.0}))
+        fast = ConvexPairDistances(checker)
+        gos = list(fast.geom_model.geometryObjects)[:fast._n_robot]
+        verts = [(g.parentJoint, _vertices(g)) for g in gos]
+        data = r.model.createData()
+        rng = np.random.default_rng(2)
+
+        for q in r.random_configuration(rng, 10):
+            q2 = r.clip(q + rng.normal(size=r.nq) * 0.1)
+            moved = np.linalg.norm(_vertex_positions(r.model, data, verts, q2)
+                                   - _vertex_positions(r.model, data, verts, q), axis=1).max()
+            bound = np.abs(pin.difference(r.model, q, q2)) @ fast._reach
+            assert moved <= bound + 1e-9, name

@@ -209,6 +209,14 @@ class QPController:
         for lim in self._rows:
             relax += [getattr(lim, "restore", 0.0) > 0] * int(lim.dim)
         self._relax = np.flatnonzero(relax) + n if any(relax) else None
+        # each dense limit's columns in the constraint values (after the identity's column 0)
+        # and its in-place writer (CollisionAvoidanceLimit.write_qp_rows), if any
+        self._row_blocks = []
+        r0 = 1
+        for lim in self._rows:
+            k = int(lim.dim)
+            self._row_blocks.append((lim, getattr(lim, "write_qp_rows", None), r0, k))
+            r0 += k
         self._qd_prev = np.zeros(n)
         # The QP's cost as one least-squares matrix, so that P and c come out of one product:
         #   A = [ √W J_e | √W v*                                  ]   (6 rows, the frame task)
@@ -308,22 +316,23 @@ class QPController:
         self._qp.warm_start(x=np.zeros(n), y=np.zeros(n + self._m))
         self._qd_prev = np.zeros(n)
 
-    def _condition_rows(self, n: int) -> None:
+    def _condition_rows(self, n: int, r0: int, k: int) -> None:
         """Scale the dense rows ``G q̇ ≤ h`` to unit norm (``G/‖G‖ ≤ h/‖G‖``, the same
         feasible set), so that OSQP sees rows of one scale next to the identity and needs no
         Ruiz scaling: measured on ``benchmarks/controller.py``'s scene, median ~100 -> ~20
         OSQP iterations a tick at the same tolerances. (Also dropping the rows no velocity in
         the box can violate gave no fewer iterations.)
 
-        A zero row keeps its meaning: ``h = ∞`` or ``0`` stay, a negative ``h`` (infeasible)
-        becomes ``-∞``-like and OSQP reports the infeasibility.
+        A zero row keeps its meaning: ``h ≥ 0`` stays feasible, a negative ``h`` (infeasible)
+        becomes -1e29 (``l ≤ u`` still holds for OSQP) and OSQP reports the infeasibility.
+        (:meth:`CollisionAvoidanceLimit.write_qp_rows` writes its rows this way itself.)
         """
-        Gt = self._Ax[:, 1:]  # (nv, m) = Gᵀ, a view
-        h = self._u[n:]
+        Gt = self._Ax[:, r0:r0 + k]  # (nv, k) = Gᵀ of one limit, a view
+        h = self._u[n + r0 - 1:n + r0 - 1 + k]
         scale = np.divide(1.0, np.sqrt(np.einsum("ij,ij->j", Gt, Gt) + 1e-300))  # (m,)
         h *= scale
         Gt *= scale
-        np.minimum(h, INF, out=h)
+        np.clip(h, -1e29, INF, out=h)
 
     def _bounds(self, q: NDArray) -> tuple[NDArray, NDArray]:
         lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
@@ -418,16 +427,16 @@ class QPController:
             l, u = self._l, self._u
             if lo.base is not l:  # (a custom box limit's own arrays)
                 l[:n], u[:n] = lo, hi
-            r0 = 1
             D = self._Ax  # (nv, 1 + m): column 0 the identity's ones, then the rows' Gᵀ
-            for lim in self._rows:
-                con = lim.compute_qp_inequalities(model, data, q, self.dt)
-                k = len(con.h)
-                D[:, r0:r0 + k] = con.G.T
-                u[n + r0 - 1:n + r0 - 1 + k] = con.h
-                r0 += k
+            for lim, write, r0, k in self._row_blocks:
+                if write is not None:  # unit-norm rows written in place
+                    write(model, data, q, self.dt, D[:, r0:r0 + k], u[n + r0 - 1:n + r0 - 1 + k])
+                else:
+                    con = lim.compute_qp_inequalities(model, data, q, self.dt)
+                    D[:, r0:r0 + k] = con.G.T
+                    u[n + r0 - 1:n + r0 - 1 + k] = con.h
+                    self._condition_rows(n, r0, k)
                 d_min = min(d_min, getattr(lim, "min_distance", d_min))
-            self._condition_rows(n)
             Ax = D.ravel()
             if ext is not None:
                 ext.update_data_vec(c, l, u)

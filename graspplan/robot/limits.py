@@ -209,6 +209,7 @@ class CollisionAvoidanceLimit:
         self.detection = float(detection)
         self.dim = int(max_pairs)
         self._h_inactive = np.full(self.dim, np.inf)
+        self._ones = np.ones(robot.nv)
         self.last_pairs: list[PairDistance] | None = []
         """The pairs the last call used (None with a provider's ``distance_arrays``)."""
         self.min_distance = math.inf
@@ -242,6 +243,38 @@ class CollisionAvoidanceLimit:
         """
         G = np.zeros((self.dim, model.nv))
         h = self._h_inactive.copy()
+        rows = self.active_rows(model, data, q, dt)
+        if rows is not None:
+            m = len(rows[1])
+            G[:m], h[:m] = rows
+        return Constraint(G, h)
+
+    def write_qp_rows(self, model: pin.Model, data: pin.Data, q: NDArray, dt: float,
+                      Gt: NDArray, h: NDArray) -> None:
+        """The controller's fast path: the rows of :meth:`compute_qp_inequalities` scaled to
+        unit norm (``G/‖G‖ ≤ h/‖G‖``, the same feasible set) written transposed into its
+        buffers ``Gt`` (nv, max_pairs) and ``h`` (max_pairs,).
+        """
+        rows = self.active_rows(model, data, q, dt)
+        Gt.fill(0.0)
+        h.fill(INF)
+        if rows is None:
+            return
+        G, hm = rows
+        m = len(hm)
+        scale = np.divide(1.0, np.sqrt(np.dot(G * G, self._ones) + 1e-300))  # (m,) 1/‖G_i‖
+        G *= scale[:, None]
+        Gt[:, :m] = G.T
+        # (a row the robot cannot move, G = 0: h/‖G‖ overflows; -1e29 keeps l <= u in OSQP
+        # and the row infeasible when h < 0, which the controller then relaxes to h = 0)
+        hm *= scale
+        np.minimum(np.maximum(hm, -1e29, out=hm), INF, out=h[:m])
+
+    def active_rows(self, model: pin.Model, data: pin.Data, q: NDArray,
+                    dt: float) -> tuple[NDArray, NDArray] | None:
+        """The rows of the pairs within the detection distance, nearest ``max_pairs``:
+        ``(G (m, nv), h (m,))``, or None when there is none; sets :attr:`min_distance`.
+        """
         arrays = getattr(self.provider, "distance_arrays", None)
         if arrays is not None:  # the fast path: arrays in the base frame, no tuples
             pa = arrays(q, detection=self.detection, max_pairs=self.dim)
@@ -265,10 +298,9 @@ class CollisionAvoidanceLimit:
             if B is not None and len(d):  # world -> base frame
                 Rt, t = B.rotation.T, B.translation
                 n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T
-        m = len(d)
-        if not m:
+        if not len(d):
             self.min_distance = math.inf
-            return Constraint(G, h)
+            return None
         self.min_distance = float(np.minimum.reduce(d))
         # nᵀ ṗ for a point p of the body of joint j: with the WORLD-frame joint Jacobian data.J
         # (6, nv; spatial velocity [v; ω] at the origin), ṗ = v + ω × p, so nᵀ ṗ =
@@ -276,13 +308,16 @@ class CollisionAvoidanceLimit:
         # the robot side's rows minus the other side's (zero for the environment, joint 0).
         masks = self._masks(model)
         J = data.J
-        np.multiply(_lever_rows(n, p1, J), masks[j1], out=G[:m])
+        if len(self._ones) != model.nv:
+            self._ones = np.ones(model.nv)
+        G = _lever_rows(n, p1, J)
+        G *= masks[j1]
         if j2.any():  # self pairs: minus the other link's side
             other = np.flatnonzero(j2)
             G[other] -= _lever_rows(n[other], p2[other], J) * masks[j2[other]]
         gap = d - self.d_min
-        np.maximum(np.multiply(gap, self.gain / dt, out=gap), -self.restore, out=h[:m])
-        return Constraint(G, h)
+        h = np.maximum(np.multiply(gap, self.gain / dt, out=gap), -self.restore, out=gap)
+        return G, h
 
 
 #: The Levi-Civita symbol as a (9, 3) matrix: ``(p ⊗ n).ravel() @ _LEVI = p × n``.

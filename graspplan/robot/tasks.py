@@ -102,10 +102,10 @@ class FrameTask:
 
     def feedforward(self, X: pin.SE3, Jl: NDArray, T_ref: pin.SE3) -> NDArray[np.float64]:
         """``Jlog6(X⁻¹) Ad_X ν_T`` (6,): the rate of the error due to the moving reference."""
-        R = T_ref.rotation.T
         v = self.v_ref
         assert v is not None  # called only with a feed-forward twist set
-        nu_T = np.concatenate([R @ v[:3], R @ v[3:]])  # body twist of the reference
+        # the body twist of the reference [Rᵀ v; Rᵀ ω], as the rows (vᵀ R; ωᵀ R)
+        nu_T = np.dot(v.reshape(2, 3), T_ref.rotation).ravel()
         return np.dot(Jl, np.dot(X.action, nu_T))
 
     def compute_residual(self, model: pin.Model, data: pin.Data, A: NDArray, b: NDArray) -> None:
