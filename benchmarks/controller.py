@@ -21,8 +21,8 @@ the block, tracked at ``--rate`` Hz by
   velocity damper on the 8 nearest pairs within 10 cm, from
   :class:`~graspplan.robot.limits.ConvexPairDistances` over the scene's ``CollisionChecker``),
 * pink + daqp with ``pink.barriers.SelfCollisionBarrier`` (8 pairs, ``d_min`` the same) on a
-  ``pink.Configuration`` holding the same geometry model (the same convex hulls and pairs,
-  robot–environment and self), so both see the same bodies.
+  ``pink.Configuration`` holding the same geometry model (the same convex hulls — one per
+  link — and pairs, robot–environment and self), so both see the same bodies.
 
 The tick is timed from the configuration to the command: for ours FK + Jacobians + distances +
 limit rows + QP update + solve; for pink ``Configuration.update`` (FK, collisions and distances

@@ -448,11 +448,15 @@ class ConvexPairDistances:
 
     The same pairs as the checker (its SRDF-disabled and welded pairs left out, the
     finger–object pairs too) on a copy of its geometry model in which the robot's meshes are
-    replaced by their convex hulls: conservative (a hull contains its mesh, so a hull
-    distance is never larger than the mesh distance) and a GJK call of ~1 µs instead of a
-    BVH traversal. A pair is evaluated (``pin.computeDistance``) only when a lower bound —
-    bounding spheres, or a sphere against an environment body's AABB — computed for every pair
-    at once in numpy is below the detection distance.
+    replaced by their convex hulls, and the several boxes or hulls of one link (the Panda's
+    four finger boxes) by one hull of them all: conservative (a hull contains what it wraps,
+    so a hull distance is never larger than the mesh distance), one GJK call of ~1 µs
+    instead of a BVH traversal, and one pair per link and body instead of several nearly
+    parallel ones (which cost the QP iterations). A pair is evaluated
+    (``pin.computeDistance``) only when a lower bound — bounding spheres, or a sphere against
+    an environment body's AABB, computed for every pair at once in numpy and carried between
+    ticks by how far the robot may have moved (see ``_advance``) — is below the detection
+    distance.
 
     Parameters
     ----------
