@@ -209,14 +209,6 @@ class QPController:
         for lim in self._rows:
             relax += [getattr(lim, "restore", 0.0) > 0] * int(lim.dim)
         self._relax = np.flatnonzero(relax) + n if any(relax) else None
-        # each dense limit's columns in the constraint values (after the identity's column 0)
-        # and its in-place writer (CollisionAvoidanceLimit.write_qp_rows), if any
-        self._row_blocks = []
-        r0 = 1
-        for lim in self._rows:
-            k = int(lim.dim)
-            self._row_blocks.append((lim, getattr(lim, "write_qp_rows", None), r0, k))
-            r0 += k
         self._qd_prev = np.zeros(n)
         # The QP's cost as one least-squares matrix, so that P and c come out of one product:
         #   A = [ √W J_e | √W v*                                  ]   (6 rows, the frame task)
@@ -270,6 +262,15 @@ class QPController:
         self._u = np.full(n + m, INF)
         # the box bounds are views into the bounds of the whole problem (no copy per tick)
         self._lo, self._hi = self._l[:n], self._u[:n]
+        # each dense limit's columns in the constraint values (after the identity's column 0)
+        # and its in-place writer (CollisionAvoidanceLimit.write_qp_rows), if any
+        self._row_blocks = []
+        r0 = 1
+        for lim in self._rows:
+            k = int(lim.dim)
+            self._row_blocks.append((lim, getattr(lim, "write_qp_rows", None), r0, k,
+                                     self._Ax[:, r0:r0 + k], self._u[n + r0 - 1:n + r0 - 1 + k]))
+            r0 += k
         self._qp = osqp.OSQP()
         opts = dict(
             verbose=False, eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter),
@@ -428,9 +429,9 @@ class QPController:
             if lo.base is not l:  # (a custom box limit's own arrays)
                 l[:n], u[:n] = lo, hi
             D = self._Ax  # (nv, 1 + m): column 0 the identity's ones, then the rows' Gᵀ
-            for lim, write, r0, k in self._row_blocks:
+            for lim, write, r0, k, Gt_k, h_k in self._row_blocks:
                 if write is not None:  # unit-norm rows written in place
-                    write(model, data, q, self.dt, D[:, r0:r0 + k], u[n + r0 - 1:n + r0 - 1 + k])
+                    write(model, data, q, self.dt, Gt_k, h_k)
                 else:
                     con = lim.compute_qp_inequalities(model, data, q, self.dt)
                     D[:, r0:r0 + k] = con.G.T
