@@ -500,7 +500,6 @@ class ConvexPairDistances:
         env = pa[:, 1] >= n_r  # robot–environment pairs (the robot geometry comes first)
         order = np.concatenate([np.flatnonzero(env), np.flatnonzero(~env)])
         self._order = order  # pair indices: environment pairs first, then self pairs
-        self._pos = np.argsort(order)  # pair index -> position in the bound arrays
         self._pa, self._pb = pa[order, 0], pa[order, 1]
         self._n_env = int(env.sum())
         self._pa_of, self._pb_of = pa[:, 0].tolist(), pa[:, 1].tolist()  # by pair index
