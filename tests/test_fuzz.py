@@ -293,7 +293,10 @@ SHELF = REPO / "examples" / "scenes" / "shelf.toml"
 
 
 def _scene_doc():
-    import tomllib
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10: the tomli backport (a dependency there)
+        import tomli as tomllib
 
     return tomllib.loads(SHELF.read_text())
 
