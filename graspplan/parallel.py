@@ -146,6 +146,13 @@ def _worker_init(owner: int) -> None:
 
 def _terminate_workers(ex: ProcessPoolExecutor, timeout: float = 2.0) -> None:
     """End a process pool's workers now (SIGTERM, then SIGKILL after ``timeout`` s)."""
+    # Python 3.10: the call queue's feeder thread may be blocked writing to the pipe of the
+    # workers ended here, and the pool's manager thread (joined at interpreter exit) joins
+    # it: a deadlock (fixed in 3.11). Not joining that daemon thread avoids it.
+    queue = getattr(ex, "_call_queue", None)
+    if queue is not None:
+        with contextlib.suppress(Exception):
+            queue.cancel_join_thread()
     procs = list((getattr(ex, "_processes", None) or {}).values())
     for p in procs:
         with contextlib.suppress(Exception):

@@ -98,9 +98,22 @@ def read_demonstrations(path: str | Path) -> Demonstrations:
     return parse_demonstrations(text, source=str(path), sha256=sha)
 
 
+def csv_rows(text: str, source: str):
+    """``csv.reader`` over ``text``, after refusing NUL characters (the csv module of Python
+    3.10 stops at one with its own message, later ones read it as data): a NUL means a binary
+    file, not a CSV. Raises :class:`DemonstrationError` naming the line.
+    """
+    nul = text.find("\x00")
+    if nul >= 0:
+        line = text.count("\n", 0, nul) + 1
+        raise DemonstrationError(f"{source}: line {line}: contains a NUL character "
+                                 "(a binary file? a text CSV is expected)")
+    return csv.reader(io.StringIO(text))
+
+
 def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "") -> Demonstrations:
     """Parse demonstrations CSV text (see :func:`read_demonstrations`)."""
-    reader = csv.reader(io.StringIO(text))
+    reader = csv_rows(text, source)
     try:
         header = next(reader)
     except StopIteration:

@@ -49,6 +49,7 @@ from graspplan.learn.demos import (
     SEED_SPLIT,
     SPLITS,
     check_positions,
+    csv_rows,
     parse_number_cells,
 )
 
@@ -123,7 +124,7 @@ def read_raw_stream(path: str | Path) -> RawStream:
 
 def parse_raw_stream(text: str, *, source: str = "<text>", sha256: str = "") -> RawStream:
     """Parse raw stream CSV text (see :func:`read_raw_stream`)."""
-    reader = csv.reader(io.StringIO(text))
+    reader = csv_rows(text, source)
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
