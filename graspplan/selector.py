@@ -30,8 +30,12 @@ Candidates are scored by a weighted sum of
 - ``density``: exp(Δ/6) with Δ ≤ 0 the pose's log-density under its cluster minus the
   cluster's log-density at its centre (in (0, 1]: 1 at the centre);
 
-and ranked, best first. Nothing is kept between calls: the robot's base, the object pose and
-the scene are read by every :meth:`GraspSelector.select`.
+and ranked, best first. Nothing that shapes an answer is kept between calls: the robot's base,
+the object pose and the scene are read by every :meth:`GraspSelector.select`. For speed each
+thread keeps its own collision checker of the scene, built on its first call and re-posed on
+the next ones (:meth:`~graspplan.robot.collision.CollisionChecker.set_object`, which answers
+exactly as a fresh checker), so threads may share a selector (but not a robot: see
+:class:`~graspplan.robot.Robot`).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import threading
 import time
 import warnings
 from collections import Counter
@@ -257,6 +262,16 @@ class GraspSelector:
             centre.append(self._mix.component_log_density(x)[0, k])
         self._centre_logp = np.array(centre)
         self._manip_ref = _best_manipulability(robot)
+        self._local = threading.local()  # each thread's collision checker (see _checker)
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        del state["_local"]  # a thread's checker stays in its thread
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
 
     @property
     def table(self) -> float | None:
@@ -279,10 +294,35 @@ class GraspSelector:
         return self.scene
 
     def checker_at(self, object_pose: ArrayLike):
-        """A :class:`~graspplan.robot.collision.CollisionChecker` of the scene at the pose."""
+        """A new :class:`~graspplan.robot.collision.CollisionChecker` of the scene at the pose
+        (the caller's own: :meth:`select` checks with one that answers the same).
+        """
         from graspplan.robot.collision import CollisionChecker
 
         return CollisionChecker(self.robot, self.scene_at(object_pose))
+
+    def _checker(self, object_pose: NDArray):
+        """The calling thread's collision checker, with the object at ``object_pose`` (7,).
+
+        Built on the thread's first call (and again when the robot, the scene or the object
+        mesh was replaced since), else the thread's checker with the object moved by
+        :meth:`~graspplan.robot.collision.CollisionChecker.set_object`: the same answers as
+        :meth:`checker_at` (no rebuild: ~2 ms a call). Never shared between threads.
+        """
+        from graspplan.robot.collision import CollisionChecker
+
+        scene = self.scene_at(object_pose)
+        key = (self.robot, self.scene, self.object_mesh)
+        hit = getattr(self._local, "checker", None)
+        if hit is not None and all(a is b for a, b in zip(hit[0], key)):
+            try:
+                hit[1].set_object(scene)
+                return hit[1]
+            except InputError:  # the object's shapes changed: a new checker
+                pass
+        checker = CollisionChecker(self.robot, scene)
+        self._local.checker = (key, checker)
+        return checker
 
     # ------------------------------------------------------------------ scoring
 
@@ -342,7 +382,7 @@ class GraspSelector:
             q_current, what="q_current", within_limits=True))
         idx = self._cluster_indices(clusters)
         counts = _allot(int(n_candidates), self._mix.weights_[idx])
-        checker = self.checker_at(obj_pose)
+        checker = self._checker(obj_pose)
         timing = {"ik": 0.0, "collision": 0.0}
         cands: list[Candidate] = []
         sampled, reachable, unreachable, rejected = {}, {}, {}, {}
@@ -544,13 +584,14 @@ class GraspSelector:
                 done[g] = True
 
     def _with_clearance(self, c: Candidate, checker) -> Candidate:
+        """``c`` with its clearance and deepest penetration over its grasp, pre-grasp and
+        approach configurations (which :meth:`_rounds` checked free with ``checker``).
+        """
         assert c.q_approach is not None  # every feasible candidate has its approach
-        rep = checker.check_path(np.vstack([c.q_goal, c.q_pregrasp, c.q_approach]),
-                                 distances=True)
+        clear, pen = checker.path_clearance(np.vstack([c.q_goal, c.q_pregrasp, c.q_approach]))
         return Candidate(c.cluster, c.score, c.score_parts, c.grasp_pose, c.pregrasp_pose,
                          c.q_goal, c.q_pregrasp, c.object_frame_pose, c.girdle_angle,
-                         c.q_approach, max(c.penetration, float(rep.penetration)),
-                         float(rep.clearance))
+                         c.q_approach, max(c.penetration, float(pen)), float(clear))
 
     # ------------------------------------------------------------------ inverse kinematics
 

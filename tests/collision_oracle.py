@@ -129,3 +129,35 @@ class Oracle:
                 if coal.collide(go.geometry, T, shape, Te, req, res):
                     out.append(f"{go.name} hits {name}")
         return out
+
+    def clearance(self, q, *, table=None, objects=(), obstacles=(), base_pose=None) -> float:
+        """The smallest link–environment distance at arm configuration ``q`` [m].
+
+        Each link's URDF collision geometry (meshes as meshes) against the table box (links
+        not fixed to the base), the object's shapes (links other than the fingers: the
+        finger joints' links and the robot file's ``finger_geometries``) and the obstacles
+        (every link), with ``coal.distance``.
+        """
+        grip = self.robot.gripper
+        named = set() if grip is None else set(grip.finger_geometries)
+        finger = self.finger | np.array([g.name in named for g in self.geom.geometryObjects])
+        self.placements(q)
+        base = np.eye(4) if base_pose is None else Q.pose_to_matrix(base_pose)
+        env = []
+        if table is not None:
+            env.append((coal.Box(20.0, 20.0, 1.0), _tf([0, 0, table - 0.5, 1, 0, 0, 0]), True))
+        env += [(s, T, False) for s, T in objects]
+        env += [(s, T, None) for s, T in obstacles]
+        best = np.inf
+        for i, go in enumerate(self.geom.geometryObjects):
+            M = self.gdata.oMg[i]
+            T = coal.Transform3s()
+            T.setRotation(base[:3, :3] @ M.rotation)
+            T.setTranslation(base[:3, :3] @ M.translation + base[:3, 3])
+            for shape, Te, is_table in env:
+                if (is_table and self.base[i]) or (is_table is False and finger[i]):
+                    continue
+                res = coal.DistanceResult()
+                best = min(best, coal.distance(go.geometry, T, shape, Te,
+                                               coal.DistanceRequest(), res))
+        return float(best)

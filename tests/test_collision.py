@@ -537,6 +537,94 @@ def test_set_object_pose_moves_the_object_like_a_fresh_checker(grasps):
         CollisionChecker(robot, Scene(object=scene.object)).set_object_pose(IDENTITY)
 
 
+def _hammer_scene(table=0.0, obstacles=()):
+    from graspplan.model import load_model
+
+    geometry = load_model(ROBOTS_DIR.parent / "models" / "hammer.json").extra["geometry"]
+    return geometry, Scene(table=table, obstacles=tuple(obstacles))
+
+
+def test_set_object_answers_exactly_as_a_fresh_checker():
+    robot = load_robot("panda")
+    block = Shape("box", [0.45, -0.25, 0.05, 1, 0, 0, 0], "block", size=[0.1, 0.1, 0.1])
+    geometry, env = _hammer_scene(obstacles=[block])
+    poses = [[0.45, 0.05, 0.015, 0.9659, 0, 0, 0.2588], [0.5, -0.1, 0.015, 1, 0, 0, 0],
+             [0.4, 0.2, 0.015, 0.7071068, 0, 0, 0.7071068]]
+    bases = [IDENTITY, IDENTITY, [0.05, -0.02, 0.0, 0.9998477, 0, 0, 0.0174524]]
+    qs = np.vstack([robot.q_home, robot.random_configuration(np.random.default_rng(4), 40)])
+    checker = CollisionChecker(robot, env.with_object(geometry, poses[0]))
+    try:
+        for pose, base in zip(poses[1:] + poses[:1], bases[1:] + bases[:1]):
+            robot.base = base
+            checker.set_object(env.with_object(geometry, pose))
+            fresh = CollisionChecker(robot, env.with_object(geometry, pose))
+            assert checker.scene == fresh.scene
+            for q in qs[:12]:  # the same reports, bit for bit (clearance and depth included)
+                assert checker.check(q, distances=True) == fresh.check(q, distances=True)
+            assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
+            assert checker.check_path(qs[:6], distances=True) == fresh.check_path(
+                qs[:6], distances=True)
+            assert [(p.robot_link, p.other, p.distance) for p in checker.distances(qs[3])] == [
+                (p.robot_link, p.other, p.distance) for p in fresh.distances(qs[3])]
+            # and moving it by pose from there agrees with a fresh checker within rounding
+            checker.set_object_pose(poses[0])
+            again = CollisionChecker(robot, env.with_object(geometry, poses[0]))
+            for q in qs[:5]:
+                a, b = checker.check(q, distances=True), again.check(q, distances=True)
+                assert a.ok == b.ok and a.reason == b.reason
+                assert a.clearance == pytest.approx(b.clearance, abs=1e-9)
+    finally:
+        robot.base = IDENTITY
+
+
+def test_set_object_refuses_a_scene_that_differs_in_more_than_the_object_pose():
+    robot = load_robot("panda")
+    geometry, env = _hammer_scene()
+    pose = [0.45, 0.05, 0.015, 1, 0, 0, 0]
+    checker = CollisionChecker(robot, env.with_object(geometry, pose))
+    block = Shape("box", [0.4, -0.3, 0.05, 1, 0, 0, 0], "block", size=[0.1, 0.1, 0.1])
+    bigger = [{**g, "radius": g["radius"] * 2} if "radius" in g else g for g in geometry]
+    for other in (env.with_table(0.01).with_object(geometry, pose),
+                  env.with_obstacles([block]).with_object(geometry, pose),
+                  env.with_object(bigger, pose), env.with_object(geometry[:1], pose)):
+        with pytest.raises(ValueError, match="set_object: the scene"):
+            checker.set_object(other)
+    with pytest.raises(ValueError, match="expected a graspplan.scene.Scene"):
+        checker.set_object("scene.toml")
+
+
+def test_an_answer_does_not_depend_on_the_queries_before_it():
+    robot = load_robot("panda")
+    geometry, env = _hammer_scene()
+    checker = CollisionChecker(robot, env.with_object(geometry, [0.45, 0.05, 0.015, 1, 0, 0, 0]))
+    qs = robot.random_configuration(np.random.default_rng(8), 30)
+    first = [checker.check(q, distances=True) for q in qs[:5]]
+    for q in qs[5:]:  # other queries in between (GJK would warm-start from them)
+        checker.check(q, distances=True)
+        checker.distances(q)
+    assert [checker.check(q, distances=True) for q in qs[:5]] == first
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "xarm7", "kinova_jaco2"])
+def test_path_clearance_is_the_smallest_clearance_of_its_configurations(name):
+    """The path's pruning (bounds carried from one configuration to the next, the batched
+    kinematics' bounds) leaves exactly each configuration's own clearance, minimised."""
+    robot = load_robot(name)
+    block = Shape("box", [0.4, 0.1, 0.3, 1, 0, 0, 0], "block", size=[0.08, 0.08, 0.08])
+    geometry, env = _hammer_scene(obstacles=[block])
+    checker = CollisionChecker(robot, env.with_object(geometry, [0.45, -0.2, 0.015, 1, 0, 0, 0]))
+    rng = np.random.default_rng(2)
+    free = [q for q in robot.random_configuration(rng, 120) if checker.is_free(q)]
+    assert len(free) >= 12
+    for k in range(0, 12, 4):
+        path = np.array(free[k:k + 4])
+        rep = checker.check_path(path, distances=True)
+        each = [checker.check(q, distances=True) for q in path]
+        assert rep.ok and rep.clearance == min(r.clearance for r in each)
+        assert rep.penetration == max(r.penetration for r in each)
+        assert checker.path_clearance(path) == (rep.clearance, rep.penetration)
+
+
 def _coal_shape(s: Shape):
     """The shape as coal geometry, built here from its fields (cylinder / capsule along z)."""
     if s.kind == "box":

@@ -21,7 +21,7 @@ from graspplan.model import load_model
 from graspplan.robot import load_robot
 from graspplan.robot.model import ROBOTS_DIR, example_robot_data_dir
 from graspplan.robot.reach import reach
-from graspplan.scene import Scene
+from graspplan.scene import Scene, Shape
 from graspplan.selector import GraspSelector
 
 MODELS = ROBOTS_DIR.parent / "models"
@@ -278,3 +278,112 @@ def test_demo_takes_a_scene(tmp_path, capsys):
     assert main(["demo", "--no-serve", "--html", str(tmp_path / "d.html"), "--scene",
                  str(scene)]) == 2
     assert "table" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ clearance, cached checkers
+def _without_times(sel) -> dict:
+    d = sel.to_dict()
+    del d["elapsed_s"], d["timing_s"]
+    return d
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])
+def test_candidate_clearance_is_the_oracles_smallest_mesh_distance(name):
+    """Each reported clearance is the smallest distance (coal on the URDF's meshes, checked
+    here by the oracle) over the candidate's grasp, pre-grasp and approach configurations."""
+    robot = load_robot(name)
+    oracle = Oracle(robot, str(robot.srdf_path))
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    geometry = menu.model().extra["geometry"]
+    res = GraspSelector(menu, robot, table=0.0).select(
+        HAMMER_POSE, n_candidates=16, rng=np.random.default_rng(0), clearance=4)
+    assert res.candidates
+    pose = np.concatenate([HAMMER_POSE[:3], Q.normalize(HAMMER_POSE[3:])])
+    for c in res.candidates[:4]:
+        qs = np.vstack([c.q_goal, c.q_pregrasp, c.q_approach])
+        ref = min(oracle.clearance(q, table=0.0, objects=object_shapes(geometry, pose))
+                  for q in qs)
+        assert c.clearance == pytest.approx(ref, abs=1e-9), c
+    assert all(c.clearance is None for c in res.candidates[4:])
+
+
+@pytest.mark.parametrize("name", ["ur5", "xarm7"])
+def test_clearance_is_the_meshes_where_their_hulls_are_closer(name):
+    """The links' convex hulls only prune: where a hull comes closer than its mesh, the
+    clearance is still the mesh's (the UR5's and xArm7's meshes are not convex)."""
+    from graspplan.robot.collision import CollisionChecker
+
+    robot = load_robot(name)
+    oracle = Oracle(robot, str(robot.srdf_path))
+    rng = np.random.default_rng(5)
+    hull_closer = 0
+    for _ in range(6):
+        c = rng.uniform([0.2, -0.4, 0.1], [0.6, 0.4, 0.6])
+        block = Shape("box", [*c, 1, 0, 0, 0], "block", size=[0.08, 0.08, 0.08])
+        checker = CollisionChecker(robot, Scene(table=0.0, obstacles=(block,)))
+        qs = [q for q in robot.random_configuration(rng, 60) if checker.is_free(q)]
+        for i in range(0, len(qs) - 2, 3):
+            path = np.array(qs[i:i + 3])
+            got = checker.check_path(path, distances=True, penetration=False).clearance
+            ref = min(oracle.clearance(q, table=0.0, obstacles=[box([0.08] * 3, c)])
+                      for q in path)
+            assert got == pytest.approx(ref, abs=1e-9)
+            hull = min(p.distance for q in path for p in checker.distances(q, detection=2.0)
+                       if p.other in ("table", "block"))
+            hull_closer += hull < got - 1e-3
+    assert hull_closer >= 1  # the case the test is about did occur
+
+
+def test_a_selector_answers_every_call_as_a_fresh_selector():
+    """The selector keeps its collision checker between calls (re-posed, not rebuilt): each
+    answer is the one a brand-new selector gives, as the object and the base move."""
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    block = Shape("box", [0.5, -0.25, 0.05, 1, 0, 0, 0], "block", size=[0.1, 0.1, 0.1])
+    scene = Scene(table=0.0, obstacles=(block,))
+    robot, ref_robot = load_robot("panda"), load_robot("panda")
+    sel = GraspSelector(menu, robot, scene=scene)
+    calls = [(HAMMER_POSE, None), ([0.5, 0.1, 0.015, 1, 0, 0, 0], None),
+             ([0.55, 0.05, 0.015, 0.9659, 0, 0, 0.2588], [0.1, -0.05, 0.0, 1, 0, 0, 0]),
+             (HAMMER_POSE, None)]
+    seen = set()
+    for i, (pose, base) in enumerate(calls):
+        robot.base = ref_robot.base = [0, 0, 0, 1, 0, 0, 0] if base is None else base
+        got = sel.select(pose, n_candidates=8, rng=np.random.default_rng(i), clearance=3)
+        want = GraspSelector(menu, ref_robot, scene=scene).select(
+            pose, n_candidates=8, rng=np.random.default_rng(i), clearance=3)
+        assert _without_times(got) == _without_times(want), i
+        seen.add(id(sel._checker(pose)))
+    assert len(seen) == 1  # one checker, re-used
+    assert sum(len(sel.select(p, n_candidates=8, rng=np.random.default_rng(0)).candidates)
+               for p, _ in calls) > 0
+
+
+def test_threads_sharing_a_selector_get_the_answers_of_one_thread():
+    """Each thread has its own collision checker: concurrent calls do not mix their scenes."""
+    import threading
+
+    menu = GraspMenu.load(MODELS / "hammer.json")
+    sel = GraspSelector(menu, load_robot("panda"), table=0.0)
+    poses = [np.array(HAMMER_POSE) + [dx, dy, 0, 0, 0, 0, 0]
+             for dx, dy in [(0, 0), (0.1, -0.1), (-0.05, 0.15), (0.08, 0.2)]]
+    want = [_without_times(sel.select(p, n_candidates=6, rng=np.random.default_rng(k),
+                                      clearance=2)) for k, p in enumerate(poses)]
+    got: dict = {}
+    checkers: dict = {}
+    start = threading.Barrier(len(poses))
+
+    def one(k):
+        start.wait()
+        got[k] = [_without_times(sel.select(poses[k], n_candidates=6,
+                                            rng=np.random.default_rng(k), clearance=2))
+                  for _ in range(3)]
+        checkers[k] = id(sel._checker(poses[k]))
+
+    threads = [threading.Thread(target=one, args=(k,)) for k in range(len(poses))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(300)
+    assert len(set(checkers.values())) == len(poses)  # one checker per thread
+    for k in range(len(poses)):
+        assert got[k] == [want[k]] * 3, k

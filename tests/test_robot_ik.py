@@ -138,6 +138,20 @@ def test_batched_kinematics_match_pinocchio(name):
 
 
 @pytest.mark.parametrize("name", available_robots())
+def test_batched_joint_frames_are_pinocchios(name):
+    r = load_robot(name)
+    chain = KinematicChain(r)
+    qs = r.random_configuration(np.random.default_rng(4), 20)
+    W = chain.joint_frames(qs)
+    assert W.shape == (len(chain.joints), len(qs), 4, 4)
+    d = r.model.createData()
+    for n, q in enumerate(qs):
+        pin.forwardKinematics(r.model, d, q)
+        for s, j in enumerate(chain.joints):
+            np.testing.assert_allclose(W[s, n], d.oMi[int(j)].homogeneous, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", available_robots())
 def test_batched_jacobian_matches_finite_differences(name):
     r = load_robot(name)
     chain = KinematicChain(r)

@@ -22,7 +22,16 @@ finger–object allowance is a negative coal ``security_margin`` on those pairs 
 colliding only when the shapes overlap by more than the allowance). ``benchmarks/collision.py``
 compares it with ``pin.computeCollisions`` on the same pairs. :meth:`CollisionChecker.check`
 names the pair (bounding-sphere bounds in numpy pick the candidates); :meth:`distances` works
-on the links' convex hulls; :meth:`set_object_pose` moves the object without a rebuild.
+on the links' convex hulls; :meth:`set_object` / :meth:`set_object_pose` move the object
+without a rebuild, and no answer depends on the queries before it (GJK is not warm-started),
+so a checker re-used across requests answers as a fresh one.
+
+Clearance (``distances=True``, :meth:`~CollisionChecker.path_clearance`) is exact — the
+smallest coal distance between a link's **mesh** and the environment — and computed with two
+lower bounds that skip most mesh distances: bounding spheres (for a path, every configuration's
+at once from the batched kinematics) and the links' convex hulls (a hull contains its mesh, so
+its distance is never larger: a GJK call instead of a BVH traversal). A pair's mesh distance is
+computed only when both bounds are below the smallest distance found so far along the path.
 
 Frames: the Pinocchio model lives in the robot's base frame; environment geometry is placed in it
 through ``robot.base`` (re-read on every call). Every point and normal this module returns is in
@@ -32,6 +41,7 @@ the world frame.
 from __future__ import annotations
 
 import math
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import replace
@@ -67,6 +77,13 @@ OBJECT_NAME = "the object"
 
 _TABLE_SIDE = 20.0  # [m] the table box's extent in x and y (centred under the base)
 _TABLE_THICKNESS = 1.0  # [m]
+#: [m] how far below the best clearance so far a pair's convex-hull distance must be for its
+#: mesh distance to be computed (a hull distance never exceeds the mesh's; the slack covers
+#: GJK's tolerance, coal's default ``gjk_tolerance`` being 1e-6)
+_HULL_SLACK = 1e-5
+#: [m] how much lower the batched kinematics' bounding-sphere gaps are made than computed (the
+#: batched and Pinocchio's kinematics agree to ~1e-15 m: a bound stays a bound)
+_GAP_SLACK = 1e-9
 
 # pair kinds
 _SELF, _TABLE, _OBSTACLE, _OBJECT, _FINGER = range(5)
@@ -280,6 +297,27 @@ def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     raise SceneError(f"{shape.name}: unknown shape kind {shape.kind!r}")  # pragma: no cover
 
 
+def _cold_start(gd: pin.GeometryData) -> None:
+    """Start every GJK of ``gd`` from coal's default guess.
+
+    Pinocchio's ``GeometryData`` warm-starts each pair's GJK from the pair's previous query,
+    so an answer depends (in its last digits, up to GJK's tolerance) on what was asked before.
+    Without it an answer is a function of the placements alone, and a checker re-used across
+    requests answers exactly as a fresh one (measured: a selection is no slower).
+    """
+    with warnings.catch_warnings():  # coal 3 deprecates the flag that Pinocchio sets
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for reqs in (gd.collisionRequests, gd.distanceRequests):
+            for req in reqs:
+                if getattr(req, "enable_cached_gjk_guess", False):
+                    req.enable_cached_gjk_guess = False
+
+
+def _same_but_pose(a: Shape, b: Shape) -> bool:
+    """Whether two shapes differ at most in their poses."""
+    return {**a.to_dict(), "pose": None} == {**b.to_dict(), "pose": None}
+
+
 def _pose_delta(new_pose: NDArray, old_pose: NDArray) -> NDArray:
     """The world transform (7,) taking a body at ``old_pose`` to ``new_pose``."""
     return quat.compose_poses(new_pose, quat.invert_pose(old_pose))
@@ -407,14 +445,20 @@ class CollisionChecker:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
+        _cold_start(self.geom_data)
         self.pair_kinds = np.array([k for _, _, k in pairs], dtype=int)
         self._pairs = [(i, j) for i, j, _ in pairs]
         self._pi = np.array([i for i, _, _ in pairs], dtype=int)
         self._pj = np.array([j for _, j, _ in pairs], dtype=int)
         self._table_pair = self.pair_kinds == _TABLE
         self._finger_pairs = [p for p, (_, _, k) in enumerate(pairs) if k == _FINGER]
-        self._env_pairs = [p for p, (_, _, k) in enumerate(pairs)
-                           if k in (_TABLE, _OBSTACLE, _OBJECT)]
+        self._finger_arr = np.array(self._finger_pairs, dtype=int)
+        self._env_pairs = np.array([p for p, (_, _, k) in enumerate(pairs)
+                                    if k in (_TABLE, _OBSTACLE, _OBJECT)], dtype=int)
+        # the pairs whose robot side is a mesh: their convex-hull distance (a GJK call, ~9x
+        # cheaper than the mesh's BVH traversal) bounds the mesh distance from below
+        self._hull_bound = np.array([isinstance(gos[i].geometry, coal.BVHModelBase)
+                                     for i, _, _ in pairs], dtype=bool)
         # coal has no negative security margin for meshes (BVH): a mesh finger (the Jaco2's,
         # the Z1's jaws) or a mesh object may not touch at all (and a mesh's penetration depth
         # is not measured)
@@ -458,6 +502,7 @@ class CollisionChecker:
             bm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
         self._bp_model = bm
         self._bp_data = pin.GeometryData(bm)
+        _cold_start(self._bp_data)
         for p in self._soft_fingers:
             self._bp_data.collisionRequests[p].security_margin = -mfp
         self._n_env = n_e
@@ -467,6 +512,8 @@ class CollisionChecker:
         self._env_version = 0  # bumped whenever the environment's placements change
         self._rgeom = rgeom
         self._hull: tuple | None = None  # built by _hulls() on first use
+        self._layout: tuple | None = None  # found by _chain_layout() on first use
+        self._layout_known = False
         self._tool: tuple | None = None  # built by _tool_points() on first use
         self._base_se3 = pin.SE3.Identity()
         self._sync_base()
@@ -482,6 +529,7 @@ class CollisionChecker:
             if hulls[g] is not None:
                 go.geometry = hulls[g]
         hd = pin.GeometryData(hm)
+        _cold_start(hd)
         for k in self._soft_fingers:
             hd.collisionRequests[k].security_margin = -self.max_finger_penetration
         for req in hd.distanceRequests:
@@ -554,6 +602,50 @@ class CollisionChecker:
         self._env_version += 1
         self._object_pose = pose
         self._scene = None  # rebuilt on demand
+
+    def set_object(self, scene: Scene) -> None:
+        """Place the grasped object where ``scene`` has it, without rebuilding the checker.
+
+        ``scene`` is the checker's scene with the object elsewhere: the same table and
+        obstacles, and object shapes that differ only in their poses (as
+        :meth:`Scene.with_object` gives for another object pose). The checker then answers
+        exactly as ``CollisionChecker(robot, scene)`` would: the object's placements are
+        computed as a fresh checker computes them, and no answer depends on earlier queries.
+        (:meth:`set_object_pose` moves the object by a pose instead, equal within rounding.)
+
+        Raises
+        ------
+        InputError
+            When ``scene`` differs from the checker's in anything but the object's poses.
+        """
+        s0 = self._scene0
+        if not isinstance(scene, Scene):
+            raise InputError(f"scene: expected a graspplan.scene.Scene, got {type(scene).__name__}")
+        if scene.table != s0.table or not (scene.obstacles is s0.obstacles
+                                           or scene.obstacles == s0.obstacles):
+            raise InputError("set_object: the scene's table or obstacles differ from the "
+                             "checker's; build a new CollisionChecker")
+        if len(scene.object) != len(s0.object) or not all(
+                _same_but_pose(a, b) for a, b in zip(scene.object, s0.object)):
+            raise InputError("set_object: the scene's object differs from the checker's in "
+                             "more than its pose; build a new CollisionChecker")
+        self._sync_base()
+        T_bw = self._base_se3.inverse()
+        n_r, gos = self.robot_geometries, self.geom_model.geometryObjects
+        bps = self._bp_model.geometryObjects
+        for e, shape in zip(self._object_env, scene.object):
+            T_ws = pose_to_se3(shape.pose)  # as __init__ and _sync_base place it
+            self._env_world[e] = T_ws
+            P = T_bw * T_ws
+            gos[n_r + e].placement = P
+            bps[e].placement = gos[n_r + e].placement
+            self._world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
+        if scene.object_pose is not None:
+            T_ow = pose_to_se3(scene.object_pose).inverse()  # for a later set_object_pose
+            self._object_local = [T_ow * self._env_world[e] for e in self._object_env]
+        self._env_version += 1
+        self._object_pose = scene.object_pose
+        self._scene0 = self._scene = scene
 
     @property
     def scene(self) -> Scene:
@@ -663,22 +755,101 @@ class CollisionChecker:
 
     def _penetration(self, gaps: NDArray[np.float64]) -> float:
         depth = 0.0
-        for k in self._finger_pairs:
-            if gaps[k] <= 0.0:
-                depth = max(depth, -float(self._pair_distance(k).min_distance))
+        fp = self._finger_arr
+        for k in fp[gaps[fp] <= 0.0].tolist():
+            depth = max(depth, -float(self._pair_distance(k).min_distance))
         return depth
 
-    def _clearance(self, gaps: NDArray[np.float64]) -> float:
-        """The smallest robot–environment distance: pairs in order of their lower bound, until
-        the bound exceeds the best distance found.
+    def _chain_layout(self) -> tuple | None:
+        """``(chain, slot)`` for :meth:`_path_gaps`: the robot's batched kinematics and, per
+        robot geometry, the chain index of its parent joint (-1: fixed to the base); None when
+        a geometry hangs off a joint the chain does not hold, or the two kinematics disagree
+        (then each configuration's :meth:`_gaps` are used). Found on first use.
         """
-        c = math.inf
-        env = np.asarray(self._env_pairs, dtype=int)
-        for k in env[np.argsort(gaps[env])]:
-            if gaps[k] >= c:
+        if not self._layout_known:
+            self._layout_known = True
+            self._layout = self._find_layout()
+        return self._layout
+
+    def _find_layout(self) -> tuple | None:
+        from graspplan.robot.kinematics import chain_of
+
+        try:
+            chain = chain_of(self.robot)
+        except RobotConfigError:
+            return None
+        pos = {int(j): s for s, j in enumerate(chain.joints)}
+        if chain.nq != self.model.nq or not all(int(j) == 0 or int(j) in pos
+                                                for j in self._geom_joint):
+            return None
+        slot = np.array([pos.get(int(j), -1) for j in self._geom_joint], dtype=int)
+        qs = np.vstack([self.robot.q_home,
+                        self.robot.random_configuration(np.random.default_rng(0), 3)])
+        for q, g in zip(qs, self._chain_gaps(chain, slot, qs)):
+            self._update(q)
+            if not np.allclose(g, self._gaps(), rtol=0.0, atol=1e-8):
+                return None  # pragma: no cover - the chain is checked against Pinocchio
+        return chain, slot
+
+    def _path_gaps(self, qs: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """:meth:`_gaps` at every configuration of a path ``qs`` (n, nq) at once, shape
+        (n, n_pairs), from the batched kinematics; None without them (:meth:`_chain_layout`).
+        """
+        lay = self._chain_layout()
+        if lay is None:
+            return None
+        chain, slot = lay
+        return self._chain_gaps(chain, slot, qs)
+
+    def _chain_gaps(self, chain, slot: NDArray[np.int64],
+                    qs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The bounding-sphere gaps (n, n_pairs) of :meth:`_gaps` at configurations ``qs``
+        (n, nq) from ``chain.joint_frames`` (``slot``: see :meth:`_chain_layout`), lowered by
+        ``_GAP_SLACK``.
+        """
+        self._sync_base()
+        n_r, n = self.robot_geometries, len(qs)
+        W = chain.joint_frames(qs)  # (n_joints, n, 4, 4), base frame
+        C = np.empty((len(self._centres), n, 3))
+        C[n_r:] = self._world_centres[n_r:, None, :]
+        mov = slot >= 0
+        Hg = W[slot[mov]]  # (m, n, 4, 4)
+        rob = C[:n_r]
+        rob[~mov] = self._c_joint[~mov][:, None, :]  # on joint 0: the base frame
+        rob[mov] = (np.einsum("mnij,mj->mni", Hg[..., :3, :3], self._c_joint[mov])
+                    + Hg[..., :3, 3])
+        d = C[self._pi] - C[self._pj]  # (n_pairs, n, 3)
+        gaps = np.sqrt(np.einsum("pni,pni->pn", d, d)) - self._r_pair[:, None]
+        if self._t_idx.size:
+            n_b, p_b = self._table_plane
+            gaps[self._t_idx] = C[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r[:, None]
+        return gaps.T - _GAP_SLACK
+
+    def _clearance(self, gaps: NDArray[np.float64], best: float = math.inf) -> float:
+        """The smallest robot–environment distance (coal, on the meshes) if below ``best``,
+        else ``best`` (placements updated; ``gaps`` from :meth:`_gaps`).
+
+        Exact, with two lower bounds pruning the mesh distances: the pairs are taken in order
+        of their bounding-sphere gap until the gap reaches the best distance found, and a pair
+        whose robot side is a mesh is first measured on that mesh's convex hull (which contains
+        the mesh, so its distance is never larger): its mesh distance is computed only when
+        the hull distance is below the best (within ``_HULL_SLACK``). ``best`` carries the
+        smallest distance along a path from one configuration to the next.
+        """
+        env = self._env_pairs
+        near = env[gaps[env] < best]
+        hull = None
+        for k in near[np.argsort(gaps[near], kind="stable")].tolist():
+            if gaps[k] >= best:
                 break
-            c = min(c, float(self._pair_distance(int(k)).min_distance))
-        return c
+            if self._hull_bound[k]:
+                if hull is None:
+                    hull = self._hulls()
+                    pin.updateGeometryPlacements(self.model, self.data, *hull)
+                if float(pin.computeDistance(*hull, k).min_distance) - _HULL_SLACK >= best:
+                    continue
+            best = min(best, float(self._pair_distance(k).min_distance))
+        return best
 
     def check(self, q: ArrayLike, *, distances: bool = False,
               penetration: bool = True) -> CollisionReport:
@@ -744,15 +915,42 @@ class CollisionChecker:
                 return r._replace(index=idx)
         if not (penetration or distances):
             return CollisionReport(True, None, None, math.nan, math.nan)
+        clear, pen = self.path_clearance(qs, distances=distances, penetration=penetration)
+        return CollisionReport(True, None, None, clear, pen)
+
+    def path_clearance(self, qs: ArrayLike, *, distances: bool = True,
+                       penetration: bool = True) -> tuple[float, float]:
+        """The smallest clearance and the deepest finger penetration along a path.
+
+        What :meth:`check_path` reports for a free path, without its verdict: for a path
+        already checked free with this checker (a selected grasp's pre-grasp, approach and
+        grasp), it does not check it again.
+
+        Parameters
+        ----------
+        qs : array_like of shape (n, nq)
+        distances, penetration : bool
+            Compute the clearance / the penetration (``nan`` in its place without).
+
+        Returns
+        -------
+        clearance : float
+            [m] the smallest robot–environment distance over the path (coal, on the meshes,
+            as :meth:`check` with ``distances=True``); ``inf`` without such a pair.
+        penetration : float
+            [m] the deepest finger penetration into the object over the path (>= 0).
+        """
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
         clear, pen = math.inf if distances else math.nan, 0.0
-        for q in qs:
+        batch = self._path_gaps(qs) if len(qs) > 1 else None  # every configuration's bounds
+        for i, q in enumerate(qs):
             self._update(q)
-            gaps = self._gaps()
+            gaps = self._gaps() if batch is None else batch[i]
             if penetration:
                 pen = max(pen, self._penetration(gaps))
-            if distances:
-                clear = min(clear, self._clearance(gaps))
-        return CollisionReport(True, None, None, clear, pen if penetration else math.nan)
+            if distances:  # only the pairs that may come closer than the path so far
+                clear = self._clearance(gaps, clear)
+        return clear, pen if penetration else math.nan
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> NDArray[np.float64]:

@@ -94,6 +94,8 @@ class KinematicChain:
     nq : int
     idx : ndarray of int, shape (n_joints,)
         The configuration index of each chain joint.
+    joints : ndarray of int, shape (n_joints,)
+        The Pinocchio joint id of each chain joint (base to grasp frame).
     revolute : ndarray of bool, shape (nq,)
         Revolute joints (the others are prismatic or not on the chain).
     full_turn : ndarray of bool, shape (nq,)
@@ -121,6 +123,7 @@ class KinematicChain:
             raise RobotConfigError(f"{robot.name}: the batched kinematics need a chain of "
                                    "1-DoF joints from the base to the grasp frame")
         self.nq = robot.nq
+        self.joints = np.array(chain, dtype=int)
         self.idx = np.array([m.joints[j].idx_q for j in chain])
         self.full = bool(np.array_equal(self.idx, np.arange(self.nq)))
         self.R0 = [np.array(m.jointPlacements[j].rotation) for j in chain]
@@ -233,6 +236,36 @@ class KinematicChain:
         """
         return p - (R @ self.Rf.T) @ self.pf
 
+    def _joint_transforms(self, q: NDArray) -> NDArray:
+        """Each chain joint's transform from its parent's frame, shape (nj, n, 4, 4), for
+        configurations ``q`` (n, nq).
+        """
+        t = q[:, self.idx].T  # (nj, n)
+        nj, n = t.shape
+        parts = [np.cos(t), np.sin(t), np.ones_like(t)]
+        if self._D is not None:
+            parts.append(t)
+        return (np.stack(parts, axis=2) @ self._ABC).reshape(nj, n, 4, 4)
+
+    def joint_frames(self, q: NDArray) -> NDArray:
+        """Each chain joint's frame in the base frame (Pinocchio's ``oMi`` of :attr:`joints`).
+
+        Parameters
+        ----------
+        q : ndarray of shape (n, nq)
+
+        Returns
+        -------
+        ndarray of shape (n_joints, n, 4, 4)
+            Homogeneous transforms.
+        """
+        T = self._joint_transforms(q)
+        W = np.empty_like(T)
+        W[0] = T[0]
+        for i in range(1, len(T)):
+            W[i] = W[i - 1] @ T[i]
+        return W
+
     def fk(self, q: NDArray, *, jacobian: bool = False):
         """Grasp-frame rotation, position and (optionally) Jacobian, base frame.
 
@@ -248,12 +281,8 @@ class KinematicChain:
         J : ndarray of shape (n, 6, nq)
             Only with ``jacobian=True``: ``LOCAL_WORLD_ALIGNED``, rows ``[v; ω]``.
         """
-        t = q[:, self.idx].T  # (nj, n)
-        nj, n = t.shape
-        parts = [np.cos(t), np.sin(t), np.ones_like(t)]
-        if self._D is not None:
-            parts.append(t)
-        T = (np.stack(parts, axis=2) @ self._ABC).reshape(nj, n, 4, 4)  # joint transforms
+        T = self._joint_transforms(q)
+        nj, n = T.shape[:2]
         M = T[0]
         Ws = [M]
         for i in range(1, nj):
