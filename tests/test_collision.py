@@ -625,6 +625,20 @@ def test_path_clearance_is_the_smallest_clearance_of_its_configurations(name):
         assert checker.path_clearance(path) == (rep.clearance, rep.penetration)
 
 
+def test_path_clearance_follows_fingers_sinking_into_the_object():
+    """Down onto a box 1 cm wider than the open fingers: the penetration grows along the
+    path, and the path's figures are its configurations' (the bounds skip none that count)."""
+    robot = load_robot("panda")
+    wide = [{"shape": "box", "size": [0.05, 0.10, 0.10]}]
+    checker = CollisionChecker(robot, Scene(table=0.0).with_object(wide, [0.5, 0, 0.05, 1, 0, 0, 0]))
+    path = np.array([_ik(robot, z) for z in (0.2, 0.15, 0.12, 0.10, 0.09, 0.08)])
+    each = [checker.check(q, distances=True) for q in path]
+    clear, pen = checker.path_clearance(path)
+    assert pen == max(r.penetration for r in each) > 0.004  # ~5 mm at the bottom
+    assert clear == min(r.clearance for r in each)
+    assert each[0].penetration == 0.0 and not each[-1].ok
+
+
 def _coal_shape(s: Shape):
     """The shape as coal geometry, built here from its fields (cylinder / capsule along z)."""
     if s.kind == "box":

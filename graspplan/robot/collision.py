@@ -313,6 +313,38 @@ def _cold_start(gd: pin.GeometryData) -> None:
                     req.enable_cached_gjk_guess = False
 
 
+def _sphere_box_gaps(gaps: NDArray, centres: NDArray, radii: NDArray, R: NDArray, t: NDArray,
+                     env: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
+    """Robot–environment pair gaps tightened by the environment bodies' boxes.
+
+    Parameters
+    ----------
+    gaps : ndarray of shape (m, n)
+        The pairs' bounding-sphere gaps at ``n`` configurations (lower bounds of their signed
+        distances).
+    centres : ndarray of shape (m, n, 3)
+        The robot geometries' bounding-sphere centres (base frame).
+    radii : ndarray of shape (m,)
+    R, t : ndarray of shape (n_env, 3, 3), (n_env, 3)
+        The environment geometries' frames (base frame).
+    env : ndarray of int, shape (m,)
+        Each pair's environment geometry.
+    lo, hi : ndarray of shape (m, 1, 3)
+        Its local axis-aligned bounding box.
+
+    Returns
+    -------
+    ndarray of shape (m, n)
+        Where the sphere is clear of the box, the larger of its distance to the box and the
+        sphere gap (both lower bounds of the distance); elsewhere the sphere gap (a sphere
+        overlapping a box bounds no penetration depth).
+    """
+    local = (centres - t[env][:, None, :]) @ R[env]  # Rᵀ (c − t), the bodies' frames
+    v = local - np.minimum(np.maximum(local, lo), hi)
+    box = np.sqrt(np.einsum("mni,mni->mn", v, v)) - radii[:, None]
+    return np.where(box > 0.0, np.maximum(box, gaps), gaps)
+
+
 def _same_but_pose(a: Shape, b: Shape) -> bool:
     """Whether two shapes differ at most in their poses."""
     return {**a.to_dict(), "pose": None} == {**b.to_dict(), "pose": None}
@@ -479,6 +511,17 @@ class CollisionChecker:
             radii.append(float(g.aabb_radius))
         self._centres = np.array(centres)
         self._radii = np.array(radii)
+        # the environment's boxes (local AABBs) and the robot-environment pairs they bound
+        # (not the table's: its plane bounds them)
+        self._re_idx = np.array([k for k, (_, j, _) in enumerate(pairs) if j >= n_r], dtype=int)
+        self._b_idx = np.array([k for k, (i, j, kind) in enumerate(pairs)
+                                if j >= n_r and kind != _TABLE], dtype=int)
+        self._b_rob = np.array([pairs[k][0] for k in self._b_idx], dtype=int)
+        self._b_env = np.array([pairs[k][1] - n_r for k in self._b_idx], dtype=int)
+        boxes = [gos[n_r + int(e)].geometry.aabb_local for e in self._b_env]  # local AABBs
+        self._b_lo = np.array([np.asarray(b.min_, dtype=float) for b in boxes]).reshape(-1, 1, 3)
+        self._b_hi = np.array([np.asarray(b.max_, dtype=float) for b in boxes]).reshape(-1, 1, 3)
+        self._env_frames_at: tuple | None = None  # (env version, R, t), see _env_frames
         self._world_centres = np.zeros((len(gos), 3))  # base frame; the scene's set per base
         # for _gaps: robot bounding-sphere centres in their joint's frame, pair radii, table rows
         self._geom_joint = np.array([gos[g].parentJoint for g in range(n_r)], dtype=int)
@@ -785,9 +828,10 @@ class CollisionChecker:
         slot = np.array([pos.get(int(j), -1) for j in self._geom_joint], dtype=int)
         qs = np.vstack([self.robot.q_home,
                         self.robot.random_configuration(np.random.default_rng(0), 3)])
-        for q, g in zip(qs, self._chain_gaps(chain, slot, qs)):
+        rows = self._re_idx
+        for q, g in zip(qs, self._chain_gaps(chain, slot, qs, boxes=False)):
             self._update(q)
-            if not np.allclose(g, self._gaps(), rtol=0.0, atol=1e-8):
+            if not np.allclose(g[rows], self._gaps()[rows], rtol=0.0, atol=1e-8):
                 return None  # pragma: no cover - the chain is checked against Pinocchio
         return chain, slot
 
@@ -801,29 +845,48 @@ class CollisionChecker:
         chain, slot = lay
         return self._chain_gaps(chain, slot, qs)
 
-    def _chain_gaps(self, chain, slot: NDArray[np.int64],
-                    qs: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The bounding-sphere gaps (n, n_pairs) of :meth:`_gaps` at configurations ``qs``
-        (n, nq) from ``chain.joint_frames`` (``slot``: see :meth:`_chain_layout`), lowered by
-        ``_GAP_SLACK``.
+    def _chain_gaps(self, chain, slot: NDArray[np.int64], qs: NDArray[np.float64], *,
+                    boxes: bool = True) -> NDArray[np.float64]:
+        """The robot–environment pairs' bounding-sphere gaps of :meth:`_gaps` at
+        configurations ``qs`` (n, nq), shape (n, n_pairs), from ``chain.joint_frames``
+        (``slot``: see :meth:`_chain_layout`), lowered by ``_GAP_SLACK``; with ``boxes``
+        tightened by the environment bodies' boxes (:func:`_sphere_box_gaps`). The self pairs
+        are not bounded here (``inf``).
         """
         self._sync_base()
         n_r, n = self.robot_geometries, len(qs)
         W = chain.joint_frames(qs)  # (n_joints, n, 4, 4), base frame
-        C = np.empty((len(self._centres), n, 3))
-        C[n_r:] = self._world_centres[n_r:, None, :]
         mov = slot >= 0
         Hg = W[slot[mov]]  # (m, n, 4, 4)
-        rob = C[:n_r]
+        rob = np.empty((n_r, n, 3))  # the robot's sphere centres, base frame
         rob[~mov] = self._c_joint[~mov][:, None, :]  # on joint 0: the base frame
-        rob[mov] = (np.einsum("mnij,mj->mni", Hg[..., :3, :3], self._c_joint[mov])
-                    + Hg[..., :3, 3])
-        d = C[self._pi] - C[self._pj]  # (n_pairs, n, 3)
-        gaps = np.sqrt(np.einsum("pni,pni->pn", d, d)) - self._r_pair[:, None]
+        rob[mov] = (Hg[..., :3, :3] @ self._c_joint[mov][:, None, :, None])[..., 0] \
+            + Hg[..., :3, 3]
+        rows = self._re_idx
+        d = rob[self._pi[rows]] - self._world_centres[self._pj[rows]][:, None, :]
+        gaps = np.full((len(self._pairs), n), math.inf)
+        gaps[rows] = np.sqrt(np.einsum("pni,pni->pn", d, d)) - self._r_pair[rows, None]
         if self._t_idx.size:
             n_b, p_b = self._table_plane
-            gaps[self._t_idx] = C[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r[:, None]
+            gaps[self._t_idx] = rob[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r[:, None]
+        if boxes and self._b_idx.size:  # a robot sphere against a body's box: tighter
+            gaps[self._b_idx] = _sphere_box_gaps(gaps[self._b_idx], rob[self._b_rob],
+                                                 self._radii[self._b_rob], *self._env_frames(),
+                                                 self._b_env, self._b_lo, self._b_hi)
         return gaps.T - _GAP_SLACK
+
+    def _env_frames(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The environment geometries' rotations (n_env, 3, 3) and origins (n_env, 3) in the
+        base frame (their placements), kept per environment version.
+        """
+        hit = self._env_frames_at
+        if hit is None or hit[0] != self._env_version:
+            gos = self.geom_model.geometryObjects
+            env = range(self.robot_geometries, len(gos))
+            R = np.array([gos[g].placement.rotation for g in env]).reshape(-1, 3, 3)
+            t = np.array([gos[g].placement.translation for g in env]).reshape(-1, 3)
+            hit = self._env_frames_at = (self._env_version, R, t)
+        return hit[1], hit[2]
 
     def _clearance(self, gaps: NDArray[np.float64], best: float = math.inf) -> float:
         """The smallest robot–environment distance (coal, on the meshes) if below ``best``,
@@ -943,7 +1006,16 @@ class CollisionChecker:
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         clear, pen = math.inf if distances else math.nan, 0.0
         batch = self._path_gaps(qs) if len(qs) > 1 else None  # every configuration's bounds
+        touch: NDArray[np.bool_] = np.ones(len(qs), bool)  # a finger may touch the object
+        low = np.full(len(qs), -math.inf)  # the lowest bound of a robot–environment pair
+        if batch is not None:
+            fp, env = self._finger_arr, self._env_pairs
+            touch = np.asarray((batch[:, fp] <= 0.0).any(axis=1) if penetration and fp.size
+                               else ~touch)
+            low = batch[:, env].min(axis=1) if env.size else -low
         for i, q in enumerate(qs):
+            if not (touch[i] or low[i] < clear):  # nothing can change the answer here
+                continue
             self._update(q)
             gaps = self._gaps() if batch is None else batch[i]
             if penetration:
