@@ -565,22 +565,23 @@ class GraspSelector:
                                                 sol.q_goal[rc], waypoints=n_way,
                                                 offset=self.pregrasp_offset, settings=self.ik)
             timing["ik"] += time.perf_counter() - t1
+            won = []  # (j, row, group) of the candidates whose whole approach is clear
+            t1 = time.perf_counter()
             for j, (r, g) in enumerate(zip(rc, gc)):
                 if not path_ok[j]:
                     reasons["the straight approach leaves the IK branch"] += 1
                     continue
                 if n_way:
-                    t1 = time.perf_counter()
                     rep = checker.check_path(path[j], penetration=False)
-                    timing["collision"] += time.perf_counter() - t1
                     if not rep.ok:
                         reasons[_reason_key(rep.reason)] += 1
                         continue
-                # the fingers sink deepest at the end of the approach: the grasp's depth
-                t1 = time.perf_counter()
-                pen = checker.check(sol.q_goal[r]).penetration
-                timing["collision"] += time.perf_counter() - t1
-                chosen[int(g)] = (int(r), sol.q_pre[r], sol.q_goal[r], path[j], pen)
+                won.append((j, int(r), int(g)))
+            # the fingers sink deepest at the end of the approach: the grasps' depths
+            pens = checker.penetrations(sol.q_goal[[r for _, r, _ in won]]) if won else []
+            timing["collision"] += time.perf_counter() - t1
+            for (j, r, g), pen in zip(won, pens):
+                chosen[g] = (r, sol.q_pre[r], sol.q_goal[r], path[j], float(pen))
                 done[g] = True
 
     def _with_clearance(self, c: Candidate, checker) -> Candidate:

@@ -630,13 +630,16 @@ def test_path_clearance_follows_fingers_sinking_into_the_object():
     path, and the path's figures are its configurations' (the bounds skip none that count)."""
     robot = load_robot("panda")
     wide = [{"shape": "box", "size": [0.05, 0.10, 0.10]}]
-    checker = CollisionChecker(robot, Scene(table=0.0).with_object(wide, [0.5, 0, 0.05, 1, 0, 0, 0]))
+    scene = Scene(table=0.0).with_object(wide, [0.5, 0.0, 0.05, 1, 0, 0, 0])
+    checker = CollisionChecker(robot, scene)
     path = np.array([_ik(robot, z) for z in (0.2, 0.15, 0.12, 0.10, 0.09, 0.08)])
     each = [checker.check(q, distances=True) for q in path]
     clear, pen = checker.path_clearance(path)
     assert pen == max(r.penetration for r in each) > 0.004  # ~5 mm at the bottom
     assert clear == min(r.clearance for r in each)
     assert each[0].penetration == 0.0 and not each[-1].ok
+    assert checker.penetrations(path).tolist() == [r.penetration for r in each]
+    assert checker.penetrations(path[-1]).tolist() == [each[-1].penetration]
 
 
 def _coal_shape(s: Shape):

@@ -1024,6 +1024,34 @@ class CollisionChecker:
                 clear = self._clearance(gaps, clear)
         return clear, pen if penetration else math.nan
 
+    def penetrations(self, qs: ArrayLike) -> NDArray[np.float64]:
+        """The deepest finger penetration into the object at each configuration.
+
+        :meth:`check`'s ``penetration`` without its verdict (a grasp already checked), for a
+        batch: the fingers' bounds at every configuration at once, coal's depths only where a
+        finger may touch the object.
+
+        Parameters
+        ----------
+        qs : array_like of shape (n, nq)
+
+        Returns
+        -------
+        ndarray of shape (n,)
+            [m] >= 0.
+        """
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        out = np.zeros(len(qs))
+        fp = self._finger_arr
+        if not fp.size:
+            return out
+        batch = self._path_gaps(qs)
+        touch = np.ones(len(qs), bool) if batch is None else (batch[:, fp] <= 0.0).any(axis=1)
+        for i in np.flatnonzero(touch):
+            self._update(qs[i])
+            out[i] = self._penetration(self._gaps() if batch is None else batch[i])
+        return out
+
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
                      max_angle: float = 0.02) -> NDArray[np.float64]:
         """Configurations along the straight joint segment ``q_a → q_b`` (both included).
