@@ -972,14 +972,25 @@ class CollisionChecker:
         is faster).
         """
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
-        for idx, q in enumerate(qs):
-            if not self.is_free(q):
-                r = self.check(q, distances=distances, penetration=penetration)
-                return r._replace(index=idx)
+        idx = self._first_colliding(qs)
+        if idx is not None:
+            r = self.check(qs[idx], distances=distances, penetration=penetration)
+            return r._replace(index=idx)
         if not (penetration or distances):
             return CollisionReport(True, None, None, math.nan, math.nan)
         clear, pen = self.path_clearance(qs, distances=distances, penetration=penetration)
         return CollisionReport(True, None, None, clear, pen)
+
+    def _first_colliding(self, qs: NDArray[np.float64]) -> int | None:
+        """The index of the first configuration of ``qs`` (n, nq) that :meth:`is_free`
+        rejects, or None; a valid path is validated once, not per configuration.
+        """
+        if qs.ndim == 2 and qs.shape[1] == self.model.nq and np.isfinite(qs).all():
+            self._sync_base()
+            m, d, bp = self.model, self.data, self._broadphase
+            return next((i for i, q in enumerate(qs) if pin.computeCollisions(m, d, bp, q, True)),
+                        None)
+        return next((i for i, q in enumerate(qs) if not self.is_free(q)), None)  # raises
 
     def path_clearance(self, qs: ArrayLike, *, distances: bool = True,
                        penetration: bool = True) -> tuple[float, float]:
