@@ -365,8 +365,9 @@ class GraspSelector:
         rng : numpy.random.Generator, optional
         clearance : int, optional
             Compute the clearance (smallest link–environment distance along the pre-grasp,
-            approach and grasp configurations) of the ``clearance`` best candidates (all by
-            default; 0 for none: distances cost far more than collision checks).
+            approach and grasp configurations: coal on the links' meshes, exact) of the
+            ``clearance`` best candidates (all by default; 0 for none; ~0.25 ms a candidate
+            for the Panda).
 
         Returns
         -------

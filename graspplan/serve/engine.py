@@ -2,11 +2,12 @@
 
 An :class:`Engine` holds the grasp menu and the robots, loaded once, and answers one request at
 a time with the command line's ``--json`` objects (plain, JSON-safe dicts). It is **not**
-thread-safe: a :class:`~graspplan.robot.Robot` carries one ``pin.Data`` and its base pose, and a
-:class:`~graspplan.selector.GraspSelector` keeps per-call state. The service therefore gives every
-worker process (or, with ``--workers 0``, every thread) an engine of its own; the menu is only
-read once its outlier thresholds are computed (:meth:`Engine.load` does that), so threads may
-share it.
+thread-safe: a :class:`~graspplan.robot.Robot` carries one ``pin.Data`` and its base pose, which
+each request sets. The service therefore gives every worker process (or, with ``--workers 0``,
+every thread) an engine of its own; the menu is only read once its outlier thresholds are
+computed (:meth:`Engine.load` does that), so threads may share it. An engine's selectors keep
+their collision checker between requests (one per thread, re-posed for each request's object
+pose, answering as a fresh one would: see :mod:`graspplan.selector`).
 
 Validation is graspplan's own (``check_target``, ``parse_pose``, ``Robot.check_q``, the menu's
 lookups); every :class:`~graspplan.errors.InputError` leaves as a :class:`FieldError` naming the

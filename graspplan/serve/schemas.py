@@ -86,9 +86,11 @@ class SelectRequest(_Request):
     candidates: int = Field(32, ge=1, le=MAX_CANDIDATES, description="grasp poses sampled")
     n: int = Field(5, ge=1, description="candidates returned (the CLI's -n/--top)")
     clearance: bool = Field(True, description="compute the clearance of the n returned "
-                                              "candidates, as the CLI does (link-environment "
-                                              "distances: most of a selection's time); false: "
-                                              "their clearance is null")
+                                              "candidates, as the CLI does (the smallest "
+                                              "link-environment distance along the pre-grasp, "
+                                              "approach and grasp, on the links' meshes [m]; "
+                                              "~10 % of a selection's time); false: their "
+                                              "clearance is null")
     pregrasp_offset: float = Field(0.10, ge=0.0, le=1.0, description="[m] back-off along the "
                                                                      "approach axis")
     seed: int = Field(0, ge=0, le=MAX_SEED)
