@@ -623,6 +623,13 @@ def test_path_clearance_is_the_smallest_clearance_of_its_configurations(name):
         assert rep.ok and rep.clearance == min(r.clearance for r in each)
         assert rep.penetration == max(r.penetration for r in each)
         assert checker.path_clearance(path) == (rep.clearance, rep.penetration)
+    # without the batched kinematics (a robot they cannot describe): each configuration's bounds
+    checker._layout, checker._layout_known = None, True
+    path = np.array(free[:4])
+    assert checker._path_gaps(path) is None
+    assert checker.path_clearance(path) == (
+        min(checker.check(q, distances=True).clearance for q in path),
+        max(checker.check(q).penetration for q in path))
 
 
 def test_path_clearance_follows_fingers_sinking_into_the_object():
