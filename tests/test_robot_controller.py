@@ -493,10 +493,15 @@ def test_written_rows_are_the_limit_rows_at_unit_norm():
     for g, hh in written:
         assert any(np.allclose(g, ge, atol=1e-12) and np.isclose(hh, he, rtol=1e-12)
                    for ge, he in expect)
-    # a row the robot cannot move (link0 to the hammer): zero, its bound still l <= u (and
-    # inactive, as its h > 0 here)
+    # a row the robot cannot move (link0 to the hammer): zero, its bound finite and within
+    # OSQP's ±1e30 (and satisfied, as its h > 0 here)
     zero = [i for i in range(m) if not np.any(Gt[:, i] != 0)]
-    assert len(zero) == int((~moving).sum()) and all(h[i] == 1e30 for i in zero)
+    assert len(zero) == int((~moving).sum()) and all(0 < h[i] < 1e30 for i in zero)
+    # a second call with fewer pairs clears the rows it no longer writes
+    few = pairs._replace(**{f: getattr(pairs, f)[:2] for f in pairs._fields})
+    pairs = few
+    lim.write_qp_rows(r.model, data, q, DT, Gt, h)
+    assert np.all(Gt[:, 2:] == 0) and np.all(h[2:] == 1e30) and np.all(h[:2] < 1e30)
     assert np.all(Gt[:, m:] == 0) and np.all(h[m:] >= 1e30)
 
 

@@ -146,8 +146,6 @@ class PairArrays(NamedTuple):
     """Shape (m,) [m], signed (negative: penetrating)."""
     point_robot: NDArray[np.float64]
     """Shape (m, 3): the witness points on the robot link."""
-    point_other: NDArray[np.float64]
-    """Shape (m, 3): on the other body (``point_robot + distance * normal``)."""
     normal: NDArray[np.float64]
     """Shape (m, 3): unit normals from the robot link towards the other body."""
     joint_robot: NDArray[np.int64]
@@ -156,6 +154,13 @@ class PairArrays(NamedTuple):
     """Shape (m,): the other body's joint (0: the environment)."""
     pair: NDArray[np.int64]
     """Shape (m,): the pair indices in the provider's geometry model."""
+
+    @property
+    def point_other(self) -> NDArray[np.float64]:
+        """Shape (m, 3): the witness points on the other body, ``point_robot + distance *
+        normal`` (coal's witness points and normal obey this, penetrating or not).
+        """
+        return self.point_robot + self.distance[:, None] * self.normal
 
 
 class DistanceProvider(Protocol):
@@ -210,6 +215,7 @@ class CollisionAvoidanceLimit:
         self.dim = int(max_pairs)
         self._h_inactive = np.full(self.dim, np.inf)
         self._ones = np.ones(robot.nv)
+        self._written: tuple = (None, None, 0)  # write_qp_rows: (Gt, h, rows written)
         self.last_pairs: list[PairDistance] | None = []
         """The pairs the last call used (None with a provider's ``distance_arrays``)."""
         self.min_distance = math.inf
@@ -256,19 +262,23 @@ class CollisionAvoidanceLimit:
         buffers ``Gt`` (nv, max_pairs) and ``h`` (max_pairs,).
         """
         rows = self.active_rows(model, data, q, dt)
-        Gt.fill(0.0)
-        h.fill(INF)
+        m = 0 if rows is None else len(rows[1])
+        same = self._written[0] is Gt and self._written[1] is h  # the controller's buffers
+        last = self._written[2] if same else Gt.shape[1]  # rows written by the last call
+        if last > m:  # rows not written now: inactive
+            Gt[:, m:last] = 0.0
+            h[m:last] = INF
+        self._written = (Gt, h, m)
         if rows is None:
             return
         G, hm = rows
-        m = len(hm)
-        scale = np.divide(1.0, np.sqrt(np.dot(G * G, self._ones) + 1e-300))  # (m,) 1/‖G_i‖
+        # 1/‖G_i‖; the 1e-24 keeps a row the robot cannot move (G = 0) finite: its h/‖G‖ is
+        # then at most ~1e15 in size — inactive if h > 0, infeasible if h < 0 (which the
+        # controller relaxes to h = 0), and within OSQP's bounds either way
+        scale = np.divide(1.0, np.sqrt(np.dot(G * G, self._ones) + 1e-24))  # (m,)
         G *= scale[:, None]
         Gt[:, :m] = G.T
-        # (a row the robot cannot move, G = 0: h/‖G‖ overflows; -1e29 keeps l <= u in OSQP
-        # and the row infeasible when h < 0, which the controller then relaxes to h = 0)
-        hm *= scale
-        np.minimum(np.maximum(hm, -1e29, out=hm), INF, out=h[:m])
+        np.multiply(hm, scale, out=h[:m])
 
     def active_rows(self, model: pin.Model, data: pin.Data, q: NDArray,
                     dt: float) -> tuple[NDArray, NDArray] | None:
@@ -277,11 +287,11 @@ class CollisionAvoidanceLimit:
         """
         arrays = getattr(self.provider, "distance_arrays", None)
         if arrays is not None:  # the fast path: arrays in the base frame, no tuples
-            pa = arrays(q, detection=self.detection, max_pairs=self.dim)
-            d, p1, p2, n, j1, j2 = pa[:6]
+            d, p1, n, j1, j2, _ = arrays(q, detection=self.detection, max_pairs=self.dim)
             if len(d) > self.dim:
                 keep = np.argsort(d)[: self.dim]
-                d, p1, p2, n, j1, j2 = d[keep], p1[keep], p2[keep], n[keep], j1[keep], j2[keep]
+                d, p1, n, j1, j2 = d[keep], p1[keep], n[keep], j1[keep], j2[keep]
+            p2 = None  # (made for the self pairs below)
             self.last_pairs = None
         else:
             pairs = self.provider.distances(q, detection=self.detection)
@@ -314,7 +324,9 @@ class CollisionAvoidanceLimit:
         G *= masks[j1]
         if j2.any():  # self pairs: minus the other link's side
             other = np.flatnonzero(j2)
-            G[other] -= _lever_rows(n[other], p2[other], J) * masks[j2[other]]
+            n_o = n[other]
+            p_o = p1[other] + d[other, None] * n_o if p2 is None else p2[other]
+            G[other] -= _lever_rows(n_o, p_o, J) * masks[j2[other]]
         gap = d - self.d_min
         h = np.maximum(np.multiply(gap, self.gain / dt, out=gap), -self.restore, out=gap)
         return G, h
@@ -505,6 +517,7 @@ class ConvexPairDistances:
         self._pa_of, self._pb_of = pa[:, 0].tolist(), pa[:, 1].tolist()  # by pair index
         jarr = np.array(self.joints, dtype=int)
         self._ja, self._jb = jarr[pa[:, 0]], jarr[pa[:, 1]]  # joints by pair index
+        self._ja_list, self._jb_list = self._ja.tolist(), self._jb.tolist()
         self._joint_list = sorted({self.joints[i] for i in range(n_r)} - {0})
         slot = {j: s for s, j in enumerate(self._joint_list)}
         self._slot = np.array([slot.get(self.joints[i], -1) for i in range(n_r)])
@@ -732,11 +745,10 @@ class ConvexPairDistances:
         if not ds:
             z = np.zeros((0, 3))
             e = np.zeros(0, dtype=np.int64)
-            return PairArrays(np.zeros(0), z, z, z, e, e, e)
-        d_a, p1_a, n_a = np.array(ds), np.array(p1), np.array(n)
-        idx_a = np.array(idx)
-        return PairArrays(d_a, p1_a, p1_a + d_a[:, None] * n_a, n_a, self._ja[idx_a],
-                          self._jb[idx_a], idx_a)
+            return PairArrays(np.zeros(0), z, z, e, e, e)
+        ja, jb = self._ja_list, self._jb_list
+        return PairArrays(np.array(ds), np.array(p1), np.array(n), np.array([ja[k] for k in idx]),
+                          np.array([jb[k] for k in idx]), np.array(idx))
 
     def is_clear(self, q: ArrayLike, margin: float = 0.01) -> bool:
         """No pair closer than ``margin`` [m] at ``q`` (nq,), on the hulls: a validity checker
