@@ -239,6 +239,7 @@ def collision_benchmark(robot, dt, runs):
           f"the block, {runs} runs at {1 / dt:g} Hz, d_min {D_MIN * 1e3:g} mm, {N_PAIRS} pairs")
     settings = ControllerSettings()
     ours, theirs, c_ours, c_pink, unsolved = [], [], np.inf, np.inf, 0
+    per_run = []  # (ours, pink) median tick of each run: the spread shows the machine's noise
     for i in range(runs):
         dy = 0.15 + 0.02 * i
         checker = CollisionChecker(robot, collision_scene(robot, dy))
@@ -248,6 +249,7 @@ def collision_benchmark(robot, dt, runs):
         seg = plan_segment(A, B, robot.cartesian_limits)
         t, c, u = run_collision_ours(robot, fast, seg, dt, settings, 0.5)
         ours += t
+        med_ours = float(np.median(t))
         c_ours, unsolved = min(c_ours, c), unsolved + u
         try:
             t, c = run_collision_pink(robot, fast, seg, dt, settings, 0.5)
@@ -256,12 +258,15 @@ def collision_benchmark(robot, dt, runs):
             return
         theirs += t
         c_pink = min(c_pink, c)
+        per_run.append((med_ours, float(np.median(t))))
     m_ours, m_pink = np.median(ours) * 1e6, np.median(theirs) * 1e6
     print(f"{'graspplan + collision limit':<34} median tick {m_ours:7.1f} us   p99 "
           f"{np.percentile(ours, 99) * 1e6:7.1f} us   min clearance {c_ours * 1e3:5.1f} mm   "
           f"ticks not solved {unsolved}/{len(ours)}")
     print(f"{'pink + daqp + SelfCollisionBarrier':<34} median tick {m_pink:7.1f} us   p99 "
           f"{np.percentile(theirs, 99) * 1e6:7.1f} us   min clearance {c_pink * 1e3:5.1f} mm")
+    print("median tick of each run, ours / pink [us]: "
+          + ", ".join(f"{a * 1e6:.0f} / {b * 1e6:.0f}" for a, b in per_run))
     print(f"ratio ours / pink (median tick): {m_ours / m_pink:.3f}  (target: ours <= 100 us)")
 
 
