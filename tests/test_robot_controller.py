@@ -220,15 +220,20 @@ def _box_scene(r, rotation=(1.0, 0.0, 0.0, 0.0)):
     return CollisionChecker(r, scene), bodies
 
 
+def _damped(r, checker):
+    """The default collision limit over ``checker`` and a controller with it and the box."""
+    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(checker))
+    return lim, QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
+                                            VelocityLimit(r.v_max), lim))
+
+
 def test_collision_limit_keeps_its_clearance_through_a_box(mesh_clearance):
     """A reference drawn straight through a box: the hand stops short of it, >= 1 cm away
     (measured with coal on the meshes), after moving as far as the box allows."""
     r = load_robot("panda")
     checker, obstacles = _box_scene(r)
     ref_check = mesh_clearance(r, obstacles)
-    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(checker))
-    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
-                                      VelocityLimit(r.v_max), lim))
+    lim, ctl = _damped(r, checker)
     A = r.fk_se3(r.q_home)
     B = pin.SE3(A.rotation, A.translation + np.array([0.0, 0.4, 0.0]))  # through the box
     seg = plan_segment(A, B, r.cartesian_limits)
@@ -441,9 +446,7 @@ def test_collision_limit_holds_while_sliding_along_a_face(mesh_clearance):
     r = load_robot("panda")
     checker, bodies = _block_scene(r)
     ref_check = mesh_clearance(r, bodies)
-    lim = CollisionAvoidanceLimit(r, ConvexPairDistances(checker))
-    ctl = QPController(r, DT, limits=(ConfigurationLimit(r.q_min, r.q_max),
-                                      VelocityLimit(r.v_max), lim))
+    lim, ctl = _damped(r, checker)
     A = r.fk_se3(r.q_home)
     seg = plan_segment(A, pin.SE3(A.rotation, A.translation + np.array([0.0, 0.4, 0.0])),
                        r.cartesian_limits)
