@@ -273,6 +273,25 @@ def _robot_hulls(rgeom: pin.GeometryModel) -> list:
     return hulls
 
 
+def box_corners(lo: ArrayLike, hi: ArrayLike) -> NDArray[np.float64]:
+    """The 8 corners (8, 3) of the axis-aligned box ``lo`` .. ``hi`` (3,) each."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    pick = np.array([[sx, sy, sz] for sx in (0, 1) for sy in (0, 1) for sz in (0, 1)])
+    return np.where(pick == 1, hi, lo)
+
+
+def local_vertices(geo) -> NDArray[np.float64] | None:
+    """The vertices (k, 3), in its own frame, of a box (its corners) or of a convex polytope
+    without a swept-sphere radius (its points); None for other geometries.
+    """
+    if isinstance(geo, coal.Box):
+        h = np.asarray(geo.halfSide, dtype=float)
+        return box_corners(-h, h)
+    if isinstance(geo, coal.ConvexBase) and geo.getSweptSphereRadius() == 0:
+        return np.asarray(geo.points(), dtype=float).reshape(-1, 3)
+    return None
+
+
 def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     """The coal geometry of a scene shape (centred at the shape's pose, axis along local z)."""
     if shape.kind == "box":
@@ -1169,13 +1188,8 @@ class CollisionChecker:
                 if go.parentJoint != f.parentJoint:
                     continue
                 geo = go.geometry
-                if isinstance(geo, coal.Box):
-                    h = np.asarray(geo.halfSide, dtype=float)
-                    local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1)
-                                      for sz in (-1, 1)]) * h
-                elif hulls[g] is not None:
-                    local = np.asarray(hulls[g].points(), dtype=float).reshape(-1, 3)
-                else:
+                local = local_vertices(geo if isinstance(geo, coal.Box) else hulls[g])
+                if local is None:
                     continue
                 X = X_gj * go.placement
                 pts.append(local @ X.rotation.T + X.translation)

@@ -72,7 +72,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
-from graspplan.robot.limits import INF, ConfigurationLimit, VelocityLimit
+from graspplan.robot.limits import INF, ConfigurationLimit, VelocityLimit, write_unit_rows
 from graspplan.robot.model import Robot
 from graspplan.robot.tasks import FrameTask, PostureTask
 
@@ -268,7 +268,7 @@ class QPController:
         r0 = 1
         for lim in self._rows:
             k = int(lim.dim)
-            self._row_blocks.append((lim, getattr(lim, "write_qp_rows", None), r0, k,
+            self._row_blocks.append((lim, getattr(lim, "write_qp_rows", None),
                                      self._Ax[:, r0:r0 + k], self._u[n + r0 - 1:n + r0 - 1 + k]))
             r0 += k
         self._qp = osqp.OSQP()
@@ -281,7 +281,7 @@ class QPController:
             scaling=0, adaptive_rho=True, adaptive_rho_interval=25,
         )
         if m:
-            # with the dense rows (unit-norm, see _condition_rows) ρ adapts every 100
+            # with the dense rows (unit-norm, see write_unit_rows) ρ adapts every 100
             # iterations: measured on benchmarks/controller.py's scene, median ~25 iterations
             # a tick (every 25: several times more; Ruiz scaling on top: ~5x more)
             opts.update(adaptive_rho_interval=100)
@@ -316,24 +316,6 @@ class QPController:
         n = self.robot.nv
         self._qp.warm_start(x=np.zeros(n), y=np.zeros(n + self._m))
         self._qd_prev = np.zeros(n)
-
-    def _condition_rows(self, n: int, r0: int, k: int) -> None:
-        """Scale the dense rows ``G q̇ ≤ h`` to unit norm (``G/‖G‖ ≤ h/‖G‖``, the same
-        feasible set), so that OSQP sees rows of one scale next to the identity and needs no
-        Ruiz scaling: measured on ``benchmarks/controller.py``'s scene, median ~100 -> ~20
-        OSQP iterations a tick at the same tolerances. (Also dropping the rows no velocity in
-        the box can violate gave no fewer iterations.)
-
-        A zero row keeps its meaning: ``h ≥ 0`` stays feasible, a negative ``h`` (infeasible)
-        becomes -1e29 (``l ≤ u`` still holds for OSQP) and OSQP reports the infeasibility.
-        (:meth:`CollisionAvoidanceLimit.write_qp_rows` writes its rows this way itself.)
-        """
-        Gt = self._Ax[:, r0:r0 + k]  # (nv, k) = Gᵀ of one limit, a view
-        h = self._u[n + r0 - 1:n + r0 - 1 + k]
-        scale = np.divide(1.0, np.sqrt(np.einsum("ij,ij->j", Gt, Gt) + 1e-300))  # (m,)
-        h *= scale
-        Gt *= scale
-        np.clip(h, -1e29, INF, out=h)
 
     def _bounds(self, q: NDArray) -> tuple[NDArray, NDArray]:
         lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
@@ -426,19 +408,17 @@ class QPController:
         ext = self._ext
         if self._m:
             l, u = self._l, self._u
-            if lo.base is not l:  # (a custom box limit's own arrays)
-                l[:n], u[:n] = lo, hi
-            D = self._Ax  # (nv, 1 + m): column 0 the identity's ones, then the rows' Gᵀ
-            for lim, write, r0, k, Gt_k, h_k in self._row_blocks:
-                if write is not None:  # unit-norm rows written in place
+            # (lo and hi are views of l and u; each limit's rows go into its own views of the
+            # constraint values and of u, at unit norm: see write_unit_rows)
+            for lim, write, Gt_k, h_k in self._row_blocks:
+                if write is not None:  # the limit writes them in place
                     write(model, data, q, self.dt, Gt_k, h_k)
                 else:
                     con = lim.compute_qp_inequalities(model, data, q, self.dt)
-                    D[:, r0:r0 + k] = con.G.T
-                    u[n + r0 - 1:n + r0 - 1 + k] = con.h
-                    self._condition_rows(n, r0, k)
+                    write_unit_rows(con.G, con.h, Gt_k, h_k)
+                    np.clip(h_k, -1e29, INF, out=h_k)  # inactive: inf; keep l <= u for OSQP
                 d_min = min(d_min, getattr(lim, "min_distance", d_min))
-            Ax = D.ravel()
+            Ax = self._Ax.ravel()
             if ext is not None:
                 ext.update_data_vec(c, l, u)
                 ext.update_data_mat(Px, None, Ax, None)

@@ -48,7 +48,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
-from graspplan.robot.collision import PairDistance
+from graspplan.robot.collision import PairDistance, box_corners, local_vertices
 
 __all__ = [
     "Constraint",
@@ -62,6 +62,7 @@ __all__ = [
     "ConvexPairDistances",
     "default_limits",
     "collision_limit",
+    "write_unit_rows",
 ]
 
 #: OSQP's infinity (its Python interface clips larger bounds to it).
@@ -214,8 +215,6 @@ class CollisionAvoidanceLimit:
         self.detection = float(detection)
         self.dim = int(max_pairs)
         self._h_inactive = np.full(self.dim, np.inf)
-        self._ones = np.ones(robot.nv)
-        self._written: tuple = (None, None, 0)  # write_qp_rows: (Gt, h, rows written)
         self.last_pairs: list[PairDistance] | None = []
         """The pairs the last call used (None with a provider's ``distance_arrays``)."""
         self.min_distance = math.inf
@@ -257,28 +256,16 @@ class CollisionAvoidanceLimit:
 
     def write_qp_rows(self, model: pin.Model, data: pin.Data, q: NDArray, dt: float,
                       Gt: NDArray, h: NDArray) -> None:
-        """The controller's fast path: the rows of :meth:`compute_qp_inequalities` scaled to
-        unit norm (``G/‖G‖ ≤ h/‖G‖``, the same feasible set) written transposed into its
-        buffers ``Gt`` (nv, max_pairs) and ``h`` (max_pairs,).
+        """The controller's fast path: the rows of :meth:`compute_qp_inequalities` at unit
+        norm (:func:`write_unit_rows`) written transposed into its buffers ``Gt``
+        (nv, max_pairs) and ``h`` (max_pairs,), the rows of no pair inactive.
         """
         rows = self.active_rows(model, data, q, dt)
         m = 0 if rows is None else len(rows[1])
-        same = self._written[0] is Gt and self._written[1] is h  # the controller's buffers
-        last = self._written[2] if same else Gt.shape[1]  # rows written by the last call
-        if last > m:  # rows not written now: inactive
-            Gt[:, m:last] = 0.0
-            h[m:last] = INF
-        self._written = (Gt, h, m)
-        if rows is None:
-            return
-        G, hm = rows
-        # 1/‖G_i‖; the 1e-24 keeps a row the robot cannot move (G = 0) finite: its h/‖G‖ is
-        # then at most ~1e15 in size — inactive if h > 0, infeasible if h < 0 (which the
-        # controller relaxes to h = 0), and within OSQP's bounds either way
-        scale = np.divide(1.0, np.sqrt(np.dot(G * G, self._ones) + 1e-24))  # (m,)
-        G *= scale[:, None]
-        Gt[:, :m] = G.T
-        np.multiply(hm, scale, out=h[:m])
+        Gt[:, m:] = 0.0
+        h[m:] = INF
+        if rows is not None:
+            write_unit_rows(rows[0], rows[1], Gt, h)
 
     def active_rows(self, model: pin.Model, data: pin.Data, q: NDArray,
                     dt: float) -> tuple[NDArray, NDArray] | None:
@@ -318,8 +305,6 @@ class CollisionAvoidanceLimit:
         # the robot side's rows minus the other side's (zero for the environment, joint 0).
         masks = self._masks(model)
         J = data.J
-        if len(self._ones) != model.nv:
-            self._ones = np.ones(model.nv)
         G = _lever_rows(n, p1, J)
         G *= masks[j1]
         if j2.any():  # self pairs: minus the other link's side
@@ -330,6 +315,23 @@ class CollisionAvoidanceLimit:
         gap = d - self.d_min
         h = np.maximum(np.multiply(gap, self.gain / dt, out=gap), -self.restore, out=gap)
         return G, h
+
+
+def write_unit_rows(G: NDArray, h: NDArray, Gt: NDArray, h_out: NDArray) -> None:
+    """Write the rows ``G q̇ ≤ h`` ((m, nv), (m,)) scaled to unit norm (``G/‖G‖ ≤ h/‖G‖``,
+    the same feasible set), transposed, into ``Gt[:, :m]`` ((nv, ≥ m)) and ``h_out[:m]``.
+
+    So the QP controller's OSQP problem sees dense rows of one scale next to the identity and
+    needs no Ruiz scaling: measured on ``benchmarks/controller.py``'s scene, median ~100 -> ~20
+    OSQP iterations a tick at the same tolerances (also dropping the rows no velocity in the
+    box can violate gave no fewer iterations). The 1e-24 keeps a row the robot cannot move
+    (``G = 0``) finite: its bound is then ``h`` times at most 1e12 — satisfied if ``h ≥ 0``,
+    infeasible if ``h < 0``, as before the scaling.
+    """
+    m = len(h)
+    scale = np.divide(1.0, np.sqrt((G * G).sum(axis=1) + 1e-24))  # (m,)
+    Gt[:, :m] = (G * scale[:, None]).T
+    np.multiply(h, scale, out=h_out[:m])
 
 
 #: The Levi-Civita symbol as a (9, 3) matrix: ``(p ⊗ n).ravel() @ _LEVI = p × n``.
@@ -355,15 +357,8 @@ def _vertices(go) -> NDArray[np.float64] | None:
     """The vertices (k, 3) of a box or convex geometry object in its joint's frame (None for
     other shapes, whose hull would need a circumscribed approximation).
     """
-    geo = go.geometry
-    if isinstance(geo, coal.Box):
-        hs = np.asarray(geo.halfSide, dtype=float)
-        pts = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hs
-    elif isinstance(geo, coal.ConvexBase):
-        if geo.getSweptSphereRadius() > 0:
-            return None
-        pts = np.asarray(geo.points(), dtype=float).reshape(-1, 3)
-    else:
+    pts = local_vertices(go.geometry)
+    if pts is None:
         return None
     M = go.placement
     return pts @ M.rotation.T + M.translation
@@ -403,44 +398,43 @@ def _merge_links(src: pin.GeometryModel, n_robot: int, names: list[str]):
     return gm, new_names, new_of
 
 
+#: Pinocchio's one-coordinate prismatic joints (``JointModel.shortname()``).
+_PRISMATIC = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ",
+                        "JointModelPrismaticUnaligned"})
+
+
 def _reach_weights(model: pin.Model, geom_joints: list[int], centres: NDArray,
                    radii: NDArray) -> NDArray[np.float64]:
     """Per velocity coordinate (nv,), how far a point of the robot may move per unit of it.
 
-    For a revolute joint ``j``: an upper bound of the distance from its origin to any point of
-    the geometries it moves (the link offsets down the chain plus the bounding sphere), so
-    that a point moves at most ``Σ_j |Δq_j| r_j``. A prismatic coordinate moves a point by
-    itself (1); prismatic joints further down add their stroke to the reach (an unbounded
-    stroke: every weight is infinite, i.e. the bounds are recomputed every tick).
+    For a one-coordinate revolute joint ``j``: an upper bound of the distance from its origin
+    to any point of the geometries it moves (the link offsets down the chain plus the bounding
+    sphere), so that a point moves at most ``Σ_j |Δq_j| r_j``. A prismatic coordinate moves a
+    point by itself (1); any other joint (planar, spherical, free) gets the larger of the two.
+    Joints that translate add their stroke to the reach of the joints before them (an
+    unbounded stroke: every weight is infinite, i.e. the bounds are recomputed every tick).
 
     ``geom_joints`` (n,), ``centres`` (n, 3) in their joints' frames, ``radii`` (n,).
     """
-    def is_prismatic(j: int) -> bool:
-        return "Prismatic" in model.joints[j].shortname() or "JointModelP" in \
-            model.joints[j].shortname()
-
-    def stroke(j: int) -> float:
-        jm = model.joints[j]
-        lo = model.lowerPositionLimit[jm.idx_q:jm.idx_q + jm.nq]
-        hi = model.upperPositionLimit[jm.idx_q:jm.idx_q + jm.nq]
-        return float(np.max(np.maximum(np.abs(lo), np.abs(hi))))
-
     w = np.zeros(model.nv)
     for g, k in enumerate(geom_joints):
         if k == 0:
             continue
         chain = [j for j in model.supports[k] if j > 0]  # base ... k
         extent = float(np.linalg.norm(centres[g]) + radii[g])
-        for pos in range(len(chain) - 1, -1, -1):  # from k back to the first joint
-            j = chain[pos]
+        for j in reversed(chain):  # from k back to the first joint
             jm = model.joints[j]
-            weight = 1.0 if is_prismatic(j) else extent
+            prismatic = jm.shortname() in _PRISMATIC
+            revolute = jm.nv == 1 and not prismatic
+            weight = 1.0 if prismatic else extent if revolute else max(extent, 1.0)
             sl = slice(jm.idx_v, jm.idx_v + jm.nv)
             w[sl] = np.maximum(w[sl], weight)
             # the reach from the joint before j: one more link offset (and j's stroke)
             extent += float(np.linalg.norm(model.jointPlacements[j].translation))
-            if is_prismatic(j):
-                extent += stroke(j)
+            if not revolute:
+                q = slice(jm.idx_q, jm.idx_q + jm.nq)
+                extent += float(np.max(np.maximum(np.abs(model.lowerPositionLimit[q]),
+                                                  np.abs(model.upperPositionLimit[q]))))
     return w
 
 
@@ -516,8 +510,8 @@ class ConvexPairDistances:
         self._n_env = int(env.sum())
         self._pa_of, self._pb_of = pa[:, 0].tolist(), pa[:, 1].tolist()  # by pair index
         jarr = np.array(self.joints, dtype=int)
-        self._ja, self._jb = jarr[pa[:, 0]], jarr[pa[:, 1]]  # joints by pair index
-        self._ja_list, self._jb_list = self._ja.tolist(), self._jb.tolist()
+        self._ja_list = jarr[pa[:, 0]].tolist()  # the two bodies' joints, by pair index
+        self._jb_list = jarr[pa[:, 1]].tolist()
         self._joint_list = sorted({self.joints[i] for i in range(n_r)} - {0})
         slot = {j: s for s, j in enumerate(self._joint_list)}
         self._slot = np.array([slot.get(self.joints[i], -1) for i in range(n_r)])
@@ -529,8 +523,8 @@ class ConvexPairDistances:
         self._n_src_robot = n_src
         self._base_ref: object = None
         self._margin: float | None = None
-        # temporal coherence of the bounds (see candidates): an upper bound of the distance
-        # from any joint axis to any point of the robot, the pair weights (2: self pair)
+        # temporal coherence of the bounds (see _advance): each velocity coordinate's reach,
+        # the pair weights (2: self pair)
         m = self.model
         self._reach = _reach_weights(m, self.joints[:n_r], self._c_joint, self._radii)
         self._both = np.where(np.arange(len(self._pa)) < self._n_env, 1.0, 2.0)
@@ -562,8 +556,7 @@ class ConvexPairDistances:
             gos[e].placement = Mb
             geo = gos[e].geometry
             geo.computeLocalAABB()
-            a, b = np.array(geo.aabb_local.min_), np.array(geo.aabb_local.max_)
-            corners = np.array([[(a, b)[c >> d & 1][d] for d in range(3)] for c in range(8)])
+            corners = box_corners(geo.aabb_local.min_, geo.aabb_local.max_)
             pts = corners @ Mb.rotation.T + Mb.translation  # (8, 3)
             lo.append(pts.min(axis=0))
             hi.append(pts.max(axis=0))
@@ -729,14 +722,11 @@ class ConvexPairDistances:
         if sel:
             gm, gd = self.geom_model, self.geom_data
             pin.updateGeometryPlacements(self.model, self.data, gm, gd)
-            distance = pin.computeDistance
-            T, cw, clb, cub, cpair = self._travel, self._cw, self._clb, self._cub, self._cpair
             for i in sel:
-                k = cpair[i]
-                res = distance(gm, gd, k)
+                k = self._cpair[i]
+                res = pin.computeDistance(gm, gd, k)
                 d = res.min_distance
-                clb[i] = d + T * cw[i]  # (_store, inlined)
-                cub[i] = d - T * cw[i]
+                self._store(i, d)
                 if d < detection:
                     ds.append(d)
                     p1.append(res.getNearestPoint1())
