@@ -19,7 +19,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 from graspplan.errors import InputError
@@ -117,18 +117,26 @@ def process_alive(pid: int) -> bool:
 WATCH_INTERVAL = 0.25
 
 
-def watch_process(pid: int, interval: float = WATCH_INTERVAL):
-    """A daemon thread that ends this process (exit 1) as soon as process ``pid`` is gone."""
+def watchdog(alive: Callable[[], bool], *, exit_code: int, interval: float, name: str):
+    """A daemon thread (``name``) that ends this process (``os._exit(exit_code)``) as soon as
+    ``alive()`` is false, asking every ``interval`` seconds.
+    """
     import threading
 
     def run():
-        while process_alive(pid):
+        while alive():
             time.sleep(interval)
-        os._exit(1)
+        os._exit(exit_code)
 
-    t = threading.Thread(target=run, name="graspplan-owner-watchdog", daemon=True)
+    t = threading.Thread(target=run, name=name, daemon=True)
     t.start()
     return t
+
+
+def watch_process(pid: int, interval: float = WATCH_INTERVAL):
+    """A daemon thread that ends this process (exit 1) as soon as process ``pid`` is gone."""
+    return watchdog(lambda: process_alive(pid), exit_code=1, interval=interval,
+                    name="graspplan-owner-watchdog")
 
 
 def _worker_init(owner: int) -> None:

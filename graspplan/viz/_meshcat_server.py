@@ -12,7 +12,6 @@ import os
 import signal
 import sys
 import threading
-import time
 
 LOOPBACK = "127.0.0.1"
 #: How often the watchdog looks for the parent [s].
@@ -32,14 +31,10 @@ def watch_parent(parent: int, interval: float = WATCH_INTERVAL) -> threading.Thr
     A watchdog rather than ``PR_SET_PDEATHSIG``: the death signal follows the *thread* that
     started the server, which may end long before the process that owns the scene.
     """
-    def run():
-        while _parent_alive(parent):
-            time.sleep(interval)
-        os._exit(0)
+    from graspplan.parallel import watchdog
 
-    t = threading.Thread(target=run, name="graspplan-parent-watchdog", daemon=True)
-    t.start()
-    return t
+    return watchdog(lambda: _parent_alive(parent), exit_code=0, interval=interval,
+                    name="graspplan-parent-watchdog")
 
 
 def main(argv: list[str] | None = None) -> None:
