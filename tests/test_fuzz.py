@@ -132,12 +132,11 @@ def _paths(doc, prefix=()):
 HAMMER_PATHS = [p for p in _paths(HAMMER) if p]
 
 
-@st.composite
-def mutated_model(draw):
-    """The hammer model with one to three values replaced, removed, or extra keys added."""
-    doc = json.loads(json.dumps(HAMMER))
+def _mutate(draw, doc, paths, *, truncate_lists: bool):
+    """``doc`` with one to three of its ``paths`` removed or replaced by a JSON value (or, with
+    ``truncate_lists``, a list cut short)."""
     for _ in range(draw(st.integers(1, 3))):
-        path = draw(st.sampled_from(HAMMER_PATHS))
+        path = draw(st.sampled_from(paths))
         parent = doc
         try:
             for k in path[:-1]:
@@ -145,13 +144,19 @@ def mutated_model(draw):
             action = draw(st.integers(0, 4))
             if action == 0 and isinstance(parent, dict):
                 parent.pop(path[-1], None)
-            elif action == 1 and isinstance(parent[path[-1]], list):
+            elif truncate_lists and action == 1 and isinstance(parent[path[-1]], list):
                 parent[path[-1]] = parent[path[-1]][:draw(st.integers(0, 3))]
             else:
                 parent[path[-1]] = draw(JSON_VALUE)
         except (KeyError, IndexError, TypeError):  # an earlier mutation removed the path
             pass
     return doc
+
+
+@st.composite
+def mutated_model(draw):
+    """The hammer model with one to three values replaced, removed, or extra keys added."""
+    return _mutate(draw, json.loads(json.dumps(HAMMER)), HAMMER_PATHS, truncate_lists=True)
 
 
 # ---------------------------------------------------------------------------- CSV readers
@@ -305,19 +310,7 @@ def _scene_doc():
 def mutated_scene(draw):
     """The example shelf scene (as parsed TOML) with one to three values replaced."""
     doc = _scene_doc()
-    paths = [p for p in _paths(doc) if p]
-    for _ in range(draw(st.integers(1, 3))):
-        path = draw(st.sampled_from(paths))
-        parent = doc
-        try:
-            for k in path[:-1]:
-                parent = parent[k]
-            if draw(st.integers(0, 4)) == 0 and isinstance(parent, dict):
-                parent.pop(path[-1], None)
-            else:
-                parent[path[-1]] = draw(JSON_VALUE)
-        except (KeyError, IndexError, TypeError):
-            pass
+    doc = _mutate(draw, doc, [p for p in _paths(doc) if p], truncate_lists=False)
     if draw(st.integers(0, 5)) == 0:
         doc[draw(st.sampled_from(["mesh", "capsule", "bogus", "table"]))] = draw(JSON_VALUE)
     return doc
