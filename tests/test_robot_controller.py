@@ -584,7 +584,7 @@ def test_link_hulls_contain_their_geometries():
 def test_reach_weights_bound_every_point_motion():
     """Σ_j |Δq_j| r_j bounds how far any vertex of the robot's hulls moves between two
     configurations (the bound the coherence of the pair bounds rests on)."""
-    from graspplan.robot.limits import _vertices
+    from graspplan.robot.distances import _vertices
 
     for name in ("panda", "ur5", "kinova_jaco2"):
         r = load_robot(name)

@@ -41,11 +41,8 @@ the world frame.
 from __future__ import annotations
 
 import math
-import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import replace
-from pathlib import Path
 from typing import NamedTuple
 
 import coal
@@ -54,8 +51,20 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
-from graspplan.errors import InputError, RobotConfigError, SceneError
-from graspplan.robot.model import Robot, angle_model, pose_to_se3
+from graspplan.errors import InputError, RobotConfigError
+from graspplan.robot.geometry import _disabled_pairs_cached as _srdf_pairs
+from graspplan.robot.geometry import (
+    box_corners,
+    cold_start,
+    finger_values,
+    local_vertices,
+    read_disabled_pairs,
+    robot_collision_model,
+    robot_hulls,
+    self_pair_exclusions,
+    shape_geometry,
+)
+from graspplan.robot.model import Robot, pose_to_se3
 from graspplan.scene import Scene, Shape, _pose
 
 __all__ = [
@@ -68,6 +77,8 @@ __all__ = [
     "finger_values",
     "robot_collision_model",
     "shape_geometry",
+    "box_corners",
+    "local_vertices",
 ]
 
 #: The name of the table top in reasons ("panda_link5 hits table").
@@ -148,190 +159,8 @@ class PairDistance(NamedTuple):
 
 
 # --------------------------------------------------------------------------------------------
-# Building blocks
+# The checker's helpers
 # --------------------------------------------------------------------------------------------
-def read_disabled_pairs(srdf: str | Path) -> set[frozenset[str]]:
-    """The ``<disable_collisions link1= link2=/>`` pairs of an SRDF, as frozensets of link names.
-
-    Raises
-    ------
-    RobotConfigError
-        When the file is unreadable or not XML.
-    """
-    try:
-        root = ET.parse(str(srdf)).getroot()
-    except (OSError, ET.ParseError) as e:
-        raise RobotConfigError(f"{srdf}: cannot read the SRDF: {e}") from None
-    pairs = set()
-    for el in root.iter("disable_collisions"):
-        a, b = el.get("link1"), el.get("link2")
-        if not a or not b:
-            raise RobotConfigError(f"{srdf}: disable_collisions needs link1 and link2")
-        pairs.add(frozenset((a, b)))
-    return pairs
-
-
-_SRDF_CACHE: dict[tuple[str, float], frozenset] = {}
-
-
-def _disabled_pairs_cached(srdf: Path) -> set[frozenset[str]]:
-    key = (str(srdf), Path(srdf).stat().st_mtime)
-    if key not in _SRDF_CACHE:
-        _SRDF_CACHE[key] = frozenset(read_disabled_pairs(srdf))
-    return set(_SRDF_CACHE[key])
-
-
-_ROBOT_CACHE: dict[tuple, tuple[pin.Model, pin.GeometryModel]] = {}
-
-
-def finger_values(robot: Robot, fingers: str | float | Sequence[float]) -> tuple[float, ...]:
-    """The gripper joint values for ``fingers``.
-
-    ``fingers`` is "open", "closed", a fraction (0 open … 1 closed) or the values themselves.
-    """
-    g = robot.gripper
-    if g is None or not g.joints:
-        return ()
-    if isinstance(fingers, str):
-        if fingers not in ("open", "closed"):
-            raise InputError(f"fingers: choose 'open', 'closed' or a fraction, got {fingers!r}")
-        return g.open if fingers == "open" else g.closed
-    if np.ndim(fingers) == 0:
-        f = float(fingers)  # type: ignore[arg-type]
-        if not 0.0 <= f <= 1.0:
-            raise InputError(f"fingers: a fraction is in [0, 1] (0 open, 1 closed), got {f}")
-        return tuple((1 - f) * o + f * c for o, c in zip(g.open, g.closed))
-    vals = tuple(float(v) for v in fingers)  # type: ignore[union-attr]
-    if len(vals) != len(g.joints):
-        raise InputError(f"fingers: {len(g.joints)} values ({', '.join(g.joints)}), "
-                         f"got {len(vals)}")
-    return vals
-
-
-def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] = "open"
-                          ) -> tuple[pin.Model, pin.GeometryModel]:
-    """The reduced kinematic model and its collision geometry.
-
-    Cached per robot file and finger configuration; do not modify the returned objects.
-    The URDF's collision geometry reduced with the robot's locked joints, the gripper joints
-    (``[gripper] joints``) locked at ``fingers``; the model speaks one angle per joint
-    (:func:`graspplan.robot.model.angle_model`), as :attr:`Robot.model`.
-    """
-    built = robot._built
-    vals = finger_values(robot, fingers)
-    key = (str(built.path), str(built.urdf), built.locked_ids,
-           tuple(np.asarray(built.q_full_ref).tolist()), vals)
-    hit = _ROBOT_CACHE.get(key)
-    if hit is not None:
-        return hit
-    full, geom = pin.buildModelsFromUrdf(str(built.urdf), package_dirs=robot.package_dirs,
-                                         geometry_types=pin.GeometryType.COLLISION)
-    q_ref = np.array(built.q_full_ref, dtype=float)
-    ids = list(built.locked_ids)
-    if robot.gripper is not None:
-        for jname, v in zip(robot.gripper.joints, vals):
-            if not full.existJointName(jname):
-                raise RobotConfigError(f"{built.path}: gripper joint {jname!r} not in the URDF")
-            jid = full.getJointId(jname)
-            q_ref[full.joints[jid].idx_q] = v
-            if jid not in ids:
-                raise RobotConfigError(
-                    f"{built.path}: gripper joint {jname!r} must be in [locked_joints]")
-    if ids:
-        model, (geom,) = pin.buildReducedModel(full, [geom], ids, q_ref)
-    else:
-        model = full
-    model = angle_model(model)  # one angle per continuous joint, as the robot's model
-    names = [model.names[i] for i in range(1, model.njoints)]
-    if names != robot.joint_names:  # pragma: no cover - same reduction as Robot
-        raise RobotConfigError(f"{built.path}: collision model joints {names} differ from "
-                               f"the robot's {robot.joint_names}")
-    _ROBOT_CACHE[key] = (model, geom)
-    return model, geom
-
-
-_HULL_CACHE: dict[int, tuple[pin.GeometryModel, list]] = {}
-
-
-def _robot_hulls(rgeom: pin.GeometryModel) -> list:
-    """The convex hull (``coal.ConvexBase``) of each robot mesh, None for a primitive (cached
-    per cached robot geometry model).
-    """
-    hit = _HULL_CACHE.get(id(rgeom))
-    if hit is not None and hit[0] is rgeom:
-        return hit[1]
-    hulls = []
-    for go in rgeom.geometryObjects:
-        geo = go.geometry
-        if isinstance(geo, coal.BVHModelBase):
-            geo = geo.clone()
-            geo.buildConvexHull(False, "Qt")  # qhull: the true hull (not the mesh as convex)
-            hulls.append(geo.convex)
-        else:
-            hulls.append(None)
-    _HULL_CACHE[id(rgeom)] = (rgeom, hulls)
-    return hulls
-
-
-def box_corners(lo: ArrayLike, hi: ArrayLike) -> NDArray[np.float64]:
-    """The 8 corners (8, 3) of the axis-aligned box ``lo`` .. ``hi`` (3,) each."""
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    pick = np.array([[sx, sy, sz] for sx in (0, 1) for sy in (0, 1) for sz in (0, 1)])
-    return np.where(pick == 1, hi, lo)
-
-
-def local_vertices(geo) -> NDArray[np.float64] | None:
-    """The vertices (k, 3), in its own frame, of a box (its corners) or of a convex polytope
-    without a swept-sphere radius (its points); None for other geometries.
-    """
-    if isinstance(geo, coal.Box):
-        h = np.asarray(geo.halfSide, dtype=float)
-        return box_corners(-h, h)
-    if isinstance(geo, coal.ConvexBase) and geo.getSweptSphereRadius() == 0:
-        return np.asarray(geo.points(), dtype=float).reshape(-1, 3)
-    return None
-
-
-def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
-    """The coal geometry of a scene shape (centred at the shape's pose, axis along local z)."""
-    if shape.kind == "box":
-        assert shape.size is not None  # Shape validates its fields per kind
-        return coal.Box(*map(float, shape.size))
-    if shape.kind == "sphere":
-        assert shape.radius is not None
-        return coal.Sphere(float(shape.radius))
-    if shape.kind in ("cylinder", "capsule"):
-        assert shape.radius is not None and shape.length is not None
-        kind = coal.Cylinder if shape.kind == "cylinder" else coal.Capsule
-        return kind(float(shape.radius), float(shape.length))
-    if shape.kind == "mesh":
-        try:
-            mesh = coal.MeshLoader().load(str(shape.file), np.full(3, float(shape.scale)))
-        except Exception as e:  # coal raises a bare RuntimeError / ValueError
-            raise SceneError(f"{shape.name}.file: coal cannot read mesh {shape.file}: {e}") \
-                from None
-        if mesh.num_tris == 0:
-            raise SceneError(f"{shape.name}.file: mesh {shape.file} has no triangles")
-        return mesh
-    raise SceneError(f"{shape.name}: unknown shape kind {shape.kind!r}")  # pragma: no cover
-
-
-def _cold_start(gd: pin.GeometryData) -> None:
-    """Start every GJK of ``gd`` from coal's default guess.
-
-    Pinocchio's ``GeometryData`` warm-starts each pair's GJK from the pair's previous query,
-    so an answer depends (in its last digits, up to GJK's tolerance) on what was asked before.
-    Without it an answer is a function of the placements alone, and a checker re-used across
-    requests answers exactly as a fresh one (measured: a selection is no slower).
-    """
-    with warnings.catch_warnings():  # coal 3 deprecates the flag that Pinocchio sets
-        warnings.simplefilter("ignore", DeprecationWarning)
-        for reqs in (gd.collisionRequests, gd.distanceRequests):
-            for req in reqs:
-                if getattr(req, "enable_cached_gjk_guess", False):
-                    req.enable_cached_gjk_guess = False
-
-
 def _sphere_box_gaps(gaps: NDArray, centres: NDArray, radii: NDArray, R: NDArray, t: NDArray,
                      env: NDArray, lo: NDArray, hi: NDArray) -> NDArray:
     """Robot–environment pair gaps tightened by the environment bodies' boxes.
@@ -430,9 +259,10 @@ class CollisionChecker:
         self.data = model.createData()
         gm = rgeom.copy()
         self.robot_geometries = n_r = len(gm.geometryObjects)
-        self.disabled_pairs = (_disabled_pairs_cached(robot.srdf_path)
+        self.disabled_pairs = (_srdf_pairs(robot.srdf_path)
                                if robot.srdf_path is not None else set())
         self._check_link_names(model, gm)
+        excluded = self_pair_exclusions(robot)  # the SRDF's and the adjacent links
         finger_geoms = self._finger_geometries(model, gm)
 
         # names in reasons: the link, or the geometry when fingers are named by geometry
@@ -489,14 +319,14 @@ class CollisionChecker:
                 if a.parentJoint == b.parentJoint:
                     continue  # welded together: their distance never changes
                 la, lb = model.frames[a.parentFrame].name, model.frames[b.parentFrame].name
-                if la == lb or frozenset((la, lb)) in self.disabled_pairs:
+                if la == lb or frozenset((la, lb)) in excluded:
                     continue
                 pairs.append((i, j, _SELF))
         for i, j, _ in pairs:
             gm.addCollisionPair(pin.CollisionPair(i, j))
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
-        _cold_start(self.geom_data)
+        cold_start(self.geom_data)
         self.pair_kinds = np.array([k for _, _, k in pairs], dtype=int)
         self._pairs = [(i, j) for i, j, _ in pairs]
         self._pi = np.array([i for i, _, _ in pairs], dtype=int)
@@ -564,7 +394,7 @@ class CollisionChecker:
             bm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
         self._bp_model = bm
         self._bp_data = pin.GeometryData(bm)
-        _cold_start(self._bp_data)
+        cold_start(self._bp_data)
         for p in self._soft_fingers:
             self._bp_data.collisionRequests[p].security_margin = -mfp
         self._n_env = n_e
@@ -586,12 +416,12 @@ class CollisionChecker:
         :attr:`geom_model` whose robot meshes are their convex hulls (cached per robot).
         """
         hm = self.geom_model.copy()
-        hulls = _robot_hulls(rgeom)
+        hulls = robot_hulls(rgeom)
         for g, go in enumerate(list(hm.geometryObjects)[: self.robot_geometries]):
             if hulls[g] is not None:
                 go.geometry = hulls[g]
         hd = pin.GeometryData(hm)
-        _cold_start(hd)
+        cold_start(hd)
         for k in self._soft_fingers:
             hd.collisionRequests[k].security_margin = -self.max_finger_penetration
         for req in hd.distanceRequests:
@@ -1180,7 +1010,7 @@ class CollisionChecker:
             rob = self.robot
             f = rob.model.frames[rob.grasp_frame_id]
             X_gj = f.placement.inverse()  # joint frame -> grasp frame
-            hulls = _robot_hulls(self._rgeom)
+            hulls = robot_hulls(self._rgeom)
             names: list[str] = []
             pts: list[NDArray[np.float64]] = []
             owner: list[NDArray[np.int64]] = []
