@@ -408,6 +408,7 @@ class CollisionChecker:
         self._layout_known = False
         self._tool: tuple | None = None  # built by _tool_points() on first use
         self._base_se3 = pin.SE3.Identity()
+        self._margin_data: dict[float, pin.GeometryData] = {}  # see is_clear
         self._sync_base()
 
     # ------------------------------------------------------------------------ construction
@@ -594,6 +595,24 @@ class CollisionChecker:
         """
         self._sync_base()
         return not pin.computeCollisions(self.model, self.data, self._broadphase,
+                                         self._q(q), True)
+
+    def is_clear(self, q: ArrayLike, margin: float) -> bool:
+        """Whether ``q`` (nq,) is free with ``margin`` [m] of clearance on the exact geometry:
+        no pair closer than ``margin`` (coal's security margin on the meshes as meshes), the
+        finger–object pairs keeping their allowance when ``margin`` is 0.
+        """
+        if margin <= 0.0:
+            return self.is_free(q)
+        self._sync_base()
+        gd = self._margin_data.get(margin)
+        if gd is None:
+            gd = pin.GeometryData(self.geom_model)
+            cold_start(gd)
+            for req in gd.collisionRequests:
+                req.security_margin = float(margin)
+            self._margin_data[margin] = gd
+        return not pin.computeCollisions(self.model, self.data, self.geom_model, gd,
                                          self._q(q), True)
 
     def _update(self, q: ArrayLike) -> None:
@@ -1065,6 +1084,15 @@ class CollisionChecker:
         self._sync_base()
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model,
                                           self.geom_data, self._q(q), True))
+
+    def with_fingers(self, fingers: str | float | Sequence[float]) -> CollisionChecker:
+        """The same scene with the gripper at ``fingers`` (validated against the URDF's limits,
+        see :func:`~graspplan.robot.geometry.finger_values`); ``self`` when it is the same.
+        """
+        if finger_values(self.robot, fingers) == finger_values(self.robot, self.fingers):
+            return self
+        return CollisionChecker(self.robot, self.scene, fingers=fingers,
+                                max_finger_penetration=self.max_finger_penetration)
 
     def __reduce__(self):
         """Pickled as its arguments (for process pools): rebuilt on the other side."""

@@ -218,7 +218,7 @@ class ConvexPairDistances:
         self._n_robot = n_r
         self._n_src_robot = n_src
         self._base_ref: object = None
-        self._margin: float | None = None
+        self._margin_data: dict[float, pin.GeometryData] = {}
         # temporal coherence of the bounds (see _advance): each velocity coordinate's reach,
         # the pair weights (2: self pair)
         m = self.model
@@ -441,16 +441,16 @@ class ConvexPairDistances:
         for a planner that leaves the collision limit room.
 
         coal's collision test with a security margin on every pair, in C++ (Pinocchio's
-        ``computeCollisions``), stopping at the first pair within the margin.
+        ``computeCollisions``), stopping at the first pair within the margin; one
+        ``GeometryData`` per margin asked (a planner alternates between a few).
         """
         self._update_base()
-        gd = self.geom_data
-        if margin != self._margin:
+        gd = self._margin_data.get(margin)
+        if gd is None:
+            gd = pin.GeometryData(self.geom_model)
             for req in gd.collisionRequests:
                 req.security_margin = float(margin)
-            self._margin = margin
+            self._margin_data[margin] = gd
         pin.updateGeometryPlacements(self.model, self.data, self.geom_model, gd,
                                      np.asarray(q, dtype=float))
         return not pin.computeCollisions(self.geom_model, gd, True)
-
-

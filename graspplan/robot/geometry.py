@@ -44,6 +44,7 @@ __all__ = [
     "finger_limits",
     "robot_collision_model",
     "robot_hulls",
+    "convex_meshes",
     "convex_hull",
     "box_corners",
     "local_vertices",
@@ -203,6 +204,54 @@ def robot_hulls(rgeom: pin.GeometryModel) -> list:
              for go in rgeom.geometryObjects]
     _HULL_CACHE[id(rgeom)] = (rgeom, hulls)
     return hulls
+
+
+_CONVEX_CACHE: dict[int, tuple[pin.GeometryModel, list]] = {}
+
+
+def convex_meshes(rgeom: pin.GeometryModel) -> list[bool]:
+    """Per robot geometry of ``rgeom``: whether its hull's distances are its own (a convex
+    mesh, or a primitive).
+
+    Judged by the distances to both from 192 points outside the hull agreeing within 10 µm (a
+    mesh is a surface: a point inside it is not inside the mesh). Used only to skip exact
+    distances that cannot be tighter than the hull's: a wrong "convex" costs a certificate's
+    speed, never its safety. Cached.
+    """
+    hit = _CONVEX_CACHE.get(id(rgeom))
+    if hit is not None and hit[0] is rgeom:
+        return hit[1]
+    hulls = robot_hulls(rgeom)
+    rng = np.random.default_rng(0)
+    dirs = rng.normal(size=(64, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    ball = coal.Sphere(1e-3)
+    req = coal.DistanceRequest()
+    out = []
+    for go, hull in zip(rgeom.geometryObjects, hulls):
+        if hull is None:
+            out.append(True)
+            continue
+        geo = go.geometry
+        geo.computeLocalAABB()
+        centre, radius = np.asarray(geo.aabb_center, dtype=float), float(geo.aabb_radius)
+        same = True
+        I = coal.Transform3s()
+        for u in dirs:
+            for f in (0.3, 0.7, 1.2):  # inside the box and around it
+                T = coal.Transform3s()
+                T.setTranslation(centre + f * radius * u)
+                r1, r2 = coal.DistanceResult(), coal.DistanceResult()
+                coal.distance(geo, I, ball, T, req, r1)
+                coal.distance(hull, I, ball, T, req, r2)
+                if r2.min_distance > 0 and abs(r1.min_distance - r2.min_distance) > 1e-5:
+                    same = False
+                    break
+            if not same:
+                break
+        out.append(same)
+    _CONVEX_CACHE[id(rgeom)] = (rgeom, out)
+    return out
 
 
 def box_corners(lo: ArrayLike, hi: ArrayLike) -> NDArray[np.float64]:

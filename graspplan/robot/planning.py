@@ -41,10 +41,11 @@ from graspplan.errors import InputError
 from graspplan.robot.model import Robot
 
 if TYPE_CHECKING:
+    from graspplan.robot.certify import Certificate
     from graspplan.robot.trajectory import JointTrajectory
 
-__all__ = ["PLANNERS", "PlanResult", "MotionPlan", "plan_path", "plan_motion", "path_length",
-           "check_path_dense"]
+__all__ = ["PLANNERS", "PlanResult", "MotionPlan", "ClearanceValidity", "plan_path",
+           "plan_motion", "path_length", "check_path_dense"]
 
 #: OMPL geometric planners selectable by name (single-query, no optimisation objective needed).
 #: The optimising ones (``*star``, AORRTC) use their whole time limit.
@@ -76,6 +77,12 @@ class PlanResult(NamedTuple):
     """The straight segment was valid and returned without planning."""
     raw_length: float = math.nan
     """[rad] length of the planner's path before simplification (nan without planning)."""
+    solve_time: float = math.nan
+    """[s] the planner's search (nan without planning)."""
+    simplify_time: float = math.nan
+    """[s] OMPL's path simplification (nan without)."""
+    raw_path: NDArray[np.float64] | None = None
+    """The planner's path before simplification (None without planning)."""
 
 
 def path_length(path: ArrayLike) -> float:
@@ -177,7 +184,8 @@ def plan_path(
     planner : str
         One of :data:`PLANNERS`.
     time_limit : float
-        [s] > 0, the planner's budget (simplification runs after it, bounded by the path).
+        [s] > 0, the budget of the whole call: the search, then the simplification in what
+        is left of it (each simplification step starts only while time remains).
     resolution : float
         [rad] motion-check resolution, in (0, 0.02].
     simplify : bool
@@ -263,9 +271,12 @@ def plan_path(
         goal[i] = float(qb[i])
     ss.setStartAndGoalStates(start, goal)
     # the time limit, or at once after the validity checker raised (re-raised below)
-    ptc = ob.plannerOrTerminationCondition(ob.timedPlannerTerminationCondition(float(time_limit)),
+    remaining = max(1e-3, float(time_limit) - (time.perf_counter() - t0))
+    ptc = ob.plannerOrTerminationCondition(ob.timedPlannerTerminationCondition(remaining),
                                            ob.PlannerTerminationCondition(lambda: bool(errors)))
+    t_solve = time.perf_counter()
     status = ss.solve(ptc)
+    solve_time = time.perf_counter() - t_solve
     if errors:
         raise errors[0]
     exact = ss.haveExactSolutionPath()
@@ -273,34 +284,90 @@ def plan_path(
         return fail(f"no path found within {time_limit:g} s by {planner} "
                     f"(OMPL status: {status.asString()})")
     raw = _path_array(ss.getSolutionPath(), n)
+    raw[0], raw[-1] = qa, qb
     sol = ss.getSolutionPath()
+    t_simp = time.perf_counter()
     if simplify:
         ps = og.PathSimplifier(si)
-        # shortcutting without a time cut (reproducible), bounded by the path: reduce the
-        # vertices, rope shortcuts, partial (per-joint) shortcuts, then reduce again
-        ps.reduceVertices(sol)
-        ps.ropeShortcutPath(sol)
-        ps.partialShortcutPath(sol)
-        ps.reduceVertices(sol)
+        # shortcutting without a time cut inside a step (reproducible), bounded by the path:
+        # reduce the vertices, rope shortcuts, partial (per-joint) shortcuts, then reduce
+        # again; a step starts only while the budget lasts
+        for step in (ps.reduceVertices, ps.ropeShortcutPath, ps.partialShortcutPath,
+                     ps.reduceVertices):
+            if time.perf_counter() - t0 >= time_limit:
+                break
+            step(sol)
         if errors:
             raise errors[0]
+    simplify_time = time.perf_counter() - t_simp if simplify else math.nan
     path = _path_array(sol, n)
     path[0], path[-1] = qa, qb  # exact endpoints (OMPL states are doubles: bit-identical)
     return PlanResult(True, path, "planned", planner, time.perf_counter() - t0,
-                      path_length(path), False, path_length(raw))
+                      path_length(path), False, path_length(raw), solve_time, simplify_time,
+                      raw)
 
 
 class MotionPlan(NamedTuple):
     """The outcome of :func:`plan_motion`."""
 
     result: PlanResult
-    """The planner's outcome (``result.success``, ``result.reason``, …)."""
+    """The planner's outcome (``result.success``, ``result.reason``, …). ``success`` means
+    certified: the path and its trajectory are free against the exact geometry."""
     trajectory: JointTrajectory | None
     """The :class:`~graspplan.robot.trajectory.JointTrajectory` through ``result.path``
     (``sample(t) -> JointReference(q, qd, qdd)``, ``duration``); None on failure."""
     margin: float
-    """[m] the clearance the validity check asked (0: contact only, when the start or the goal
-    is closer than the requested margin to something)."""
+    """[m] the clearance the validity check asks away from the start and the goal (it ramps
+    down to contact-only within ``end_radius`` of them)."""
+    certificate: Certificate | None = None
+    """The certificate of the returned path (:mod:`graspplan.robot.certify`); None when no
+    path was found."""
+    times: dict[str, float] | None = None
+    """[s] the parts of the call: ``plan`` (search), ``simplify``, ``certify``,
+    ``parametrize`` and ``total`` (all within ``time_limit``, but for the parametrisation)."""
+
+
+class ClearanceValidity:
+    """The planner's validity check: free on the exact geometry, and at least ``margin`` [m]
+    of clearance except near the ends.
+
+    Within ``end_radius`` [rad] (joint-space distance) of the start or the goal the margin
+    asked ramps down linearly to 0, in ``levels`` steps: a goal beside the object (every
+    grasp) or a start on the table keeps contact-only checks around it, never for the whole
+    path. The clearance is checked on the links' convex hulls first (a hull contains its mesh:
+    hull-clear is clear), then on the meshes.
+    """
+
+    def __init__(self, checker, q_start: NDArray, q_goal: NDArray, margin: float,
+                 end_radius: float = 0.25, levels: int = 4):
+        from graspplan.robot.distances import ConvexPairDistances
+
+        self.checker = checker
+        self.margin = float(margin)
+        self.end_radius = float(end_radius)
+        self.levels = int(levels)
+        self._ends = (np.array(q_start, dtype=float), np.array(q_goal, dtype=float))
+        self._fast = ConvexPairDistances(checker) if margin > 0 else None
+
+    def margin_at(self, q: NDArray) -> float:
+        """[m] the margin asked at ``q`` (nq,)."""
+        if self.margin <= 0:
+            return 0.0
+        a, b = self._ends
+        d = min(float(np.linalg.norm(q - a)), float(np.linalg.norm(q - b)))
+        f = min(1.0, d / self.end_radius) if self.end_radius > 0 else 1.0
+        return self.margin * math.floor(f * self.levels) / self.levels
+
+    def __call__(self, q: NDArray) -> bool:
+        """Whether ``q`` (nq,) is valid."""
+        c = self.checker
+        if not c.is_free(q):
+            return False
+        m = self.margin_at(q)
+        if m <= 0:
+            return True
+        assert self._fast is not None  # built when margin > 0
+        return self._fast.is_clear(q, m) or c.is_clear(q, m)
 
 
 def plan_motion(
@@ -315,18 +382,26 @@ def plan_motion(
     margin: float = 0.01,
     scale: float = 0.8,
     resolution: float = MAX_RESOLUTION,
+    end_radius: float = 0.25,
+    fingers=None,
 ) -> MotionPlan:
-    """Plan and time-parametrise a collision-free joint motion in a scene (for ``reach``).
+    """Plan, certify and time-parametrise a collision-free joint motion in a scene.
 
-    1. The validity check: at least ``margin`` [m] of clearance on the convex hulls
-       (:meth:`~graspplan.robot.limits.ConvexPairDistances.is_clear` over ``checker``), so that
-       the controller's collision limit has room; when the start or the goal is closer than
-       that to something (a goal near the object, a start on the table), the scene's
-       contact check ``checker.is_free`` instead.
-    2. :func:`plan_path` (the straight segment when it is valid).
-    3. :func:`~graspplan.robot.trajectory.time_parametrize` at ``scale`` times the robot's
-       velocity, acceleration and jerk limits (headroom for the controller's feedback),
-       checked against the same validity function and the joint limits.
+    1. The validity check (:class:`ClearanceValidity`): free on the exact geometry, with at
+       least ``margin`` [m] of clearance except within ``end_radius`` [rad] of the start and
+       the goal (the controller's collision limit then has room).
+    2. :func:`plan_path` (the straight segment when it is valid), then OMPL's simplification.
+    3. The **certificate** (:class:`~graspplan.robot.certify.MotionCertifier`) of the path
+       against the exact geometry: conservative advancement, no coarser than 2 mm of motion
+       of any link point. A simplified path that fails it falls back to the planner's raw
+       path; a raw path that fails is planned again at half the motion-check resolution while
+       the budget lasts, else refused with the contact's reason.
+    4. :func:`~graspplan.robot.trajectory.time_parametrize` at ``scale`` times the robot's
+       velocity, acceleration and jerk limits; the blended corners (which leave the path's
+       edges) are certified too, and the corners that fail are taken at rest (then the
+       trajectory runs on the certified edges exactly).
+
+    ``time_limit`` bounds 1–3 together; ``times`` reports each part.
 
     Parameters
     ----------
@@ -340,6 +415,11 @@ def plan_motion(
         [m] >= 0.
     scale : float
         In (0, 1].
+    end_radius : float
+        [rad] >= 0: the neighbourhood of the start and the goal where the margin ramps down.
+    fingers : optional
+        The gripper opening (as :class:`~graspplan.robot.collision.CollisionChecker`'s
+        ``fingers``, validated against the URDF's limits); the checker's by default.
 
     Returns
     -------
@@ -348,36 +428,105 @@ def plan_motion(
     Raises
     ------
     InputError
-        As :func:`plan_path`; a negative margin or a scale outside (0, 1].
+        As :func:`plan_path`; a negative margin or end radius, a scale outside (0, 1], a
+        finger opening outside the URDF's limits.
     """
-    from graspplan.robot.limits import ConvexPairDistances
+    from graspplan.robot.certify import MotionCertifier, polyline, sampled_curve
     from graspplan.robot.trajectory import time_parametrize
 
+    t0 = time.perf_counter()
     if not (math.isfinite(margin) and margin >= 0):
         raise InputError(f"margin must be >= 0 metres, got {margin!r}")
+    if not (math.isfinite(end_radius) and end_radius >= 0):
+        raise InputError(f"end_radius must be >= 0 rad, got {end_radius!r}")
     if not (0 < scale <= 1):
         raise InputError(f"scale must be in (0, 1], got {scale!r}")
+    if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit)
+            and time_limit > 0):
+        raise InputError(f"planning time must be a positive number of seconds, got "
+                         f"{time_limit!r}")
     qa = robot.check_q(q_start, what="q_start", within_limits=True)
     qb = robot.check_q(q_goal, what="q_goal", within_limits=True)
-    is_valid = checker.is_free
-    used = 0.0
-    if margin > 0:
-        fast = ConvexPairDistances(checker)
-
-        def clear(q):
-            return fast.is_clear(q, margin)
-
-        if clear(qa) and clear(qb):
-            is_valid, used = clear, float(margin)
-    res = plan_path(robot, qa, qb, is_valid, planner=planner, time_limit=time_limit,
-                    resolution=resolution, seed=seed)
-    if not res.success:
-        return MotionPlan(res, None, used)
-    traj = time_parametrize(res.path, scale * robot.v_max, scale * robot.a_max,
-                            scale * robot.j_max, is_valid=is_valid, q_min=robot.q_min,
+    if fingers is not None:
+        checker = checker.with_fingers(fingers)
+    cont = getattr(robot, "continuous", np.zeros(robot.nq, bool))
+    is_valid = ClearanceValidity(checker, qa, _short_way(qa, qb, cont), margin, end_radius)
+    certifier = MotionCertifier(checker)
+    times = {"plan": 0.0, "simplify": 0.0, "certify": 0.0, "parametrize": 0.0}
+    cert = None
+    res = None
+    step = resolution
+    for attempt in range(3):
+        left = time_limit - (time.perf_counter() - t0)
+        if left <= 0:
+            break
+        res = plan_path(robot, qa, qb, is_valid, planner=planner, time_limit=left,
+                        resolution=step, seed=seed + attempt)
+        if math.isfinite(res.solve_time):
+            times["plan"] += res.solve_time
+        else:
+            times["plan"] += res.planning_time
+        if math.isfinite(res.simplify_time):
+            times["simplify"] += res.simplify_time
+        if not res.success:
+            break
+        tc = time.perf_counter()
+        left = max(1e-3, time_limit - (tc - t0))
+        cert = certifier.certify(polyline(res.path), time_limit=left)
+        if not cert.ok and res.raw_path is not None and not cert.reason.startswith("not cert"):
+            raw_cert = certifier.certify(polyline(res.raw_path),
+                                         time_limit=max(1e-3, time_limit - (time.perf_counter()
+                                                                            - t0)))
+            if raw_cert.ok:  # the simplifier spliced in an uncertified shortcut
+                res = res._replace(path=res.raw_path, length=path_length(res.raw_path),
+                                   reason="planned (the simplified path was not certified)")
+                cert = raw_cert
+        times["certify"] += time.perf_counter() - tc
+        if cert.ok:
+            break
+        step = step / 2  # the raw path touches between its checked states: look closer
+    total = time.perf_counter() - t0
+    assert res is not None or total >= time_limit
+    if res is None:
+        res = PlanResult(False, np.zeros((0, robot.nq)), f"no time left within {time_limit:g} s",
+                         planner, total, math.nan)
+    if not res.success or cert is None or not cert.ok:
+        if res.success:
+            why = cert.reason if cert is not None else "not certified"
+            res = res._replace(success=False, path=np.zeros((0, robot.nq)), length=math.nan,
+                               reason=f"the planned path is not certified free: {why}")
+        times["total"] = time.perf_counter() - t0
+        return MotionPlan(res._replace(planning_time=times["total"]), None, float(margin),
+                          cert, times)
+    tp = time.perf_counter()
+    v, a, j = scale * robot.v_max, scale * robot.a_max, scale * robot.j_max
+    traj = time_parametrize(res.path, v, a, j, is_valid=is_valid, q_min=robot.q_min,
                             q_max=robot.q_max, resolution=resolution,
                             continuous=getattr(robot, "continuous", None))
-    return MotionPlan(res, traj, used)
+    if not _corners_certified(certifier, traj, v, a, sampled_curve):
+        traj = time_parametrize(res.path, v, a, j, q_min=robot.q_min, q_max=robot.q_max,
+                                resolution=resolution, blend=0.0,
+                                continuous=getattr(robot, "continuous", None))
+    times["parametrize"] = time.perf_counter() - tp
+    times["total"] = time.perf_counter() - t0
+    return MotionPlan(res._replace(planning_time=times["total"] - times["parametrize"]), traj,
+                      float(margin), cert, times)
+
+
+def _corners_certified(certifier, traj, v_max, a_max, sampled_curve) -> bool:
+    """Whether every segment of ``traj`` that leaves the path's straight edges (a blended
+    corner) is certified free.
+    """
+    from graspplan.robot.trajectory import is_straight
+
+    for i, seg in enumerate(traj.segments):
+        if is_straight(seg):
+            continue
+        t0, t1 = float(traj.boundaries[i]), float(traj.boundaries[i + 1])
+        curve = sampled_curve(lambda t: traj.sample(t)[:2], t0, t1, v_max, a_max)
+        if not certifier.certify(curve).ok:
+            return False
+    return True
 
 
 def _path_array(p, n: int) -> NDArray[np.float64]:

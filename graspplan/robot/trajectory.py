@@ -56,6 +56,7 @@ from graspplan.robot.ik import PREGRASP_OFFSET, pregrasp_pose
 from graspplan.robot.model import CartesianLimits
 
 __all__ = [
+    "is_straight",
     "Reference",
     "short_way",
     "JointReference",
@@ -412,6 +413,13 @@ class _StraightSegment:
     def at_time(self, t: float):
         (s,), (sd,), (sdd,) = self.traj.at_time(t)
         return (self.a + s * self.u).tolist(), (sd * self.u).tolist(), (sdd * self.u).tolist()
+
+
+def is_straight(segment) -> bool:
+    """Whether a segment of a :class:`JointTrajectory` runs on its straight edge exactly (rest
+    to rest).
+    """
+    return isinstance(segment, _StraightSegment)
 
 
 def _calculate(ruckig, otg, inp, traj) -> None:

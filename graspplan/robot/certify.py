@@ -1,0 +1,381 @@
+"""Certified collision-free motions: conservative advancement on the exact geometry.
+
+What every ``collision_free`` of the package promises (``docs``: "Collision-free means
+certified"): before a path or a trajectory is returned or executed, :class:`MotionCertifier`
+proves it free against the checker's **original** collision geometry (coal on the meshes as
+meshes), not against a stand-in.
+
+The certificate (conservative advancement, as in Schwarzer et al. and FCL's CCD): along a
+motion, a point of a link moves at most ``Σ_j travel_j · r_j`` where ``travel_j`` is the joint
+travel of joint ``j`` and ``r_j`` the largest distance from joint ``j``'s origin to any point of
+the geometry it moves (:func:`pair_weights`; for a self pair the joints common to both links
+move them rigidly together and do not count). Over a piece ``[s, t]`` of the motion a pair
+with lower bounds ``d_s``, ``d_t`` of its distance at the ends is free when
+``d_s + d_t > L_st`` (its displacement bound over the piece): no configuration between can
+bring it into contact. Where that fails, the piece is halved and the bounds tightened, from
+the cheapest to the exact:
+
+1. bounding spheres (all pairs at once in numpy; the table as a plane);
+2. the true convex hull of the link's mesh (a GJK call; a hull contains its mesh);
+3. the mesh itself (coal's BVH distance: exact).
+
+A piece along which no link point moves more than ``resolution`` (2 mm by default) with both
+ends free is accepted as the dense check of that resolution; an end in contact (exact distance
+<= 0, beyond a finger's allowance in the object) fails the certificate with the pair's name.
+
+Motions are :class:`Motion` objects: a position at a parameter ``u`` in ``[0, n]`` and an
+upper bound of each joint's travel between two parameters. :func:`polyline` is a joint path
+(planned paths, shortcut splices, the executed controller ticks), :func:`sampled_curve` a
+time-parametrised trajectory (its corners leave the path's straight edges).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import NamedTuple
+
+import coal
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from graspplan.errors import InputError
+from graspplan.robot.geometry import convex_meshes
+
+__all__ = ["Certificate", "Motion", "MotionCertifier", "polyline", "sampled_curve",
+           "pair_weights", "DENSE_RESOLUTION"]
+
+#: [m] the finest piece the certificate halves to: along it no link point moves more than this
+#: (the dense-check resolution the design allows).
+DENSE_RESOLUTION = 0.002
+
+_SELF, _TABLE, _OBSTACLE, _OBJECT, _FINGER = range(5)  # CollisionChecker.pair_kinds
+
+
+class Certificate(NamedTuple):
+    """The verdict of :meth:`MotionCertifier.certify`."""
+
+    ok: bool
+    """The motion is free against the exact geometry."""
+    reason: str | None
+    """Why not: "forearm_link hits box at 41 % of the motion"."""
+    at: float
+    """The motion parameter of the contact found (nan when ok)."""
+    evaluations: int
+    """Configurations at which distances were bounded."""
+    seconds: float
+    """[s] wall time."""
+
+
+class Motion(NamedTuple):
+    """A motion to certify: ``at(u) -> q`` (nq,) for ``u`` in ``[0, length]`` and
+    ``travel(u0, u1) -> (nq,)`` an upper bound of each joint's travel between them.
+    """
+
+    at: Callable[[float], NDArray[np.float64]]
+    travel: Callable[[float, float], NDArray[np.float64]]
+    length: float
+
+
+def polyline(path: ArrayLike) -> Motion:
+    """The straight joint segments through the rows of ``path`` (k, nq), k >= 1: ``u = i``
+    is row ``i``; a joint's travel is exact (the cumulative absolute joint steps).
+    """
+    P = np.atleast_2d(np.asarray(path, dtype=float))
+    if P.ndim != 2 or len(P) == 0 or not np.isfinite(P).all():
+        raise InputError(f"path must be a finite array of shape (k >= 1, nq), got {P.shape}")
+    if len(P) == 1:
+        P = np.vstack([P, P])
+    D = np.abs(np.diff(P, axis=0))  # (k-1, nq)
+    C = np.vstack([np.zeros(P.shape[1]), np.cumsum(D, axis=0)])  # cumulative travel
+    n = len(P) - 1
+
+    def at(u: float) -> NDArray[np.float64]:
+        i = min(max(int(math.floor(u)), 0), n - 1)
+        f = u - i
+        return P[i] + f * (P[i + 1] - P[i])
+
+    def cum(u: float) -> NDArray[np.float64]:
+        i = min(max(int(math.floor(u)), 0), n - 1)
+        return C[i] + (u - i) * D[i]
+
+    def travel(u0: float, u1: float) -> NDArray[np.float64]:
+        return np.abs(cum(u1) - cum(u0))
+
+    return Motion(at, travel, float(n))
+
+
+def sampled_curve(sample: Callable[[float], tuple], t0: float, t1: float,
+                  v_max: ArrayLike, a_max: ArrayLike) -> Motion:
+    """A trajectory ``sample(t) -> (q, qd, ...)`` on ``[t0, t1]`` [s] whose joint speeds stay
+    within ``v_max`` and accelerations within ``a_max`` (nq,) each: ``u`` is the time from
+    ``t0``. Between two times, a joint travels at most ``Δt · min(v_max, (|q̇_a| + |q̇_b|)/2
+    + a_max Δt / 2)``.
+    """
+    vm = np.asarray(v_max, dtype=float)
+    am = np.asarray(a_max, dtype=float)
+    cache: dict[float, tuple] = {}
+
+    def state(u: float) -> tuple:
+        hit = cache.get(u)
+        if hit is None:
+            s = sample(t0 + u)
+            hit = cache[u] = (np.asarray(s[0], dtype=float), np.abs(np.asarray(s[1], float)))
+        return hit
+
+    def at(u: float) -> NDArray[np.float64]:
+        return state(u)[0]
+
+    def travel(u0: float, u1: float) -> NDArray[np.float64]:
+        dt = abs(u1 - u0)
+        va, vb = state(u0)[1], state(u1)[1]
+        return dt * np.minimum(vm, 0.5 * (va + vb) + 0.5 * am * dt)
+
+    return Motion(at, travel, float(t1 - t0))
+
+
+def _joint_extent(model: pin.Model, joint: int, local_extent: float) -> dict[int, float]:
+    """For a body on ``joint`` whose points lie within ``local_extent`` [m] of the joint's
+    origin: each supporting joint's (velocity index ->) reach, an upper bound of the distance
+    from that joint's origin to any of the points, whatever the configuration. A prismatic
+    joint moves a point by its own travel (weight 1) and adds its stroke to the reach of the
+    joints before it.
+    """
+    out: dict[int, float] = {}
+    extent = float(local_extent)
+    for j in reversed([j for j in model.supports[joint] if j > 0]):
+        jm = model.joints[j]
+        short = jm.shortname()
+        prismatic = short.startswith("JointModelP") and "Planar" not in short
+        out[jm.idx_v] = 1.0 if prismatic else extent
+        extent += float(np.linalg.norm(model.jointPlacements[j].translation))
+        if prismatic:
+            q = jm.idx_q
+            extent += float(max(abs(model.lowerPositionLimit[q]),
+                                abs(model.upperPositionLimit[q])))
+    return out
+
+
+def _local_extent(go) -> float:
+    """The largest distance from the geometry object's joint origin to a point of it [m]."""
+    geo = go.geometry
+    M = go.placement
+    if isinstance(geo, coal.BVHModelBase):
+        pts = np.asarray(geo.vertices(), dtype=float).reshape(-1, 3)
+        return float(np.max(np.linalg.norm(pts @ M.rotation.T + M.translation, axis=1)))
+    if isinstance(geo, coal.Box):
+        h = np.asarray(geo.halfSide, dtype=float)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        return float(np.max(np.linalg.norm((corners * h) @ M.rotation.T + M.translation,
+                                           axis=1)))
+    geo.computeLocalAABB()
+    return float(np.linalg.norm(M.act(np.asarray(geo.aabb_center, dtype=float)))
+                 + geo.aabb_radius)
+
+
+def pair_weights(checker) -> NDArray[np.float64]:
+    """``W`` (n_pairs, nv): a pair's two bodies come closer by at most ``W @ travel`` [m] over
+    a motion with joint travel ``travel`` (nv,) — per checker pair.
+
+    A robot–environment pair: the reach of each joint supporting the link (its distance bound
+    to the link's points). A self pair: the joints that move one link but not the other (the
+    joints common to both move them rigidly together).
+    """
+    model = checker.model
+    gos = checker.geom_model.geometryObjects
+    n_r = checker.robot_geometries
+    reach = []
+    for g in range(n_r):
+        go = gos[g]
+        row = np.zeros(model.nv)
+        for v, r in _joint_extent(model, int(go.parentJoint), _local_extent(go)).items():
+            row[v] = r
+        reach.append(row)
+    W = np.zeros((len(checker._pairs), model.nv))
+    for k, (i, j) in enumerate(checker._pairs):
+        if j >= n_r:
+            W[k] = reach[i]
+        else:
+            si = set(model.supports[int(gos[i].parentJoint)])
+            sj = set(model.supports[int(gos[j].parentJoint)])
+            for J in si - sj:
+                if J > 0:
+                    v = model.joints[J].idx_v
+                    W[k, v] = max(W[k, v], reach[i][v])
+            for J in sj - si:
+                if J > 0:
+                    v = model.joints[J].idx_v
+                    W[k, v] = max(W[k, v], reach[j][v])
+    return W
+
+
+class _Eval:
+    """Distance bounds of every pair at one configuration, tightened on demand."""
+
+    __slots__ = ("q", "d", "level")
+
+    def __init__(self, q: NDArray[np.float64], d: NDArray[np.float64]):
+        self.q = q
+        self.d = d  # (n_pairs,) lower bounds of the allowed-distance margin
+        self.level = np.zeros(len(d), dtype=np.int8)  # 0 spheres, 1 hull, 2 exact
+
+
+class MotionCertifier:
+    """Certifies motions against the exact geometry of a
+    :class:`~graspplan.robot.collision.CollisionChecker` (module docstring).
+
+    Parameters
+    ----------
+    checker : CollisionChecker
+        The scene; its pairs (SRDF-disabled and adjacent links left out), the fingers'
+        allowance in the object, and its original meshes are the truth.
+    resolution : float
+        [m] the finest piece: along it no link point moves more than this (> 0).
+    """
+
+    def __init__(self, checker, *, resolution: float = DENSE_RESOLUTION):
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise InputError(f"resolution must be > 0 metres, got {resolution!r}")
+        self.checker = checker
+        self.resolution = float(resolution)
+        c = checker
+        self._W = pair_weights(c)
+        kinds = np.asarray(c.pair_kinds)
+        # the fingers may sink up to the allowance into the object (not the mesh fingers)
+        allow = np.zeros(len(kinds))
+        soft = np.array(getattr(c, "_soft_fingers", []), dtype=int)
+        allow[soft] = c.max_finger_penetration
+        self._allow = allow
+        self._env = kinds != _SELF
+        bvh = [isinstance(c.geom_model.geometryObjects[i].geometry, coal.BVHModelBase)
+               or isinstance(c.geom_model.geometryObjects[j].geometry, coal.BVHModelBase)
+               for i, j in c._pairs]
+        self._mesh = np.array(bvh, dtype=bool)  # exact needs the mesh (else the hull is exact)
+        self._robot_mesh = np.asarray(c._hull_bound, dtype=bool)
+        # pairs whose hull distance is the mesh distance (a convex robot mesh, the other side
+        # convex): the exact distance is computed only to tell a contact
+        convex = convex_meshes(c._rgeom)
+        gos = c.geom_model.geometryObjects
+        self._hull_exact = np.array(
+            [(i < n_r and convex[i]) and not isinstance(gos[j].geometry, coal.BVHModelBase)
+             for i, j in c._pairs], dtype=bool) if (n_r := c.robot_geometries) else \
+            np.zeros(0, dtype=bool)
+        # the per-geometry motion bound (for the dense resolution): the env pairs' rows
+        reach = np.zeros((n_r, c.model.nv))
+        for k, (i, j) in enumerate(c._pairs):
+            if j >= n_r:
+                reach[i] = np.maximum(reach[i], self._W[k])
+        self._reach = reach
+        self._at_q: NDArray | None = None  # the configuration the checker's data is at
+        self._hull_at = False
+
+    # ------------------------------------------------------------------ distance bounds
+    def _place(self, q: NDArray[np.float64]) -> None:
+        if self._at_q is None or not np.array_equal(self._at_q, q):
+            self.checker._update(q)
+            self._at_q = q.copy()
+            self._hull_at = False
+
+    def _evaluate(self, q: NDArray[np.float64]) -> _Eval:
+        self._place(q)
+        return _Eval(q, self.checker._gaps() + self._allow)
+
+    def _tighten(self, e: _Eval, pairs: NDArray[np.int64], need: NDArray[np.float64],
+                 other: NDArray[np.float64], *, exact: bool = False) -> None:
+        """Raise the bounds of ``pairs`` at ``e`` towards ``need - other``: the hull (a robot
+        mesh), then — where the hull touches, or when ``exact`` — the exact distance (never for
+        a convex robot mesh unless ``exact``: its hull gives the same distance).
+        """
+        c = self.checker
+        self._place(e.q)
+        for k, nd, od in zip(pairs.tolist(), need.tolist(), other.tolist()):
+            lvl = e.level[k]
+            if lvl >= 2:
+                continue
+            if lvl == 0 and self._robot_mesh[k]:
+                hm, hd = c._hulls()
+                if not self._hull_at:
+                    pin.updateGeometryPlacements(c.model, c.data, hm, hd)
+                    self._hull_at = True
+                d = float(pin.computeDistance(hm, hd, k).min_distance) + self._allow[k]
+                e.d[k] = max(e.d[k], d)
+                e.level[k] = lvl = 1
+                if e.d[k] + od > nd and not exact:
+                    continue
+            if lvl == 1 and not exact and (self._hull_exact[k] or e.d[k] > 0.0):
+                continue  # the mesh (a BVH traversal, up to ~1 ms) only where the hull
+                # touches: elsewhere halving the piece is cheaper
+            e.d[k] = float(c._pair_distance(k).min_distance) + self._allow[k]  # exact
+            e.level[k] = 2
+
+    # ------------------------------------------------------------------ the certificate
+    def certify(self, motion: Motion, *, time_limit: float = math.inf) -> Certificate:
+        """Prove ``motion`` free, or find the first contact (module docstring).
+
+        Parameters
+        ----------
+        motion : Motion
+            :func:`polyline` or :func:`sampled_curve`.
+        time_limit : float
+            [s] give up (``ok=False``, "not certified within …") after this long.
+        """
+        t0 = time.perf_counter()
+        evals: dict[float, _Eval] = {}
+        count = 0
+
+        def ev(u: float) -> _Eval:
+            nonlocal count
+            hit = evals.get(u)
+            if hit is None:
+                q = np.asarray(motion.at(u), dtype=float)
+                self.checker._q(q)  # validates (names a NaN or a wrong size)
+                hit = evals[u] = self._evaluate(q)
+                count += 1
+            return hit
+
+        def failed(u: float, e: _Eval, k: int) -> Certificate:
+            c = self.checker
+            i, j = c._pairs[k]
+            a, b = c.link_names[i], c.link_names[j]
+            where = f" at {100 * u / motion.length:.0f} % of the motion" if motion.length else ""
+            depth = -(e.d[k] - self._allow[k])
+            verb = "sinks" if c.pair_kinds[k] == _FINGER else "hits"
+            what = f"{a} {verb} {b}" + (f" ({depth * 1e3:.1f} mm deep)" if depth > 5e-5 else "")
+            return Certificate(False, what + where, u, count, time.perf_counter() - t0)
+
+        stack = [(0.0, motion.length)]
+        while stack:
+            if time.perf_counter() - t0 > time_limit:
+                return Certificate(False, f"not certified within {time_limit:g} s", math.nan,
+                                   count, time.perf_counter() - t0)
+            s, t = stack.pop()
+            es, et = ev(s), ev(t)
+            tr = motion.travel(s, t)
+            need = self._W @ tr
+            bad = np.flatnonzero(es.d + et.d <= need)
+            if bad.size:
+                self._tighten(es, bad, need[bad], et.d[bad])
+                self._tighten(et, bad, need[bad], es.d[bad])
+                bad = bad[es.d[bad] + et.d[bad] <= need[bad]]
+            if bad.size:
+                fine = t - s <= 1e-12 or float(np.max(self._reach @ tr)) <= self.resolution
+                for e, u in ((es, s), (et, t)):
+                    near = bad[e.d[bad] <= 0.0] if not fine else bad
+                    if near.size:  # is it a contact? (exact distances)
+                        self._tighten(e, near, np.full(near.size, np.inf), e.d[near],
+                                      exact=True)
+                        hit = near[e.d[near] <= 0.0]
+                        if hit.size:
+                            return failed(u, e, int(hit[0]))
+                if fine:
+                    continue  # dense enough: both ends free
+                m = 0.5 * (s + t)
+                stack.append((m, t))
+                stack.append((s, m))
+        return Certificate(True, None, math.nan, count, time.perf_counter() - t0)
+
+    def certify_path(self, path: ArrayLike, *, time_limit: float = math.inf) -> Certificate:
+        """:meth:`certify` on the straight joint segments through ``path`` (k, nq)."""
+        return self.certify(polyline(path), time_limit=time_limit)
