@@ -205,7 +205,7 @@ def _cmd_reach(args: argparse.Namespace) -> int:
                      f"{source['candidates']} feasible, score {c['score']:+.3f}"
                      + ("" if turn is None else f", turned {turn:.0f} deg about its free axis")
                      + ")")
-    if rep.planner is not None:
+    if rep.planned:
         lines.append(f"  planned around the scene with {rep.planner} in "
                      f"{rep.planning_time * 1e3:.0f} ms (path {rep.path_length:.2f} rad)")
     if math.isfinite(rep.min_clearance):

@@ -319,43 +319,40 @@ def cold_start(gd: pin.GeometryData) -> None:
 _ADJ_CACHE: dict[tuple[str, float], frozenset] = {}
 
 
-def _urdf_tree(urdf: Path) -> tuple[dict[str, str], set[str]]:
-    """``(parent link of each child link, links with collision geometry)`` of a URDF."""
-    try:
-        root = ET.parse(str(urdf)).getroot()
-    except (OSError, ET.ParseError) as e:
-        raise RobotConfigError(f"{urdf}: cannot read the URDF: {e}") from None
-    parent: dict[str, str] = {}
-    for j in root.iter("joint"):
-        p, c = j.find("parent"), j.find("child")
-        if p is not None and c is not None and p.get("link") and c.get("link"):
-            parent[str(c.get("link"))] = str(p.get("link"))
-    geometric = {str(link.get("name")) for link in root.iter("link")
-                 if link.find("collision") is not None}
-    return parent, geometric
-
-
-def adjacent_links(urdf: str | Path) -> frozenset[frozenset[str]]:
-    """The pairs of adjacent links of a URDF, as MoveIt counts them: joined by a joint
-    (fixed ones included), directly or through links without collision geometry.
-
-    Each link with collision geometry is paired with its nearest ancestor that has geometry
-    (and with every link in between, which has none). Cached per file.
+def adjacent_links(robot: Robot) -> frozenset[frozenset[str]]:
+    """The pairs of adjacent links, as MoveIt counts them: links with collision geometry joined
+    by a joint of the URDF (fixed ones included), directly or through links without collision
+    geometry. Cached per URDF file.
     """
-    path = Path(urdf)
+    path = Path(robot.urdf_path)
     key = (str(path), path.stat().st_mtime)
     hit = _ADJ_CACHE.get(key)
     if hit is not None:
         return hit
-    parent, geometric = _urdf_tree(path)
+    full, geom = pin.buildModelsFromUrdf(str(path), package_dirs=robot.package_dirs,
+                                         geometry_types=pin.GeometryType.COLLISION)
+    with_geom = {full.frames[go.parentFrame].name for go in geom.geometryObjects}
+    frames = full.frames
+
+    def parent_body(fid: int) -> int | None:
+        """The body frame of the parent link (through the joint frame in between)."""
+        f = frames[fid].parentFrame
+        while True:
+            if frames[f].type == pin.FrameType.BODY:
+                return f
+            if f == 0 or frames[f].parentFrame == f:
+                return None
+            f = frames[f].parentFrame
+
     pairs = set()
-    for link in parent:
-        up = parent.get(link)
-        while up is not None:
-            pairs.add(frozenset((link, up)))
-            if up in geometric:
-                break
-            up = parent.get(up)
+    for fid, fr in enumerate(frames):
+        if fr.type != pin.FrameType.BODY or fr.name not in with_geom:
+            continue
+        p = parent_body(fid)
+        while p is not None and frames[p].name not in with_geom:
+            p = parent_body(p)
+        if p is not None:
+            pairs.add(frozenset((fr.name, frames[p].name)))
     _ADJ_CACHE[key] = out = frozenset(pairs)
     return out
 
@@ -364,7 +361,7 @@ def self_pair_exclusions(robot: Robot) -> set[frozenset[str]]:
     """The self pairs (link names) never checked: the SRDF's disabled pairs (when the robot
     file names one) and the adjacent links (:func:`adjacent_links`).
     """
-    pairs = set(adjacent_links(robot.urdf_path))
+    pairs = set(adjacent_links(robot))
     if robot.srdf_path is not None:
         pairs |= _disabled_pairs_cached(robot.srdf_path)
     return pairs

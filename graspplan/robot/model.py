@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib.metadata
 import os
 import sys
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -516,6 +517,22 @@ def _build(path: Path) -> _Built:
     return built
 
 
+_NO_SRDF_WARNED: set[str] = set()
+
+
+def _warn_no_srdf(path: Path) -> None:
+    """Warn once per robot file that names no SRDF (only adjacent links are then left out of
+    the self-collision check, so links that always touch would block every motion).
+    """
+    if str(path) in _NO_SRDF_WARNED:
+        return
+    _NO_SRDF_WARNED.add(str(path))
+    warnings.warn(f"{path}: no 'srdf' key: the self-collision check leaves out only the "
+                  f"adjacent links; to disable the pairs that never or always touch (MoveIt's "
+                  f"way), run 'python -m graspplan.tools.disabled_pairs {path} -o ROBOT.srdf' "
+                  f"and name it as 'srdf'", UserWarning, stacklevel=4)
+
+
 def load_robot(name_or_path: str | os.PathLike) -> Robot:
     """Load a robot by registered name (``available_robots()``) or a ``.toml`` path.
 
@@ -657,6 +674,8 @@ class Robot:
         srdf = cfg.get("srdf")
         #: The SRDF with the disabled collision pairs (``srdf`` key), or None.
         self.srdf_path = None if srdf is None else _resolve_srdf(str(srdf), path)
+        if srdf is None:
+            _warn_no_srdf(path)
         self._base = _readonly([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
         self._base_se3: pin.SE3 | None = None  # None: identity (skip the product)
 

@@ -106,7 +106,9 @@ class ReachReport(NamedTuple):
     (``ik_check=False``), ``"joint (closest configuration)"`` (an unreachable target) or
     ``"none"`` (the motion was refused before it started)."""
     collision_free: bool | None = None
-    """Whether the scene's collision check passed the motion before it ran (None: no scene)."""
+    """Whether the motion is certified collision-free against the scene's exact geometry
+    (:mod:`graspplan.robot.certify`): the plan before it ran, and the executed motion tick by
+    tick after (None: no scene)."""
     given_configurations: bool = False
     """Whether the pre-grasp / grasp configurations were given (a selected candidate) rather than
     solved here."""
@@ -122,6 +124,8 @@ class ReachReport(NamedTuple):
     """[s] the planner's time (0 when it did not run)."""
     path_length: float = math.nan
     """[rad] the planned path's length in joint space (nan: no planning)."""
+    planned: bool = False
+    """A path around the scene was planned and certified (``planner`` ran and succeeded)."""
     min_clearance: float = math.nan
     """[m] the smallest distance between a link and the environment (table, obstacles, the
     object for the links that are not fingers) along the executed trajectory, measured by the
@@ -154,6 +158,7 @@ class ReachReport(NamedTuple):
             "planner": self.planner,
             "planning_time": _num(self.planning_time),
             "path_length": _num(self.path_length),
+            "planned": bool(self.planned),
             "min_clearance": _num(self.min_clearance),
             "ik": None if self.ik is None else self.ik.to_dict(),
         }
@@ -339,6 +344,8 @@ def reach(
     n_max = int(math.ceil((t_ref_end + settle_time) / dt)) + 1
     tick_times = np.empty(n_max)
     qs, ts = [q.copy()], [0.0]
+    executed = np.empty((n_max + 1, robot.nq))  # every tick's configuration (certified below)
+    executed[0] = q
     peak = 0.0
     margin = robot.limit_margin(q)
     still = 0
@@ -371,6 +378,7 @@ def reach(
             break
         qdot = st.qdot
         q = np.minimum(np.maximum(q + qdot * dt, q_min), q_max)
+        executed[k] = q
         speed = float(np.max(np.abs(qdot)))
         peak = max(peak, float(np.max(np.abs(qdot) / v_max)))
         margin = min(margin, robot.limit_margin(q))
@@ -389,11 +397,20 @@ def reach(
             reason = (f"not within {pos_tol * 1e3:g} mm / {math.degrees(rot_tol):g} deg "
                       f"{settle_time:g} s after the reference ended; stopped")
             break
+    executed[k] = q  # (a run that converged ends before the tick's integration)
     if ts[-1] != k * dt:
         qs.append(q.copy())
         ts.append(k * dt)
     if checker is not None:
         min_clearance = min(min_clearance, checker.check(q, distances=True).clearance)
+        from graspplan.robot.certify import MotionCertifier, polyline
+
+        # the executed motion itself, tick by tick (the controller's moves are straight
+        # joint steps), certified against the exact geometry
+        cert = MotionCertifier(checker).certify(polyline(executed[: k + 1]))
+        if not cert.ok:
+            collision_free = False
+            reason = f"{reason}; the executed motion is not collision-free: {cert.reason}"
     M = robot.fk_se3(q)
     T_world = pose_to_se3(target)
     dp = float(np.linalg.norm(M.translation - T_world.translation))
@@ -440,7 +457,7 @@ def _planning_fields(planning) -> dict:
     if planning is None:
         return {}
     return {"planner": planning.planner, "planning_time": float(planning.planning_time),
-            "path_length": float(planning.length)}
+            "path_length": float(planning.length), "planned": bool(planning.success)}
 
 
 #: [rad] a goal closer than this to a joint limit is solved again from other seeds: the
@@ -478,28 +495,27 @@ def _refused(robot: Robot, q: NDArray, target: NDArray, rate: float, ik, reason:
         **_planning_fields(planning))
 
 
-#: [rad] largest joint travel between two collision-checked samples of a joint segment.
-_CHECK_STEP = 0.02
+def _segment_motion(robot: Robot, seg: JointSegment):
+    """A joint segment's Ruckig reference as a motion to certify (within the robot's velocity
+    and acceleration limits, which the reference keeps).
+    """
+    from graspplan.robot.certify import sampled_curve
 
+    def sample(t: float):
+        r = seg.sample(t)
+        return r.q, r.qd
 
-def _dense_samples(seg: JointSegment) -> NDArray:
-    """Configurations of a joint segment's reference, ≤ ``_CHECK_STEP`` apart, (k, nq)."""
-    travel = float(np.max(np.abs(seg.goal - seg.start)))
-    n = max(2, int(math.ceil(travel / _CHECK_STEP)) + 1)
-    # time steps fine enough: no joint moves faster than its peak speed on the segment
-    ts = np.linspace(0.0, seg.duration, 4 * n)
-    qs = np.array([seg.sample(t).q for t in ts])
-    return qs
+    return sampled_curve(sample, 0.0, seg.duration, robot.v_max, robot.a_max)
 
 
 def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
-    """Collision-check a plan before it runs, planning around what blocks a joint move.
+    """Certify a plan free before it runs, planning around what blocks a joint move.
 
-    The joint-space segments are checked at their Ruckig reference sampled every
-    ``_CHECK_STEP`` of joint travel (what the controller tracks); one that collides is replaced
-    by the time-parametrised path of :func:`~graspplan.robot.planning.plan_motion` (when a
-    ``planner`` is given). The straight approach is checked at the configurations solved along
-    the line (``plan.approach_qs``).
+    The joint-space segments are certified (:mod:`graspplan.robot.certify`: conservative
+    advancement on the exact geometry) along their Ruckig reference (what the controller
+    tracks); one that is not is replaced by the certified, time-parametrised path of
+    :func:`~graspplan.robot.planning.plan_motion` (when a ``planner`` is given). The straight
+    approach is certified along the configurations solved on the line (``plan.approach_qs``).
 
     Returns
     -------
@@ -510,33 +526,36 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
     reason : str or None
         Why the motion is refused (None: it is collision-free).
     """
+    from graspplan.robot.certify import MotionCertifier, polyline
+
+    certifier = MotionCertifier(checker)
     phases = list(plan.phases)
     planning = None
     for i, ph in enumerate(phases):
         seg = ph.segment
         if not isinstance(seg, JointSegment):
             continue
-        rep = checker.check_path(_dense_samples(seg), penetration=False)
-        if rep.ok:
+        cert = certifier.certify(_segment_motion(robot, seg))
+        if cert.ok:
             continue
         what = "the move to the pre-grasp" if i + 1 < len(phases) else "the joint move"
         if planner is None:
-            return plan, None, f"{what} collides: {rep.reason} (planning is off)"
+            return plan, None, f"{what} collides: {cert.reason} (planning is off)"
         from graspplan.robot.planning import plan_motion
 
         mp = plan_motion(robot, checker, seg.start, seg.goal, planner=planner,
                          time_limit=planning_time, seed=seed)
         planning = mp.result
         if not mp.result.success:
-            return plan, planning, (f"{what} collides ({rep.reason}) and {planner} found no "
+            return plan, planning, (f"{what} collides ({cert.reason}) and {planner} found no "
                                     f"way around: {mp.result.reason}")
         assert mp.trajectory is not None  # a successful plan has its trajectory
         phases[i] = _Phase(mp.trajectory, ph.posture)
     plan = plan._replace(phases=tuple(phases))
     if plan.approach_qs is not None and len(plan.approach_qs):
-        rep = checker.check_path(plan.approach_qs, penetration=False)
-        if not rep.ok:
-            return plan, planning, f"the straight approach collides: {rep.reason}"
+        cert = certifier.certify(polyline(plan.approach_qs))
+        if not cert.ok:
+            return plan, planning, f"the straight approach collides: {cert.reason}"
     return plan, planning, None
 
 

@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from graspplan.errors import GraspPlanError
-from graspplan.robot.collision import robot_collision_model
+from graspplan.robot.geometry import adjacent_links, robot_collision_model
 from graspplan.robot.model import Robot, load_robot
 
 __all__ = ["adjacent_links", "sample_configurations", "link_collisions",
@@ -40,35 +40,6 @@ __all__ = ["adjacent_links", "sample_configurations", "link_collisions",
 
 DEFAULT_SAMPLES = 10_000
 DEFAULT_SEED = 0
-
-
-def adjacent_links(robot: Robot) -> set[frozenset[str]]:
-    """Pairs of links with collision geometry joined directly or through geometry-less links."""
-    full, geom = pin.buildModelsFromUrdf(str(robot.urdf_path), package_dirs=robot.package_dirs,
-                                         geometry_types=pin.GeometryType.COLLISION)
-    with_geom = {full.frames[go.parentFrame].name for go in geom.geometryObjects}
-    frames = full.frames
-
-    def parent_body(fid: int) -> int | None:
-        """The body frame of the parent link (through the joint frame in between)."""
-        f = frames[fid].parentFrame
-        while True:
-            if frames[f].type == pin.FrameType.BODY:
-                return f
-            if f == 0 or frames[f].parentFrame == f:
-                return None
-            f = frames[f].parentFrame
-
-    pairs = set()
-    for fid, fr in enumerate(frames):
-        if fr.type != pin.FrameType.BODY or fr.name not in with_geom:
-            continue
-        p = parent_body(fid)
-        while p is not None and frames[p].name not in with_geom:
-            p = parent_body(p)
-        if p is not None:
-            pairs.add(frozenset((fr.name, frames[p].name)))
-    return pairs
 
 
 def sample_configurations(robot: Robot, samples: int, seed: int) -> np.ndarray:
