@@ -1,0 +1,169 @@
+"""Certified motions (graspplan.robot.certify), checked against the independent coal oracle."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from collision_oracle import Oracle, box
+
+from graspplan.errors import InputError
+from graspplan.robot import load_robot
+from graspplan.robot.certify import MotionCertifier, pair_weights, polyline, sampled_curve
+from graspplan.robot.collision import CollisionChecker
+from graspplan.robot.planning import ClearanceValidity, plan_motion
+from graspplan.scene import Scene
+
+BOXES = [([0.12, 0.5, 0.5], [0.45, 0.0, 0.45]), ([0.5, 0.1, 0.3], [0.1, 0.45, 0.35]),
+         ([0.2, 0.2, 0.2], [-0.2, -0.4, 0.5])]
+
+
+def _scene():
+    return Scene.from_dict({"table": 0.0, "box": [
+        {"name": f"b{i}", "size": s, "pose": [*p, 1, 0, 0, 0]} for i, (s, p) in enumerate(BOXES)]})
+
+
+def _oracle_hits(oracle, qs):
+    obstacles = [box(s, p) for s, p in BOXES]
+    return [i for i, q in enumerate(qs) if oracle.problems(q, table=0.0, obstacles=obstacles)]
+
+
+def _free_pairs(robot, checker, rng, n, scale):
+    out = []
+    while len(out) < n:
+        qa, qb = robot.random_configuration(rng, 2)
+        qb = qa + scale * (qb - qa)
+        if checker.is_free(qa) and checker.is_free(qb):
+            out.append((qa, qb))
+    return out
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_certified_segments_are_free_and_refusals_name_a_real_contact(name):
+    """A certified segment has no contact at 800 dense samples by coal on the original
+    meshes; a refused one is in contact where the certificate says."""
+    robot = load_robot(name)
+    checker = CollisionChecker(robot, _scene())
+    oracle = Oracle(robot, str(robot.srdf_path))
+    cert = MotionCertifier(checker)
+    rng = np.random.default_rng(3)
+    seen = {True: 0, False: 0}
+    for qa, qb in _free_pairs(robot, checker, rng, 10, 0.5):
+        c = cert.certify_path(np.stack([qa, qb]))
+        seen[c.ok] += 1
+        if c.ok:
+            dense = qa + np.linspace(0.0, 1.0, 800)[:, None] * (qb - qa)
+            assert not _oracle_hits(oracle, dense), (name, qa, qb)
+        else:
+            q = qa + c.at * (qb - qa)
+            assert _oracle_hits(oracle, [q]) or not checker.is_free(q), c.reason
+    assert seen[True] and seen[False]  # both verdicts exercised
+
+
+def test_reach_weights_bound_every_vertex_motion():
+    """No vertex of a link's geometry moves farther along a segment than the certificate's
+    bound (each joint's reach times its travel), measured by FK of the vertices."""
+    for name in ("panda", "ur5", "kinova_jaco2"):
+        robot = load_robot(name)
+        checker = CollisionChecker(robot, Scene.from_dict({"table": 0.0}))
+        W = pair_weights(checker)
+        gos = checker.geom_model.geometryObjects
+        n_r = checker.robot_geometries
+        reach = np.zeros((n_r, robot.nv))
+        for k, (i, j) in enumerate(checker._pairs):
+            if j >= n_r:
+                reach[i] = np.maximum(reach[i], W[k])
+        model, data = checker.model, checker.model.createData()
+        rng = np.random.default_rng(5)
+        for qa, qb in (robot.random_configuration(rng, 2) for _ in range(4)):
+            ts = np.linspace(0.0, 1.0, 60)
+            paths = []
+            for t in ts:
+                pin.forwardKinematics(model, data, qa + t * (qb - qa))
+                pts = []
+                for g in range(n_r):
+                    go = gos[g]
+                    geo = go.geometry
+                    v = (np.asarray(geo.vertices(), float).reshape(-1, 3)
+                         if hasattr(geo, "vertices") else np.zeros((1, 3)))
+                    M = data.oMi[go.parentJoint] * go.placement
+                    pts.append(v @ M.rotation.T + M.translation)
+                paths.append(pts)
+            for g in range(n_r):
+                arc = sum(np.linalg.norm(paths[i + 1][g] - paths[i][g], axis=1)
+                          for i in range(len(ts) - 1))
+                bound = reach[g] @ np.abs(qb - qa)
+                assert np.max(arc) <= bound + 1e-9, (name, g, np.max(arc), bound)
+
+
+def test_sampled_curve_travel_bounds_the_curve():
+    """The travel bound of a time-parametrised curve covers the joints' actual travel."""
+    robot = load_robot("panda")
+    from graspplan.robot.trajectory import time_parametrize
+
+    rng = np.random.default_rng(2)
+    path = robot.random_configuration(rng, 4)
+    traj = time_parametrize(path, robot.v_max, robot.a_max, robot.j_max)
+    m = sampled_curve(lambda t: traj.sample(t)[:2], 0.0, traj.duration, robot.v_max,
+                      robot.a_max)
+    for u0, u1 in [(0.0, m.length), (0.1, 0.3), (0.5 * m.length, m.length)]:
+        ts = np.linspace(u0, u1, 2000)
+        qs = np.array([traj.sample(t).q for t in ts])
+        actual = np.abs(np.diff(qs, axis=0)).sum(axis=0)
+        assert np.all(actual <= m.travel(u0, u1) + 1e-9)
+
+
+def test_polyline_and_certifier_validate_input():
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot)
+    with pytest.raises(InputError, match="finite"):
+        polyline([[0.0, math.nan]])
+    with pytest.raises(InputError, match="resolution"):
+        MotionCertifier(checker, resolution=0.0)
+    q = robot.q_home
+    assert MotionCertifier(checker).certify_path(q[None]).ok  # one configuration, free
+
+
+def test_clearance_validity_ramps_down_near_the_ends_only():
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, _scene())
+    qa = robot.q_home
+    qb = qa + 0.8
+    v = ClearanceValidity(checker, qa, qb, 0.01, end_radius=0.25)
+    assert v.margin_at(qa) == 0.0 and v.margin_at(qb) == 0.0
+    assert v.margin_at(0.5 * (qa + qb)) == pytest.approx(0.01)
+    near = qa + 0.1 * (qb - qa) / np.linalg.norm(qb - qa)
+    assert 0.0 <= v.margin_at(near) < 0.01
+
+
+def test_plan_motion_is_certified_and_its_trajectory_free_by_the_oracle():
+    """A planned motion around the boxes: its path's certificate is ok, and its executed
+    trajectory (sampled every 2 ms) has no contact by coal on the original meshes."""
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, _scene())
+    oracle = Oracle(robot, str(robot.srdf_path))
+    rng = np.random.default_rng(11)
+    solved = 0
+    for qa, qb in _free_pairs(robot, checker, rng, 4, 1.0):
+        mp = plan_motion(robot, checker, qa, qb, time_limit=2.0, seed=1)
+        assert set(mp.times) >= {"plan", "simplify", "certify", "parametrize", "total"}
+        if not mp.result.success:
+            assert mp.trajectory is None and mp.result.reason
+            continue
+        solved += 1
+        assert mp.certificate is not None and mp.certificate.ok
+        ts = np.arange(0.0, mp.trajectory.duration, 0.002)
+        qs = [mp.trajectory.sample(t).q for t in ts]
+        assert not _oracle_hits(oracle, qs[::3] + qs[1::3] + qs[2::3])
+    assert solved >= 2
+
+
+def test_gripper_opening_is_validated_against_the_urdf():
+    robot = load_robot("panda")
+    with pytest.raises(InputError, match="outside the URDF's limits"):
+        CollisionChecker(robot, fingers=[0.5, 0.5])
+    c = CollisionChecker(robot, fingers=[0.02, 0.02])
+    assert c.with_fingers([0.02, 0.02]) is c
+    assert c.with_fingers("open").fingers == "open"
