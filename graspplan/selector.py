@@ -47,6 +47,7 @@ import threading
 import time
 import warnings
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -206,6 +207,10 @@ class GraspSelector:
         Tolerances and constants of the IK core (its ``max_joint_step`` is replaced).
     floor : float, optional
         Deprecated alias of ``table``.
+    fingers : {"open", "closed"} or float or sequence of float
+        The gripper opening every check uses (a fraction 0 open … 1 closed, or the gripper
+        joints' values, validated against the URDF's limits); the robot file's ``open`` by
+        default.
     """
 
     def __init__(self, menu, robot: Robot, *, obj: str | None = None,
@@ -213,7 +218,8 @@ class GraspSelector:
                  pregrasp_offset: float = PREGRASP_OFFSET, weights: ScoreWeights | None = None,
                  sweep: int = 16, refine: int = 2, ik_attempts: int = 6,
                  max_joint_step: float = MAX_JOINT_STEP, approach_step: float = APPROACH_STEP,
-                 ik_settings: IKSettings | None = None, floor: float | None = None):
+                 ik_settings: IKSettings | None = None, floor: float | None = None,
+                 fingers: str | float | Sequence[float] = "open"):
         if isinstance(menu, AffordanceModel):
             menu = GraspMenu(menu)
         elif not isinstance(menu, GraspMenu):
@@ -232,6 +238,10 @@ class GraspSelector:
             raise InputError(f"approach_step must be > 0 [m], got {approach_step}")
         if table is not None and not math.isfinite(table):
             raise InputError(f"table must be a finite height [m], got {table}")
+        from graspplan.robot.geometry import finger_values
+
+        finger_values(robot, fingers)  # validated against the URDF's limits
+        self.fingers = fingers
         self.menu = menu
         self.robot = robot
         self.obj = menu.model(obj).object
@@ -299,7 +309,7 @@ class GraspSelector:
         """
         from graspplan.robot.collision import CollisionChecker
 
-        return CollisionChecker(self.robot, self.scene_at(object_pose))
+        return CollisionChecker(self.robot, self.scene_at(object_pose), fingers=self.fingers)
 
     def _checker(self, object_pose: NDArray):
         """The calling thread's collision checker, with the object at ``object_pose`` (7,).
@@ -312,7 +322,7 @@ class GraspSelector:
         from graspplan.robot.collision import CollisionChecker
 
         scene = self.scene_at(object_pose)
-        key = (self.robot, self.scene, self.object_mesh)
+        key = (self.robot, self.scene, self.object_mesh, self.fingers)
         hit = getattr(self._local, "checker", None)
         if hit is not None and all(a is b for a, b in zip(hit[0], key)):
             try:
@@ -320,7 +330,7 @@ class GraspSelector:
                 return hit[1]
             except InputError:  # the object's shapes changed: a new checker
                 pass
-        checker = CollisionChecker(self.robot, scene)
+        checker = CollisionChecker(self.robot, scene, fingers=self.fingers)
         self._local.checker = (key, checker)
         return checker
 

@@ -167,3 +167,28 @@ def test_gripper_opening_is_validated_against_the_urdf():
     c = CollisionChecker(robot, fingers=[0.02, 0.02])
     assert c.with_fingers([0.02, 0.02]) is c
     assert c.with_fingers("open").fingers == "open"
+
+
+def test_fingers_on_the_command_line(capsys):
+    """select and reach take --fingers; an opening outside the URDF's limits exits 2."""
+    from pathlib import Path
+
+    from graspplan.cli import main
+
+    model = str(Path(__file__).resolve().parents[1] / "models" / "hammer.json")
+    args = ["select", model, "--robot", "panda", "--object-pose",
+            "0.5 0 0.02 1 0 0 0", "--table", "0", "--json"]
+    assert main([*args, "--fingers", "0.5"]) == 2
+    assert "outside the URDF's limits [0, 0.04]" in capsys.readouterr().err
+    assert main([*args, "--fingers", "ajar"]) == 2
+    assert "--fingers" in capsys.readouterr().err
+    assert main([*args, "--fingers", "0.03"]) == 0
+    capsys.readouterr()
+    rc = main(["reach", "--robot", "panda", "--target", "0.5 0.1 0.3 0 1 0 0", "--table", "0",
+               "--fingers", "0.02 0.02", "--json"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    import json
+
+    d = json.loads(out)
+    assert d["converged"] and d["collision_free"] is True and d["planned"] is False

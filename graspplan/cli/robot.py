@@ -22,7 +22,12 @@ from graspplan.cli import (
     emit,
     seed_int,
 )
-from graspplan.cli.select import add_scene_arguments, scene_from_args
+from graspplan.cli.select import (
+    add_fingers_argument,
+    add_scene_arguments,
+    fingers_from_args,
+    scene_from_args,
+)
 from graspplan.errors import GraspPlanError, InputError
 from graspplan.quaternion import parse_pose
 
@@ -116,6 +121,7 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--object-mesh", metavar="FILE", default=None,
                    help="with --model: OBJ / STL mesh of the object for the collision checks")
     add_scene_arguments(g)
+    add_fingers_argument(g)
 
 
 class ReachTarget(NamedTuple):
@@ -189,7 +195,7 @@ def _cmd_reach(args: argparse.Namespace) -> int:
         rep = reach(robot, candidate=goal.candidate, checker=checker, **common)
     else:
         scene = scene_from_args(args)
-        checker = CollisionChecker(robot, scene)
+        checker = CollisionChecker(robot, scene, fingers=fingers_from_args(args, robot))
         rep = reach(robot, target, pregrasp_offset=args.pregrasp_offset, checker=checker,
                     **common)
     obj = {"robot": robot.name, "target": [float(x) for x in target], **source,

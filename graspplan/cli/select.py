@@ -25,11 +25,20 @@ def add_selection_arguments(p) -> None:
     p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
                    help="pre-grasp back-off along the approach axis (default 0.10 m)")
     add_scene_arguments(p)
+    add_fingers_argument(p)
     p.add_argument("--object-mesh", metavar="FILE", default=None,
                    help="OBJ / STL mesh of the object (object frame) for the collision checks "
                         "(default: the model file's geometry)")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="random seed, 0 … 2**63-1 (default %(default)s)")
+
+
+def add_fingers_argument(p) -> None:
+    """``--fingers``: the gripper opening of the collision checks (``select``, ``reach``)."""
+    p.add_argument("--fingers", default=None, metavar="OPENING",
+                   help="the gripper opening of the collision checks: open, closed, or the "
+                        "gripper joints' values (m or rad, one value for all, or one each), "
+                        "within the URDF's limits (default: the robot file's open)")
 
 
 def add_scene_arguments(p) -> None:
@@ -41,6 +50,34 @@ def add_scene_arguments(p) -> None:
                    help="obstacles (and a table) from a scene TOML file (docs/scene-format.md)")
     p.add_argument("--floor", type=float, default=None, metavar="Z",
                    help="deprecated alias of --table")
+
+
+def fingers_from_args(args, robot):
+    """The gripper opening of ``--fingers``: ``"open"`` (the default), ``"closed"`` or the
+    gripper joints' values, validated against the URDF's limits.
+    """
+    from graspplan.robot.geometry import finger_values
+
+    text = getattr(args, "fingers", None)
+    if text is None:
+        return "open"
+    text = str(text).strip()
+    if text in ("open", "closed"):
+        return text
+    try:
+        vals = [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise InputError(f"--fingers: expected open, closed or numbers, got {text!r}") from None
+    joints = robot.gripper.joints if robot.gripper is not None else ()
+    if not joints:
+        raise InputError(f"--fingers: {robot.name} has no gripper joints to open or close")
+    if len(vals) == 1:
+        vals = vals * len(joints)
+    try:
+        finger_values(robot, vals)
+    except InputError as e:
+        raise InputError(f"--{e}") from None
+    return tuple(vals)
 
 
 def scene_from_args(args):
@@ -102,7 +139,8 @@ def make_selection(args, robot, *, clearance: int | None = None):
     menu = GraspMenu.load(args.model)
     sel = GraspSelector(menu, robot, obj=getattr(args, "object", None), scene=scene,
                         object_mesh=getattr(args, "object_mesh", None),
-                        pregrasp_offset=args.pregrasp_offset)
+                        pregrasp_offset=args.pregrasp_offset,
+                        fingers=fingers_from_args(args, robot))
     res = sel.select(obj_pose, clusters=args.cluster, n_candidates=args.candidates,
                      rng=np.random.default_rng(args.seed), clearance=clearance)
     return sel, res

@@ -473,7 +473,7 @@ def plan_motion(
         tc = time.perf_counter()
         left = max(1e-3, time_limit - (tc - t0))
         cert = certifier.certify(polyline(res.path), time_limit=left)
-        if not cert.ok and res.raw_path is not None and not cert.reason.startswith("not cert"):
+        if not cert.ok and res.raw_path is not None and not math.isnan(cert.at):  # a contact
             raw_cert = certifier.certify(polyline(res.raw_path),
                                          time_limit=max(1e-3, time_limit - (time.perf_counter()
                                                                             - t0)))

@@ -200,6 +200,7 @@ def reach(
     rng: np.random.Generator | None = None,
     record_every: int | None = None,
     reference_scale: float = 0.8,
+    fingers=None,
 ) -> ReachReport:
     """Simulate reaching ``target_pose`` with the grasp frame.
 
@@ -262,6 +263,10 @@ def reach(
     reference_scale : float
         Fraction of the joint velocity / acceleration / jerk limits the joint-space reference
         uses, leaving the controller's feedback some headroom (the QP enforces the full limits).
+    fingers : optional
+        With a checker: the gripper opening of every collision check (``"open"``,
+        ``"closed"``, a fraction or the gripper joints' values, validated against the URDF's
+        limits); the checker's by default.
 
     Returns
     -------
@@ -320,6 +325,10 @@ def reach(
         plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale)
     collision_free = None
     planning = None
+    if fingers is not None:
+        if checker is None:
+            raise InputError("fingers: the gripper opening needs a checker (a scene)")
+        checker = checker.with_fingers(fingers)
     if checker is not None:
         seed = int(rng.integers(2**31 - 1))
         plan, planning, hit = _check_plan(robot, checker, plan, planner, planning_time, seed)

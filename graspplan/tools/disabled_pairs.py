@@ -91,7 +91,7 @@ def compute_disabled_pairs(robot: Robot, *, samples: int = DEFAULT_SAMPLES,
                            seed: int = DEFAULT_SEED, fingers="open") -> dict[frozenset[str], str]:
     """The disabled link pairs and why: ``{frozenset({a, b}): "Adjacent" | "Never" | "Always"}``."""
     qs = sample_configurations(robot, samples, seed)
-    adjacent = adjacent_links(robot)
+    adjacent = set(adjacent_links(robot))
     pairs, hits = link_collisions(robot, qs, fingers=fingers, skip=adjacent)
     out: dict[frozenset[str], str] = {}
     for k, p in enumerate(pairs):
