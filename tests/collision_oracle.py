@@ -161,3 +161,109 @@ class Oracle:
                 best = min(best, coal.distance(go.geometry, T, shape, Te,
                                                coal.DistanceRequest(), res))
         return float(best)
+
+
+# --------------------------------------------------------------------------------------------
+# Link-level exact distances and the adjacency rule (tests/test_collision_safety.py)
+# --------------------------------------------------------------------------------------------
+def urdf_adjacent_links(urdf_path) -> set[frozenset[str]]:
+    """The pairs of links with collision geometry joined by a URDF joint, directly or through
+    links without collision geometry (MoveIt's adjacency), read from the URDF's XML.
+    """
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(str(urdf_path)).getroot()
+    has_geom = {ln.get("name"): ln.find("collision") is not None for ln in root.findall("link")}
+    nbrs: dict[str, set[str]] = {n: set() for n in has_geom}
+    for j in root.findall("joint"):
+        p, c = j.find("parent").get("link"), j.find("child").get("link")
+        nbrs.setdefault(p, set()).add(c)
+        nbrs.setdefault(c, set()).add(p)
+    out = set()
+    for a, geo in has_geom.items():
+        if not geo:
+            continue
+        seen, todo = {a}, [a]
+        while todo:  # walk through the links without geometry
+            n = todo.pop()
+            for m in nbrs.get(n, ()):
+                if m in seen:
+                    continue
+                seen.add(m)
+                if has_geom.get(m):
+                    out.add(frozenset((a, m)))
+                else:
+                    todo.append(m)
+    return out
+
+
+class LinkOracle(Oracle):
+    """:class:`Oracle` with link-level exact distances, and the self pairs of the design's
+    rule: the SRDF's disabled pairs, adjacent links (:func:`urdf_adjacent_links`) and bodies
+    welded to one joint left out.
+
+    Link names are graspplan's: the URDF link of each collision geometry, or the geometry's
+    own name for the robot file's ``finger_geometries`` (the UR5's two box fingers).
+    """
+
+    def __init__(self, robot, srdf: str | None):
+        super().__init__(robot, srdf)
+        geom, full = self.geom, self.full
+        grip = robot.gripper
+        by_geom = set() if grip is None else set(grip.finger_geometries)
+        gos = geom.geometryObjects
+        self.link_of = [g.name if g.name in by_geom else full.frames[g.parentFrame].name
+                        for g in gos]
+        self.urdf_link = [full.frames[g.parentFrame].name for g in gos]
+        self.links = sorted(set(self.link_of))
+        self.moving = [i for i, g in enumerate(gos) if g.parentJoint != 0]
+        adjacent = urdf_adjacent_links(robot.urdf_path)
+        keep = []
+        for cp in geom.collisionPairs:
+            a, b = gos[cp.first], gos[cp.second]
+            la, lb = self.urdf_link[cp.first], self.urdf_link[cp.second]
+            if a.parentJoint == b.parentJoint or la == lb or frozenset((la, lb)) in adjacent:
+                continue
+            keep.append(cp)
+        geom.removeAllCollisionPairs()
+        for cp in keep:
+            geom.addCollisionPair(cp)
+        self.gdata = pin.GeometryData(geom)
+
+    def transform(self, i: int) -> coal.Transform3s:
+        """The world placement of geometry ``i`` (after :meth:`placements`)."""
+        M = self.gdata.oMg[i]
+        return coal.Transform3s(M.rotation, M.translation)
+
+    def link_distance(self, link: str, shape, T: coal.Transform3s) -> float:
+        """coal's distance [m] between ``link``'s original geometry (every piece; meshes as
+        meshes) and ``shape`` at ``T``, at the last :meth:`placements`.
+        """
+        best = np.inf
+        for i, go in enumerate(self.geom.geometryObjects):
+            if self.link_of[i] != link:
+                continue
+            res = coal.DistanceResult()
+            best = min(best, coal.distance(go.geometry, self.transform(i), shape, T,
+                                           coal.DistanceRequest(), res))
+        return float(best)
+
+    def link_link_distance(self, la: str, lb: str) -> float:
+        """coal's distance [m] between two links' original geometries."""
+        gos = self.geom.geometryObjects
+        ia = [i for i in range(len(gos)) if self.link_of[i] == la]
+        ib = [i for i in range(len(gos)) if self.link_of[i] == lb]
+        best = np.inf
+        for i in ia:
+            for j in ib:
+                res = coal.DistanceResult()
+                best = min(best, coal.distance(gos[i].geometry, self.transform(i),
+                                               gos[j].geometry, self.transform(j),
+                                               coal.DistanceRequest(), res))
+        return float(best)
+
+    def contacts(self, q, *, table=None, obstacles=()) -> list[str]:
+        """What touches at arm configuration ``q``: self pairs (see the class) and every link
+        against the obstacles, every link not fixed to the base against the table.
+        """
+        return self.problems(q, table=table, obstacles=obstacles)
