@@ -408,7 +408,7 @@ class CollisionChecker:
         self._layout_known = False
         self._tool: tuple | None = None  # built by _tool_points() on first use
         self._base_se3 = pin.SE3.Identity()
-        self._margin_data: dict[float, pin.GeometryData] = {}  # see is_clear
+        self._margin_managers: dict[float, object] = {}  # see is_clear
         self._sync_base()
 
     # ------------------------------------------------------------------------ construction
@@ -599,21 +599,24 @@ class CollisionChecker:
 
     def is_clear(self, q: ArrayLike, margin: float) -> bool:
         """Whether ``q`` (nq,) is free with ``margin`` [m] of clearance on the exact geometry:
-        no pair closer than ``margin`` (coal's security margin on the meshes as meshes), the
-        finger–object pairs keeping their allowance when ``margin`` is 0.
+        no active pair closer than ``margin`` (coal's security margin on the meshes as meshes,
+        the finger–object pairs included); :meth:`is_free` when ``margin`` is 0.
+
+        The same C++ path as :meth:`is_free` (the AABB broadphase honours the margin), one
+        ``GeometryData`` per margin asked (a planner asks a few).
         """
         if margin <= 0.0:
             return self.is_free(q)
         self._sync_base()
-        gd = self._margin_data.get(margin)
-        if gd is None:
-            gd = pin.GeometryData(self.geom_model)
+        mgr = self._margin_managers.get(margin)
+        if mgr is None:
+            gd = pin.GeometryData(self._bp_model)
             cold_start(gd)
             for req in gd.collisionRequests:
                 req.security_margin = float(margin)
-            self._margin_data[margin] = gd
-        return not pin.computeCollisions(self.model, self.data, self.geom_model, gd,
-                                         self._q(q), True)
+            mgr = pin.BroadPhaseManager_NaiveCollisionManager(self.model, self._bp_model, gd)
+            self._margin_managers[margin] = mgr
+        return not pin.computeCollisions(self.model, self.data, mgr, self._q(q), True)
 
     def _update(self, q: ArrayLike) -> None:
         self._sync_base()

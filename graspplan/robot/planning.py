@@ -334,40 +334,34 @@ class ClearanceValidity:
     Within ``end_radius`` [rad] (joint-space distance) of the start or the goal the margin
     asked ramps down linearly to 0, in ``levels`` steps: a goal beside the object (every
     grasp) or a start on the table keeps contact-only checks around it, never for the whole
-    path. The clearance is checked on the links' convex hulls first (a hull contains its mesh:
-    hull-clear is clear), then on the meshes.
+    path. One C++ call a state (:meth:`CollisionChecker.is_clear`: the meshes with coal's
+    security margin).
     """
 
     def __init__(self, checker, q_start: NDArray, q_goal: NDArray, margin: float,
                  end_radius: float = 0.25, levels: int = 4):
-        from graspplan.robot.distances import ConvexPairDistances
-
         self.checker = checker
         self.margin = float(margin)
         self.end_radius = float(end_radius)
         self.levels = int(levels)
-        self._ends = (np.array(q_start, dtype=float), np.array(q_goal, dtype=float))
-        self._fast = ConvexPairDistances(checker) if margin > 0 else None
+        self._a = np.array(q_start, dtype=float)
+        self._b = np.array(q_goal, dtype=float)
+        self._r2 = self.end_radius ** 2
 
     def margin_at(self, q: NDArray) -> float:
         """[m] the margin asked at ``q`` (nq,)."""
         if self.margin <= 0:
             return 0.0
-        a, b = self._ends
-        d = min(float(np.linalg.norm(q - a)), float(np.linalg.norm(q - b)))
-        f = min(1.0, d / self.end_radius) if self.end_radius > 0 else 1.0
+        da, db = q - self._a, q - self._b
+        d2 = min(float(da @ da), float(db @ db))
+        if d2 >= self._r2:
+            return self.margin
+        f = math.sqrt(d2) / self.end_radius
         return self.margin * math.floor(f * self.levels) / self.levels
 
     def __call__(self, q: NDArray) -> bool:
-        """Whether ``q`` (nq,) is valid."""
-        c = self.checker
-        if not c.is_free(q):
-            return False
-        m = self.margin_at(q)
-        if m <= 0:
-            return True
-        assert self._fast is not None  # built when margin > 0
-        return self._fast.is_clear(q, m) or c.is_clear(q, m)
+        """Whether ``q`` (nq,) is valid: :meth:`CollisionChecker.is_clear` at the margin."""
+        return self.checker.is_clear(q, self.margin_at(q))
 
 
 def plan_motion(
@@ -384,6 +378,7 @@ def plan_motion(
     resolution: float = MAX_RESOLUTION,
     end_radius: float = 0.25,
     fingers=None,
+    blend: float = 0.9,
 ) -> MotionPlan:
     """Plan, certify and time-parametrise a collision-free joint motion in a scene.
 
@@ -420,6 +415,10 @@ def plan_motion(
     fingers : optional
         The gripper opening (as :class:`~graspplan.robot.collision.CollisionChecker`'s
         ``fingers``, validated against the URDF's limits); the checker's by default.
+    blend : float
+        In [0, 1]: the corner speed of the trajectory (:func:`~graspplan.robot.trajectory.
+        time_parametrize`); 0 stops at every waypoint, on the certified edges exactly (no
+        corner to certify).
 
     Returns
     -------
@@ -500,10 +499,10 @@ def plan_motion(
                           cert, times)
     tp = time.perf_counter()
     v, a, j = scale * robot.v_max, scale * robot.a_max, scale * robot.j_max
-    traj = time_parametrize(res.path, v, a, j, is_valid=is_valid, q_min=robot.q_min,
-                            q_max=robot.q_max, resolution=resolution,
+    traj = time_parametrize(res.path, v, a, j, q_min=robot.q_min, q_max=robot.q_max,
+                            resolution=resolution, blend=blend,
                             continuous=getattr(robot, "continuous", None))
-    if not _corners_certified(certifier, traj, v, a, sampled_curve):
+    if blend > 0 and not _corners_certified(certifier, traj, v, a, sampled_curve):
         traj = time_parametrize(res.path, v, a, j, q_min=robot.q_min, q_max=robot.q_max,
                                 resolution=resolution, blend=0.0,
                                 continuous=getattr(robot, "continuous", None))
