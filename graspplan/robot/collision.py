@@ -608,6 +608,17 @@ class CollisionChecker:
         if margin <= 0.0:
             return self.is_free(q)
         self._sync_base()
+        return not pin.computeCollisions(self.model, self.data, self.margin_manager(margin),
+                                         self._q(q), True)
+
+    def margin_manager(self, margin: float):
+        """The broadphase manager of :meth:`is_clear` at ``margin`` [m] (> 0; the manager of
+        :meth:`is_free` at 0), built on first use: ``pin.computeCollisions(checker.model,
+        checker.data, manager, q, True)`` is True where ``q`` is not clear (the scene placed
+        for the robot's base as it was at the last call of a checker method).
+        """
+        if margin <= 0.0:
+            return self._broadphase
         mgr = self._margin_managers.get(margin)
         if mgr is None:
             gd = pin.GeometryData(self._bp_model)
@@ -616,7 +627,7 @@ class CollisionChecker:
                 req.security_margin = float(margin)
             mgr = pin.BroadPhaseManager_NaiveCollisionManager(self.model, self._bp_model, gd)
             self._margin_managers[margin] = mgr
-        return not pin.computeCollisions(self.model, self.data, mgr, self._q(q), True)
+        return mgr
 
     def _update(self, q: ArrayLike) -> None:
         self._sync_base()

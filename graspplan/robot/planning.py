@@ -340,6 +340,8 @@ class ClearanceValidity:
 
     def __init__(self, checker, q_start: NDArray, q_goal: NDArray, margin: float,
                  end_radius: float = 0.25, levels: int = 4):
+        import pinocchio as pin
+
         self.checker = checker
         self.margin = float(margin)
         self.end_radius = float(end_radius)
@@ -347,21 +349,31 @@ class ClearanceValidity:
         self._a = np.array(q_start, dtype=float)
         self._b = np.array(q_goal, dtype=float)
         self._r2 = self.end_radius ** 2
+        checker.is_free(self._a)  # places the scene for the robot's base
+        self._managers = [checker.margin_manager(self.margin * k / self.levels)
+                          for k in range(self.levels + 1)]
+        self._collides = pin.computeCollisions
+        self._model, self._data = checker.model, checker.data
 
-    def margin_at(self, q: NDArray) -> float:
-        """[m] the margin asked at ``q`` (nq,)."""
+    def _level(self, q: NDArray) -> int:
         if self.margin <= 0:
-            return 0.0
+            return 0
         da, db = q - self._a, q - self._b
         d2 = min(float(da @ da), float(db @ db))
         if d2 >= self._r2:
-            return self.margin
-        f = math.sqrt(d2) / self.end_radius
-        return self.margin * math.floor(f * self.levels) / self.levels
+            return self.levels
+        return int(math.floor(math.sqrt(d2) / self.end_radius * self.levels))
+
+    def margin_at(self, q: NDArray) -> float:
+        """[m] the margin asked at ``q`` (nq,)."""
+        return self.margin * self._level(q) / self.levels
 
     def __call__(self, q: NDArray) -> bool:
-        """Whether ``q`` (nq,) is valid: :meth:`CollisionChecker.is_clear` at the margin."""
-        return self.checker.is_clear(q, self.margin_at(q))
+        """Whether ``q`` (nq,) is valid: :meth:`CollisionChecker.is_clear` at the margin (one
+        C++ call; ``q`` must be finite, of the robot's size).
+        """
+        return not self._collides(self._model, self._data, self._managers[self._level(q)], q,
+                                  True)
 
 
 def plan_motion(
