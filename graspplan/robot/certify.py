@@ -45,7 +45,7 @@ from graspplan.errors import InputError
 from graspplan.robot.geometry import convex_meshes
 
 __all__ = ["Certificate", "Motion", "MotionCertifier", "polyline", "sampled_curve",
-           "pair_weights", "DENSE_RESOLUTION"]
+           "pair_weights", "geometry_reach", "DENSE_RESOLUTION"]
 
 #: [m] the finest piece the certificate halves to: along it no link point moves more than this
 #: (the dense-check resolution the design allows).
@@ -175,51 +175,73 @@ def _local_extent(go) -> float:
                  + geo.aabb_radius)
 
 
-def pair_weights(checker) -> NDArray[np.float64]:
-    """``W`` (n_pairs, nv): a pair's two bodies come closer by at most ``W @ travel`` [m] over
-    a motion with joint travel ``travel`` (nv,) — per checker pair.
+def geometry_reach(checker) -> NDArray[np.float64]:
+    """``R`` (n_robot_geometries, nv): for each robot geometry of ``checker``, each joint's
+    reach (:func:`_joint_extent`: an upper bound of the distance from the joint's origin to
+    the geometry's points, whatever the configuration; 1 for a prismatic joint, 0 for a joint
+    that does not move it).
+    """
+    model = checker.model
+    gos = checker.geom_model.geometryObjects
+    R = np.zeros((checker.robot_geometries, model.nv))
+    for g in range(checker.robot_geometries):
+        go = gos[g]
+        for v, r in _joint_extent(model, int(go.parentJoint), _local_extent(go)).items():
+            R[g, v] = r
+    return R
 
-    A robot–environment pair: the reach of each joint supporting the link (its distance bound
-    to the link's points). A self pair: the joints that move one link but not the other (the
+
+def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """Per checker pair: its robot geometry ``a``, the other robot geometry ``b`` (-1 for the
+    environment) and the joints (nv,) that count on each side: all of ``a``'s for an
+    environment pair; for a self pair, the joints that move one link but not the other (the
     joints common to both move them rigidly together).
     """
     model = checker.model
     gos = checker.geom_model.geometryObjects
     n_r = checker.robot_geometries
-    reach = []
-    for g in range(n_r):
-        go = gos[g]
-        row = np.zeros(model.nv)
-        for v, r in _joint_extent(model, int(go.parentJoint), _local_extent(go)).items():
-            row[v] = r
-        reach.append(row)
-    W = np.zeros((len(checker._pairs), model.nv))
+    n = len(checker._pairs)
+    ga = np.zeros(n, dtype=int)
+    gb = np.full(n, -1, dtype=int)
+    ma = np.ones((n, model.nv))
+    mb = np.zeros((n, model.nv))
     for k, (i, j) in enumerate(checker._pairs):
-        if j >= n_r:
-            W[k] = reach[i]
-        else:
+        ga[k] = i
+        if j < n_r:
+            gb[k] = j
             si = set(model.supports[int(gos[i].parentJoint)])
             sj = set(model.supports[int(gos[j].parentJoint)])
+            ma[k] = 0.0
             for J in si - sj:
                 if J > 0:
-                    v = model.joints[J].idx_v
-                    W[k, v] = max(W[k, v], reach[i][v])
+                    ma[k, model.joints[J].idx_v] = 1.0
             for J in sj - si:
                 if J > 0:
-                    v = model.joints[J].idx_v
-                    W[k, v] = max(W[k, v], reach[j][v])
-    return W
+                    mb[k, model.joints[J].idx_v] = 1.0
+    return ga, gb, ma, mb
+
+
+def pair_weights(checker) -> NDArray[np.float64]:
+    """``W`` (n_pairs, nv): a pair's two bodies come closer by at most ``W @ travel`` [m] over
+    a motion with joint travel ``travel`` (nv,), whatever the configuration — per checker
+    pair (the configuration-free bound; :class:`MotionCertifier` tightens it per piece).
+    """
+    R = np.vstack([geometry_reach(checker), np.zeros((1, checker.model.nv))])
+    ga, gb, ma, mb = _pair_sides(checker)
+    return R[ga] * ma + R[gb] * mb
 
 
 class _Eval:
     """Distance bounds of every pair at one configuration, tightened on demand."""
 
-    __slots__ = ("q", "d", "level")
+    __slots__ = ("q", "d", "level", "dist")
 
-    def __init__(self, q: NDArray[np.float64], d: NDArray[np.float64]):
+    def __init__(self, q: NDArray[np.float64], d: NDArray[np.float64],
+                 dist: NDArray[np.float64]):
         self.q = q
         self.d = d  # (n_pairs,) lower bounds of the allowed-distance margin
         self.level = np.zeros(len(d), dtype=np.int8)  # 0 spheres, 1 hull, 2 exact
+        self.dist = dist  # (n_robot_geometries, nv) joint origin to geometry, bounded
 
 
 class MotionCertifier:
@@ -241,7 +263,22 @@ class MotionCertifier:
         self.checker = checker
         self.resolution = float(resolution)
         c = checker
-        self._W = pair_weights(c)
+        R = geometry_reach(c)
+        self._R = R
+        self._R0 = np.vstack([R, np.zeros((1, c.model.nv))])  # (+ the environment's row)
+        self._ga, self._gb, self._ma, self._mb = _pair_sides(c)
+        self._W = self._R0[self._ga] * self._ma + self._R0[self._gb] * self._mb
+        model = c.model
+        self._vjoint = np.zeros(model.nv, dtype=int)  # the joint of each velocity index
+        prism = np.zeros(model.nv, dtype=bool)
+        for J in range(1, model.njoints):
+            jm = model.joints[J]
+            self._vjoint[jm.idx_v:jm.idx_v + jm.nv] = J
+            short = jm.shortname()
+            prism[jm.idx_v:jm.idx_v + jm.nv] = (short.startswith("JointModelP")
+                                                and "Planar" not in short)
+        self._prismatic = prism
+        self._rad = np.asarray(c._radii[: c.robot_geometries], dtype=float)
         kinds = np.asarray(c.pair_kinds)
         # the fingers may sink up to the allowance into the object (not the mesh fingers)
         allow = np.zeros(len(kinds))
@@ -262,12 +299,9 @@ class MotionCertifier:
             [(i < n_r and convex[i]) and not isinstance(gos[j].geometry, coal.BVHModelBase)
              for i, j in c._pairs], dtype=bool) if (n_r := c.robot_geometries) else \
             np.zeros(0, dtype=bool)
-        # the per-geometry motion bound (for the dense resolution): the env pairs' rows
-        reach = np.zeros((n_r, c.model.nv))
-        for k, (i, j) in enumerate(c._pairs):
-            if j >= n_r:
-                reach[i] = np.maximum(reach[i], self._W[k])
-        self._reach = reach
+        self._robot_mesh_l = self._robot_mesh.tolist()  # (lists: the per-pair loops)
+        self._hull_exact_l = self._hull_exact.tolist()
+        self._allow_l = self._allow.tolist()
         self._at_q: NDArray | None = None  # the configuration the checker's data is at
         self._hull_at = False
 
@@ -280,7 +314,28 @@ class MotionCertifier:
 
     def _evaluate(self, q: NDArray[np.float64]) -> _Eval:
         self._place(q)
-        return _Eval(q, self.checker._gaps() + self._allow)
+        c = self.checker
+        d = c._gaps() + self._allow
+        centres = c._world_centres[: c.robot_geometries]  # (set by _gaps; base frame)
+        oMi = c.data.oMi
+        origins = np.array([oMi[int(j)].translation for j in self._vjoint])  # (nv, 3)
+        diff = centres[:, None, :] - origins[None, :, :]
+        dist = np.sqrt(np.einsum("gvi,gvi->gv", diff, diff)) + self._rad[:, None]
+        return _Eval(q, d, dist)
+
+    def _reach_at(self, es: _Eval, et: _Eval, tr: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Each robot geometry's joint reaches over a piece with joint travel ``tr`` (nv,)
+        between ``es`` and ``et``, shape (n_robot_geometries, nv): the configuration-free
+        reach, or — smaller where the link is near the axis — the distance from the joint's
+        origin to the geometry at an end plus how far the joints after it can move the
+        geometry relative to it.
+        """
+        R = self._R
+        Rt = R * tr  # (n_r, nv)
+        after = np.cumsum(Rt[:, ::-1], axis=1)[:, ::-1] - Rt  # Σ over the joints after each
+        near = np.minimum(es.dist, et.dist) + after
+        r = np.where(self._prismatic, R, np.minimum(R, near))
+        return np.where(R > 0.0, r, 0.0)
 
     def _tighten(self, e: _Eval, pairs: NDArray[np.int64], need: NDArray[np.float64],
                  other: NDArray[np.float64], *, exact: bool = False) -> None:
@@ -290,25 +345,32 @@ class MotionCertifier:
         """
         c = self.checker
         self._place(e.q)
+        d, level = e.d, e.level
+        robot_mesh, hull_exact, allow = self._robot_mesh_l, self._hull_exact_l, self._allow_l
+        hull = None
+        compute = pin.computeDistance
+        exact_of = c._pair_distance
         for k, nd, od in zip(pairs.tolist(), need.tolist(), other.tolist()):
-            lvl = e.level[k]
+            lvl = level[k]
             if lvl >= 2:
                 continue
-            if lvl == 0 and self._robot_mesh[k]:
-                hm, hd = c._hulls()
-                if not self._hull_at:
-                    pin.updateGeometryPlacements(c.model, c.data, hm, hd)
-                    self._hull_at = True
-                d = float(pin.computeDistance(hm, hd, k).min_distance) + self._allow[k]
-                e.d[k] = max(e.d[k], d)
-                e.level[k] = lvl = 1
-                if e.d[k] + od > nd and not exact:
-                    continue
-            if lvl == 1 and not exact and (self._hull_exact[k] or e.d[k] > 0.0):
-                continue  # the mesh (a BVH traversal, up to ~1 ms) only where the hull
-                # touches: elsewhere halving the piece is cheaper
-            e.d[k] = float(c._pair_distance(k).min_distance) + self._allow[k]  # exact
-            e.level[k] = 2
+            dk = float(d[k])
+            if lvl == 0 and robot_mesh[k]:
+                if hull is None:
+                    hull = c._hulls()
+                    if not self._hull_at:
+                        pin.updateGeometryPlacements(c.model, c.data, *hull)
+                        self._hull_at = True
+                dk = max(dk, float(compute(*hull, k).min_distance) + allow[k])
+                d[k] = dk
+                level[k] = lvl = 1
+                if not exact and (dk + od > nd or hull_exact[k] or dk > 0.0):
+                    continue  # enough; or the mesh (a BVH traversal, up to ~1 ms) cannot
+                    # help or is not worth it where the hull does not touch: halve instead
+            elif lvl == 1 and not exact and (hull_exact[k] or dk > 0.0):
+                continue
+            d[k] = float(exact_of(k).min_distance) + allow[k]  # exact
+            level[k] = 2
 
     # ------------------------------------------------------------------ the certificate
     def certify(self, motion: Motion, *, time_limit: float = math.inf) -> Certificate:
@@ -353,14 +415,16 @@ class MotionCertifier:
             s, t = stack.pop()
             es, et = ev(s), ev(t)
             tr = motion.travel(s, t)
-            need = self._W @ tr
+            A = self._reach_at(es, et, tr) * tr  # (n_r, nv): each joint's share of the motion
+            A0 = np.vstack([A, np.zeros((1, A.shape[1]))])
+            need = (A0[self._ga] * self._ma).sum(axis=1) + (A0[self._gb] * self._mb).sum(axis=1)
             bad = np.flatnonzero(es.d + et.d <= need)
             if bad.size:
                 self._tighten(es, bad, need[bad], et.d[bad])
                 self._tighten(et, bad, need[bad], es.d[bad])
                 bad = bad[es.d[bad] + et.d[bad] <= need[bad]]
             if bad.size:
-                fine = t - s <= 1e-12 or float(np.max(self._reach @ tr)) <= self.resolution
+                fine = t - s <= 1e-12 or float(np.max(A.sum(axis=1))) <= self.resolution
                 for e, u in ((es, s), (et, t)):
                     near = bad[e.d[bad] <= 0.0] if not fine else bad
                     if near.size:  # is it a contact? (exact distances)
