@@ -70,13 +70,15 @@ class Certificate(NamedTuple):
 
 
 class Motion(NamedTuple):
-    """A motion to certify: ``at(u) -> q`` (nq,) for ``u`` in ``[0, length]`` and
-    ``travel(u0, u1) -> (nq,)`` an upper bound of each joint's travel between them.
+    """A motion to certify: ``at(u) -> q`` (nq,) for ``u`` in ``[0, length]``,
+    ``travel(u0, u1) -> (nq,)`` an upper bound of each joint's travel between them, and the
+    parameters the certificate starts its pieces at (``breaks``: a path's vertices).
     """
 
     at: Callable[[float], NDArray[np.float64]]
     travel: Callable[[float, float], NDArray[np.float64]]
     length: float
+    breaks: tuple[float, ...] = ()
 
 
 def polyline(path: ArrayLike) -> Motion:
@@ -104,7 +106,7 @@ def polyline(path: ArrayLike) -> Motion:
     def travel(u0: float, u1: float) -> NDArray[np.float64]:
         return np.abs(cum(u1) - cum(u0))
 
-    return Motion(at, travel, float(n))
+    return Motion(at, travel, float(n), tuple(float(i) for i in range(n + 1)))
 
 
 def sampled_curve(sample: Callable[[float], tuple], t0: float, t1: float,
@@ -407,7 +409,8 @@ class MotionCertifier:
             what = f"{a} {verb} {b}" + (f" ({depth * 1e3:.1f} mm deep)" if depth > 5e-5 else "")
             return Certificate(False, what + where, u, count, time.perf_counter() - t0)
 
-        stack = [(0.0, motion.length)]
+        b = motion.breaks or (0.0, motion.length)
+        stack = [(b[i], b[i + 1]) for i in reversed(range(len(b) - 1))]
         while stack:
             if time.perf_counter() - t0 > time_limit:
                 return Certificate(False, f"not certified within {time_limit:g} s", math.nan,

@@ -327,6 +327,10 @@ class MotionPlan(NamedTuple):
     ``parametrize`` and ``total`` (all within ``time_limit``, but for the parametrisation)."""
 
 
+#: The share of ``plan_motion``'s time budget kept for the certificate.
+_CERTIFY_SHARE = 0.2
+
+
 class ClearanceValidity:
     """The planner's validity check: free on the exact geometry, and at least ``margin`` [m]
     of clearance except near the ends.
@@ -471,8 +475,10 @@ def plan_motion(
         left = time_limit - (time.perf_counter() - t0)
         if left <= 0:
             break
-        res = plan_path(robot, qa, qb, is_valid, planner=planner, time_limit=left,
-                        resolution=step, seed=seed + attempt)
+        # the search and the simplification in 80 % of what is left: the certificate's share
+        res = plan_path(robot, qa, qb, is_valid, planner=planner,
+                        time_limit=left * (1.0 - _CERTIFY_SHARE), resolution=step,
+                        seed=seed + attempt)
         if math.isfinite(res.solve_time):
             times["plan"] += res.solve_time
         else:
