@@ -416,7 +416,8 @@ class GraspSelector:
         n_clear = len(cands) if clearance is None else max(0, int(clearance))
         if n_clear:
             t1 = time.perf_counter()
-            cands[:n_clear] = [self._with_clearance(c, checker) for c in cands[:n_clear]]
+            top = self._certified(cands[:n_clear], checker, reachable, rejected, unreachable)
+            cands = [self._with_clearance(c, checker) for c in top] + cands[n_clear:]
             timing["collision"] += time.perf_counter() - t1
         elapsed = time.perf_counter() - t0
         timing["other"] = max(0.0, elapsed - timing["ik"] - timing["collision"])
@@ -594,6 +595,31 @@ class GraspSelector:
             for (j, r, g), pen in zip(won, pens):
                 chosen[g] = (r, sol.q_pre[r], sol.q_goal[r], path[j], float(pen))
                 done[g] = True
+
+    def _certified(self, cands: list[Candidate], checker, reachable: dict, rejected: dict,
+                   unreachable: dict) -> list[Candidate]:
+        """The candidates whose pre-grasp → approach → grasp motion is certified free on the
+        exact geometry (:meth:`~graspplan.robot.certify.MotionCertifier.certify_dense`: no
+        link point moves more than 2 mm between two checks); the others are counted as
+        rejected with the contact.
+        """
+        from graspplan.robot.certify import certifier_of
+
+        cert = certifier_of(checker)
+        out = []
+        for c in cands:
+            assert c.q_approach is not None  # every feasible candidate has its approach
+            r = cert.certify_dense(np.vstack([c.q_pregrasp, c.q_approach, c.q_goal]))
+            if r.ok:
+                out.append(c)
+                continue
+            reachable[c.cluster] -= 1
+            why = f"the approach is not certified free ({r.reason})"
+            rejected.setdefault(c.cluster, {})
+            rejected[c.cluster][why] = rejected[c.cluster].get(why, 0) + 1
+            if reachable[c.cluster] == 0:
+                unreachable[c.cluster] = f"no sampled grasp is feasible ({why})"
+        return out
 
     def _with_clearance(self, c: Candidate, checker) -> Candidate:
         """``c`` with its clearance and deepest penetration over its grasp, pre-grasp and

@@ -44,8 +44,8 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan.errors import InputError
 from graspplan.robot.geometry import convex_meshes
 
-__all__ = ["Certificate", "Motion", "MotionCertifier", "polyline", "sampled_curve",
-           "pair_weights", "geometry_reach", "DENSE_RESOLUTION"]
+__all__ = ["Certificate", "Motion", "MotionCertifier", "certifier_of", "polyline",
+           "sampled_curve", "pair_weights", "geometry_reach", "DENSE_RESOLUTION"]
 
 #: [m] the finest piece the certificate halves to: along it no link point moves more than this
 #: (the dense-check resolution the design allows).
@@ -314,28 +314,38 @@ class MotionCertifier:
             self._at_q = q.copy()
             self._hull_at = False
 
-    def _evaluate(self, q: NDArray[np.float64]) -> _Eval:
-        self._place(q)
+    def _distances_placed(self) -> NDArray[np.float64]:
+        """(n_robot_geometries, nv): from each joint's origin to each robot geometry's
+        bounding sphere, plus its radius (the checker's data placed, its centres set).
+        """
         c = self.checker
-        d = c._gaps() + self._allow
         centres = c._world_centres[: c.robot_geometries]  # (set by _gaps; base frame)
         oMi = c.data.oMi
         origins = np.array([oMi[int(j)].translation for j in self._vjoint])  # (nv, 3)
         diff = centres[:, None, :] - origins[None, :, :]
-        dist = np.sqrt(np.einsum("gvi,gvi->gv", diff, diff)) + self._rad[:, None]
-        return _Eval(q, d, dist)
+        return np.sqrt(np.einsum("gvi,gvi->gv", diff, diff)) + self._rad[:, None]
+
+    def _evaluate(self, q: NDArray[np.float64]) -> _Eval:
+        self._place(q)
+        d = self.checker._gaps() + self._allow
+        return _Eval(q, d, self._distances_placed())
 
     def _reach_at(self, es: _Eval, et: _Eval, tr: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`_reach_between` the two evaluations."""
+        return self._reach_between(es.dist, et.dist, tr)
+
+    def _reach_between(self, ds: NDArray[np.float64], dt: NDArray[np.float64],
+                       tr: NDArray[np.float64]) -> NDArray[np.float64]:
         """Each robot geometry's joint reaches over a piece with joint travel ``tr`` (nv,)
-        between ``es`` and ``et``, shape (n_robot_geometries, nv): the configuration-free
-        reach, or — smaller where the link is near the axis — the distance from the joint's
-        origin to the geometry at an end plus how far the joints after it can move the
-        geometry relative to it.
+        between two configurations whose origin distances are ``ds``, ``dt``, shape
+        (n_robot_geometries, nv): the configuration-free reach, or — smaller where the link is
+        near the joint — the distance from the joint's origin to the geometry at an end plus
+        how far the joints after it can move the geometry relative to it.
         """
         R = self._R
         Rt = R * tr  # (n_r, nv)
         after = np.cumsum(Rt[:, ::-1], axis=1)[:, ::-1] - Rt  # Σ over the joints after each
-        near = np.minimum(es.dist, et.dist) + after
+        near = np.minimum(ds, dt) + after
         r = np.where(self._prismatic, R, np.minimum(R, near))
         return np.where(R > 0.0, r, 0.0)
 
@@ -386,6 +396,7 @@ class MotionCertifier:
             [s] give up (``ok=False``, "not certified within …") after this long.
         """
         t0 = time.perf_counter()
+        self._at_q = None  # the checker may have been used (or its object moved) since
         evals: dict[float, _Eval] = {}
         count = 0
 
@@ -443,6 +454,44 @@ class MotionCertifier:
                 stack.append((s, m))
         return Certificate(True, None, math.nan, count, time.perf_counter() - t0)
 
+    def certify_dense(self, path: ArrayLike) -> Certificate:
+        """The dense check of the straight joint segments through ``path`` (k, nq): each
+        segment at evenly spaced configurations no more than ``resolution`` of any link
+        point's motion apart (each joint's configuration-free reach times its step), each
+        checked by the scene's exact collision check (C++, ~15 µs). Cheaper than
+        :meth:`certify` for short motions near contact (a grasp's straight approach, the
+        fingers beside the object), dearer for long ones through free space.
+        """
+        t0 = time.perf_counter()
+        P = np.atleast_2d(np.asarray(path, dtype=float))
+        if P.ndim != 2 or len(P) == 0 or not np.isfinite(P).all():
+            raise InputError(f"path must be a finite array of shape (k >= 1, nq), got {P.shape}")
+        c = self.checker
+        rows = [P[:1]]
+        for a, b in zip(P[:-1], P[1:]):
+            L = float(np.max(self._R @ np.abs(b - a)))  # (cheaper than the per-piece reach)
+            n = max(1, int(math.ceil(L / self.resolution)))
+            rows.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+        qs = np.vstack(rows)
+        bad = c._first_colliding(qs)
+        self._at_q = None
+        if bad is None:
+            return Certificate(True, None, math.nan, len(qs), time.perf_counter() - t0)
+        reason = c.check(qs[bad], penetration=False).reason
+        return Certificate(False, reason, float(bad), bad + 1, time.perf_counter() - t0)
+
     def certify_path(self, path: ArrayLike, *, time_limit: float = math.inf) -> Certificate:
         """:meth:`certify` on the straight joint segments through ``path`` (k, nq)."""
         return self.certify(polyline(path), time_limit=time_limit)
+
+
+def certifier_of(checker) -> MotionCertifier:
+    """The :class:`MotionCertifier` of ``checker`` at the default resolution, built once per
+    checker (what it precomputes depends on the robot and the pairs, not on where the object
+    or the obstacles are).
+    """
+    cert = getattr(checker, "_certifier", None)
+    if cert is None:
+        cert = MotionCertifier(checker)
+        checker._certifier = cert
+    return cert

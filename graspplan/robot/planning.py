@@ -446,7 +446,7 @@ def plan_motion(
         As :func:`plan_path`; a negative margin or end radius, a scale outside (0, 1], a
         finger opening outside the URDF's limits.
     """
-    from graspplan.robot.certify import MotionCertifier, polyline, sampled_curve
+    from graspplan.robot.certify import certifier_of, polyline, sampled_curve
     from graspplan.robot.trajectory import time_parametrize
 
     t0 = time.perf_counter()
@@ -466,7 +466,7 @@ def plan_motion(
         checker = checker.with_fingers(fingers)
     cont = getattr(robot, "continuous", np.zeros(robot.nq, bool))
     is_valid = ClearanceValidity(checker, qa, _short_way(qa, qb, cont), margin, end_radius)
-    certifier = MotionCertifier(checker)
+    certifier = certifier_of(checker)
     times = {"plan": 0.0, "simplify": 0.0, "certify": 0.0, "parametrize": 0.0}
     cert = None
     res = None

@@ -412,11 +412,11 @@ def reach(
         ts.append(k * dt)
     if checker is not None:
         min_clearance = min(min_clearance, checker.check(q, distances=True).clearance)
-        from graspplan.robot.certify import MotionCertifier, polyline
+        from graspplan.robot.certify import certifier_of, polyline
 
         # the executed motion itself, tick by tick (the controller's moves are straight
         # joint steps), certified against the exact geometry
-        cert = MotionCertifier(checker).certify(polyline(executed[: k + 1]))
+        cert = certifier_of(checker).certify(polyline(executed[: k + 1]))
         if not cert.ok:
             collision_free = False
             reason = f"{reason}; the executed motion is not collision-free: {cert.reason}"
@@ -535,9 +535,9 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
     reason : str or None
         Why the motion is refused (None: it is collision-free).
     """
-    from graspplan.robot.certify import MotionCertifier, polyline
+    from graspplan.robot.certify import certifier_of
 
-    certifier = MotionCertifier(checker)
+    certifier = certifier_of(checker)
     phases = list(plan.phases)
     planning = None
     for i, ph in enumerate(phases):
@@ -562,7 +562,7 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
         phases[i] = _Phase(mp.trajectory, ph.posture)
     plan = plan._replace(phases=tuple(phases))
     if plan.approach_qs is not None and len(plan.approach_qs):
-        cert = certifier.certify(polyline(plan.approach_qs))
+        cert = certifier.certify_dense(plan.approach_qs)  # short, near contact: densely
         if not cert.ok:
             return plan, planning, f"the straight approach collides: {cert.reason}"
     return plan, planning, None
