@@ -14,13 +14,12 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import coal
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.robot.collision import PairDistance
-from graspplan.robot.geometry import box_corners, local_vertices, robot_hulls
+from graspplan.robot.geometry import box_corners, hull_of_points, local_vertices, robot_hulls
 
 __all__ = ["ConvexPairDistances", "PairArrays", "reach_weights"]
 
@@ -80,7 +79,7 @@ def _merge_links(src: pin.GeometryModel, n_robot: int, names: list[str]):
         found = [_vertices(gos[i]) for i in members]
         verts = [v for v in found if v is not None]
         if len(members) > 1 and len(verts) == len(members):
-            hull = coal.Convex.convexHull(list(np.vstack(verts)), False, None)
+            hull = hull_of_points(np.vstack(verts))
             go = pin.GeometryObject(f"{link}_hull", int(first.parentJoint),
                                     int(first.parentFrame), pin.SE3.Identity(), hull)
             idx = gm.addGeometryObject(go)

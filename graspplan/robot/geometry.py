@@ -46,6 +46,7 @@ __all__ = [
     "robot_hulls",
     "convex_meshes",
     "convex_hull",
+    "hull_of_points",
     "box_corners",
     "local_vertices",
     "shape_geometry",
@@ -176,18 +177,19 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     return model, geom
 
 
+def hull_of_points(points: ArrayLike) -> coal.ConvexBase:
+    """The convex hull (qhull) of ``points`` (k, 3), k >= 4 not all in a plane."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    return coal.Convex.convexHull(list(pts), False, None)
+
+
 def convex_hull(geo) -> coal.ConvexBase:
-    """The true convex hull of a coal mesh's vertices (qhull), in the mesh's frame.
+    """The true convex hull of a coal mesh's vertices (:func:`hull_of_points`), in the mesh's
+    frame.
 
     A conservative stand-in: it contains the mesh, so every distance to it is <= the mesh's.
     """
-    pts = np.asarray(geo.vertices(), dtype=float).reshape(-1, 3) \
-        if hasattr(geo, "vertices") else None
-    if pts is None or len(pts) < 4:  # pragma: no cover - coal meshes have vertices
-        g = geo.clone()
-        g.buildConvexHull(False, "Qt")
-        return g.convex
-    return coal.Convex.convexHull(list(pts), False, None)
+    return hull_of_points(np.asarray(geo.vertices(), dtype=float))
 
 
 _HULL_CACHE: dict[int, tuple[pin.GeometryModel, list]] = {}
