@@ -6,8 +6,9 @@ under a raised table top)), ``--problems`` (100) problems per family and robot (
 UR5 by default). A problem is a scene, a start (the home configuration when it is free, else a
 random configuration at least 2 cm from everything) and a goal from graspplan's IK
 (``solve_ik``) of a grasp pose inside the clutter; only goals that the benchmark's own check
-finds collision-free are kept (the rejected candidates are counted: IK failures and colliding
-IK solutions). Problems are generated once per (robot, family, seed) and cached in
+finds collision-free, and whose straight joint segment from the start collides (a planning
+problem), are kept; the rejected candidates are counted (IK failures, colliding IK solutions,
+free straight segments). Problems are generated once per (robot, family, seed) and cached in
 ``benchmarks/results/clutter_problems_<robot>_<family>_<seed>.npz`` (written atomically), so
 reruns are comparable.
 
@@ -63,7 +64,7 @@ from graspplan.scene import Scene  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: bump when the generator changes: old caches are then ignored
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 TRAJ_DT = 1e-3  # [s] the trajectory's sampling for the dense check
 RESOLUTION = 0.02  # [rad] the peer's motion-check resolution
 TARGET_SOLVED, TARGET_MEDIAN = 0.99, 0.020
@@ -94,7 +95,8 @@ def generate(robot, rt: RobotTruth, family: str, n: int, seed: int, log=print):
     rng = np.random.default_rng([seed, FAMILIES.index(family), zlib.crc32(robot.name.encode())])
     gen = GENERATORS[family]
     docs, starts, goals, grasps, kinds = [], [], [], [], []
-    stats = {"scenes": 0, "no_start": 0, "candidates": 0, "ik_failed": 0, "colliding": 0}
+    stats = {"scenes": 0, "no_start": 0, "candidates": 0, "ik_failed": 0, "colliding": 0,
+             "straight_free": 0}
     t0 = time.perf_counter()
     while len(goals) < n:
         doc, draw = gen(rng)
@@ -117,6 +119,9 @@ def generate(robot, rt: RobotTruth, family: str, n: int, seed: int, log=print):
             if truth.touches(q):
                 stats["colliding"] += 1
                 continue
+            if truth.first_hit(np.stack([q0, q])) is None:  # no planning needed: too easy
+                stats["straight_free"] += 1
+                continue
             docs.append(json.dumps(doc))
             starts.append(q0)
             goals.append(q)
@@ -126,7 +131,8 @@ def generate(robot, rt: RobotTruth, family: str, n: int, seed: int, log=print):
     stats["seconds"] = time.perf_counter() - t0
     log(f"  {robot.name} {family}: {n} problems from {stats['candidates']} grasp candidates "
         f"in {stats['scenes']} scenes ({stats['ik_failed']} IK failures, {stats['colliding']} "
-        f"colliding IK solutions rejected; {stats['no_start']} scenes without a free start) in "
+        f"colliding IK solutions, {stats['straight_free']} with a free straight segment rejected; "
+        f"{stats['no_start']} scenes without a free start) in "
         f"{stats['seconds']:.0f} s")
     return {"doc": np.array(docs), "q_start": np.array(starts), "q_goal": np.array(goals),
             "grasp": np.array(grasps), "start_kind": np.array(kinds),
@@ -282,6 +288,29 @@ def _ms(x):
     return "     -" if not math.isfinite(x) else (f"{x * 1e3:6.1f}" if x < 10 else f"{x:5.1f}s")
 
 
+def report_problems(gen_stats, records):
+    """Per robot and family: the grasp candidates tried and rejected, the starts, and how many
+    problems ours solved with the straight segment (no planning needed).
+    """
+    print("\nproblems: grasp candidates tried / rejected (IK failed, IK solution colliding by "
+          "the benchmark's check, straight start-goal segment free: no planning needed) for the "
+          "problems kept; starts at home / random; straight = ours returned the straight "
+          "segment")
+    for key, st in gen_stats.items():
+        rb, fam = key.split("/")
+        rows = [r for r in records if r["robot"] == rb and r["family"] == fam]
+        ours = [r for r in rows if r["planner"] == "ours"]
+        home = sum(r["start"] == "home" for r in ours) or sum(r["start"] == "home" for r in rows)
+        n = len({r["index"] for r in rows})
+        straight = sum(bool(r.get("straight")) for r in ours)
+        print(f"  {rb:<6} {fam:<6} {n:4d} problems ({st['scenes']} scenes): "
+              f"{st['candidates']:5d} candidates, "
+              f"{st['ik_failed'] + st['colliding'] + st['straight_free']:5d} rejected "
+              f"({st['ik_failed']} IK failed, {st['colliding']} colliding, "
+              f"{st['straight_free']} straight free); starts "
+              f"{home} home / {n - home} random; straight {straight}")
+
+
 def report(records, robots, families, limit):
     print(f"\nsolved = success within {limit:g} s wall time (the whole call); times of the "
           "solved problems [ms]; colliding = returned paths the benchmark's dense coal check "
@@ -404,6 +433,7 @@ def main() -> None:
                         rec.update(verify(truth, path, None))
                     records.append({**base, "planner": "peer", **rec})
             print(f"  {rb} {fam}: planned and verified in {time.perf_counter() - t_fam:.0f} s")
+    report_problems(gen_stats, records)
     summary = report(records, args.robots, args.families, args.time_limit)
     print(f"\nwhole run {time.perf_counter() - t_all:.0f} s")
     if args.json:
