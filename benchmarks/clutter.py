@@ -33,7 +33,8 @@ planning time of the solved problems, colliding paths, the ratio of medians (our
 the targets (>= 99 % solved within 1 s, median <= 20 ms, 0 colliding paths): MET / MISSED.
 
 Run: ``.venv/bin/python benchmarks/clutter.py [--robots panda ur5] [--families shelf cage ...]
-[--problems 100] [--seed 0] [--time-limit 1.0] [--json OUT]``
+[--problems 100] [--seed 0] [--time-limit 1.0] [--json OUT]``; ``--indices 0 7`` replays single
+problems of each family, ``--from-json OUT`` reprints the tables of a saved run.
 """
 
 from __future__ import annotations
@@ -377,12 +378,34 @@ def _details(records, limit):
               f"{r['reason']}")
     for r in slow[:5]:
         print(f"  slow: {r['robot']} {r['family']} #{r['index']} {r['time'] * 1e3:.0f} ms")
-    for r in coll[:20]:
-        where = r.get("where", "?")
-        at = (f"segment {r.get('segment')} s={r.get('s')}" if where.startswith("path")
-              else f"t={r.get('t')} s")
-        print(f"  colliding: {r['planner']} {r['robot']} {r['family']} #{r['index']} {where} "
-              f"{at}: {', '.join(r.get('contacts', []))}")
+    for planner in ("ours", "peer"):
+        rows = [r for r in coll if r["planner"] == planner]
+        if not rows:
+            continue
+        pairs: dict = {}
+        for r in rows:
+            for c in r.get("contacts", []):
+                link, obst = c.split(" - ", 1)
+                key = (r["robot"], link, obst.rstrip("0123456789+-").rstrip("-"))
+                pairs[key] = pairs.get(key, 0) + 1
+        where: dict = {}
+        for r in rows:
+            where[r.get("where", "?")] = where.get(r.get("where", "?"), 0) + 1
+        print(f"  {planner} colliding paths by where the first contact is: "
+              + ", ".join(f"{k} {v}" for k, v in sorted(where.items())) + "; by pair: "
+              + ", ".join(f"{rb} {a} - {b} x{v}" for (rb, a, b), v in
+                          sorted(pairs.items(), key=lambda kv: -kv[1])[:12]))
+        shown: dict = {}
+        for r in rows:
+            key = (r["robot"], r["family"])
+            shown[key] = shown.get(key, 0) + 1
+            if shown[key] > 3:
+                continue
+            w = r.get("where", "?")
+            at = (f"segment {r.get('segment')} s={r.get('s')}" if w.startswith("path")
+                  else f"t={r.get('t')} s")
+            print(f"    {planner} {r['robot']} {r['family']} #{r['index']} ({r['reason']}): first "
+                  f"contact on the {w} at {at}: {', '.join(r.get('contacts', []))}")
     extras = sorted({k for r in ours for k in r if k.startswith("x.")})
     for k in extras:
         v = [r[k] for r in ours if isinstance(r.get(k), (int, float))
@@ -399,8 +422,18 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--time-limit", type=float, default=1.0)
     ap.add_argument("--planners", nargs="+", default=["ours", "peer"], choices=["ours", "peer"])
+    ap.add_argument("--indices", nargs="+", type=int, metavar="I",
+                    help="run only these problem indices of each family (to reproduce one)")
     ap.add_argument("--json", metavar="OUT", help="write the per-problem records here")
+    ap.add_argument("--from-json", metavar="IN",
+                    help="print the tables of a saved --json run (no planning)")
     args = ap.parse_args()
+    if args.from_json:
+        saved = json.loads(Path(args.from_json).read_text())
+        a = saved["args"]
+        report_problems(saved["generation"], saved["records"])
+        report(saved["records"], a["robots"], a["families"], a["time_limit"])
+        return
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs "
           "(wall-clock timings; a busy machine inflates every column)")
     t_all = time.perf_counter()
@@ -415,7 +448,7 @@ def main() -> None:
             pb = problems(robot, rt, fam, args.problems, args.seed)
             gen_stats[f"{rb}/{fam}"] = json.loads(str(pb["stats"]))
             t_fam = time.perf_counter()
-            for i in range(len(pb["q_goal"])):
+            for i in args.indices if args.indices else range(len(pb["q_goal"])):
                 doc = json.loads(str(pb["doc"][i]))
                 truth = Truth(rt, doc)
                 scene = Scene.from_dict(doc, source=f"{fam}#{i}")
