@@ -157,7 +157,8 @@ def problems(robot, rt, family, n, seed, log=print):
     RESULTS.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=RESULTS, suffix=".npz")
     os.close(fd)
-    np.savez(tmp, **out)
+    np.savez_compressed(tmp, **out)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
     return out
 
