@@ -338,9 +338,9 @@ def report(records, robots, families, limit):
                                      ("colliding", ok_coll)) if not good]
             summary[f"{rb}/{fam}"] = {"ours": o, "peer": p, "ratio": ratio, "met": met}
             print(f"{rb:<6} {fam:<6} | {o['solved']:4d}/{o['n']:<3d}"
-                  f"{100 * o['solved'] / o['n']:4.0f}% {_ms(o['median'])} {_ms(o['p95'])} "
+                  f"{100 * o['solved'] / max(1, o['n']):4.0f}% {_ms(o['median'])} {_ms(o['p95'])} "
                   f"{o['colliding']:4d} | "
-                  f"{p['solved']:9d}/{p['n']:<3d}{100 * p['solved'] / p['n']:4.0f}% "
+                  f"{p['solved']:9d}/{p['n']:<3d}{100 * p['solved'] / max(1, p['n']):4.0f}% "
                   f"{_ms(p['median'])} {_ms(p['p95'])} {p['colliding']:4d} | {ratio:6.2f} | "
                   + ("MET" if met else "MISSED (" + ", ".join(why) + ")"))
         o_all = _stats([r for r in records if r["robot"] == rb and r["planner"] == "ours"], limit)
