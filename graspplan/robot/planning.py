@@ -282,7 +282,7 @@ def plan_path(
         raise errors[0]
     exact = ss.haveExactSolutionPath()
     if not exact:
-        return fail(f"no path found within {time_limit:g} s by {planner} "
+        return fail(f"no path found within {time_limit:.3g} s by {planner} "
                     f"(OMPL status: {status.asString()})")
     raw = _path_array(ss.getSolutionPath(), n)
     raw[0], raw[-1] = qa, qb
@@ -514,6 +514,10 @@ def plan_motion(
         res = PlanResult(False, np.zeros((0, robot.nq)), f"no time left within {time_limit:g} s",
                          planner, total, math.nan)
     if not res.success or cert is None or not cert.ok:
+        if not res.success and res.reason.startswith("no path found within"):
+            status = res.reason.partition(" by ")[2]
+            res = res._replace(reason=f"no path found within {time_limit:g} s (search, "
+                                      f"simplification and certificate) by {status}")
         if res.success:
             why = cert.reason if cert is not None else "not certified"
             res = res._replace(success=False, path=np.zeros((0, robot.nq)), length=math.nan,
