@@ -192,3 +192,55 @@ def test_fingers_on_the_command_line(capsys):
 
     d = json.loads(out)
     assert d["converged"] and d["collision_free"] is True and d["planned"] is False
+
+
+def test_reach_reports_an_executed_collision(monkeypatch):
+    """The last line of defence: with the pre-check disabled (as if a planner had returned a
+    colliding path), the motion runs into the block, and the report says so — collision_free
+    false, the contact in the reason — while the oracle confirms the contact."""
+    import importlib
+
+    R = importlib.import_module("graspplan.robot.reach")  # (the package exports the function)
+    robot = load_robot("panda")
+    target = np.array([0.45, 0.25, 0.35, 0.0, 1.0, 0.0, 0.0])
+    scene = Scene.from_dict({"table": 0.0, "box": [
+        {"name": "block", "size": [0.12, 0.12, 0.5], "pose": [0.5, 0.05, 0.25, 1, 0, 0, 0]}]})
+    checker = CollisionChecker(robot, scene)
+    monkeypatch.setattr(R, "_check_plan",
+                        lambda robot, checker, plan, *a: (plan, None, None))
+    rep = R.reach(robot, target, checker=checker, collision_limit=False,
+                  rng=np.random.default_rng(0), record_every=1)
+    oracle = Oracle(robot, str(robot.srdf_path))
+    hits = [q for q in rep.qs
+            if oracle.problems(q, table=0.0, obstacles=[box([0.12, 0.12, 0.5],
+                                                             [0.5, 0.05, 0.25])])]
+    assert hits, "test setup: the unchecked motion should run through the block"
+    assert rep.collision_free is False
+    assert "the executed motion is not collision-free" in rep.reason and "block" in rep.reason
+
+
+def test_dense_certificate_catches_a_thin_plate_between_coarse_checks():
+    """A 4 mm plate across the hand's sweep: checks 0.02 rad apart step over it, the dense
+    certificate (2 mm of link-point motion) does not."""
+    robot = load_robot("panda")
+    qa = robot.q_home.copy()
+    qb = qa.copy()
+    qb[0] += 0.6  # the hand sweeps about the base
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, qa + 0.5 * (qb - qa))
+    pin.updateFramePlacements(robot.model, data)
+    p = data.oMf[robot.grasp_frame_id].translation  # the grasp point half-way
+    yaw = math.atan2(p[1], p[0])
+    plate = {"name": "plate", "size": [0.004, 0.01, 0.01],
+             "pose": [*p, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]}
+    # rotate the plate so that its thin side faces the sweep: its x axis is radial
+    checker = CollisionChecker(robot, Scene.from_dict({"box": [plate]}))
+    coarse = qa + np.linspace(0.0, 1.0, 31)[:, None] * (qb - qa)  # 0.02 rad apart
+    fine = qa + np.linspace(0.0, 1.0, 3001)[:, None] * (qb - qa)
+    if checker.check_path(coarse, penetration=False).ok:  # the coarse check misses it
+        assert not checker.check_path(fine, penetration=False).ok  # (it is there)
+    cert = MotionCertifier(checker)
+    dense = cert.certify_dense(np.stack([qa, qb]))
+    assert not dense.ok and "plate" in dense.reason
+    ca = cert.certify_path(np.stack([qa, qb]))
+    assert not ca.ok and "plate" in ca.reason
