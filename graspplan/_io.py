@@ -25,7 +25,8 @@ from typing import TypeVar
 from graspplan.errors import InputError
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_files", "check_output_path",
-           "check_output_paths", "read_input_bytes", "read_input_text"]
+           "check_output_paths", "check_input_file", "read_input_bytes", "read_input_text",
+           "format_bytes"]
 
 #: A file name: ``str`` or path-like (a mapping's key type: ``Mapping`` is invariant in it).
 _PathT = TypeVar("_PathT", bound="str | os.PathLike")
@@ -43,8 +44,32 @@ def _why(e: OSError) -> str:
     return e.strerror or str(e)
 
 
+def _why_any(e: BaseException) -> str:
+    if isinstance(e, OSError):
+        return _why(e)
+    if isinstance(e, ValueError) and "null" in str(e):
+        return "the name contains a NUL byte"
+    return str(e)
+
+
+def format_bytes(n: int) -> str:
+    """``n`` bytes for a message: ``64 MiB``, ``1.5 GiB``, ``812 bytes``."""
+    for unit, size in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n} bytes"
+
+
 def _folder(path: Path) -> Path:
     return path.parent if str(path.parent) else Path(".")
+
+
+def _kind(mode: int) -> str | None:
+    """What a file of ``mode`` is when it is not a regular file (None: a regular file)."""
+    for test, kind in _KINDS:
+        if test(mode):
+            return kind
+    return None if stat.S_ISREG(mode) else "not a regular file"
 
 
 def _check_target_kind(path: Path, what: str | None) -> None:
@@ -53,14 +78,12 @@ def _check_target_kind(path: Path, what: str | None) -> None:
         mode = os.stat(path).st_mode
     except FileNotFoundError:
         return
-    except OSError as e:
-        raise InputError(f"{_label(path, what)}: cannot write: {_why(e)}") from None
-    for test, kind in _KINDS:
-        if test(mode):
-            raise InputError(f"{_label(path, what)}: exists and is {kind}, not a regular file; "
-                             "refusing to replace it")
-    if not stat.S_ISREG(mode):  # pragma: no cover - every other kind is listed above
-        raise InputError(f"{_label(path, what)}: exists and is not a regular file")
+    except (OSError, ValueError) as e:  # ValueError: a NUL byte in the name
+        raise InputError(f"{_label(path, what)}: cannot write: {_why_any(e)}") from None
+    kind = _kind(mode)
+    if kind is not None:
+        raise InputError(f"{_label(path, what)}: exists and is {kind}, not a regular file; "
+                         "refusing to replace it")
 
 
 def check_output_path(path: str | os.PathLike, *, what: str | None = None) -> Path:
@@ -206,25 +229,75 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def read_input_bytes(path: str | os.PathLike, error: type[InputError] = InputError) -> bytes:
-    """The bytes of an input file; ``error`` names the file and why it cannot be read."""
+def check_input_file(path: str | os.PathLike, *, what: str | None = None,
+                     error: type[InputError] = InputError, max_bytes: int | None = None,
+                     missing: str = "not found", label: str | None = None) -> Path:
+    """An input file that can be read, checked before it is opened.
+
+    It must exist and be a regular file (a FIFO would block the read, ``/dev/zero`` never
+    ends, a folder has no bytes: each is refused with the message the output targets get), and
+    hold at most ``max_bytes``. Symlinks are followed; a symlink loop and a NUL byte in the name
+    are clean errors.
+
+    Parameters
+    ----------
+    path : path-like
+    what : str, optional
+        What the file is (``"scene file"``), for the message.
+    error : type of InputError
+        The error to raise (``SceneError``, ``DemonstrationError``, …).
+    max_bytes : int, optional
+        [bytes] the size bound of this kind of file.
+    missing : str
+        The message for a file that does not exist.
+    label : str, optional
+        What the messages start with (default: ``what`` and the path).
+
+    Raises
+    ------
+    InputError
+        Of type ``error``, naming the path and the problem.
+    """
     path = Path(path)
+    label = _label(path, what) if label is None else label
     try:
-        mode = os.stat(path).st_mode
-    except OSError as e:
-        raise error(f"{path}: cannot read: {_why(e)}") from None
-    if stat.S_ISDIR(mode):
-        raise error(f"{path}: cannot read: is a folder")
-    try:
-        return path.read_bytes()
-    except OSError as e:
-        raise error(f"{path}: cannot read: {_why(e)}") from None
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{label}: {missing}") from None
+    except (OSError, ValueError) as e:  # ELOOP: a symlink loop; ValueError: a NUL byte
+        raise error(f"{label}: cannot read: {_why_any(e)}") from None
+    kind = _kind(st.st_mode)
+    if kind is not None:
+        raise error(f"{label}: cannot read: is {kind}, not a regular file")
+    if max_bytes is not None and st.st_size > max_bytes:
+        raise error(f"{label}: {format_bytes(st.st_size)}, larger than the "
+                    f"{format_bytes(max_bytes)} such a file may have")
+    return path
 
 
-def read_input_text(path: str | os.PathLike,
-                    error: type[InputError] = InputError) -> tuple[str, str]:
+def read_input_bytes(path: str | os.PathLike, error: type[InputError] = InputError, *,
+                     what: str | None = None, max_bytes: int | None = None) -> bytes:
+    """The bytes of an input file (:func:`check_input_file` first); ``error`` names the file
+    and why it cannot be read.
+    """
+    path = check_input_file(path, what=what, error=error, max_bytes=max_bytes,
+                            missing="cannot read: No such file or directory")
+    try:
+        with open(path, "rb") as f:
+            data = f.read() if max_bytes is None else f.read(max_bytes + 1)
+    except OSError as e:
+        raise error(f"{_label(path, what)}: cannot read: {_why(e)}") from None
+    if max_bytes is not None and len(data) > max_bytes:  # it grew since the check
+        raise error(f"{_label(path, what)}: larger than the {format_bytes(max_bytes)} such a "
+                    "file may have")
+    return data
+
+
+def read_input_text(path: str | os.PathLike, error: type[InputError] = InputError, *,
+                    what: str | None = None,
+                    max_bytes: int | None = None) -> tuple[str, str]:
     """An input file's UTF-8 text (a BOM allowed) and the SHA-256 of its bytes."""
-    raw = read_input_bytes(path, error)
+    raw = read_input_bytes(path, error, what=what, max_bytes=max_bytes)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import builtins
 import math
 import os
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -35,20 +36,29 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
-from graspplan.errors import SceneError
+from graspplan.errors import InputError, SceneError
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - python 3.10
     import tomli as tomllib
 
-__all__ = ["SHAPE_KINDS", "MESH_SUFFIXES", "Shape", "Scene", "load_scene"]
+__all__ = ["SHAPE_KINDS", "MESH_SUFFIXES", "MAX_MESH_BYTES", "MAX_SCENE_BYTES", "MAX_SHAPES",
+           "Shape", "Scene", "load_scene", "check_mesh_file", "mesh_problem"]
 
 #: The shape kinds of a scene file (each a ``[[kind]]`` array of tables).
 SHAPE_KINDS = ("box", "cylinder", "sphere", "capsule", "mesh")
 
 #: Mesh file types (read by coal's mesh loader).
 MESH_SUFFIXES = (".obj", ".stl")
+
+#: [bytes] The largest mesh file graspplan reads (scene meshes, ``--object-mesh``, a model's
+#: ``object_mesh``, a robot's collision meshes): checked before the file is read.
+MAX_MESH_BYTES = 64 << 20
+#: [bytes] The largest scene TOML file.
+MAX_SCENE_BYTES = 4 << 20
+#: The most shapes a scene may hold (a file, ``POST /scene`` and :class:`Scene` alike).
+MAX_SHAPES = 1000
 
 #: The keys each shape kind takes (``name`` is optional everywhere, ``scale`` for meshes).
 _SHAPE_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
@@ -125,29 +135,96 @@ def _name(v: Any, where: str) -> str:
 def _mesh_file(v: Any, where: str, base_dir: Path | None) -> Path:
     if not isinstance(v, (str, os.PathLike)) or not str(v):
         raise SceneError(f"{where}: must be a file name (OBJ or STL), got {_fmt(v)}")
+    if "\0" in str(v):
+        raise SceneError(f"{where}: {str(v)!r} is not a file name (it holds a NUL byte)")
     p = Path(v).expanduser()
     if not p.is_absolute():
         p = (base_dir or Path.cwd()) / p
-    p = p.resolve()
+    try:
+        p = p.resolve()
+    except (RuntimeError, OSError) as e:  # a symlink loop (RuntimeError before Python 3.13)
+        raise SceneError(f"{where}: mesh {str(v)!r} cannot be resolved (a symlink loop?): "
+                         f"{getattr(e, 'strerror', None) or e}") from None
     if p.suffix.lower() not in MESH_SUFFIXES:
         raise SceneError(f"{where}: {str(v)!r} is not an OBJ or STL file")
-    if not p.is_file():
-        raise SceneError(f"{where}: mesh {str(v)!r} not found (looked at {p})")
-    try:
-        head = p.read_bytes()
-    except OSError as e:
-        raise SceneError(f"{where}: cannot read mesh {str(v)!r}: {e.strerror}") from None
-    problem = _mesh_problem(head, p.suffix.lower())
-    if problem:
-        raise SceneError(f"{where}: mesh {str(v)!r} is unreadable: {problem}")
+    check_mesh_file(p, where, shown=str(v))
     return p
 
 
-def _mesh_problem(data: bytes, suffix: str) -> str | None:
-    """Why ``data`` is not a usable OBJ / STL mesh (None when it looks fine)."""
+def check_mesh_file(path: str | os.PathLike, where: str, *, shown: str | None = None,
+                    error: type[InputError] = SceneError) -> Path:
+    """Refuse a mesh file that coal would misread: every mesh that enters graspplan.
+
+    The file must be a regular file of at most :data:`MAX_MESH_BYTES`; its vertices finite (a
+    NaN or inf vertex gives NaN bounding volumes, and the obstacle is silently never hit), its
+    faces in range and not all degenerate (:func:`mesh_problem`).
+
+    Parameters
+    ----------
+    path : path-like
+        An OBJ or STL file.
+    where : str
+        The key that named it, for the message (``"scene.toml: mesh[0].file"``).
+    shown : str, optional
+        The name as the user wrote it (default: ``path``).
+    error : type of InputError
+        ``SceneError`` (default) or e.g. ``RobotConfigError``.
+
+    Raises
+    ------
+    InputError
+        Of type ``error``: naming the file and the first bad vertex or face.
+    """
+    from graspplan._io import check_input_file
+
+    p = Path(path)
+    name = str(path) if shown is None else shown
+    if not p.exists() and not p.is_symlink():
+        raise error(f"{where}: mesh {name!r} not found (looked at {p})")
+    check_input_file(p, label=f"{where}: mesh {name!r}", error=error, max_bytes=MAX_MESH_BYTES)
+    try:
+        with open(p, "rb") as f:
+            data = f.read(MAX_MESH_BYTES + 1)
+    except OSError as e:
+        raise error(f"{where}: cannot read mesh {name!r}: {e.strerror}") from None
+    problem = ("larger than the mesh bound" if len(data) > MAX_MESH_BYTES
+               else mesh_problem(data, p.suffix.lower()))
+    if problem:
+        raise error(f"{where}: mesh {name!r} is unreadable: {problem}")
+    return p
+
+
+def _first(mask: Any) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+def _triangle_problem(tris: NDArray[np.float64], what: str) -> str | None:
+    """Non-finite or all-degenerate triangles (n, 3, 3); ``what(i)`` names triangle ``i``."""
+    bad = ~np.isfinite(tris).all(axis=(1, 2))
+    if bad.any():
+        i = _first(bad)
+        return f"{what.format(i + 1)} has a non-finite vertex {_fmt(tris[i].tolist())}"
+    area2 = np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+    if not (area2 > 0).any():
+        return f"all {len(tris)} triangles are degenerate (zero area)"
+    return None
+
+
+_STL_VERTEX = re.compile(rb"^[ \t]*vertex[ \t]+(\S+)[ \t]+(\S+)[ \t]+(\S+)", re.MULTILINE)
+_STL_RECORD = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def mesh_problem(data: bytes, suffix: str) -> str | None:
+    """Why ``data`` is not a usable OBJ / STL mesh (None when it is fine).
+
+    Checked: the header (an STL's triangle count against its length), every vertex value
+    (finite), every face (an OBJ face has 3 or more vertices, each index in range) and that
+    not every triangle is degenerate. The problem names the first bad triangle (STL) or line
+    (OBJ) and its values.
+    """
     if suffix == ".stl":
         if data[:5].lower() == b"solid" and b"facet" in data[:4096]:
-            return None  # ASCII STL
+            return _ascii_stl_problem(data)
         if len(data) < 84:
             return "too short for an STL file"
         n = int.from_bytes(data[80:84], "little")
@@ -155,13 +232,65 @@ def _mesh_problem(data: bytes, suffix: str) -> str | None:
             return "an STL file without triangles"
         if len(data) < 84 + 50 * n:
             return f"a binary STL header announces {n} triangles, the file is too short"
-        return None
-    text = data.decode("utf-8", errors="replace")
-    has_v = any(line.startswith("v ") for line in text.splitlines())
-    has_f = any(line.startswith("f ") for line in text.splitlines())
-    if not (has_v and has_f):
+        tris = np.frombuffer(data, _STL_RECORD, count=n, offset=84)["v"].astype(float)
+        return _triangle_problem(tris, "triangle {}")
+    return _obj_problem(data.decode("utf-8", errors="replace"))
+
+
+def _line_of(data: bytes, pos: int) -> int:
+    return data.count(b"\n", 0, pos) + 1
+
+
+def _ascii_stl_problem(data: bytes) -> str | None:
+    matches = list(_STL_VERTEX.finditer(data))
+    if not matches or len(matches) % 3:
+        return (f"an ASCII STL file needs 3 'vertex' lines per facet, got {len(matches)}")
+    vals = np.empty((len(matches), 3))
+    for i, m in enumerate(matches):
+        try:
+            vals[i] = [float(t) for t in m.groups()]
+        except ValueError:
+            return f"line {_line_of(data, m.start())}: not a vertex: {m.group(0).strip()!r}"
+    bad = ~np.isfinite(vals).all(axis=1)
+    if bad.any():
+        m = matches[_first(bad)]
+        return (f"line {_line_of(data, m.start())}: a non-finite vertex "
+                f"{m.group(0).decode('ascii', 'replace').strip()!r}")
+    return _triangle_problem(vals.reshape(-1, 3, 3), "facet {}")
+
+
+def _obj_problem(text: str) -> str | None:
+    verts: list[tuple[float, float, float]] = []
+    faces: list[tuple[int, int, int]] = []
+    for lineno, line in enumerate(text.splitlines(), 1):
+        if line.startswith(("v ", "v\t")):
+            tok = line.split()
+            try:
+                xyz = (float(tok[1]), float(tok[2]), float(tok[3]))
+            except (ValueError, IndexError):
+                return f"line {lineno}: a vertex needs 3 numbers, got {line.strip()!r}"
+            if not all(map(math.isfinite, xyz)):
+                return f"line {lineno}: a non-finite vertex {line.strip()!r}"
+            verts.append(xyz)
+        elif line.startswith(("f ", "f\t")):
+            tok = line.split()[1:]
+            idx = []
+            for t in tok:
+                try:
+                    k = int(t.split("/", 1)[0])
+                except ValueError:
+                    return f"line {lineno}: a face holds vertex indices, got {line.strip()!r}"
+                k = k + len(verts) + 1 if k < 0 else k  # negative: relative to the last vertex
+                if not 1 <= k <= len(verts):
+                    return (f"line {lineno}: face vertex {t!r} is not one of the "
+                            f"{len(verts)} vertices defined before it")
+                idx.append(k - 1)
+            if len(idx) < 3:
+                return f"line {lineno}: a face needs 3 or more vertices, got {line.strip()!r}"
+            faces.extend((idx[0], idx[j], idx[j + 1]) for j in range(1, len(idx) - 1))
+    if not (verts and faces):
         return "an OBJ file needs vertices ('v') and faces ('f')"
-    return None
+    return _triangle_problem(np.asarray(verts)[np.asarray(faces)], "face {}")
 
 
 def _readonly(a: ArrayLike) -> NDArray[np.float64]:
