@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from graspplan.cli import main
-from graspplan.errors import SceneError
+from graspplan.errors import InputError, SceneError
 
 REPO = Path(__file__).resolve().parents[1]
 HAMMER = REPO / "models" / "hammer.json"
@@ -157,3 +157,36 @@ def test_post_scene_with_a_nan_mesh_is_a_field_error(tmp_path):
     with pytest.raises(FieldError) as e:  # the app answers every InputError with a 422
         scene_from_request(body, mesh_dir=tmp_path, version=1)
     assert e.value.field == "obstacles[0].file" and "triangle 13" in str(e.value)
+
+
+# ============================================================================ 2. serve --workers
+def _serve_args(*argv: str):
+    from graspplan.cli import build_parser
+
+    return build_parser().parse_args(["serve", *argv])
+
+
+@pytest.mark.parametrize("n", ["65", "1000", "100000"])
+def test_serve_workers_are_bounded_before_anything_starts(n):
+    from graspplan.cli.serve import _check
+    from graspplan.serve.workers import MAX_SERVE_WORKERS
+
+    with pytest.raises(InputError, match=f"--workers must be between 0 and "
+                                         f"{MAX_SERVE_WORKERS}, got {n}"):
+        _check(_serve_args("--workers", n))
+
+
+def test_serve_workers_bound_holds_for_the_api_and_is_in_the_help(capsys):
+    from graspplan.serve.workers import MAX_SERVE_WORKERS, make_dispatcher
+
+    with pytest.raises(InputError, match="workers"):
+        make_dispatcher(MAX_SERVE_WORKERS + 1, HAMMER, [], ["panda"])
+    assert _check_default_fits()
+    assert main(["serve", "--help"]) == 0
+    assert f"at most {MAX_SERVE_WORKERS}" in " ".join(capsys.readouterr().out.split())
+
+
+def _check_default_fits() -> bool:
+    from graspplan.cli.serve import _check
+
+    return 1 <= _check(_serve_args())[1] <= 64

@@ -16,8 +16,9 @@ import socket
 import sys
 
 from graspplan.errors import InputError
+from graspplan.serve.workers import MAX_SERVE_WORKERS  # the standard library only
 
-__all__ = ["register", "run", "TOKEN_ENV", "is_loopback"]
+__all__ = ["register", "run", "TOKEN_ENV", "is_loopback", "MAX_SERVE_WORKERS"]
 
 #: The environment variable holding the bearer token.
 TOKEN_ENV = "GRASPPLAN_TOKEN"
@@ -54,7 +55,7 @@ def register(sub) -> None:
     p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0: any free)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes for /select and /reach (default: one per core; "
-                        "0: threads of the server process)")
+                        f"0: threads of the server process; at most {MAX_SERVE_WORKERS})")
     p.add_argument("--token", default=None,
                    help=f"bearer token every endpoint but /health requires (or ${TOKEN_ENV})")
     p.add_argument("--max-body", type=int, default=1 << 20, metavar="BYTES",
@@ -71,9 +72,10 @@ def _check(args) -> tuple[str | None, int]:
         raise InputError(f"--port must be in 0..65535, got {args.port}")
     if args.max_body < 1024:
         raise InputError(f"--max-body must be >= 1024 bytes, got {args.max_body}")
-    workers = (os.cpu_count() or 1) if args.workers is None else args.workers
-    if workers < 0:
-        raise InputError(f"--workers must be >= 0, got {workers}")
+    workers = (min(os.cpu_count() or 1, MAX_SERVE_WORKERS) if args.workers is None
+               else args.workers)
+    if not 0 <= workers <= MAX_SERVE_WORKERS:
+        raise InputError(f"--workers must be between 0 and {MAX_SERVE_WORKERS}, got {workers}")
     token = args.token if args.token is not None else os.environ.get(TOKEN_ENV) or None
     if token is not None and (not token.strip() or not token.isascii() or " " in token):
         raise InputError("--token must be a non-empty ASCII string without spaces")

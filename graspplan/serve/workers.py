@@ -177,10 +177,18 @@ class ThreadDispatcher:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+#: The most worker processes ``graspplan serve`` starts (each loads the models and the
+#: robots once: ~25 MB and ~1 s of start-up apiece); the default, one per core, is capped here.
+MAX_SERVE_WORKERS = 64
+
+
 def make_dispatcher(workers: int, models, menu, robots: Sequence[str]):
-    """Worker processes for ``workers >= 1``, threads (one per core) for ``workers == 0``."""
-    if workers < 0:
-        raise InputError(f"--workers must be >= 0, got {workers}")
+    """Worker processes for ``workers >= 1``, threads (one per core) for ``workers == 0``.
+
+    At most :data:`MAX_SERVE_WORKERS` processes (each holds the models and robots, ~25 MB).
+    """
+    if not 0 <= workers <= MAX_SERVE_WORKERS:
+        raise InputError(f"--workers must be between 0 and {MAX_SERVE_WORKERS}, got {workers}")
     if workers == 0:
         return ThreadDispatcher(os.cpu_count() or 1, menu, robots)
     return ProcessDispatcher(workers, models, robots)
