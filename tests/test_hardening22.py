@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import subprocess
 import sys
@@ -190,3 +191,25 @@ def _check_default_fits() -> bool:
     from graspplan.cli.serve import _check
 
     return 1 <= _check(_serve_args())[1] <= 64
+
+
+# ============================================================================ 3. service mesh names
+def _post_scene(mesh_dir: Path, name: str):
+    from graspplan.serve.engine import scene_from_request
+
+    body = {"table": None, "obstacles": [{"kind": "mesh", "file": name,
+                                          "pose": [0.5, 0, 0.1, 1, 0, 0, 0]}]}
+    return scene_from_request(body, mesh_dir=mesh_dir, version=1)
+
+
+@pytest.mark.parametrize("name, match", [("loop.stl", "symlink loop"),
+                                         ("a\0.stl", "NUL byte"),
+                                         ("fifo.stl", "not a regular file")])
+def test_bad_mesh_names_in_post_scene_are_field_errors(name, match, tmp_path):
+    from graspplan.serve.engine import FieldError
+
+    (tmp_path / "loop.stl").symlink_to(tmp_path / "loop.stl")
+    os.mkfifo(tmp_path / "fifo.stl")
+    with pytest.raises(FieldError, match=match) as e:  # a 422, never a 500
+        _post_scene(tmp_path, name)
+    assert e.value.field == "obstacles[0].file"

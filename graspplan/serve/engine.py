@@ -126,17 +126,27 @@ def _mesh_file(name, where: str, mesh_dir: Path | None) -> Path:
     if mesh_dir is None:
         raise FieldError(where, f"{where}: mesh obstacles from a request need the server's "
                                 f"--mesh-dir (a folder of allowed meshes)")
+    if "\0" in name:
+        raise FieldError(where, f"{where}: not a file name (it holds a NUL byte): {name!r}")
     if name != os.path.basename(name) or name in (".", "..") or "\\" in name:
         raise FieldError(where, f"{where}: a file name in the server's mesh folder, not a "
                                 f"path: {name!r}")
-    root = mesh_dir.resolve()
-    p = (root / name).resolve()
+    try:
+        root = mesh_dir.resolve()
+        p = (root / name).resolve()
+    except (RuntimeError, OSError) as e:  # a symlink loop (RuntimeError before Python 3.13)
+        raise FieldError(where, f"{where}: {name!r} cannot be resolved (a symlink loop?): "
+                                f"{getattr(e, 'strerror', None) or e}") from None
     if p.parent != root:
         raise FieldError(where, f"{where}: {name!r} is not in the server's mesh folder")
     if p.suffix.lower() not in MESH_SUFFIXES:
         raise FieldError(where, f"{where}: a mesh is {' or '.join(MESH_SUFFIXES)}, got {name!r}")
-    if not p.is_file():
+    if not p.exists():
         raise FieldError(where, f"{where}: no mesh file {name!r} in the server's mesh folder")
+    from graspplan._io import check_input_file
+
+    with field(where):  # a FIFO, a device, a folder: refused before it is opened
+        check_input_file(p, label=f"{where}: {name!r}")
     return p
 
 
