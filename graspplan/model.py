@@ -41,6 +41,7 @@ __all__ = [
     "girdle_free_axis",
     "summarize_cluster",
     "format_table",
+    "MAX_MODEL_BYTES",
 ]
 
 FORMAT = "graspplan/affordance-model"
@@ -48,6 +49,8 @@ VERSION = 1
 _TOP_KEYS = ("format", "version", "object", "quaternion_order", "units", "clusters",
              "selection", "provenance")
 _SELECTION_KEYS = ("max_clusters", "restarts", "weight_ratio", "criterion", "seed")
+#: [bytes] The largest model file (checked before it is read; 1 000 clusters take ~0.5 MB).
+MAX_MODEL_BYTES = 16 << 20
 
 #: Bounds a loaded model must keep (a value outside is refused with the key named):
 #: the learner's concentration cap (``graspplan.learn.distributions.KAPPA_MAX``; from about
@@ -268,11 +271,18 @@ def load_model(path) -> AffordanceModel:
     ModelFileError
         Naming the file and the offending key.
     """
+    from graspplan._io import check_input_file
+
     path = Path(path)
+    check_input_file(path, label=str(path), error=ModelFileError, max_bytes=MAX_MODEL_BYTES,
+                     missing="no such file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelFileError(f"{path}: no such file") from None
+        with open(path, "rb") as f:
+            raw = f.read(MAX_MODEL_BYTES + 1)
+        if len(raw) > MAX_MODEL_BYTES:
+            raise ModelFileError(f"{path}: larger than the {MAX_MODEL_BYTES >> 20} MiB a model "
+                                 "file may have")
+        text = raw.decode("utf-8")
     except OSError as e:
         raise ModelFileError(f"{path}: cannot read: {e.strerror or e}") from None
     except UnicodeDecodeError as e:

@@ -501,13 +501,19 @@ class Scene:
         SceneError
             Naming the file and the key.
         """
+        from graspplan._io import check_input_file
+
         p = Path(path)
         src = str(path)
+        check_input_file(p, label=src, error=SceneError, max_bytes=MAX_SCENE_BYTES,
+                         missing="scene file not found")
         try:
             with open(p, "rb") as f:
-                doc = tomllib.load(f)
-        except FileNotFoundError:
-            raise SceneError(f"{src}: scene file not found") from None
+                raw = f.read(MAX_SCENE_BYTES + 1)
+            if len(raw) > MAX_SCENE_BYTES:
+                raise SceneError(f"{src}: larger than the {MAX_SCENE_BYTES >> 20} MiB a scene "
+                                 "file may have")
+            doc = tomllib.loads(raw.decode("utf-8"))
         except OSError as e:
             raise SceneError(f"{src}: cannot read the scene file: {e.strerror}") from None
         except tomllib.TOMLDecodeError as e:

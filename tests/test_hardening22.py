@@ -213,3 +213,88 @@ def test_bad_mesh_names_in_post_scene_are_field_errors(name, match, tmp_path):
     with pytest.raises(FieldError, match=match) as e:  # a 422, never a 500
         _post_scene(tmp_path, name)
     assert e.value.field == "obstacles[0].file"
+
+
+# ============================================================================ 4. regular files
+_LOAD = {
+    "scene": "from graspplan.scene import Scene; Scene.load({p!r})",
+    "model": "from graspplan.model import load_model; load_model({p!r})",
+    "menu": "from graspplan.menu import GraspMenu; GraspMenu.load({p!r})",
+    "demos": "from graspplan.learn.demos import read_demonstrations; read_demonstrations({p!r})",
+    "robot": "from graspplan.robot import load_robot; load_robot({p!r})",
+}
+_CHILD = """
+import sys
+from graspplan.errors import InputError
+try:
+    {load}
+except InputError as e:
+    print('refused:', e)
+    sys.exit(2)
+"""
+
+
+@pytest.mark.parametrize("what", sorted(_LOAD))
+def test_a_fifo_input_is_refused_not_waited_on(what, tmp_path):
+    fifo = tmp_path / ("in.toml" if what in ("scene", "robot") else
+                       "in.csv" if what == "demos" else "in.json")
+    os.mkfifo(fifo)
+    code = _CHILD.format(load=_LOAD[what].format(p=str(fifo)))
+    try:
+        r = run_child(code, timeout=60)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{what}: reading a FIFO hangs")
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "FIFO" in r.stdout and "not a regular file" in r.stdout and str(fifo) in r.stdout
+
+
+@pytest.mark.parametrize("what", ["scene", "model", "demos"])
+def test_dev_zero_is_refused_under_a_memory_limit(what):
+    code = _CHILD.format(load=_LOAD[what].format(p="/dev/zero"))
+    r = run_child(code, memory_mb=1024, timeout=60)
+    assert r.returncode == 2 and "character device" in r.stdout, r.stderr[-2000:]
+
+
+def run_cli_child(args, *, memory_mb: int = 2048, timeout: float = 120):
+    """``graspplan ARGS`` in a child under an address-space limit: (exit code, stdout, stderr)."""
+    code = ("import sys\nfrom graspplan.cli import main\n"
+            f"sys.exit(main({[str(a) for a in args]!r}))\n")
+    r = run_child(code, memory_mb=memory_mb, timeout=timeout, cwd=REPO)
+    return r.returncode, r.stdout, r.stderr
+
+
+@pytest.mark.parametrize("cmd", [
+    ["select", HAMMER, "--robot", "panda", "--object-pose", POSE, "--scene", "/dev/zero"],
+    ["view", HAMMER, "--no-serve", "--html", "OUT", "--scene", "/dev/zero"],
+    ["reachability", HAMMER, "--robot", "panda", "--no-plot", "--grid", 1, 1, "--yaws", 1,
+     "--samples", 1, "--executor", "serial", "--scene", "/dev/zero"],
+])
+def test_commands_refuse_a_device_as_the_scene(cmd, tmp_path):
+    cmd = [str(tmp_path / "v.html") if a == "OUT" else a for a in cmd]
+    rc, out, err = run_cli_child(cmd)
+    assert rc == 2 and "/dev/zero" in err and "character device" in err, err[-2000:]
+    assert "Traceback" not in err
+
+
+def test_a_huge_scene_file_is_refused_before_it_is_read(tmp_path):
+    from graspplan.scene import MAX_SCENE_BYTES, Scene
+
+    p = tmp_path / "big.toml"
+    with open(p, "wb") as f:
+        f.truncate(MAX_SCENE_BYTES + 1)  # sparse: no disk used
+    with pytest.raises(SceneError, match="larger than the 4 MiB"):
+        Scene.load(p)
+
+
+def test_a_missing_urdf_and_a_fifo_urdf_are_named(tmp_path):
+    from graspplan.errors import RobotConfigError
+    from graspplan.robot import load_robot
+
+    fifo = tmp_path / "arm.urdf"
+    os.mkfifo(fifo)
+    robot = tmp_path / "r.toml"
+    robot.write_text((REPO / "robots" / "panda.toml").read_text().replace(
+        'urdf = "panda_description/urdf/panda.urdf"', f"urdf = {str(fifo)!r}"))
+    assert str(fifo) in robot.read_text()
+    with pytest.raises(RobotConfigError, match="FIFO"):
+        load_robot(robot)

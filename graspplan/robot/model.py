@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from graspplan._io import check_input_file
 from graspplan.errors import InputError, RobotConfigError, UnknownRobotError
 from graspplan.quaternion import check_unit, from_xyzw, to_xyzw
 from graspplan.resources import data_dir
@@ -66,6 +67,11 @@ ROBOTS_DIR = data_dir("robots")
 ROBOT_PATH_ENV = "GRASPPLAN_ROBOT_PATH"
 
 _REQUIRED_KEYS = ("name", "urdf", "tool_frame", "home")
+
+#: [bytes] The largest robot file (TOML) read.
+MAX_ROBOT_FILE_BYTES = 1 << 20
+#: [bytes] The largest URDF / SRDF read (the Panda's URDF is ~20 kB).
+MAX_URDF_BYTES = 16 << 20
 
 
 # The robot file's schema: each known key (and each key of a known table) has a check that
@@ -324,11 +330,12 @@ def robot_file(name_or_path: str | os.PathLike) -> Path:
     """
     s = str(name_or_path)
     if s.endswith(".toml") or os.sep in s:
-        p = Path(s)
-        if not p.is_file():
-            raise RobotConfigError(f"robot file {s} " + (
-                "is not a regular file" if p.exists() else "does not exist"))
-        return p.resolve()
+        p = check_input_file(s, label=f"robot file {s}", error=RobotConfigError,
+                             max_bytes=MAX_ROBOT_FILE_BYTES, missing="does not exist")
+        try:
+            return p.resolve()
+        except (RuntimeError, OSError) as e:  # pragma: no cover - stat above followed it
+            raise RobotConfigError(f"robot file {s}: cannot resolve: {e}") from None
     for d in _search_dirs():
         p = d / f"{s}.toml"
         if p.is_file():
@@ -373,10 +380,9 @@ class CartesianLimits:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise RobotConfigError(f"{path}: cannot read: {e.strerror or e}") from None
+    from graspplan._io import read_input_bytes
+
+    raw = read_input_bytes(path, RobotConfigError, max_bytes=MAX_ROBOT_FILE_BYTES)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -404,9 +410,10 @@ def _resolve_urdf(urdf: str, path: Path) -> Path:
     p = Path(urdf)
     if not p.is_absolute():
         p = example_robot_data_dir() / "example-robot-data" / "robots" / urdf
-    if not p.is_file():
+    if not p.exists():
         raise RobotConfigError(f"{path}: urdf {urdf!r} not found (looked at {p})")
-    return p
+    return check_input_file(p, label=f"{path}: urdf {urdf!r}", error=RobotConfigError,
+                            max_bytes=MAX_URDF_BYTES)
 
 
 def _resolve_srdf(srdf: str, path: Path) -> Path:
@@ -416,10 +423,11 @@ def _resolve_srdf(srdf: str, path: Path) -> Path:
         local = path.parent / srdf
         p = local if local.is_file() else example_robot_data_dir() / "example-robot-data" / \
             "robots" / srdf
-    if not p.is_file():
+    if not p.exists():
         raise RobotConfigError(f"{path}: srdf {srdf!r} not found (looked beside the robot file "
                                f"and at {p})")
-    return p
+    return check_input_file(p, label=f"{path}: srdf {srdf!r}", error=RobotConfigError,
+                            max_bytes=MAX_URDF_BYTES)
 
 
 def _per_joint(value: Any, n: int, key: str, path: Path) -> NDArray[np.float64] | None:
