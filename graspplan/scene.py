@@ -475,6 +475,9 @@ class Scene:
                 raise SceneError(f"{self.source}: table: must be a height [m], "
                                  f"got {_fmt(self.table)}")
             object.__setattr__(self, "table", float(self.table))
+        n = len(self.obstacles) + len(self.object)
+        if n > MAX_SHAPES:
+            raise SceneError(f"{self.source}: {n} shapes; a scene holds at most {MAX_SHAPES}")
         for what in ("obstacles", "object"):
             shapes = tuple(getattr(self, what))
             for s in shapes:
@@ -549,7 +552,6 @@ class Scene:
         if table is not None and (not _is_number(table) or not math.isfinite(table)):
             raise SceneError(f"{source}: table: must be a height [m], got {_fmt(table)}")
         bd = Path(base_dir) if base_dir is not None else None
-        shapes = []
         for kind in SHAPE_KINDS:
             items = doc.get(kind, [])
             if isinstance(items, Mapping):
@@ -558,15 +560,23 @@ class Scene:
             if not isinstance(items, (list, tuple)):
                 raise SceneError(f"{source}: {kind}: must be an array of tables "
                                  f"([[{kind}]]), got {_fmt(items)}")
-            for i, item in enumerate(items):
+        n = sum(len(doc.get(kind, ())) for kind in SHAPE_KINDS)
+        if n > MAX_SHAPES:  # before any shape is built
+            raise SceneError(f"{source}: {n} shapes; a scene holds at most {MAX_SHAPES}")
+        shapes = []
+        first: dict[str, str] = {}  # name -> the entry that used it first
+        for kind in SHAPE_KINDS:
+            for i, item in enumerate(doc.get(kind, [])):
                 where = f"{source}: {kind}[{i}]"
-                shapes.append(_shape_from_table(kind, item, where, f"{kind}[{i}]", bd))
-        names = [s.name for s in shapes]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise SceneError(f"{source}: name: {dup[0]!r} is used by more than one shape")
-        if "table" in names:
-            raise SceneError(f"{source}: name: 'table' is reserved for the table top")
+                shape = _shape_from_table(kind, item, where, f"{kind}[{i}]", bd)
+                if shape.name == "table":
+                    raise SceneError(f"{source}: name: 'table' is reserved for the table top "
+                                     f"({kind}[{i}])")
+                if shape.name in first:
+                    raise SceneError(f"{source}: name: {shape.name!r} is used by more than one "
+                                     f"shape ({first[shape.name]} and {kind}[{i}])")
+                first[shape.name] = f"{kind}[{i}]"
+                shapes.append(shape)
         return cls(table=None if table is None else float(table), obstacles=tuple(shapes),
                    source=source)
 

@@ -298,3 +298,45 @@ def test_a_missing_urdf_and_a_fifo_urdf_are_named(tmp_path):
     assert str(fifo) in robot.read_text()
     with pytest.raises(RobotConfigError, match="FIFO"):
         load_robot(robot)
+
+
+# ============================================================================ 5. scene size
+def _boxes(n: int, name=lambda i: f"b{i}") -> str:
+    return "".join(f"[[box]]\nname = {name(i)!r}\nsize = [0.01, 0.01, 0.01]\n"
+                   f"pose = [{2 + i * 0.02:.3f}, 0, 0.5, 1, 0, 0, 0]\n" for i in range(n))
+
+
+def test_a_scene_file_over_the_shape_bound_is_refused_naming_it(tmp_path):
+    from graspplan.scene import MAX_SHAPES, Scene
+
+    p = tmp_path / "many.toml"
+    p.write_text(_boxes(MAX_SHAPES + 1))
+    with pytest.raises(SceneError, match=f"{MAX_SHAPES + 1} shapes; a scene holds at most "
+                                         f"{MAX_SHAPES}"):
+        Scene.load(p)
+    with pytest.raises(SceneError, match=f"at most {MAX_SHAPES}"):
+        Scene(obstacles=Scene.load(_write(tmp_path, _boxes(MAX_SHAPES))).obstacles * 2)
+
+
+def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_a_scene_of_the_bound_loads_and_names_a_late_duplicate(tmp_path):
+    from graspplan.scene import MAX_SHAPES, Scene
+
+    s = Scene.load(_write(tmp_path, _boxes(MAX_SHAPES)))
+    assert len(s.obstacles) == MAX_SHAPES
+    dup = _boxes(MAX_SHAPES, name=lambda i: "b7" if i == MAX_SHAPES - 1 else f"b{i}")
+    with pytest.raises(SceneError, match="'b7' is used by more than one shape "
+                                         rf"\(box\[7\] and box\[{MAX_SHAPES - 1}\]\)"):
+        Scene.load(_write(tmp_path, dup))
+
+
+def test_the_service_and_the_files_share_the_bound():
+    from graspplan.scene import MAX_SHAPES
+    from graspplan.serve.schemas import MAX_OBSTACLES
+
+    assert MAX_OBSTACLES == MAX_SHAPES

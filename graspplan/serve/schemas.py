@@ -14,6 +14,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from graspplan.cli import MAX_SEED
+from graspplan.scene import MAX_SHAPES
 
 __all__ = [
     "MAX_CANDIDATES", "MAX_SAMPLES", "MAX_POSES", "MAX_OBSTACLES", "MAX_RATE",
@@ -29,8 +30,8 @@ MAX_CANDIDATES = 512
 MAX_SAMPLES = 10_000
 #: Poses one /classify may score.
 MAX_POSES = 10_000
-#: Obstacles one /scene may hold.
-MAX_OBSTACLES = 1_000
+#: Obstacles one /scene may hold (a scene file's bound, :data:`graspplan.scene.MAX_SHAPES`).
+MAX_OBSTACLES = MAX_SHAPES
 #: [Hz] the highest control rate one /reach may simulate (ticks = rate × duration; the CLI
 #: allows 10 kHz).
 MAX_RATE = 2_000.0
