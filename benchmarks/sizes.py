@@ -31,13 +31,15 @@ def boxes(n: int) -> str:
 
 
 def many_clusters(k: int) -> dict:
-    """The hammer model with its clusters copied to ``k`` clusters."""
+    """The hammer model with its clusters copied to ``k`` clusters (the first ones keep their
+    names).
+    """
     doc = json.loads((REPO / "models" / "hammer.json").read_text())
     base = doc["clusters"]
     cl = []
     for i in range(k):
         c = json.loads(json.dumps(base[i % len(base)]))
-        c["name"] = f"c{i}"
+        c["name"] = c["name"] if i < len(base) else f"c{i}"
         c["weight"] = 1.0 / k
         cl.append(c)
     doc["clusters"] = cl
@@ -48,10 +50,12 @@ def many_clusters(k: int) -> dict:
 def timed_select(args: list[str]) -> tuple[float, int]:
     from graspplan.cli import main
 
-    out = io.StringIO()
+    out, err = io.StringIO(), io.StringIO()
     t = time.perf_counter()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         rc = main(args)
+    if rc:
+        print(err.getvalue().strip())
     return time.perf_counter() - t, rc
 
 
@@ -78,7 +82,7 @@ def main():
         model.write_text(json.dumps(many_clusters(a.clusters)))
         t_model, rc2 = timed_select(["select", str(model), "--robot", "panda",
                                      "--object-pose", POSE, "-n", "1", "--json",
-                                     "--cluster", "c0"])
+                                     "--cluster", "handle"])
         base, _ = timed_select(["select", str(REPO / "models" / "hammer.json"), "--robot",
                                 "panda", "--object-pose", POSE, "-n", "1", "--json",
                                 "--cluster", "handle"])

@@ -42,6 +42,7 @@ __all__ = [
     "summarize_cluster",
     "format_table",
     "MAX_MODEL_BYTES",
+    "MAX_CLUSTERS",
 ]
 
 FORMAT = "graspplan/affordance-model"
@@ -51,6 +52,9 @@ _TOP_KEYS = ("format", "version", "object", "quaternion_order", "units", "cluste
 _SELECTION_KEYS = ("max_clusters", "restarts", "weight_ratio", "criterion", "seed")
 #: [bytes] The largest model file (checked before it is read; 1 000 clusters take ~0.5 MB).
 MAX_MODEL_BYTES = 16 << 20
+#: The most clusters a model holds (``learn`` fits at most 20; ``select`` and ``reachability``
+#: set up in O(K) within this bound).
+MAX_CLUSTERS = 1000
 
 #: Bounds a loaded model must keep (a value outside is refused with the key named):
 #: the learner's concentration cap (``graspplan.learn.distributions.KAPPA_MAX``; from about
@@ -499,6 +503,9 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
     cl = doc["clusters"]
     if not isinstance(cl, list) or not cl:
         raise _err(source, "clusters", "must be a non-empty list")
+    if len(cl) > MAX_CLUSTERS:  # before any cluster is built
+        raise _err(source, "clusters", f"{len(cl)} clusters; a model holds at most "
+                                       f"{MAX_CLUSTERS}")
     clusters = []
     names = set()
     for i, c in enumerate(cl):

@@ -475,9 +475,11 @@ class Scene:
                 raise SceneError(f"{self.source}: table: must be a height [m], "
                                  f"got {_fmt(self.table)}")
             object.__setattr__(self, "table", float(self.table))
-        n = len(self.obstacles) + len(self.object)
-        if n > MAX_SHAPES:
-            raise SceneError(f"{self.source}: {n} shapes; a scene holds at most {MAX_SHAPES}")
+        for what in ("obstacles", "object"):  # each bounded (the object: a model's geometry)
+            n = len(getattr(self, what))
+            if n > MAX_SHAPES:
+                raise SceneError(f"{self.source}: {n} shapes; a scene holds at most "
+                                 f"{MAX_SHAPES} ({what})")
         for what in ("obstacles", "object"):
             shapes = tuple(getattr(self, what))
             for s in shapes:

@@ -255,12 +255,15 @@ class GraspSelector:
         self._model_mesh = object_mesh_path(model)
         self._mix = menu.mixture(self.obj)
         self._names = menu.cluster_names(self.obj)
-        # each cluster's log-density at its centre (mode), for the density score
-        centre = []
-        for k in range(len(self._names)):
-            x = np.concatenate([self._mix.means_[k], self._mix.axes_[k, 0]])[None]
-            centre.append(self._mix.component_log_density(x)[0, k])
-        self._centre_logp = np.array(centre)
+        # each cluster's log-density at its centre (mode), for the density score: the diagonal
+        # of (centres × clusters), a block of rows at a time (one row per cluster was O(K²)
+        # calls' worth of coefficients)
+        centres = np.concatenate([self._mix.means_, self._mix.axes_[:, 0]], axis=1)  # (K, 7)
+        self._centre_logp = np.empty(len(centres))
+        for a in range(0, len(centres), 256):
+            b = min(a + 256, len(centres))
+            block = self._mix.component_log_density(centres[a:b])  # (b - a, K)
+            self._centre_logp[a:b] = block[np.arange(b - a), np.arange(a, b)]
         self._manip_ref = _best_manipulability(robot)
         self._local = threading.local()  # each thread's collision checker (see _checker)
 

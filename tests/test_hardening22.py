@@ -314,7 +314,7 @@ def test_a_scene_file_over_the_shape_bound_is_refused_naming_it(tmp_path):
     with pytest.raises(SceneError, match=f"{MAX_SHAPES + 1} shapes; a scene holds at most "
                                          f"{MAX_SHAPES}"):
         Scene.load(p)
-    with pytest.raises(SceneError, match=f"at most {MAX_SHAPES}"):
+    with pytest.raises(SceneError, match=f"at most {MAX_SHAPES} \\(obstacles\\)"):
         Scene(obstacles=Scene.load(_write(tmp_path, _boxes(MAX_SHAPES))).obstacles * 2)
 
 
@@ -340,3 +340,42 @@ def test_the_service_and_the_files_share_the_bound():
     from graspplan.serve.schemas import MAX_OBSTACLES
 
     assert MAX_OBSTACLES == MAX_SHAPES
+
+
+# ============================================================================ 6. clusters
+def many_clusters(k: int) -> dict:
+    """The hammer model with its clusters copied to ``k`` (renamed, equal weights)."""
+    doc = json.loads(HAMMER.read_text())
+    base = doc["clusters"]
+    doc["clusters"] = [{**base[i % len(base)], "name": f"c{i}", "weight": 1.0 / k}
+                       for i in range(k)]
+    return doc
+
+
+def test_a_model_over_the_cluster_bound_is_refused_naming_it(tmp_path, capsys):
+    from graspplan.errors import ModelFileError
+    from graspplan.model import MAX_CLUSTERS, parse_model
+
+    with pytest.raises(ModelFileError, match=f"clusters: {MAX_CLUSTERS + 1} clusters; a model "
+                                             f"holds at most {MAX_CLUSTERS}"):
+        parse_model(json.dumps(many_clusters(MAX_CLUSTERS + 1)), source="m.json")
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps(many_clusters(MAX_CLUSTERS + 1)))
+    rc, out, err = run_cli(["menu", p], capsys)
+    assert rc == 2 and f"at most {MAX_CLUSTERS}" in err and str(p) in err
+
+
+def test_a_model_of_the_bound_loads_and_its_centre_densities_are_each_clusters_own():
+    from graspplan.menu import GraspMenu
+    from graspplan.model import MAX_CLUSTERS, parse_model
+    from graspplan.robot import load_robot
+    from graspplan.selector import GraspSelector
+
+    model = parse_model(json.dumps(many_clusters(MAX_CLUSTERS)), source="m.json")
+    sel = GraspSelector(GraspMenu(model), load_robot("panda"))
+    mix = sel._mix
+    for k in (0, 1, 2, 500, MAX_CLUSTERS - 1):  # the per-cluster loop it replaced
+        x = np.concatenate([mix.means_[k], mix.axes_[k, 0]])[None]
+        assert sel._centre_logp[k] == pytest.approx(mix.component_log_density(x)[0, k],
+                                                    rel=1e-12, abs=1e-9)
+    assert sel._centre_logp.shape == (MAX_CLUSTERS,)
