@@ -379,3 +379,26 @@ def test_a_model_of_the_bound_loads_and_its_centre_densities_are_each_clusters_o
         assert sel._centre_logp[k] == pytest.approx(mix.component_log_density(x)[0, k],
                                                     rel=1e-12, abs=1e-9)
     assert sel._centre_logp.shape == (MAX_CLUSTERS,)
+
+
+# ============================================================================ 7. reachability
+def test_the_reachability_product_is_bounded_before_allocating():
+    from graspplan.menu import GraspMenu
+    from graspplan.reachability import MAX_REACHABILITY_CHECKS, PlacementGrid, compute_reachability
+
+    assert MAX_REACHABILITY_CHECKS == 10**8
+    from graspplan.robot import load_robot
+
+    grid = PlacementGrid(nx=1000, ny=1000, yaws=360)
+    with pytest.raises(InputError, match=r"3 clusters × 360000000 placements × 10000 samples = "
+                                         r"1\.08e\+13 grasp checks; at most 1e\+08"):
+        compute_reachability(GraspMenu.load(HAMMER), load_robot("panda"), placements=grid,
+                             samples=10_000, executor="serial")
+
+
+def test_the_reachability_cli_refuses_the_product_under_a_memory_limit():
+    rc, out, err = run_cli_child(["reachability", HAMMER, "--robot", "panda", "--grid", 1000,
+                                  1000, "--yaws", 360, "--samples", 10_000, "--no-plot",
+                                  "--executor", "serial"], memory_mb=2048)
+    assert rc == 2 and "grasp checks; at most" in err and "--grid" in err, err[-2000:]
+    assert "Traceback" not in err and out == ""

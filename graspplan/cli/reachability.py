@@ -195,6 +195,7 @@ def run(args) -> int:
     from graspplan.quaternion import parse_pose
     from graspplan.reachability import (
         PlacementGrid,
+        check_reachability_size,
         compute_reachability,
         heatmap_paths,
         plot_heatmaps,
@@ -233,11 +234,15 @@ def run(args) -> int:
         from graspplan.scene import Scene
 
         scene = Scene.load(args.scene)
+    menu = GraspMenu.load(args.model)
+    name = menu.model(args.object).object
+    try:  # before the robot is loaded and anything allocated
+        check_reachability_size(len(menu.cluster_names(name)), grid.n_placements, samples)
+    except InputError as e:
+        raise InputError(f"--grid {nx} {ny} --yaws {yaws} --samples {samples}: {e}") from None
     robot = load_robot(args.robot)
     if args.base is not None:
         robot.base = parse_pose(args.base, what="--base")
-    menu = GraspMenu.load(args.model)
-    name = menu.model(args.object).object
 
     progress = None
     if not args.json and sys.stderr.isatty():

@@ -82,6 +82,8 @@ from graspplan.robot.model import Robot, load_robot
 from graspplan.scene import Scene
 
 __all__ = [
+    "MAX_REACHABILITY_CHECKS",
+    "check_reachability_size",
     "DEFAULT_REGION",
     "DEFAULT_GRID",
     "DEFAULT_YAWS",
@@ -108,6 +110,30 @@ ROWS_PER_UNIT = 8
 def _robot_path(robot: Robot | str) -> tuple[Robot, str]:
     r = robot if isinstance(robot, Robot) else load_robot(robot)
     return r, str(r.source)
+
+
+#: The most grasp checks (clusters × placements × yaws × samples) one study may ask for: its
+#: table of answers is one byte each (100 MB here), and at ~1 ms a check it runs ~1 CPU-day.
+MAX_REACHABILITY_CHECKS = 10**8
+
+
+def check_reachability_size(clusters: int, placements: int, samples: int) -> int:
+    """The number of grasp checks of a study, refused above :data:`MAX_REACHABILITY_CHECKS`.
+
+    Checked before anything is allocated (the counts are bounded one by one too, but their
+    product is what the table of answers takes).
+
+    Raises
+    ------
+    InputError
+        Naming the product and the options that lower it.
+    """
+    n = int(clusters) * int(placements) * int(samples)
+    if n > MAX_REACHABILITY_CHECKS:
+        raise InputError(f"{clusters} clusters × {placements} placements × {samples} samples = "
+                         f"{n:.3g} grasp checks; at most {MAX_REACHABILITY_CHECKS:.3g}: lower "
+                         "--grid, --yaws or --samples (or pick --object with fewer clusters)")
+    return n
 
 
 def compute_reachability(
@@ -212,6 +238,7 @@ def compute_reachability(
     geometry = menu.model(name).extra.get("geometry") if collide else None
     mix = menu.mixture(name)
     names = tuple(menu.cluster_names(name))
+    check_reachability_size(len(names), placements.n_placements, int(samples))
     task = _Task(robot_path=path, base=tuple(float(v) for v in robot.base), mixture=mix,
                  clusters=tuple(range(len(names))), placements=placements,
                  samples=int(samples), seed=int(seed), method=method,
