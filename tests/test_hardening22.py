@@ -402,3 +402,105 @@ def test_the_reachability_cli_refuses_the_product_under_a_memory_limit():
                                   "--executor", "serial"], memory_mb=2048)
     assert rc == 2 and "grasp checks; at most" in err and "--grid" in err, err[-2000:]
     assert "Traceback" not in err and out == ""
+
+
+# ============================================================================ 8. demonstrations CSV
+@pytest.fixture(scope="module")
+def million_rows(tmp_path_factory) -> Path:
+    """A demonstrations CSV of 10⁶ rows (~66 MB)."""
+    rng = np.random.default_rng(8)
+    n = 1_000_000
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    p = tmp_path_factory.mktemp("csv") / "million.csv"
+    with open(p, "w") as f:
+        f.write("x,y,z,qw,qx,qy,qz\n")
+        np.savetxt(f, np.hstack([rng.normal(scale=0.05, size=(n, 3)), q]), fmt="%.6f",
+                   delimiter=",")
+    return p
+
+
+def test_a_million_row_csv_reads_under_a_512_mb_address_space_limit(million_rows):
+    code = ("from graspplan.learn.demos import read_demonstrations\n"
+            f"d = read_demonstrations({str(million_rows)!r})\n"
+            "print(len(d), d.poses.shape, d.poses[-1, 3:].dot(d.poses[-1, 3:]))\n")
+    r = run_child(code, memory_mb=512, timeout=300)  # the per-row lists took > 800 MB
+    assert r.returncode == 0, r.stderr[-2000:]
+    n, *_ = r.stdout.split()
+    assert int(n) == 1_000_000
+
+
+def test_ten_million_rows_are_refused_by_the_row_bound_under_a_1_gb_limit(tmp_path):
+    p = tmp_path / "ten.csv"
+    with open(p, "wb") as f:
+        f.write(b"x,y,z,qw,qx,qy,qz\n")
+        for _ in range(10):
+            f.write(b"0,0,0,1,0,0,0\n" * 1_000_000)
+    rc, out, err = run_cli_child(["learn", p, "-o", tmp_path / "m.json"], memory_mb=1024)
+    assert rc == 2 and "10000000 lines after the header" in err and "at most 2000000 rows" in err
+    assert "Traceback" not in err
+
+
+def test_the_row_bound_is_named_before_parsing(tmp_path, monkeypatch):
+    from graspplan.errors import DemonstrationError
+    from graspplan.learn import demos
+
+    monkeypatch.setattr(demos, "MAX_ROWS", 10)
+    p = tmp_path / "d.csv"
+    p.write_text("x,y,z,qw,qx,qy,qz\n" + "0,0,0,1,0,0,0\n" * 11)
+    with pytest.raises(DemonstrationError, match="11 lines after the header; a demonstrations "
+                                                 "file holds at most 10 rows"):
+        demos.read_demonstrations(p)
+    with pytest.raises(DemonstrationError, match="at most 10 rows"):
+        demos.parse_demonstrations(p.read_text(), source=str(p))
+    p.write_text("x,y,z,qw,qx,qy,qz\n" + "0,0,0,1,0,0,0\n" * 10)
+    assert len(demos.read_demonstrations(p)) == 10
+
+
+def test_a_csv_over_the_byte_bound_is_refused_naming_the_row_bound(tmp_path, capsys):
+    from graspplan.learn.demos import MAX_CSV_BYTES, MAX_ROWS
+
+    p = tmp_path / "huge.csv"
+    with open(p, "wb") as f:
+        f.truncate(MAX_CSV_BYTES + 1)  # sparse
+    rc, out, err = run_cli(["learn", p, "-o", tmp_path / "m.json"], capsys)
+    assert rc == 2 and str(p) in err and f"at most {MAX_ROWS} rows" in err and "MiB" in err
+
+
+def test_block_parsing_keeps_every_row_and_the_row_by_row_messages(tmp_path):
+    from graspplan.errors import DemonstrationError
+    from graspplan.learn import demos
+
+    rng = np.random.default_rng(3)
+    n = 3 * demos._BLOCK + 17  # several blocks and a partial one
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[5] *= 1.0005  # renormalised (within the tolerance)
+    X = np.hstack([rng.normal(size=(n, 3)), q])
+    split = np.array(["train", "val1", "val2"])[rng.integers(0, 3, n)]
+    label = np.array(["a", "", "b"])[rng.integers(0, 3, n)]
+    p = demos.write_demonstrations(tmp_path / "d.csv", X, split, label)
+    d = demos.read_demonstrations(p)
+    expect = X.copy()
+    expect[5, 3:] /= np.sqrt(sum(v * v for v in X[5, 3:].tolist()))
+    assert np.array_equal(d.poses, expect)  # bit-exact, as the row-by-row reader
+    assert d.split.tolist() == split.tolist() and d.label.tolist() == label.tolist()
+    text = p.read_text().splitlines()
+    for line, col, cell, match in [
+        (2 * demos._BLOCK + 9, 4, "1_0", None),  # float() reads it: so does the reader
+        (2 * demos._BLOCK + 9, 4, "abc", "column qx: not a number: 'abc'"),
+        (demos._BLOCK + 3, 4, "nan", "column qx: nan .NaN and inf are not allowed."),
+        (40, 0, "2000", "column x: 2000 m is beyond"),
+        (41, 7, "test", "column split: 'test' is not one of"),
+    ]:
+        bad = list(text)
+        cells = bad[line - 1].split(",")
+        cells[col] = cell
+        bad[line - 1] = ",".join(cells)
+        p.write_text("\n".join(bad) + "\n")
+        if match is None:
+            with pytest.raises(DemonstrationError, match=f"line {line}: quaternion"):
+                demos.read_demonstrations(p)
+        else:
+            with pytest.raises(DemonstrationError, match=f"line {line}, {match}"):
+                demos.read_demonstrations(p)

@@ -10,16 +10,19 @@ splits the rows itself, seeded: the seed's 1000/250/250 for 1500 rows, the same 
 
 from __future__ import annotations
 
+import codecs
 import csv
+import hashlib
 import io
 import math
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from graspplan._io import atomic_write_text, read_input_text
+from graspplan._io import atomic_write_text, check_input_file
 from graspplan.errors import DemonstrationError
 from graspplan.quaternion import UNIT_TOLERANCE
 
@@ -33,6 +36,8 @@ __all__ = [
     "split_demonstrations",
     "SEED_SPLIT",
     "MAX_POSITION",
+    "MAX_ROWS",
+    "MAX_CSV_BYTES",
     "check_positions",
 ]
 
@@ -45,6 +50,14 @@ SEED_SPLIT = (1000, 250, 250)
 #: its object; beyond this the learner's covariances lose their precision). The raw-stream
 #: reader, ``demos convert`` and ``demos import-acronym`` apply the same bound.
 MAX_POSITION = 1e3
+#: The most data rows a demonstrations CSV may hold (the seed learns from 1 500; EM's time and
+#: memory grow linearly with the rows). Checked from the file's line count before parsing.
+MAX_ROWS = 2_000_000
+#: [bytes] The largest demonstrations CSV (checked before it is read): 2 000 000 rows of
+#: seven ``repr`` floats, a split and a label.
+MAX_CSV_BYTES = 512 << 20
+#: Rows validated at a time (the only per-row Python objects alive at once).
+_BLOCK = 1 << 14
 
 
 def check_positions(vals, names, source: str, where: str) -> None:
@@ -87,15 +100,77 @@ class Demonstrations:
 def read_demonstrations(path: str | Path) -> Demonstrations:
     """Read and validate a demonstrations CSV.
 
+    The file is streamed twice, never held whole: once for its SHA-256, its line count (the
+    row bound, :data:`MAX_ROWS`, is checked before anything is allocated) and its encoding,
+    then parsed in blocks of rows into preallocated arrays (no Python list per row).
+
     Raises
     ------
     DemonstrationError
-        Unreadable file, missing or unknown columns, a non-number, NaN/inf, a quaternion not
-        within 1e-3 of unit norm, a position beyond :data:`MAX_POSITION`, a bad split value
-        — naming the file, the line and the column.
+        Unreadable file, larger than :data:`MAX_CSV_BYTES` or with more than :data:`MAX_ROWS`
+        rows, missing or unknown columns, a non-number, NaN/inf, a quaternion not within 1e-3
+        of unit norm, a position beyond :data:`MAX_POSITION`, a bad split value — naming the
+        file, the line and the column.
     """
-    text, sha = read_input_text(path, DemonstrationError)
-    return parse_demonstrations(text, source=str(path), sha256=sha)
+    source = str(path)
+    try:
+        check_input_file(path, error=DemonstrationError, max_bytes=MAX_CSV_BYTES,
+                         missing="cannot read: No such file or directory")
+    except DemonstrationError as e:
+        if "larger than" in str(e):
+            raise DemonstrationError(f"{e} (and at most {MAX_ROWS} rows)") from None
+        raise
+    try:
+        sha, lines = _scan(Path(path), source)
+        _check_row_bound(lines - 1, source)
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            return _parse(csv.reader(f), source=source, sha256=sha, capacity=lines)
+    except OSError as e:
+        raise DemonstrationError(f"{source}: cannot read: {e.strerror or e}") from None
+
+
+def _check_row_bound(rows: int, source: str) -> None:
+    if rows > MAX_ROWS:
+        raise DemonstrationError(f"{source}: {rows} lines after the header; a demonstrations "
+                                 f"file holds at most {MAX_ROWS} rows")
+
+
+def _scan(path: Path, source: str) -> tuple[str, int]:
+    """The SHA-256 of the file's bytes and its number of lines, in blocks of 1 MiB.
+
+    Raises
+    ------
+    DemonstrationError
+        Not UTF-8 (naming the byte), or a NUL character (naming the line: a binary file).
+    """
+    h = hashlib.sha256()
+    dec = codecs.getincrementaldecoder("utf-8")()
+    lines = pos = 0
+    last = b""
+    with open(path, "rb") as f:
+        while True:
+            block = f.read(1 << 20)
+            try:
+                dec.decode(block, final=not block)
+            except UnicodeDecodeError as e:
+                raise DemonstrationError(f"{source}: not UTF-8 text ({e.reason} at byte "
+                                         f"{max(pos + e.start, 0)})") from None
+            if not block:
+                break
+            nul = block.find(b"\x00")
+            if nul >= 0:
+                at = lines + block.count(b"\n", 0, nul) + 1
+                raise DemonstrationError(f"{source}: line {at}: contains a NUL character "
+                                         "(a binary file? a text CSV is expected)")
+            h.update(block)
+            lines += block.count(b"\n")
+            pos += len(block)
+            last = block[-1:]
+            if pos > MAX_CSV_BYTES:  # it grew since it was checked
+                raise DemonstrationError(f"{source}: larger than the "
+                                         f"{MAX_CSV_BYTES >> 20} MiB a demonstrations file may "
+                                         "have")
+    return h.hexdigest(), lines + (1 if last not in (b"", b"\n") else 0)
 
 
 def csv_rows(text: str, source: str):
@@ -114,6 +189,13 @@ def csv_rows(text: str, source: str):
 def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "") -> Demonstrations:
     """Parse demonstrations CSV text (see :func:`read_demonstrations`)."""
     reader = csv_rows(text, source)
+    lines = text.count("\n") + 1
+    _check_row_bound(lines - 1, source)
+    return _parse(reader, source=source, sha256=sha256, capacity=lines)
+
+
+def _parse(reader, *, source: str, sha256: str, capacity: int) -> Demonstrations:
+    """The rows of ``reader`` (at most ``capacity``, the line count) into arrays."""
     try:
         header = next(reader)
     except StopIteration:
@@ -132,50 +214,111 @@ def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "")
         raise DemonstrationError(
             f"{source}: unknown column(s) {', '.join(map(repr, unknown))}; allowed: "
             f"{', '.join(POSE_COLUMNS + OPTIONAL_COLUMNS)}")
-    dup = sorted({h for h in header if header.count(h) > 1})
+    counts = Counter(header)
+    dup = sorted(h for h, c in counts.items() if c > 1)
     if dup:
         raise DemonstrationError(f"{source}: duplicate column(s) {', '.join(dup)}")
     missing = [c for c in POSE_COLUMNS if c not in header]
     if missing:
         raise DemonstrationError(f"{source}: missing column(s) {', '.join(missing)} "
                                  f"(required: {','.join(POSE_COLUMNS)})")
-    idx = [header.index(c) for c in POSE_COLUMNS]
-    i_split = header.index("split") if "split" in header else None
-    i_label = header.index("label") if "label" in header else None
-    poses, splits, labels = [], [], []
+    out = _Rows(header, source, max(capacity, 1))
+    block: list[list[str]] = []
+    lines: list[int] = []
     line = 1
     try:
         for row in reader:
             line = reader.line_num
             if not row or all(not c.strip() for c in row):
                 continue
-            vals = parse_number_cells(row, header, POSE_COLUMNS, idx, source, line)
-            check_positions(vals[:3], POSE_COLUMNS[:3], source, f"line {line}")
-            norm = math.sqrt(sum(v * v for v in vals[3:]))
-            if abs(norm - 1.0) > UNIT_TOLERANCE:
-                raise DemonstrationError(
-                    f"{source}: line {line}: quaternion (qw,qx,qy,qz) has norm {norm:.6g}, not "
-                    f"within {UNIT_TOLERANCE:g} of 1")
-            if abs(norm - 1.0) > 1e-12:  # leave unit quaternions bit-exact
-                vals[3:] = [v / norm for v in vals[3:]]
-            poses.append(vals)
-            if i_split is not None:
-                sp = row[i_split].strip()
-                if sp not in SPLITS:
-                    raise DemonstrationError(f"{source}: line {line}, column split: {sp!r} is "
-                                             f"not one of {', '.join(SPLITS)}")
-                splits.append(sp)
-            if i_label is not None:
-                labels.append(row[i_label].strip())
+            block.append(row)
+            lines.append(line)
+            if len(block) == _BLOCK:
+                out.add(block, lines)
+                block, lines = [], []
     except csv.Error as e:
         raise DemonstrationError(f"{source}: line {line}: {e}") from None
-    if not poses:
+    if block:
+        out.add(block, lines)
+    if out.n == 0:
         raise DemonstrationError(f"{source}: no data rows after the header")
-    return Demonstrations(
-        poses=np.array(poses, dtype=float),
-        split=np.array(splits) if i_split is not None else None,
-        label=np.array(labels, dtype=object) if i_label is not None else None,
-        source=source, sha256=sha256)
+    return out.result(sha256)
+
+
+class _Rows:
+    """Preallocated arrays the CSV's rows are validated into, a block of rows at a time.
+
+    Each check is vectorised over the block; when one fails, the first failing row is
+    checked again row by row, so the message is the row-by-row one (file, line, column).
+    """
+
+    def __init__(self, header: list[str], source: str, capacity: int):
+        self.header, self.source = header, source
+        self.idx = [header.index(c) for c in POSE_COLUMNS]
+        self.i_split = header.index("split") if "split" in header else None
+        self.i_label = header.index("label") if "label" in header else None
+        self.poses = np.empty((capacity, 7))
+        self.split = np.empty(capacity, "<U5") if self.i_split is not None else None
+        self.label = np.empty(capacity, object) if self.i_label is not None else None
+        self.n = 0
+
+    def _row(self, row: list[str], line: int) -> list[float]:
+        """The row-by-row check of one row (raises with its message)."""
+        vals = parse_number_cells(row, self.header, POSE_COLUMNS, self.idx, self.source, line)
+        check_positions(vals[:3], POSE_COLUMNS[:3], self.source, f"line {line}")
+        return vals
+
+    def add(self, rows: list[list[str]], lines: list[int]) -> None:
+        m, a = len(rows), self.n
+        if a + m > len(self.poses):  # pragma: no cover - rows <= lines
+            raise DemonstrationError(f"{self.source}: more rows than lines")
+        width = len(self.header)
+        for k, r in enumerate(rows):
+            if len(r) != width:
+                self._row(r, lines[k])  # raises: the field count
+        cells = np.array([[r[j] for j in self.idx] for r in rows])  # (m, 7) str
+        vals = self.poses[a:a + m]
+        try:
+            vals[:] = np.char.strip(cells).astype(float)
+        except ValueError:  # a cell numpy does not read: row by row (float()'s rules)
+            for k, r in enumerate(rows):
+                vals[k] = self._row(r, lines[k])
+        ok = np.isfinite(vals).all(axis=1) & (np.abs(vals[:, :3]) <= MAX_POSITION).all(axis=1)
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
+            self._row(rows[k], lines[k])  # raises: NaN / inf or a position out of bounds
+        q = vals[:, 3:]
+        norm = np.sqrt(np.einsum("ij,ij->i", q, q))
+        bad = np.abs(norm - 1.0) > UNIT_TOLERANCE
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise DemonstrationError(
+                f"{self.source}: line {lines[k]}: quaternion (qw,qx,qy,qz) has norm "
+                f"{norm[k]:.6g}, not within {UNIT_TOLERANCE:g} of 1")
+        fix = np.abs(norm - 1.0) > 1e-12  # leave unit quaternions bit-exact
+        q[fix] /= norm[fix, None]
+        if self.split is not None and self.i_split is not None:
+            i_split = self.i_split
+            sp = np.char.strip(np.array([r[i_split] for r in rows], dtype=np.str_))
+            bad = ~np.isin(sp, SPLITS)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise DemonstrationError(f"{self.source}: line {lines[k]}, column split: "
+                                         f"{str(sp[k])!r} is not one of {', '.join(SPLITS)}")
+            self.split[a:a + m] = sp
+        if self.label is not None and self.i_label is not None:
+            i_label = self.i_label
+            self.label[a:a + m] = [r[i_label].strip() for r in rows]
+        self.n = a + m
+
+    def result(self, sha256: str) -> Demonstrations:
+        n = self.n
+        cut = (lambda x: x[:n]) if n == len(self.poses) else (lambda x: x[:n].copy())
+        return Demonstrations(
+            poses=cut(self.poses),
+            split=None if self.split is None else cut(self.split),
+            label=None if self.label is None else cut(self.label),
+            source=self.source, sha256=sha256)
 
 
 def parse_number_cells(row, header, names, idx, source: str, line: int) -> list[float]:

@@ -45,6 +45,7 @@ from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text, read_input_text
 from graspplan.errors import DemonstrationError, InputError
 from graspplan.learn.demos import (
+    MAX_CSV_BYTES,
     MAX_POSITION,
     SEED_SPLIT,
     SPLITS,
@@ -118,7 +119,7 @@ def read_raw_stream(path: str | Path) -> RawStream:
     DemonstrationError
         Naming the file, the line and the column of the first problem.
     """
-    text, sha = read_input_text(path, DemonstrationError)
+    text, sha = read_input_text(path, DemonstrationError, max_bytes=MAX_CSV_BYTES)
     return parse_raw_stream(text, source=str(path), sha256=sha)
 
 
