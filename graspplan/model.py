@@ -421,14 +421,18 @@ def _covariance(source, key, v) -> NDArray:
 
 def _geometry(source, geo) -> None:
     """Validate a model's optional ``geometry``: a list of box / cylinder / sphere primitives."""
+    from graspplan.scene import MAX_SHAPES
+
     if not isinstance(geo, list):
         raise _err(source, "geometry", f"must be a list of shapes, got {_show(geo)}")
+    if len(geo) > MAX_SHAPES:
+        raise _err(source, "geometry", f"{len(geo)} shapes; at most {MAX_SHAPES}")
     for i, g in enumerate(geo):
         p = f"geometry[{i}]"
         if not isinstance(g, dict):
             raise _err(source, p, f"must be an object, got {_show(g)}")
         shape = g.get("shape")
-        if shape not in GEOMETRY_SHAPES:
+        if not isinstance(shape, str) or shape not in GEOMETRY_SHAPES:  # a list: unhashable
             raise _err(source, p + ".shape", f"must be one of {', '.join(GEOMETRY_SHAPES)}, "
                                              f"got {_show(shape)}")
         unknown = sorted(set(g) - _GEOMETRY_KEYS)

@@ -504,3 +504,15 @@ def test_block_parsing_keeps_every_row_and_the_row_by_row_messages(tmp_path):
         else:
             with pytest.raises(DemonstrationError, match=f"line {line}, {match}"):
                 demos.read_demonstrations(p)
+
+
+# ============================================================================ also: model geometry
+@pytest.mark.parametrize("shape", [[], {}, ["box"]])
+def test_a_model_geometry_shape_that_is_not_a_string_is_refused(shape):
+    from graspplan.errors import ModelFileError
+    from graspplan.model import model_from_dict
+
+    doc = json.loads(HAMMER.read_text())  # found by tests/test_fuzz.py: a TypeError
+    doc["geometry"][0]["shape"] = shape
+    with pytest.raises(ModelFileError, match=r"geometry\[0\]\.shape: must be one of"):
+        model_from_dict(doc, source="m.json")
