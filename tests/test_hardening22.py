@@ -516,3 +516,84 @@ def test_a_model_geometry_shape_that_is_not_a_string_is_refused(shape):
     doc["geometry"][0]["shape"] = shape
     with pytest.raises(ModelFileError, match=r"geometry\[0\]\.shape: must be one of"):
         model_from_dict(doc, source="m.json")
+
+
+# ============================================================================ robots (9, 10, 11)
+def chain_urdf(n: int, *, collision: str = '<box size="0.04 0.04 0.2"/>',
+               axis: str = "0 0 1") -> str:
+    """A serial arm of ``n`` revolute joints, links 0.2 m long along z."""
+    links = "".join(
+        f'<link name="l{i}"><collision><origin xyz="0 0 0.1"/><geometry>{collision}'
+        f'</geometry></collision><inertial><mass value="1"/>'
+        f'<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        for i in range(n + 1))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        f'<origin xyz="0 0 {0.0 if i == 0 else 0.2}" rpy="{1.5708 if i else 0} 0 0"/>'
+        f'<axis xyz="{axis}"/><limit lower="-2.5" upper="2.5" velocity="2" effort="10"/></joint>'
+        for i in range(n))
+    return f'<?xml version="1.0"?><robot name="chain">{links}{joints}</robot>'
+
+
+def chain_robot(tmp_path: Path, n: int, **kw) -> Path:
+    """A robot file for :func:`chain_urdf` (tool frame: the last link)."""
+    urdf = tmp_path / f"chain{n}.urdf"
+    urdf.write_text(chain_urdf(n, **kw))
+    toml = tmp_path / f"chain{n}.toml"
+    toml.write_text(f'name = "chain{n}"\nurdf = {str(urdf)!r}\ntool_frame = "l{n}"\n'
+                    f"home = {[0.3] * n}\n[tool_to_grasp]\nposition = [0.0, 0.0, 0.2]\n"
+                    "[limits]\nacceleration = 8.0\njerk = 400.0\n")
+    return toml
+
+
+@pytest.mark.parametrize("n", [2000, 65])
+def test_a_robot_over_the_joint_bound_is_refused_at_load(n, tmp_path):
+    from graspplan.errors import RobotConfigError
+    from graspplan.robot import load_robot
+    from graspplan.robot.model import MAX_JOINTS, MAX_URDF_JOINTS
+
+    assert MAX_JOINTS == 64 and MAX_URDF_JOINTS == 256
+    with pytest.raises(RobotConfigError, match=rf"{n} (movable )?joints.*at most "
+                                               rf"({MAX_JOINTS}|{MAX_URDF_JOINTS})"):
+        load_robot(chain_robot(tmp_path, n))
+
+
+def test_a_robot_at_the_joint_bound_loads_and_answers_fk_under_a_memory_limit(tmp_path):
+    from graspplan.robot.model import MAX_JOINTS
+
+    p = chain_robot(tmp_path, MAX_JOINTS)
+    code = ("import numpy as np\nfrom graspplan.robot import load_robot\n"
+            f"r = load_robot({str(p)!r})\nprint(r.nq, np.isfinite(r.fk(r.q_home)).all())\n")
+    r = run_child(code, memory_mb=2048)
+    assert r.returncode == 0 and r.stdout.split() == [str(MAX_JOINTS), "True"], r.stderr[-2000:]
+
+
+def test_a_missing_collision_mesh_is_refused_at_load(tmp_path, capsys):
+    from graspplan.errors import RobotConfigError
+    from graspplan.robot import load_robot
+
+    p = chain_robot(tmp_path, 3, collision='<mesh filename="meshes/nowhere.stl"/>')
+    with pytest.raises(RobotConfigError, match=r"link l0: collision mesh 'meshes/nowhere.stl' "
+                                               r"not found"):
+        load_robot(p)
+    rc, out, err = run_cli(["fk", "--robot", p, "--q", "0 0 0"], capsys)
+    assert rc == 2 and "nowhere.stl" in err and str(p) in err
+
+
+def test_a_robot_collision_mesh_with_a_nan_vertex_is_refused_at_load(tmp_path):
+    from graspplan.errors import RobotConfigError
+    from graspplan.robot import load_robot
+
+    nan_shell(tmp_path / "link.stl")
+    p = chain_robot(tmp_path, 3, collision=f'<mesh filename="{tmp_path / "link.stl"}"/>')
+    with pytest.raises(RobotConfigError, match="link l0: collision mesh .*link.stl.* "
+                                               "triangle 13 has a non-finite vertex"):
+        load_robot(p)
+
+
+def test_a_robot_with_good_collision_meshes_loads(tmp_path):
+    from graspplan.robot import load_robot
+
+    write_stl(tmp_path / "link.stl", cube_triangles(0.02))
+    p = chain_robot(tmp_path, 3, collision='<mesh filename="link.stl"/>')  # beside the URDF
+    assert load_robot(p).nq == 3

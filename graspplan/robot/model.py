@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from graspplan._io import check_input_file
+from graspplan._io import check_input_file, read_input_bytes
 from graspplan.errors import InputError, RobotConfigError, UnknownRobotError
 from graspplan.quaternion import check_unit, from_xyzw, to_xyzw
 from graspplan.resources import data_dir
@@ -46,6 +46,9 @@ else:  # pragma: no cover - python 3.10
 __all__ = [
     "ROBOTS_DIR",
     "ROBOT_PATH_ENV",
+    "MAX_JOINTS",
+    "MAX_URDF_JOINTS",
+    "MAX_URDF_LINKS",
     "GripperSpec",
     "CartesianLimits",
     "Robot",
@@ -72,6 +75,13 @@ _REQUIRED_KEYS = ("name", "urdf", "tool_frame", "home")
 MAX_ROBOT_FILE_BYTES = 1 << 20
 #: [bytes] The largest URDF / SRDF read (the Panda's URDF is ~20 kB).
 MAX_URDF_BYTES = 16 << 20
+#: The most ``<joint>`` elements (fixed ones included) and ``<link>`` elements a URDF may have,
+#: checked before Pinocchio reads it.
+MAX_URDF_JOINTS = 256
+MAX_URDF_LINKS = 256
+#: The most movable joints of a robot (after ``locked_joints``): the IK, the batched
+#: kinematics and the controller allocate (batch, 6, nq) Jacobians and (nq, nq) systems.
+MAX_JOINTS = 64
 
 
 # The robot file's schema: each known key (and each key of a known table) has a check that
@@ -380,8 +390,6 @@ class CartesianLimits:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    from graspplan._io import read_input_bytes
-
     raw = read_input_bytes(path, RobotConfigError, max_bytes=MAX_ROBOT_FILE_BYTES)
     try:
         text = raw.decode("utf-8")
@@ -414,6 +422,80 @@ def _resolve_urdf(urdf: str, path: Path) -> Path:
         raise RobotConfigError(f"{path}: urdf {urdf!r} not found (looked at {p})")
     return check_input_file(p, label=f"{path}: urdf {urdf!r}", error=RobotConfigError,
                             max_bytes=MAX_URDF_BYTES)
+
+
+_URDF_CHECKED: dict[tuple[str, float, str], None] = {}
+
+
+def check_urdf(urdf: Path, path: Path | None = None) -> None:
+    """What Pinocchio and coal would misread in a URDF, refused before they read it.
+
+    The counts of joints and links (:data:`MAX_URDF_JOINTS`, :data:`MAX_URDF_LINKS`), and every
+    collision mesh: it must exist and be a regular file of at most
+    :data:`graspplan.scene.MAX_MESH_BYTES` (a missing one would leave the robot with kinematics
+    only, failing later in the collision checker), and its vertices finite
+    (:func:`graspplan.scene.check_mesh_file`; COLLADA files: no ``nan`` / ``inf`` in their float
+    arrays). Checked once per URDF file and modification time.
+
+    Raises
+    ------
+    RobotConfigError
+        Naming the robot file, the URDF, the link and the mesh.
+    """
+    import xml.etree.ElementTree as ET
+
+    from graspplan.scene import MAX_MESH_BYTES, check_mesh_file
+
+    who = f"{path}: urdf {urdf}" if path is not None else f"urdf {urdf}"
+    try:
+        key = (str(urdf), urdf.stat().st_mtime, str(path))
+    except OSError as e:
+        raise RobotConfigError(f"{who}: cannot read: {e.strerror or e}") from None
+    if key in _URDF_CHECKED:
+        return
+    try:
+        root = ET.parse(urdf).getroot()
+    except (ET.ParseError, OSError) as e:
+        raise RobotConfigError(f"{who}: not a valid URDF (XML): {e}") from None
+    joints, links = root.findall("joint"), root.findall("link")
+    for what, items, bound in (("joints", joints, MAX_URDF_JOINTS),
+                               ("links", links, MAX_URDF_LINKS)):
+        if len(items) > bound:
+            raise RobotConfigError(f"{who}: {len(items)} {what}; a robot has at most {bound}")
+    share = example_robot_data_dir()
+    for link in links:
+        for col in link.findall("collision"):
+            for mesh in col.iter("mesh"):
+                name = mesh.get("filename") or ""
+                where = f"{who}: link {link.get('name')}: collision mesh {name!r}"
+                if name.startswith("package://"):
+                    p = share / name[len("package://"):]
+                elif name.startswith("file://"):
+                    p = Path(name[len("file://"):])
+                else:
+                    p = Path(name) if Path(name).is_absolute() else urdf.parent / name
+                if not name or not (p.exists() or p.is_symlink()):
+                    raise RobotConfigError(f"{where} not found (looked at {p})")
+                if p.suffix.lower() in (".stl", ".obj"):
+                    check_mesh_file(p, where, error=RobotConfigError)
+                else:
+                    data = read_input_bytes(p, RobotConfigError, max_bytes=MAX_MESH_BYTES)
+                    bad = _nonfinite_float_array(data)
+                    if bad:
+                        raise RobotConfigError(f"{where}: {bad}")
+    _URDF_CHECKED[key] = None
+
+
+def _nonfinite_float_array(data: bytes) -> str | None:
+    """A COLLADA file's first ``<float_array>`` holding ``nan`` or ``inf`` (None: none)."""
+    import re
+
+    for m in re.finditer(rb"<float_array([^>]*)>([^<]*)<", data):
+        if re.search(rb"(?i)(?<![a-z])(nan|inf)", m.group(2)):
+            ident = re.search(rb'id="([^"]*)"', m.group(1))
+            label = ident.group(1).decode("utf-8", "replace") if ident else "?"
+            return f"float_array {label!r} holds a non-finite value (NaN or inf)"
+    return None
 
 
 def _resolve_srdf(srdf: str, path: Path) -> Path:
@@ -480,6 +562,7 @@ def _build(path: Path) -> _Built:
         return hit
     cfg = _read_toml(path)
     urdf = _resolve_urdf(str(cfg["urdf"]), path)
+    check_urdf(urdf, path)
     try:
         full = pin.buildModelFromUrdf(str(urdf))
     except (RuntimeError, ValueError) as e:
@@ -502,6 +585,9 @@ def _build(path: Path) -> _Built:
             q_ref[jm.idx_q] = val
         ids.append(jid)
     native = pin.buildReducedModel(full, ids, q_ref) if ids else full.copy()
+    if native.nv > MAX_JOINTS:
+        raise RobotConfigError(f"{path}: {native.nv} movable joints (after locked_joints); a "
+                               f"robot has at most {MAX_JOINTS}")
     model = angle_model(native)
     if model.nq != model.nv or any(model.joints[j].nq != 1 for j in range(1, model.njoints)):
         bad = [f"{model.names[j]} ({_short(model.joints[j])})" for j in range(1, model.njoints)
