@@ -597,3 +597,37 @@ def test_a_robot_with_good_collision_meshes_loads(tmp_path):
     write_stl(tmp_path / "link.stl", cube_triangles(0.02))
     p = chain_robot(tmp_path, 3, collision='<mesh filename="link.stl"/>')  # beside the URDF
     assert load_robot(p).nq == 3
+
+
+@pytest.mark.parametrize("axis", ["0 0 1", "0 1 0"])
+def test_a_one_joint_robot_gets_a_correct_ik_answer(axis, tmp_path, capsys):
+    from graspplan.robot import load_robot
+    from graspplan.robot.ik import IKSettings, solve_ik, solve_ik_batch
+
+    s = IKSettings()
+    robot = load_robot(chain_robot(tmp_path, 1, axis=axis))
+    assert robot.nq == 1
+    for q_true in (0.7, -1.9):
+        target = robot.fk([q_true])
+        res = solve_ik(robot, target, q0=[0.0], rng=np.random.default_rng(0))
+        assert res.success, res
+        assert res.q.shape == (1,)
+        _reaches(robot, res.q, target, s)  # checked against forward kinematics
+        assert res.q[0] == pytest.approx(q_true, abs=0.01)  # the one joint's only answer
+        batch = solve_ik_batch(robot, np.stack([target, target]))
+        assert batch.success.all() and batch.q.shape == (2, 1)
+        for q in batch.q:
+            _reaches(robot, q, target, s)
+    rc, out, err = run_cli(["ik", "--robot", robot.source, "--target",
+                            " ".join(map(str, robot.fk([0.7]))), "--json"], capsys)
+    assert rc == 0, err
+    _reaches(robot, json.loads(out)["q"], robot.fk([0.7]), s)
+
+
+def _reaches(robot, q, target, s) -> None:
+    """FK of ``q`` is ``target`` within the IK's tolerances."""
+    from graspplan.quaternion import angle_between
+
+    pose = robot.fk(q)
+    assert np.linalg.norm(pose[:3] - target[:3]) <= s.pos_tol
+    assert angle_between(pose[3:], target[3:]) <= s.rot_tol

@@ -541,7 +541,7 @@ def _descend(robot, R_T, p_T, q, deadline, s: IKSettings, full_turn):
         if steps == s.max_iter - 1:
             break
         steps += 1
-        J = pin.getFrameJacobian(model, data, fid, lwa)
+        J = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)  # (6,) for one joint
         q = dls_step(J, e, q, q_min, q_max, full_turn, s)
         if time.perf_counter() > deadline:
             break

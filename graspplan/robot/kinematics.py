@@ -190,7 +190,8 @@ class KinematicChain:
         R, p, J = self.fk(qs, jacobian=True)
         m, d = robot.model, robot.model.createData()
         for n, q in enumerate(qs):
-            Jp = pin.computeFrameJacobian(m, d, q, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED)
+            Jp = pin.computeFrameJacobian(m, d, q, robot.grasp_frame_id,
+                                          pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)  # (6, nv)
             M = d.oMf[robot.grasp_frame_id]
             if not (np.allclose(R[n], M.rotation, atol=1e-9)
                     and np.allclose(p[n], M.translation, atol=1e-9)

@@ -831,7 +831,7 @@ class Robot:
         q = np.asarray(q, dtype=float)
         J = pin.computeFrameJacobian(
             self.model, self.data, q, self.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
-        )
+        ).reshape(6, -1)  # Pinocchio gives a one-joint robot's as (6,)
         if self._base_se3 is not None:
             R = self._base_se3.rotation
             J = np.vstack([R @ J[:3], R @ J[3:]])

@@ -97,7 +97,7 @@ class FrameTask:
     def compute_jacobian(self, model: pin.Model, data: pin.Data) -> NDArray[np.float64]:
         """``J_e`` of shape (6, nv), with ``∂e/∂q = −J_e`` (see the module docstring)."""
         Jl = self._terms(model, data)[3]
-        J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL)  # (6, nv)
+        J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL).reshape(6, -1)  # (6, nv)
         return np.dot(Jl, J)
 
     def feedforward(self, X: pin.SE3, Jl: NDArray, T_ref: pin.SE3) -> NDArray[np.float64]:
@@ -116,7 +116,7 @@ class FrameTask:
         e = pin.log6(X).vector  # (6,)
         Jl = pin.Jlog6(X.inverse())  # (6, 6)
         self.M, self.error = M, e
-        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL).reshape(6, -1)  # (6,): one joint
         A[:] = np.dot(Jl, J)  # (np.dot: less overhead than @ on small arrays)
         np.multiply(e, self.gain, out=b)
         if self.v_ref is not None:
