@@ -631,3 +631,25 @@ def _reaches(robot, q, target, s) -> None:
     pose = robot.fk(q)
     assert np.linalg.norm(pose[:3] - target[:3]) <= s.pos_tol
     assert angle_between(pose[3:], target[3:]) <= s.rot_tol
+
+
+# ============================================================================ 12. symlink loops
+def test_a_mesh_symlink_loop_is_a_clean_error_everywhere(tmp_path, capsys):
+    from graspplan.errors import RobotConfigError
+    from graspplan.robot import load_robot
+    from graspplan.scene import Scene
+
+    loop = tmp_path / "loop.stl"
+    loop.symlink_to(loop)
+    with pytest.raises(SceneError, match="loop.stl.*symlink loop"):
+        Scene.load(_scene_with_mesh(tmp_path, loop))
+    rc, out, err = run_cli(["select", HAMMER, "--robot", "panda", "--object-pose", POSE,
+                            "--object-mesh", loop], capsys)
+    assert rc == 2 and "loop.stl" in err and "symlink loop" in err
+    rc, out, err = run_cli(["select", HAMMER, "--robot", "panda", "--object-pose", POSE,
+                            "--scene", _scene_with_mesh(tmp_path, loop)], capsys)
+    assert rc == 2 and "mesh[0].file" in err and "symlink loop" in err
+    p = chain_robot(tmp_path, 2, collision='<mesh filename="loop.stl"/>')
+    with pytest.raises(RobotConfigError, match="link l0: collision mesh 'loop.stl'.*symbolic "
+                                               "links"):
+        load_robot(p)
