@@ -210,6 +210,38 @@ def _single_threaded_children() -> Iterator[None]:
                 os.environ[k] = v
 
 
+#: [s] How long a Ray cluster's address may take to accept a TCP connection.
+RAY_CONNECT_TIMEOUT = 5.0
+
+
+def _probe_ray_address(address: str) -> None:
+    """Refuse a ``host:port`` (or ``ray://host:port``) where nothing listens, at once.
+
+    ``ray.init(address=...)`` waits minutes for a cluster that is not there; ``auto`` and other
+    forms are left to Ray (it fails fast for them).
+
+    Raises
+    ------
+    InputError
+        Naming the address.
+    """
+    import socket
+
+    hostport = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    host = host.strip("[]") or "127.0.0.1"
+    if not 0 < int(port) < 65536:
+        raise InputError(f"RAY_ADDRESS={address}: port {port} is not in 1..65535")
+    try:
+        socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT).close()
+    except OSError as e:
+        raise InputError(f"RAY_ADDRESS={address}: no Ray cluster answers at {host}:{port} "
+                         f"({e.strerror or e}); start one (ray start --head) or unset "
+                         "RAY_ADDRESS for a local Ray") from None
+
+
 class _RayExecutor(Executor):
     """A concurrent.futures facade over Ray tasks.
 
@@ -228,7 +260,13 @@ class _RayExecutor(Executor):
         if self._owns:
             address = os.environ.get("RAY_ADDRESS")
             if address:
-                ray.init(address=address, log_to_driver=False)
+                _probe_ray_address(address)
+                try:
+                    ray.init(address=address, log_to_driver=False)
+                except (ConnectionError, TimeoutError, RuntimeError, ValueError, OSError) as e:
+                    raise InputError(f"RAY_ADDRESS={address}: cannot connect to a Ray cluster "
+                                     f"there ({type(e).__name__}: {e}); start one (ray start "
+                                     "--head) or unset RAY_ADDRESS for a local Ray") from None
             else:
                 ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
                          runtime_env={"env_vars": {k: "1" for k in _THREAD_VARS}})

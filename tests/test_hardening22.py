@@ -653,3 +653,29 @@ def test_a_mesh_symlink_loop_is_a_clean_error_everywhere(tmp_path, capsys):
     with pytest.raises(RobotConfigError, match="link l0: collision mesh 'loop.stl'.*symbolic "
                                                "links"):
         load_robot(p)
+
+
+# ============================================================================ 13. Ray
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("address", ["127.0.0.1:{port}", "ray://127.0.0.1:{port}", "auto"])
+def test_a_ray_address_without_a_cluster_is_a_clean_error_naming_it(address, tmp_path):
+    pytest.importorskip("ray")
+    address = address.format(port=_free_port())
+    code = ("import os, sys\nfrom graspplan.errors import InputError\n"
+            "from graspplan.parallel import make_executor\n"
+            f"os.environ['RAY_ADDRESS'] = {address!r}\n"
+            "try:\n    with make_executor('ray', 1):\n        pass\n"
+            "except InputError as e:\n    print('refused:', e)\n    sys.exit(2)\n")
+    try:
+        r = run_child(code, timeout=90)  # ray.init waited ~5 minutes for 127.0.0.1:PORT
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"RAY_ADDRESS={address}: still waiting after 90 s")
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert f"RAY_ADDRESS={address}" in r.stdout and "Traceback" not in r.stderr
