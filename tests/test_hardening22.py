@@ -679,3 +679,53 @@ def test_a_ray_address_without_a_cluster_is_a_clean_error_naming_it(address, tmp
         pytest.fail(f"RAY_ADDRESS={address}: still waiting after 90 s")
     assert r.returncode == 2, r.stderr[-2000:]
     assert f"RAY_ADDRESS={address}" in r.stdout and "Traceback" not in r.stderr
+
+
+# ================================================================= the last line of defence
+def _broken(exc):
+    def run(args):
+        raise exc
+    return run
+
+
+def test_an_unexpected_exception_is_one_line_and_exit_70(monkeypatch, capsys, tmp_path):
+    import tempfile
+
+    import graspplan.cli.menu as menu_cli
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(menu_cli, "run", _broken(ValueError("boom\nsecond line")))
+    rc, out, err = run_cli(["menu", HAMMER], capsys)
+    assert rc == 70
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("graspplan: internal error: ValueError: boom second line")
+    assert "--debug" in lines[0]
+    log = Path(lines[0].split("traceback in ", 1)[1].split(";", 1)[0])
+    assert log.parent == tmp_path and "Traceback" in log.read_text() and "boom" in log.read_text()
+
+
+def test_debug_shows_the_traceback(monkeypatch, capsys):
+    import graspplan.cli.menu as menu_cli
+
+    monkeypatch.setattr(menu_cli, "run", _broken(RuntimeError("boom")))
+    with pytest.raises(RuntimeError, match="boom"):
+        main(["--debug", "menu", str(HAMMER)])
+
+
+def test_a_memory_error_is_a_size_problem_naming_the_bounds(monkeypatch, capsys):
+    import graspplan.cli.learn as learn_cli
+
+    monkeypatch.setattr(learn_cli, "run", _broken(MemoryError()))
+    rc, out, err = run_cli(["learn", HAMMER, "-o", "x.json"], capsys)
+    assert rc == 2
+    assert err.startswith("graspplan learn: error: out of memory") and "rows" in err, err
+
+
+def test_a_real_memory_error_under_a_limit_is_exit_2(tmp_path):
+    code = ("import sys, numpy as np\nimport graspplan.cli.menu as m\n"
+            "m.run = lambda args: np.zeros(1 << 40)\n"  # 8 TiB
+            "from graspplan.cli import main\n"
+            f"sys.exit(main(['menu', {str(HAMMER)!r}]))\n")
+    r = run_child(code, memory_mb=1024)
+    assert r.returncode == 2 and "out of memory" in r.stderr and "Traceback" not in r.stderr

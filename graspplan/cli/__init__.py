@@ -10,6 +10,7 @@ import argparse
 import importlib
 import json
 import math
+import os
 import sys
 import threading
 from collections.abc import Sequence
@@ -29,6 +30,22 @@ MAX_WORKERS = 4096
 MAX_CANDIDATES = 10_000  #: grasp poses sampled by ``select`` / ``reach --model``
 MAX_RATE = 10_000.0  #: control rate of ``reach`` [Hz]
 
+#: Exit code of an internal error (an exception graspplan did not raise on purpose), as
+#: sysexits' EX_SOFTWARE.
+EXIT_INTERNAL = 70
+#: The environment variable that turns ``--debug`` on.
+DEBUG_ENV = "GRASPPLAN_DEBUG"
+#: What to lower when a command runs out of memory: its size bounds.
+_SIZE_HINTS = {
+    "learn": "the demonstrations' rows (at most 2 000 000), --restarts or --max-clusters",
+    "reachability": "--grid, --yaws or --samples (at most 1e8 grasp checks)",
+    "select": "-n, the scene's shapes (at most 1 000) or the mesh sizes (at most 64 MiB)",
+    "reach": "the scene's shapes (at most 1 000), --rate or --duration",
+    "serve": "--workers (at most 64), the models or the scene",
+}
+_DEFAULT_HINT = ("the input's size: scenes hold at most 1 000 shapes, models 1 000 clusters, "
+                 "robots 64 joints, meshes 64 MiB")
+
 #: Command modules under ``graspplan.cli``; each defines ``register(subparsers)``.
 _COMMAND_MODULES = (
     "learn", "menu", "robot", "demos", "experiment", "plot",
@@ -44,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Learn grasp affordances from demonstration and reach them with a robot.",
     )
     parser.add_argument("--version", action="version", version=f"graspplan {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help=f"let an internal error print its traceback (also ${DEBUG_ENV}=1)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in _COMMAND_MODULES:
@@ -198,4 +217,38 @@ def _run(argv: Sequence[str] | None) -> int:
         return 1
     except KeyboardInterrupt as e:  # also parallel.Terminated (SIGTERM, SIGHUP)
         return interrupted_exit(getattr(args, "command", None), e)
+    except MemoryError as e:  # a size problem: the message names what to lower
+        command = getattr(args, "command", "") or ""
+        detail = f" ({_one_line(e)})" if str(e) else ""
+        print(f"graspplan {command}: error: out of memory{detail}: the input is too large for "
+              f"this machine; lower {_SIZE_HINTS.get(command, _DEFAULT_HINT)}", file=sys.stderr)
+        return 2
+    except Exception as e:  # the last line of defence: one line, the traceback in a file
+        if getattr(args, "debug", False) or os.environ.get(DEBUG_ENV, "") not in ("", "0"):
+            raise
+        log = _save_traceback(e)
+        where = (f"traceback in {log}; " if log else "") + "run again with --debug to print it"
+        print(f"graspplan: internal error: {type(e).__name__}: {_one_line(e)} ({where})",
+              file=sys.stderr)
+        return EXIT_INTERNAL
     return int(rc or 0)
+
+
+def _one_line(e: BaseException, limit: int = 500) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
+def _save_traceback(e: BaseException) -> str | None:
+    """The traceback of ``e`` in a new file in the temporary folder (None when unwritable)."""
+    import tempfile
+    import traceback
+
+    try:
+        fd, path = tempfile.mkstemp(prefix="graspplan-internal-error-", suffix=".log")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(f"graspplan {__version__}: {' '.join(sys.argv)}\n")
+            f.write("".join(traceback.format_exception(type(e), e, e.__traceback__)))
+    except OSError:
+        return None
+    return path
