@@ -729,3 +729,51 @@ def test_a_real_memory_error_under_a_limit_is_exit_2(tmp_path):
             f"sys.exit(main(['menu', {str(HAMMER)!r}]))\n")
     r = run_child(code, memory_mb=1024)
     assert r.returncode == 2 and "out of memory" in r.stderr and "Traceback" not in r.stderr
+
+
+# ============================================================================ also seen
+@pytest.mark.parametrize("host", ["127.1", "127.0.1", "0x7f.1", "2130706433", "127.255.255.254",
+                                  "::ffff:127.0.0.1", "localhost", "::1"])
+def test_every_loopback_form_is_loopback(host):
+    from graspplan.cli.serve import is_loopback
+
+    assert is_loopback(host)
+
+
+@pytest.mark.parametrize("host", ["128.0.0.1", "0.0.0.0", "10.1", "example.org", "::", ""])
+def test_other_hosts_are_not_loopback(host):
+    from graspplan.cli.serve import is_loopback
+
+    assert not is_loopback(host)
+
+
+def test_serve_on_127_1_needs_no_token_and_prints_no_warning(capsys):
+    from graspplan.cli.serve import _check
+
+    assert _check(_serve_args("--host", "127.1", "--workers", "0")) == (None, 0)
+    assert "WARNING" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cmd", [
+    ["select", HAMMER, "--robot", "panda", "--object-pose", POSE],
+    ["reach", "--robot", "panda", "--target", POSE],
+    ["reachability", HAMMER, "--robot", "panda", "--no-plot", "--grid", 1, 1, "--yaws", 1,
+     "--samples", 1, "--executor", "serial"],
+])
+@pytest.mark.parametrize("offset", ["1e308", "1.5"])
+def test_the_cli_pregrasp_offset_has_the_services_bound(cmd, offset, capsys):
+    from graspplan.cli import MAX_PREGRASP_OFFSET
+
+    assert MAX_PREGRASP_OFFSET == 1.0
+    rc, out, err = run_cli([*cmd, "--pregrasp-offset", offset], capsys)
+    assert rc == 2 and "--pregrasp-offset must be in [0, 1] m" in err
+
+
+def test_a_mesh_over_the_size_bound_is_refused_before_it_is_read(tmp_path):
+    from graspplan.scene import MAX_MESH_BYTES, Scene
+
+    big = tmp_path / "big.stl"
+    with open(big, "wb") as f:
+        f.truncate(MAX_MESH_BYTES + 1)  # sparse: nothing is written
+    with pytest.raises(SceneError, match="big.stl.*larger than the 64 MiB"):
+        Scene.load(_scene_with_mesh(tmp_path, big))

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import MAX_PREGRASP_OFFSET, add_json_flag, emit
 from graspplan.errors import InputError
 
 __all__ = ["register", "parse_region", "parse_count"]
@@ -211,8 +211,10 @@ def run(args) -> int:
     seed = parse_count(args.seed, what="--seed", lo=0, hi=2**63 - 1)
     workers = None if args.workers is None else parse_count(args.workers, what="--workers",
                                                             hi=4096)
-    if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
-        raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    if not (math.isfinite(args.pregrasp_offset)
+            and 0 <= args.pregrasp_offset <= MAX_PREGRASP_OFFSET):
+        raise InputError(f"--pregrasp-offset must be in [0, {MAX_PREGRASP_OFFSET:g}] m, got "
+                         f"{args.pregrasp_offset}")
     try:
         grid = PlacementGrid(region=region, nx=nx, ny=ny, yaws=yaws)
     except InputError as e:

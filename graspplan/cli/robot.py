@@ -15,6 +15,7 @@ import numpy as np
 
 from graspplan.cli import (
     MAX_CANDIDATES,
+    MAX_PREGRASP_OFFSET,
     MAX_RATE,
     add_json_flag,
     bounded_float,
@@ -176,8 +177,10 @@ def _cmd_reach(args: argparse.Namespace) -> int:
     q0 = None if args.q0 is None else parse_q(args.q0, robot, what="--q0", within_limits=True)
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise InputError(f"--rate must be a positive number of Hz, got {args.rate}")
-    if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
-        raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    if not (math.isfinite(args.pregrasp_offset)
+            and 0 <= args.pregrasp_offset <= MAX_PREGRASP_OFFSET):
+        raise InputError(f"--pregrasp-offset must be in [0, {MAX_PREGRASP_OFFSET:g}] m, got "
+                         f"{args.pregrasp_offset}")
     goal = target_from_args(args, robot)
     target, source = goal.pose, goal.source
     rng = np.random.default_rng(args.seed)

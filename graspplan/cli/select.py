@@ -6,7 +6,14 @@ import math
 
 import numpy as np
 
-from graspplan.cli import MAX_CANDIDATES, add_json_flag, bounded_int, emit, seed_int
+from graspplan.cli import (
+    MAX_CANDIDATES,
+    MAX_PREGRASP_OFFSET,
+    add_json_flag,
+    bounded_int,
+    emit,
+    seed_int,
+)
 from graspplan.errors import InputError
 from graspplan.quaternion import parse_pose
 
@@ -96,8 +103,10 @@ def make_selection(args, robot, *, clearance: int | None = None):
     obj_pose = parse_pose(args.object_pose, what="--object-pose")
     if args.candidates < 1:
         raise InputError(f"--candidates must be >= 1, got {args.candidates}")
-    if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
-        raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    if not (math.isfinite(args.pregrasp_offset)
+            and 0 <= args.pregrasp_offset <= MAX_PREGRASP_OFFSET):
+        raise InputError(f"--pregrasp-offset must be in [0, {MAX_PREGRASP_OFFSET:g}] m, got "
+                         f"{args.pregrasp_offset}")
     scene = scene_from_args(args)
     menu = GraspMenu.load(args.model)
     sel = GraspSelector(menu, robot, obj=getattr(args, "object", None), scene=scene,

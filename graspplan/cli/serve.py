@@ -26,13 +26,23 @@ _EXTRA_HINT = "try pip install 'graspplan[serve]'"
 
 
 def is_loopback(host: str) -> bool:
-    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``."""
-    if host == "localhost":
+    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``.
+
+    Every IPv4 form the socket layer binds counts (``inet_aton``'s: ``127.1``, ``0x7f.1``,
+    ``2130706433``), as does an IPv4-mapped ``::ffff:127.0.0.1``.
+    """
+    if host.rstrip(".").lower() == "localhost":
         return True
     try:
-        return ipaddress.ip_address(host).is_loopback
+        addr = ipaddress.ip_address(host.strip("[]"))
     except ValueError:
-        return False
+        try:  # the shorthand IPv4 forms bind() accepts
+            addr = ipaddress.IPv4Address(socket.inet_aton(host))
+        except (OSError, ValueError):
+            return False
+    if isinstance(addr, ipaddress.IPv6Address) and addr.ipv4_mapped is not None:
+        addr = addr.ipv4_mapped
+    return addr.is_loopback
 
 
 def register(sub) -> None:
