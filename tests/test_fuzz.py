@@ -3,7 +3,8 @@ another exception, never a hang.
 
 Property-based (Hypothesis) generation for the demonstrations CSV and raw-stream readers, the
 model JSON reader, the robot TOML reader and the command-line pose / number parsers, and a table
-of hand-written cases (the probes of issue 13). Seeded (``derandomize=True``, no example
+of hand-written cases (the probes of issue 13); issue 22 adds meshes with non-finite vertices,
+scene sizes and URDF shapes. Seeded (``derandomize=True``, no example
 database) and bounded (``max_examples``); the whole module runs in a few tens of seconds.
 """
 
@@ -365,6 +366,157 @@ def test_fuzz_scene_file_bytes(data, tmp_path_factory):
     path = tmp_path_factory.getbasetemp() / f"sb{_count['n']}.toml"
     path.write_bytes(data)
     parsed_or_input_error(scene.Scene.load, path)
+
+
+# ---------------------------------------------------------------------------- meshes (issue 22)
+COORD = st.one_of(st.floats(-1.0, 1.0), st.sampled_from([math.nan, math.inf, -math.inf, 0.0]),
+                  st.floats(allow_nan=True, allow_infinity=True, width=32))
+
+
+@st.composite
+def stl_bytes(draw):
+    """A binary STL: some triangles, some with non-finite or degenerate vertices; sometimes a
+    lying header.
+    """
+    n = draw(st.integers(0, 12))
+    tris = np.array([[[draw(COORD) for _ in range(3)] for _ in range(3)] for _ in range(n)],
+                    dtype=np.float32).reshape(n, 3, 3)
+    rec = np.zeros(n, dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["v"] = tris
+    count = n if draw(st.integers(0, 5)) else draw(st.integers(0, 2**32 - 1))
+    return b"\0" * 80 + int(count).to_bytes(4, "little") + rec.tobytes(), tris, count
+
+
+@st.composite
+def obj_text(draw):
+    """An OBJ file: vertices (some non-finite or not numbers), faces (some out of range)."""
+    nv = draw(st.integers(0, 8))
+    lines = [" ".join(["v", *(draw(st.one_of(COORD.map(repr), NUMBER_TEXT))
+                              for _ in range(draw(st.integers(2, 4))))]) for _ in range(nv)]
+    for _ in range(draw(st.integers(0, 6))):
+        k = draw(st.integers(1, 5))
+        idx = [str(draw(st.integers(-nv - 2, nv + 2))) for _ in range(k)]
+        lines.insert(draw(st.integers(0, len(lines))), "f " + " ".join(idx))
+    return "\n".join(lines) + "\n"
+
+
+@fuzz(300)
+@given(mesh=stl_bytes())
+def test_fuzz_binary_stl_non_finite_vertices_are_never_accepted(mesh):
+    from graspplan.scene import mesh_problem
+
+    data, tris, count = mesh
+    problem = mesh_problem(data, ".stl")
+    read = tris[:count]  # the triangles the header announces (coal reads those)
+    if problem is None:  # accepted: every vertex read is finite, some triangle not degenerate
+        assert 0 < count <= len(tris) and np.isfinite(read).all()
+    elif 0 < count <= len(tris) and not np.isfinite(read).all():
+        assert "non-finite" in problem
+
+
+@fuzz(300)
+@given(text=obj_text())
+def test_fuzz_obj_non_finite_vertices_and_bad_faces_are_never_accepted(text):
+    from graspplan.scene import mesh_problem
+
+    problem = mesh_problem(text.encode(), ".obj")
+    if problem is None:
+        verts = [line.split()[1:4] for line in text.splitlines() if line.startswith("v ")]
+        vals = np.array(verts, dtype=float)
+        assert vals.size and np.isfinite(vals).all()
+        n = len(verts)
+        for line in text.splitlines():
+            if line.startswith("f "):
+                for t in line.split()[1:]:
+                    assert -n <= int(t) <= n and int(t) != 0
+
+
+@fuzz(40)
+@given(mesh=stl_bytes(), scale=st.one_of(st.floats(1e-3, 10), st.just(math.nan)))
+def test_fuzz_scene_meshes_load_or_are_refused(mesh, scale, tmp_path_factory):
+    scene = _scene()
+    _count["n"] += 1
+    d = tmp_path_factory.getbasetemp()
+    (d / f"m{_count['n']}.stl").write_bytes(mesh[0])
+    path = d / f"sm{_count['n']}.toml"
+    path.write_text(f"[[mesh]]\nfile = 'm{_count['n']}.stl'\nscale = {scale!r}\n"
+                    "pose = [0.5, 0, 0, 1, 0, 0, 0]\n")  # nan: TOML has it
+    sc = parsed_or_input_error(scene.Scene.load, path)
+    if sc is not None:
+        assert np.isfinite(mesh[1][:mesh[2]]).all()
+
+
+# ---------------------------------------------------------------------------- scene sizes
+@fuzz(25)
+@given(n=st.one_of(st.integers(0, 30), st.sampled_from([999, 1000, 1001, 20_000])),
+       dup=st.one_of(st.none(), st.integers(0, 20_000)), kinds=st.lists(
+           st.sampled_from(["box", "sphere", "capsule"]), min_size=1, max_size=3))
+def test_fuzz_scene_sizes_are_bounded(n, dup, kinds):
+    scene = _scene()
+    doc: dict = {k: [] for k in kinds}
+    for i in range(n):
+        k = kinds[i % len(kinds)]
+        item = {"name": f"o{i}" if dup is None or i != dup % max(n, 1) or i == 0 else "o0",
+                "pose": [3.0 + 0.01 * i, 0, 0, 1, 0, 0, 0]}
+        item.update({"size": [0.1, 0.1, 0.1]} if k == "box" else
+                    {"radius": 0.05} if k == "sphere" else {"radius": 0.05, "length": 0.1})
+        doc[k].append(item)
+    sc = parsed_or_input_error(scene.Scene.from_dict, doc, source="fuzz.toml")
+    if sc is not None:
+        assert len(sc.obstacles) == n <= scene.MAX_SHAPES
+        assert len({s.name for s in sc.obstacles}) == n  # names are unique
+    else:
+        dup_at = None if dup is None else dup % max(n, 1)
+        assert n > scene.MAX_SHAPES or (dup_at not in (None, 0) and dup_at < n)
+
+
+# ---------------------------------------------------------------------------- URDF shapes
+@st.composite
+def urdf_chain(draw):
+    """A serial URDF: joint count (some near the bounds), types, axes, limits, geometry."""
+    n = draw(st.one_of(st.integers(0, 6), st.sampled_from([63, 64, 65, 257])))
+    num = st.one_of(st.floats(-3, 3), st.sampled_from([math.nan, math.inf, 0.0, 1e308]))
+    geoms = ['<box size="0.04 0.04 0.2"/>', '<sphere radius="0.03"/>',
+             '<cylinder radius="0.02" length="0.2"/>', '<mesh filename="missing.stl"/>',
+             '<box size="nan 0.1 0.1"/>', ""]
+    links = []
+    for i in range(n + 1):
+        g = draw(st.sampled_from(geoms)) if i < 8 else geoms[0]
+        col = f"<collision><geometry>{g}</geometry></collision>" if g else ""
+        links.append(f'<link name="l{i}">{col}</link>')
+    joints = []
+    for i in range(n):
+        small = i < 8
+        kind = draw(st.sampled_from(["revolute", "continuous", "prismatic", "fixed",
+                                     "floating", "planar"])) if small else "revolute"
+        axis = (" ".join(repr(draw(num)) for _ in range(3)) if small and draw(st.booleans())
+                else "0 0 1")
+        lo, hi = (draw(num), draw(num)) if small and draw(st.booleans()) else (-2.0, 2.0)
+        joints.append(f'<joint name="j{i}" type="{kind}"><parent link="l{i}"/>'
+                      f'<child link="l{i + 1}"/><origin xyz="0 0 0.1"/><axis xyz="{axis}"/>'
+                      f'<limit lower="{lo!r}" upper="{hi!r}" velocity="2" effort="1"/></joint>')
+    return n, f'<?xml version="1.0"?><robot name="r">{"".join(links)}{"".join(joints)}</robot>'
+
+
+@fuzz(60)
+@given(urdf=urdf_chain())
+def test_fuzz_urdf_shapes_load_or_are_refused(urdf, robot_dir):
+    from graspplan.robot import load_robot
+
+    n, text = urdf
+    _count["n"] += 1
+    u = robot_dir / f"u{_count['n']}.urdf"
+    u.write_text(text)
+    toml = robot_dir / f"u{_count['n']}.toml"
+    toml.write_text(f'name = "u"\nurdf = {str(u)!r}\ntool_frame = "l{n}"\nhome = {[0.0] * n}\n'
+                    "[limits]\nacceleration = 8.0\njerk = 400.0\n")
+    robot = parsed_or_input_error(load_robot, toml)
+    if robot is not None:  # what loaded is usable
+        from graspplan.robot.model import MAX_JOINTS
+
+        assert robot.nq <= MAX_JOINTS
+        pose = robot.fk(robot.q_home)
+        assert pose.shape == (7,)
 
 
 # ---------------------------------------------------------------------------- CLI parsers
