@@ -183,6 +183,13 @@ def check_mesh_file(path: str | os.PathLike, where: str, *, shown: str | None = 
         raise error(f"{where}: mesh {name!r} not found (looked at {p})")
     check_input_file(p, label=f"{where}: mesh {name!r}", error=error, max_bytes=MAX_MESH_BYTES)
     try:
+        st = p.stat()
+        key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    except (OSError, RuntimeError):  # pragma: no cover - checked just above
+        key = None
+    if key is not None and key in _GOOD_MESHES:  # a selector re-places its object mesh often
+        return p
+    try:
         with open(p, "rb") as f:
             data = f.read(MAX_MESH_BYTES + 1)
     except OSError as e:
@@ -191,7 +198,15 @@ def check_mesh_file(path: str | os.PathLike, where: str, *, shown: str | None = 
                else mesh_problem(data, p.suffix.lower()))
     if problem:
         raise error(f"{where}: mesh {name!r} is unreadable: {problem}")
+    if key is not None:
+        if len(_GOOD_MESHES) > 256:
+            _GOOD_MESHES.clear()
+        _GOOD_MESHES.add(key)
     return p
+
+
+#: The meshes checked and found good: (real path, size, mtime in ns).
+_GOOD_MESHES: set[tuple[str, int, int]] = set()
 
 
 def _first(mask: Any) -> int:
@@ -357,6 +372,7 @@ class Shape:
             if self.file is None:
                 raise SceneError(f"{where}.file: a mesh needs a file")
             object.__setattr__(self, "file", Path(self.file))
+            check_mesh_file(self.file, f"{where}.file")  # also a Shape built in code (cached)
             object.__setattr__(self, "scale", _positive(self.scale, f"{where}.scale",
                                                          "a positive number"))
         if not isinstance(self.support, (bool, np.bool_)):

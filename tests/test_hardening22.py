@@ -777,3 +777,11 @@ def test_a_mesh_over_the_size_bound_is_refused_before_it_is_read(tmp_path):
         f.truncate(MAX_MESH_BYTES + 1)  # sparse: nothing is written
     with pytest.raises(SceneError, match="big.stl.*larger than the 64 MiB"):
         Scene.load(_scene_with_mesh(tmp_path, big))
+
+
+def test_a_mesh_shape_built_in_code_is_checked_too(tmp_path):
+    from graspplan.scene import Shape
+
+    mesh = nan_shell(tmp_path / "shell.stl")
+    with pytest.raises(SceneError, match="shell.stl.*triangle 13 has a non-finite vertex"):
+        Shape("mesh", [0.5, 0, 0.1, 1, 0, 0, 0], "shell", file=mesh)
