@@ -43,6 +43,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/planning.py
 	$(PY) benchmarks/serve.py
 	$(PY) benchmarks/acronym.py
+	$(PY) benchmarks/sizes.py
 
 models: $(STAMP)
 	$(PY) -m graspplan.tools.make_models
