@@ -785,3 +785,16 @@ def test_a_mesh_shape_built_in_code_is_checked_too(tmp_path):
     mesh = nan_shell(tmp_path / "shell.stl")
     with pytest.raises(SceneError, match="shell.stl.*triangle 13 has a non-finite vertex"):
         Shape("mesh", [0.5, 0, 0.1, 1, 0, 0, 0], "shell", file=mesh)
+
+
+@pytest.mark.parametrize("kind", ["loop", "nan"])
+def test_learn_object_mesh_is_checked_before_the_model_names_it(kind, tmp_path, demos_csv,
+                                                                capsys):
+    mesh = tmp_path / "m.stl"
+    if kind == "loop":
+        mesh.symlink_to(mesh)
+    else:
+        nan_shell(mesh)
+    rc, out, err = run_cli(["learn", demos_csv, "-o", tmp_path / "m.json", "--max-clusters", 1,
+                            "--restarts", 1, "--object-mesh", mesh], capsys)
+    assert rc == 2 and "m.stl" in err and not (tmp_path / "m.json").exists()

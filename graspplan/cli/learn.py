@@ -191,8 +191,9 @@ def object_mesh_entry(file, scale: float, model_path: Path) -> dict:
 
     from graspplan.scene import Scene
 
-    mesh = Path(file).resolve()
-    Scene().with_object_mesh(mesh, [0, 0, 0, 1, 0, 0, 0], scale=scale)  # validates the file
+    sc = Scene().with_object_mesh(file, [0, 0, 0, 1, 0, 0, 0], scale=scale)  # validates it
+    mesh = sc.object[0].file  # resolved (a symlink loop was a clean error above)
+    assert mesh is not None
     folder = model_path.resolve().parent
     try:
         rel = os.path.relpath(mesh, folder)
