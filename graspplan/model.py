@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -594,7 +595,11 @@ def object_mesh_path(model: AffordanceModel) -> tuple[Path, float] | None:
         return None
     p = Path(entry["file"])
     if not p.is_absolute() and not model.source.startswith("<"):
-        p = (Path(model.source).resolve().parent / p).resolve()
+        p = Path(os.path.abspath(model.source)).parent / p
+    try:
+        p = p.resolve()
+    except (RuntimeError, OSError):  # a symlink loop: the scene's mesh check names it
+        pass
     return p, float(entry.get("scale", 1.0))
 
 

@@ -798,3 +798,14 @@ def test_learn_object_mesh_is_checked_before_the_model_names_it(kind, tmp_path, 
     rc, out, err = run_cli(["learn", demos_csv, "-o", tmp_path / "m.json", "--max-clusters", 1,
                             "--restarts", 1, "--object-mesh", mesh], capsys)
     assert rc == 2 and "m.stl" in err and not (tmp_path / "m.json").exists()
+
+
+def test_a_model_object_mesh_that_is_a_symlink_loop_is_exit_2(tmp_path, capsys):
+    (tmp_path / "loop.stl").symlink_to(tmp_path / "loop.stl")
+    doc = json.loads(HAMMER.read_text())
+    doc.pop("geometry", None)
+    doc["object_mesh"] = {"file": "loop.stl", "scale": 1.0}
+    model = tmp_path / "m.json"
+    model.write_text(json.dumps(doc))
+    rc, out, err = run_cli(["select", model, "--robot", "panda", "--object-pose", POSE], capsys)
+    assert rc == 2 and "loop.stl" in err and "symlink loop" in err

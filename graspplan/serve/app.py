@@ -187,7 +187,13 @@ def create_app(models, robots, *, scene_file=None, mesh_dir=None, workers: int =
     menu = load_menu(models)
     robots = list(robots)
     front = Engine(menu, robots)  # the menu endpoints (read-only) and the robot names
-    mesh_dir = None if mesh_dir is None else Path(mesh_dir).resolve()
+    if mesh_dir is not None:
+        try:
+            mesh_dir = Path(mesh_dir).resolve()
+        except (RuntimeError, OSError) as e:  # a symlink loop
+            raise InputError(f"--mesh-dir {mesh_dir}: cannot be resolved: {e}") from None
+        if not mesh_dir.is_dir():
+            raise InputError(f"--mesh-dir {mesh_dir}: not a folder")
     state = {"scene": scene_from_file(scene_file) if scene_file else empty_scene()}
     dispatcher = make_dispatcher(workers, models, menu, robots)
 
