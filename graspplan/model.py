@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -41,6 +42,8 @@ __all__ = [
     "girdle_free_axis",
     "summarize_cluster",
     "format_table",
+    "MAX_MODEL_BYTES",
+    "MAX_CLUSTERS",
 ]
 
 FORMAT = "graspplan/affordance-model"
@@ -48,6 +51,11 @@ VERSION = 1
 _TOP_KEYS = ("format", "version", "object", "quaternion_order", "units", "clusters",
              "selection", "provenance")
 _SELECTION_KEYS = ("max_clusters", "restarts", "weight_ratio", "criterion", "seed")
+#: [bytes] The largest model file (checked before it is read; 1 000 clusters take ~0.5 MB).
+MAX_MODEL_BYTES = 16 << 20
+#: The most clusters a model holds (``learn`` fits at most 20; ``select`` and ``reachability``
+#: set up in O(K) within this bound).
+MAX_CLUSTERS = 1000
 
 #: Bounds a loaded model must keep (a value outside is refused with the key named):
 #: the learner's concentration cap (``graspplan.learn.distributions.KAPPA_MAX``; from about
@@ -268,11 +276,18 @@ def load_model(path) -> AffordanceModel:
     ModelFileError
         Naming the file and the offending key.
     """
+    from graspplan._io import check_input_file
+
     path = Path(path)
+    check_input_file(path, label=str(path), error=ModelFileError, max_bytes=MAX_MODEL_BYTES,
+                     missing="no such file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelFileError(f"{path}: no such file") from None
+        with open(path, "rb") as f:
+            raw = f.read(MAX_MODEL_BYTES + 1)
+        if len(raw) > MAX_MODEL_BYTES:
+            raise ModelFileError(f"{path}: larger than the {MAX_MODEL_BYTES >> 20} MiB a model "
+                                 "file may have")
+        text = raw.decode("utf-8")
     except OSError as e:
         raise ModelFileError(f"{path}: cannot read: {e.strerror or e}") from None
     except UnicodeDecodeError as e:
@@ -407,14 +422,18 @@ def _covariance(source, key, v) -> NDArray:
 
 def _geometry(source, geo) -> None:
     """Validate a model's optional ``geometry``: a list of box / cylinder / sphere primitives."""
+    from graspplan.scene import MAX_SHAPES
+
     if not isinstance(geo, list):
         raise _err(source, "geometry", f"must be a list of shapes, got {_show(geo)}")
+    if len(geo) > MAX_SHAPES:
+        raise _err(source, "geometry", f"{len(geo)} shapes; at most {MAX_SHAPES}")
     for i, g in enumerate(geo):
         p = f"geometry[{i}]"
         if not isinstance(g, dict):
             raise _err(source, p, f"must be an object, got {_show(g)}")
         shape = g.get("shape")
-        if shape not in GEOMETRY_SHAPES:
+        if not isinstance(shape, str) or shape not in GEOMETRY_SHAPES:  # a list: unhashable
             raise _err(source, p + ".shape", f"must be one of {', '.join(GEOMETRY_SHAPES)}, "
                                              f"got {_show(shape)}")
         unknown = sorted(set(g) - _GEOMETRY_KEYS)
@@ -489,6 +508,9 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
     cl = doc["clusters"]
     if not isinstance(cl, list) or not cl:
         raise _err(source, "clusters", "must be a non-empty list")
+    if len(cl) > MAX_CLUSTERS:  # before any cluster is built
+        raise _err(source, "clusters", f"{len(cl)} clusters; a model holds at most "
+                                       f"{MAX_CLUSTERS}")
     clusters = []
     names = set()
     for i, c in enumerate(cl):
@@ -573,7 +595,11 @@ def object_mesh_path(model: AffordanceModel) -> tuple[Path, float] | None:
         return None
     p = Path(entry["file"])
     if not p.is_absolute() and not model.source.startswith("<"):
-        p = (Path(model.source).resolve().parent / p).resolve()
+        p = Path(os.path.abspath(model.source)).parent / p
+    try:
+        p = p.resolve()
+    except (RuntimeError, OSError):  # a symlink loop: the scene's mesh check names it
+        pass
     return p, float(entry.get("scale", 1.0))
 
 

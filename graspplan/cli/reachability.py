@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from graspplan.cli import add_json_flag, emit
+from graspplan.cli import MAX_PREGRASP_OFFSET, add_json_flag, emit
 from graspplan.errors import InputError
 
 __all__ = ["register", "parse_region", "parse_count"]
@@ -195,6 +195,7 @@ def run(args) -> int:
     from graspplan.quaternion import parse_pose
     from graspplan.reachability import (
         PlacementGrid,
+        check_reachability_size,
         compute_reachability,
         heatmap_paths,
         plot_heatmaps,
@@ -210,8 +211,10 @@ def run(args) -> int:
     seed = parse_count(args.seed, what="--seed", lo=0, hi=2**63 - 1)
     workers = None if args.workers is None else parse_count(args.workers, what="--workers",
                                                             hi=4096)
-    if not (math.isfinite(args.pregrasp_offset) and args.pregrasp_offset >= 0):
-        raise InputError(f"--pregrasp-offset must be >= 0 m, got {args.pregrasp_offset}")
+    if not (math.isfinite(args.pregrasp_offset)
+            and 0 <= args.pregrasp_offset <= MAX_PREGRASP_OFFSET):
+        raise InputError(f"--pregrasp-offset must be in [0, {MAX_PREGRASP_OFFSET:g}] m, got "
+                         f"{args.pregrasp_offset}")
     try:
         grid = PlacementGrid(region=region, nx=nx, ny=ny, yaws=yaws)
     except InputError as e:
@@ -233,11 +236,15 @@ def run(args) -> int:
         from graspplan.scene import Scene
 
         scene = Scene.load(args.scene)
+    menu = GraspMenu.load(args.model)
+    name = menu.model(args.object).object
+    try:  # before the robot is loaded and anything allocated
+        check_reachability_size(len(menu.cluster_names(name)), grid.n_placements, samples)
+    except InputError as e:
+        raise InputError(f"--grid {nx} {ny} --yaws {yaws} --samples {samples}: {e}") from None
     robot = load_robot(args.robot)
     if args.base is not None:
         robot.base = parse_pose(args.base, what="--base")
-    menu = GraspMenu.load(args.model)
-    name = menu.model(args.object).object
 
     progress = None
     if not args.json and sys.stderr.isatty():

@@ -13,7 +13,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from graspplan.cli import MAX_SEED
+from graspplan.cli import MAX_PREGRASP_OFFSET, MAX_SEED
+from graspplan.scene import MAX_SHAPES
 
 __all__ = [
     "MAX_CANDIDATES", "MAX_SAMPLES", "MAX_POSES", "MAX_OBSTACLES", "MAX_RATE",
@@ -29,8 +30,8 @@ MAX_CANDIDATES = 512
 MAX_SAMPLES = 10_000
 #: Poses one /classify may score.
 MAX_POSES = 10_000
-#: Obstacles one /scene may hold.
-MAX_OBSTACLES = 1_000
+#: Obstacles one /scene may hold (a scene file's bound, :data:`graspplan.scene.MAX_SHAPES`).
+MAX_OBSTACLES = MAX_SHAPES
 #: [Hz] the highest control rate one /reach may simulate (ticks = rate × duration; the CLI
 #: allows 10 kHz).
 MAX_RATE = 2_000.0
@@ -91,8 +92,8 @@ class SelectRequest(_Request):
                                               "approach and grasp, on the links' meshes [m]; "
                                               "~10 % of a selection's time); false: their "
                                               "clearance is null")
-    pregrasp_offset: float = Field(0.10, ge=0.0, le=1.0, description="[m] back-off along the "
-                                                                     "approach axis")
+    pregrasp_offset: float = Field(0.10, ge=0.0, le=MAX_PREGRASP_OFFSET,
+                                   description="[m] back-off along the approach axis")
     seed: int = Field(0, ge=0, le=MAX_SEED)
     q_current: list[float] | None = Field(None, description="the robot's configuration now "
                                                             "(default: home)")
@@ -114,7 +115,7 @@ class ReachRequest(_Request):
     scene: bool = True
     q0: list[float] | None = Field(None, description="start configuration (default: home)")
     rate: float = Field(500.0, gt=0.0, le=MAX_RATE, description="[Hz] control rate")
-    pregrasp_offset: float = Field(0.10, ge=0.0, le=1.0)
+    pregrasp_offset: float = Field(0.10, ge=0.0, le=MAX_PREGRASP_OFFSET)
     seed: int = Field(0, ge=0, le=MAX_SEED)
     trajectory: bool = Field(False, description="include the joint trajectory (ts, qs)")
 
