@@ -624,6 +624,20 @@ def test_a_one_joint_robot_gets_a_correct_ik_answer(axis, tmp_path, capsys):
     _reaches(robot, json.loads(out)["q"], robot.fk([0.7]), s)
 
 
+def test_a_one_joint_robot_reaches_a_target(tmp_path):
+    """The reach (its joint reference's Jacobian, the collision limit's point Jacobians) on a
+    one-joint robot: Pinocchio returns a one-column Jacobian as a vector."""
+    from graspplan.robot import load_robot
+    from graspplan.robot.collision import CollisionChecker
+    from graspplan.robot.reach import reach
+
+    robot = load_robot(chain_robot(tmp_path, 1, axis="0 0 1"))
+    target = robot.fk([0.7])
+    rep = reach(robot, target, checker=CollisionChecker(robot), rng=np.random.default_rng(0))
+    assert rep.converged and rep.collision_free, rep.reason
+    assert rep.q_final[0] == pytest.approx(0.7, abs=0.01)
+
+
 def _reaches(robot, q, target, s) -> None:
     """FK of ``q`` is ``target`` within the IK's tolerances."""
     from graspplan.quaternion import angle_between

@@ -151,8 +151,12 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     hit = _ROBOT_CACHE.get(key)
     if hit is not None:
         return hit
-    full, geom = pin.buildModelsFromUrdf(str(built.urdf), package_dirs=robot.package_dirs,
-                                         geometry_types=pin.GeometryType.COLLISION)
+    try:
+        full, geom = pin.buildModelsFromUrdf(str(built.urdf), package_dirs=robot.package_dirs,
+                                             geometry_types=pin.GeometryType.COLLISION)
+    except (RuntimeError, ValueError, OSError) as e:  # a mesh gone since the robot loaded
+        raise RobotConfigError(f"{built.urdf}: cannot read its collision geometry: {e}") \
+            from None
     q_ref = np.array(built.q_full_ref, dtype=float)
     ids = list(built.locked_ids)
     if robot.gripper is not None:
@@ -331,8 +335,11 @@ def adjacent_links(robot: Robot) -> frozenset[frozenset[str]]:
     hit = _ADJ_CACHE.get(key)
     if hit is not None:
         return hit
-    full, geom = pin.buildModelsFromUrdf(str(path), package_dirs=robot.package_dirs,
-                                         geometry_types=pin.GeometryType.COLLISION)
+    try:
+        full, geom = pin.buildModelsFromUrdf(str(path), package_dirs=robot.package_dirs,
+                                             geometry_types=pin.GeometryType.COLLISION)
+    except (RuntimeError, ValueError, OSError) as e:
+        raise RobotConfigError(f"{path}: cannot read its collision geometry: {e}") from None
     with_geom = {full.frames[go.parentFrame].name for go in geom.geometryObjects}
     frames = full.frames
 

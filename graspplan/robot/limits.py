@@ -211,7 +211,8 @@ class CollisionAvoidanceLimit:
         """The (3, nv) Jacobian of the point ``p`` (base frame, (3,)) fixed to ``joint``."""
         if joint == 0:
             return np.zeros((3, model.nv))
-        Jj = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)  # (6, nv)
+        Jj = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+        Jj = Jj.reshape(6, -1)  # (6, nv): Pinocchio returns one column as a vector
         r = p - data.oMi[joint].translation
         return Jj[:3] - np.dot(pin.skew(r), Jj[3:])
 

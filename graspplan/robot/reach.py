@@ -601,7 +601,7 @@ class _Plan(NamedTuple):
         m, fid = robot.model, robot.grasp_frame_id
         pin.computeJointJacobians(m, data, jref.q)
         T_ref = pin.SE3(pin.updateFramePlacement(m, data, fid))
-        J = pin.getFrameJacobian(m, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        J = pin.getFrameJacobian(m, data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
         return T_ref, J @ jref.qd, jref.q, jref.qd
 
 
