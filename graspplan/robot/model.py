@@ -89,6 +89,12 @@ def _check_num(key: str, v, path) -> None:
         raise RobotConfigError(f"{path}: {key} must be a finite number, got {_show(v)}")
 
 
+def _check_positive(key: str, v, path) -> None:
+    _check_num(key, v, path)
+    if not float(v) > 0:
+        raise RobotConfigError(f"{path}: {key} must be a positive number, got {_show(v)}")
+
+
 def _check_numbers(key: str, v, path, n: int | None = None) -> None:
     if not isinstance(v, list) or not v:
         raise RobotConfigError(f"{path}: {key} must be a list of numbers, got {_show(v)}")
@@ -146,7 +152,8 @@ _KEYS: dict = {
     "gripper": _table({"joints": _check_strings, "open": _check_numbers,
                        "closed": _check_numbers,
                        "finger_links": lambda k, v, p: _check_strings(k, v, p, empty=True),
-                       "finger_geometries": lambda k, v, p: _check_strings(k, v, p, empty=True)}),
+                       "finger_geometries": lambda k, v, p: _check_strings(k, v, p, empty=True),
+                       "force": lambda k, v, p: _check_positive(k, v, p)}),
     "srdf": _check_str,
 }
 _KNOWN_KEYS = set(_KEYS)
@@ -353,6 +360,9 @@ class GripperSpec:
     closed: tuple[float, ...]
     finger_links: tuple[str, ...] = ()
     finger_geometries: tuple[str, ...] = ()
+    #: [N] the force each finger closes with (``[gripper] force``; physics verification,
+    #: :mod:`graspplan.sim`); None when the robot file gives none.
+    force: float | None = None
 
 
 @dataclass(frozen=True)
@@ -653,6 +663,7 @@ class Robot:
             tuple(map(float, g.get("closed", ()))),
             tuple(map(str, g.get("finger_links", ()))),
             tuple(map(str, g.get("finger_geometries", ()))),
+            None if g.get("force") is None else float(g["force"]),
         )
         srdf = cfg.get("srdf")
         #: The SRDF with the disabled collision pairs (``srdf`` key), or None.
