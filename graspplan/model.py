@@ -544,6 +544,10 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
         _geometry(source, doc["geometry"])
     if "object_mesh" in doc:
         _object_mesh(source, doc["object_mesh"])
+    if "physical" in doc:
+        _physical(source, doc["physical"])
+    if "experience" in doc:
+        _experience(source, doc["experience"], names)
     extra = {k: v for k, v in doc.items() if k not in _TOP_KEYS}
     return AffordanceModel(doc["object"], tuple(clusters), dict(sel), dict(doc["provenance"]),
                            extra, source)
@@ -562,6 +566,96 @@ def _object_mesh(source, v) -> None:
     if not isinstance(f, str) or not f:
         raise _err(source, "object_mesh.file", f"must be a path, got {_show(f)}")
     _number(source, "object_mesh.scale", v.get("scale", 1.0), positive=True)
+
+
+_PHYSICAL_KEYS = ("mass", "com", "friction", "inertia")
+
+
+def _physical(source, v) -> None:
+    """Validate a model's optional ``physical`` section: ``mass`` [kg] > 0, ``com`` [m] (3,)
+    in the object frame, ``friction`` in (0, 10], ``inertia`` [kg m²] (3, 3) about ``com``:
+    symmetric, positive definite, its principal moments obeying the triangle inequality.
+    """
+    if not isinstance(v, dict):
+        raise _err(source, "physical", f"must be an object {{mass, com, friction, inertia}}, "
+                                       f"got {_show(v)}")
+    unknown = sorted(set(v) - set(_PHYSICAL_KEYS))
+    if unknown:
+        raise _err(source, "physical", f"unknown key(s) {unknown}; known: "
+                                       f"{', '.join(_PHYSICAL_KEYS)}")
+    if "mass" in v:
+        _number(source, "physical.mass", v["mass"], positive=True, hi=1e4)
+    if "com" in v:
+        c = _array(source, "physical.com", v["com"], (3,))
+        if np.any(np.abs(c) > MAX_POSITION):
+            raise _err(source, "physical.com", f"beyond {MAX_POSITION:g} m of the object frame")
+    if "friction" in v:
+        f = _number(source, "physical.friction", v["friction"], positive=True, hi=10.0)
+        del f
+    if "inertia" in v:
+        a = _array(source, "physical.inertia", v["inertia"], (3, 3))
+        if not np.allclose(a, a.T, rtol=1e-6, atol=1e-12):
+            raise _err(source, "physical.inertia", "must be symmetric")
+        ev = np.linalg.eigvalsh(a)
+        if ev.min() <= 0:
+            raise _err(source, "physical.inertia", f"must be positive definite (eigenvalues "
+                                                   f"{[float(x) for x in ev]})")
+        if ev[0] + ev[1] < ev[2] * (1 - 1e-6):
+            raise _err(source, "physical.inertia", "its principal moments break the triangle "
+                                                   "inequality (no rigid body has them)")
+
+
+def _experience(source, v, names) -> None:
+    """Validate a model's optional ``experience`` section (docs/model-format.md): what the
+    robot's own simulated trials found, per cluster (``graspplan refine`` writes it).
+    """
+    if not isinstance(v, dict):
+        raise _err(source, "experience", f"must be an object, got {_show(v)}")
+    if "robot" in v and not isinstance(v["robot"], str):
+        raise _err(source, "experience.robot", f"must be a string, got {_show(v['robot'])}")
+    cl = _require(source, v, "clusters", "experience.")
+    if not isinstance(cl, dict):
+        raise _err(source, "experience.clusters", f"must be an object (cluster name → entry), "
+                                                  f"got {_show(cl)}")
+    for name, e in cl.items():
+        p = f"experience.clusters.{name}"
+        if name not in names:
+            raise _err(source, p, f"is not a cluster of the model; clusters: "
+                                  f"{', '.join(sorted(names))}")
+        if not isinstance(e, dict):
+            raise _err(source, p, f"must be an object, got {_show(e)}")
+        trials = _require(source, e, "trials", p + ".")
+        if type(trials) is not int or trials < 0:
+            raise _err(source, p + ".trials", f"must be an integer >= 0, got {_show(trials)}")
+        for k in ("holds", "firm"):
+            if k in e and (type(e[k]) is not int or not 0 <= e[k] <= trials):
+                raise _err(source, f"{p}.{k}", f"must be an integer in [0, trials = {trials}], "
+                                               f"got {_show(e[k])}")
+        for k in ("hold_rate", "firm_rate"):
+            if k in e:
+                _number(source, f"{p}.{k}", e[k], nonneg=True, hi=1.0)
+        for k in ("hold_ci", "firm_ci"):
+            if k in e:
+                ci = _array(source, f"{p}.{k}", e[k], (2,))
+                if not 0 <= ci[0] <= ci[1] <= 1:
+                    raise _err(source, f"{p}.{k}", f"must be [low, high] with 0 <= low <= high "
+                                                   f"<= 1, got {ci.tolist()}")
+        if "executable" in e and not isinstance(e["executable"], bool):
+            raise _err(source, p + ".executable", f"must be true or false, got "
+                                                  f"{_show(e['executable'])}")
+        if "reason" in e and e["reason"] is not None and not isinstance(e["reason"], str):
+            raise _err(source, p + ".reason", f"must be a string or null, got "
+                                              f"{_show(e['reason'])}")
+        if "reasons" in e:
+            r = e["reasons"]
+            if not isinstance(r, dict) or not all(type(c) is int and c >= 0 for c in r.values()):
+                raise _err(source, p + ".reasons", f"must map reasons to counts >= 0, got "
+                                                   f"{_show(r)}")
+
+
+def physical_properties(model: AffordanceModel) -> dict:
+    """The model's ``physical`` section (validated at load; ``{}`` when absent)."""
+    return dict(model.extra.get("physical") or {})
 
 
 def object_mesh_path(model: AffordanceModel) -> tuple[Path, float] | None:

@@ -1,0 +1,229 @@
+"""Physics verification: calibration against ACRONYM's FleX labels, cost, and the shipped models.
+
+1. **Calibration** (the ACRONYM Mug, CC BY-NC 4.0, not in this repository: ``--h5 FILE``, else
+   ``$GRASPPLAN_ACRONYM`` or ``../shared``; exits 2 when missing). The object is the Mug's mesh
+   (convex decomposition, cached) with ACRONYM's own mass and friction (``object/mass``,
+   ``object/friction``); the centre of mass is the uniform-density default (it lands within
+   1 mm of ACRONYM's ``object/com``). Two **disjoint balanced** samples of the 2000 grasps
+   (``--per-class`` successes and as many failures each, seeded): the *tuning* split and the
+   *held-out* split. The verdict's one calibrated rule, "the contact's centre of pressure at
+   least ``pad_margin`` inside each pad", is tuned on the tuning split (the margin maximising
+   balanced accuracy over a grid); the held-out split reports balanced accuracy, TPR and TNR
+   of that margin, and of the raw "still between both fingers" for comparison. The target is
+   a held-out balanced accuracy >= 0.85.
+2. **Cost**: milliseconds per grasp of the whole protocol on one core (in this process).
+3. **Shipped models** (``models/*.json``, Panda): ``--per-cluster`` grasps sampled from each
+   cluster (object frame = world, gravity −z, default physical properties: uniform density
+   500 kg/m³, friction ``--friction``), the hold and firm rates per cluster, and the most
+   common reason of failure.
+
+Run: ``.venv/bin/python benchmarks/physics.py [--workers N] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def balanced_accuracy(pred, truth) -> tuple[float, float, float]:
+    """(balanced accuracy, TPR, TNR) of boolean predictions (n,) against labels (n,)."""
+    pred, truth = np.asarray(pred, bool), np.asarray(truth, bool)
+    tpr = float(np.mean(pred[truth])) if truth.any() else float("nan")
+    tnr = float(np.mean(~pred[~truth])) if (~truth).any() else float("nan")
+    return (tpr + tnr) / 2, tpr, tnr
+
+
+def features(results):
+    """Per trial: in hand (n,), smallest pad inside margin [m] (n,) (−inf when no contact)."""
+    in_hand = np.array([r.in_hand for r in results])
+    inside = np.array([min(r.pad_inside) if np.all(np.isfinite(r.pad_inside)) else -np.inf
+                       for r in results])
+    return in_hand, inside
+
+
+def tune_margin(in_hand, inside, truth, grid):
+    """The pad margin [m] of ``grid`` maximising balanced accuracy (ties: the smallest)."""
+    scores = [balanced_accuracy(in_hand & (inside >= m), truth)[0] for m in grid]
+    k = int(np.argmax(scores))
+    return float(grid[k]), float(scores[k])
+
+
+def run(executor, robot, obj, poses, protocol, **kw):
+    from graspplan.sim.verify import verify_grasps
+
+    return verify_grasps(robot, obj, poses, protocol=protocol, executor=executor, **kw)
+
+
+def calibration(args, ex) -> dict | None:
+    import h5py
+
+    from graspplan.learn.acronym import SAMPLE_HINT, find_mesh, find_sample, read_acronym
+    from graspplan.sim import Physical, Protocol, object_from_mesh
+
+    h5 = args.h5 or find_sample()
+    if h5 is None:
+        print(f"benchmarks/physics.py: the ACRONYM sample is missing: {SAMPLE_HINT}",
+              file=sys.stderr)
+        return None
+    g = read_acronym(h5)
+    mesh = find_mesh(g)
+    if mesh is None:
+        print(f"benchmarks/physics.py: the mesh of {h5} is missing", file=sys.stderr)
+        return None
+    with h5py.File(h5, "r") as f:
+        mass = float(f["object/mass"][()])
+        friction = float(f["object/friction"][()])
+        com_acronym = np.asarray(f["object/com"][()], float)
+    t0 = time.perf_counter()
+    obj = object_from_mesh(mesh, g.scale, Physical(mass=mass, friction=friction))
+    t_mesh = time.perf_counter() - t0
+    rng = np.random.default_rng(args.seed)
+    pos = rng.permutation(np.flatnonzero(g.success))
+    neg = rng.permutation(np.flatnonzero(~g.success))
+    k = args.per_class
+    if 2 * k > min(len(pos), len(neg)):
+        raise SystemExit(f"--per-class {k}: only {len(pos)} successes and {len(neg)} failures")
+    tune = np.concatenate([pos[:k], neg[:k]])
+    held = np.concatenate([pos[k:2 * k], neg[k:2 * k]])
+    proto = Protocol(pad_margin=-np.inf)  # the raw figures; the rule is applied here
+    t0 = time.perf_counter()
+    res_t = run(ex, "panda", obj, g.poses[tune], proto)
+    res_h = run(ex, "panda", obj, g.poses[held], proto)
+    wall = time.perf_counter() - t0
+    grid = np.round(np.arange(-2.0, 6.01, 0.25), 2) * 1e-3
+    ih_t, in_t = features(res_t)
+    margin, ba_tune = tune_margin(ih_t, in_t, g.success[tune], grid)
+    ih_h, in_h = features(res_h)
+    truth_h = g.success[held]
+    ba, tpr, tnr = balanced_accuracy(ih_h & (in_h >= margin), truth_h)
+    ba_raw, tpr_raw, tnr_raw = balanced_accuracy(ih_h, truth_h)
+    ba1, tpr1, tnr1 = balanced_accuracy(ih_h & (in_h >= 1e-3), truth_h)
+    # cost on one core: the whole protocol, in this process
+    n_cost = min(args.cost_grasps, len(held))
+    from graspplan.sim.hand import hand_model
+    from graspplan.sim.protocol import run_trial
+    from graspplan.sim.world import build_world
+
+    w = build_world(hand_model("panda"), obj)
+    t0 = time.perf_counter()
+    steps = 0
+    for i in held[:n_cost]:
+        steps += run_trial(w, g.poses[i], protocol=proto).steps
+    cost = time.perf_counter() - t0
+    return {"object": g.object, "grasps": {"tuning": int(len(tune)), "held_out": int(len(held))},
+            "mass_kg": mass, "friction": friction,
+            "com_offset_from_acronym_mm": float(1000 * np.linalg.norm(obj.com - com_acronym)),
+            "convex_parts": len(obj.parts), "decomposition_s": round(t_mesh, 2),
+            "pad_margin_mm": round(1000 * margin, 3),
+            "tuning_balanced_accuracy": round(ba_tune, 4),
+            "held_out": {"balanced_accuracy": round(ba, 4), "tpr": round(tpr, 4),
+                         "tnr": round(tnr, 4)},
+            "held_out_in_hand_only": {"balanced_accuracy": round(ba_raw, 4),
+                                      "tpr": round(tpr_raw, 4), "tnr": round(tnr_raw, 4)},
+            "held_out_margin_1mm": {"balanced_accuracy": round(ba1, 4), "tpr": round(tpr1, 4),
+                                    "tnr": round(tnr1, 4)},
+            "ms_per_grasp_one_core": round(1000 * cost / n_cost, 1),
+            "steps_per_s": round(steps / cost),
+            "wall_s_all_trials": round(wall, 1)}
+
+
+def shipped(args, ex) -> dict:
+    from graspplan.menu import GraspMenu
+    from graspplan.model import load_model, shipped_models
+    from graspplan.sim import Physical, Protocol, object_from_geometry
+
+    out = {}
+    for name, path in shipped_models().items():
+        model = load_model(path)
+        menu = GraspMenu([model])
+        geo = model.extra.get("geometry")
+        if not geo:
+            continue
+        obj = object_from_geometry(geo, Physical(friction=args.friction), source=str(path))
+        rows = {}
+        for c in model.names:
+            rng = np.random.default_rng([args.seed, len(rows)])
+            poses, _ = menu.sample(args.per_cluster, rng, clusters=c)
+            res = run(ex, "panda", obj, poses, Protocol())
+            reasons = collections.Counter(_reason_key(r.reason) for r in res if not r.firm)
+            rows[c] = {"n": len(res), "hold": round(float(np.mean([r.holds for r in res])), 3),
+                       "firm": round(float(np.mean([r.firm for r in res])), 3),
+                       "median_slip_mm": _median((r.slip for r in res if r.holds), 1000),
+                       "median_rotation_deg": _median((r.rotation for r in res if r.holds),
+                                                      180 / np.pi),
+                       "reasons": dict(reasons.most_common(3))}
+        out[name] = {"mass_kg": round(obj.mass, 4), "com": [round(float(x), 4) for x in obj.com],
+                     "clusters": rows}
+    return out
+
+
+def _median(vals, scale: float) -> float | None:
+    v = [x for x in vals if np.isfinite(x)]
+    return round(scale * float(np.median(v)), 2) if v else None
+
+
+def _reason_key(reason: str | None) -> str:
+    if reason is None:
+        return "moved in the hand (not firm)"
+    for key in ("in collision", "edge", "closed on nothing", "neither jaw", "fell", "lost jaw"):
+        if key in reason:
+            return key
+    return reason[:40]
+
+
+def main(argv=None) -> int:
+    from graspplan.parallel import make_executor
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--h5", default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--per-class", type=int, default=200,
+                   help="successes (and failures) per split (default 200: 400 a split)")
+    p.add_argument("--per-cluster", type=int, default=40)
+    p.add_argument("--friction", type=float, default=0.5)
+    p.add_argument("--cost-grasps", type=int, default=60)
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--skip-models", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("-o", "--output", default=None, help="also write the JSON report here")
+    args = p.parse_args(argv)
+    report: dict = {}
+    with make_executor("process", args.workers) as ex:
+        cal = calibration(args, ex)
+        if cal is None:
+            return 2
+        report["calibration"] = cal
+        if not args.skip_models:
+            report["shipped_models"] = shipped(args, ex)
+    text = json.dumps(report, indent=1)
+    if args.output:
+        Path(args.output).write_text(text + "\n")
+    if args.json:
+        print(text)
+        return 0
+    c = report["calibration"]
+    h = c["held_out"]
+    print(f"ACRONYM {c['object']}: pad margin tuned on {c['grasps']['tuning']} grasps: "
+          f"{c['pad_margin_mm']} mm (balanced accuracy {c['tuning_balanced_accuracy']})")
+    print(f"  held-out ({c['grasps']['held_out']}): balanced accuracy {h['balanced_accuracy']} "
+          f"(TPR {h['tpr']}, TNR {h['tnr']}); still between the fingers only: "
+          f"{c['held_out_in_hand_only']['balanced_accuracy']}; margin 1 mm: "
+          f"{c['held_out_margin_1mm']['balanced_accuracy']}")
+    print(f"  {c['ms_per_grasp_one_core']} ms per grasp on one core ({c['steps_per_s']} steps/s)")
+    for name, m in report.get("shipped_models", {}).items():
+        print(f"{name} (mass {m['mass_kg']} kg):")
+        for cl, r in m["clusters"].items():
+            print(f"  {cl:10s} hold {r['hold']:.2f}  firm {r['firm']:.2f}  slip "
+                  f"{r['median_slip_mm']} mm  rot {r['median_rotation_deg']} deg  {r['reasons']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
