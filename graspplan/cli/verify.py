@@ -16,7 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from graspplan.cli import MAX_CANDIDATES, MAX_WORKERS, add_json_flag, bounded_float, bounded_int, emit
+from graspplan.cli import (
+    MAX_CANDIDATES,
+    MAX_WORKERS,
+    add_json_flag,
+    bounded_float,
+    bounded_int,
+    emit,
+)
 from graspplan.errors import InputError
 
 __all__ = ["register", "run", "add_physics_arguments", "physics_object", "protocol_json"]

@@ -45,12 +45,12 @@ def _world(robot: str, obj: ObjectBody):
 def _chunk(robot: str, obj: ObjectBody, grasps_world: np.ndarray, object_pose: np.ndarray,
            protocol: Protocol) -> list[TrialResult]:
     w = _world(robot, obj)
-    return [run_trial(w, g, object_pose, protocol) for g in grasps_world]  # type: ignore[arg-type]
+    return [run_trial(w, g, object_pose, protocol) for g in grasps_world]
 
 
 def verify_grasps(robot: str, obj: ObjectBody, grasps: ArrayLike,
                   object_pose: ArrayLike = (0, 0, 0, 1, 0, 0, 0), *,
-                  protocol: Protocol = Protocol(), executor: Executor | None = None
+                  protocol: Protocol | None = None, executor: Executor | None = None
                   ) -> list[TrialResult]:
     """One trial per grasp, in input order.
 
@@ -66,6 +66,7 @@ def verify_grasps(robot: str, obj: ObjectBody, grasps: ArrayLike,
     executor : concurrent.futures.Executor, optional
         Where the chunks run (default: this process).
     """
+    protocol = Protocol() if protocol is None else protocol
     g = np.asarray(grasps, dtype=float)
     if g.ndim != 2 or g.shape[1] != 7:
         raise InputError(f"grasps: expected an (n, 7) array of poses, got shape {g.shape}")
