@@ -97,6 +97,12 @@ def calibration(args, ex) -> dict | None:
     res_t = run(ex, "panda", obj, g.poses[tune], proto)
     res_h = run(ex, "panda", obj, g.poses[held], proto)
     wall = time.perf_counter() - t0
+    if args.output:
+        raw = {"tune": [[int(i), bool(g.success[i]), r.in_hand, min(r.pad_inside), r.slip,
+                         r.rotation] for i, r in zip(tune, res_t)],
+               "held": [[int(i), bool(g.success[i]), r.in_hand, min(r.pad_inside), r.slip,
+                         r.rotation] for i, r in zip(held, res_h)]}
+        Path(args.output + ".trials.json").write_text(json.dumps(raw, default=float) + "\n")
     grid = np.round(np.arange(-2.0, 6.01, 0.25), 2) * 1e-3
     ih_t, in_t = features(res_t)
     margin, ba_tune = tune_margin(ih_t, in_t, g.success[tune], grid)
@@ -117,7 +123,8 @@ def calibration(args, ex) -> dict | None:
     for i in held[:n_cost]:
         steps += run_trial(w, g.poses[i], protocol=proto).steps
     cost = time.perf_counter() - t0
-    return {"object": g.object, "grasps": {"tuning": int(len(tune)), "held_out": int(len(held))},
+    return {"object": Path(g.object_file).stem or g.source,
+            "grasps": {"tuning": int(len(tune)), "held_out": int(len(held))},
             "mass_kg": mass, "friction": friction,
             "com_offset_from_acronym_mm": float(1000 * np.linalg.norm(obj.com - com_acronym)),
             "convex_parts": len(obj.parts), "decomposition_s": round(t_mesh, 2),

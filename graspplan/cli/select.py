@@ -77,6 +77,12 @@ def register(sub) -> None:
     p.add_argument("-n", "--top", type=bounded_int(1, MAX_CANDIDATES, name="top"), default=5,
                    metavar="K",
                    help="candidates to print (default %(default)s)")
+    p.add_argument("--verify", action="store_true",
+                   help="verify the candidates in physics (graspplan verify; needs "
+                        "graspplan[sim]): keep only grasps that hold, firm ones first")
+    from graspplan.cli.verify import add_physics_arguments
+
+    add_physics_arguments(p, mesh=False)
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -122,10 +128,18 @@ def run(args) -> int:
     if args.base is not None:
         robot.base = parse_pose(args.base, what="--base")
     sel, res = make_selection(args, robot, clearance=args.top)
+    physics = None
+    if args.verify:
+        from graspplan.cli.verify import verified_candidates
+
+        res.candidates, physics = verified_candidates(args, robot, sel, res.candidates)
     obj = {"model": args.model, "object": sel.obj, "robot": robot.name,
            "object_pose": [float(x) for x in parse_pose(args.object_pose)],
            "base": [float(x) for x in robot.base], "scene": sel.scene.to_dict(),
            **res.to_dict(top=args.top)}
+    if physics is not None:
+        for c, ph in zip(obj["candidates"], physics):
+            c["physics"] = ph
     lines = [f"{sel.obj} for {robot.name}: {len(res.candidates)} feasible (reachable and "
              f"collision-free) of {sum(res.sampled.values())} sampled grasps in "
              f"{res.elapsed:.2f} s"]
@@ -137,6 +151,10 @@ def run(args) -> int:
         lines.append(f"    q_goal {_fmt(c.q_goal)}")
         clear = "n/a" if c.clearance is None else f"{c.clearance * 1e3:.1f} mm"
         lines.append(f"    clearance {clear}, finger penetration {c.penetration * 1e3:.2f} mm")
+        if physics is not None:
+            ph = physics[i]
+            lines.append(f"    physics: holds{' firmly' if ph['firm'] else ''} (slip "
+                         f"{ph['slip_mm']} mm, turn {ph['rotation_deg']} deg)")
     for name, why in res.unreachable.items():
         lines.append(f"  {name}: {why}")
     emit(args, obj, "\n".join(lines))

@@ -221,6 +221,25 @@ def _text(robot: str, source: str, grasps: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def verified_candidates(args, robot, sel, candidates) -> tuple[list, list[dict]]:
+    """``select --verify``: the candidates that hold in physics, firm ones first (then by
+    score, as ranked), and their trials' JSON entries.
+    """
+    _require_sim()
+    from graspplan.quaternion import parse_pose
+    from graspplan.sim.hand import hand_model
+
+    hand_model(robot)
+    model = sel.menu.model(sel.obj)
+    obj = physics_object(args, model)
+    object_pose = parse_pose(args.object_pose, what="--object-pose")
+    grasps_o = np.array([c.object_frame_pose for c in candidates]).reshape(-1, 7)
+    _, trials = run_trials(args, str(robot.source), obj, grasps_o, object_pose)
+    kept = [(c, t) for c, t in zip(candidates, trials) if t.holds]
+    kept.sort(key=lambda ct: not ct[1].firm)  # stable: the score's order within each group
+    return [c for c, _ in kept], [t.to_json() for _, t in kept]
+
+
 def _run_model(args, robot, robot_arg: str) -> int:
     from graspplan.cli.select import make_selection
     from graspplan.quaternion import parse_pose
