@@ -33,7 +33,7 @@ MAX_RATE = 10_000.0  #: control rate of ``reach`` [Hz]
 _COMMAND_MODULES = (
     "learn", "menu", "robot", "demos", "experiment", "plot",
     "select", "reachability", "demo", "view", "serve",
-    "rename", "verify",
+    "rename", "verify", "refine",
 )
 
 

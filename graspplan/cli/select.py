@@ -114,6 +114,17 @@ def make_selection(args, robot, *, clearance: int | None = None):
     return sel, res
 
 
+def _experience(args, robot) -> dict | None:
+    """The model's ``experience`` section when it was gathered with this robot, else None."""
+    from graspplan.menu import GraspMenu
+
+    model = GraspMenu.load(args.model).model(getattr(args, "object", None))
+    exp = model.extra.get("experience")
+    if not exp or exp.get("robot") not in (None, robot.name):
+        return None
+    return exp
+
+
 def _fmt(v, d=3):
     return " ".join(f"{x:.{d}f}" for x in v)
 
@@ -127,16 +138,37 @@ def run(args) -> int:
     robot = load_robot(args.robot)
     if args.base is not None:
         robot.base = parse_pose(args.base, what="--base")
+    exp = _experience(args, robot)
+    if exp is not None and args.cluster is None:  # skip what no trial could execute
+        from graspplan.menu import GraspMenu
+        from graspplan.sim.trials import executable_clusters
+
+        names = GraspMenu.load(args.model).cluster_names(getattr(args, "object", None))
+        args.cluster = executable_clusters(exp, names)
     sel, res = make_selection(args, robot, clearance=args.top)
+    ranking = None
+    if exp is not None and res.candidates:
+        from graspplan.sim.trials import rank_by_experience
+
+        ld = sel.menu.log_density(np.array([c.object_frame_pose for c in res.candidates]),
+                                  sel.obj)
+        res.candidates, ranking = rank_by_experience(res.candidates, exp, ld)
     physics = None
     if args.verify:
         from graspplan.cli.verify import verified_candidates
 
-        res.candidates, physics = verified_candidates(args, robot, sel, res.candidates)
+        kept, physics = verified_candidates(args, robot, sel, res.candidates)
+        if ranking is not None:
+            by_id = {id(c): r for c, r in zip(res.candidates, ranking)}
+            ranking = [by_id[id(c)] for c in kept]
+        res.candidates = kept
     obj = {"model": args.model, "object": sel.obj, "robot": robot.name,
            "object_pose": [float(x) for x in parse_pose(args.object_pose)],
            "base": [float(x) for x in robot.base], "scene": sel.scene.to_dict(),
            **res.to_dict(top=args.top)}
+    if ranking is not None:
+        for c, rk in zip(obj["candidates"], ranking):
+            c["experience"] = rk
     if physics is not None:
         for c, ph in zip(obj["candidates"], physics):
             c["physics"] = ph
@@ -151,6 +183,10 @@ def run(args) -> int:
         lines.append(f"    q_goal {_fmt(c.q_goal)}")
         clear = "n/a" if c.clearance is None else f"{c.clearance * 1e3:.1f} mm"
         lines.append(f"    clearance {clear}, finger penetration {c.penetration * 1e3:.2f} mm")
+        if ranking is not None:
+            rk = ranking[i]
+            lines.append(f"    experience: p(firm) {rk['p_firm']:.2f} × density "
+                         f"{rk['density']:.3g}")
         if physics is not None:
             ph = physics[i]
             lines.append(f"    physics: holds{' firmly' if ph['firm'] else ''} (slip "
