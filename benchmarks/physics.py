@@ -12,10 +12,12 @@
    of that margin, and of the raw "still between both fingers" for comparison. The target is
    a held-out balanced accuracy >= 0.85.
 2. **Cost**: milliseconds per grasp of the whole protocol on one core (in this process).
-3. **Shipped models** (``models/*.json``, Panda): ``--per-cluster`` grasps sampled from each
-   cluster (object frame = world, gravity −z, default physical properties: uniform density
-   500 kg/m³, friction ``--friction``), the hold and firm rates per cluster, and the most
-   common reason of failure.
+3. **Shipped models** (``models/*.json``, Panda, default physical properties: uniform density
+   500 kg/m³, friction ``--friction``): the ``--top`` grasps ``select`` returns at each of
+   ``--placements`` random table placements (upright, random heading), verified; then
+   ``refine``'s trials at *other* placements, and the same selection ranked by experience
+   (p(firm) × density, clusters no trial could execute skipped), verified again. Hold and firm
+   rates per cluster, before and after, and the most common reasons.
 
 Run: ``.venv/bin/python benchmarks/physics.py [--workers N] [--json]``.
 """
@@ -141,33 +143,95 @@ def calibration(args, ex) -> dict | None:
             "wall_s_all_trials": round(wall, 1)}
 
 
+def _select_top(sel, menu, pose, k, rng, exp=None):
+    """The ``k`` best candidates ``select`` returns at ``pose`` (experience-ranked when given)."""
+    from graspplan.sim.trials import executable_clusters, rank_by_experience
+
+    clusters = None if exp is None else executable_clusters(exp, menu.cluster_names())
+    res = sel.select(pose, clusters=clusters, n_candidates=32, rng=rng, clearance=0)
+    cands = res.candidates
+    if exp is not None and cands:
+        ld = menu.log_density(np.array([c.object_frame_pose for c in cands]))
+        cands, _ = rank_by_experience(cands, exp, ld)
+    return cands[:k]
+
+
+def _rates(pairs) -> dict:
+    rows: dict = {}
+    for cluster, r in pairs:
+        rows.setdefault(cluster, []).append(r)
+    out = {}
+    for c, rs in sorted(rows.items()):
+        reasons = collections.Counter(_reason_key(r.reason) for r in rs if not r.firm)
+        out[c] = {"n": len(rs), "hold": round(float(np.mean([r.holds for r in rs])), 3),
+                  "firm": round(float(np.mean([r.firm for r in rs])), 3),
+                  "median_slip_mm": _median((r.slip for r in rs if r.holds), 1000),
+                  "median_rotation_deg": _median((r.rotation for r in rs if r.holds),
+                                                 180 / np.pi),
+                  "reasons": dict(reasons.most_common(3))}
+    return out
+
+
 def shipped(args, ex) -> dict:
+    """Per shipped model: the grasps ``select`` returns at random table placements, verified
+    before and after ``refine`` (trials at other placements), per cluster.
+    """
     from graspplan.menu import GraspMenu
     from graspplan.model import load_model, shipped_models
-    from graspplan.sim import Physical, Protocol, object_from_geometry
+    from graspplan.robot import load_robot
+    from graspplan.scene import Scene
+    from graspplan.selector import GraspSelector
+    from graspplan.sim import Physical, object_from_geometry
+    from graspplan.sim.hand import hand_model
+    from graspplan.sim.trials import experience, run_cluster_trials, table_placements
+    from graspplan.sim.verify import verify_grasps
 
+    robot = load_robot("panda")
+    hand = hand_model(robot)
     out = {}
     for name, path in shipped_models().items():
         model = load_model(path)
-        menu = GraspMenu([model])
         geo = model.extra.get("geometry")
         if not geo:
             continue
+        menu = GraspMenu([model])
+        sel = GraspSelector(menu, robot, scene=Scene().with_table(0.0))
         obj = object_from_geometry(geo, Physical(friction=args.friction), source=str(path))
-        rows = {}
-        for c in model.names:
-            rng = np.random.default_rng([args.seed, len(rows)])
-            poses, _ = menu.sample(args.per_cluster, rng, clusters=c)
-            res = run(ex, "panda", obj, poses, Protocol())
-            reasons = collections.Counter(_reason_key(r.reason) for r in res if not r.firm)
-            rows[c] = {"n": len(res), "hold": round(float(np.mean([r.holds for r in res])), 3),
-                       "firm": round(float(np.mean([r.firm for r in res])), 3),
-                       "median_slip_mm": _median((r.slip for r in res if r.holds), 1000),
-                       "median_rotation_deg": _median((r.rotation for r in res if r.holds),
-                                                      180 / np.pi),
-                       "reasons": dict(reasons.most_common(3))}
+        rng = np.random.default_rng([args.seed, 1])
+        test_poses = table_placements(obj, rng, args.placements, 0.0)
+        # refine: trials at other placements
+        t_rng = np.random.default_rng([args.seed, 2])
+        train_poses = table_placements(obj, t_rng, args.refine_placements, 0.0)
+        per = max(1, -(-args.refine_trials // args.refine_placements))
+        trials, rejected = run_cluster_trials(sel, obj, str(robot.source), model.names,
+                                              train_poses, per, t_rng, executor=ex)
+        exp = experience(model, trials, rejected, robot="panda", hand_width=hand.open_width,
+                         friction=obj.friction, seed=args.seed)
+        report = {}
+        for label, e in (("before", None), ("after", exp)):
+            s_rng = np.random.default_rng([args.seed, 3])
+            pairs = []
+            for pose in test_poses:
+                cands = _select_top(sel, menu, pose, args.top, s_rng, e)
+                if not cands:
+                    continue
+                res = verify_grasps(str(robot.source), obj,
+                                    np.array([c.object_frame_pose for c in cands]), pose,
+                                    executor=ex)
+                pairs += [(c.cluster, r) for c, r in zip(cands, res)]
+            allr = [r for _, r in pairs]
+            report[label] = {"grasps": len(allr),
+                             "hold": round(float(np.mean([r.holds for r in allr])), 3)
+                             if allr else None,
+                             "firm": round(float(np.mean([r.firm for r in allr])), 3)
+                             if allr else None,
+                             "clusters": _rates(pairs)}
+        report["skipped_after_refine"] = {n: c["reason"] for n, c in exp["clusters"].items()
+                                          if not c["executable"]}
+        report["refine_trials"] = {n: {"trials": c["trials"], "firm_rate": round(
+            c["firm_rate"], 3)} for n, c in exp["clusters"].items()}
         out[name] = {"mass_kg": round(obj.mass, 4), "com": [round(float(x), 4) for x in obj.com],
-                     "clusters": rows}
+                     **report}
     return out
 
 
@@ -193,7 +257,11 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--per-class", type=int, default=200,
                    help="successes (and failures) per split (default 200: 400 a split)")
-    p.add_argument("--per-cluster", type=int, default=40)
+    p.add_argument("--placements", type=int, default=10,
+                   help="test placements per shipped model (default 10)")
+    p.add_argument("--top", type=int, default=3, help="grasps select returns per placement")
+    p.add_argument("--refine-placements", type=int, default=6)
+    p.add_argument("--refine-trials", type=int, default=24, help="refine trials per cluster")
     p.add_argument("--friction", type=float, default=0.5)
     p.add_argument("--cost-grasps", type=int, default=60)
     p.add_argument("--workers", type=int, default=None)
@@ -225,10 +293,16 @@ def main(argv=None) -> int:
           f"{c['held_out_margin_1mm']['balanced_accuracy']}")
     print(f"  {c['ms_per_grasp_one_core']} ms per grasp on one core ({c['steps_per_s']} steps/s)")
     for name, m in report.get("shipped_models", {}).items():
-        print(f"{name} (mass {m['mass_kg']} kg):")
-        for cl, r in m["clusters"].items():
-            print(f"  {cl:10s} hold {r['hold']:.2f}  firm {r['firm']:.2f}  slip "
-                  f"{r['median_slip_mm']} mm  rot {r['median_rotation_deg']} deg  {r['reasons']}")
+        print(f"{name} (mass {m['mass_kg']} kg, Panda, friction {args.friction}):")
+        for label in ("before", "after"):
+            r = m[label]
+            print(f"  {label:6s} refine: {r['grasps']} grasps, hold {r['hold']}, firm {r['firm']}")
+            for cl, x in r["clusters"].items():
+                print(f"    {cl:10s} n {x['n']:3d}  hold {x['hold']:.2f}  firm {x['firm']:.2f}  "
+                      f"slip {x['median_slip_mm']} mm  rot {x['median_rotation_deg']} deg  "
+                      f"{x['reasons']}")
+        if m["skipped_after_refine"]:
+            print(f"  skipped after refine: {m['skipped_after_refine']}")
     return 0
 
 
