@@ -110,6 +110,7 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
         tick_median_us=float(rep.tick_time_median_us),
         peak_velocity_ratio=float(rep.peak_velocity_ratio),
         min_limit_margin=float(rep.min_limit_margin))
+    report["verified"] = _verify(robot, model, best, obj_pose)
     html = scene = None
     if build_scene:
         scene = _build_scene(robot, model, obj_pose, res, rep, sel.scene)
@@ -119,6 +120,24 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
             scene = None
     report["elapsed_s"] = round(time.perf_counter() - t0, 3)
     return DemoResult(report, html, scene)
+
+
+def _verify(robot, model, best, obj_pose) -> dict | None:
+    """The chosen grasp verified in physics (:mod:`graspplan.sim`), or None without MuJoCo."""
+    import importlib.util
+
+    if importlib.util.find_spec("mujoco") is None or not model.extra.get("geometry"):
+        return None
+    from graspplan.model import physical_properties
+    from graspplan.sim import Physical, object_from_geometry
+    from graspplan.sim.verify import verify_grasps
+
+    ph = physical_properties(model)
+    obj = object_from_geometry(model.extra["geometry"],
+                               Physical(ph.get("mass"), None if ph.get("com") is None
+                                        else tuple(ph["com"]), ph.get("friction")))
+    (r,) = verify_grasps(str(robot.source), obj, best.object_frame_pose[None], obj_pose)
+    return r.to_json()
 
 
 def _build_scene(robot, model, obj_pose, res, rep, env):

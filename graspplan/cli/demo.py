@@ -25,6 +25,16 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _verified_line(v: dict) -> str:
+    """The report's physics line (graspplan.sim's trial of the chosen grasp)."""
+    if v["firm"]:
+        return f"  verified   : holds firmly in physics (slip {v['slip_mm']:.1f} mm)"
+    if v["holds"]:
+        return (f"  verified   : holds in physics, not firmly (slip {v['slip_mm']:.1f} mm, "
+                f"turn {v['rotation_deg']:.1f} deg)")
+    return f"  verified   : does NOT hold in physics ({v['lost_phase']}: {v['reason']})"
+
+
 def run(args) -> int:
     """Run ``graspplan demo`` on parsed arguments; returns the exit code."""
     from graspplan.demo import run_demo, write_html
@@ -67,6 +77,7 @@ def run(args) -> int:
         f", final error {rep['position_error_mm']:.2f} mm / {rep['orientation_error_deg']:.2f} "
         f"deg, duration {rep['duration_s']:.2f} s ({rep['ticks']} ticks at 500 Hz, median tick "
         f"{rep['tick_median_us']:.0f} us)",
+    ] + ([_verified_line(rep["verified"])] if rep.get("verified") else []) + [
         f"  page       : {html_path} (static, animated; works offline)",
         f"  total      : {rep['elapsed_s']:.1f} s",
     ] + ([f"  live viewer: {res.scene.url}  (Ctrl-C to stop)"] if serve else []))
