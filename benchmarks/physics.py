@@ -163,7 +163,8 @@ def _rates(pairs) -> dict:
     out = {}
     for c, rs in sorted(rows.items()):
         reasons = collections.Counter(_reason_key(r.reason) for r in rs if not r.firm)
-        out[c] = {"n": len(rs), "hold": round(float(np.mean([r.holds for r in rs])), 3),
+        out[c] = {"n": len(rs), "in_hand": round(float(np.mean([r.in_hand for r in rs])), 3),
+                  "hold": round(float(np.mean([r.holds for r in rs])), 3),
                   "firm": round(float(np.mean([r.firm for r in rs])), 3),
                   "median_slip_mm": _median((r.slip for r in rs if r.holds), 1000),
                   "median_rotation_deg": _median((r.rotation for r in rs if r.holds),
@@ -221,6 +222,8 @@ def shipped(args, ex) -> dict:
                 pairs += [(c.cluster, r) for c, r in zip(cands, res)]
             allr = [r for _, r in pairs]
             report[label] = {"grasps": len(allr),
+                             "in_hand": round(float(np.mean([r.in_hand for r in allr])), 3)
+                             if allr else None,
                              "hold": round(float(np.mean([r.holds for r in allr])), 3)
                              if allr else None,
                              "firm": round(float(np.mean([r.firm for r in allr])), 3)
@@ -296,9 +299,11 @@ def main(argv=None) -> int:
         print(f"{name} (mass {m['mass_kg']} kg, Panda, friction {args.friction}):")
         for label in ("before", "after"):
             r = m[label]
-            print(f"  {label:6s} refine: {r['grasps']} grasps, hold {r['hold']}, firm {r['firm']}")
+            print(f"  {label:6s} refine: {r['grasps']} grasps, in hand {r['in_hand']}, hold "
+                  f"{r['hold']}, firm {r['firm']}")
             for cl, x in r["clusters"].items():
-                print(f"    {cl:10s} n {x['n']:3d}  hold {x['hold']:.2f}  firm {x['firm']:.2f}  "
+                print(f"    {cl:10s} n {x['n']:3d}  in hand {x['in_hand']:.2f}  hold "
+                      f"{x['hold']:.2f}  firm {x['firm']:.2f}  "
                       f"slip {x['median_slip_mm']} mm  rot {x['median_rotation_deg']} deg  "
                       f"{x['reasons']}")
         if m["skipped_after_refine"]:

@@ -250,15 +250,30 @@ def _width_along_closing(model, c) -> float | None:
         return None
     obj = object_from_geometry(geo)
     R = to_matrix(c.orientation.mode if c.orientation.type == "watson" else c.orientation.axes[0])
-    y = R[:, 1]
+    y = R[:, 1]  # the closing axis in the object frame
     best, width = math.inf, None
     for p in obj.parts:
-        pts = p.points()
-        d = float(np.linalg.norm(pts.mean(axis=0) - c.mean))
+        d = float(np.linalg.norm(p.pose[:3] - c.mean))
         if d < best:
-            proj = pts @ y
-            best, width = d, float(proj.max() - proj.min())
+            best, width = d, _extent(p, y)
     return width
+
+
+def _extent(p, y: NDArray) -> float:
+    """[m] the extent of a primitive part along the unit direction ``y`` (3,)."""
+    from graspplan.quaternion import to_matrix
+
+    if p.kind == "mesh":
+        proj = p.points() @ y
+        return float(proj.max() - proj.min())
+    R = to_matrix(p.pose[3:])
+    yl = R.T @ y  # the direction in the part's frame
+    if p.kind == "box":
+        return float(2 * np.abs(yl) @ p.size)
+    if p.kind == "sphere":
+        return float(2 * p.size[0])
+    r, hl = float(p.size[0]), float(p.size[1])  # cylinder: axis local z
+    return 2 * (r * math.sqrt(max(0.0, 1 - yl[2] ** 2)) + hl * abs(yl[2]))
 
 
 def executable_clusters(exp: dict, names: list[str]) -> list[str]:
