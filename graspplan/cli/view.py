@@ -24,8 +24,43 @@ def register(sub) -> None:
     add_scene_arguments(p)
     p.add_argument("--html", default=None, metavar="OUT", help="write a static page")
     p.add_argument("--no-serve", action="store_true", help="do not serve the live viewer")
+    p.add_argument("--verify", action="store_true",
+                   help="with --robot: the best grasp select returns, verified in physics and "
+                        "animated (close, lift, shake, swing, hold; needs graspplan[sim])")
     add_json_flag(p)
     p.set_defaults(func=run)
+
+
+def _animate_verified(scene, menu, model, robot, env, obj_pose) -> dict:
+    """``view --verify``: select's best grasp, its physics trial recorded and animated."""
+    import numpy as np
+
+    from graspplan.cli.verify import _require_sim
+    from graspplan.selector import GraspSelector
+    from graspplan.sim import Physical, build_world, hand_model, object_from_geometry, run_trial
+    from graspplan.sim.protocol import Protocol
+
+    if robot is None:
+        raise InputError("--verify needs --robot NAME (whose hand is simulated)")
+    _require_sim()
+    if not model.extra.get("geometry"):
+        raise InputError(f"{model.source}: --verify needs the model's geometry")
+    from graspplan.model import physical_properties
+
+    ph = physical_properties(model)
+    obj = object_from_geometry(model.extra["geometry"], Physical(
+        ph.get("mass"), None if ph.get("com") is None else tuple(ph["com"]), ph.get("friction")))
+    res = GraspSelector(menu, robot, scene=env).select(
+        obj_pose, n_candidates=16, rng=np.random.default_rng(0), clearance=0)
+    if res.best is None:
+        raise InputError("--verify: select finds no feasible grasp at --object-pose")
+    hand = hand_model(robot)
+    w = build_world(hand, obj)
+    frames: list = []
+    r = run_trial(w, res.best.grasp_pose, obj_pose, Protocol(), record=frames, record_every=15)
+    scene.animate_trial(hand, obj, frames)
+    return {"cluster": res.best.cluster, "grasp_pose": [float(x) for x in res.best.grasp_pose],
+            **r.to_json()}
 
 
 def run(args) -> int:
@@ -64,8 +99,13 @@ def run(args) -> int:
             col = [colors.get(lab, "#444444") for lab in cl.labels]
             scene.add_grasps(poses_to_world(X, obj_pose), col, path="demos", size=0.4)
             n_demos = len(X)
+        verified = None
+        if args.verify:
+            verified = _animate_verified(scene, menu, model, robot, env, obj_pose)
         out = {"model": args.model, "object": model.object, "clusters": len(model.clusters),
                "demonstrations": n_demos, "colors": colors, "scene": env.to_dict()}
+        if verified is not None:
+            out["verified"] = verified
         if args.html:
             atomic_write_text(args.html, scene.static_html())
             out["html"] = args.html
@@ -73,6 +113,11 @@ def run(args) -> int:
             out["url"] = scene.url
         lines = [f"{model.object}: {len(model.clusters)} clusters"
                  + (f", {n_demos} demonstrations" if n_demos else "")]
+        if verified is not None:
+            lines.append(f"verified ({verified['cluster']}): " + (
+                "holds firmly" if verified["firm"] else "holds, not firmly" if verified["holds"]
+                else f"does not hold ({verified['lost_phase']}: {verified['reason']})")
+                + (f", slip {verified['slip_mm']} mm" if verified["in_hand"] else ""))
         if args.html:
             lines.append(f"wrote {args.html}")
         if not args.no_serve:

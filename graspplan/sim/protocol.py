@@ -185,9 +185,13 @@ def _angle(Ra: NDArray, Rb: NDArray) -> float:
 
 
 def run_trial(w: World, grasp_pose: ArrayLike, object_pose: ArrayLike = (0, 0, 0, 1, 0, 0, 0),
-              protocol: Protocol = Protocol()) -> TrialResult:
+              protocol: Protocol = Protocol(), *, record: list | None = None,
+              record_every: int = 10) -> TrialResult:
     """One trial of the hand at ``grasp_pose`` (7,) on the object at ``object_pose`` (7,), both
     in the world ``[x y z qw qx qy qz]``; gravity is world −z.
+
+    ``record``, a list, receives every ``record_every`` steps a tuple ``(t [s], phase, hand
+    (7,), jaw 0 (7,), jaw 1 (7,), object (7,))`` of world poses (for an animation).
     """
     import mujoco
 
@@ -260,6 +264,10 @@ def run_trial(w: World, grasp_pose: ArrayLike, object_pose: ArrayLike = (0, 0, 0
             d.mocap_quat[w.mocap] = quat
             mujoco.mj_step(m, d)
             steps += 1
+            if record is not None and steps % record_every == 0:
+                record.append((steps * dt, name) + tuple(
+                    np.concatenate([d.xpos[b], d.xquat[b]]) for b in
+                    (w.hand_body, w.jaw_bodies[0], w.jaw_bodies[1], w.object_body)))
             if (i + 1) % P.check_every == 0 and name != "close":
                 c = np.array(d.xipos[w.object_body])
                 hp, _ = _hand_frame(w)

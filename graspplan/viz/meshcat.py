@@ -201,6 +201,36 @@ class Scene:
         viz.viewer = root
         self.vis.set_animation(anim, play=True, repetitions=1)
 
+    def animate_trial(self, hand, obj, frames: list, *, fps: int = 30) -> None:
+        """The physics trial of :func:`graspplan.sim.protocol.run_trial` (its ``record``): the
+        simulated hand (palm and jaws) and the object (its convex parts), under ``physics``.
+        """
+        from meshcat.animation import Animation
+
+        _, g, tf = _meshcat()
+        nodes = {"hand": (hand.palm, "#606060"), "jaw0": (hand.jaws[0].parts, "#303030"),
+                 "jaw1": (hand.jaws[1].parts, "#303030"), "object": (obj.parts, "#b0a080")}
+        for key, (parts, color) in nodes.items():
+            node = self.vis["physics"][key]
+            mat = g.MeshLambertMaterial(color=color_int(color), opacity=0.95)
+            for i, p in enumerate(parts):
+                geom, fix = _part_geometry(g, tf, p)
+                node[str(i)].set_object(geom, mat)
+                node[str(i)].set_transform(fix)
+        anim = Animation(default_framerate=fps)
+        t_end = frames[-1][0] if frames else 0.0
+        times = np.arange(0.0, t_end + 1e-9, 1.0 / fps)
+        ts = np.array([f[0] for f in frames])
+        for i, t in enumerate(times):
+            j = min(int(np.searchsorted(ts, t)), len(frames) - 1)
+            with anim.at_frame(self.vis, i) as frame:
+                for key, pose in zip(("hand", "jaw0", "jaw1", "object"), frames[j][2:]):
+                    frame["physics"][key].set_transform(_pose_matrix(pose))
+        if frames:
+            for key, pose in zip(("hand", "jaw0", "jaw1", "object"), frames[-1][2:]):
+                self.vis["physics"][key].set_transform(_pose_matrix(pose))
+        self.vis.set_animation(anim, play=True, repetitions=1)
+
     # ------------------------------------------------------------------ the object and menu
 
     def add_object(self, geometry: list[dict], object_pose: ArrayLike,
@@ -355,3 +385,21 @@ def _gripper_marker(g, color: str, size: float = 1.0):
                     [0, 0, -1.2 * s], [0, 0, -2.4 * s]], float).T  # wrist stub
     return g.LineSegments(g.PointsGeometry(pts),
                           g.LineBasicMaterial(color=color_int(color), linewidth=2))
+
+
+def _part_geometry(g, tf, p):
+    """A meshcat geometry and its fixed transform (4, 4) for a :class:`graspplan.sim.hand.Part`."""
+    if p.kind == "mesh":
+        from scipy.spatial import ConvexHull
+
+        hull = ConvexHull(p.vertices)
+        return g.TriangularMeshGeometry(np.asarray(p.vertices, float),
+                                        np.asarray(hull.simplices, np.uint32)), np.eye(4)
+    fix = _pose_matrix(p.pose)
+    if p.kind == "box":
+        return g.Box([float(2 * v) for v in p.size]), fix
+    if p.kind == "sphere":
+        return g.Sphere(float(p.size[0])), fix
+    # cylinder / capsule (drawn as a cylinder): meshcat cylinders run along y
+    return (g.Cylinder(float(2 * p.size[1]), float(p.size[0])),
+            fix @ tf.rotation_matrix(np.pi / 2, [1, 0, 0]))
