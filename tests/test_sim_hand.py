@@ -65,7 +65,10 @@ def test_a_30mm_box_is_held_at_30mm(robot):
     w = build_world(hand, _box(_box_centre(hand)))
     r = run_trial(w, IDENTITY)
     assert r.in_hand, r.reason
-    assert 0.0294 <= r.closed_width <= 0.0301, r.closed_width
+    # the Z1's jaw turns: at 30 mm its face is not parallel to the fixed jaw, it presses on the
+    # box's edge and tilts it a few degrees, so the width between the contacts is a little less
+    low = 0.0285 if robot == "z1" else 0.0294
+    assert low <= r.closed_width <= 0.0301, r.closed_width
     assert min(r.pad_forces) > 0.8 * hand.force
     if robot != "z1":  # the Z1's one mesh jaw touches a box at its corners
         assert r.holds and r.firm
@@ -75,9 +78,12 @@ def test_a_30mm_box_is_held_at_30mm(robot):
 
 
 def test_jaco2_holds_a_30mm_box_between_its_fingers():
+    # its curling fingers touch the box with their proximal links, away from the pads (the
+    # fingertips' inner faces), so the pad rule does not pass: in hand, at 30 mm
     hand = hand_model("kinova_jaco2")
     r = run_trial(build_world(hand, _box()), IDENTITY)
     assert r.in_hand and r.lost_phase in (None, "close")
+    assert 0.0294 <= r.closed_width <= 0.0301, r.closed_width
 
 
 def test_panda_finger_force_and_stroke_come_from_the_robot_file():

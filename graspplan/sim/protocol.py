@@ -28,8 +28,9 @@ Per trial (:class:`TrialResult`):
   shaking);
 - ``firm``: it *holds*, and ``slip <= firm_slip`` (10 mm) and ``rotation <= firm_rotation``
   (15°);
-- ``closed_width`` [m]: the distance between the two pads along the closing axis at the end of
-  the close;
+- ``closed_width`` [m]: at the end of the close, the distance along the closing axis between
+  the two jaws' centres of pressure (the object's width between the fingers), or between the
+  two pads when a jaw touches nothing;
 - per jaw, the contact's centre of pressure at the end of the close: its offset from the pad's
   centre (grasp x and z) and how far inside the pad rectangle it lies (``inside``, negative
   outside; :mod:`graspplan.sim.hand` defines the pads);
@@ -281,6 +282,7 @@ def run_trial(w: World, grasp_pose: ArrayLike, object_pose: ArrayLike = (0, 0, 0
             ref = _object_in_hand(w)
             hp, hR = _hand_frame(w)
             o_l, in_l, f_l = [], [], []
+            cop_y = [math.nan, math.nan]
             for k, j in enumerate(w.hand.jaws):
                 sel = (own == k) & (fn > 0)
                 if not sel.any():
@@ -290,10 +292,13 @@ def run_trial(w: World, grasp_pose: ArrayLike, object_pose: ArrayLike = (0, 0, 0
                     continue
                 cop = (fn[sel] @ pos_c[sel]) / fn[sel].sum()  # world
                 cop_h = hR.T @ (cop - hp)
+                cop_y[k] = float(cop_h[1])
                 off = np.array([cop_h[0] - pads[k, 0], cop_h[2] - pads[k, 2]])
                 o_l.append((float(off[0]), float(off[1])))
                 in_l.append(float(np.min(j.pad_half - np.abs(off))))
                 f_l.append(float(fn[sel].sum()))
+            if all(np.isfinite(cop_y)):  # the object's width between the contacts
+                width = cop_y[1] - cop_y[0]
             offs = (o_l[0], o_l[1])
             inside = (in_l[0], in_l[1])
             forces = (f_l[0], f_l[1])
