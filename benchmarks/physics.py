@@ -269,15 +269,17 @@ def main(argv=None) -> int:
     p.add_argument("--cost-grasps", type=int, default=60)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--skip-models", action="store_true")
+    p.add_argument("--skip-calibration", action="store_true")
     p.add_argument("--json", action="store_true")
     p.add_argument("-o", "--output", default=None, help="also write the JSON report here")
     args = p.parse_args(argv)
     report: dict = {}
     with make_executor("process", args.workers) as ex:
-        cal = calibration(args, ex)
-        if cal is None:
-            return 2
-        report["calibration"] = cal
+        if not args.skip_calibration:
+            cal = calibration(args, ex)
+            if cal is None:
+                return 2
+            report["calibration"] = cal
         if not args.skip_models:
             report["shipped_models"] = shipped(args, ex)
     text = json.dumps(report, indent=1)
@@ -286,7 +288,14 @@ def main(argv=None) -> int:
     if args.json:
         print(text)
         return 0
-    c = report["calibration"]
+    c = report.get("calibration")
+    if c is None:
+        c = {"object": "-", "grasps": {"tuning": 0, "held_out": 0}, "pad_margin_mm": None,
+             "tuning_balanced_accuracy": None, "ms_per_grasp_one_core": None,
+             "steps_per_s": None, "held_out": {"balanced_accuracy": None, "tpr": None,
+                                                "tnr": None},
+             "held_out_in_hand_only": {"balanced_accuracy": None},
+             "held_out_margin_1mm": {"balanced_accuracy": None}}
     h = c["held_out"]
     print(f"ACRONYM {c['object']}: pad margin tuned on {c['grasps']['tuning']} grasps: "
           f"{c['pad_margin_mm']} mm (balanced accuracy {c['tuning_balanced_accuracy']})")

@@ -640,9 +640,9 @@ def _experience(source, v, names) -> None:
                 if not 0 <= ci[0] <= ci[1] <= 1:
                     raise _err(source, f"{p}.{k}", f"must be [low, high] with 0 <= low <= high "
                                                    f"<= 1, got {ci.tolist()}")
-        if "executable" in e and not isinstance(e["executable"], bool):
-            raise _err(source, p + ".executable", f"must be true or false, got "
-                                                  f"{_show(e['executable'])}")
+        for k in ("executable", "recommended"):
+            if k in e and not isinstance(e[k], bool):
+                raise _err(source, f"{p}.{k}", f"must be true or false, got {_show(e[k])}")
         if "reason" in e and e["reason"] is not None and not isinstance(e["reason"], str):
             raise _err(source, p + ".reason", f"must be a string or null, got "
                                               f"{_show(e['reason'])}")

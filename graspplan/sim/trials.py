@@ -5,7 +5,9 @@ r"""The robot's own trials of a model's clusters, and what it learns from them (
 collision-free, as ``select`` returns them) and verifies each in physics. :func:`experience`
 turns the trials into the model file's ``experience`` section (docs/model-format.md): per
 cluster the trials, the hold and firm counts and rates with Wilson 95 % intervals, the reasons
-counted, whether any trial could execute the cluster (and why not), and a **success model**:
+counted, whether any trial could execute the cluster (and why not), whether it is
+*recommended* (executable, and a firm rate of :data:`MIN_FIRM` still inside its interval:
+``select`` offers only those unless asked), and a **success model**:
 a logistic regression of "holds firmly" on the cluster's own coordinates,
 
 .. math::
@@ -34,10 +36,12 @@ from graspplan.sim.protocol import Protocol, TrialResult
 
 __all__ = ["Trial", "table_placements", "run_cluster_trials", "experience", "wilson",
            "firm_probability", "rank_by_experience", "executable_clusters", "RIDGE",
-           "TABLE_REGION"]
+           "MIN_FIRM", "TABLE_REGION"]
 
-#: The L2 penalty of the success model (on every weight but the intercept).
+#: The L2 penalty of the success model.
 RIDGE = 1.0
+#: A cluster is *recommended* when the upper end of its firm rate's 95 % interval reaches this.
+MIN_FIRM = 0.5
 #: ``(xmin, xmax, ymin, ymax)`` [m]: where the object is placed, in front of the robot's base.
 TABLE_REGION = (0.35, 0.6, -0.25, 0.25)
 
@@ -179,6 +183,9 @@ def experience(model, trials: list[Trial], rejected: dict[str, collections.Count
                        "firm_rate": firm / n if n else 0.0, "firm_ci": list(wilson(firm, n)),
                        "reasons": dict(sorted(reasons.items())), "executable": executable,
                        "reason": None}
+        # recommended: executable, and a firm hold at least MIN_FIRM of the time is still
+        # plausible (the Wilson interval's upper end); select skips the others unless asked
+        entry["recommended"] = bool(executable and wilson(firm, n)[1] >= MIN_FIRM)
         if not executable:
             width = _width_along_closing(model, c)
             if width is not None and width > hand_width:
@@ -277,10 +284,15 @@ def _extent(p, y: NDArray) -> float:
 
 
 def executable_clusters(exp: dict, names: list[str]) -> list[str]:
-    """The clusters of ``names`` that some trial could execute (all when none was tried)."""
+    """The clusters of ``names`` that ``select`` offers by default: the *recommended* ones
+    (executable, and firm at least :data:`MIN_FIRM` of the time is plausible), else the
+    executable ones, else all.
+    """
     cl = exp.get("clusters", {})
-    keep = [n for n in names if cl.get(n, {}).get("executable", True)]
-    return keep or list(names)
+    rec = [n for n in names if cl.get(n, {}).get("recommended",
+                                                  cl.get(n, {}).get("executable", True))]
+    exe = [n for n in names if cl.get(n, {}).get("executable", True)]
+    return rec or exe or list(names)
 
 
 def rank_by_experience(candidates: list, exp: dict, log_density: NDArray
