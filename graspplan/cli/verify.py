@@ -144,6 +144,10 @@ def _is_model(path: str) -> bool:
         return False
     if p.suffix.lower() == ".json" or p.is_dir():
         return True
+    if not p.exists():
+        from graspplan.model import shipped_models
+
+        return path in shipped_models()  # a shipped model's name (``hammer``)
     try:
         head = p.read_bytes()[:64].lstrip()
     except OSError:

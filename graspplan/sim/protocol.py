@@ -327,8 +327,8 @@ def run_trial(w: World, grasp_pose: ArrayLike, object_pose: ArrayLike = (0, 0, 0
     holds = not edge
     reason = None if holds else (
         f"the contact lands on the edge of jaw {edge[0]}'s pad (centre of pressure "
-        f"{1000 * inside[edge[0]]:.1f} mm inside it, fewer than "
-        f"{1000 * P.pad_margin:.1f} mm)")
+        f"{1000 * inside[edge[0]]:.2f} mm inside it, fewer than "
+        f"{1000 * P.pad_margin:.2f} mm)")
     firm = holds and slip <= P.firm_slip and rot <= P.firm_rotation
     return TrialResult(holds, firm, True, slip, rot, width, offs, inside, forces,
                        None if holds else "close", reason, steps)

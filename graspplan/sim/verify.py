@@ -29,12 +29,18 @@ _WORLDS: dict[tuple, object] = {}
 
 
 def _world(robot: str, obj: ObjectBody):
+    """The world of ``robot``'s hand and ``obj``, built once per process and object content
+    (a worker receives a fresh copy of ``obj`` with every chunk).
+    """
+    import hashlib
+    import pickle
+
     from graspplan.sim.hand import hand_model
     from graspplan.sim.world import build_world
 
-    key = (robot, id(obj))
+    key = (robot, hashlib.sha256(pickle.dumps(obj)).hexdigest())
     w = _WORLDS.get(key)
-    if w is None or w.obj is not obj:  # type: ignore[attr-defined]
+    if w is None:
         if len(_WORLDS) > 8:
             _WORLDS.clear()
         w = build_world(hand_model(robot), obj)
