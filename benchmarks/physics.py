@@ -164,6 +164,7 @@ def _rates(pairs) -> dict:
     for c, rs in sorted(rows.items()):
         reasons = collections.Counter(_reason_key(r.reason) for r in rs if not r.firm)
         out[c] = {"n": len(rs), "in_hand": round(float(np.mean([r.in_hand for r in rs])), 3),
+                  "firm_in_hand": round(float(np.mean([_firm_in_hand(r) for r in rs])), 3),
                   "hold": round(float(np.mean([r.holds for r in rs])), 3),
                   "firm": round(float(np.mean([r.firm for r in rs])), 3),
                   "median_slip_mm": _median((r.slip for r in rs if r.holds), 1000),
@@ -222,6 +223,9 @@ def shipped(args, ex) -> dict:
                 pairs += [(c.cluster, r) for c, r in zip(cands, res)]
             allr = [r for _, r in pairs]
             report[label] = {"grasps": len(allr),
+                             "firm_in_hand": round(float(np.mean([_firm_in_hand(r)
+                                                                  for r in allr])), 3)
+                             if allr else None,
                              "in_hand": round(float(np.mean([r.in_hand for r in allr])), 3)
                              if allr else None,
                              "hold": round(float(np.mean([r.holds for r in allr])), 3)
@@ -236,6 +240,11 @@ def shipped(args, ex) -> dict:
         out[name] = {"mass_kg": round(obj.mass, 4), "com": [round(float(x), 4) for x in obj.com],
                      **report}
     return out
+
+
+def _firm_in_hand(r) -> bool:
+    """Firm without the pad rule (the issue's probe): in hand, moved <= 10 mm and 15°."""
+    return bool(r.in_hand and r.slip <= 0.010 and r.rotation <= np.radians(15.0))
 
 
 def _median(vals, scale: float) -> float | None:
@@ -309,10 +318,10 @@ def main(argv=None) -> int:
         for label in ("before", "after"):
             r = m[label]
             print(f"  {label:6s} refine: {r['grasps']} grasps, in hand {r['in_hand']}, hold "
-                  f"{r['hold']}, firm {r['firm']}")
+                  f"{r['hold']}, firm {r['firm']} (without the pad rule: {r['firm_in_hand']})")
             for cl, x in r["clusters"].items():
                 print(f"    {cl:10s} n {x['n']:3d}  in hand {x['in_hand']:.2f}  hold "
-                      f"{x['hold']:.2f}  firm {x['firm']:.2f}  "
+                      f"{x['hold']:.2f}  firm {x['firm']:.2f} ({x['firm_in_hand']:.2f})  "
                       f"slip {x['median_slip_mm']} mm  rot {x['median_rotation_deg']} deg  "
                       f"{x['reasons']}")
         if m["skipped_after_refine"]:

@@ -75,7 +75,7 @@ class Protocol:
     hold: float = 0.2
     firm_slip: float = 0.010  # [m]
     firm_rotation: float = math.radians(15.0)  # [rad]
-    pad_margin: float = 0.001  # [m] the calibrated rule (benchmarks/physics.py)
+    pad_margin: float = 0.00125  # [m] the calibrated rule (benchmarks/physics.py)
     max_penetration: float = 0.002  # [m] at the start, else "in collision"
     check_every: int = 25  # [steps] how often a trial looks for an early end
 
