@@ -59,6 +59,7 @@ def test_verify_csv_json_in_input_order(capsys, files):
     assert rc == 0 and "2 of 3 grasps hold" in text
 
 
+@pytest.mark.slow
 def test_verify_same_bytes_whatever_the_workers(capsys, files, tmp_path):
     csv, mesh = files
     rows = "".join(f"{0.002 * (i % 5)},0,{0.001 * (i % 7)},1,0,0,0\n" for i in range(20))
