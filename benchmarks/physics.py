@@ -143,12 +143,12 @@ def calibration(args, ex) -> dict | None:
             "wall_s_all_trials": round(wall, 1)}
 
 
-def _select_top(sel, menu, pose, k, rng, exp=None):
+def _select_top(sel, menu, pose, k, rng, exp=None, n_candidates=32):
     """The ``k`` best candidates ``select`` returns at ``pose`` (experience-ranked when given)."""
     from graspplan.sim.trials import executable_clusters, rank_by_experience
 
     clusters = None if exp is None else executable_clusters(exp, menu.cluster_names())
-    res = sel.select(pose, clusters=clusters, n_candidates=32, rng=rng, clearance=0)
+    res = sel.select(pose, clusters=clusters, n_candidates=n_candidates, rng=rng, clearance=0)
     cands = res.candidates
     if exp is not None and cands:
         ld = menu.log_density(np.array([c.object_frame_pose for c in cands]))
@@ -214,7 +214,8 @@ def shipped(args, ex) -> dict:
             s_rng = np.random.default_rng([args.seed, 3])
             pairs = []
             for pose in test_poses:
-                cands = _select_top(sel, menu, pose, args.top, s_rng, e)
+                cands = _select_top(sel, menu, pose, args.top, s_rng, e,
+                                    args.candidates if e is None else args.after_candidates)
                 if not cands:
                     continue
                 res = verify_grasps(str(robot.source), obj,
@@ -272,6 +273,10 @@ def main(argv=None) -> int:
     p.add_argument("--placements", type=int, default=10,
                    help="test placements per shipped model (default 10)")
     p.add_argument("--top", type=int, default=3, help="grasps select returns per placement")
+    p.add_argument("--candidates", type=int, default=32,
+                   help="select's --candidates before refine (default 32)")
+    p.add_argument("--after-candidates", type=int, default=32,
+                   help="select's --candidates after refine (default 32)")
     p.add_argument("--refine-placements", type=int, default=6)
     p.add_argument("--refine-trials", type=int, default=24, help="refine trials per cluster")
     p.add_argument("--friction", type=float, default=0.5)
