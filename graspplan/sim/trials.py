@@ -12,10 +12,12 @@ a logistic regression of "holds firmly" on the cluster's own coordinates,
 
 .. math::
 
-    p(\text{firm} \mid s, φ) = σ(w_0 + w_1 s + w_2 s^2 + w_3 \cos φ + w_4 \sin φ)
+    p(\text{firm} \mid s, φ) = σ(w_0 + w_1 s_1 + w_2 s_1^2 + w_3 s_2 + w_4 s_3
+                                 + w_5 \cos φ + w_6 \sin φ)
 
-with ``s`` the grasp position along the cluster's principal axis (standardised by its 1-σ
-spread) and ``φ`` a girdle's turn about its free axis (Watson clusters: no φ terms), fitted by
+with ``s`` the grasp position in the cluster's principal coordinates (``s_1`` along its
+principal axis; each standardised by its 1-σ spread) and ``φ`` a girdle's turn about its free
+axis (Watson clusters: no φ terms), fitted by
 Newton's method with an L2 penalty (:data:`RIDGE`; the intercept's penalty pulls it towards
 the logit of the cluster's posterior rate ``(firm + 1) / (trials + 2)``), which keeps it near
 that rate when the trials are few. :func:`firm_probability` evaluates it for ``select``.
@@ -125,12 +127,31 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
-def _features(s: NDArray, phi: NDArray | None) -> NDArray:
-    """Design matrix (n, 3) or (n, 5): 1, s, s², (cos φ, sin φ)."""
-    cols = [np.ones_like(s), s, s * s]
+FEATURES = ("1", "s1", "s1^2", "s2", "s3")
+GIRDLE_FEATURES = ("cos(phi)", "sin(phi)")
+
+
+def _features(S: NDArray, phi: NDArray | None) -> NDArray:
+    """Design matrix (n, 5) or (n, 7) of :data:`FEATURES` (+ :data:`GIRDLE_FEATURES`) from the
+    standardised principal coordinates ``S`` (n, 3) and a girdle's turn ``φ`` (n,) [rad].
+    """
+    s1, s2, s3 = S[:, 0], S[:, 1], S[:, 2]
+    cols = [np.ones_like(s1), s1, s1 * s1, s2, s3]
     if phi is not None:
         cols += [np.cos(phi), np.sin(phi)]
     return np.column_stack(cols)
+
+
+def _principal(cov: NDArray) -> tuple[NDArray, NDArray]:
+    """A cluster's principal axes (3, 3) (rows, largest spread first, each with its largest
+    component positive, for a stable sign) and 1-σ spreads (3,) [m].
+    """
+    ev, V = np.linalg.eigh(cov)
+    axes = V[:, ::-1].T.copy()
+    for k in range(3):
+        if axes[k, np.argmax(np.abs(axes[k]))] < 0:
+            axes[k] = -axes[k]
+    return axes, np.sqrt(np.maximum(ev[::-1], 1e-12))
 
 
 def _fit_logistic(X: NDArray, y: NDArray, ridge: float = RIDGE, iters: int = 50) -> NDArray:
@@ -156,14 +177,15 @@ def _fit_logistic(X: NDArray, y: NDArray, ridge: float = RIDGE, iters: int = 50)
 
 
 def _coordinates(model_cluster, grasps: NDArray, angles) -> tuple[NDArray, NDArray | None]:
-    """(s (n,), φ (n,) or None) of object-frame grasps (n, 7) in a cluster's coordinates."""
-    ev, V = np.linalg.eigh(model_cluster.covariance)
-    axis, sd = V[:, -1], math.sqrt(max(ev[-1], 1e-12))
-    s = (np.asarray(grasps)[:, :3] - model_cluster.mean) @ axis / sd
+    """(S (n, 3), φ (n,) or None) of object-frame grasps (n, 7): the positions in the
+    cluster's standardised principal coordinates, a girdle's turn.
+    """
+    axes, sd = _principal(model_cluster.covariance)
+    S = (np.asarray(grasps)[:, :3] - model_cluster.mean) @ axes.T / sd
     if model_cluster.orientation.type != "girdle":
-        return s, None
+        return S, None
     phi = np.array([0.0 if a is None else float(a) for a in angles])
-    return s, phi
+    return S, phi
 
 
 def experience(model, trials: list[Trial], rejected: dict[str, collections.Counter], *,
@@ -198,16 +220,17 @@ def experience(model, trials: list[Trial], rejected: dict[str, collections.Count
             else:
                 entry["reason"] = "no feasible grasp was found"
         if n >= 1:
-            s, phi = _coordinates(c, np.array([t.grasp for t in ts]), [t.girdle_angle for t in ts])
+            S, phi = _coordinates(c, np.array([t.grasp for t in ts]),
+                                  [t.girdle_angle for t in ts])
             y = np.array([t.result.firm for t in ts], dtype=float)
-            w = _fit_logistic(_features(s, phi), y)
-            ev, V = np.linalg.eigh(c.covariance)
+            w = _fit_logistic(_features(S, phi), y)
+            axes, sd = _principal(c.covariance)
             entry["success_model"] = {
-                "kind": "logistic", "features": ["1", "s", "s^2"] + (
-                    ["cos(phi)", "sin(phi)"] if phi is not None else []),
+                "kind": "logistic",
+                "features": list(FEATURES) + (list(GIRDLE_FEATURES) if phi is not None else []),
                 "weights": [float(x) for x in w],
-                "axis": [float(x) for x in V[:, -1]], "mean": [float(x) for x in c.mean],
-                "scale": float(math.sqrt(max(ev[-1], 1e-12))), "ridge": RIDGE}
+                "mean": [float(x) for x in c.mean], "axes": axes.tolist(),
+                "scales": [float(x) for x in sd], "ridge": RIDGE}
         out["clusters"][c.name] = entry
     return out
 
@@ -220,11 +243,10 @@ def firm_probability(entry: dict, grasp: ArrayLike, girdle_angle: float | None) 
     if not sm:
         return (entry.get("firm", 0) + 1) / (entry.get("trials", 0) + 2)
     g = np.asarray(grasp, dtype=float)
-    s = float((g[:3] - np.asarray(sm["mean"])) @ np.asarray(sm["axis"]) / sm["scale"])
-    f = [1.0, s, s * s]
-    if len(sm["weights"]) == 5:
-        phi = 0.0 if girdle_angle is None else float(girdle_angle)
-        f += [math.cos(phi), math.sin(phi)]
+    S = (g[:3] - np.asarray(sm["mean"])) @ np.asarray(sm["axes"]).T / np.asarray(sm["scales"])
+    girdle = len(sm["weights"]) == len(FEATURES) + len(GIRDLE_FEATURES)
+    phi = np.array([0.0 if girdle_angle is None else float(girdle_angle)]) if girdle else None
+    f = _features(S[None], phi)[0]
     if len(f) != len(sm["weights"]):
         raise InputError("experience: a success model's weights do not match its features")
     z = float(np.dot(f, sm["weights"]))
