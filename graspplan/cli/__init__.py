@@ -52,7 +52,7 @@ _DEFAULT_HINT = ("the input's size: scenes hold at most 1 000 shapes, models 1 0
 _COMMAND_MODULES = (
     "learn", "menu", "robot", "demos", "experiment", "plot",
     "select", "reachability", "demo", "view", "serve",
-    "rename",
+    "rename", "verify", "refine",
 )
 
 
