@@ -81,7 +81,7 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     obj_pose = HAMMER_POSE if object_pose is None else np.asarray(object_pose, float)
     sel = GraspSelector(menu, robot, scene=demo_scene() if scene is None else scene)
     res = sel.select(obj_pose, clusters=cluster, n_candidates=candidates,
-                     rng=np.random.default_rng(seed), clearance=1)
+                     rng=np.random.default_rng(seed), clearance=_VERIFIED)
     report = {"model": str(model_path), "object": model.object, "robot": robot.name,
               "object_pose": [float(x) for x in obj_pose], "cluster": cluster,
               "table": sel.scene.table, "candidates": len(res.candidates),
@@ -90,6 +90,14 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     if best is None:
         report.update(converged=False, reason=res.unreachable.get(cluster, "nothing feasible"))
         return DemoResult(report, None, None)
+    trials = _verify(robot, model, res.candidates[:_VERIFIED], obj_pose)
+    if trials:  # with MuJoCo: the best-ranked grasp that holds firmly (else that holds)
+        order = sorted(range(len(trials)), key=lambda i: (not trials[i]["firm"],
+                                                          not trials[i]["holds"], i))
+        best = res.candidates[order[0]]
+        report["verified"] = {**trials[order[0]], "rank": order[0] + 1}
+    else:
+        report["verified"] = None
     checker = sel.checker_at(obj_pose)
     rep = reach(robot, candidate=best, checker=checker, rate=500.0,
                 rng=np.random.default_rng(seed), record_every=10)
@@ -110,7 +118,6 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
         tick_median_us=float(rep.tick_time_median_us),
         peak_velocity_ratio=float(rep.peak_velocity_ratio),
         min_limit_margin=float(rep.min_limit_margin))
-    report["verified"] = _verify(robot, model, best, obj_pose)
     html = scene = None
     if build_scene:
         scene = _build_scene(robot, model, obj_pose, res, rep, sel.scene)
@@ -122,8 +129,15 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     return DemoResult(report, html, scene)
 
 
-def _verify(robot, model, best, obj_pose) -> dict | None:
-    """The chosen grasp verified in physics (:mod:`graspplan.sim`), or None without MuJoCo."""
+#: The demo's best-ranked grasps verified in physics (with MuJoCo), the first that holds
+#: firmly executed.
+_VERIFIED = 5
+
+
+def _verify(robot, model, cands, obj_pose) -> list[dict] | None:
+    """The candidates verified in physics (:mod:`graspplan.sim`), in their order; None
+    without MuJoCo.
+    """
     import importlib.util
 
     if importlib.util.find_spec("mujoco") is None or not model.extra.get("geometry"):
@@ -136,8 +150,8 @@ def _verify(robot, model, best, obj_pose) -> dict | None:
     obj = object_from_geometry(model.extra["geometry"],
                                Physical(ph.get("mass"), None if ph.get("com") is None
                                         else tuple(ph["com"]), ph.get("friction")))
-    (r,) = verify_grasps(str(robot.source), obj, best.object_frame_pose[None], obj_pose)
-    return r.to_json()
+    grasps = np.array([c.object_frame_pose for c in cands]).reshape(-1, 7)
+    return [r.to_json() for r in verify_grasps(str(robot.source), obj, grasps, obj_pose)]
 
 
 def _build_scene(robot, model, obj_pose, res, rep, env):

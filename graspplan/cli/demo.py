@@ -58,16 +58,20 @@ def run(args) -> int:
     if rep.get("score") is None:
         emit(args, rep, f"no reachable {rep['cluster']} grasp: {rep.get('reason')}")
         return 1
+    v = rep.get("verified") or {}
+    which = ("best" if v.get("rank", 1) == 1 else
+             f"no. {v['rank']} (the best-ranked that holds in physics) of")
     text = "\n".join([
         f"graspplan demo: {rep['robot']} grasps the {rep['object']}'s {rep['cluster']}",
-        f"  selected   : best of {rep['candidates']} feasible / {rep['sampled']} sampled "
+        f"  selected   : {which} {rep['candidates']} feasible / {rep['sampled']} sampled "
         f"grasps in {rep['select_s']:.2f} s, score {rep['score']:+.3f} "
         f"(turned {rep['girdle_angle_deg']:.0f} deg about the handle)"
         if rep.get("girdle_angle_deg") is not None else
-        f"  selected   : best of {rep['candidates']} feasible grasps, score {rep['score']:+.3f}",
-        f"  checked    : collision-free at the table (clearance "
+        f"  selected   : {which} {rep['candidates']} feasible grasps, score "
+        f"{rep['score']:+.3f}",
+        f"  checked    : certified collision-free at the table (clearance "
         f"{rep['clearance_mm']:.1f} mm, finger penetration {rep['penetration_mm']:.2f} mm)"
-        if rep.get("clearance_mm") is not None else "  checked    : collision-free",
+        if rep.get("clearance_mm") is not None else "  checked    : certified collision-free",
         (f"  planned    : around the {', '.join(rep['obstacles'])} with {rep['planner']} in "
          f"{rep['planning_time_s'] * 1e3:.0f} ms; smallest clearance along the motion "
          f"{rep['min_clearance_mm']:.1f} mm") if rep.get("planner") else

@@ -164,7 +164,7 @@ def plan_path(
     planner: str = "RRTConnect",
     time_limit: float = 1.0,
     resolution: float = MAX_RESOLUTION,
-    simplify: bool | str = True,
+    simplify: bool = True,
     seed: int = 0,
     try_straight: bool = True,
 ) -> PlanResult:
@@ -188,9 +188,8 @@ def plan_path(
         is left of it (each simplification step starts only while time remains).
     resolution : float
         [rad] motion-check resolution, in (0, 0.02].
-    simplify : bool or "full"
-        Run OMPL's vertex reduction on the solution (True); ``"full"``: also its rope and
-        partial shortcuts.
+    simplify : bool
+        Run OMPL's path simplifier on the solution.
     seed : int
         Seed of OMPL's random generators (> 0 is used as is; 0 is mapped to 1).
     try_straight : bool
@@ -290,15 +289,12 @@ def plan_path(
     t_simp = time.perf_counter()
     if simplify:
         ps = og.PathSimplifier(si)
-        # OMPL's vertex reduction (random pairs of vertices joined when the straight motion
-        # is valid, until 5 tries in a row fail: reproducible, bounded by the path), then —
-        # with ``simplify="full"`` — rope shortcuts, partial (per-joint) shortcuts and a
-        # second reduction; a step starts only while the budget lasts. (Measured on the
-        # clutter benchmark: the reduction alone gives the fastest plan + certificate.)
-        steps = [lambda p: ps.reduceVertices(p, 0, 5)]
-        if simplify == "full":
-            steps = [ps.reduceVertices, ps.ropeShortcutPath, ps.partialShortcutPath,
-                     ps.reduceVertices]
+        # shortcutting without a time cut inside a step (reproducible), bounded by the path:
+        # reduce the vertices, rope shortcuts, partial (per-joint) shortcuts, then reduce
+        # again; a step starts only while the budget lasts. (The reduction alone costs ~20 ms
+        # less on the clutter benchmark, but leaves paths 1.9x the straight length, not 1.16x.)
+        steps = [ps.reduceVertices, ps.ropeShortcutPath, ps.partialShortcutPath,
+                 ps.reduceVertices]
         for step in steps:
             if time.perf_counter() - t0 >= time_limit:
                 break
