@@ -244,3 +244,14 @@ def test_dense_certificate_catches_a_thin_plate_between_coarse_checks():
     assert not dense.ok and "plate" in dense.reason
     ca = cert.certify_path(np.stack([qa, qb]))
     assert not ca.ok and "plate" in ca.reason
+
+
+def test_plan_path_step_is_validated():
+    from graspplan.robot.planning import plan_path
+
+    robot = load_robot("panda")
+    q = robot.q_home
+    with pytest.raises(InputError, match="step"):
+        plan_path(robot, q, q, lambda x: True, step=0.0)
+    r = plan_path(robot, q, q + 0.1, lambda x: True, step=None)
+    assert r.success and r.straight

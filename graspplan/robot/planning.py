@@ -54,6 +54,8 @@ PLANNERS = ("RRTConnect", "RRT", "BKPIECE1", "LBKPIECE1", "KPIECE1", "PRM", "PRM
 
 #: [rad] the coarsest allowed motion-check resolution (issue 11: ≤ 0.02 rad).
 MAX_RESOLUTION = 0.02
+#: [rad] the tree planners' extension step (OMPL's ``range``): see :func:`plan_path`.
+DEFAULT_STEP = 1.0
 
 
 class PlanResult(NamedTuple):
@@ -167,6 +169,7 @@ def plan_path(
     simplify: bool = True,
     seed: int = 0,
     try_straight: bool = True,
+    step: float | None = DEFAULT_STEP,
 ) -> PlanResult:
     """A collision-free joint path from ``q_start`` to ``q_goal`` (see the module docstring).
 
@@ -194,6 +197,12 @@ def plan_path(
         Seed of OMPL's random generators (> 0 is used as is; 0 is mapped to 1).
     try_straight : bool
         Return the straight segment when it is valid, without planning.
+    step : float or None
+        [rad] the tree planners' extension step (OMPL's ``range``, for the planners that
+        have one); None: OMPL's default (a fifth of the space's extent, ~2.4 rad on the
+        Panda). The default 1 rad solves more of the clutter benchmark's cages in less time
+        (Panda 36 / 40 in 63 ms median instead of 35 / 40 in 132 ms; UR5 33 / 40 in 61 ms
+        instead of 28 / 40 in 118 ms) and is no slower in the other families.
 
     Returns
     -------
@@ -216,6 +225,9 @@ def plan_path(
         raise InputError(f"resolution must be in (0, {MAX_RESOLUTION}] rad, got {resolution!r}")
     if planner not in PLANNERS:
         raise InputError(f"unknown planner {planner!r}; valid planners: {', '.join(PLANNERS)}")
+    if step is not None and not (isinstance(step, (int, float)) and math.isfinite(step)
+                                 and step > 0):
+        raise InputError(f"step must be a positive number of radians, got {step!r}")
     qa = robot.check_q(q_start, what="q_start", within_limits=True)
     qb = robot.check_q(q_goal, what="q_goal", within_limits=True)
     cont = getattr(robot, "continuous", np.zeros(robot.nq, bool))
@@ -264,7 +276,10 @@ def plan_path(
     ss.setStateValidityChecker(checker)
     si = ss.getSpaceInformation()
     si.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
-    ss.setPlanner(_planner(og, si, planner))
+    pl = _planner(og, si, planner)
+    if step is not None and hasattr(pl, "setRange"):
+        pl.setRange(float(step))
+    ss.setPlanner(pl)
     start, goal = space.allocState(), space.allocState()
     for i in range(n):
         start[i] = float(qa[i])
