@@ -219,31 +219,25 @@ def test_reach_reports_an_executed_collision(monkeypatch):
     assert "the executed motion is not collision-free" in rep.reason and "block" in rep.reason
 
 
-def test_dense_certificate_catches_a_thin_plate_between_coarse_checks():
-    """A 4 mm plate across the hand's sweep: checks 0.02 rad apart step over it, the dense
-    certificate (2 mm of link-point motion) does not."""
+def test_certificates_catch_a_pin_between_coarse_checks():
+    """A 2 mm pin beside the Panda's hand as it sweeps about the base: checks 0.02 rad apart
+    step over it (the coarse verdict is "free"), checks 0.2 mrad apart find it, and so do both
+    certificates (2 mm of link-point motion)."""
     robot = load_robot("panda")
     qa = robot.q_home.copy()
     qb = qa.copy()
-    qb[0] += 0.6  # the hand sweeps about the base
-    data = robot.model.createData()
-    pin.forwardKinematics(robot.model, data, qa + 0.5 * (qb - qa))
-    pin.updateFramePlacements(robot.model, data)
-    p = data.oMf[robot.grasp_frame_id].translation  # the grasp point half-way
-    yaw = math.atan2(p[1], p[0])
-    plate = {"name": "plate", "size": [0.004, 0.01, 0.01],
-             "pose": [*p, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]}
-    # rotate the plate so that its thin side faces the sweep: its x axis is radial
-    checker = CollisionChecker(robot, Scene.from_dict({"box": [plate]}))
+    qb[0] += 0.6
+    pin_ = {"name": "pin", "radius": 0.002, "pose": [0.3055, 0.1013, 0.4813, 1, 0, 0, 0]}
+    checker = CollisionChecker(robot, Scene.from_dict({"sphere": [pin_]}))
     coarse = qa + np.linspace(0.0, 1.0, 31)[:, None] * (qb - qa)  # 0.02 rad apart
     fine = qa + np.linspace(0.0, 1.0, 3001)[:, None] * (qb - qa)
-    if checker.check_path(coarse, penetration=False).ok:  # the coarse check misses it
-        assert not checker.check_path(fine, penetration=False).ok  # (it is there)
+    assert checker.check_path(coarse, penetration=False).ok  # the coarse check misses it
+    assert not checker.check_path(fine, penetration=False).ok  # (it is there)
     cert = MotionCertifier(checker)
     dense = cert.certify_dense(np.stack([qa, qb]))
-    assert not dense.ok and "plate" in dense.reason
+    assert not dense.ok and "pin" in dense.reason
     ca = cert.certify_path(np.stack([qa, qb]))
-    assert not ca.ok and "plate" in ca.reason
+    assert not ca.ok and "pin" in ca.reason
 
 
 def test_plan_path_step_is_validated():
