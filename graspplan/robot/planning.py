@@ -310,10 +310,10 @@ def plan_path(
         # less on the clutter benchmark, but leaves paths 1.9x the straight length, not 1.16x.)
         steps = [ps.reduceVertices, ps.ropeShortcutPath, ps.partialShortcutPath,
                  ps.reduceVertices]
-        for step in steps:
+        for simplification in steps:
             if time.perf_counter() - t0 >= time_limit:
                 break
-            step(sol)
+            simplification(sol)
         if errors:
             raise errors[0]
     simplify_time = time.perf_counter() - t_simp if simplify else math.nan
