@@ -42,6 +42,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
+from graspplan.robot.collision import _FINGER
+from graspplan.robot.distances import body_reach, is_prismatic
 from graspplan.robot.geometry import convex_meshes
 
 __all__ = ["Certificate", "Motion", "MotionCertifier", "certifier_of", "polyline",
@@ -51,7 +53,6 @@ __all__ = ["Certificate", "Motion", "MotionCertifier", "certifier_of", "polyline
 #: (the dense-check resolution the design allows).
 DENSE_RESOLUTION = 0.002
 
-_SELF, _TABLE, _OBSTACLE, _OBJECT, _FINGER = range(5)  # CollisionChecker.pair_kinds
 
 
 class Certificate(NamedTuple):
@@ -138,28 +139,6 @@ def sampled_curve(sample: Callable[[float], tuple], t0: float, t1: float,
     return Motion(at, travel, float(t1 - t0))
 
 
-def _joint_extent(model: pin.Model, joint: int, local_extent: float) -> dict[int, float]:
-    """For a body on ``joint`` whose points lie within ``local_extent`` [m] of the joint's
-    origin: each supporting joint's (velocity index ->) reach, an upper bound of the distance
-    from that joint's origin to any of the points, whatever the configuration. A prismatic
-    joint moves a point by its own travel (weight 1) and adds its stroke to the reach of the
-    joints before it.
-    """
-    out: dict[int, float] = {}
-    extent = float(local_extent)
-    for j in reversed([j for j in model.supports[joint] if j > 0]):
-        jm = model.joints[j]
-        short = jm.shortname()
-        prismatic = short.startswith("JointModelP") and "Planar" not in short
-        out[jm.idx_v] = 1.0 if prismatic else extent
-        extent += float(np.linalg.norm(model.jointPlacements[j].translation))
-        if prismatic:
-            q = jm.idx_q
-            extent += float(max(abs(model.lowerPositionLimit[q]),
-                                abs(model.upperPositionLimit[q])))
-    return out
-
-
 def _local_extent(go) -> float:
     """The largest distance from the geometry object's joint origin to a point of it [m]."""
     geo = go.geometry
@@ -179,18 +158,14 @@ def _local_extent(go) -> float:
 
 def geometry_reach(checker) -> NDArray[np.float64]:
     """``R`` (n_robot_geometries, nv): for each robot geometry of ``checker``, each joint's
-    reach (:func:`_joint_extent`: an upper bound of the distance from the joint's origin to
-    the geometry's points, whatever the configuration; 1 for a prismatic joint, 0 for a joint
-    that does not move it).
+    reach (:func:`~graspplan.robot.distances.body_reach`: an upper bound of the distance from
+    the joint's origin to the geometry's points, whatever the configuration; 1 for a
+    prismatic joint, 0 for a joint that does not move it).
     """
     model = checker.model
     gos = checker.geom_model.geometryObjects
-    R = np.zeros((checker.robot_geometries, model.nv))
-    for g in range(checker.robot_geometries):
-        go = gos[g]
-        for v, r in _joint_extent(model, int(go.parentJoint), _local_extent(go)).items():
-            R[g, v] = r
-    return R
+    return np.array([body_reach(model, int(gos[g].parentJoint), _local_extent(gos[g]))
+                     for g in range(checker.robot_geometries)]).reshape(-1, model.nv)
 
 
 def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
@@ -223,14 +198,21 @@ def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     return ga, gb, ma, mb
 
 
+def _pair_rows(rows: NDArray[np.float64], sides: tuple) -> NDArray[np.float64]:
+    """Per-geometry rows (n_robot_geometries, nv) as per-pair rows (n_pairs, nv): the joints
+    that count on each side of a pair (:func:`_pair_sides`), the environment's side zero.
+    """
+    ga, gb, ma, mb = sides
+    padded = np.vstack([rows, np.zeros((1, rows.shape[1]))])  # row -1: the environment
+    return padded[ga] * ma + padded[gb] * mb
+
+
 def pair_weights(checker) -> NDArray[np.float64]:
     """``W`` (n_pairs, nv): a pair's two bodies come closer by at most ``W @ travel`` [m] over
     a motion with joint travel ``travel`` (nv,), whatever the configuration — per checker
     pair (the configuration-free bound; :class:`MotionCertifier` tightens it per piece).
     """
-    R = np.vstack([geometry_reach(checker), np.zeros((1, checker.model.nv))])
-    ga, gb, ma, mb = _pair_sides(checker)
-    return R[ga] * ma + R[gb] * mb
+    return _pair_rows(geometry_reach(checker), _pair_sides(checker))
 
 
 class _Eval:
@@ -265,45 +247,28 @@ class MotionCertifier:
         self.checker = checker
         self.resolution = float(resolution)
         c = checker
-        R = geometry_reach(c)
-        self._R = R
-        self._R0 = np.vstack([R, np.zeros((1, c.model.nv))])  # (+ the environment's row)
-        self._ga, self._gb, self._ma, self._mb = _pair_sides(c)
-        self._W = self._R0[self._ga] * self._ma + self._R0[self._gb] * self._mb
+        self._R = geometry_reach(c)
+        self._sides = _pair_sides(c)
         model = c.model
         self._vjoint = np.zeros(model.nv, dtype=int)  # the joint of each velocity index
-        prism = np.zeros(model.nv, dtype=bool)
+        self._prismatic = np.zeros(model.nv, dtype=bool)
         for J in range(1, model.njoints):
             jm = model.joints[J]
             self._vjoint[jm.idx_v:jm.idx_v + jm.nv] = J
-            short = jm.shortname()
-            prism[jm.idx_v:jm.idx_v + jm.nv] = (short.startswith("JointModelP")
-                                                and "Planar" not in short)
-        self._prismatic = prism
+            self._prismatic[jm.idx_v:jm.idx_v + jm.nv] = is_prismatic(jm)
         self._rad = np.asarray(c._radii[: c.robot_geometries], dtype=float)
-        kinds = np.asarray(c.pair_kinds)
         # the fingers may sink up to the allowance into the object (not the mesh fingers)
-        allow = np.zeros(len(kinds))
-        soft = np.array(getattr(c, "_soft_fingers", []), dtype=int)
-        allow[soft] = c.max_finger_penetration
-        self._allow = allow
-        self._env = kinds != _SELF
-        bvh = [isinstance(c.geom_model.geometryObjects[i].geometry, coal.BVHModelBase)
-               or isinstance(c.geom_model.geometryObjects[j].geometry, coal.BVHModelBase)
-               for i, j in c._pairs]
-        self._mesh = np.array(bvh, dtype=bool)  # exact needs the mesh (else the hull is exact)
-        self._robot_mesh = np.asarray(c._hull_bound, dtype=bool)
-        # pairs whose hull distance is the mesh distance (a convex robot mesh, the other side
-        # convex): the exact distance is computed only to tell a contact
+        self._allow = np.zeros(len(c._pairs))
+        self._allow[np.array(c._soft_fingers, dtype=int)] = c.max_finger_penetration
+        # per pair, for the loops of _tighten (lists): the allowance, whether the robot side
+        # is a mesh (its hull bounds it), and whether the hull distance is the mesh distance
+        # (a convex robot mesh against a convex body: the exact distance only tells contact)
         convex = convex_meshes(c._rgeom)
         gos = c.geom_model.geometryObjects
-        self._hull_exact = np.array(
-            [(i < n_r and convex[i]) and not isinstance(gos[j].geometry, coal.BVHModelBase)
-             for i, j in c._pairs], dtype=bool) if (n_r := c.robot_geometries) else \
-            np.zeros(0, dtype=bool)
-        self._robot_mesh_l = self._robot_mesh.tolist()  # (lists: the per-pair loops)
-        self._hull_exact_l = self._hull_exact.tolist()
         self._allow_l = self._allow.tolist()
+        self._robot_mesh_l = [bool(b) for b in c._hull_bound]
+        self._hull_exact_l = [convex[i] and not isinstance(gos[j].geometry, coal.BVHModelBase)
+                              for i, j in c._pairs]
         self._at_q: NDArray | None = None  # the configuration the checker's data is at
         self._hull_at = False
 
@@ -430,8 +395,7 @@ class MotionCertifier:
             es, et = ev(s), ev(t)
             tr = motion.travel(s, t)
             A = self._reach_at(es, et, tr) * tr  # (n_r, nv): each joint's share of the motion
-            A0 = np.vstack([A, np.zeros((1, A.shape[1]))])
-            need = (A0[self._ga] * self._ma).sum(axis=1) + (A0[self._gb] * self._mb).sum(axis=1)
+            need = _pair_rows(A, self._sides).sum(axis=1)
             bad = np.flatnonzero(es.d + et.d <= need)
             if bad.size:
                 self._tighten(es, bad, need[bad], et.d[bad])

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan.robot.collision import PairDistance
 from graspplan.robot.geometry import box_corners, hull_of_points, local_vertices, robot_hulls
 
-__all__ = ["ConvexPairDistances", "PairArrays", "reach_weights"]
+__all__ = ["ConvexPairDistances", "PairArrays", "reach_weights", "body_reach", "is_prismatic"]
 
 
 class PairArrays(NamedTuple):
@@ -99,38 +99,51 @@ _PRISMATIC = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ",
                         "JointModelPrismaticUnaligned"})
 
 
-def reach_weights(model: pin.Model, geom_joints: list[int], centres: NDArray,
-                   radii: NDArray) -> NDArray[np.float64]:
-    """Per velocity coordinate (nv,), how far a point of the robot may move per unit of it.
+def is_prismatic(joint_model) -> bool:
+    """Whether a Pinocchio joint model is a one-coordinate prismatic joint."""
+    return joint_model.shortname() in _PRISMATIC
 
-    For a one-coordinate revolute joint ``j``: an upper bound of the distance from its origin
-    to any point of the geometries it moves (the link offsets down the chain plus the bounding
-    sphere), so that a point moves at most ``Σ_j |Δq_j| r_j``. A prismatic coordinate moves a
-    point by itself (1); any other joint (planar, spherical, free) gets the larger of the two.
-    Joints that translate add their stroke to the reach of the joints before them (an
-    unbounded stroke: every weight is infinite, i.e. the bounds are recomputed every tick).
+
+def body_reach(model: pin.Model, joint: int, extent: float) -> NDArray[np.float64]:
+    """Per velocity coordinate (nv,), how far a point of a body on ``joint`` may move per
+    unit of it, for a body whose points lie within ``extent`` [m] of the joint's origin.
+
+    For a one-coordinate revolute joint ``j`` supporting the body: an upper bound of the
+    distance from ``j``'s origin to the body's points, whatever the configuration (the link
+    offsets down the chain plus ``extent``), so that a point moves at most
+    ``Σ_j |Δq_j| r_j``. A prismatic coordinate moves a point by itself (1); any other joint
+    (planar, spherical, free) gets the larger of the two. Joints that translate add their
+    stroke to the reach of the joints before them (an unbounded stroke: infinite reaches).
+    0 for the joints that do not move the body.
+    """
+    w = np.zeros(model.nv)
+    extent = float(extent)
+    for j in reversed([j for j in model.supports[joint] if j > 0]):  # from joint back
+        jm = model.joints[j]
+        prismatic = is_prismatic(jm)
+        revolute = jm.nv == 1 and not prismatic
+        w[jm.idx_v:jm.idx_v + jm.nv] = 1.0 if prismatic else extent if revolute else \
+            max(extent, 1.0)
+        # the reach from the joint before j: one more link offset (and j's stroke)
+        extent += float(np.linalg.norm(model.jointPlacements[j].translation))
+        if not revolute:
+            q = slice(jm.idx_q, jm.idx_q + jm.nq)
+            extent += float(np.max(np.maximum(np.abs(model.lowerPositionLimit[q]),
+                                              np.abs(model.upperPositionLimit[q]))))
+    return w
+
+
+def reach_weights(model: pin.Model, geom_joints: list[int], centres: NDArray,
+                  radii: NDArray) -> NDArray[np.float64]:
+    """Per velocity coordinate (nv,), how far a point of the robot may move per unit of it:
+    the largest :func:`body_reach` of the geometries, each bounded by its sphere.
 
     ``geom_joints`` (n,), ``centres`` (n, 3) in their joints' frames, ``radii`` (n,).
     """
     w = np.zeros(model.nv)
     for g, k in enumerate(geom_joints):
-        if k == 0:
-            continue
-        chain = [j for j in model.supports[k] if j > 0]  # base ... k
-        extent = float(np.linalg.norm(centres[g]) + radii[g])
-        for j in reversed(chain):  # from k back to the first joint
-            jm = model.joints[j]
-            prismatic = jm.shortname() in _PRISMATIC
-            revolute = jm.nv == 1 and not prismatic
-            weight = 1.0 if prismatic else extent if revolute else max(extent, 1.0)
-            sl = slice(jm.idx_v, jm.idx_v + jm.nv)
-            w[sl] = np.maximum(w[sl], weight)
-            # the reach from the joint before j: one more link offset (and j's stroke)
-            extent += float(np.linalg.norm(model.jointPlacements[j].translation))
-            if not revolute:
-                q = slice(jm.idx_q, jm.idx_q + jm.nq)
-                extent += float(np.max(np.maximum(np.abs(model.lowerPositionLimit[q]),
-                                                  np.abs(model.upperPositionLimit[q]))))
+        if k != 0:
+            w = np.maximum(w, body_reach(model, k, float(np.linalg.norm(centres[g]) + radii[g])))
     return w
 
 

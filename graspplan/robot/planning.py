@@ -463,7 +463,7 @@ def plan_motion(
         As :func:`plan_path`; a negative margin or end radius, a scale outside (0, 1], a
         finger opening outside the URDF's limits.
     """
-    from graspplan.robot.certify import certifier_of, polyline, sampled_curve
+    from graspplan.robot.certify import certifier_of, polyline
     from graspplan.robot.trajectory import time_parametrize
 
     t0 = time.perf_counter()
@@ -541,7 +541,7 @@ def plan_motion(
     traj = time_parametrize(res.path, v, a, j, q_min=robot.q_min, q_max=robot.q_max,
                             resolution=resolution, blend=blend,
                             continuous=getattr(robot, "continuous", None))
-    if blend > 0 and not _corners_certified(certifier, traj, v, a, sampled_curve):
+    if blend > 0 and not _corners_certified(certifier, traj, v, a):
         traj = time_parametrize(res.path, v, a, j, q_min=robot.q_min, q_max=robot.q_max,
                                 resolution=resolution, blend=0.0,
                                 continuous=getattr(robot, "continuous", None))
@@ -551,10 +551,11 @@ def plan_motion(
                       float(margin), cert, times)
 
 
-def _corners_certified(certifier, traj, v_max, a_max, sampled_curve) -> bool:
+def _corners_certified(certifier, traj, v_max, a_max) -> bool:
     """Whether every segment of ``traj`` that leaves the path's straight edges (a blended
     corner) is certified free.
     """
+    from graspplan.robot.certify import sampled_curve
     from graspplan.robot.trajectory import is_straight
 
     for i, seg in enumerate(traj.segments):

@@ -510,11 +510,8 @@ def _segment_motion(robot: Robot, seg: JointSegment):
     """
     from graspplan.robot.certify import sampled_curve
 
-    def sample(t: float):
-        r = seg.sample(t)
-        return r.q, r.qd
-
-    return sampled_curve(sample, 0.0, seg.duration, robot.v_max, robot.a_max)
+    return sampled_curve(lambda t: seg.sample(t)[:2], 0.0, seg.duration, robot.v_max,
+                         robot.a_max)
 
 
 def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
