@@ -20,26 +20,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 
 from graspplan import _io
-from graspplan.cli import json_safe, main
+from graspplan.cli import json_safe
 from graspplan.errors import InputError, ModelFileError
 
 REPO = Path(__file__).resolve().parents[1]
 HAMMER = REPO / "models" / "hammer.json"
 PANDA = REPO / "robots" / "panda.toml"
 POSE = "0.5 0 0.1 1 0 0 0"
-
-
-def run_cli(args, capsys) -> tuple[int, str, str]:
-    """``graspplan ARGS`` in this process: (exit code, stdout, stderr)."""
-    try:
-        rc = main([str(a) for a in args])
-    except SystemExit as e:  # argparse
-        rc = e.code
-    out, err = capsys.readouterr()
-    assert "Traceback" not in err
-    return rc, out, err
 
 
 def hammer_doc() -> dict:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 
 from graspplan.cli import main
 from graspplan.errors import InputError, SceneError
@@ -23,17 +24,6 @@ from graspplan.errors import InputError, SceneError
 REPO = Path(__file__).resolve().parents[1]
 HAMMER = REPO / "models" / "hammer.json"
 POSE = "0.5 0 0.1 1 0 0 0"
-
-
-def run_cli(args, capsys) -> tuple[int, str, str]:
-    """``graspplan ARGS`` in this process: (exit code, stdout, stderr), never a traceback."""
-    try:
-        rc = main([str(a) for a in args])
-    except SystemExit as e:  # argparse
-        rc = e.code
-    out, err = capsys.readouterr()
-    assert "Traceback" not in err
-    return rc, out, err
 
 
 def run_child(code: str, *, memory_mb: int | None = None, timeout: float = 120,
@@ -138,14 +128,20 @@ def test_object_mesh_with_a_nan_vertex_is_refused(tmp_path, capsys):
     assert rc == 2 and "shell.stl" in err and "non-finite" in err and out == ""
 
 
-def test_a_model_object_mesh_with_a_nan_vertex_is_refused(tmp_path, capsys):
-    nan_shell(tmp_path / "shell.stl")
+def _select_with_object_mesh(tmp_path, name: str, capsys) -> tuple[int, str, str]:
+    """``select`` on the hammer model with its geometry replaced by the mesh ``name`` (beside
+    the model file, in ``tmp_path``)."""
     doc = json.loads(HAMMER.read_text())
     doc.pop("geometry", None)
-    doc["object_mesh"] = {"file": "shell.stl", "scale": 1.0}
+    doc["object_mesh"] = {"file": name, "scale": 1.0}
     model = tmp_path / "m.json"
     model.write_text(json.dumps(doc))
-    rc, out, err = run_cli(["select", model, "--robot", "panda", "--object-pose", POSE], capsys)
+    return run_cli(["select", model, "--robot", "panda", "--object-pose", POSE], capsys)
+
+
+def test_a_model_object_mesh_with_a_nan_vertex_is_refused(tmp_path, capsys):
+    nan_shell(tmp_path / "shell.stl")
+    rc, out, err = _select_with_object_mesh(tmp_path, "shell.stl", capsys)
     assert rc == 2 and "shell.stl" in err and "non-finite" in err and out == ""
 
 
@@ -816,10 +812,5 @@ def test_learn_object_mesh_is_checked_before_the_model_names_it(kind, tmp_path, 
 
 def test_a_model_object_mesh_that_is_a_symlink_loop_is_exit_2(tmp_path, capsys):
     (tmp_path / "loop.stl").symlink_to(tmp_path / "loop.stl")
-    doc = json.loads(HAMMER.read_text())
-    doc.pop("geometry", None)
-    doc["object_mesh"] = {"file": "loop.stl", "scale": 1.0}
-    model = tmp_path / "m.json"
-    model.write_text(json.dumps(doc))
-    rc, out, err = run_cli(["select", model, "--robot", "panda", "--object-pose", POSE], capsys)
+    rc, out, err = _select_with_object_mesh(tmp_path, "loop.stl", capsys)
     assert rc == 2 and "loop.stl" in err and "symlink loop" in err

@@ -8,17 +8,11 @@ import sys
 
 import numpy as np
 import pytest
+from cli_helpers import run as _run
 
-from graspplan.cli import main
 from graspplan.robot import available_robots, load_robot
 
 HOME = "0 -0.785398 0 -2.356194 0 1.570796 0.785398"
-
-
-def _run(capsys, *argv):
-    rc = main(list(argv))
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def test_fk_json_and_text(capsys):

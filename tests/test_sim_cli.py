@@ -10,15 +10,9 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("coacd")
 
-from graspplan.cli import main  # noqa: E402
+from cli_helpers import run as _run  # noqa: E402
 
 GRASPS = "x,y,z,qw,qx,qy,qz\n0,0,0,1,0,0,0\n0,0,0.03,1,0,0,0\n0,0,0,0.7071068,0,0,0.7071068\n"
-
-
-def _run(capsys, *argv):
-    rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def _box_obj(path, h=0.015):

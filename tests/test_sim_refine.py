@@ -9,15 +9,10 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from graspplan.cli import main  # noqa: E402
+from cli_helpers import run as _run  # noqa: E402
+
 from graspplan.model import load_model  # noqa: E402
 from graspplan.sim.trials import _fit_logistic, firm_probability, wilson  # noqa: E402
-
-
-def _run(capsys, *argv):
-    rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def test_wilson_interval():
