@@ -352,8 +352,7 @@ def reach(
 
     n_max = int(math.ceil((t_ref_end + settle_time) / dt)) + 1
     tick_times = np.empty(n_max)
-    qs, ts = [q.copy()], [0.0]
-    executed = np.empty((n_max + 1, robot.nq))  # every tick's configuration (certified below)
+    executed = np.empty((n_max + 1, robot.nq))  # every tick's configuration
     executed[0] = q
     peak = 0.0
     margin = robot.limit_margin(q)
@@ -391,9 +390,6 @@ def reach(
         speed = float(np.max(np.abs(qdot)))
         peak = max(peak, float(np.max(np.abs(qdot) / v_max)))
         margin = min(margin, robot.limit_margin(q))
-        if k % record_every == 0:
-            qs.append(q.copy())
-            ts.append(k * dt)
         if checker is not None and k % every == 0:
             min_clearance = min(min_clearance, checker.check(q, distances=True).clearance)
         if after:
@@ -407,9 +403,9 @@ def reach(
                       f"{settle_time:g} s after the reference ended; stopped")
             break
     executed[k] = q  # (a run that converged ends before the tick's integration)
-    if ts[-1] != k * dt:
-        qs.append(q.copy())
-        ts.append(k * dt)
+    frames = np.arange(0, k + 1, record_every)  # the recorded ticks, and the last one
+    if frames[-1] != k:
+        frames = np.append(frames, k)
     if checker is not None:
         min_clearance = min(min_clearance, checker.check(q, distances=True).clearance)
         from graspplan.robot.certify import certifier_of, polyline
@@ -448,8 +444,8 @@ def reach(
         rate=float(rate),
         q_final=q,
         pose_final=se3_to_pose(M),
-        qs=np.array(qs),
-        ts=np.array(ts),
+        qs=executed[frames],
+        ts=np.asarray(frames * dt, dtype=np.float64),
         ik=ik,
         approach=plan.approach,
         collision_free=collision_free,
