@@ -108,7 +108,7 @@ class RobotTruth:
         if any(full.joints[j].nq != 1 for j in self.arm_joint):
             raise ValueError("the benchmark's check handles one-coordinate joints only")
         self.q_full = pin.neutral(full)
-        for n, v in robot._built.cfg.get("locked_joints", {}).items():
+        for n, v in robot.spec.cfg.get("locked_joints", {}).items():
             self.q_full[full.joints[full.getJointId(n)].idx_q] = float(v)
         grip = robot.gripper
         if grip is not None:

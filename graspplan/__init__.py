@@ -53,9 +53,9 @@ _LAZY = {
     "Classification": "graspplan.menu",
     # the robot side
     "GraspSelector": "graspplan.selector",
-    "Robot": "graspplan.robot.model",
-    "load_robot": "graspplan.robot.model",
-    "available_robots": "graspplan.robot.model",
+    "Robot": "graspplan.robot.robot",
+    "load_robot": "graspplan.robot.robot",
+    "available_robots": "graspplan.robot.description",
     "solve_ik": "graspplan.robot.ik",
     "reach": "graspplan.robot.reach",
     "compute_reachability": "graspplan.reachability",
@@ -134,7 +134,8 @@ if TYPE_CHECKING:  # static analysers see the lazy names as ordinary imports
     from graspplan.menu import Classification, GraspMenu
     from graspplan.model import AffordanceModel, load_model, resolve_model_path, shipped_models
     from graspplan.reachability import PlacementGrid, compute_reachability
+    from graspplan.robot.description import available_robots
     from graspplan.robot.ik import solve_ik
-    from graspplan.robot.model import Robot, available_robots, load_robot
     from graspplan.robot.reach import reach
+    from graspplan.robot.robot import Robot, load_robot
     from graspplan.selector import GraspSelector

@@ -69,7 +69,7 @@ class Oracle:
                      for i, n in enumerate(robot.joint_names)
                      if full.joints[full.getJointId(n)].nq == 2]
         self.q_full = pin.neutral(full)
-        for n, v in robot._built.cfg.get("locked_joints", {}).items():
+        for n, v in robot.spec.cfg.get("locked_joints", {}).items():
             self.q_full[full.joints[full.getJointId(n)].idx_q] = float(v)
         grip = robot.gripper
         finger_joints = set() if grip is None else {full.getJointId(n) for n in grip.joints}

@@ -67,7 +67,7 @@ class MeshClearance:
         import coal
         import pinocchio as pin
 
-        b = robot._built
+        b = robot.spec
         full, col = pin.buildModelsFromUrdf(str(b.urdf), package_dirs=robot.package_dirs,
                                             geometry_types=pin.GeometryType.COLLISION)
         _, (col,) = pin.buildReducedModel(full, [col], list(b.locked_ids), b.q_full_ref)

@@ -13,8 +13,9 @@ import pinocchio as pin
 import pytest
 
 from graspplan.robot.collision import CollisionChecker
+from graspplan.robot.description import ROBOTS_DIR
 from graspplan.robot.ik import solve_ik
-from graspplan.robot.model import ROBOTS_DIR, load_robot
+from graspplan.robot.robot import load_robot
 from graspplan.scene import Scene, Shape
 from graspplan.tools import disabled_pairs as dp
 

@@ -18,8 +18,8 @@ from scipy.spatial.transform import Rotation
 
 from graspplan.errors import RobotConfigError
 from graspplan.robot import load_robot
+from graspplan.robot.description import resolve_frame
 from graspplan.robot.ik import solve_ik, solve_ik_batch
-from graspplan.robot.model import resolve_frame
 from graspplan.robot.planning import plan_path
 from graspplan.robot.reach import reach
 from graspplan.robot.trajectory import plan_joint_segment, short_way, time_parametrize
@@ -372,7 +372,7 @@ def test_collision_checker_agrees_with_coal_on_the_native_model(jaco):
 
 @pytest.mark.parametrize("name", ["kinova_jaco2", "z1"])
 def test_the_shipped_srdf_is_what_the_tool_computes(name):
-    from graspplan.robot.model import ROBOTS_DIR
+    from graspplan.robot.description import ROBOTS_DIR
     from graspplan.tools import disabled_pairs as dp
 
     robot = load_robot(name)

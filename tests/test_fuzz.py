@@ -512,7 +512,7 @@ def test_fuzz_urdf_shapes_load_or_are_refused(urdf, robot_dir):
                     "[limits]\nacceleration = 8.0\njerk = 400.0\n")
     robot = parsed_or_input_error(load_robot, toml)
     if robot is not None:  # what loaded is usable
-        from graspplan.robot.model import MAX_JOINTS
+        from graspplan.robot.description import MAX_JOINTS
 
         assert robot.nq <= MAX_JOINTS
         pose = robot.fk(robot.q_home)

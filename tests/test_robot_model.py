@@ -57,7 +57,7 @@ def test_panda_is_seven_dof_with_fingers_locked():
 
 def test_load_is_cached_but_data_is_per_robot():
     a, b = load_robot("panda"), load_robot("panda")
-    assert a._built is b._built
+    assert a.spec is b.spec
     assert a.data is not b.data
 
 
@@ -70,7 +70,7 @@ def test_unknown_robot_lists_the_available_ones():
 
 
 def test_load_by_path():
-    from graspplan.robot.model import ROBOTS_DIR
+    from graspplan.robot.description import ROBOTS_DIR
 
     assert load_robot(ROBOTS_DIR / "ur5.toml").name == "ur5"
     with pytest.raises(RobotConfigError):

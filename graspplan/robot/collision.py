@@ -64,7 +64,7 @@ from graspplan.robot.geometry import (
     self_pair_exclusions,
     shape_geometry,
 )
-from graspplan.robot.model import Robot, pose_to_se3
+from graspplan.robot.robot import Robot, pose_to_se3
 from graspplan.scene import Scene, Shape, _pose
 
 __all__ = [
@@ -446,7 +446,7 @@ class CollisionChecker:
             return set()
         links = {model.frames[go.parentFrame].name for go in gm.geometryObjects}
         geoms = {go.name for go in gm.geometryObjects}
-        path = self.robot._built.path
+        path = self.robot.spec.path
         for name in g.finger_links:
             if name not in links:
                 raise RobotConfigError(f"{path}: gripper.finger_links: {name!r} is not a link "

@@ -33,7 +33,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError, RobotConfigError, SceneError
-from graspplan.robot.model import Robot, angle_model
+from graspplan.robot.description import angle_model
+from graspplan.robot.robot import Robot
 from graspplan.scene import Shape
 
 __all__ = [
@@ -126,7 +127,7 @@ def finger_limits(robot: Robot) -> tuple[tuple[float, ...], tuple[float, ...]]:
     g = robot.gripper
     if g is None or not g.joints:
         return (), ()
-    full = robot._built.full_model
+    full = robot.spec.full_model
     lo, hi = [], []
     for name in g.joints:
         jm = full.joints[full.getJointId(name)]
@@ -142,9 +143,9 @@ def robot_collision_model(robot: Robot, fingers: str | float | Sequence[float] =
     Cached per robot file and finger configuration; do not modify the returned objects.
     The URDF's collision geometry reduced with the robot's locked joints, the gripper joints
     (``[gripper] joints``) locked at ``fingers``; the model speaks one angle per joint
-    (:func:`graspplan.robot.model.angle_model`), as :attr:`Robot.model`.
+    (:func:`graspplan.robot.description.angle_model`), as :attr:`Robot.model`.
     """
-    built = robot._built
+    built = robot.spec
     vals = finger_values(robot, fingers)
     key = (str(built.path), str(built.urdf), built.locked_ids,
            tuple(np.asarray(built.q_full_ref).tolist()), vals)

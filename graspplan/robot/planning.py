@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
-from graspplan.robot.model import Robot
+from graspplan.robot.robot import Robot
 
 if TYPE_CHECKING:
     from graspplan.robot.certify import Certificate

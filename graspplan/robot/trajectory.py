@@ -52,8 +52,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError, TrajectoryError
+from graspplan.robot.description import CartesianLimits
 from graspplan.robot.ik import PREGRASP_OFFSET, pregrasp_pose
-from graspplan.robot.model import CartesianLimits
 
 __all__ = [
     "is_straight",

@@ -42,7 +42,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from graspplan.errors import RobotConfigError
-from graspplan.robot.model import Robot, load_robot, pose_to_se3, resolve_frame
+from graspplan.robot.description import resolve_frame
+from graspplan.robot.robot import Robot, load_robot, pose_to_se3
 
 __all__ = ["Part", "Jaw", "HandModel", "hand_model", "PAD_DEPTH", "PAD_REACH"]
 
@@ -214,7 +215,7 @@ def _joint_motion(full, data, q_open, q_step, jid: int, T_gw) -> tuple[str, NDAr
 
 
 def hand_model(robot: Robot | str) -> HandModel:
-    """The hand of ``robot`` (a :class:`~graspplan.robot.model.Robot` or a robot name / file),
+    """The hand of ``robot`` (a :class:`~graspplan.robot.robot.Robot` or a robot name / file),
     cached per robot file.
 
     Raises
@@ -243,7 +244,7 @@ def _hand_model(path: str, mtime: float) -> HandModel:
     full, geom = pin.buildModelsFromUrdf(str(r.urdf_path), package_dirs=r.package_dirs,
                                          geometry_types=pin.GeometryType.COLLISION)
     data = full.createData()
-    q = np.array(r._built.q_full_ref, dtype=float)
+    q = np.array(r.spec.q_full_ref, dtype=float)
     jids = []
     for jname, v in zip(g.joints, g.open):
         jid = full.getJointId(jname)

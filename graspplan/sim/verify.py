@@ -63,7 +63,7 @@ def verify_grasps(robot: str, obj: ObjectBody, grasps: ArrayLike,
     Parameters
     ----------
     robot : str
-        A robot name or robot-file path (:func:`graspplan.robot.model.load_robot`).
+        A robot name or robot-file path (:func:`graspplan.robot.robot.load_robot`).
     obj : ObjectBody
     grasps : array_like of shape (n, 7)
         Grasp poses in the **object** frame ``[x y z qw qx qy qz]``.

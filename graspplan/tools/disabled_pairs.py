@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from graspplan.errors import GraspPlanError
 from graspplan.robot.geometry import adjacent_links, robot_collision_model
-from graspplan.robot.model import Robot, load_robot
+from graspplan.robot.robot import Robot, load_robot
 
 __all__ = ["adjacent_links", "sample_configurations", "link_collisions",
            "compute_disabled_pairs", "srdf_text", "main"]
