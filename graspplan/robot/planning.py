@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
 from graspplan.robot.robot import Robot
+from graspplan.robot.turns import nearest_equivalent
 
 if TYPE_CHECKING:
     from graspplan.robot.certify import Certificate
@@ -133,24 +134,13 @@ def _planner(og, si, name: str):
     return cls(si)
 
 
-def _short_way(q_start: NDArray, q_goal: NDArray, continuous: NDArray) -> NDArray:
-    """``q_goal`` (nq,) with each continuous joint's angle moved by whole turns to the
-    equivalent nearest ``q_start`` (nq,): ``|q_goal − q_start| <= π`` there (the short way).
-    """
-    if not np.any(continuous):
-        return q_goal
-    d = q_goal - q_start
-    d = d - 2 * math.pi * np.round(d / (2 * math.pi))
-    return np.where(continuous, q_start + d, q_goal)
-
-
 def _bounds(q_min: NDArray, q_max: NDArray, q_start: NDArray, q_goal: NDArray,
             continuous: NDArray) -> tuple[NDArray, NDArray]:
     """The planner's box (nq,) each: the joint limits; for a continuous joint (unbounded), its
-    start-to-goal interval (the short way, :func:`_short_way`) widened by half a turn at each
-    end: a finite box for the sampler, room to swing back past the start or beyond the goal
-    (an OMPL real-vector bound rather than an SO2 subspace, so the path stays one continuous
-    angle the trajectory and controller follow as is).
+    start-to-goal interval (the short way, :func:`~graspplan.robot.turns.nearest_equivalent`)
+    widened by half a turn at each end: a finite box for the sampler, room to swing back past
+    the start or beyond the goal (an OMPL real-vector bound rather than an SO2 subspace, so the
+    path stays one continuous angle the trajectory and controller follow as is).
     """
     lo = np.where(continuous, np.minimum(q_start, q_goal) - math.pi, q_min)
     hi = np.where(continuous, np.maximum(q_start, q_goal) + math.pi, q_max)
@@ -231,7 +221,7 @@ def plan_path(
     qa = robot.check_q(q_start, what="q_start", within_limits=True)
     qb = robot.check_q(q_goal, what="q_goal", within_limits=True)
     cont = getattr(robot, "continuous", np.zeros(robot.nq, bool))
-    qb = _short_way(qa, qb, cont)
+    qb = nearest_equivalent(qb, qa, cont)
     lo, hi = _bounds(robot.q_min, robot.q_max, qa, qb, cont)
     n = robot.nq
     empty = np.zeros((0, n))
@@ -482,7 +472,7 @@ def plan_motion(
     if fingers is not None:
         checker = checker.with_fingers(fingers)
     cont = getattr(robot, "continuous", np.zeros(robot.nq, bool))
-    is_valid = ClearanceValidity(checker, qa, _short_way(qa, qb, cont), margin, end_radius)
+    is_valid = ClearanceValidity(checker, qa, nearest_equivalent(qb, qa, cont), margin, end_radius)
     certifier = certifier_of(checker)
     times = {"plan": 0.0, "simplify": 0.0, "certify": 0.0, "parametrize": 0.0}
     cert = None

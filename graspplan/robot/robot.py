@@ -46,6 +46,7 @@ from graspplan.robot.description import (
     resolve_srdf,
     robot_file,
 )
+from graspplan.robot.turns import nearest_equivalent
 
 __all__ = ["Robot", "load_robot", "pose_to_se3", "se3_to_pose"]
 
@@ -338,13 +339,7 @@ class Robot:
         """The continuous joints' angles wrapped to ``(−π, π]``, or to ``(q_ref − π, q_ref + π]``
         (the equivalent nearest ``q_ref``); the other joints unchanged. Shape (..., nq).
         """
-        q = np.array(q, dtype=float)
-        if not self.continuous.any():
-            return q
-        ref = 0.0 if q_ref is None else np.asarray(q_ref, dtype=float)
-        w = ref - (np.remainder(ref - q + np.pi, 2 * np.pi) - np.pi)  # [ref − π, ref + π)
-        w = np.where(w <= ref - np.pi, w + 2 * np.pi, w)  # (ref − π, ref + π]
-        return np.where(self.continuous, w, q)
+        return nearest_equivalent(q, 0.0 if q_ref is None else q_ref, self.continuous)
 
     # ------------------------------------------------------------ the Pinocchio boundary
     @property

@@ -54,6 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan.errors import InputError, TrajectoryError
 from graspplan.robot.description import CartesianLimits
 from graspplan.robot.ik import PREGRASP_OFFSET, pregrasp_pose
+from graspplan.robot.turns import short_way
 
 __all__ = [
     "is_straight",
@@ -215,32 +216,6 @@ class JointSegment:
         t = min(max(float(t), 0.0), self.duration)
         pos, vel, acc = self.trajectory.at_time(t)
         return JointReference(np.array(pos), np.array(vel), np.array(acc))
-
-
-def short_way(path: ArrayLike, continuous: ArrayLike | None) -> NDArray[np.float64]:
-    """Waypoints with each continuous joint's angle moved by whole turns to the equivalent
-    nearest the previous waypoint's (the short way round), shape (k, nq) like ``path``.
-
-    Parameters
-    ----------
-    path : array_like of shape (k, nq)
-    continuous : array_like of bool, shape (nq,), or None
-        The continuous (unbounded) joints (``Robot.continuous``); None: none.
-
-    Returns
-    -------
-    ndarray of shape (k, nq)
-        The first waypoint unchanged; ``|Δq| <= π`` between consecutive waypoints on every
-        continuous joint; the other joints unchanged.
-    """
-    w = np.array(path, dtype=float)
-    if continuous is None or not np.any(continuous) or len(w) < 2:
-        return w
-    c = np.asarray(continuous, bool)
-    d = np.diff(w[:, c], axis=0)
-    d -= 2 * np.pi * np.round(d / (2 * np.pi))
-    w[1:, c] = w[0, c] + np.cumsum(d, axis=0)
-    return w
 
 
 def plan_joint_segment(
