@@ -194,50 +194,83 @@ def parse_demonstrations(text: str, *, source: str = "<text>", sha256: str = "")
     return _parse(reader, source=source, sha256=sha256, capacity=lines)
 
 
-def _parse(reader, *, source: str, sha256: str, capacity: int) -> Demonstrations:
-    """The rows of ``reader`` (at most ``capacity``, the line count) into arrays."""
+def csv_table(reader, *, source: str, required: tuple[str, ...],
+              optional: tuple[str, ...] = ()):
+    """The header and the data rows of a CSV: the one reader of the package's CSV files.
+
+    Checks the header (every ``required`` column once, nothing outside ``required`` and
+    ``optional``; a first line of numbers is called out as a missing header), then yields the
+    non-blank rows with their line numbers. Every problem raises :class:`DemonstrationError`
+    naming ``source``, the line and the column.
+
+    Parameters
+    ----------
+    reader : csv.reader
+        From :func:`csv_rows`.
+    source : str
+        The file, for messages.
+    required, optional : tuple of str
+        The column names.
+
+    Returns
+    -------
+    header : list of str
+        The column names, stripped, in file order.
+    rows : iterator of (int, list of str)
+        ``(line, cells)`` of each data row.
+    """
+    spec = ",".join(required) + "".join(f"[,{c}]" for c in optional)
     try:
-        header = next(reader)
+        header = [h.strip() for h in next(reader)]
     except StopIteration:
         raise DemonstrationError(f"{source}: empty file (a header line is required: "
-                                 f"{','.join(POSE_COLUMNS)})") from None
+                                 f"{spec})") from None
     except csv.Error as e:
         raise DemonstrationError(f"{source}: line 1: {e}") from None
-    header = [h.strip() for h in header]
-    known = set(POSE_COLUMNS) | set(OPTIONAL_COLUMNS)
+    known = set(required) | set(optional)
     unknown = [h for h in header if h not in known]
     if unknown:
         if all(_is_number(h) for h in header if h):
-            raise DemonstrationError(
-                f"{source}: line 1 looks like data; a header is required: "
-                f"{','.join(POSE_COLUMNS)}[,split][,label]")
+            raise DemonstrationError(f"{source}: line 1 looks like data; a header is "
+                                     f"required: {spec}")
         raise DemonstrationError(
             f"{source}: unknown column(s) {', '.join(map(repr, unknown))}; allowed: "
-            f"{', '.join(POSE_COLUMNS + OPTIONAL_COLUMNS)}")
+            f"{', '.join(required + optional)}")
     counts = Counter(header)
     dup = sorted(h for h, c in counts.items() if c > 1)
     if dup:
         raise DemonstrationError(f"{source}: duplicate column(s) {', '.join(dup)}")
-    missing = [c for c in POSE_COLUMNS if c not in header]
+    missing = [c for c in required if c not in header]
     if missing:
         raise DemonstrationError(f"{source}: missing column(s) {', '.join(missing)} "
-                                 f"(required: {','.join(POSE_COLUMNS)})")
+                                 f"(required: {','.join(required)})")
+
+    def rows():
+        line = 1
+        try:
+            for row in reader:
+                line = reader.line_num
+                if row and any(c.strip() for c in row):
+                    yield line, row
+        except csv.Error as e:
+            raise DemonstrationError(f"{source}: line {line}: {e}") from None
+
+    return header, rows()
+
+
+def _parse(reader, *, source: str, sha256: str, capacity: int) -> Demonstrations:
+    """The rows of ``reader`` (at most ``capacity``, the line count) into arrays."""
+    header, rows = csv_table(reader, source=source, required=POSE_COLUMNS,
+                             optional=OPTIONAL_COLUMNS)
     out = _Rows(header, source, max(capacity, 1))
     block: list[list[str]] = []
     lines: list[int] = []
-    line = 1
-    try:
-        for row in reader:
-            line = reader.line_num
-            if not row or all(not c.strip() for c in row):
-                continue
-            block.append(row)
-            lines.append(line)
-            if len(block) == _BLOCK:
-                out.add(block, lines)
-                block, lines = [], []
-    except csv.Error as e:
-        raise DemonstrationError(f"{source}: line {line}: {e}") from None
+    for line, row in rows:
+        block.append(row)
+        lines.append(line)
+        if len(block) == _BLOCK:
+            out.add(block, lines)
+            block, lines = [], []
     if block:
         out.add(block, lines)
     if out.n == 0:

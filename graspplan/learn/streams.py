@@ -51,6 +51,7 @@ from graspplan.learn.demos import (
     SPLITS,
     check_positions,
     csv_rows,
+    csv_table,
     parse_number_cells,
 )
 
@@ -125,56 +126,31 @@ def read_raw_stream(path: str | Path) -> RawStream:
 
 def parse_raw_stream(text: str, *, source: str = "<text>", sha256: str = "") -> RawStream:
     """Parse raw stream CSV text (see :func:`read_raw_stream`)."""
-    reader = csv_rows(text, source)
-    try:
-        header = [h.strip() for h in next(reader)]
-    except StopIteration:
-        raise DemonstrationError(f"{source}: empty file (a header line is required: "
-                                 f"{','.join(RAW_COLUMNS)}[,label])") from None
-    except csv.Error as e:
-        raise DemonstrationError(f"{source}: line 1: {e}") from None
-    allowed = set(RAW_COLUMNS) | {"label"}
-    unknown = [h for h in header if h not in allowed]
-    if unknown:
-        raise DemonstrationError(
-            f"{source}: unknown column(s) {', '.join(map(repr, unknown))}; a raw stream has "
-            f"{','.join(RAW_COLUMNS)}[,label]")
-    dup = sorted({h for h in header if header.count(h) > 1})
-    if dup:
-        raise DemonstrationError(f"{source}: duplicate column(s) {', '.join(dup)}")
-    missing = [c for c in RAW_COLUMNS if c not in header]
-    if missing:
-        raise DemonstrationError(f"{source}: missing column(s) {', '.join(missing)}")
+    header, data = csv_table(csv_rows(text, source), source=source, required=RAW_COLUMNS,
+                             optional=("label",))
     idx = [header.index(c) for c in RAW_COLUMNS]
     i_label = header.index("label") if "label" in header else None
     rows: list[list[float]] = []
     labels: list[str] = []
-    line = 1
-    try:
-        for row in reader:
-            line = reader.line_num
-            if not row or all(not c.strip() for c in row):
-                continue
-            vals = parse_number_cells(row, header, RAW_COLUMNS, idx, source, line)
-            check_positions(vals[1:4], _WRIST[:3], source, f"line {line}")
-            check_positions(vals[8:11], _OBJECT[:3], source, f"line {line}")
-            if not abs(vals[0]) <= MAX_TIME:
-                raise DemonstrationError(f"{source}: line {line}, column t: {vals[0]:g} s is "
-                                         f"beyond ±{MAX_TIME:g} s")
-            for name, sl in (("wrist", slice(4, 8)), ("object", slice(11, 15))):
-                n = math.sqrt(sum(v * v for v in vals[sl]))
-                if abs(n - 1.0) > quat.UNIT_TOLERANCE:
-                    raise DemonstrationError(
-                        f"{source}: line {line}: {name} quaternion has norm {n:.6g}, not within "
-                        f"{quat.UNIT_TOLERANCE:g} of 1")
-            if rows and not vals[0] > rows[-1][0]:
-                raise DemonstrationError(f"{source}: line {line}, column t: time {vals[0]!r} "
-                                         f"does not increase (previous {rows[-1][0]!r})")
-            rows.append(vals)
-            if i_label is not None:
-                labels.append(row[i_label].strip())
-    except csv.Error as e:
-        raise DemonstrationError(f"{source}: line {line}: {e}") from None
+    for line, row in data:
+        vals = parse_number_cells(row, header, RAW_COLUMNS, idx, source, line)
+        check_positions(vals[1:4], _WRIST[:3], source, f"line {line}")
+        check_positions(vals[8:11], _OBJECT[:3], source, f"line {line}")
+        if not abs(vals[0]) <= MAX_TIME:
+            raise DemonstrationError(f"{source}: line {line}, column t: {vals[0]:g} s is "
+                                     f"beyond ±{MAX_TIME:g} s")
+        for name, sl in (("wrist", slice(4, 8)), ("object", slice(11, 15))):
+            n = math.sqrt(sum(v * v for v in vals[sl]))
+            if abs(n - 1.0) > quat.UNIT_TOLERANCE:
+                raise DemonstrationError(
+                    f"{source}: line {line}: {name} quaternion has norm {n:.6g}, not within "
+                    f"{quat.UNIT_TOLERANCE:g} of 1")
+        if rows and not vals[0] > rows[-1][0]:
+            raise DemonstrationError(f"{source}: line {line}, column t: time {vals[0]!r} "
+                                     f"does not increase (previous {rows[-1][0]!r})")
+        rows.append(vals)
+        if i_label is not None:
+            labels.append(row[i_label].strip())
     if not rows:
         raise DemonstrationError(f"{source}: no data rows after the header")
     a = np.array(rows, dtype=float)
