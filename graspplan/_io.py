@@ -276,30 +276,40 @@ def check_input_file(path: str | os.PathLike, *, what: str | None = None,
 
 
 def read_input_bytes(path: str | os.PathLike, error: type[InputError] = InputError, *,
-                     what: str | None = None, max_bytes: int | None = None) -> bytes:
-    """The bytes of an input file (:func:`check_input_file` first); ``error`` names the file
-    and why it cannot be read.
+                     what: str | None = None, max_bytes: int | None = None,
+                     missing: str = "cannot read: No such file or directory",
+                     label: str | None = None) -> bytes:
+    """The bytes of an input file (:func:`check_input_file` first, with ``missing`` and
+    ``label``); ``error`` names the file and why it cannot be read.
     """
     path = check_input_file(path, what=what, error=error, max_bytes=max_bytes,
-                            missing="cannot read: No such file or directory")
+                            missing=missing, label=label)
+    label = _label(path, what) if label is None else label
     try:
         with open(path, "rb") as f:
             data = f.read() if max_bytes is None else f.read(max_bytes + 1)
     except OSError as e:
-        raise error(f"{_label(path, what)}: cannot read: {_why(e)}") from None
+        raise error(f"{label}: cannot read: {_why(e)}") from None
     if max_bytes is not None and len(data) > max_bytes:  # it grew since the check
-        raise error(f"{_label(path, what)}: larger than the {format_bytes(max_bytes)} such a "
-                    "file may have")
+        raise error(f"{label}: larger than the {format_bytes(max_bytes)} such a file may have")
     return data
 
 
 def read_input_text(path: str | os.PathLike, error: type[InputError] = InputError, *,
-                    what: str | None = None,
-                    max_bytes: int | None = None) -> tuple[str, str]:
-    """An input file's UTF-8 text (a BOM allowed) and the SHA-256 of its bytes."""
-    raw = read_input_bytes(path, error, what=what, max_bytes=max_bytes)
+                    what: str | None = None, max_bytes: int | None = None,
+                    missing: str = "cannot read: No such file or directory",
+                    label: str | None = None, hint: str = "") -> tuple[str, str]:
+    """An input file's UTF-8 text (a BOM allowed) and the SHA-256 of its bytes.
+
+    The one reader of the package's text files (models, scenes, robot files, CSVs): the
+    checks of :func:`read_input_bytes`, then the decoding, whose error ends with ``hint``
+    (e.g. ``"; a scene file is UTF-8 TOML"``).
+    """
+    raw = read_input_bytes(path, error, what=what, max_bytes=max_bytes, missing=missing,
+                           label=label)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        raise error(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+        raise error(f"{path if label is None else label}: not UTF-8 text ({e.reason} at byte "
+                    f"{e.start}){hint}") from None
     return text, hashlib.sha256(raw).hexdigest()

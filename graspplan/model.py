@@ -276,22 +276,10 @@ def load_model(path) -> AffordanceModel:
     ModelFileError
         Naming the file and the offending key.
     """
-    from graspplan._io import check_input_file
+    from graspplan._io import read_input_text
 
-    path = Path(path)
-    check_input_file(path, label=str(path), error=ModelFileError, max_bytes=MAX_MODEL_BYTES,
-                     missing="no such file")
-    try:
-        with open(path, "rb") as f:
-            raw = f.read(MAX_MODEL_BYTES + 1)
-        if len(raw) > MAX_MODEL_BYTES:
-            raise ModelFileError(f"{path}: larger than the {MAX_MODEL_BYTES >> 20} MiB a model "
-                                 "file may have")
-        text = raw.decode("utf-8")
-    except OSError as e:
-        raise ModelFileError(f"{path}: cannot read: {e.strerror or e}") from None
-    except UnicodeDecodeError as e:
-        raise ModelFileError(f"{path}: not UTF-8 text ({e.reason})") from None
+    text, _ = read_input_text(path, ModelFileError, max_bytes=MAX_MODEL_BYTES,
+                              missing="no such file", label=str(path))
     return parse_model(text, source=str(path))
 
 

@@ -522,26 +522,17 @@ class Scene:
         SceneError
             Naming the file and the key.
         """
-        from graspplan._io import check_input_file
+        from graspplan._io import read_input_text
 
         p = Path(path)
         src = str(path)
-        check_input_file(p, label=src, error=SceneError, max_bytes=MAX_SCENE_BYTES,
-                         missing="scene file not found")
+        text, _ = read_input_text(p, SceneError, max_bytes=MAX_SCENE_BYTES,
+                                  missing="scene file not found", label=src,
+                                  hint="; a scene file is UTF-8 TOML")
         try:
-            with open(p, "rb") as f:
-                raw = f.read(MAX_SCENE_BYTES + 1)
-            if len(raw) > MAX_SCENE_BYTES:
-                raise SceneError(f"{src}: larger than the {MAX_SCENE_BYTES >> 20} MiB a scene "
-                                 "file may have")
-            doc = tomllib.loads(raw.decode("utf-8"))
-        except OSError as e:
-            raise SceneError(f"{src}: cannot read the scene file: {e.strerror}") from None
+            doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise SceneError(f"{src}: not valid TOML: {e}") from None
-        except UnicodeDecodeError as e:
-            raise SceneError(f"{src}: not UTF-8 text ({e.reason} at byte {e.start}); a scene "
-                             "file is UTF-8 TOML") from None
         except RecursionError:
             raise SceneError(f"{src}: not valid TOML: nested too deeply") from None
         return cls.from_dict(doc, source=src, base_dir=p.resolve().parent)

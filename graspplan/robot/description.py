@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from graspplan._io import check_input_file, read_input_bytes
+from graspplan._io import check_input_file, read_input_bytes, read_input_text
 from graspplan.errors import RobotConfigError, UnknownRobotError
 from graspplan.resources import data_dir
 
@@ -383,12 +383,8 @@ def read_robot_file(path: Path) -> dict[str, Any]:
     RobotConfigError
         For a file that is not UTF-8 TOML, a missing or unknown key, or a bad value.
     """
-    raw = read_input_bytes(path, RobotConfigError, max_bytes=MAX_ROBOT_FILE_BYTES)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise RobotConfigError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start}); a robot "
-                               "file is UTF-8 TOML") from None
+    text, _ = read_input_text(path, RobotConfigError, max_bytes=MAX_ROBOT_FILE_BYTES,
+                              hint="; a robot file is UTF-8 TOML")
     try:
         cfg = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
