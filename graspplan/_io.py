@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import os
 import stat
+import sys
 import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -313,3 +314,19 @@ def read_input_text(path: str | os.PathLike, error: type[InputError] = InputErro
         raise error(f"{path if label is None else label}: not UTF-8 text ({e.reason} at byte "
                     f"{e.start}){hint}") from None
     return text, hashlib.sha256(raw).hexdigest()
+
+
+def parse_toml(text: str, error: type[InputError], source: str) -> dict:
+    """TOML ``text`` parsed; ``error`` names ``source`` for a syntax error or a document
+    nested too deeply.
+    """
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - python 3.10
+        import tomli as tomllib
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{source}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise error(f"{source}: not valid TOML: nested too deeply") from None

@@ -26,7 +26,6 @@ import builtins
 import math
 import os
 import re
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -37,11 +36,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, SceneError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - python 3.10
-    import tomli as tomllib
 
 __all__ = ["SHAPE_KINDS", "MESH_SUFFIXES", "MAX_MESH_BYTES", "MAX_SCENE_BYTES", "MAX_SHAPES",
            "Shape", "Scene", "load_scene", "check_mesh_file", "mesh_problem"]
@@ -522,19 +516,14 @@ class Scene:
         SceneError
             Naming the file and the key.
         """
-        from graspplan._io import read_input_text
+        from graspplan._io import parse_toml, read_input_text
 
         p = Path(path)
         src = str(path)
         text, _ = read_input_text(p, SceneError, max_bytes=MAX_SCENE_BYTES,
                                   missing="scene file not found", label=src,
                                   hint="; a scene file is UTF-8 TOML")
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise SceneError(f"{src}: not valid TOML: {e}") from None
-        except RecursionError:
-            raise SceneError(f"{src}: not valid TOML: nested too deeply") from None
+        doc = parse_toml(text, SceneError, src)
         return cls.from_dict(doc, source=src, base_dir=p.resolve().parent)
 
     @classmethod

@@ -89,8 +89,12 @@ def check_output_path(path, *, what: str | None = None) -> Path:
     return _check(path, what=what)
 
 
-def _number_text(text) -> str:
-    return str(text).strip()
+def _parse_number(text, kind: type, expected: str):
+    """``text`` stripped and read as ``kind`` (int or float), or an argparse error."""
+    try:
+        return kind(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
 
 
 def bounded_int(lo: int, hi: int | None, *, name: str = "value"):
@@ -99,11 +103,7 @@ def bounded_int(lo: int, hi: int | None, *, name: str = "value"):
     A bad value is an argparse error (exit 2) that states the bounds.
     """
     def parse(text):
-        t = _number_text(text)
-        try:
-            v = int(t)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        v = _parse_number(text, int, "an integer")
         if v < lo or (hi is not None and v > hi):
             rng = f">= {lo}" if hi is None else f"between {lo} and {hi}"
             raise argparse.ArgumentTypeError(f"must be {rng}, got {v}")
@@ -116,11 +116,7 @@ def bounded_int(lo: int, hi: int | None, *, name: str = "value"):
 def bounded_float(lo: float, hi: float, *, name: str = "value", lo_open: bool = False):
     """An argparse ``type=``: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
     def parse(text):
-        t = _number_text(text)
-        try:
-            v = float(t)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        v = _parse_number(text, float, "a number")
         if not math.isfinite(v):
             raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
         if (v <= lo if lo_open else v < lo) or v > hi:

@@ -409,20 +409,10 @@ def fit_watson(quats, weights=None, *, kappa_max=KAPPA_MAX, kappa_method="exact"
 
 
 def fit_girdle(quats, weights=None, *, kappa_max=KAPPA_MAX, kappa_method="exact"):
-    """Weighted MLE of a girdle density.
+    """Weighted MLE of a girdle density (the parameters as :func:`fit_watson`).
 
-    Parameters
-    ----------
-    quats : array_like of shape (n_samples, 4)
-    weights : array_like of shape (n_samples,), optional
-    kappa_max : float
-    kappa_method : {"exact", "approx"}
-
-    Returns
-    -------
-    axes : ndarray of shape (2, 4)
-        The two top eigenvectors of the scatter.
-    kappa : float
+    Returns ``(axes, kappa)``: the scatter's two top eigenvectors, shape (2, 4), and the
+    concentration.
     """
     evals, evecs = np.linalg.eigh(_weighted_scatter(quats, weights))
     solver = check_kappa_method(kappa_method)[1]

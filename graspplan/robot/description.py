@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import importlib.metadata
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,14 +23,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from graspplan._io import check_input_file, read_input_bytes, read_input_text
+from graspplan._io import check_input_file, parse_toml, read_input_bytes, read_input_text
 from graspplan.errors import RobotConfigError, UnknownRobotError
 from graspplan.resources import data_dir
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - python 3.10
-    import tomli as tomllib
 
 __all__ = [
     "ROBOTS_DIR",
@@ -385,12 +379,7 @@ def read_robot_file(path: Path) -> dict[str, Any]:
     """
     text, _ = read_input_text(path, RobotConfigError, max_bytes=MAX_ROBOT_FILE_BYTES,
                               hint="; a robot file is UTF-8 TOML")
-    try:
-        cfg = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise RobotConfigError(f"{path}: not valid TOML: {e}") from None
-    except RecursionError:
-        raise RobotConfigError(f"{path}: not valid TOML: nested too deeply") from None
+    cfg = parse_toml(text, RobotConfigError, str(path))
     for k in _REQUIRED_KEYS:
         if k not in cfg:
             raise RobotConfigError(f"{path}: missing key {k!r}")

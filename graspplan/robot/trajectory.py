@@ -92,6 +92,15 @@ def _ruckig():
     return ruckig
 
 
+def _duration(segment) -> float:
+    return float(segment.trajectory.duration)
+
+
+def _state_at(trajectory, t: float):
+    """A ruckig trajectory's (position, velocity, acceleration) at ``t`` clamped to it."""
+    return trajectory.at_time(min(max(float(t), 0.0), float(trajectory.duration)))
+
+
 @dataclass(frozen=True)
 class CartesianSegment:
     """One rest-to-rest Cartesian motion from ``start`` to ``goal`` (see the module docstring)."""
@@ -104,15 +113,11 @@ class CartesianSegment:
     angle: float  # [rad] Θ
     trajectory: Any  # ruckig.Trajectory with 2 DoFs (s, θ)
 
-    @property
-    def duration(self) -> float:
-        """The duration [s]."""
-        return float(self.trajectory.duration)
+    duration = property(_duration, doc="The duration [s].")
 
     def sample(self, t: float) -> Reference:
         """The reference at time ``t`` [s] (clamped to ``[0, duration]``)."""
-        t = min(max(float(t), 0.0), self.duration)
-        pos, vel, acc = self.trajectory.at_time(t)
+        pos, vel, acc = _state_at(self.trajectory, t)
         s, th = pos
         R0 = self.start.rotation
         p = self.start.translation + s * self.direction
@@ -206,15 +211,11 @@ class JointSegment:
     goal: NDArray[np.float64]  # (nq,)
     trajectory: Any  # ruckig.Trajectory with nq DoFs
 
-    @property
-    def duration(self) -> float:
-        """The duration [s]."""
-        return float(self.trajectory.duration)
+    duration = property(_duration, doc="The duration [s].")
 
     def sample(self, t: float) -> JointReference:
         """The reference at time ``t`` [s] (clamped to ``[0, duration]``)."""
-        t = min(max(float(t), 0.0), self.duration)
-        pos, vel, acc = self.trajectory.at_time(t)
+        pos, vel, acc = _state_at(self.trajectory, t)
         return JointReference(np.array(pos), np.array(vel), np.array(acc))
 
 
