@@ -28,7 +28,13 @@ from graspplan.errors import InputError, ModelFileError
 from graspplan.learn.convert import to_mixture
 from graspplan.learn.distributions import log_normalize
 from graspplan.learn.mixture import check_poses, sample_cluster
-from graspplan.model import AffordanceModel, load_model, resolve_model_path, summarize_cluster
+from graspplan.model import (
+    AffordanceModel,
+    ClusterSpec,
+    load_model,
+    resolve_model_path,
+    summarize_cluster,
+)
 
 __all__ = ["GraspMenu", "Classification", "NONE", "poses_to_world", "poses_to_object",
            "sample_cluster"]
@@ -157,6 +163,14 @@ class GraspMenu:
     def model(self, obj: str | None = None) -> AffordanceModel:
         """The affordance model of ``obj`` (may be omitted when the menu holds one object)."""
         return self._entry(obj).model
+
+    def cluster_specs(self, obj: str | None = None) -> tuple[ClusterSpec, ...]:
+        """The per-cluster view of ``obj``, in the model file's order: each cluster's name,
+        weight, position mean and covariance, orientation density (type, axes, concentration)
+        and a girdle's free axis (:class:`~graspplan.model.ClusterSpec`). Planners read the
+        clusters here, not in the fitted estimator.
+        """
+        return self._entry(obj).model.clusters
 
     def mixture(self, obj: str | None = None):
         """The fitted :class:`~graspplan.learn.PoseMixture` of ``obj``."""

@@ -138,6 +138,20 @@ class ClusterSpec:
         object.__setattr__(self, "mean", _frozen(self.mean))
         object.__setattr__(self, "covariance", _frozen(self.covariance))
 
+    @property
+    def type(self) -> str:
+        """The orientation density: ``"watson"`` or ``"girdle"``."""
+        return self.orientation.type
+
+    @property
+    def free_axis(self) -> NDArray | None:
+        """A girdle's free rotation axis in the object frame (3,) (:func:`girdle_free_axis`);
+        None for a Watson cluster.
+        """
+        if self.orientation.type != "girdle":
+            return None
+        return girdle_free_axis(self.orientation.axes)[0]
+
     def to_dict(self) -> dict:
         """One entry of the model file's ``clusters`` (extra keys included)."""
         d = {"name": self.name, "weight": float(self.weight),

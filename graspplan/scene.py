@@ -101,7 +101,7 @@ def _size(v: Any, where: str) -> NDArray[np.float64]:
     return _readonly(v)
 
 
-def _pose(v: Any, where: str) -> NDArray[np.float64]:
+def check_pose(v: Any, where: str) -> NDArray[np.float64]:
     """7 finite numbers ``x y z qw qx qy qz``; the quaternion renormalised within 1e-3."""
     ok = (isinstance(v, (list, tuple, np.ndarray)) and len(v) == 7
           and all(_is_number(x) and math.isfinite(x) for x in v))
@@ -354,7 +354,8 @@ class Shape:
         if self.kind not in SHAPE_KINDS:
             raise SceneError(f"{where}: unknown shape kind {self.kind!r}; "
                              f"choose one of {', '.join(SHAPE_KINDS)}")
-        object.__setattr__(self, "pose", _pose(np.asarray(self.pose).tolist(), f"{where}.pose"))
+        object.__setattr__(self, "pose",
+                           check_pose(np.asarray(self.pose).tolist(), f"{where}.pose"))
         if self.kind == "box":
             size = self.size.tolist() if isinstance(self.size, np.ndarray) else self.size
             object.__setattr__(self, "size", _size(size, f"{where}.size"))
@@ -432,7 +433,7 @@ def _shape_from_table(kind: str, doc: Any, where: str, default_name: str,
         if k not in doc:
             raise SceneError(f"{where}.{k}: missing (a {kind} needs {', '.join(required)})")
     name = _name(doc["name"], f"{where}.name") if "name" in doc else default_name
-    pose = _pose(doc["pose"], f"{where}.pose")
+    pose = check_pose(doc["pose"], f"{where}.pose")
     kw: dict[str, Any] = {}
     if kind == "box":
         kw["size"] = _size(doc["size"], f"{where}.size")
@@ -497,7 +498,7 @@ class Scene:
                     raise SceneError(f"{self.source}: {what}: expected Shape, got {s!r}")
             object.__setattr__(self, what, shapes)
         if self.object_pose is not None:
-            object.__setattr__(self, "object_pose", _pose(
+            object.__setattr__(self, "object_pose", check_pose(
                 np.asarray(self.object_pose, dtype=float).tolist(), f"{self.source}: object_pose"))
 
     def __eq__(self, other: builtins.object) -> bool:  # `object` is a field here
@@ -607,7 +608,7 @@ class Scene:
         SceneError
             Naming ``geometry[i].key``.
         """
-        T_wo = _pose(np.asarray(object_pose, dtype=float).tolist()
+        T_wo = check_pose(np.asarray(object_pose, dtype=float).tolist()
                      if isinstance(object_pose, np.ndarray) else object_pose,
                      f"{self.source}: object_pose")
         if geometry is None:
@@ -637,7 +638,7 @@ class Scene:
 
         The mesh's vertices are in the object frame (times ``scale``).
         """
-        T_wo = _pose(np.asarray(object_pose, dtype=float).tolist()
+        T_wo = check_pose(np.asarray(object_pose, dtype=float).tolist()
                      if isinstance(object_pose, np.ndarray) else object_pose, "object_pose")
         path = _mesh_file(file, "object mesh", None)
         sc = _positive(scale, "object mesh scale", "a positive number")

@@ -48,7 +48,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Run ``graspplan refine`` on parsed arguments; returns the exit code."""
-    from graspplan.cli.verify import _require_sim, physics_object
+    from graspplan.cli.verify import physics_object, require_sim
     from graspplan.errors import InputError
     from graspplan.menu import GraspMenu
     from graspplan.model import load_model, resolve_model_path
@@ -59,7 +59,7 @@ def run(args) -> int:
     from graspplan.sim.hand import hand_model
     from graspplan.sim.trials import experience, run_cluster_trials, table_placements
 
-    _require_sim()
+    require_sim()
     if not math.isfinite(args.table):
         raise InputError(f"--table must be a finite height [m], got {args.table}")
     out_path = check_output_path(args.output, what="-o/--output")

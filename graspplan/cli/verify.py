@@ -169,7 +169,8 @@ def run_trials(args, robot_name: str, obj, grasps, object_pose):
                                     executor=ex)
 
 
-def _require_sim() -> None:
+def require_sim() -> None:
+    """Refuse, with the install hint, when MuJoCo (the ``[sim]`` extra) is not installed."""
     import importlib.util
 
     if importlib.util.find_spec("mujoco") is None:
@@ -181,7 +182,7 @@ def run(args) -> int:
     from graspplan.robot import load_robot
     from graspplan.sim.hand import hand_model
 
-    _require_sim()
+    require_sim()
     robot = load_robot(args.robot)
     hand_model(robot)  # a robot without a gripper or a force: a clear error before any work
     robot_arg = str(robot.source)
@@ -229,7 +230,7 @@ def verified_candidates(args, robot, sel, candidates) -> tuple[list, list[dict]]
     """``select --verify``: the candidates that hold in physics, firm ones first (then by
     score, as ranked), and their trials' JSON entries.
     """
-    _require_sim()
+    require_sim()
     from graspplan.quaternion import parse_pose
     from graspplan.sim.hand import hand_model
 

@@ -35,14 +35,14 @@ def _animate_verified(scene, menu, model, robot, env, obj_pose) -> dict:
     """``view --verify``: select's best grasp, its physics trial recorded and animated."""
     import numpy as np
 
-    from graspplan.cli.verify import _require_sim
+    from graspplan.cli.verify import require_sim
     from graspplan.selector import GraspSelector
     from graspplan.sim import Physical, build_world, hand_model, object_from_geometry, run_trial
     from graspplan.sim.protocol import Protocol
 
     if robot is None:
         raise InputError("--verify needs --robot NAME (whose hand is simulated)")
-    _require_sim()
+    require_sim()
     if not model.extra.get("geometry"):
         raise InputError(f"{model.source}: --verify needs the model's geometry")
     from graspplan.model import physical_properties

@@ -42,7 +42,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
-from graspplan.robot.collision import _FINGER
+from graspplan.robot.collision import FINGER_PAIR
 from graspplan.robot.distances import body_reach, is_prismatic
 from graspplan.robot.geometry import convex_meshes
 
@@ -177,12 +177,12 @@ def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     model = checker.model
     gos = checker.geom_model.geometryObjects
     n_r = checker.robot_geometries
-    n = len(checker._pairs)
+    n = len(checker.pairs)
     ga = np.zeros(n, dtype=int)
     gb = np.full(n, -1, dtype=int)
     ma = np.ones((n, model.nv))
     mb = np.zeros((n, model.nv))
-    for k, (i, j) in enumerate(checker._pairs):
+    for k, (i, j) in enumerate(checker.pairs):
         ga[k] = i
         if j < n_r:
             gb[k] = j
@@ -256,26 +256,26 @@ class MotionCertifier:
             jm = model.joints[J]
             self._vjoint[jm.idx_v:jm.idx_v + jm.nv] = J
             self._prismatic[jm.idx_v:jm.idx_v + jm.nv] = is_prismatic(jm)
-        self._rad = np.asarray(c._radii[: c.robot_geometries], dtype=float)
+        self._rad = np.asarray(c.sphere_radii[: c.robot_geometries], dtype=float)
         # the fingers may sink up to the allowance into the object (not the mesh fingers)
-        self._allow = np.zeros(len(c._pairs))
-        self._allow[np.array(c._soft_fingers, dtype=int)] = c.max_finger_penetration
+        self._allow = np.zeros(len(c.pairs))
+        self._allow[np.array(c.soft_finger_pairs, dtype=int)] = c.max_finger_penetration
         # per pair, for the loops of _tighten (lists): the allowance, whether the robot side
         # is a mesh (its hull bounds it), and whether the hull distance is the mesh distance
         # (a convex robot mesh against a convex body: the exact distance only tells contact)
-        convex = convex_meshes(c._rgeom)
+        convex = convex_meshes(c.robot_geometry_objects)
         gos = c.geom_model.geometryObjects
         self._allow_l = self._allow.tolist()
-        self._robot_mesh_l = [bool(b) for b in c._hull_bound]
+        self._robot_mesh_l = [bool(b) for b in c.hull_bounded]
         self._hull_exact_l = [convex[i] and not isinstance(gos[j].geometry, coal.BVHModelBase)
-                              for i, j in c._pairs]
+                              for i, j in c.pairs]
         self._at_q: NDArray | None = None  # the configuration the checker's data is at
         self._hull_at = False
 
     # ------------------------------------------------------------------ distance bounds
     def _place(self, q: NDArray[np.float64]) -> None:
         if self._at_q is None or not np.array_equal(self._at_q, q):
-            self.checker._update(q)
+            self.checker.update_placements(q)
             self._at_q = q.copy()
             self._hull_at = False
 
@@ -284,7 +284,7 @@ class MotionCertifier:
         bounding sphere, plus its radius (the checker's data placed, its centres set).
         """
         c = self.checker
-        centres = c._world_centres[: c.robot_geometries]  # (set by _gaps; base frame)
+        centres = c.world_centres[: c.robot_geometries]  # (set by _gaps; base frame)
         oMi = c.data.oMi
         origins = np.array([oMi[int(j)].translation for j in self._vjoint])  # (nv, 3)
         diff = centres[:, None, :] - origins[None, :, :]
@@ -292,7 +292,7 @@ class MotionCertifier:
 
     def _evaluate(self, q: NDArray[np.float64]) -> _Eval:
         self._place(q)
-        d = self.checker._gaps() + self._allow
+        d = self.checker.sphere_gaps() + self._allow
         return _Eval(q, d, self._distances_placed())
 
     def _reach_at(self, es: _Eval, et: _Eval, tr: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -326,7 +326,7 @@ class MotionCertifier:
         robot_mesh, hull_exact, allow = self._robot_mesh_l, self._hull_exact_l, self._allow_l
         hull = None
         compute = pin.computeDistance
-        exact_of = c._pair_distance
+        exact_of = c.pair_distance
         for k, nd, od in zip(pairs.tolist(), need.tolist(), other.tolist()):
             lvl = level[k]
             if lvl >= 2:
@@ -334,7 +334,7 @@ class MotionCertifier:
             dk = float(d[k])
             if lvl == 0 and robot_mesh[k]:
                 if hull is None:
-                    hull = c._hulls()
+                    hull = c.hull_geometry()
                     if not self._hull_at:
                         pin.updateGeometryPlacements(c.model, c.data, *hull)
                         self._hull_at = True
@@ -370,18 +370,18 @@ class MotionCertifier:
             hit = evals.get(u)
             if hit is None:
                 q = np.asarray(motion.at(u), dtype=float)
-                self.checker._q(q)  # validates (names a NaN or a wrong size)
+                self.checker.checked_q(q)  # validates (names a NaN or a wrong size)
                 hit = evals[u] = self._evaluate(q)
                 count += 1
             return hit
 
         def failed(u: float, e: _Eval, k: int) -> Certificate:
             c = self.checker
-            i, j = c._pairs[k]
+            i, j = c.pairs[k]
             a, b = c.link_names[i], c.link_names[j]
             where = f" at {100 * u / motion.length:.0f} % of the motion" if motion.length else ""
             depth = -(e.d[k] - self._allow[k])
-            verb = "sinks" if c.pair_kinds[k] == _FINGER else "hits"
+            verb = "sinks" if c.pair_kinds[k] == FINGER_PAIR else "hits"
             what = f"{a} {verb} {b}" + (f" ({depth * 1e3:.1f} mm deep)" if depth > 5e-5 else "")
             return Certificate(False, what + where, u, count, time.perf_counter() - t0)
 
@@ -437,7 +437,7 @@ class MotionCertifier:
             n = max(1, int(math.ceil(L / self.resolution)))
             rows.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
         qs = np.vstack(rows)
-        bad = c._first_colliding(qs)
+        bad = c.first_colliding(qs)
         self._at_q = None
         if bad is None:
             return Certificate(True, None, math.nan, len(qs), time.perf_counter() - t0)

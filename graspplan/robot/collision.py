@@ -52,7 +52,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, RobotConfigError
-from graspplan.robot.geometry import _disabled_pairs_cached as _srdf_pairs
 from graspplan.robot.geometry import (
     box_corners,
     cold_start,
@@ -64,8 +63,9 @@ from graspplan.robot.geometry import (
     self_pair_exclusions,
     shape_geometry,
 )
+from graspplan.robot.geometry import disabled_pairs as _srdf_pairs
 from graspplan.robot.robot import Robot, pose_to_se3
-from graspplan.scene import Scene, Shape, _pose
+from graspplan.scene import Scene, Shape, check_pose
 
 __all__ = [
     "TABLE_NAME",
@@ -98,6 +98,9 @@ _GAP_SLACK = 1e-9
 
 # pair kinds
 _SELF, _TABLE, _OBSTACLE, _OBJECT, _FINGER = range(5)
+#: The kind of a finger–object pair in :attr:`CollisionChecker.pair_kinds` (its contact is
+#: allowed up to the fingers' soft margin).
+FINGER_PAIR = _FINGER
 
 
 class CollisionReport(NamedTuple):
@@ -328,7 +331,7 @@ class CollisionChecker:
         self.geom_data = pin.GeometryData(gm)
         cold_start(self.geom_data)
         self.pair_kinds = np.array([k for _, _, k in pairs], dtype=int)
-        self._pairs = [(i, j) for i, j, _ in pairs]
+        self.pairs = [(i, j) for i, j, _ in pairs]
         self._pi = np.array([i for i, _, _ in pairs], dtype=int)
         self._pj = np.array([j for _, j, _ in pairs], dtype=int)
         self._table_pair = self.pair_kinds == _TABLE
@@ -338,16 +341,16 @@ class CollisionChecker:
                                     if k in (_TABLE, _OBSTACLE, _OBJECT)], dtype=int)
         # the pairs whose robot side is a mesh: their convex-hull distance (a GJK call, ~9x
         # cheaper than the mesh's BVH traversal) bounds the mesh distance from below
-        self._hull_bound = np.array([isinstance(gos[i].geometry, coal.BVHModelBase)
+        self.hull_bounded = np.array([isinstance(gos[i].geometry, coal.BVHModelBase)
                                      for i, _, _ in pairs], dtype=bool)
         # coal has no negative security margin for meshes (BVH): a mesh finger (the Jaco2's,
         # the Z1's jaws) or a mesh object may not touch at all (and a mesh's penetration depth
         # is not measured)
         self._strict_fingers = {p for p in self._finger_pairs
                                 if any(isinstance(gos[g].geometry, coal.BVHModelBase)
-                                       for g in self._pairs[p])}
-        self._soft_fingers = [p for p in self._finger_pairs if p not in self._strict_fingers]
-        for p in self._soft_fingers:
+                                       for g in self.pairs[p])}
+        self.soft_finger_pairs = [p for p in self._finger_pairs if p not in self._strict_fingers]
+        for p in self.soft_finger_pairs:
             self.geom_data.collisionRequests[p].security_margin = -mfp
         for req in self.geom_data.distanceRequests:
             req.enable_signed_distance = True
@@ -359,7 +362,7 @@ class CollisionChecker:
             centres.append(np.asarray(g.aabb_center, dtype=float))
             radii.append(float(g.aabb_radius))
         self._centres = np.array(centres)
-        self._radii = np.array(radii)
+        self.sphere_radii = np.array(radii)
         # the environment's boxes (local AABBs) and the robot-environment pairs they bound
         # (not the table's: its plane bounds them)
         self._re_idx = np.array([k for k, (_, j, _) in enumerate(pairs) if j >= n_r], dtype=int)
@@ -371,14 +374,14 @@ class CollisionChecker:
         self._b_lo = np.array([np.asarray(b.min_, dtype=float) for b in boxes]).reshape(-1, 1, 3)
         self._b_hi = np.array([np.asarray(b.max_, dtype=float) for b in boxes]).reshape(-1, 1, 3)
         self._env_frames_at: tuple | None = None  # (env version, R, t), see _env_frames
-        self._world_centres = np.zeros((len(gos), 3))  # base frame; the scene's set per base
+        self.world_centres = np.zeros((len(gos), 3))  # base frame; the scene's set per base
         # for _gaps: robot bounding-sphere centres in their joint's frame, pair radii, table rows
         self._geom_joint = np.array([gos[g].parentJoint for g in range(n_r)], dtype=int)
         self._c_joint = np.array([gos[g].placement.act(self._centres[g]) for g in range(n_r)])
-        self._r_pair = self._radii[self._pi] + self._radii[self._pj]
+        self._r_pair = self.sphere_radii[self._pi] + self.sphere_radii[self._pj]
         self._t_idx = np.flatnonzero(self._table_pair)
         self._t_geom = self._pi[self._t_idx]
-        self._t_r = self._radii[self._t_geom]
+        self._t_r = self.sphere_radii[self._t_geom]
         self._table_plane = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
         # is_free's broadphase runs on a copy with the environment's geometry first: the
         # manager walks the objects in order, and the contacts met first (table, object) end
@@ -389,20 +392,20 @@ class CollisionChecker:
         bm = pin.GeometryModel()
         for g in order:
             bm.addGeometryObject(gos[g].copy())
-        for i, j in self._pairs:
+        for i, j in self.pairs:
             a, b = int(self._bp_index[i]), int(self._bp_index[j])
             bm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
         self._bp_model = bm
         self._bp_data = pin.GeometryData(bm)
         cold_start(self._bp_data)
-        for p in self._soft_fingers:
+        for p in self.soft_finger_pairs:
             self._bp_data.collisionRequests[p].security_margin = -mfp
         self._n_env = n_e
         self._broadphase = pin.BroadPhaseManager_NaiveCollisionManager(
             self.model, self._bp_model, self._bp_data)
         self._base_ref: object = None
         self._env_version = 0  # bumped whenever the environment's placements change
-        self._rgeom = rgeom
+        self.robot_geometry_objects = rgeom
         self._hull: tuple | None = None  # built by _hulls() on first use
         self._layout: tuple | None = None  # found by _chain_layout() on first use
         self._layout_known = False
@@ -423,7 +426,7 @@ class CollisionChecker:
                 go.geometry = hulls[g]
         hd = pin.GeometryData(hm)
         cold_start(hd)
-        for k in self._soft_fingers:
+        for k in self.soft_finger_pairs:
             hd.collisionRequests[k].security_margin = -self.max_finger_penetration
         for req in hd.distanceRequests:
             req.enable_signed_distance = True
@@ -475,10 +478,10 @@ class CollisionChecker:
                              "with Scene.with_object(geometry, object_pose)")
         pose = np.asarray(object_pose, dtype=float)
         if pose.shape != (7,) or not np.all(np.isfinite(pose)):
-            pose = _pose(np.asarray(object_pose).tolist(), "object_pose")  # raises
+            pose = check_pose(np.asarray(object_pose).tolist(), "object_pose")  # raises
         n = float(np.linalg.norm(pose[3:]))
         if abs(n - 1.0) > 1e-3:
-            _pose(pose.tolist(), "object_pose")  # raises, naming the norm
+            check_pose(pose.tolist(), "object_pose")  # raises, naming the norm
         pose = np.concatenate([pose[:3], pose[3:] / n])
         self._sync_base()
         T_wo = pose_to_se3(pose)
@@ -491,7 +494,7 @@ class CollisionChecker:
             P = T_bw * T_ws
             gos[n_r + e].placement = P
             bps[e].placement = P
-            self._world_centres[n_r + e] = P.act(self._centres[n_r + e])
+            self.world_centres[n_r + e] = P.act(self._centres[n_r + e])
         self._env_version += 1
         self._object_pose = pose
         self._scene = None  # rebuilt on demand
@@ -532,7 +535,7 @@ class CollisionChecker:
             P = T_bw * T_ws
             gos[n_r + e].placement = P
             bps[e].placement = gos[n_r + e].placement
-            self._world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
+            self.world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
         if scene.object_pose is not None:
             T_ow = pose_to_se3(scene.object_pose).inverse()  # for a later set_object_pose
             self._object_local = [T_ow * self._env_world[e] for e in self._object_env]
@@ -570,7 +573,7 @@ class CollisionChecker:
                 T_ws = pin.SE3(np.eye(3), centre)
             gos[n_r + e].placement = T_bw * T_ws
             self._bp_model.geometryObjects[e].placement = gos[n_r + e].placement
-            self._world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
+            self.world_centres[n_r + e] = gos[n_r + e].placement.act(self._centres[n_r + e])
         if self._scene0.table is not None:
             n_b = T_wb.rotation.T @ np.array([0.0, 0.0, 1.0])
             self._table_plane = (n_b, T_wb.actInv(np.array([0.0, 0.0, self._scene0.table])))
@@ -579,7 +582,8 @@ class CollisionChecker:
         self._env_version += 1
 
     # ------------------------------------------------------------------------ checks
-    def _q(self, q: ArrayLike) -> NDArray[np.float64]:
+    def checked_q(self, q: ArrayLike) -> NDArray[np.float64]:
+        """``q`` (nq,) as floats, checked (its shape, finite values: the error names the joint)."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.model.nq,) or not math.isfinite(q.sum()):
             self.robot.check_q(q)  # raises with the joint names / the NaN
@@ -595,7 +599,7 @@ class CollisionChecker:
         """
         self._sync_base()
         return not pin.computeCollisions(self.model, self.data, self._broadphase,
-                                         self._q(q), True)
+                                         self.checked_q(q), True)
 
     def is_clear(self, q: ArrayLike, margin: float) -> bool:
         """Whether ``q`` (nq,) is free with ``margin`` [m] of clearance on the exact geometry:
@@ -609,7 +613,7 @@ class CollisionChecker:
             return self.is_free(q)
         self._sync_base()
         return not pin.computeCollisions(self.model, self.data, self.margin_manager(margin),
-                                         self._q(q), True)
+                                         self.checked_q(q), True)
 
     def margin_manager(self, margin: float):
         """The broadphase manager of :meth:`is_clear` at ``margin`` [m] (> 0; the manager of
@@ -629,18 +633,19 @@ class CollisionChecker:
             self._margin_managers[margin] = mgr
         return mgr
 
-    def _update(self, q: ArrayLike) -> None:
+    def update_placements(self, q: ArrayLike) -> None:
+        """Move the robot's geometry to configuration ``q`` (nq,) (and the base in step)."""
         self._sync_base()
-        pin.forwardKinematics(self.model, self.data, self._q(q))
+        pin.forwardKinematics(self.model, self.data, self.checked_q(q))
         pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data)
 
-    def _gaps(self) -> NDArray[np.float64]:
+    def sphere_gaps(self) -> NDArray[np.float64]:
         """A lower bound of each active pair's distance (n_pairs,) [m]: the gap between
         bounding spheres, or between a sphere and the table plane (placements updated).
         """
         H = np.array([m.homogeneous for m in self.data.oMi])  # (njoints, 4, 4)
         Hg = H[self._geom_joint]  # (n_robot_geometries, 4, 4)
-        C = self._world_centres
+        C = self.world_centres
         C[: self.robot_geometries] = (np.einsum("gij,gj->gi", Hg[:, :3, :3], self._c_joint)
                                       + Hg[:, :3, 3])
         d = C[self._pi] - C[self._pj]
@@ -662,19 +667,20 @@ class CollisionChecker:
                 return int(k)
         return None
 
-    def _pair_distance(self, k: int) -> coal.DistanceResult:
+    def pair_distance(self, k: int) -> coal.DistanceResult:
+        """coal's exact (signed) distance of active pair ``k`` at the current placements."""
         return pin.computeDistance(self.geom_model, self.geom_data, k)
 
     def _reason(self, k: int) -> tuple[str, tuple[str, str]]:
-        i, j = self._pairs[k]
+        i, j = self.pairs[k]
         a, b = self.link_names[i], self.link_names[j]
         if k in self._strict_fingers:
             return f"{a} touches {b} (a mesh: no finger contact allowed)", (a, b)
         if self.pair_kinds[k] == _FINGER:
             # the finger's deepest point: every geometry of that finger, every object shape
-            depth = max(0.0, max(-float(self._pair_distance(p).min_distance)
+            depth = max(0.0, max(-float(self.pair_distance(p).min_distance)
                                  for p in self._finger_pairs
-                                 if self.link_names[self._pairs[p][0]] == a))
+                                 if self.link_names[self.pairs[p][0]] == a))
             return f"{a} sinks {depth * 1e3:.0f} mm into {b}", (a, b)
         return f"{a} hits {b}", (a, b)
 
@@ -682,7 +688,7 @@ class CollisionChecker:
         depth = 0.0
         fp = self._finger_arr
         for k in fp[gaps[fp] <= 0.0].tolist():
-            depth = max(depth, -float(self._pair_distance(k).min_distance))
+            depth = max(depth, -float(self.pair_distance(k).min_distance))
         return depth
 
     def _chain_layout(self) -> tuple | None:
@@ -712,8 +718,8 @@ class CollisionChecker:
                         self.robot.random_configuration(np.random.default_rng(0), 3)])
         rows = self._re_idx
         for q, g in zip(qs, self._chain_gaps(chain, slot, qs, boxes=False)):
-            self._update(q)
-            if not np.allclose(g[rows], self._gaps()[rows], rtol=0.0, atol=1e-8):
+            self.update_placements(q)
+            if not np.allclose(g[rows], self.sphere_gaps()[rows], rtol=0.0, atol=1e-8):
                 return None  # pragma: no cover - the chain is checked against Pinocchio
         return chain, slot
 
@@ -745,16 +751,17 @@ class CollisionChecker:
         rob[mov] = (Hg[..., :3, :3] @ self._c_joint[mov][:, None, :, None])[..., 0] \
             + Hg[..., :3, 3]
         rows = self._re_idx
-        d = rob[self._pi[rows]] - self._world_centres[self._pj[rows]][:, None, :]
-        gaps = np.full((len(self._pairs), n), math.inf)
+        d = rob[self._pi[rows]] - self.world_centres[self._pj[rows]][:, None, :]
+        gaps = np.full((len(self.pairs), n), math.inf)
         gaps[rows] = np.sqrt(np.einsum("pni,pni->pn", d, d)) - self._r_pair[rows, None]
         if self._t_idx.size:
             n_b, p_b = self._table_plane
             gaps[self._t_idx] = rob[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r[:, None]
         if boxes and self._b_idx.size:  # a robot sphere against a body's box: tighter
             gaps[self._b_idx] = _sphere_box_gaps(gaps[self._b_idx], rob[self._b_rob],
-                                                 self._radii[self._b_rob], *self._env_frames(),
-                                                 self._b_env, self._b_lo, self._b_hi)
+                                                 self.sphere_radii[self._b_rob],
+                                                 *self._env_frames(), self._b_env, self._b_lo,
+                                                 self._b_hi)
         return gaps.T - _GAP_SLACK
 
     def _env_frames(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -787,13 +794,13 @@ class CollisionChecker:
         for k in near[np.argsort(gaps[near], kind="stable")].tolist():
             if gaps[k] >= best:
                 break
-            if self._hull_bound[k]:
+            if self.hull_bounded[k]:
                 if hull is None:
-                    hull = self._hulls()
+                    hull = self.hull_geometry()
                     pin.updateGeometryPlacements(self.model, self.data, *hull)
                 if float(pin.computeDistance(*hull, k).min_distance) - _HULL_SLACK >= best:
                     continue
-            best = min(best, float(self._pair_distance(k).min_distance))
+            best = min(best, float(self.pair_distance(k).min_distance))
         return best
 
     def check(self, q: ArrayLike, *, distances: bool = False,
@@ -813,12 +820,12 @@ class CollisionChecker:
         -------
         CollisionReport
         """
-        self._update(q)
-        gaps = self._gaps()
+        self.update_placements(q)
+        gaps = self.sphere_gaps()
         k = self._first_contact(gaps)  # only pairs whose bounding spheres overlap can touch
         unnamed = False
         if k is None and not self.is_free(q):  # a safety net: is_free has the last word
-            self._update(q)
+            self.update_placements(q)
             k = self._first_contact(gaps, far=True)
             unnamed = k is None
         pen = self._penetration(gaps) if penetration else math.nan
@@ -854,7 +861,7 @@ class CollisionChecker:
         is faster).
         """
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
-        idx = self._first_colliding(qs)
+        idx = self.first_colliding(qs)
         if idx is not None:
             r = self.check(qs[idx], distances=distances, penetration=penetration)
             return r._replace(index=idx)
@@ -863,7 +870,7 @@ class CollisionChecker:
         clear, pen = self.path_clearance(qs, distances=distances, penetration=penetration)
         return CollisionReport(True, None, None, clear, pen)
 
-    def _first_colliding(self, qs: NDArray[np.float64]) -> int | None:
+    def first_colliding(self, qs: NDArray[np.float64]) -> int | None:
         """The index of the first configuration of ``qs`` (n, nq) that :meth:`is_free`
         rejects, or None; a valid path is validated once, not per configuration.
         """
@@ -909,8 +916,8 @@ class CollisionChecker:
         for i, q in enumerate(qs):
             if not (touch[i] or low[i] < clear):  # nothing can change the answer here
                 continue
-            self._update(q)
-            gaps = self._gaps() if batch is None else batch[i]
+            self.update_placements(q)
+            gaps = self.sphere_gaps() if batch is None else batch[i]
             if penetration:
                 pen = max(pen, self._penetration(gaps))
             if distances:  # only the pairs that may come closer than the path so far
@@ -941,8 +948,8 @@ class CollisionChecker:
         batch = self._path_gaps(qs)
         touch = np.ones(len(qs), bool) if batch is None else (batch[:, fp] <= 0.0).any(axis=1)
         for i in np.flatnonzero(touch):
-            self._update(qs[i])
-            out[i] = self._penetration(self._gaps() if batch is None else batch[i])
+            self.update_placements(qs[i])
+            out[i] = self._penetration(self.sphere_gaps() if batch is None else batch[i])
         return out
 
     def motion_steps(self, q_a: ArrayLike, q_b: ArrayLike, *, max_step: float = 0.005,
@@ -956,7 +963,7 @@ class CollisionChecker:
         -------
         ndarray of shape (k, nq), k >= 2
         """
-        q_a, q_b = self._q(q_a), self._q(q_b)
+        q_a, q_b = self.checked_q(q_a), self.checked_q(q_b)
         dq = q_b - q_a
         n = max(1, int(math.ceil(float(np.max(np.abs(dq))) / max_angle)))
         for _ in range(4):
@@ -996,17 +1003,17 @@ class CollisionChecker:
         list of PairDistance
             World-frame witness points and normal (robot → other), sorted by distance.
         """
-        self._update(q)
+        self.update_placements(q)
         gos = self.geom_model.geometryObjects
-        near = self._gaps() <= detection
+        near = self.sphere_gaps() <= detection
         if not include_fingers_object:
             near &= self.pair_kinds != _FINGER
-        hull_model, hull_data = self._hulls()
+        hull_model, hull_data = self.hull_geometry()
         pin.updateGeometryPlacements(self.model, self.data, hull_model, hull_data)
         out = []
         T = self._base_se3
         for k in np.flatnonzero(near):
-            i, j = self._pairs[k]
+            i, j = self.pairs[k]
             res = pin.computeDistance(hull_model, hull_data, int(k))
             d = float(res.min_distance)
             if d > detection:
@@ -1019,12 +1026,12 @@ class CollisionChecker:
         out.sort(key=lambda p: p.distance)
         return out
 
-    def _hulls(self) -> tuple[pin.GeometryModel, pin.GeometryData]:
+    def hull_geometry(self) -> tuple[pin.GeometryModel, pin.GeometryData]:
         """The geometry model with the robot's meshes replaced by their convex hulls, its
         environment placements kept in step with :attr:`geom_model`.
         """
         if self._hull is None:
-            self._hull = self._build_hulls(self._rgeom)
+            self._hull = self._build_hulls(self.robot_geometry_objects)
         hm, hd, _, version = self._hull
         if version != self._env_version:
             src, dst = self.geom_model.geometryObjects, hm.geometryObjects
@@ -1043,7 +1050,7 @@ class CollisionChecker:
             rob = self.robot
             f = rob.model.frames[rob.grasp_frame_id]
             X_gj = f.placement.inverse()  # joint frame -> grasp frame
-            hulls = robot_hulls(self._rgeom)
+            hulls = robot_hulls(self.robot_geometry_objects)
             names: list[str] = []
             pts: list[NDArray[np.float64]] = []
             owner: list[NDArray[np.int64]] = []
@@ -1097,7 +1104,7 @@ class CollisionChecker:
         """
         self._sync_base()
         return bool(pin.computeCollisions(self.model, self.data, self.geom_model,
-                                          self.geom_data, self._q(q), True))
+                                          self.geom_data, self.checked_q(q), True))
 
     def with_fingers(self, fingers: str | float | Sequence[float]) -> CollisionChecker:
         """The same scene with the gripper at ``fingers`` (validated against the URDF's limits,
@@ -1114,7 +1121,7 @@ class CollisionChecker:
                                    self.max_finger_penetration))
 
     def __repr__(self) -> str:
-        return (f"CollisionChecker({self.robot.name!r}, pairs={len(self._pairs)}, "
+        return (f"CollisionChecker({self.robot.name!r}, pairs={len(self.pairs)}, "
                 f"table={self.scene.table}, obstacles={len(self.scene.obstacles)}, "
                 f"object={len(self.scene.object)}, fingers={self.fingers!r})")
 

@@ -190,7 +190,8 @@ class ConvexPairDistances:
         self.data = checker.model.createData()
         src = checker.geom_model.copy()
         n_src = checker.robot_geometries
-        hulls = robot_hulls(checker._rgeom)  # the true hulls (a lower bound of the mesh's)
+        # the true hulls (a lower bound of the mesh's)
+        hulls = robot_hulls(checker.robot_geometry_objects)
         for g, go in enumerate(list(src.geometryObjects)[:n_src]):
             if hulls[g] is not None:
                 go.geometry = hulls[g]
@@ -395,7 +396,7 @@ class ConvexPairDistances:
             return out
         gm, gd = self.geom_model, self.geom_data
         pin.updateGeometryPlacements(self.model, self.data, gm, gd)
-        B = None if self.robot._base_se3 is None else self.robot.base_se3
+        B = None if self.robot.base_is_identity else self.robot.base_se3
         for i in sel:
             k = self._cpair[i]
             res = pin.computeDistance(gm, gd, k)

@@ -79,7 +79,8 @@ def read_disabled_pairs(srdf: str | Path) -> set[frozenset[str]]:
 _SRDF_CACHE: dict[tuple[str, float], frozenset] = {}
 
 
-def _disabled_pairs_cached(srdf: Path) -> set[frozenset[str]]:
+def disabled_pairs(srdf: Path) -> set[frozenset[str]]:
+    """The SRDF's disabled collision pairs (link-name pairs), cached per file and mtime."""
     key = (str(srdf), Path(srdf).stat().st_mtime)
     if key not in _SRDF_CACHE:
         _SRDF_CACHE[key] = frozenset(read_disabled_pairs(srdf))
@@ -373,5 +374,5 @@ def self_pair_exclusions(robot: Robot) -> set[frozenset[str]]:
     """
     pairs = set(adjacent_links(robot))
     if robot.srdf_path is not None:
-        pairs |= _disabled_pairs_cached(robot.srdf_path)
+        pairs |= disabled_pairs(robot.srdf_path)
     return pairs

@@ -257,6 +257,11 @@ class Robot:
         self._base_se3 = None if identity else pose_to_se3(pose)
 
     @property
+    def base_is_identity(self) -> bool:
+        """Whether the base pose is the identity (the world frame is the base frame)."""
+        return self._base_se3 is None
+
+    @property
     def base_se3(self) -> pin.SE3:
         """The base pose as ``pin.SE3``."""
         return pin.SE3.Identity() if self._base_se3 is None else self._base_se3

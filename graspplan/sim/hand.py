@@ -153,9 +153,9 @@ def _part(go, T_go, *, decompose: bool) -> list[Part]:
         kind = "cylinder" if isinstance(geo, coal.Cylinder) else "capsule"
         return [Part(go.name, kind, np.array([geo.radius, geo.halfLength]), pose)]
     if isinstance(geo, coal.BVHModelBase):
-        from graspplan.sim.mesh import _bvh_arrays, convex_parts
+        from graspplan.sim.mesh import bvh_arrays, convex_parts
 
-        v, t = _bvh_arrays(geo, go.meshPath or go.name)
+        v, t = bvh_arrays(geo, go.meshPath or go.name)
         pieces = convex_parts(v, t, quality="hand") if decompose else [_hull_points(v)]
         R, p = T_go.rotation, T_go.translation
         return [Part(f"{go.name}:{i}", "mesh", np.zeros(3), np.array([0, 0, 0, 1.0, 0, 0, 0]),

@@ -70,10 +70,11 @@ def read_mesh(path: str | os.PathLike) -> tuple[NDArray[np.float64], NDArray[np.
         bvh = coal.MeshLoader().load(str(p), np.ones(3))
     except Exception as e:  # coal raises bare RuntimeError / ValueError
         raise InputError(f"mesh {p}: cannot read it: {e}") from None
-    return _bvh_arrays(bvh, str(p))
+    return bvh_arrays(bvh, str(p))
 
 
-def _bvh_arrays(bvh, what: str) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+def bvh_arrays(bvh, what: str) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """A coal BVH mesh's vertices (n, 3) and triangles (m, 3); ``what`` names it in errors."""
     n, m = int(bvh.num_vertices), int(bvh.num_tris)
     if n == 0 or m == 0:
         raise InputError(f"mesh {what}: has no triangles")
