@@ -58,7 +58,7 @@ def main() -> None:
     checker = CollisionChecker(robot, scene)
     model, data = checker.model, checker.model.createData()
     gm, gd = checker.geom_model, pin.GeometryData(checker.geom_model)
-    for k in checker._soft_fingers:  # the same finger allowance as the checker's
+    for k in checker.soft_finger_pairs:  # the same finger allowance as the checker's
         gd.collisionRequests[k].security_margin = -checker.max_finger_penetration
 
     def pinocchio(q):

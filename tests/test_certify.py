@@ -72,7 +72,7 @@ def test_reach_weights_bound_every_vertex_motion():
         gos = checker.geom_model.geometryObjects
         n_r = checker.robot_geometries
         reach = np.zeros((n_r, robot.nv))
-        for k, (i, j) in enumerate(checker._pairs):
+        for k, (i, j) in enumerate(checker.pairs):
             if j >= n_r:
                 reach[i] = np.maximum(reach[i], W[k])
         model, data = checker.model, checker.model.createData()

@@ -198,7 +198,7 @@ def test_the_srdf_pairs_are_honoured():
     checker = CollisionChecker(robot, Scene())
     kinds = checker.pair_kinds
     names = {frozenset((checker.link_names[i], checker.link_names[j]))
-             for (i, j), k in zip(checker._pairs, kinds) if k == 0}
+             for (i, j), k in zip(checker.pairs, kinds) if k == 0}
     srdf = {frozenset((e.get("link1"), e.get("link2"))) for e in ET.parse(
         robot.urdf_path.parents[1] / "srdf" / "panda.srdf").getroot().iter("disable_collisions")}
     assert names and not names & srdf
