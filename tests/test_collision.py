@@ -338,20 +338,22 @@ def test_base_pose_changes_are_honoured(references):
     checker = CollisionChecker(robot, Scene(table=0.0).with_obstacles([post]))
     q = robot.q_home
     assert checker.is_free(q)
-    robot.base = [0.0, 0.5, 0.0, 1, 0, 0, 0]  # the hand moves under the post
+    checker.robot = robot = robot.at_base([0.0, 0.5, 0.0, 1, 0, 0, 0])  # under the post
     rep = checker.check(q)
     base = _pose_matrix(robot.base)
     shapes = [("post", coal.Box(*post.size), _pose_matrix(post.pose))]
     hits = ref.contacts(q, table=0.0, shapes=shapes, base=base)
     assert hits and rep.pair in hits and rep.reason.endswith("hits post")
-    robot.base = [0.0, 0.0, -0.3, 1, 0, 0, 0]  # sunk into the table
+    checker.robot = robot = robot.at_base([0.0, 0.0, -0.3, 1, 0, 0, 0])  # sunk into the table
     rep = checker.check(q)
     hits = ref.contacts(q, table=0.0, base=_pose_matrix(robot.base))
     assert not rep.ok and rep.pair in hits and rep.pair[1] == "table"
-    robot.base = [0.0, 0.0, 0.0, 0.7071068, 0, 0, 0.7071068]  # turned 90 degrees: free again
+    checker.robot = robot.at_base([0.0, 0.0, 0.0, 0.7071068, 0, 0, 0.7071068])  # turned 90°
     assert checker.is_free(q) and checker.check(q).ok
-    robot.base = IDENTITY
+    checker.robot = robot.at_base(IDENTITY)
     assert checker.is_free(q)
+    with pytest.raises(ValueError, match="build a new one for 'ur5'"):
+        checker.robot = load_robot("ur5")
 
 
 def test_check_path_and_check_motion():
@@ -526,10 +528,11 @@ def test_set_object_pose_moves_the_object_like_a_fresh_checker(grasps):
     assert any(p.other == "the object" and p.distance < 0 for p in near)
     qs = robot.random_configuration(np.random.default_rng(3), 50)
     assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
-    robot.base = [0.05, -0.02, 0.0, 0.9998477, 0, 0, 0.0174524]  # then the base moves
+    moved = robot.at_base([0.05, -0.02, 0.0, 0.9998477, 0, 0, 0.0174524])  # the base moves
+    checker.robot = fresh.robot = moved
     assert checker.check_many(qs)[1] == fresh.check_many(qs)[1]
     assert checker.check(q, distances=True) == fresh.check(q, distances=True)
-    robot.base = IDENTITY
+    checker.robot = robot
     with pytest.raises(ValueError, match="object_pose: the quaternion"):
         checker.set_object_pose([0.5, 0.0, 0.05, 2, 0, 0, 0])
     with pytest.raises(ValueError, match="object_pose: must be 7 finite numbers"):
@@ -554,9 +557,10 @@ def test_set_object_answers_exactly_as_a_fresh_checker():
     bases = [IDENTITY, IDENTITY, [0.05, -0.02, 0.0, 0.9998477, 0, 0, 0.0174524]]
     qs = np.vstack([robot.q_home, robot.random_configuration(np.random.default_rng(4), 40)])
     checker = CollisionChecker(robot, env.with_object(geometry, poses[0]))
+    home = robot
     try:
         for pose, base in zip(poses[1:] + poses[:1], bases[1:] + bases[:1]):
-            robot.base = base
+            checker.robot = robot = home.at_base(base)
             checker.set_object(env.with_object(geometry, pose))
             fresh = CollisionChecker(robot, env.with_object(geometry, pose))
             assert checker.scene == fresh.scene
@@ -575,7 +579,7 @@ def test_set_object_answers_exactly_as_a_fresh_checker():
                 assert a.ok == b.ok and a.reason == b.reason
                 assert a.clearance == pytest.approx(b.clearance, abs=1e-9)
     finally:
-        robot.base = IDENTITY
+        checker.robot = home
 
 
 def test_set_object_refuses_a_scene_that_differs_in_more_than_the_object_pose():
@@ -694,8 +698,7 @@ def test_every_obstacle_kind_agrees_with_coal(references, tmp_path):
 
 
 def test_a_support_may_touch_the_links_fixed_to_the_base():
-    robot = load_robot("panda")
-    robot.base = [0.0, 0.0, 0.3, 1, 0, 0, 0]  # on a 0.3 m pedestal standing on the table
+    robot = load_robot("panda").at_base([0.0, 0.0, 0.3, 1, 0, 0, 0])  # on a 0.3 m pedestal
     doc = {"table": 0.0, "box": [{"name": "pedestal", "size": [0.3, 0.3, 0.3],
                                   "pose": [0.0, 0.0, 0.15, 1, 0, 0, 0], "support": True}]}
     q = robot.q_home
@@ -713,8 +716,7 @@ def test_a_support_may_touch_the_links_fixed_to_the_base():
 def test_a_checker_pickles_for_process_pools(grasps):
     import pickle
 
-    robot = load_robot("panda")
-    robot.base = [0.0, 0.0, 0.0, 1, 0, 0, 0]
+    robot = load_robot("panda").at_base([0.0, 0.0, 0.0, 1, 0, 0, 0])
     scene, q = grasps["finger in the object"]
     checker = CollisionChecker(robot, scene, max_finger_penetration=2e-3)
     clone = pickle.loads(pickle.dumps(checker))

@@ -8,7 +8,6 @@ import pytest
 
 import graspplan.robot as gr
 from graspplan.errors import InputError, RobotConfigError, UnknownRobotError
-from graspplan.quaternion import angle_between
 from graspplan.robot import available_robots, load_robot, pose_to_se3, se3_to_pose
 
 ROBOTS = available_robots()
@@ -147,18 +146,32 @@ def test_base_pose_moves_fk_and_rotates_the_jacobian():
     q = r.random_configuration(np.random.default_rng(4))
     p0, J0 = r.fk(q), r.jacobian(q)
     base = np.array([0.3, -0.2, 0.1, np.cos(0.4), 0.0, 0.0, np.sin(0.4)])  # 0.8 rad about z
-    r.base = base
-    try:
-        B = pose_to_se3(base)
-        assert pose_to_se3(r.fk(q)).isApprox(B * pose_to_se3(p0), 1e-12)
-        J = r.jacobian(q)
-        np.testing.assert_allclose(J[:3], B.rotation @ J0[:3], atol=1e-12)
-        np.testing.assert_allclose(J[3:], B.rotation @ J0[3:], atol=1e-12)
-    finally:
-        r.base = [0, 0, 0, 1, 0, 0, 0]
-    assert angle_between(r.fk(q)[3:], p0[3:]) < 1e-9
-    with pytest.raises(InputError):
-        r.base = [0, 0, 0, 2, 0, 0, 0]
+    moved = r.at_base(base)
+    B = pose_to_se3(base)
+    assert pose_to_se3(moved.fk(q)).isApprox(B * pose_to_se3(p0), 1e-12)
+    J = moved.jacobian(q)
+    np.testing.assert_allclose(J[:3], B.rotation @ J0[:3], atol=1e-12)
+    np.testing.assert_allclose(J[3:], B.rotation @ J0[3:], atol=1e-12)
+    # the original did not move: a robot shared by several callers never moves under one
+    np.testing.assert_array_equal(r.base, [0, 0, 0, 1, 0, 0, 0])
+    np.testing.assert_allclose(r.fk(q), p0, atol=0)
+    assert moved.model is r.model and moved.spec is r.spec and moved.data is not r.data
+    with pytest.raises(InputError, match="base"):
+        r.at_base([0, 0, 0, 2, 0, 0, 0])
+    with pytest.warns(DeprecationWarning, match="at_base"):
+        r.base = base  # the 0.2 setter still works, with a warning
+    np.testing.assert_allclose(r.fk(q), moved.fk(q), atol=1e-12)
+
+
+def test_each_thread_has_its_own_workspace():
+    import threading
+
+    r = load_robot("panda")
+    seen = []
+    t = threading.Thread(target=lambda: seen.append(r.data))
+    t.start()
+    t.join()
+    assert seen[0] is not r.data and r.data is r.data
 
 
 def test_limits_helpers():

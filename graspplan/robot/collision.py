@@ -251,7 +251,7 @@ class CollisionChecker:
         mfp = float(max_finger_penetration)
         if not (math.isfinite(mfp) and mfp >= 0):
             raise InputError(f"max_finger_penetration: must be >= 0 [m], got {mfp}")
-        self.robot = robot
+        self._robot = robot
         self._scene0 = scene  # as given; the object moves with set_object_pose
         self._scene: Scene | None = scene
         self._object_pose = scene.object_pose
@@ -554,6 +554,26 @@ class CollisionChecker:
             self._scene = replace(s0, object=tuple(s.moved(delta) for s in s0.object),
                                   object_pose=self._object_pose)
         return self._scene
+
+    @property
+    def robot(self) -> Robot:
+        """The robot checked; assign the same robot at another base
+        (:meth:`Robot.at_base <graspplan.robot.robot.Robot.at_base>`) to move it: the scene
+        stays where it is in the world.
+
+        Raises
+        ------
+        InputError
+            When the assigned robot is loaded from another robot file.
+        """
+        return self._robot
+
+    @robot.setter
+    def robot(self, robot: Robot) -> None:
+        if robot.spec is not self._robot.spec:
+            raise InputError(f"robot: this checker was built for {self._robot.name!r} "
+                             f"({self._robot.source}); build a new one for {robot.name!r}")
+        self._robot = robot
 
     def _sync_base(self, force: bool = False) -> None:
         """Place the environment in the base frame when ``robot.base`` was replaced."""

@@ -24,7 +24,9 @@ The robot file itself (its schema, lookup and the Pinocchio models it describes)
 
 from __future__ import annotations
 
+import copy
 import os
+import threading
 import warnings
 from functools import cached_property
 from pathlib import Path
@@ -123,7 +125,7 @@ class Robot:
         ``model.nq == model.nv == nq``. :attr:`native_model` is Pinocchio's own (``(cos, sin)``
         pairs). This robot's copy (it holds the grasp frame); do not modify.
     data : pinocchio.Data
-        This robot's own workspace.
+        A workspace of :attr:`model`, one per thread.
     nq, nv : int
         The number of joints: one coordinate (an angle or a length) each, ``nq == nv``
         (Pinocchio's own count, with two per continuous joint, is ``native_model.nq``).
@@ -179,7 +181,7 @@ class Robot:
         self.tool_frame_id = tool_id
         self.grasp_frame_id = model.addFrame(frame)
         self.model = model
-        self.data = model.createData()
+        self._local = threading.local()  # each thread's pin.Data (see :attr:`data`)
 
         self.name = str(cfg["name"])
         self.description = str(cfg.get("description", ""))
@@ -240,14 +242,62 @@ class Robot:
         self._base = _readonly([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
         self._base_se3: pin.SE3 | None = None  # None: identity (skip the product)
 
+    # ------------------------------------------------------------------ per-call workspace
+    @property
+    def data(self) -> pin.Data:
+        """A ``pin.Data`` workspace of :attr:`model`, one per thread (created on first use).
+
+        Pinocchio writes its results into a ``Data``; one per thread keeps concurrent callers
+        of one robot (the service's worker threads, say) from overwriting each other's.
+        """
+        d = getattr(self._local, "data", None)
+        if d is None:
+            d = self._local.data = self.model.createData()
+        return d
+
     # ---------------------------------------------------------------------------- base pose
     @property
     def base(self) -> NDArray[np.float64]:
-        """The robot base in the world, ``[x y z qw qx qy qz]`` (7,); identity by default."""
+        """The robot base in the world, ``[x y z qw qx qy qz]`` (7,); identity by default.
+
+        Read-only: :meth:`at_base` gives the same robot standing elsewhere (a robot shared by
+        several callers never moves under one of them).
+        """
         return self._base
 
     @base.setter
     def base(self, pose: ArrayLike) -> None:
+        warnings.warn("setting Robot.base moves the robot for every holder of this object; "
+                      "use robot = robot.at_base(pose) (the setter goes in 0.3)",
+                      DeprecationWarning, stacklevel=2)
+        self._set_base(pose)
+
+    def at_base(self, pose: ArrayLike) -> Robot:
+        """The same robot with its base at ``pose`` ``[x y z qw qx qy qz]`` (7,) in the world.
+
+        Cheap: the Pinocchio model and the robot file are shared (read-only); the base and the
+        :attr:`data` workspaces are the new robot's own.
+
+        Raises
+        ------
+        InputError
+            When ``pose`` is not 7 finite numbers with a unit quaternion.
+        """
+        new = copy.copy(self)
+        new._local = threading.local()
+        new._set_base(pose)
+        return new
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_local"]  # the workspaces are per process and thread
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
+    def _set_base(self, pose: ArrayLike) -> None:
         pose = np.asarray(pose, dtype=float)
         if pose.shape != (7,) or not np.all(np.isfinite(pose)):
             raise InputError(f"base: expected 7 finite numbers [x y z qw qx qy qz], got {pose!r}")
