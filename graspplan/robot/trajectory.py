@@ -92,6 +92,26 @@ def _ruckig():
     return ruckig
 
 
+def _calculate(ruckig, otg, inp, traj, what: str = "path segment"):
+    """``traj`` (a ``ruckig.Trajectory``) computed by ruckig for input ``inp``, and returned.
+
+    Raises
+    ------
+    TrajectoryError
+        When ruckig refuses the input or cannot compute it (the input in its details).
+    """
+    try:
+        result = otg.calculate(inp, traj)
+    except (RuntimeError, ruckig.RuckigError) as e:  # invalid input
+        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
+    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        raise TrajectoryError(
+            f"ruckig could not compute the {what}: {result!r} (code {int(result)})",
+            details={"result": int(result), "input": str(inp)},
+        )
+    return traj
+
+
 def _duration(segment) -> float:
     return float(segment.trajectory.duration)
 
@@ -179,16 +199,7 @@ def plan_segment(start: pin.SE3, goal: pin.SE3, limits: CartesianLimits) -> Cart
     inp.max_velocity = [limits.linear_velocity, limits.angular_velocity]
     inp.max_acceleration = [limits.linear_acceleration, limits.angular_acceleration]
     inp.max_jerk = [limits.linear_jerk, limits.angular_jerk]
-    traj = ruckig.Trajectory(2)
-    try:
-        result = otg.calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as e:  # invalid input
-        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        raise TrajectoryError(
-            f"ruckig could not compute the segment: {result!r} (code {int(result)})",
-            details={"result": int(result), "input": str(inp)},
-        )
+    traj = _calculate(ruckig, otg, inp, ruckig.Trajectory(2), "segment")
     return CartesianSegment(pin.SE3(start), pin.SE3(goal), u, L, a, th, traj)
 
 
@@ -255,16 +266,7 @@ def plan_joint_segment(
     inp.max_velocity = [float(x) for x in v_max]
     inp.max_acceleration = [float(x) for x in a_max]
     inp.max_jerk = [float(x) for x in j_max]
-    traj = ruckig.Trajectory(n)
-    try:
-        result = otg.calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as e:  # invalid input
-        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        raise TrajectoryError(
-            f"ruckig could not compute the joint segment: {result!r} (code {int(result)})",
-            details={"result": int(result), "input": str(inp)},
-        )
+    traj = _calculate(ruckig, otg, inp, ruckig.Trajectory(n), "joint segment")
     return JointSegment(np.array(q_start, float), np.array(q_goal, float), traj)
 
 
@@ -396,18 +398,6 @@ def is_straight(segment) -> bool:
     to rest).
     """
     return isinstance(segment, _StraightSegment)
-
-
-def _calculate(ruckig, otg, inp, traj) -> None:
-    try:
-        result = otg.calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as e:
-        raise TrajectoryError(f"ruckig failed: {e}", details={"input": str(inp)}) from None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        raise TrajectoryError(
-            f"ruckig could not compute the path segment: {result!r} (code {int(result)})",
-            details={"result": int(result), "input": str(inp)},
-        )
 
 
 def _ruckig_segment(ruckig, a, b, va, vb, v_max, a_max, j_max):
