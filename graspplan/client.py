@@ -25,6 +25,7 @@ import urllib.error
 import urllib.request
 from typing import Any
 
+from graspplan.engine import PREGRASP_OFFSET
 from graspplan.errors import GraspPlanError, InputError
 
 __all__ = ["Client", "ServiceError", "ServiceInputError"]
@@ -146,7 +147,7 @@ class Client:
     # ------------------------------------------------------------------ the robot
     def select(self, object_pose, *, obj: str | None = None, robot: str | None = None,
                base=None, table: float | None = None, scene: bool = True, clusters=None,
-               candidates: int = 32, n: int = 5, pregrasp_offset: float = 0.10,
+               candidates: int = 32, n: int = 5, pregrasp_offset: float = PREGRASP_OFFSET,
                seed: int = 0, q_current=None, clearance: bool = True) -> dict:
         """Ranked reachable grasps (``graspplan select --json``): ``candidates`` (best first),
         ``sampled``, ``reachable``, ``unreachable``, ``rejected``, ``elapsed_s``, ``scene``;
@@ -162,7 +163,8 @@ class Client:
     def reach(self, target=None, *, robot: str | None = None, obj: str | None = None,
               object_pose=None, clusters=None, candidates: int = 32, base=None,
               table: float | None = None, scene: bool = True, q0=None, rate: float = 500.0,
-              pregrasp_offset: float = 0.10, seed: int = 0, trajectory: bool = False) -> dict:
+              pregrasp_offset: float = PREGRASP_OFFSET, seed: int = 0,
+              trajectory: bool = False) -> dict:
         """A simulated reach (``graspplan reach --json``) to ``target``, or to the best grasp of
         ``obj`` at ``object_pose``; with ``trajectory`` the joint path (``ts``, ``qs``).
         """

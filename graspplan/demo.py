@@ -36,6 +36,7 @@ BLOCK = {"name": "block", "size": [0.05, 0.12, 0.35], "pose": [0.40, 0.15, 0.175
 HAMMER_POSE = np.concatenate([[0.45, 0.05, 0.015], quat.from_axis_angle([0, 0, 1.0],
                                                                         np.deg2rad(30))])
 _CLOSE_TIME = 0.6  # [s] closing the gripper at the grasp
+_RATE = 500.0  # [Hz] the reach's control rate
 
 
 def default_model_path() -> Path:
@@ -68,10 +69,9 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
 
     ``scene`` (a :class:`~graspplan.scene.Scene`) replaces the demo's table and block.
     """
+    from graspplan import engine
     from graspplan.menu import GraspMenu
     from graspplan.robot import load_robot
-    from graspplan.robot.reach import reach
-    from graspplan.selector import GraspSelector
 
     t0 = time.perf_counter()
     model_path = Path(model_path) if model_path else default_model_path()
@@ -79,9 +79,10 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
     model = menu.model()
     robot = load_robot(robot_name)
     obj_pose = HAMMER_POSE if object_pose is None else np.asarray(object_pose, float)
-    sel = GraspSelector(menu, robot, scene=demo_scene() if scene is None else scene)
-    res = sel.select(obj_pose, clusters=cluster, n_candidates=candidates,
-                     rng=np.random.default_rng(seed), clearance=_VERIFIED)
+    sel = engine.make_selector(menu, robot, scene=demo_scene() if scene is None else scene)
+    choice = engine.select_grasps(sel, obj_pose, model=str(model_path), clusters=cluster,
+                                  n_candidates=candidates, seed=seed, clearance=_VERIFIED)
+    res = choice.selection
     report = {"model": str(model_path), "object": model.object, "robot": robot.name,
               "object_pose": [float(x) for x in obj_pose], "cluster": cluster,
               "table": sel.scene.table, "candidates": len(res.candidates),
@@ -98,9 +99,7 @@ def run_demo(*, model_path=None, robot_name: str = "panda", object_pose=None,
         report["verified"] = {**trials[order[0]], "rank": order[0] + 1}
     else:
         report["verified"] = None
-    checker = sel.checker_at(obj_pose)
-    rep = reach(robot, candidate=best, checker=checker, rate=500.0,
-                rng=np.random.default_rng(seed), record_every=10)
+    rep = engine.reach_grasp(choice, best, rate=_RATE, seed=seed, record_every=10).report
     report.update(
         clearance_mm=None if best.clearance is None else float(best.clearance * 1e3),
         penetration_mm=float(best.penetration * 1e3), collision_free=rep.collision_free,

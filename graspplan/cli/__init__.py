@@ -17,20 +17,17 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from graspplan import __version__
+from graspplan.engine import MAX_PREGRASP_OFFSET, MAX_SEED  # requests' bounds
 from graspplan.errors import GraspPlanError, InputError
 
 __all__ = ["main", "build_parser", "emit", "add_json_flag", "check_output_path", "bounded_int",
            "bounded_float", "seed_int", "json_safe", "interrupted_exit", "MAX_SEED",
            "MAX_PREGRASP_OFFSET"]
 
-#: The largest ``--seed`` (numpy's SeedSequence takes any non-negative integer; 2**63 - 1 keeps
-#: it an int64 everywhere).
-MAX_SEED = 2**63 - 1
 #: Bounds shared by the commands (stated in each option's --help).
 MAX_WORKERS = 4096
 MAX_CANDIDATES = 10_000  #: grasp poses sampled by ``select`` / ``reach --model``
 MAX_RATE = 10_000.0  #: control rate of ``reach`` [Hz]
-MAX_PREGRASP_OFFSET = 1.0  #: [m] ``--pregrasp-offset`` (the service's bound too)
 
 #: Exit code of an internal error (an exception graspplan did not raise on purpose), as
 #: sysexits' EX_SOFTWARE.

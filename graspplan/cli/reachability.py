@@ -56,7 +56,7 @@ DEFAULT_REGION = (0.2, 0.8, -0.5, 0.5, 0.05)
 DEFAULT_GRID = (8, 8)
 DEFAULT_YAWS = 4
 DEFAULT_SAMPLES = 16
-PREGRASP_OFFSET = 0.10  # [m] graspplan.robot.ik.PREGRASP_OFFSET
+from graspplan.engine import PREGRASP_OFFSET  # noqa: E402  [m] the one default
 
 
 def register(sub) -> None:

@@ -15,7 +15,6 @@ import numpy as np
 
 from graspplan.cli import (
     MAX_CANDIDATES,
-    MAX_PREGRASP_OFFSET,
     MAX_RATE,
     add_json_flag,
     bounded_float,
@@ -25,12 +24,13 @@ from graspplan.cli import (
 )
 from graspplan.cli.select import (
     add_fingers_argument,
+    add_pregrasp_argument,
     add_scene_arguments,
     fingers_from_args,
     scene_from_args,
 )
-from graspplan.errors import GraspPlanError, InputError
-from graspplan.quaternion import parse_pose
+from graspplan.engine import check_pose, check_pregrasp_offset
+from graspplan.errors import InputError
 
 __all__ = ["register", "parse_q", "add_target_arguments", "target_from_args", "ReachTarget"]
 
@@ -82,7 +82,7 @@ def _cmd_ik(args: argparse.Namespace) -> int:
     from graspplan.robot.ik import solve_ik
 
     robot = _load(args)
-    target = parse_pose(args.target, what="--target")
+    target = check_pose(args.target, what="--target")
     q0 = None if args.q0 is None else parse_q(args.q0, robot, what="--q0", within_limits=True)
     if not (args.time_budget > 0):
         raise InputError(f"--time-budget must be positive, got {args.time_budget}")
@@ -126,7 +126,7 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
 
 
 class ReachTarget(NamedTuple):
-    """Where ``reach`` goes: a pose, or a selected grasp with the selector that vetted it."""
+    """Where ``reach`` goes: a pose, or a selected grasp with the selection that vetted it."""
 
     pose: np.ndarray
     """Shape (7,): the grasp-frame target in the world ``[x y z qw qx qy qz]``."""
@@ -136,6 +136,8 @@ class ReachTarget(NamedTuple):
     """The selected :class:`~graspplan.selector.Candidate` (``--model``), else None."""
     selector: Any = None
     """The :class:`~graspplan.selector.GraspSelector` that selected it, else None."""
+    choice: Any = None
+    """The :class:`~graspplan.engine.GraspChoice` it is the best of (``--model``), else None."""
 
 
 def target_from_args(args: argparse.Namespace, robot) -> ReachTarget:
@@ -147,12 +149,12 @@ def target_from_args(args: argparse.Namespace, robot) -> ReachTarget:
         When no target source is given.
     """
     if getattr(args, "base", None) is not None:
-        robot.base = parse_pose(args.base, what="--base")
+        robot.base = check_pose(args.base, what="--base")
     has_model = getattr(args, "model", None) is not None
     if getattr(args, "target", None) is not None:
         if has_model:
             raise InputError("give either --target or --model, not both")
-        return ReachTarget(parse_pose(args.target, what="--target"), {"source": "target"})
+        return ReachTarget(check_pose(args.target, what="--target"), {"source": "target"})
     if has_model:
         return _target_from_model(args, robot)
     raise InputError('reach needs a target: --target "x y z qw qx qy qz", or --model MODEL.json '
@@ -161,48 +163,36 @@ def target_from_args(args: argparse.Namespace, robot) -> ReachTarget:
 
 def _target_from_model(args: argparse.Namespace, robot) -> ReachTarget:
     """Select the best feasible grasp of ``--model`` for the object at ``--object-pose``."""
-    from graspplan.cli.select import make_selection
+    from graspplan.cli.select import choose_from_args
 
-    sel, res = make_selection(args, robot, clearance=1)
-    if res.best is None:
-        reasons = "; ".join(f"{k}: {v}" for k, v in res.unreachable.items())
-        raise GraspPlanError(f"no feasible grasp of {args.model} for the object at "
-                             f"{args.object_pose}: {reasons}")
-    b = res.best
-    source = {"source": "model", "model": args.model, "object": sel.obj,
-              "object_pose": [float(x) for x in parse_pose(args.object_pose)],
-              "selected": b.to_dict(), "candidates": len(res.candidates)}
-    return ReachTarget(np.asarray(b.grasp_pose), source, b, sel)
+    choice = choose_from_args(args, robot, clearance=1)
+    best = choice.require_best(name=args.model, at=args.object_pose)
+    return ReachTarget(np.asarray(best.grasp_pose), choice.source(best), best, choice.selector,
+                       choice)
 
 
 def _cmd_reach(args: argparse.Namespace) -> int:
+    from graspplan import engine
     from graspplan.robot.collision import CollisionChecker
-    from graspplan.robot.reach import reach
 
     robot = _load(args)
     q0 = None if args.q0 is None else parse_q(args.q0, robot, what="--q0", within_limits=True)
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise InputError(f"--rate must be a positive number of Hz, got {args.rate}")
-    if not (math.isfinite(args.pregrasp_offset)
-            and 0 <= args.pregrasp_offset <= MAX_PREGRASP_OFFSET):
-        raise InputError(f"--pregrasp-offset must be in [0, {MAX_PREGRASP_OFFSET:g}] m, got "
-                         f"{args.pregrasp_offset}")
+    offset = check_pregrasp_offset(args.pregrasp_offset, what="--pregrasp-offset")
     goal = target_from_args(args, robot)
-    target, source = goal.pose, goal.source
-    rng = np.random.default_rng(args.seed)
     planner = None if args.planner.lower() == "none" else args.planner
-    common = {"q0": q0, "rate": args.rate, "rng": rng, "planner": planner,
+    common = {"q0": q0, "rate": args.rate, "seed": args.seed, "planner": planner,
               "planning_time": args.planning_time}
-    if goal.candidate is not None:  # drive to exactly the selected, collision-checked grasp
-        checker = goal.selector.checker_at(parse_pose(args.object_pose))
-        rep = reach(robot, candidate=goal.candidate, checker=checker, **common)
+    if goal.choice is not None:  # drive to exactly the selected, collision-checked grasp
+        result = engine.reach_grasp(goal.choice, goal.candidate, **common)
     else:
         scene = scene_from_args(args)
         checker = CollisionChecker(robot, scene, fingers=fingers_from_args(args, robot))
-        rep = reach(robot, target, pregrasp_offset=args.pregrasp_offset, checker=checker,
-                    **common)
-    obj = {"robot": robot.name, "target": [float(x) for x in target], **source,
-           **rep.to_dict(include_trajectory=args.trajectory)}
+        result = engine.reach_target(robot, goal.pose, checker=checker, pregrasp_offset=offset,
+                                     **common)
+    rep, source = result.report, result.source
+    obj = result.to_dict(include_trajectory=args.trajectory)
     lines = [
         f"{robot.name} reach: {'converged' if rep.converged else 'NOT converged'}"
         + ("" if rep.converged else f" ({rep.reason})"),
@@ -269,8 +259,7 @@ def register(subparsers) -> None:
     p.add_argument("--q0", metavar="Q", help="start configuration (default: home)")
     p.add_argument("--rate", type=bounded_float(1, MAX_RATE, name="rate"), default=500.0,
                    metavar="HZ", help=f"control rate [Hz], 1 … {MAX_RATE:g} (default 500)")
-    p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
-                   help="pre-grasp back-off along the approach axis (default 0.10 m)")
+    add_pregrasp_argument(p)
     p.add_argument("--seed", type=seed_int, default=0,
                    help="seed of the IK restarts and the planner, 0 … 2**63-1 (default 0)")
     p.add_argument("--planner", default="RRTConnect", metavar="NAME",

@@ -8,14 +8,13 @@ import numpy as np
 
 from graspplan.cli import (
     MAX_CANDIDATES,
-    MAX_PREGRASP_OFFSET,
     add_json_flag,
     bounded_int,
     emit,
     seed_int,
 )
+from graspplan.engine import PREGRASP_OFFSET, check_pose
 from graspplan.errors import InputError
-from graspplan.quaternion import parse_pose
 
 
 def add_selection_arguments(p) -> None:
@@ -29,8 +28,7 @@ def add_selection_arguments(p) -> None:
     p.add_argument("--candidates", type=bounded_int(1, MAX_CANDIDATES, name="candidates"),
                    default=32, metavar="N",
                    help=f"grasp poses sampled, 1 … {MAX_CANDIDATES} (default %(default)s)")
-    p.add_argument("--pregrasp-offset", type=float, default=0.10, metavar="M",
-                   help="pre-grasp back-off along the approach axis (default 0.10 m)")
+    add_pregrasp_argument(p)
     add_scene_arguments(p)
     add_fingers_argument(p)
     p.add_argument("--object-mesh", metavar="FILE", default=None,
@@ -38,6 +36,13 @@ def add_selection_arguments(p) -> None:
                         "(default: the model file's geometry)")
     p.add_argument("--seed", type=seed_int, default=0,
                    help="random seed, 0 … 2**63-1 (default %(default)s)")
+
+
+def add_pregrasp_argument(p) -> None:
+    """``--pregrasp-offset`` (``select``, ``reach``): :data:`graspplan.engine.PREGRASP_OFFSET`."""
+    p.add_argument("--pregrasp-offset", type=float, default=PREGRASP_OFFSET, metavar="M",
+                   help="pre-grasp back-off along the approach axis (default "
+                        f"{PREGRASP_OFFSET:.2f} m)")
 
 
 def add_fingers_argument(p) -> None:
@@ -134,31 +139,37 @@ def register(sub) -> None:
 def make_selection(args, robot, *, clearance: int | None = None):
     """Run the selector for parsed ``args`` on ``robot``; returns (selector, selection).
 
-    The robot's base is already set. Shared by ``select`` and ``reach --model``;
-    ``clearance``: how many of the best candidates get their clearance computed (all by
-    default).
+    The robot's base is already set. Shared by ``select``, ``reach --model`` and ``verify``
+    (:func:`choose_from_args` with the result's parts); ``clearance``: how many of the best
+    candidates get their clearance computed (all by default).
     """
+    choice = choose_from_args(args, robot, clearance=clearance)
+    return choice.selector, choice.selection
+
+
+def choose_from_args(args, robot, *, clearance: int | None = None):
+    """The :class:`~graspplan.engine.GraspChoice` of parsed ``args`` on ``robot`` (its base set):
+    :func:`graspplan.engine.select_grasps` with the selector of ``--object-pose``,
+    ``--pregrasp-offset``, the scene, ``--object-mesh`` and ``--fingers``.
+    """
+    from graspplan import engine
     from graspplan.menu import GraspMenu
-    from graspplan.selector import GraspSelector
 
     if args.object_pose is None:
         raise InputError('--object-pose "x y z qw qx qy qz" is required')
-    obj_pose = parse_pose(args.object_pose, what="--object-pose")
+    obj_pose = check_pose(args.object_pose, what="--object-pose")
     if args.candidates < 1:
         raise InputError(f"--candidates must be >= 1, got {args.candidates}")
-    if not (math.isfinite(args.pregrasp_offset)
-            and 0 <= args.pregrasp_offset <= MAX_PREGRASP_OFFSET):
-        raise InputError(f"--pregrasp-offset must be in [0, {MAX_PREGRASP_OFFSET:g}] m, got "
-                         f"{args.pregrasp_offset}")
+    engine.check_pregrasp_offset(args.pregrasp_offset, what="--pregrasp-offset")
     scene = scene_from_args(args)
     menu = GraspMenu.load(args.model)
-    sel = GraspSelector(menu, robot, obj=getattr(args, "object", None), scene=scene,
-                        object_mesh=getattr(args, "object_mesh", None),
-                        pregrasp_offset=args.pregrasp_offset,
-                        fingers=fingers_from_args(args, robot))
-    res = sel.select(obj_pose, clusters=args.cluster, n_candidates=args.candidates,
-                     rng=np.random.default_rng(args.seed), clearance=clearance)
-    return sel, res
+    sel = engine.make_selector(menu, robot, obj=getattr(args, "object", None), scene=scene,
+                               object_mesh=getattr(args, "object_mesh", None),
+                               pregrasp_offset=args.pregrasp_offset,
+                               what="--pregrasp-offset", fingers=fingers_from_args(args, robot))
+    return engine.select_grasps(sel, obj_pose, model=args.model, clusters=args.cluster,
+                                n_candidates=args.candidates, seed=args.seed,
+                                clearance=clearance)
 
 
 def _experience(args, robot) -> dict | None:
@@ -184,7 +195,7 @@ def run(args) -> int:
         raise InputError(f"-n/--top must be >= 1, got {args.top}")
     robot = load_robot(args.robot)
     if args.base is not None:
-        robot.base = parse_pose(args.base, what="--base")
+        robot.base = check_pose(args.base, what="--base")
     exp = _experience(args, robot)
     if exp is not None and args.cluster is None:  # skip what no trial could execute
         from graspplan.menu import GraspMenu
@@ -192,7 +203,8 @@ def run(args) -> int:
 
         names = GraspMenu.load(args.model).cluster_names(getattr(args, "object", None))
         args.cluster = executable_clusters(exp, names)
-    sel, res = make_selection(args, robot, clearance=args.top)
+    choice = choose_from_args(args, robot, clearance=args.top)
+    sel, res = choice.selector, choice.selection
     ranking = None
     if exp is not None and res.candidates:
         from graspplan.sim.trials import rank_by_experience
@@ -209,10 +221,7 @@ def run(args) -> int:
             by_id = {id(c): r for c, r in zip(res.candidates, ranking)}
             ranking = [by_id[id(c)] for c in kept]
         res.candidates = kept
-    obj = {"model": args.model, "object": sel.obj, "robot": robot.name,
-           "object_pose": [float(x) for x in parse_pose(args.object_pose)],
-           "base": [float(x) for x in robot.base], "scene": sel.scene.to_dict(),
-           **res.to_dict(top=args.top)}
+    obj = choice.to_dict(top=args.top)
     if ranking is not None:
         for c, rk in zip(obj["candidates"], ranking):
             c["experience"] = rk

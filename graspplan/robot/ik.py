@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.lapack import dposv
 
 from graspplan import quaternion as quat
+from graspplan.engine import PREGRASP_OFFSET  # [m] the one default (re-exported here)
 from graspplan.errors import InputError, RobotConfigError
 from graspplan.quaternion import check_unit
 from graspplan.robot.kinematics import chain_of, full_turn_joints, log3
@@ -68,8 +69,6 @@ __all__ = [
     "solve_approach_path",
 ]
 
-#: [m] default back-off of the pre-grasp pose along the grasp frame's approach axis (−z).
-PREGRASP_OFFSET = 0.10
 #: [rad] largest joint change between the pre-grasp and the grasp solutions (one IK branch).
 MAX_JOINT_STEP = 1.0
 #: [m] largest hand travel between two straight-approach waypoints.

@@ -9,9 +9,11 @@ computed (:meth:`Engine.load` does that), so threads may share it. An engine's s
 their collision checker between requests (one per thread, re-posed for each request's object
 pose, answering as a fresh one would: see :mod:`graspplan.selector`).
 
-Validation is graspplan's own (``check_target``, ``parse_pose``, ``Robot.check_q``, the menu's
-lookups); every :class:`~graspplan.errors.InputError` leaves as a :class:`FieldError` naming the
-request field it is about.
+The select-then-reach flow is :mod:`graspplan.engine`'s (the command line's and the demo's
+too); validation is graspplan's own (:func:`graspplan.engine.check_pose`,
+:func:`graspplan.engine.check_pregrasp_offset`, ``Robot.check_q``, the menu's lookups); every
+:class:`~graspplan.errors.InputError` leaves as a :class:`FieldError` naming the request field
+it is about.
 """
 
 from __future__ import annotations
@@ -27,10 +29,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from graspplan.errors import GraspPlanError, InputError
+from graspplan import engine as flow
+from graspplan.errors import InputError
 from graspplan.menu import GraspMenu, poses_to_object, poses_to_world
 from graspplan.model import summarize_cluster
-from graspplan.quaternion import parse_pose
 
 if TYPE_CHECKING:
     from graspplan.robot import Robot
@@ -69,16 +71,11 @@ def field(name: str | None):
 
 
 def pose(value: Any, name: str) -> np.ndarray:
-    """A pose (7,) from a list of 7 numbers or the CLI's ``"x y z qw qx qy qz"`` string."""
-    from graspplan.robot.ik import check_target
-
+    """A pose (7,) from a list of 7 numbers or the CLI's ``"x y z qw qx qy qz"`` string
+    (:func:`graspplan.engine.check_pose`), as a :class:`FieldError` about ``name``.
+    """
     with field(name):
-        if isinstance(value, str):
-            return parse_pose(value, what=name)
-        if not isinstance(value, (list, tuple)) or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            raise InputError("expected 7 numbers [x y z qw qx qy qz] (m, wxyz quaternion)")
-        return check_target(value, what=name)
+        return flow.check_pose(value, what=name)
 
 
 def _floats(a) -> list:
@@ -345,12 +342,10 @@ class Engine:
 
     def _selector(self, robot, obj: str, offset: float, ctx: dict, table: float | None):
         """The selector of a robot, object, pre-grasp offset and scene (version, table)."""
-        from graspplan.selector import GraspSelector
-
         key = ("selector", robot.name, obj, offset, ctx["version"], table)
-        return self._cached(key, lambda: GraspSelector(self.menu, robot, obj=obj,
-                                                       scene=ctx["scene"], table=table,
-                                                       pregrasp_offset=offset))
+        return self._cached(key, lambda: flow.make_selector(self.menu, robot, obj=obj,
+                                                            scene=ctx["scene"], table=table,
+                                                            pregrasp_offset=offset))
 
     def _checker(self, robot, ctx: dict, table: float | None):
         """The collision checker of a robot in a scene (it reads the robot's base per call)."""
@@ -376,12 +371,10 @@ class Engine:
         return robot, scene, table
 
     def _offset(self, req: dict) -> float:
-        offset = float(req.get("pregrasp_offset", 0.10))
-        if not (math.isfinite(offset) and offset >= 0):
-            raise FieldError("pregrasp_offset", f"pregrasp_offset: must be >= 0 m, got {offset}")
-        return offset
+        with field("pregrasp_offset"):
+            return flow.check_pregrasp_offset(req.get("pregrasp_offset", flow.PREGRASP_OFFSET))
 
-    def _select(self, req: dict, robot, ctx: dict, table, clearance: int):
+    def _select(self, req: dict, robot, ctx: dict, table, clearance: int) -> flow.GraspChoice:
         obj = self._object(req.get("object"))
         obj_pose = pose(req.get("object_pose"), "object_pose")
         clusters = self._check_clusters(obj, req.get("clusters"))
@@ -391,28 +384,26 @@ class Engine:
                 qc = robot.check_q(req["q_current"], what="q_current", within_limits=True)
         sel = self._selector(robot, obj, self._offset(req), ctx, table)
         with field(None):
-            res = sel.select(obj_pose, clusters=clusters,
-                             n_candidates=int(req.get("candidates", 32)), q_current=qc,
-                             rng=np.random.default_rng(req.get("seed", 0)), clearance=clearance)
-        return sel, obj_pose, res
+            return flow.select_grasps(sel, obj_pose, model=self.model_file(obj),
+                                      clusters=clusters,
+                                      n_candidates=int(req.get("candidates", 32)),
+                                      q_current=qc, seed=req.get("seed", 0),
+                                      clearance=clearance)
 
     def select(self, req: dict, scene: dict | None = None) -> dict:
         """``graspplan select … --json``'s object (plus ``scene_version``)."""
         robot, ctx, table = self._setup(req, scene)
         top = int(req.get("n", 5))
-        sel, obj_pose, res = self._select(req, robot, ctx, table,
-                                          clearance=top if req.get("clearance", True) else 0)
-        return {"model": self.model_file(sel.obj), "object": sel.obj, "robot": robot.name,
-                "object_pose": _floats(obj_pose), "base": _floats(robot.base),
-                "scene": public_scene(sel.scene.to_dict()), **res.to_dict(top=top),
-                "scene_version": ctx["version"]}
+        choice = self._select(req, robot, ctx, table,
+                              clearance=top if req.get("clearance", True) else 0)
+        out = choice.to_dict(top=top)
+        out["scene"] = public_scene(out["scene"])
+        return {**out, "scene_version": ctx["version"]}
 
     def reach(self, req: dict, scene: dict | None = None) -> dict:
         """``graspplan reach … --json``'s object (plus ``scene_version``): the move to the
         pre-grasp and the approach are collision-checked in the scene.
         """
-        from graspplan.robot.reach import reach
-
         robot, ctx, table = self._setup(req, scene)
         has_target = req.get("target") is not None
         if has_target and req.get("object_pose") is not None:
@@ -424,33 +415,23 @@ class Engine:
         rate = float(req.get("rate", 500.0))
         if not (math.isfinite(rate) and rate > 0):
             raise FieldError("rate", f"rate: must be a positive number of Hz, got {rate}")
-        common: dict[str, Any] = {"q0": q0, "rate": rate,
-                                  "rng": np.random.default_rng(req.get("seed", 0))}
+        common: dict[str, Any] = {"q0": q0, "rate": rate, "seed": req.get("seed", 0)}
         if has_target:
             target = pose(req["target"], "target")
             offset = self._offset(req)
-            source: dict[str, Any] = {"source": "target"}
             checker = self._checker(robot, ctx, table)
             with field(None):
-                rep = reach(robot, target, pregrasp_offset=offset, checker=checker, **common)
+                result = flow.reach_target(robot, target, checker=checker,
+                                           pregrasp_offset=offset, **common)
         elif req.get("object_pose") is not None:
-            sel, obj_pose, res = self._select(req, robot, ctx, table, clearance=1)
-            if res.best is None:
-                reasons = "; ".join(f"{k}: {v}" for k, v in res.unreachable.items())
-                raise GraspPlanError(f"no feasible grasp of {sel.obj} for the object at "
-                                     f"{_floats(obj_pose)}: {reasons}")
-            best = res.best
-            target = best.grasp_pose
-            source = {"source": "model", "model": self.model_file(sel.obj), "object": sel.obj,
-                      "object_pose": _floats(obj_pose), "selected": best.to_dict(),
-                      "candidates": len(res.candidates)}
+            choice = self._select(req, robot, ctx, table, clearance=1)
             with field(None):  # drive to exactly the selected, collision-checked grasp
-                rep = reach(robot, candidate=best, checker=sel.checker_at(obj_pose), **common)
+                result = flow.reach_grasp(choice, name=choice.obj,
+                                          at=str(_floats(choice.object_pose)), **common)
         else:
             raise FieldError("target", 'target: reach needs a target, or an object_pose (and '
                                        'object) whose best feasible grasp is reached')
-        return {"robot": robot.name, "target": _floats(target), **source,
-                **rep.to_dict(include_trajectory=bool(req.get("trajectory", False))),
+        return {**result.to_dict(include_trajectory=bool(req.get("trajectory", False))),
                 "scene_version": ctx["version"]}
 
 

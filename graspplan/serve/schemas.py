@@ -13,7 +13,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from graspplan.cli import MAX_PREGRASP_OFFSET, MAX_SEED
+from graspplan.engine import MAX_PREGRASP_OFFSET, MAX_SEED, PREGRASP_OFFSET
 from graspplan.scene import MAX_SHAPES
 
 __all__ = [
@@ -92,7 +92,7 @@ class SelectRequest(_Request):
                                               "approach and grasp, on the links' meshes [m]; "
                                               "~10 % of a selection's time); false: their "
                                               "clearance is null")
-    pregrasp_offset: float = Field(0.10, ge=0.0, le=MAX_PREGRASP_OFFSET,
+    pregrasp_offset: float = Field(PREGRASP_OFFSET, ge=0.0, le=MAX_PREGRASP_OFFSET,
                                    description="[m] back-off along the approach axis")
     seed: int = Field(0, ge=0, le=MAX_SEED)
     q_current: list[float] | None = Field(None, description="the robot's configuration now "
@@ -115,7 +115,7 @@ class ReachRequest(_Request):
     scene: bool = True
     q0: list[float] | None = Field(None, description="start configuration (default: home)")
     rate: float = Field(500.0, gt=0.0, le=MAX_RATE, description="[Hz] control rate")
-    pregrasp_offset: float = Field(0.10, ge=0.0, le=MAX_PREGRASP_OFFSET)
+    pregrasp_offset: float = Field(PREGRASP_OFFSET, ge=0.0, le=MAX_PREGRASP_OFFSET)
     seed: int = Field(0, ge=0, le=MAX_SEED)
     trajectory: bool = Field(False, description="include the joint trajectory (ts, qs)")
 
