@@ -96,12 +96,14 @@ def check_pose(value: Any, *, what: str = "pose") -> NDArray:
     Returns
     -------
     ndarray of shape (7,)
-        The pose, its quaternion normalised.
+        The pose, its quaternion unit within 1e-3 and renormalised
+        (:func:`~graspplan.quaternion.parse_pose` for a string,
+        :func:`~graspplan.robot.ik.check_target` for a list).
 
     Raises
     ------
     InputError
-        Naming ``what``: not 7 numbers, a non-finite number, a zero quaternion.
+        Naming ``what``: not 7 numbers, a non-finite number, a quaternion not unit.
     """
     if isinstance(value, str):
         from graspplan.quaternion import parse_pose
