@@ -43,8 +43,9 @@ __all__ = [
     "select_and_reach",
 ]
 
-#: [m] the default pre-grasp back-off along the grasp frame's approach axis (+z): the selector,
-#: the reach, the reachability study, the command line and the service all default to it.
+#: [m] the default pre-grasp back-off: the grasp pose moved along its own −z, against the
+#: approach (:func:`~graspplan.robot.ik.pregrasp_pose`). The selector, the reach, the
+#: reachability study, the command line, the service and the client all default to it.
 PREGRASP_OFFSET = 0.10
 #: [m] the largest pre-grasp offset a request may ask for (``--pregrasp-offset``, the service).
 MAX_PREGRASP_OFFSET = 1.0
