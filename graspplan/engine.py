@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from graspplan.defaults import MAX_PREGRASP_OFFSET, MAX_SEED, PREGRASP_OFFSET
 from graspplan.errors import GraspPlanError, InputError
 
 if TYPE_CHECKING:
@@ -43,15 +44,6 @@ __all__ = [
     "select_and_reach",
 ]
 
-#: [m] the default pre-grasp back-off: the grasp pose moved along its own −z, against the
-#: approach (:func:`~graspplan.robot.ik.pregrasp_pose`). The selector, the reach, the
-#: reachability study, the command line, the service and the client all default to it.
-PREGRASP_OFFSET = 0.10
-#: [m] the largest pre-grasp offset a request may ask for (``--pregrasp-offset``, the service).
-MAX_PREGRASP_OFFSET = 1.0
-#: The largest seed of a request (numpy's SeedSequence takes any non-negative integer;
-#: 2**63 - 1 keeps it an int64 everywhere).
-MAX_SEED = 2**63 - 1
 
 
 # ------------------------------------------------------------------------------- validation

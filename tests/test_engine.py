@@ -387,15 +387,15 @@ def test_the_default_offset_is_written_once_in_the_package():
         found = _offset_literals(path.read_text())
         if found:
             hits[str(path.relative_to(ROOT))] = found
-    assert hits == {"graspplan/engine.py": ["PREGRASP_OFFSET = … (line "
-                                            f"{_line_of(PKG / 'engine.py')})"]}, hits
+    assert hits == {"graspplan/defaults.py": ["PREGRASP_OFFSET = … (line "
+                                              f"{_line_of(PKG / 'defaults.py')})"]}, hits
 
 
 def _line_of(path: Path) -> int:
     for i, line in enumerate(path.read_text().splitlines(), 1):
         if line.startswith("PREGRASP_OFFSET = "):
             return i
-    raise AssertionError("graspplan.engine defines no PREGRASP_OFFSET")
+    raise AssertionError(f"{path} defines no PREGRASP_OFFSET")
 
 
 def test_every_default_is_the_engines_constant():

@@ -52,9 +52,13 @@ def parse_q(text: str, robot, *, what: str = "--q", within_limits: bool = False)
 
 
 def _load(args: argparse.Namespace):
+    """The robot of ``--robot``, standing at ``--base`` when the command has one."""
     from graspplan.robot import load_robot
 
-    return load_robot(args.robot)
+    robot = load_robot(args.robot)
+    if getattr(args, "base", None) is not None:
+        robot = robot.at_base(check_pose(args.base, what="--base"))
+    return robot
 
 
 def _fmt(v, digits: int = 6) -> str:
@@ -141,15 +145,14 @@ class ReachTarget(NamedTuple):
 
 
 def target_from_args(args: argparse.Namespace, robot) -> ReachTarget:
-    """The reach's target: ``--target``, or the best feasible grasp of ``--model``.
+    """The reach's target: ``--target``, or the best feasible grasp of ``--model`` (for
+    ``robot`` where it stands: ``--base`` is applied when it is loaded).
 
     Raises
     ------
     InputError
         When no target source is given.
     """
-    if getattr(args, "base", None) is not None:
-        robot.base = check_pose(args.base, what="--base")
     has_model = getattr(args, "model", None) is not None
     if getattr(args, "target", None) is not None:
         if has_model:

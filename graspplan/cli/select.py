@@ -195,7 +195,7 @@ def run(args) -> int:
         raise InputError(f"-n/--top must be >= 1, got {args.top}")
     robot = load_robot(args.robot)
     if args.base is not None:
-        robot.base = check_pose(args.base, what="--base")
+        robot = robot.at_base(check_pose(args.base, what="--base"))
     exp = _experience(args, robot)
     if exp is not None and args.cluster is None:  # skip what no trial could execute
         from graspplan.menu import GraspMenu

@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.lapack import dposv
 
 from graspplan import quaternion as quat
-from graspplan.engine import PREGRASP_OFFSET  # [m] the one default (re-exported here)
+from graspplan.defaults import PREGRASP_OFFSET  # [m] the one default (re-exported here)
 from graspplan.errors import InputError, RobotConfigError
 from graspplan.quaternion import check_unit
 from graspplan.robot.kinematics import chain_of, full_turn_joints, log3

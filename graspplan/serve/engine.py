@@ -342,25 +342,24 @@ class Engine:
 
     def _selector(self, robot, obj: str, offset: float, ctx: dict, table: float | None):
         """The selector of a robot, object, pre-grasp offset and scene (version, table)."""
-        key = ("selector", robot.name, obj, offset, ctx["version"], table)
+        key = ("selector", robot.name, tuple(robot.base), obj, offset, ctx["version"], table)
         return self._cached(key, lambda: flow.make_selector(self.menu, robot, obj=obj,
                                                             scene=ctx["scene"], table=table,
                                                             pregrasp_offset=offset))
 
     def _checker(self, robot, ctx: dict, table: float | None):
-        """The collision checker of a robot in a scene (it reads the robot's base per call)."""
+        """The collision checker of a robot at its base in a scene."""
         from graspplan.robot.collision import CollisionChecker
 
         scene = ctx["scene"] if table is None else ctx["scene"].with_table(table)
-        key = ("checker", robot.name, ctx["version"], table)
+        key = ("checker", robot.name, tuple(robot.base), ctx["version"], table)
         return self._cached(key, lambda: CollisionChecker(robot, scene))
 
     def _setup(self, req: dict, scene: dict | None):
         """The robot (its base set from the request), the scene context and a table override."""
-        robot = self._robot(req.get("robot"))
         base = _IDENTITY if req.get("base") is None else pose(req["base"], "base")
-        with field("base"):
-            robot.base = base
+        with field("base"):  # the request's own robot: a worker's robots never move
+            robot = self._robot(req.get("robot")).at_base(base)
         if scene is None or not req.get("scene", True):
             scene = {**empty_scene(), "version": -1}  # no scene: a key of its own
         table = req.get("table")
