@@ -32,6 +32,13 @@ The collision-limit comparison runs on the Panda.
 
 Run: ``.venv/bin/python benchmarks/controller.py [--targets 30] [--max-steps 3000]
 [--robots panda kinova_jaco2]``
+
+``--plain-only`` measures only graspplan's plain tick (frame + posture task, configuration and
+velocity limits; no pink), robustly on a shared machine: the configurations of one regulation
+run per target are recorded, then the same ticks are replayed ``--repeats`` times and each
+replay is timed with the **process** time (``time.process_time``: CPU time of this process,
+not wall time) over all its ticks; the median over replays of the mean tick is printed, with the
+wall-clock median of ``ControlStep.tick_time`` beside it.
 """
 
 from __future__ import annotations
@@ -123,10 +130,17 @@ def main() -> None:
     ap.add_argument("--collision-runs", type=int, default=5,
                     help="runs of the collision-limit comparison (0: skip it)")
     ap.add_argument("--robots", nargs="+", default=["panda", "kinova_jaco2"])
+    ap.add_argument("--plain-only", action="store_true",
+                    help="only our plain tick, replayed and timed with the process time")
+    ap.add_argument("--repeats", type=int, default=15, help="replays of --plain-only")
     args = ap.parse_args()
     warnings.filterwarnings("ignore", module="qpsolvers")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs "
           "(wall-clock timings; a busy machine inflates every column)")
+    if args.plain_only:
+        for name in args.robots:
+            plain_tick(load_robot(name), args)
+        return
     for name in args.robots:
         run_robot(load_robot(name), args)
         print()
@@ -172,6 +186,36 @@ def run_robot(robot, args) -> None:
               f"pink+daqp {sum(x is not None for x in s_daqp)}")
     if args.collision_runs > 0 and robot.name == "panda":
         collision_benchmark(robot, dt, args.collision_runs)
+
+def plain_tick(robot, args) -> None:
+    """Our plain tick only: record the ticks of one run per target, replay them, process time."""
+    dt = 1.0 / args.rate
+    rng = np.random.default_rng(args.seed)
+    targets = [robot.fk_se3(q) for q in robot.random_configuration(rng, args.targets)]
+    ctl = QPController(robot, dt, settings=ControllerSettings(gain=1.0 / dt))
+    ticks = []  # (q, T) of every tick of every run
+    for T in targets:
+        ctl.reset()
+        q = robot.q_home.copy()
+        for _ in range(args.max_steps):
+            st = ctl.step(q, T)
+            ticks.append((q, T))
+            if st.position_error <= POS_TOL and st.orientation_error <= ROT_TOL:
+                break
+            q = np.minimum(np.maximum(q + st.qdot * dt, robot.q_min), robot.q_max)
+    means, walls = [], []
+    for _ in range(args.repeats):
+        ctl.reset()
+        step = ctl.step
+        t0 = time.process_time()
+        for q, T in ticks:
+            walls.append(step(q, T).tick_time)
+        means.append((time.process_time() - t0) / len(ticks))
+    print(f"{robot.name:<14} plain tick, {len(ticks)} ticks x {args.repeats} replays: "
+          f"process time median {np.median(means) * 1e6:6.1f} us "
+          f"(replays {min(means) * 1e6:.1f}-{max(means) * 1e6:.1f} us); "
+          f"wall-clock tick_time median {np.median(walls) * 1e6:6.1f} us")
+
 
 D_MIN = 0.012  # [m]
 N_PAIRS = 8
