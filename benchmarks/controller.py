@@ -160,7 +160,7 @@ def run_robot(robot, args) -> None:
           f"at most {max_steps} ticks, "
           f"dead-beat gain, converged = {POS_TOL * 1e3:g} mm / {np.rad2deg(ROT_TOL):g} deg; "
           "the solvers run one after the other on each target (same load)")
-    ctl = QPController(robot, dt, settings)
+    ctl = QPController(robot, dt, settings=settings)
     runs = {"graspplan (OSQP)": ([], []), "pink + daqp": ([], [])}
     if not args.skip_pink_osqp:
         runs["pink + osqp"] = ([], [])
@@ -234,7 +234,7 @@ def collision_scene(robot, dy):
 
 def run_collision_ours(robot, fast, seg, dt, settings, extra):
     lim = CollisionAvoidanceLimit(robot, fast, d_min=D_MIN, max_pairs=N_PAIRS)
-    ctl = QPController(robot, dt, settings, limits=(
+    ctl = QPController(robot, dt, settings=settings, limits=(
         ConfigurationLimit(robot.q_min, robot.q_max), VelocityLimit(robot.v_max), lim))
     q = robot.q_home.copy()
     times, clearance, unsolved = [], np.inf, 0

@@ -23,6 +23,7 @@ from graspplan.robot.limits import (
     ConfigurationLimit,
     Constraint,
     ConvexPairDistances,
+    Limit,
     VelocityLimit,
 )
 from graspplan.robot.tasks import FrameTask, PostureTask
@@ -116,7 +117,7 @@ def test_feedforward_is_the_rate_of_the_error():
         task.set_target(T_ref, v_ref)
         A, b = np.empty((6, r.nv)), np.empty(6)
         task.gain = 0.0  # b is the feed-forward alone
-        task.compute_residual(r.model, data, A, b)
+        task.write_rows(r.model, data, q, A, b)
         h = 1e-6
         e_dot = (_error(r, q, _moved(T_ref, v_ref, h))
                  - _error(r, q, _moved(T_ref, v_ref, -h))) / (2 * h)
@@ -131,7 +132,7 @@ def test_feedforward_is_the_rate_of_the_error():
 def test_step_solves_the_qp_and_respects_the_box(name):
     r = load_robot(name)
     s = ControllerSettings(orientation_weight=0.5)  # a non-uniform W exercises the weights
-    ctl = QPController(r, DT, s)
+    ctl = QPController(r, DT, settings=s)
     rng = np.random.default_rng(0)
     for _ in range(30):
         q = r.random_configuration(rng)
@@ -174,7 +175,7 @@ def test_singular_pose_stays_finite():
 @pytest.mark.parametrize("name", ["panda", "ur5", "xarm7"])
 def test_regulation_converges_on_nearby_targets(name):
     r = load_robot(name)
-    ctl = QPController(r, DT, ControllerSettings(gain=100.0))
+    ctl = QPController(r, DT, settings=ControllerSettings(gain=100.0))
     rng = np.random.default_rng(1)
     for _ in range(5):
         q = r.random_configuration(rng)
@@ -304,7 +305,7 @@ def test_collision_rows_are_the_distance_rate():
 
 def test_osqp_status_is_reported():
     r = load_robot("panda")
-    ctl = QPController(r, DT, ControllerSettings(max_iter=1))
+    ctl = QPController(r, DT, settings=ControllerSettings(max_iter=1))
     T = r.fk_se3(r.clip(r.q_home + 0.3))
     st = ctl.step(r.q_home, T)
     assert st.status == 7 and not st.solved  # maximum iterations reached
@@ -314,7 +315,7 @@ def test_osqp_status_is_reported():
     assert ok.status == STATUS_SOLVED and ok.solved
 
 
-class _Contradiction:
+class _Contradiction(Limit):
     """A limit no velocity meets (q̇₀ <= -1 and -q̇₀ <= -1): OSQP reports infeasibility."""
 
     dim = 2
@@ -365,7 +366,7 @@ def test_tasks_objectives_match_the_controller_problem():
     """The tasks' Objective(H, c) summed (plus damping) is the problem the controller solves."""
     r = load_robot("panda")
     s = ControllerSettings(orientation_weight=0.5)
-    ctl = QPController(r, DT, s)
+    ctl = QPController(r, DT, settings=s)
     q = r.clip(r.q_home + 0.2)
     T = r.fk_se3(r.q_home)
     st = ctl.step(q, T)
@@ -374,7 +375,7 @@ def test_tasks_objectives_match_the_controller_problem():
     ft = FrameTask(r.grasp_frame_id, s.position_weight, s.orientation_weight, s.gain)
     ft.set_target(T)
     pt = PostureTask(r.q_home, s.posture_weight, s.posture_gain)
-    o1, o2 = ft.compute_qp_objective(r.model, data), pt.compute_qp_objective(r.model, data, q)
+    o1, o2 = ft.compute_qp_objective(r.model, data, q), pt.compute_qp_objective(r.model, data, q)
     H = o1.H + o2.H + s.damping * np.eye(r.nv)
     c = o1.c + o2.c
     P, c_ref, lo, hi = _problem(r, s, q, T, np.zeros(6))
@@ -521,8 +522,14 @@ def test_push_back_that_cannot_be_met_is_relaxed_to_no_closer():
                                       VelocityLimit(slow), lim))
     A = r.fk_se3(r.q_home)
     T = pin.SE3(A.rotation, A.translation + [0.0, 0.1, 0.0])
-    stiff = QPController(r, DT, limits=ctl.limits)
-    stiff._relax = None  # without the relaxation: infeasible, the robot is stopped
+
+    class Stiff(CollisionAvoidanceLimit):  # the same limit without the relaxation
+        def relax(self, h):
+            return False
+
+    stiff_lim = Stiff(r, fast, d_min=lim.d_min, detection=0.2, restore=1e3)
+    stiff = QPController(r, DT, limits=ctl.limits[:2] + (stiff_lim,))
+    # without the relaxation: infeasible, the robot is stopped
     st = stiff.step(r.q_home, T)
     assert st.status == 3 and np.all(st.qdot == 0)
     st = ctl.step(r.q_home, T)

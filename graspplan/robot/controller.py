@@ -1,10 +1,15 @@
 r"""The QP resolved-rate controller: tasks and limits stacked into one persistent OSQP problem.
 
-The cost is a sum of tasks (:mod:`graspplan.robot.tasks`: :class:`FrameTask` on the grasp
-frame, :class:`PostureTask`) and a damping ``μ/2‖q̇‖²``; the constraints are limits
-(:mod:`graspplan.robot.limits`): the box ones (configuration, velocity, optionally
-acceleration) intersected into the identity rows, and dense rows for the collision-avoidance
-velocity damper when one is given. The steps below are the default stack.
+``QPController(robot, dt, tasks, limits)``. The cost is a sum of tasks (the
+:class:`~graspplan.robot.tasks.Task` protocol: by default a :class:`FrameTask` on the grasp
+frame and a :class:`PostureTask`) and a damping ``μ/2‖q̇‖²``; each task writes its rows
+``[A_k | b_k]`` into the block of one least-squares matrix the controller hands it, and
+``[P | −c]`` comes out of one product. The constraints are limits (the
+:class:`~graspplan.robot.limits.Limit` protocol, :mod:`graspplan.robot.limits`): each one
+intersects its box into the bounds of the identity rows (configuration, velocity, optionally
+acceleration) and writes its dense rows (``dim`` of them: the collision-avoidance velocity
+damper when one is given) into its block of the constraint matrix. The steps below are the
+default stack.
 
 Every tick, at configuration ``q``:
 
@@ -38,8 +43,8 @@ rotational block each isotropically, so for small errors (``Jlog6 ≈ I``) the c
 as in LOCAL_WORLD_ALIGNED axes; :meth:`Robot.jacobian` gives that Jacobian. The damping μ keeps
 ``P`` positive definite at singular poses, so the step is always finite.
 
-The constraint matrix is the identity (plus the collision rows, whose values change but not
-their pattern); each tick updates ``P``'s upper triangle, ``c``, the bounds (and the collision
+The constraint matrix is the identity (plus the limits' dense rows, whose values change but not
+their pattern); each tick updates ``P``'s upper triangle, ``c``, the bounds (and the dense
 rows) of one OSQP problem and solves it warm-started from the previous tick. OSQP's status is
 read every tick and returned in :attr:`ControlStep.status`: a solved or inaccurately solved
 problem, or one stopped at ``max_iter``, gives its iterate (the caller sees the status); an
@@ -55,6 +60,12 @@ In a scene (a :class:`~graspplan.robot.collision.CollisionChecker`), add the col
     from graspplan.robot.limits import collision_limit, default_limits
     ctl = QPController(robot, dt, limits=default_limits(robot) + (collision_limit(checker),))
     st = ctl.step(q, T_ref, v_ref)  # st.min_distance: the nearest pair it saw [m]
+
+Tasks and limits of your own subclass :class:`~graspplan.robot.tasks.Task` and
+:class:`~graspplan.robot.limits.Limit` (``examples/08_custom_limit.py``)::
+
+    ctl = QPController(robot, dt, default_tasks(robot) + (my_task,),
+                       default_limits(robot) + (my_limit,))
 """
 
 from __future__ import annotations
@@ -62,7 +73,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from math import isfinite, sqrt
+from math import inf, isfinite, sqrt
 from typing import NamedTuple
 
 import numpy as np
@@ -72,12 +83,12 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
-from graspplan.robot.limits import INF, ConfigurationLimit, VelocityLimit, write_unit_rows
+from graspplan.robot.limits import INF, Limit, default_limits
 from graspplan.robot.model import Robot
-from graspplan.robot.tasks import FrameTask, PostureTask
+from graspplan.robot.tasks import FrameTask, PostureTask, Task
 
 __all__ = ["ControllerSettings", "ControlStep", "QPController", "STATUS_SOLVED",
-           "STATUS_NOT_FINITE", "status_name"]
+           "STATUS_NOT_FINITE", "default_tasks", "status_name"]
 
 #: OSQP's ``status_val`` of a solved problem.
 STATUS_SOLVED = 1
@@ -88,7 +99,6 @@ STATUS_NOT_FINITE = -1000
 _USABLE = (1, 2, 7, 8)
 #: Primal infeasible (and its inaccurate variant).
 _INFEASIBLE = (3, 4)
-_TWO_PI = 2.0 * np.pi
 
 
 def status_name(status: int) -> str:
@@ -104,7 +114,11 @@ def status_name(status: int) -> str:
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Gains and weights of :class:`QPController` (SI units)."""
+    """Gains and weights of :class:`QPController` (SI units).
+
+    ``gain`` to ``posture_gain`` (but ``damping``) shape the default tasks
+    (:func:`default_tasks`); ``damping`` and the OSQP settings apply to any tasks.
+    """
 
     gain: float = 50.0  # [1/s] feedback on the SE(3) error; gain * dt <= 1
     position_weight: float = 1.0  # [cost] / [m/s]^2
@@ -124,6 +138,18 @@ class ControllerSettings:
             raise InputError("damping + posture_weight must be > 0 (singular poses)")
         if int(self.max_iter) < 1:
             raise InputError(f"max_iter must be >= 1, got {self.max_iter!r}")
+
+
+def default_tasks(robot: Robot, settings: ControllerSettings | None = None) -> tuple[Task, ...]:
+    """The controller's default tasks: ``(FrameTask, PostureTask)`` of ``robot``.
+
+    The grasp frame's pose (weights and gain from ``settings``) and the home configuration
+    (``posture_weight``, ``posture_gain``; continuous joints the short way round).
+    """
+    s = settings or ControllerSettings()
+    return (FrameTask(robot.grasp_frame_id, s.position_weight, s.orientation_weight, s.gain),
+            PostureTask(robot.q_home, s.posture_weight, s.posture_gain,
+                        continuous=robot.continuous))
 
 
 class ControlStep(NamedTuple):
@@ -155,88 +181,82 @@ class ControlStep(NamedTuple):
 
 
 class QPController:
-    """Resolved-rate control of the grasp frame through one persistent OSQP problem.
+    """Resolved-rate control through one persistent OSQP problem of tasks and limits.
 
     Parameters
     ----------
     robot : Robot
     dt : float
         [s] the control period (position limits are enforced over one period).
+    tasks : sequence of Task, optional
+        The cost's terms (:class:`~graspplan.robot.tasks.Task`); by default
+        :func:`default_tasks` (the grasp frame's pose and the home posture, from
+        ``settings``). :meth:`step`'s pose reference drives the first :class:`FrameTask`, its
+        posture arguments the first :class:`PostureTask`.
+    limits : sequence of Limit, optional
+        The constraints (:class:`~graspplan.robot.limits.Limit`); by default
+        :func:`~graspplan.robot.limits.default_limits` (a :class:`ConfigurationLimit` and a
+        :class:`VelocityLimit` from the robot's limits).
     settings : ControllerSettings, optional
-    limits : sequence, optional
-        The limits (:mod:`graspplan.robot.limits`); by default a :class:`ConfigurationLimit`
-        and a :class:`VelocityLimit` from the robot's limits. Box limits (with
-        ``compute_qp_bounds``) are intersected; the others (with ``dim`` and
-        ``compute_qp_inequalities``, e.g. :class:`CollisionAvoidanceLimit`) add ``dim`` rows.
+        The damping and OSQP's settings (and the default tasks' weights and gains).
 
     Attributes
     ----------
     data : pinocchio.Data
         The controller's own workspace.
-    frame_task : FrameTask
-    posture_task : PostureTask
+    tasks, limits : tuple
+    frame_task : FrameTask or None
+    posture_task : PostureTask or None
 
     Notes
     -----
     Poses and twists are in the robot's **base** frame (use :meth:`Robot.world_to_base`).
     """
 
-    def __init__(self, robot: Robot, dt: float, settings: ControllerSettings | None = None,
-                 *, limits: Sequence | None = None):
+    def __init__(self, robot: Robot, dt: float, tasks: Sequence[Task] | None = None,
+                 limits: Sequence[Limit] | None = None, *,
+                 settings: ControllerSettings | None = None):
         if not (np.isfinite(dt) and dt > 0):
             raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
+        if isinstance(tasks, ControllerSettings):
+            raise InputError("QPController(robot, dt, tasks, limits): pass the settings as "
+                             "settings=...")
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
         self.dt = float(dt)
         self.settings = s = settings or ControllerSettings()
         n = robot.nv
-        self.frame_task = FrameTask(robot.grasp_frame_id, s.position_weight,
-                                    s.orientation_weight, s.gain)
-        self.posture_task = PostureTask(robot.q_home, s.posture_weight, s.posture_gain)
-        if limits is None:
-            limits = (ConfigurationLimit(robot.q_min, robot.q_max), VelocityLimit(robot.v_max))
-        self.limits = tuple(limits)
-        self._box = [lim for lim in self.limits if hasattr(lim, "compute_qp_bounds")]
-        self._rows = [lim for lim in self.limits if not hasattr(lim, "compute_qp_bounds")]
-        kinds = [type(lim) for lim in self._box]
-        self._default_box = kinds == [ConfigurationLimit, VelocityLimit]
+        self.tasks = tuple(default_tasks(robot, s) if tasks is None else tasks)
+        self.limits = tuple(default_limits(robot) if limits is None else limits)
+        for i, task in enumerate(self.tasks):
+            if not isinstance(task, Task):
+                raise InputError(f"tasks[{i}] ({type(task).__name__}) is not a "
+                                 "graspplan.robot.tasks.Task (subclass it)")
+        for i, lim in enumerate(self.limits):
+            if not isinstance(lim, Limit):
+                raise InputError(f"limits[{i}] ({type(lim).__name__}) is not a "
+                                 "graspplan.robot.limits.Limit (subclass it)")
+        self.frame_task = next((t for t in self.tasks if isinstance(t, FrameTask)), None)
+        self.posture_task = next((t for t in self.tasks if isinstance(t, PostureTask)), None)
+        # The QP's cost as one least-squares matrix, so that P and c come out of one product:
+        #   A = [ A_k     | b_k ]   (each task's dim rows, in order)
+        #       [ √μ I    | 0   ]   (nv rows, the damping: written once)
+        # AᵀA = [P | -c].
+        dims = [int(t.dim) for t in self.tasks]
+        r = sum(dims)
+        self._A = np.zeros((r + n, n + 1))
+        np.fill_diagonal(self._A[r:, :-1], sqrt(s.damping))
+        self._A_cols = self._A[:, :-1]
+        self._task_blocks = []
+        r0 = 0
+        for task, k in zip(self.tasks, dims):
+            self._task_blocks.append((task, self._A[r0:r0 + k, :-1], self._A[r0:r0 + k, -1]))
+            r0 += k
+        self._rows = [lim for lim in self.limits if int(lim.dim) > 0]
         m = sum(int(lim.dim) for lim in self._rows)
         self._m = m
-        # rows whose negative bounds push a pair back out (CollisionAvoidanceLimit.restore):
-        # relaxed to 0 if that makes the problem infeasible (see step)
-        relax = []
-        for lim in self._rows:
-            relax += [getattr(lim, "restore", 0.0) > 0] * int(lim.dim)
-        self._relax = np.flatnonzero(relax) + n if any(relax) else None
         self._qd_prev = np.zeros(n)
-        # The QP's cost as one least-squares matrix, so that P and c come out of one product:
-        #   A = [ √W J_e | √W v*                                  ]   (6 rows, the frame task)
-        #       [ s I    | (w_p / s) (q̇_post + k_p (q_post - q))  ]   (nv rows), s = √(μ + w_p)
-        # AᵀA = [P | -c]: the posture rows carry the damping too ((μ + w_p) I and -w_p v_post).
-        self._A = np.zeros((6 + n, n + 1))
-        self._J_cols = self._A[:6, :-1]  # views into A
-        self._v_col = self._A[:6, -1]
-        self._post_col = self._A[6:, -1]
-        self._A_cols = self._A[:, :-1]
-        # the (w_p, k_p) the posture rows currently hold (none yet)
-        self._posture: tuple[float, float] | tuple[None, None] = (None, None)
-        self._set_posture_rows(s.posture_weight, s.posture_gain)
-        self._posture_default: tuple[float, float] = (s.posture_weight, s.posture_gain)
-        self._posture = self._posture_default
-        self._mq = np.empty(n)
-        self._q_home = np.array(robot.q_home)
-        cont = np.asarray(getattr(robot, "continuous", np.zeros(n, bool)), bool)
-        self._cont = cont if cont.any() else None  # no position limit there (±inf)
-        self._vmax = np.array(robot.v_max)
-        self._neg_vmax = -self._vmax
-        self._inv_dt = 1.0 / self.dt
-        if self._default_box:
-            cl, vl = self._box
-            self._qmin_dt = np.array(cl.q_min) / self.dt
-            self._qmax_dt = np.array(cl.q_max) / self.dt
-            self._vmax = np.array(vl.v_max)
-            self._neg_vmax = -self._vmax
         # upper triangle of P in CSC order: column j holds rows 0..j
         rows: list[int] = []
         cols: list[int] = []
@@ -262,14 +282,14 @@ class QPController:
         self._u = np.full(n + m, INF)
         # the box bounds are views into the bounds of the whole problem (no copy per tick)
         self._lo, self._hi = self._l[:n], self._u[:n]
-        # each dense limit's columns in the constraint values (after the identity's column 0)
-        # and its in-place writer (CollisionAvoidanceLimit.write_qp_rows), if any
+        # each dense limit's block: its columns of the constraint values (after the
+        # identity's column 0) and its bounds in u
         self._row_blocks = []
         r0 = 1
         for lim in self._rows:
             k = int(lim.dim)
-            self._row_blocks.append((lim, getattr(lim, "write_qp_rows", None),
-                                     self._Ax[:, r0:r0 + k], self._u[n + r0 - 1:n + r0 - 1 + k]))
+            self._row_blocks.append((lim, self._Ax[:, r0:r0 + k],
+                                     self._u[n + r0 - 1:n + r0 - 1 + k]))
             r0 += k
         self._qp = osqp.OSQP()
         opts = dict(
@@ -298,45 +318,16 @@ class QPController:
         ):
             self._ext = None
 
-    def _set_posture_rows(self, weight: float, gain: float) -> None:
-        """Write the damping / posture rows of the least-squares matrix for ``(w_p, k_p)``."""
-        if self._posture == (weight, gain):
-            return
-        sr = sqrt(self.settings.damping + weight)
-        np.fill_diagonal(self._A[6:, :-1], sr)
-        self._post_scale = weight / sr  # (w_p / s)
-        self._post_kp = gain
-        self._posture = (weight, gain)
-        self.posture_task.weight, self.posture_task.gain = weight, gain
-        if (weight, gain) == getattr(self, "_posture_default", None):
-            self._posture = self._posture_default  # identity check on the hot path
-
     def reset(self) -> None:
         """Drop the warm start and the previous command (e.g. before an unrelated motion)."""
         n = self.robot.nv
         self._qp.warm_start(x=np.zeros(n), y=np.zeros(n + self._m))
         self._qd_prev = np.zeros(n)
 
-    def _bounds(self, q: NDArray) -> tuple[NDArray, NDArray]:
-        lo, hi, mq = self._lo, self._hi, self._mq  # preallocated (osqp copies its inputs)
-        if self._default_box:
-            np.multiply(q, -self._inv_dt, out=mq)
-            np.maximum(np.add(mq, self._qmin_dt, out=lo), self._neg_vmax, out=lo)
-            np.minimum(np.add(mq, self._qmax_dt, out=hi), self._vmax, out=hi)
-        else:
-            lo.fill(-INF)
-            hi.fill(INF)
-            for lim in self._box:
-                a, b = lim.compute_qp_bounds(q, self.dt, self._qd_prev)
-                np.maximum(lo, a, out=lo)
-                np.minimum(hi, b, out=hi)
-        np.minimum(lo, hi, out=lo)  # q a hair outside a limit: allow only moving back in
-        return lo, hi
-
     def step(
         self,
         q: ArrayLike,
-        T_ref: pin.SE3,
+        T_ref: pin.SE3 | None = None,
         v_ref: ArrayLike | None = None,
         q_posture: ArrayLike | None = None,
         qd_posture: ArrayLike | None = None,
@@ -349,75 +340,73 @@ class QPController:
         ----------
         q : array_like of shape (nq,)
             Current configuration (inside the limits).
-        T_ref : pinocchio.SE3
-            Reference grasp-frame pose in the base frame.
+        T_ref : pinocchio.SE3, optional
+            Reference grasp-frame pose in the base frame (the frame task's target; None: the
+            target it has).
         v_ref : array_like of shape (6,), optional
             Reference twist ``[v; ω]`` in base axes (linear velocity of the reference frame's
             origin).
         q_posture : array_like of shape (nq,), optional
-            The posture the redundancy is pulled towards; the home configuration by default.
+            The posture the redundancy is pulled towards this tick; the posture task's own
+            target (the home configuration by default) otherwise.
         qd_posture : array_like of shape (nv,), optional
             Feed-forward joint velocity of the posture term (a joint-space reference), so that
             the term reads ``w_p/2 ‖q̇ − (q̇_post + k_p (q_post − q))‖²``.
         posture_weight, posture_gain : float, optional
-            Override ``settings.posture_weight`` / ``settings.posture_gain`` for this tick (to
-            track a joint-space reference closely).
+            Override the posture task's weight / gain for this tick (to track a joint-space
+            reference closely).
 
         Returns
         -------
         ControlStep
         """
+        ft = self.frame_task
+        if T_ref is not None:
+            if ft is None:
+                raise InputError("step(T_ref=...): the controller has no FrameTask")
+            ft.T_ref = T_ref
+            ft.v_ref = None if v_ref is None else np.asarray(v_ref, dtype=float)
+        pt = self.posture_task
+        if pt is not None:
+            pt.override(q_posture, qd_posture, posture_weight, posture_gain)
+        elif not (q_posture is None and qd_posture is None and posture_weight is None
+                  and posture_gain is None):
+            raise InputError("step(q_posture=...): the controller has no PostureTask")
+        return self.solve(q)
+
+    def solve(self, q: ArrayLike) -> ControlStep:
+        """One tick with the tasks' current targets: the joint velocity at ``q`` (nq,).
+
+        Returns
+        -------
+        ControlStep
+            Its error fields are the first :class:`FrameTask`'s (NaN without one).
+        """
         t0 = time.perf_counter()
-        model, data = self.model, self.data
+        model, data, dt = self.model, self.data, self.dt
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(model, data, q)
-        ft = self.frame_task
-        ft.T_ref = T_ref
-        ft.v_ref = None if v_ref is None else np.asarray(v_ref, dtype=float)
-        ft.compute_residual(model, data, self._J_cols, self._v_col)
-        if posture_weight is None and posture_gain is None:
-            if self._posture is not self._posture_default:
-                self._set_posture_rows(*self._posture_default)
-        else:
-            st = self.settings
-            self._set_posture_rows(
-                st.posture_weight if posture_weight is None else float(posture_weight),
-                st.posture_gain if posture_gain is None else float(posture_gain),
-            )
-        post = self._post_col  # (w_p / s) (q̇_post + k_p (q_post - q))
-        np.subtract(self._q_home if q_posture is None else q_posture, q, out=post)
-        if self._cont is not None:  # a continuous joint is pulled the short way round
-            pc = post[self._cont]
-            post[self._cont] = pc - _TWO_PI * np.round(pc / _TWO_PI)
-        post *= self._post_scale * self._post_kp
-        if qd_posture is not None:
-            post += self._post_scale * np.asarray(qd_posture, dtype=float)
+        for task, A_k, b_k in self._task_blocks:  # each task's rows into its block
+            task.write_rows(model, data, q, A_k, b_k)
         G = np.dot(self._A_cols.T, self._A)  # (nv, nv + 1) = [P | -c]
         Px = G.take(self._p_idx)  # upper triangle of P, CSC order
         c = np.negative(G[:, -1])  # (nv,)
-        if self._default_box:  # inlined _bounds (the hot path)
-            lo, hi, mq = self._lo, self._hi, self._mq
-            np.multiply(q, -self._inv_dt, out=mq)
-            np.maximum(np.add(mq, self._qmin_dt, out=lo), self._neg_vmax, out=lo)
-            np.minimum(np.add(mq, self._qmax_dt, out=hi), self._vmax, out=hi)
-            np.minimum(lo, hi, out=lo)
-        else:
-            lo, hi = self._bounds(q)
+        lo, hi = self._lo, self._hi  # views of the problem's bounds l, u
+        lo.fill(-INF)
+        hi.fill(INF)
+        qd_prev = self._qd_prev
+        for lim in self.limits:  # each limit's box, intersected
+            lim.write_qp_bounds(q, dt, qd_prev, lo, hi)
+        np.minimum(lo, hi, out=lo)  # q a hair outside a limit: allow only moving back in
         n = len(lo)
-        d_min = float("inf")
+        d_min = inf
         ext = self._ext
         if self._m:
             l, u = self._l, self._u
-            # (lo and hi are views of l and u; each limit's rows go into its own views of the
-            # constraint values and of u, at unit norm: see write_unit_rows)
-            for lim, write, Gt_k, h_k in self._row_blocks:
-                if write is not None:  # the limit writes them in place
-                    write(model, data, q, self.dt, Gt_k, h_k)
-                else:
-                    con = lim.compute_qp_inequalities(model, data, q, self.dt)
-                    write_unit_rows(con.G, con.h, Gt_k, h_k)
-                    np.clip(h_k, -1e29, INF, out=h_k)  # inactive: inf; keep l <= u for OSQP
-                d_min = min(d_min, getattr(lim, "min_distance", d_min))
+            for lim, Gt_k, h_k in self._row_blocks:  # each limit's dense rows, in its block
+                lim.write_qp_rows(model, data, q, dt, Gt_k, h_k)
+                if lim.min_distance < d_min:
+                    d_min = lim.min_distance
             Ax = self._Ax.ravel()
             if ext is not None:
                 ext.update_data_vec(c, l, u)
@@ -429,25 +418,20 @@ class QPController:
             ext.update_data_mat(Px, None, None, None)
         else:  # pragma: no cover - public-API fallback
             self._qp.update(q=c, l=lo, u=hi, Px=Px)
-        if ext is not None:
-            ext.solve()
-            x = ext.solution.x
-            info = ext.info
-        else:  # pragma: no cover - public-API fallback
-            res = self._qp.solve(raise_error=False)
-            x, info = res.x, res.info
-        status_val = int(info.status_val)
-        iters = int(info.iter)
-        if status_val in _INFEASIBLE and self._relax is not None and ext is not None:
-            u = self._u
-            ur = u[self._relax]
-            if (ur < 0).any():  # the push-back cannot be met: only forbid getting closer
-                u[self._relax] = np.maximum(ur, 0.0)
-                ext.update_data_vec(None, None, u)
-                ext.solve()
-                x, info = ext.solution.x, ext.info
-                status_val = int(info.status_val)
-                iters += int(info.iter)
+        x, status_val, iters = self._solve_qp()
+        if status_val in _INFEASIBLE and self._m:
+            # a limit may loosen its rows (the collision limit: a push-back that cannot be
+            # met becomes "no closer"); then once more
+            relaxed = False
+            for lim, _, h_k in self._row_blocks:
+                relaxed = lim.relax(h_k) or relaxed
+            if relaxed:
+                if ext is not None:
+                    ext.update_data_vec(None, None, self._u)
+                else:  # pragma: no cover - public-API fallback
+                    self._qp.update(u=self._u)
+                x, status_val, more = self._solve_qp()
+                iters += more
         if x is None or not isfinite(x.dot(x)):  # never propagate a NaN or inf: stop instead
             x, status_val = np.zeros(n), STATUS_NOT_FINITE
         elif status_val not in _USABLE:  # infeasible, non-convex, unsolved: stop
@@ -456,8 +440,22 @@ class QPController:
         self._qd_prev = qdot
         tick = time.perf_counter() - t0
         # reporting, outside the timed tick
+        ft = self.frame_task
+        if ft is None:
+            nan = float("nan")
+            return ControlStep(qdot, np.full(6, nan), nan, nan, status_val, iters, tick, d_min)
         e = ft.error
-        d = T_ref.translation - ft.M.translation
+        d = ft.T_ref.translation - ft.M.translation
         w = e[3:]
         return ControlStep(qdot, e, sqrt(d @ d), sqrt(w @ w), status_val, iters, tick,
                            d_min)
+
+    def _solve_qp(self) -> tuple:
+        """OSQP's ``(x, status_val, iterations)`` of the problem as updated."""
+        ext = self._ext
+        if ext is not None:
+            ext.solve()
+            info = ext.info
+            return ext.solution.x, int(info.status_val), int(info.iter)
+        res = self._qp.solve(raise_error=False)  # pragma: no cover - public-API fallback
+        return res.x, int(res.info.status_val), int(res.info.iter)  # pragma: no cover

@@ -1,10 +1,17 @@
 r"""Limits of the QP controller: each one linear inequalities ``G q̇ ≤ h`` on joint velocities.
 
-A limit gives ``Constraint(G, h)`` (mink's ``Limit.compute_qp_inequalities``, pink's
-``Limit``); the controller only stacks them. The box limits (configuration, velocity,
-acceleration) also give their bounds ``lo ≤ q̇ ≤ hi`` directly (``compute_qp_bounds``), which
-the controller intersects into the identity rows of its one OSQP problem; the collision limit
-adds dense rows.
+Every limit implements the :class:`Limit` protocol (mink's and pink's ``Limit``): it gives
+``Constraint(G, h)`` (:meth:`Limit.compute_qp_inequalities`), and it writes itself into the
+block of the controller's one OSQP problem that the controller hands it:
+
+* bounds on ``q̇`` itself (a box ``lo ≤ q̇ ≤ hi``), intersected into the identity rows
+  (:meth:`Limit.write_qp_bounds`: the configuration, velocity and acceleration limits);
+* ``dim`` dense rows (:meth:`Limit.write_qp_rows`: the collision limit; by default the rows of
+  ``compute_qp_inequalities`` at unit norm, :func:`write_unit_rows`).
+
+A limit of your own subclasses :class:`Limit` (``examples/08_custom_limit.py``: a joint speed
+cap); if the QP turns infeasible the controller asks each limit to :meth:`Limit.relax` its
+rows once.
 
 * :class:`ConfigurationLimit`: ``(q_min − q)/dt ≤ q̇ ≤ (q_max − q)/dt`` — the position limits
   hold after one period of integration.
@@ -39,6 +46,7 @@ adds dense rows.
 
 from __future__ import annotations
 
+import abc
 import math
 from typing import NamedTuple, Protocol
 
@@ -52,6 +60,7 @@ from graspplan.robot.distances import ConvexPairDistances, PairArrays
 
 __all__ = [
     "Constraint",
+    "Limit",
     "ConfigurationLimit",
     "VelocityLimit",
     "AccelerationLimit",
@@ -83,12 +92,64 @@ def _box_constraint(lo: NDArray, hi: NDArray) -> Constraint:
     return Constraint(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([hi, -lo]))
 
 
-class ConfigurationLimit:
+class Limit(abc.ABC):
+    """The protocol of a controller limit: linear inequalities ``G q̇ ≤ h`` (module docstring).
+
+    Subclasses implement :meth:`compute_qp_inequalities` and override :meth:`write_qp_bounds`
+    (a box on ``q̇``) or set ``dim`` (dense rows, written by :meth:`write_qp_rows`).
+
+    Attributes
+    ----------
+    dim : int
+        The dense rows the limit writes (0: a box only).
+    min_distance : float
+        [m] the smallest distance the limit measured at its last call (inf: it measures none),
+        reported in ``ControlStep.min_distance``.
+    """
+
+    dim: int = 0
+    min_distance: float = math.inf
+
+    @abc.abstractmethod
+    def compute_qp_inequalities(self, model: pin.Model, data: pin.Data, q: NDArray, dt: float,
+                                qd_prev: NDArray | None = None) -> Constraint:
+        """``Constraint(G (m, nv), h (m,))`` at ``q`` (nq,) over the period ``dt`` [s];
+        ``qd_prev`` (nv,) the last command.
+        """
+
+    def write_qp_bounds(self, q: NDArray, dt: float, qd_prev: NDArray | None, lo: NDArray,
+                        hi: NDArray) -> None:
+        """Intersect the limit's box ``lo ≤ q̇ ≤ hi`` into ``lo``, ``hi`` (nv,) in place (the
+        controller's bounds of its identity rows); by default none.
+        """
+        return None
+
+    def write_qp_rows(self, model: pin.Model, data: pin.Data, q: NDArray, dt: float,
+                      Gt: NDArray, h: NDArray) -> None:
+        """Write the ``dim`` dense rows, transposed and at unit norm, into ``Gt`` (nv, dim) and
+        ``h`` (dim,); an inactive row gets ``h = INF``. By default the rows of
+        :meth:`compute_qp_inequalities` (which must then have ``dim`` rows).
+        """
+        con = self.compute_qp_inequalities(model, data, q, dt)
+        write_unit_rows(con.G, con.h, Gt, h)
+        np.clip(h, -1e29, INF, out=h)  # inactive: inf; keep l <= u for OSQP
+
+    def relax(self, h: NDArray) -> bool:
+        """Loosen the bounds ``h`` (dim,) of the rows written last, in place, after the QP
+        turned out infeasible; whether anything changed (by default nothing: False).
+        """
+        return False
+
+
+class ConfigurationLimit(Limit):
     """``(q_min − q)/dt ≤ q̇ ≤ (q_max − q)/dt``, with ``q_min, q_max`` of shape (nq,)."""
 
     def __init__(self, q_min: ArrayLike, q_max: ArrayLike):
         self.q_min = np.array(q_min, dtype=float)
         self.q_max = np.array(q_max, dtype=float)
+        self._dt = math.nan  # the period of the cached q_min / dt, q_max / dt
+        n = len(self.q_min)
+        self._mq, self._t = np.empty(n), np.empty(n)
 
     def compute_qp_bounds(self, q: NDArray, dt: float, qd_prev: NDArray | None = None):
         """``(lo, hi)``, each of shape (nv,)."""
@@ -99,12 +160,24 @@ class ConfigurationLimit:
         """``Constraint(G (2nv, nv), h (2nv,))`` (``model`` and ``data`` are not used)."""
         return _box_constraint(*self.compute_qp_bounds(np.asarray(q, float), dt))
 
+    def write_qp_bounds(self, q: NDArray, dt: float, qd_prev: NDArray | None, lo: NDArray,
+                        hi: NDArray) -> None:
+        """Intersect ``(q_min − q)/dt ≤ q̇ ≤ (q_max − q)/dt`` into ``lo``, ``hi`` (nv,)."""
+        if dt != self._dt:
+            self._dt, self._inv_dt = dt, 1.0 / dt
+            self._lo_dt, self._hi_dt = self.q_min / dt, self.q_max / dt
+        mq, t = self._mq, self._t
+        np.multiply(q, -self._inv_dt, out=mq)
+        np.maximum(lo, np.add(mq, self._lo_dt, out=t), out=lo)
+        np.minimum(hi, np.add(mq, self._hi_dt, out=t), out=hi)
 
-class VelocityLimit:
+
+class VelocityLimit(Limit):
     """``|q̇| ≤ v_max``, with ``v_max`` of shape (nv,)."""
 
     def __init__(self, v_max: ArrayLike):
         self.v_max = np.array(v_max, dtype=float)
+        self._neg = -self.v_max
 
     def compute_qp_bounds(self, q: NDArray, dt: float, qd_prev: NDArray | None = None):
         """``(lo, hi)``, each of shape (nv,)."""
@@ -115,8 +188,14 @@ class VelocityLimit:
         """``Constraint(G (2nv, nv), h (2nv,))`` (``model`` and ``data`` are not used)."""
         return _box_constraint(*self.compute_qp_bounds(np.asarray(q, float), dt))
 
+    def write_qp_bounds(self, q: NDArray, dt: float, qd_prev: NDArray | None, lo: NDArray,
+                        hi: NDArray) -> None:
+        """Intersect ``−v_max ≤ q̇ ≤ v_max`` into ``lo``, ``hi`` (nv,)."""
+        np.maximum(lo, self._neg, out=lo)
+        np.minimum(hi, self.v_max, out=hi)
 
-class AccelerationLimit:
+
+class AccelerationLimit(Limit):
     """``|q̇ − q̇_prev| ≤ a_max dt``, with ``a_max`` of shape (nv,); no bound without
     ``q̇_prev``.
     """
@@ -137,6 +216,13 @@ class AccelerationLimit:
         """``Constraint(G (2nv, nv), h (2nv,))`` (``model`` and ``data`` are not used)."""
         return _box_constraint(*self.compute_qp_bounds(np.asarray(q, float), dt, qd_prev))
 
+    def write_qp_bounds(self, q: NDArray, dt: float, qd_prev: NDArray | None, lo: NDArray,
+                        hi: NDArray) -> None:
+        """Intersect ``q̇_prev − a_max dt ≤ q̇ ≤ q̇_prev + a_max dt`` into ``lo``, ``hi``."""
+        a, b = self.compute_qp_bounds(q, dt, qd_prev)
+        np.maximum(lo, a, out=lo)
+        np.minimum(hi, b, out=hi)
+
 
 class DistanceProvider(Protocol):
     """Anything with the scene ``CollisionChecker``'s ``distances`` method."""
@@ -146,7 +232,7 @@ class DistanceProvider(Protocol):
         ...
 
 
-class CollisionAvoidanceLimit:
+class CollisionAvoidanceLimit(Limit):
     """The velocity damper on the nearest pairs (module docstring).
 
     Parameters
@@ -228,6 +314,15 @@ class CollisionAvoidanceLimit:
             m = len(rows[1])
             G[:m], h[:m] = rows
         return Constraint(G, h)
+
+    def relax(self, h: NDArray) -> bool:
+        """Push-back bounds (``h < 0``, a pair inside ``d_min``) the QP cannot meet become
+        "no closer" (``h = 0``); whether there were any (never with ``restore = 0``).
+        """
+        if self.restore <= 0 or not (h < 0).any():
+            return False
+        np.maximum(h, 0.0, out=h)
+        return True
 
     def write_qp_rows(self, model: pin.Model, data: pin.Data, q: NDArray, dt: float,
                       Gt: NDArray, h: NDArray) -> None:

@@ -1,26 +1,38 @@
 """Simulated kinematic execution of a reach: IK → Ruckig reference → QP controller → joints.
 
+``reach(robot, target, options, **overrides)`` is :func:`plan_reach` (what to drive through)
+then :func:`simulate` (the controller tracking it), with a :class:`ReachOptions`:
+
 1. IK of the grasp pose (inside the joint limits) and of the pre-grasp pose (backed off
    ``pregrasp_offset`` along the grasp frame's approach axis +z, solved from the grasp solution
-   so that both are on the same IK branch).
+   so that both are on the same IK branch), and the straight approach's configurations between
+   them (≤ 5 mm of hand travel apart) — or a selected candidate's own configurations, as the
+   selector checked them (at its approach step).
 2. The reference: a jerk-limited joint-space Ruckig segment from the start configuration (home
-   or ``q0``) to the pre-grasp configuration, then a straight Cartesian Ruckig segment from the
-   pre-grasp pose to the grasp pose. Both are state to state. (Joint space for the long move:
-   it cannot drive the arm into a joint limit or across a singularity; Cartesian for the
-   approach: the gripper must move straight along its approach axis.)
-3. The QP controller tracks it at ``rate`` Hz — the pose of the reference (FK of the joint
-   reference in the first segment, with its joint velocity as posture feed-forward) — and its
+   or ``q0``) to the pre-grasp configuration, then a jerk-limited joint trajectory through the
+   approach's configurations to the grasp (:func:`~graspplan.robot.trajectory.time_parametrize`:
+   it passes through each of them exactly). (Joint space for the long move: it cannot drive
+   the arm into a joint limit or across a singularity; through the approach's configurations
+   for the approach: the gripper moves straight along its approach axis, through exactly the
+   configurations that were checked.)
+3. The QP controller (:class:`~graspplan.robot.controller.QPController`, with the caller's
+   ``tasks`` and ``limits`` if given) tracks it at ``rate`` Hz — the pose of the reference
+   (FK of the joint reference, with its joint velocity as posture feed-forward) — and its
    joint velocities are integrated (``q += q̇ dt``). After the reference ends the controller
    regulates the grasp pose until the grasp frame is within ``pos_tol`` / ``rot_tol``
    (converged), until the robot stalls, or until ``settle_time`` has passed.
 
-An unreachable target (no IK solution) gives ``converged = False`` with the reason: the
+Without the IK check (``ik_check=False``) the reference is Cartesian all the way. An
+unreachable target (no IK solution) gives ``converged = False`` with the reason: the
 reference then goes to the closest configuration the IK found and the robot stops there.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -38,18 +50,23 @@ from graspplan.robot.ik import (
     solve_approach_path,
     solve_ik,
 )
+from graspplan.robot.limits import Limit, default_limits
 from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
+from graspplan.robot.tasks import Task
 from graspplan.robot.trajectory import (
     CartesianSegment,
     JointSegment,
     JointTrajectory,
     plan_approach,
     plan_joint_segment,
-    plan_segment,
     pregrasp_pose,
+    time_parametrize,
 )
 
-__all__ = ["ReachReport", "reach"]
+__all__ = ["Phase", "ReachOptions", "ReachPlan", "ReachReport", "plan_reach", "reach",
+           "simulate"]
+
+_TWO_PI = 2.0 * np.pi
 
 #: [rad] largest joint change between the pre-grasp and the grasp IK solutions for which the
 #: straight Cartesian approach is used (beyond it the two are on different IK branches).
@@ -173,56 +190,15 @@ def _num(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def reach(
-    robot: Robot,
-    target_pose: ArrayLike | None = None,
-    *,
-    candidate=None,
-    q_goal: ArrayLike | None = None,
-    q_pregrasp: ArrayLike | None = None,
-    checker=None,
-    planner: str | None = "RRTConnect",
-    planning_time: float = 1.0,
-    collision_limit: bool = True,
-    clearance_every: int = 10,
-    q0: ArrayLike | None = None,
-    rate: float = 500.0,
-    pregrasp_offset: float = PREGRASP_OFFSET,
-    settings: ControllerSettings | None = None,
-    pos_tol: float = 1e-3,
-    rot_tol: float = math.radians(1.0),
-    settle_time: float = 2.0,
-    stall_speed: float = 1e-2,
-    stall_time: float = 0.2,
-    ik_check: bool = True,
-    ik_time_budget: float = 0.05,
-    ik_max_restarts: int = 200,
-    rng: np.random.Generator | None = None,
-    record_every: int | None = None,
-    reference_scale: float = 0.8,
-    fingers=None,
-) -> ReachReport:
-    """Simulate reaching ``target_pose`` with the grasp frame.
+@dataclass(frozen=True)
+class ReachOptions:
+    """How :func:`plan_reach` plans and :func:`simulate` runs a reach (SI units).
 
-    Parameters
+    ``reach(robot, target, rate=250.0)`` is ``reach(robot, target, ReachOptions(rate=250.0))``;
+    :meth:`replace` changes fields by name, validated.
+
+    Attributes
     ----------
-    robot : Robot
-    target_pose : array_like of shape (7,), optional
-        ``[x y z qw qx qy qz]`` of the grasp frame in the world. Optional when ``candidate`` or
-        ``q_goal`` is given (then the grasp frame at ``q_goal``).
-    candidate : graspplan.selector.Candidate, optional
-        A selected grasp: the robot drives to exactly its vetted ``q_pregrasp`` and ``q_goal``
-        (what the selector checked), its pose is the target and its pre-grasp offset is used.
-    q_goal, q_pregrasp : array_like of shape (nq,), optional
-        The grasp and pre-grasp configurations to drive to (instead of solving IK here). They
-        must reach the target (and its pre-grasp pose) within ``pos_tol`` / ``rot_tol``.
-    checker : graspplan.robot.collision.CollisionChecker, optional
-        The scene: the joint-space move from the start to the pre-grasp configuration and the
-        straight approach are collision-checked before anything moves; a collision ends the
-        reach at the start with ``converged = False`` and the colliding pair as the reason —
-        unless ``planner`` finds a way around (then the planned, time-parametrised path is
-        followed). With a checker the controller keeps its collision limit on the joint-space
-        moves, and the clearance of the executed trajectory is measured.
     planner : str or None
         The OMPL planner used when the straight joint-space move to the pre-grasp collides
         (:data:`graspplan.robot.planning.PLANNERS`); None: no planning (a colliding move is
@@ -231,18 +207,17 @@ def reach(
         [s] the planner's time limit.
     collision_limit : bool
         With a checker: the controller's velocity damper on the nearest robot–environment and
-        self pairs during the joint-space moves (the straight approach to the grasp, which the
-        checker vetted, runs without it: there the fingers must come close to the object).
+        self pairs during the moves to the pre-grasp (the straight approach to the grasp, which
+        the checker vetted, runs without it: there the fingers must come close to the object).
     clearance_every : int
         With a checker: the scene's clearance is measured every this many ticks (and at the
         last one).
-    q0 : array_like of shape (nq,), optional
-        Start configuration (inside the limits); the home configuration by default.
     rate : float
         [Hz] control rate.
     pregrasp_offset : float
-        [m] back-off of the pre-grasp pose along the grasp frame's approach axis (+z).
-    settings : ControllerSettings, optional
+        [m] back-off of the pre-grasp pose along the grasp frame's approach axis (+z); a
+        candidate's own offset is used for a candidate.
+    settings : ControllerSettings or None
         Gains; ``gain * dt`` must not exceed 1.
     pos_tol, rot_tol : float
         [m], [rad] convergence thresholds.
@@ -256,9 +231,7 @@ def reach(
     ik_time_budget, ik_max_restarts : float, int
         Limits of each IK solve (target and pre-grasp). The run is deterministic for a given
         ``rng`` when the restarts, not the wall-clock budget, end the searches.
-    rng : numpy.random.Generator, optional
-        For the IK check's restarts.
-    record_every : int, optional
+    record_every : int or None
         Decimation of ``qs``; by default about 50 frames per second.
     reference_scale : float
         Fraction of the joint velocity / acceleration / jerk limits the joint-space reference
@@ -267,16 +240,245 @@ def reach(
         With a checker: the gripper opening of every collision check (``"open"``,
         ``"closed"``, a fraction or the gripper joints' values, validated against the URDF's
         limits); the checker's by default.
+    """
+
+    planner: str | None = "RRTConnect"
+    planning_time: float = 1.0
+    collision_limit: bool = True
+    clearance_every: int = 10
+    rate: float = 500.0
+    pregrasp_offset: float = PREGRASP_OFFSET
+    settings: ControllerSettings | None = None
+    pos_tol: float = 1e-3
+    rot_tol: float = math.radians(1.0)
+    settle_time: float = 2.0
+    stall_speed: float = 1e-2
+    stall_time: float = 0.2
+    ik_check: bool = True
+    ik_time_budget: float = 0.05
+    ik_max_restarts: int = 200
+    record_every: int | None = None
+    reference_scale: float = 0.8
+    fingers: Any = None
+
+    def __post_init__(self):
+        if not (math.isfinite(self.pregrasp_offset) and self.pregrasp_offset >= 0):
+            raise InputError(f"pregrasp_offset must be >= 0 m, got {self.pregrasp_offset!r}")
+        if self.planner is not None:
+            from graspplan.robot.planning import PLANNERS
+
+            if self.planner not in PLANNERS:
+                raise InputError(f"planner {self.planner!r} is not available; choose one of "
+                                 f"{', '.join(PLANNERS)}")
+        if not (math.isfinite(self.planning_time) and self.planning_time > 0):
+            raise InputError(f"planning_time must be a positive number of seconds, got "
+                             f"{self.planning_time!r}")
+        if not (math.isfinite(self.rate) and self.rate > 0):
+            raise InputError(f"rate must be a positive number of Hz, got {self.rate!r}")
+        gain = self.controller_settings.gain
+        if gain / self.rate > 1.0:
+            raise InputError(f"controller gain {gain:g}/s is unstable at {self.rate:g} Hz "
+                             f"(gain * dt = {gain / self.rate:.3g} > 1)")
+        if not (0 < self.reference_scale <= 1):
+            raise InputError(f"reference_scale must be in (0, 1], got {self.reference_scale!r}")
+
+    @property
+    def controller_settings(self) -> ControllerSettings:
+        """``settings``, or the default :class:`ControllerSettings`."""
+        return self.settings or ControllerSettings()
+
+    def replace(self, **overrides) -> ReachOptions:
+        """A copy with some fields changed; an unknown name is an :class:`InputError`."""
+        names = [f.name for f in fields(self)]
+        for k in overrides:
+            if k not in names:
+                raise InputError(f"unknown reach option {k!r}; the options are "
+                                 f"{', '.join(names)}")
+        return dataclasses.replace(self, **overrides)
+
+
+class Phase(NamedTuple):
+    """One phase of a reach's reference (base frame)."""
+
+    segment: CartesianSegment | JointSegment | JointTrajectory
+    """The reference: a Cartesian segment, or a joint-space one (a joint trajectory)."""
+    posture: NDArray[np.float64] | None
+    """Shape (nq,): the posture of a Cartesian phase (None for a joint phase, which tracks its
+    joint reference)."""
+    guarded: bool = True
+    """A joint phase that runs with the collision limit (when there is one): the moves to the
+    pre-grasp; not the approach, where the fingers come close to the object."""
+
+
+class ReachPlan(NamedTuple):
+    """What :func:`plan_reach` decided, and :func:`simulate` runs (base frame unless said)."""
+
+    phases: tuple[Phase, ...]
+    """The reference, phase after phase."""
+    goal: pin.SE3
+    """The grasp-frame pose regulated after the reference."""
+    posture: NDArray[np.float64] | None
+    """Shape (nq,): the posture of that regulation (the grasp configuration)."""
+    reachable: bool
+    """Whether the goal is the target (False: the closest configuration the IK found)."""
+    approach: str
+    """How the reference was built (:attr:`ReachReport.approach`)."""
+    approach_qs: NDArray[np.float64] | None = None
+    """Shape (k, nq): the straight approach's configurations, pre-grasp to grasp — a
+    candidate's own (``q_pregrasp``, ``q_approach``, ``q_goal``) — which the approach phase
+    passes through, each at one of its waypoint times."""
+    q_start: NDArray[np.float64] | None = None
+    """Shape (nq,): the start configuration."""
+    target: NDArray[np.float64] | None = None
+    """Shape (7,): the target grasp pose in the world."""
+    ik: IKResult | None = None
+    """The reachability check (None when skipped)."""
+    given: bool = False
+    """The pre-grasp / grasp configurations were given (a candidate) rather than solved."""
+    checker: Any = None
+    """The scene's collision checker (with the options' finger opening), or None."""
+    planning: Any = None
+    """The planner's :class:`~graspplan.robot.planning.PlanResult` (None: no planning)."""
+    collision_free: bool | None = None
+    """The plan is certified collision-free (None: no scene)."""
+    refused: str | None = None
+    """Why the motion is refused before it starts (None: it may run)."""
+    options: ReachOptions | None = None
+    """The options it was planned with (and runs with)."""
+
+    @property
+    def duration(self) -> float:
+        """[s] the reference's duration."""
+        return float(sum(p.segment.duration for p in self.phases))
+
+    def phase_at(self, t: float) -> tuple[Phase, float]:
+        """The phase at time ``t`` [s] of the reference and the time into it."""
+        for ph in self.phases:
+            if t <= ph.segment.duration or ph is self.phases[-1]:
+                break
+            t -= ph.segment.duration
+        return ph, t
+
+    def sample(self, robot: Robot, data: pin.Data, t: float):
+        """``(T_ref, v_ref (6,), q_posture, qd_posture)`` at time ``t`` [s] of the plan."""
+        ph, t = self.phase_at(t)
+        seg = ph.segment
+        if isinstance(seg, CartesianSegment):
+            ref = seg.sample(t)
+            return ref.pose, ref.twist, ph.posture, None
+        jref = seg.sample(t)  # joint space: the reference pose is FK of the reference joints
+        m, fid = robot.model, robot.grasp_frame_id
+        pin.computeJointJacobians(m, data, jref.q)
+        T_ref = pin.SE3(pin.updateFramePlacement(m, data, fid))
+        J = pin.getFrameJacobian(m, data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
+        return T_ref, J @ jref.qd, jref.q, jref.qd
+
+
+def reach(
+    robot: Robot,
+    target_pose: ArrayLike | None = None,
+    options: ReachOptions | None = None,
+    *,
+    candidate=None,
+    q_goal: ArrayLike | None = None,
+    q_pregrasp: ArrayLike | None = None,
+    checker=None,
+    q0: ArrayLike | None = None,
+    rng: np.random.Generator | None = None,
+    tasks: Sequence[Task] | None = None,
+    limits: Sequence[Limit] | None = None,
+    **overrides,
+) -> ReachReport:
+    """Simulate reaching ``target_pose`` with the grasp frame: :func:`plan_reach`, then
+    :func:`simulate`.
+
+    Parameters
+    ----------
+    robot : Robot
+    target_pose, candidate, q_goal, q_pregrasp, checker, q0, rng
+        As in :func:`plan_reach`.
+    options : ReachOptions, optional
+    tasks, limits : sequence, optional
+        As in :func:`simulate`.
+    **overrides
+        Fields of :class:`ReachOptions` (``rate=250.0``, ``planner=None``, …) on top of
+        ``options``; an unknown name is an :class:`~graspplan.errors.InputError`.
 
     Returns
     -------
     ReachReport
     """
+    opts = (options or ReachOptions()).replace(**overrides) if overrides else options
+    plan = plan_reach(robot, target_pose, candidate=candidate, q_goal=q_goal,
+                      q_pregrasp=q_pregrasp, checker=checker, q0=q0, rng=rng, options=opts)
+    return simulate(robot, plan, tasks=tasks, limits=limits)
+
+
+def plan_reach(
+    robot: Robot,
+    target_pose: ArrayLike | None = None,
+    *,
+    candidate=None,
+    q_goal: ArrayLike | None = None,
+    q_pregrasp: ArrayLike | None = None,
+    checker=None,
+    q0: ArrayLike | None = None,
+    rng: np.random.Generator | None = None,
+    options: ReachOptions | None = None,
+) -> ReachPlan:
+    """Plan a reach: IK (unless given), the reference, and its collision certificate.
+
+    1. IK of the grasp pose (inside the joint limits) and of the pre-grasp pose (backed off
+       ``pregrasp_offset`` along the grasp frame's approach axis +z, solved from the grasp
+       solution so that both are on the same IK branch), and the straight approach's
+       configurations between them — or a candidate's own.
+    2. The reference: a jerk-limited joint-space Ruckig segment from the start configuration
+       (home or ``q0``) to the pre-grasp configuration, then the approach: a jerk-limited joint
+       trajectory through the approach's configurations (each ≤ the approach step of hand
+       travel apart on the straight line), so the robot drives through exactly the
+       configurations that were checked.
+    3. With a ``checker``: both certified free (:mod:`graspplan.robot.certify`); a joint move
+       that is not is replaced by a planned path (``options.planner``), or the reach is
+       refused (:attr:`ReachPlan.refused`).
+
+    Parameters
+    ----------
+    robot : Robot
+    target_pose : array_like of shape (7,), optional
+        ``[x y z qw qx qy qz]`` of the grasp frame in the world. Optional when ``candidate`` or
+        ``q_goal`` is given (then the grasp frame at ``q_goal``).
+    candidate : graspplan.selector.Candidate, optional
+        A selected grasp: the robot drives to exactly its vetted ``q_pregrasp``, through its
+        ``q_approach`` to its ``q_goal`` (what the selector checked, at the selector's approach
+        step); its pose is the target and its pre-grasp offset is used.
+    q_goal, q_pregrasp : array_like of shape (nq,), optional
+        The grasp and pre-grasp configurations to drive to (instead of solving IK here). They
+        must reach the target (and its pre-grasp pose) within ``pos_tol`` / ``rot_tol``.
+    checker : graspplan.robot.collision.CollisionChecker, optional
+        The scene: the move from the start to the pre-grasp configuration and the approach are
+        certified collision-free before anything moves; a collision refuses the reach (the
+        colliding pair is the reason) — unless the planner finds a way around. With a checker
+        the controller keeps its collision limit on the moves to the pre-grasp, and the
+        clearance of the executed trajectory is measured.
+    q0 : array_like of shape (nq,), optional
+        Start configuration (inside the limits); the home configuration by default.
+    rng : numpy.random.Generator, optional
+        For the IK's restarts and the planner's seed.
+    options : ReachOptions, optional
+
+    Returns
+    -------
+    ReachPlan
+    """
+    opts = options or ReachOptions()
+    pregrasp_offset = opts.pregrasp_offset
+    q_approach = None
     if candidate is not None:
         if q_goal is not None or q_pregrasp is not None:
             raise InputError("give either candidate or q_goal / q_pregrasp, not both")
         target_pose = candidate.grasp_pose if target_pose is None else target_pose
         q_goal, q_pregrasp = candidate.q_goal, candidate.q_pregrasp
+        q_approach = candidate.q_approach
         pregrasp_offset = float(np.linalg.norm(np.asarray(candidate.grasp_pose[:3])
                                                - np.asarray(candidate.pregrasp_pose[:3])))
     given = q_goal is not None
@@ -289,75 +491,105 @@ def reach(
     elif target_pose is None:
         raise InputError("reach needs a target pose, a candidate or q_goal")
     target = check_target(target_pose)
-    if not (math.isfinite(pregrasp_offset) and pregrasp_offset >= 0):
-        raise InputError(f"pregrasp_offset must be >= 0 m, got {pregrasp_offset!r}")
-    if planner is not None:
-        from graspplan.robot.planning import PLANNERS
-
-        if planner not in PLANNERS:
-            raise InputError(f"planner {planner!r} is not available; choose one of "
-                             f"{', '.join(PLANNERS)}")
-    if not (math.isfinite(planning_time) and planning_time > 0):
-        raise InputError(f"planning_time must be a positive number of seconds, got "
-                         f"{planning_time!r}")
-    if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
     q = np.array(robot.q_home if q0 is None else robot.check_q(q0, what="q0", within_limits=True))
-    dt = 1.0 / rate
-    settings = settings or ControllerSettings()
-    if settings.gain * dt > 1.0:
-        raise InputError(f"controller gain {settings.gain:g}/s is unstable at {rate:g} Hz "
-                         f"(gain * dt = {settings.gain * dt:.3g} > 1)")
-    record_every = record_every or max(1, int(round(rate / 50.0)))
     rng = rng or np.random.default_rng(0)
-
-    if not (0 < reference_scale <= 1):
-        raise InputError(f"reference_scale must be in (0, 1], got {reference_scale!r}")
     ik = None
-    ik_limits: dict[str, Any] = {"time_budget": ik_time_budget, "max_restarts": ik_max_restarts,
-                 "pos_tol": pos_tol, "rot_tol": rot_tol}
+    ik_limits: dict[str, Any] = {"time_budget": opts.ik_time_budget,
+                                 "max_restarts": opts.ik_max_restarts,
+                                 "pos_tol": opts.pos_tol, "rot_tol": opts.rot_tol}
+    scale = opts.reference_scale
     if given:
-        plan = _given_plan(robot, q, target, q_goal, q_pregrasp, pregrasp_offset, rng,
-                           ik_limits, reference_scale)
+        plan = _given_plan(robot, q, target, q_goal, q_pregrasp, q_approach, pregrasp_offset,
+                           rng, ik_limits, scale)
     else:
-        if ik_check:
+        if opts.ik_check:
             ik = _solve_goal(robot, target, q, rng, ik_limits)
-        plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, reference_scale)
-    collision_free = None
-    planning = None
-    if fingers is not None:
+        plan = _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale)
+    plan = plan._replace(q_start=q, target=target, ik=ik, given=given, options=opts)
+    if opts.fingers is not None:
         if checker is None:
             raise InputError("fingers: the gripper opening needs a checker (a scene)")
-        checker = checker.with_fingers(fingers)
-    if checker is not None:
-        seed = int(rng.integers(2**31 - 1))
-        plan, planning, hit = _check_plan(robot, checker, plan, planner, planning_time, seed)
-        collision_free = hit is None
-        if hit is not None:
-            return _refused(robot, q, target, rate, ik, hit, given, planning)
-    t_ref_end = plan.duration
-    ctl = QPController(robot, dt, settings)
-    guard = ctl  # the controller of the joint-space moves
-    if checker is not None and collision_limit:
-        from graspplan.robot.limits import collision_limit as make_limit
-        from graspplan.robot.limits import default_limits
+        checker = checker.with_fingers(opts.fingers)
+    if checker is None:
+        return plan
+    seed = int(rng.integers(2**31 - 1))
+    plan, planning, hit = _check_plan(robot, checker, plan, opts.planner, opts.planning_time,
+                                      seed)
+    return plan._replace(checker=checker, planning=planning, collision_free=hit is None,
+                         refused=hit)
 
-        guard = QPController(robot, dt, settings,
-                             limits=default_limits(robot) + (make_limit(checker),))
+
+def simulate(robot: Robot, plan: ReachPlan, *, tasks: Sequence[Task] | None = None,
+             limits: Sequence[Limit] | None = None) -> ReachReport:
+    """Run a :class:`ReachPlan`: the QP controller tracks its reference, then regulates.
+
+    The controller tracks the reference at ``options.rate`` Hz — the pose of the reference
+    (FK of the joint reference in a joint phase, with its joint velocity as posture
+    feed-forward) — and its joint velocities are integrated (``q += q̇ dt``). After the
+    reference ends the controller regulates the grasp pose until the grasp frame is within
+    ``pos_tol`` / ``rot_tol`` (converged), until the robot stalls, or until ``settle_time`` has
+    passed. A refused plan gives its report without moving.
+
+    Parameters
+    ----------
+    robot : Robot
+    plan : ReachPlan
+    tasks : sequence of Task, optional
+        The controller's tasks; by default
+        :func:`~graspplan.robot.controller.default_tasks` from ``options.settings``. They must
+        include a :class:`~graspplan.robot.tasks.FrameTask` on the grasp frame and a
+        :class:`~graspplan.robot.tasks.PostureTask` (the reference drives both).
+    limits : sequence of Limit, optional
+        The controller's limits; by default
+        :func:`~graspplan.robot.limits.default_limits`. With a checker and
+        ``options.collision_limit``, the moves to the pre-grasp add the collision limit.
+
+    Returns
+    -------
+    ReachReport
+    """
+    opts = plan.options or ReachOptions()
+    q, target, ik, given, checker = plan.q_start, plan.target, plan.ik, plan.given, plan.checker
+    if q is None or target is None:
+        raise InputError("simulate needs a plan from plan_reach")
+    rate = float(opts.rate)
+    if plan.refused is not None:
+        return _refused(robot, q, target, rate, ik, plan.refused, given, plan.planning)
+    collision_free = plan.collision_free
+    dt = 1.0 / rate
+    settings = opts.controller_settings
+    limits = tuple(default_limits(robot) if limits is None else limits)
+    ctl = QPController(robot, dt, tasks, limits, settings=settings)
+    ft = ctl.frame_task
+    if ft is None or ft.frame_id != robot.grasp_frame_id or ctl.posture_task is None:
+        raise InputError("reach's tasks need a FrameTask on the grasp frame and a PostureTask")
+    if ft.gain * dt > 1.0:
+        raise InputError(f"frame task gain {ft.gain:g}/s is unstable at {rate:g} Hz "
+                         f"(gain * dt = {ft.gain * dt:.3g} > 1)")
+    track_gain = ft.gain
+    guard = ctl  # the controller of the moves to the pre-grasp
+    if checker is not None and opts.collision_limit:
+        from graspplan.robot.limits import collision_limit as make_limit
+
+        guard = QPController(robot, dt, ctl.tasks, limits + (make_limit(checker),),
+                             settings=settings)
+    pos_tol, rot_tol = opts.pos_tol, opts.rot_tol
+    record_every = opts.record_every or max(1, int(round(rate / 50.0)))
+    t_ref_end = plan.duration
     min_clearance = math.inf
-    every = max(1, int(clearance_every))
+    every = max(1, int(opts.clearance_every))
     ref_data = robot.model.createData()
     v_max = np.asarray(robot.v_max)
     q_min, q_max = robot.q_min, robot.q_max
 
-    n_max = int(math.ceil((t_ref_end + settle_time) / dt)) + 1
+    n_max = int(math.ceil((t_ref_end + opts.settle_time) / dt)) + 1
     tick_times = np.empty(n_max)
     executed = np.empty((n_max + 1, robot.nq))  # every tick's configuration
     executed[0] = q
     peak = 0.0
     margin = robot.limit_margin(q)
     still = 0
-    n_still = max(1, int(round(stall_time / dt)))
+    n_still = max(1, int(round(opts.stall_time / dt)))
     speed = 0.0
     reason = ""
     converged = False
@@ -373,8 +605,9 @@ def reach(
             if qd_post is None:
                 st = ctl.step(q, T_ref, v_ref, q_post)
             else:  # a joint-space phase: track the joint reference as closely as the pose
-                st = guard.step(q, T_ref, v_ref, q_post, qd_post, _JOINT_TRACKING_WEIGHT,
-                                settings.gain)
+                c = guard if plan.phase_at(t)[0].guarded else ctl
+                st = c.step(q, T_ref, v_ref, q_post, qd_post, _JOINT_TRACKING_WEIGHT,
+                            track_gain)
         tick_times[k] = st.tick_time
         if not st.solved:
             unsolved += 1
@@ -393,14 +626,14 @@ def reach(
         if checker is not None and k % every == 0:
             min_clearance = min(min_clearance, checker.check(q, distances=True).clearance)
         if after:
-            still = still + 1 if speed < stall_speed else 0
+            still = still + 1 if speed < opts.stall_speed else 0
             if still >= n_still:
                 reason = ("stalled short of the target: the robot stopped" if plan.reachable
                           else "the robot stopped at the closest configuration found")
                 break
         if k >= n_max:
             reason = (f"not within {pos_tol * 1e3:g} mm / {math.degrees(rot_tol):g} deg "
-                      f"{settle_time:g} s after the reference ended; stopped")
+                      f"{opts.settle_time:g} s after the reference ended; stopped")
             break
     executed[k] = q  # (a run that converged ends before the tick's integration)
     frames = np.arange(0, k + 1, record_every)  # the recorded ticks, and the last one
@@ -441,7 +674,7 @@ def reach(
         ticks=k,
         tick_time_median_us=float(np.median(tt)),
         tick_time_p99_us=float(np.percentile(tt, 99)),
-        rate=float(rate),
+        rate=rate,
         q_final=q,
         pose_final=se3_to_pose(M),
         qs=executed[frames],
@@ -452,7 +685,7 @@ def reach(
         given_configurations=given,
         unsolved_ticks=unsolved,
         last_unsolved_status=last_status,
-        **_planning_fields(planning),
+        **_planning_fields(plan.planning),
         min_clearance=min_clearance if checker is not None else math.nan,
     )
 
@@ -500,9 +733,9 @@ def _refused(robot: Robot, q: NDArray, target: NDArray, rate: float, ik, reason:
         **_planning_fields(planning))
 
 
-def _segment_motion(robot: Robot, seg: JointSegment):
-    """A joint segment's Ruckig reference as a motion to certify (within the robot's velocity
-    and acceleration limits, which the reference keeps).
+def _segment_motion(robot: Robot, seg: JointSegment | JointTrajectory):
+    """A joint reference (a segment or a trajectory) as a motion to certify (within the
+    robot's velocity and acceleration limits, which the reference keeps).
     """
     from graspplan.robot.certify import sampled_curve
 
@@ -510,18 +743,18 @@ def _segment_motion(robot: Robot, seg: JointSegment):
                          robot.a_max)
 
 
-def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
+def _check_plan(robot, checker, plan: ReachPlan, planner, planning_time, seed):
     """Certify a plan free before it runs, planning around what blocks a joint move.
 
-    The joint-space segments are certified (:mod:`graspplan.robot.certify`: conservative
-    advancement on the exact geometry) along their Ruckig reference (what the controller
-    tracks); one that is not is replaced by the certified, time-parametrised path of
-    :func:`~graspplan.robot.planning.plan_motion` (when a ``planner`` is given). The straight
-    approach is certified along the configurations solved on the line (``plan.approach_qs``).
+    The joint-space moves to the pre-grasp are certified (:mod:`graspplan.robot.certify`:
+    conservative advancement on the exact geometry) along their Ruckig reference (what the
+    controller tracks); one that is not is replaced by the certified, time-parametrised path of
+    :func:`~graspplan.robot.planning.plan_motion` (when a ``planner`` is given). The approach is
+    certified along its joint trajectory through the approach's configurations.
 
     Returns
     -------
-    plan : _Plan
+    plan : ReachPlan
         With planned joint phases where the straight ones collided.
     planning : PlanResult or None
         The planner's outcome (None: no planning was needed).
@@ -535,6 +768,12 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
     planning = None
     for i, ph in enumerate(phases):
         seg = ph.segment
+        if not ph.guarded:  # the approach
+            assert isinstance(seg, JointTrajectory)  # (a joint trajectory, _approach_plan)
+            cert = certifier.certify(_segment_motion(robot, seg))
+            if not cert.ok:
+                return plan, planning, f"the straight approach collides: {cert.reason}"
+            continue
         if not isinstance(seg, JointSegment):
             continue
         cert = certifier.certify(_segment_motion(robot, seg))
@@ -552,67 +791,25 @@ def _check_plan(robot, checker, plan: _Plan, planner, planning_time, seed):
             return plan, planning, (f"{what} collides ({cert.reason}) and {planner} found no "
                                     f"way around: {mp.result.reason}")
         assert mp.trajectory is not None  # a successful plan has its trajectory
-        phases[i] = _Phase(mp.trajectory, ph.posture)
-    plan = plan._replace(phases=tuple(phases))
-    if plan.approach_qs is not None and len(plan.approach_qs):
-        cert = certifier.certify_dense(plan.approach_qs)  # short, near contact: densely
-        if not cert.ok:
-            return plan, planning, f"the straight approach collides: {cert.reason}"
-    return plan, planning, None
+        phases[i] = Phase(mp.trajectory, ph.posture)
+    return plan._replace(phases=tuple(phases)), planning, None
 
 
-class _Phase(NamedTuple):
-    segment: CartesianSegment | JointSegment | JointTrajectory  # a planned move: a trajectory
-    posture: NDArray[np.float64] | None  # None: follow the joint reference (joint phases)
-
-
-class _Plan(NamedTuple):
-    """The reference phases and what the controller regulates after them (base frame)."""
-
-    phases: tuple[_Phase, ...]
-    goal: pin.SE3
-    posture: NDArray[np.float64] | None
-    reachable: bool
-    approach: str
-    approach_qs: NDArray[np.float64] | None = None  # (k, nq) configurations along the approach
-
-    @property
-    def duration(self) -> float:
-        return float(sum(p.segment.duration for p in self.phases))
-
-    def sample(self, robot: Robot, data: pin.Data, t: float):
-        """``(T_ref, v_ref (6,), q_posture, qd_posture)`` at time ``t`` [s] of the plan."""
-        for ph in self.phases:
-            if t <= ph.segment.duration or ph is self.phases[-1]:
-                break
-            t -= ph.segment.duration
-        seg = ph.segment
-        if isinstance(seg, CartesianSegment):
-            ref = seg.sample(t)
-            return ref.pose, ref.twist, ph.posture, None
-        jref = seg.sample(t)  # joint space: the reference pose is FK of the reference joints
-        m, fid = robot.model, robot.grasp_frame_id
-        pin.computeJointJacobians(m, data, jref.q)
-        T_ref = pin.SE3(pin.updateFramePlacement(m, data, fid))
-        J = pin.getFrameJacobian(m, data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
-        return T_ref, J @ jref.qd, jref.q, jref.qd
-
-
-def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan:
-    """Choose the reference (see :func:`reach`)."""
+def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> ReachPlan:
+    """Choose the reference (see :func:`plan_reach`)."""
     T_goal = robot.world_to_base(pose_to_se3(target))
     limits = robot.cartesian_limits
     lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
     if ik is None:  # no IK: Cartesian all the way, redundancy pulled towards home
         start = robot.world_to_base(robot.fk_se3(q))
         traj = plan_approach(start, T_goal, limits, pregrasp_offset=pregrasp_offset)
-        phases = tuple(_Phase(seg, np.array(robot.q_home))
-                       for seg in traj.segments)
-        return _Plan(phases, T_goal, np.array(robot.q_home), True, "cartesian")
+        phases = tuple(Phase(seg, np.array(robot.q_home)) for seg in traj.segments)
+        return ReachPlan(phases, T_goal, np.array(robot.q_home), True, "cartesian")
     if not ik.success:  # go to the closest configuration found and stop there
         seg = plan_joint_segment(q, ik.q, *lims, continuous=robot.continuous)
         goal = robot.world_to_base(robot.fk_se3(ik.q))
-        return _Plan((_Phase(seg, None),), goal, ik.q, False, "joint (closest configuration)")
+        return ReachPlan((Phase(seg, None),), goal, ik.q, False,
+                         "joint (closest configuration)")
     q_goal = ik.q
     if pregrasp_offset > 0:
         pre_world = pregrasp_pose(pose_to_se3(target), pregrasp_offset)
@@ -627,13 +824,30 @@ def _plan(robot, q, target, ik, pregrasp_offset, rng, ik_limits, scale) -> _Plan
             # the straight line must stay on the branch too (no joint jumps along it)
             qs = _approach_configurations(robot, pre_ik.q, q_goal, target, pregrasp_offset)
         if qs is not None:
-            T_pre = robot.world_to_base(pre_world)
-            joint = plan_joint_segment(q, pre_ik.q, *lims, continuous=robot.continuous)
-            approach = plan_segment(T_pre, T_goal, limits)
-            return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
-                         "joint to pre-grasp, straight approach", qs)
+            return _approach_plan(robot, q, qs, T_goal, lims)
     seg = plan_joint_segment(q, q_goal, *lims, continuous=robot.continuous)
-    return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint")
+    return ReachPlan((Phase(seg, None),), T_goal, q_goal, True, "joint")
+
+
+def _approach_plan(robot, q, qs, T_goal, lims) -> ReachPlan:
+    """The joint move from ``q`` to the pre-grasp ``qs[0]``, then the approach through the
+    configurations ``qs`` (k, nq) to the grasp ``qs[-1]``.
+
+    The approach is one jerk-limited joint trajectory through the waypoints ``qs``
+    (:func:`~graspplan.robot.trajectory.time_parametrize`, inside the joint limits): it passes
+    through each of them exactly. On a continuous joint the whole approach is first moved by
+    the whole turns that take the pre-grasp the short way from ``q`` (the same configurations).
+    """
+    qs = np.asarray(qs, dtype=float)
+    c = robot.continuous
+    if c.any():
+        turns = np.where(c, _TWO_PI * np.round((q - qs[0]) / _TWO_PI), 0.0)
+        if turns.any():
+            qs = qs + turns
+    joint = plan_joint_segment(q, qs[0], *lims, continuous=c)
+    approach = time_parametrize(qs, *lims, q_min=robot.q_min, q_max=robot.q_max)
+    return ReachPlan((Phase(joint, None), Phase(approach, None, guarded=False)), T_goal,
+                     qs[-1], True, "joint to pre-grasp, straight approach", qs)
 
 
 def _approach_configurations(robot, q_pre, q_goal, target, offset):
@@ -650,17 +864,20 @@ def _approach_configurations(robot, q_pre, q_goal, target, offset):
     return np.vstack([q_pre[None], path[0], q_goal[None]])
 
 
-def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale) -> _Plan:
-    """The reference to given pre-grasp / grasp configurations (a selected candidate)."""
+def _given_plan(robot, q, target, q_goal, q_pre, q_approach, offset, rng, ik_limits,
+                scale) -> ReachPlan:
+    """The reference to given pre-grasp / grasp configurations (a selected candidate: also its
+    approach configurations ``q_approach`` (W, nq), driven through as they are).
+    """
     T_world = pose_to_se3(target)
     T_goal = robot.world_to_base(T_world)
     tol = (ik_limits["pos_tol"], ik_limits["rot_tol"])
     _check_reaches(robot, q_goal, T_world, tol, "q_goal", "the target")
-    q_goal = robot.wrap(q_goal, q if q_pre is None else robot.wrap(q_pre, q))  # the short way
     lims = (scale * robot.v_max, scale * robot.a_max, scale * robot.j_max)
     if offset <= 0:
+        q_goal = robot.wrap(q_goal, q)  # the short way
         seg = plan_joint_segment(q, q_goal, *lims, continuous=robot.continuous)
-        return _Plan((_Phase(seg, None),), T_goal, q_goal, True, "joint", q_goal[None])
+        return ReachPlan((Phase(seg, None),), T_goal, q_goal, True, "joint", q_goal[None])
     pre_world = pregrasp_pose(T_world, offset)
     if q_pre is None:
         r = solve_ik(robot, se3_to_pose(pre_world), q0=q_goal, rng=rng,
@@ -671,15 +888,20 @@ def _given_plan(robot, q, target, q_goal, q_pre, offset, rng, ik_limits, scale) 
         q_pre = r.q
     else:
         q_pre = robot.check_q(q_pre, what="q_pregrasp", within_limits=True)
-        q_pre = robot.wrap(q_pre, q)  # continuous joints: the short way from q
         _check_reaches(robot, q_pre, pre_world, tol, "q_pregrasp", "the pre-grasp pose")
-    joint = plan_joint_segment(q, q_pre, *lims, continuous=robot.continuous)
-    approach = plan_segment(robot.world_to_base(pre_world), T_goal, robot.cartesian_limits)
-    qs = _approach_configurations(robot, q_pre, q_goal, target, offset)
-    if qs is None:
-        raise InputError("the straight approach from q_pregrasp to q_goal leaves their IK branch")
-    return _Plan((_Phase(joint, None), _Phase(approach, q_goal)), T_goal, q_goal, True,
-                 "joint to pre-grasp, straight approach", qs)
+    if q_approach is None:
+        q_goal = robot.wrap(q_goal, q_pre)  # continuous joints: the short way from q_pre
+        qs = _approach_configurations(robot, q_pre, q_goal, target, offset)
+        if qs is None:
+            raise InputError("the straight approach from q_pregrasp to q_goal leaves their "
+                             "IK branch")
+    else:  # the candidate's own, checked by the selector: driven through as they are
+        qa = np.asarray(q_approach, dtype=float)
+        if qa.ndim != 2 or qa.shape[1] != robot.nq or not np.isfinite(qa).all():
+            raise InputError(f"q_approach: expected a finite array of shape (k, {robot.nq}), "
+                             f"got {qa.shape}")
+        qs = np.vstack([q_pre[None], qa, q_goal[None]])
+    return _approach_plan(robot, q, qs, T_goal, lims)
 
 
 def _check_reaches(robot, q, T_world: pin.SE3, tol, what: str, pose: str) -> None:
