@@ -15,6 +15,7 @@ CASES = [
     ("04_reach.py", [], "converged: True"),
     ("05_acronym_menu.py", ["--quick"], "successful grasps"),
     ("06_reachability_study.py", ["--quick"], "menu-weighted reachable fraction"),
+    ("08_custom_limit.py", [], "cap held at every tick: True"),
 ]
 
 

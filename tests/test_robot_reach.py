@@ -9,7 +9,7 @@ import pytest
 
 from graspplan.errors import InputError
 from graspplan.robot import available_robots, load_robot
-from graspplan.robot.reach import ReachReport, reach
+from graspplan.robot.reach import ReachOptions, ReachPlan, ReachReport, plan_reach, reach, simulate
 
 POS_TOL, ROT_TOL = 1e-3, np.deg2rad(1.0)
 
@@ -112,3 +112,77 @@ def test_bad_input():
         reach(r, good, rate=-1.0)
     with pytest.raises(InputError, match="unstable"):
         reach(r, good, rate=10.0)
+
+
+# ------------------------------------------------ options, plan_reach + simulate, candidates
+def test_options_are_validated_by_name():
+    r = load_robot("panda")
+    good = r.fk(r.q_home)
+    with pytest.raises(InputError, match="unknown reach option 'rat'"):
+        reach(r, good, rat=250.0)
+    with pytest.raises(InputError, match="rate"):
+        ReachOptions(rate=0.0)
+    with pytest.raises(InputError, match="planner 'RRTfast'"):
+        ReachOptions().replace(planner="RRTfast")
+
+
+def test_reach_is_plan_reach_then_simulate():
+    r = load_robot("ur5")
+    target = r.fk(r.clip(r.q_home + 0.3))
+    opts = ReachOptions(rate=250.0, settle_time=1.0)
+    a = reach(r, target, rate=250.0, settle_time=1.0, rng=np.random.default_rng(3))
+    b = reach(r, target, opts, rng=np.random.default_rng(3))
+    plan = plan_reach(r, target, rng=np.random.default_rng(3), options=opts)
+    assert isinstance(plan, ReachPlan) and plan.refused is None and plan.options is opts
+    c = simulate(r, plan)
+    for rep in (b, c):
+        assert rep.converged and rep.rate == 250.0
+        np.testing.assert_array_equal(rep.qs, a.qs)
+        assert rep.to_dict().keys() == a.to_dict().keys()
+
+
+@pytest.fixture(scope="module")
+def coarse_candidate():
+    """A Panda grasp of the hammer selected at a non-default approach step (2 cm: 4 checked
+    configurations between the pre-grasp and the grasp, instead of 19 at 5 mm)."""
+    from graspplan.menu import GraspMenu
+    from graspplan.selector import GraspSelector
+
+    r = load_robot("panda")
+    sel = GraspSelector(GraspMenu.load("hammer"), r, table=0.0, approach_step=0.02)
+    best = sel.select([0.5, -0.1, 0.015, 1.0, 0.0, 0.0, 0.0], clusters="handle",
+                      n_candidates=4, rng=np.random.default_rng(1)).best
+    assert best is not None and best.q_approach.shape == (4, r.nq)
+    return r, best
+
+
+def test_reach_executes_the_candidates_configurations(coarse_candidate):
+    """At the selector's own (non-default) step: the approach the controller tracks passes
+    through exactly the candidate's pre-grasp, approach and grasp configurations, and the
+    executed ticks pass through each of them (to the tracking error), none re-solved."""
+    r, c = coarse_candidate
+    chain = np.vstack([c.q_pregrasp, c.q_approach, c.q_goal])  # (6, nq)
+    plan = plan_reach(r, candidate=c)
+    assert plan.given and plan.approach == "joint to pre-grasp, straight approach"
+    np.testing.assert_array_equal(plan.approach_qs, chain)  # bit for bit
+    approach = plan.phases[-1]
+    assert not approach.guarded
+    np.testing.assert_array_equal(approach.segment.waypoints, chain)
+    at = np.array([approach.segment.sample(t).q for t in approach.segment.boundaries])
+    np.testing.assert_allclose(at, chain, atol=1e-12)  # the reference is at each of them
+    np.testing.assert_array_equal(plan.phases[0].segment.goal, c.q_pregrasp)
+    rep = simulate(r, plan._replace(options=ReachOptions(record_every=1)))
+    assert rep.converged, rep.reason
+    # the executed ticks pass by every one of the candidate's configurations
+    gap = np.abs(rep.qs[:, None, :] - chain[None]).max(axis=2).min(axis=0)  # (6,)
+    assert np.all(gap < 2e-3), gap
+    np.testing.assert_allclose(rep.q_final, c.q_goal, atol=2e-3)
+
+
+def test_a_candidates_approach_is_checked_for_shape(coarse_candidate):
+    import dataclasses
+
+    r, c = coarse_candidate
+    bad = dataclasses.replace(c, q_approach=c.q_approach[:, :3])
+    with pytest.raises(InputError, match="q_approach"):
+        plan_reach(r, candidate=bad)

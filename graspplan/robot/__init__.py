@@ -4,7 +4,12 @@ Poses are ``[x, y, z, qw, qx, qy, qz]`` (metres, **wxyz**) in the world frame (t
 ``base`` pose applies); Jacobians are ``LOCAL_WORLD_ALIGNED`` (see :meth:`Robot.jacobian`).
 """
 
-from graspplan.robot.controller import ControllerSettings, ControlStep, QPController
+from graspplan.robot.controller import (
+    ControllerSettings,
+    ControlStep,
+    QPController,
+    default_tasks,
+)
 from graspplan.robot.ik import (
     ApproachIK,
     BatchIKResult,
@@ -15,6 +20,7 @@ from graspplan.robot.ik import (
     solve_ik_batch,
 )
 from graspplan.robot.kinematics import KinematicChain
+from graspplan.robot.limits import Limit, default_limits
 from graspplan.robot.model import (
     CartesianLimits,
     GripperSpec,
@@ -25,7 +31,15 @@ from graspplan.robot.model import (
     se3_to_pose,
 )
 from graspplan.robot.planning import MotionPlan, PlanResult, plan_motion, plan_path
-from graspplan.robot.reach import ReachReport, reach
+from graspplan.robot.reach import (
+    ReachOptions,
+    ReachPlan,
+    ReachReport,
+    plan_reach,
+    reach,
+    simulate,
+)
+from graspplan.robot.tasks import FrameTask, PostureTask, Task
 from graspplan.robot.trajectory import (
     CartesianSegment,
     CartesianTrajectory,
@@ -44,6 +58,9 @@ __all__ = [
     "CartesianLimits",
     "CartesianSegment",
     "CartesianTrajectory",
+    "FrameTask",
+    "Limit",
+    "PostureTask",
     "ControlStep",
     "ControllerSettings",
     "GripperSpec",
@@ -55,19 +72,26 @@ __all__ = [
     "MotionPlan",
     "PlanResult",
     "QPController",
+    "ReachOptions",
+    "ReachPlan",
     "ReachReport",
     "Robot",
+    "Task",
     "available_robots",
+    "default_limits",
+    "default_tasks",
     "load_robot",
     "plan_approach",
     "plan_motion",
     "plan_path",
+    "plan_reach",
     "plan_joint_segment",
     "plan_segment",
     "pose_to_se3",
     "pregrasp_pose",
     "reach",
     "se3_to_pose",
+    "simulate",
     "solve_approach_batch",
     "solve_ik",
     "solve_ik_batch",
