@@ -254,6 +254,13 @@ class QPController:
             self._task_blocks.append((task, self._A[r0:r0 + k, :-1], self._A[r0:r0 + k, -1]))
             r0 += k
         self._rows = [lim for lim in self.limits if int(lim.dim) > 0]
+        # the boxes that change with q (or the last command), written every tick, on top of
+        # the constant ones, written once (e.g. the velocity limit)
+        self._varying = [lim for lim in self.limits if not lim.constant_box]
+        self._lo0, self._hi0 = np.full(n, -INF), np.full(n, INF)
+        for lim in self.limits:
+            if lim.constant_box:
+                lim.write_qp_bounds(robot.q_home, self.dt, None, self._lo0, self._hi0)
         m = sum(int(lim.dim) for lim in self._rows)
         self._m = m
         self._qd_prev = np.zeros(n)
@@ -392,10 +399,10 @@ class QPController:
         Px = G.take(self._p_idx)  # upper triangle of P, CSC order
         c = np.negative(G[:, -1])  # (nv,)
         lo, hi = self._lo, self._hi  # views of the problem's bounds l, u
-        lo.fill(-INF)
-        hi.fill(INF)
+        np.copyto(lo, self._lo0)  # the constant boxes
+        np.copyto(hi, self._hi0)
         qd_prev = self._qd_prev
-        for lim in self.limits:  # each limit's box, intersected
+        for lim in self._varying:  # each other limit's box, intersected
             lim.write_qp_bounds(q, dt, qd_prev, lo, hi)
         np.minimum(lo, hi, out=lo)  # q a hair outside a limit: allow only moving back in
         n = len(lo)
@@ -418,7 +425,12 @@ class QPController:
             ext.update_data_mat(Px, None, None, None)
         else:  # pragma: no cover - public-API fallback
             self._qp.update(q=c, l=lo, u=hi, Px=Px)
-        x, status_val, iters = self._solve_qp()
+        if ext is not None:  # (the body of _solve_qp: the hot path)
+            ext.solve()
+            x, info = ext.solution.x, ext.info
+            status_val, iters = int(info.status_val), int(info.iter)
+        else:  # pragma: no cover - public-API fallback
+            x, status_val, iters = self._solve_qp()
         if status_val in _INFEASIBLE and self._m:
             # a limit may loosen its rows (the collision limit: a push-back that cannot be
             # met becomes "no closer"); then once more

@@ -105,10 +105,14 @@ class Limit(abc.ABC):
     min_distance : float
         [m] the smallest distance the limit measured at its last call (inf: it measures none),
         reported in ``ControlStep.min_distance``.
+    constant_box : bool
+        The box depends on neither ``q`` nor ``qd_prev`` (only on ``dt``, which is fixed):
+        the controller writes it once, not every tick.
     """
 
     dim: int = 0
     min_distance: float = math.inf
+    constant_box: bool = False
 
     @abc.abstractmethod
     def compute_qp_inequalities(self, model: pin.Model, data: pin.Data, q: NDArray, dt: float,
@@ -174,6 +178,8 @@ class ConfigurationLimit(Limit):
 
 class VelocityLimit(Limit):
     """``|q̇| ≤ v_max``, with ``v_max`` of shape (nv,)."""
+
+    constant_box = True
 
     def __init__(self, v_max: ArrayLike):
         self.v_max = np.array(v_max, dtype=float)

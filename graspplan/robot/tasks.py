@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["Objective", "Task", "FrameTask", "PostureTask"]
 
 _TWO_PI = 2.0 * np.pi
+_NO_OVERRIDE = (None, None, None, None)
 
 
 class Objective(NamedTuple):
@@ -204,7 +205,7 @@ class PostureTask(Task):
         self.dim = len(self.q_posture)
         cont = np.zeros(self.dim, bool) if continuous is None else np.asarray(continuous, bool)
         self._cont = cont if cont.any() else None
-        self._over: tuple = (None, None, None, None)  # (q, qd, weight, gain) of the override
+        self._over: tuple = _NO_OVERRIDE  # (q, qd, weight, gain) of the override
         self._rows_for: NDArray | None = None  # the A block last written, and at which weight
         self._rows_weight = -1.0
         self._sw = 0.0
@@ -220,6 +221,9 @@ class PostureTask(Task):
         the gain; None: the task's own (a target given without a velocity has none).
         ``override()`` ends every override.
         """
+        if q_posture is None and qd_posture is None and weight is None and gain is None:
+            self._over = _NO_OVERRIDE
+            return
         self._over = (None if q_posture is None else np.asarray(q_posture, dtype=float),
                       None if qd_posture is None else np.asarray(qd_posture, dtype=float),
                       None if weight is None else float(weight),
