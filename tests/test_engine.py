@@ -405,13 +405,14 @@ def test_every_default_is_the_engines_constant():
     from graspplan.cli import MAX_PREGRASP_OFFSET, MAX_SEED, build_parser
     from graspplan.client import Client
     from graspplan.robot import ik
-    from graspplan.robot.reach import reach
+    from graspplan.robot.reach import ReachOptions
     from graspplan.selector import GraspSelector
 
     assert ik.PREGRASP_OFFSET is engine.PREGRASP_OFFSET
     assert reach_cli.PREGRASP_OFFSET is engine.PREGRASP_OFFSET
     assert (MAX_PREGRASP_OFFSET, MAX_SEED) == (engine.MAX_PREGRASP_OFFSET, engine.MAX_SEED)
-    for f in (reach, GraspSelector.__init__, Client.select, Client.reach,
+    assert ReachOptions().pregrasp_offset is engine.PREGRASP_OFFSET
+    for f in (GraspSelector.__init__, Client.select, Client.reach,
               engine.reach_target, engine.make_selector):
         assert inspect.signature(f).parameters["pregrasp_offset"].default \
             is engine.PREGRASP_OFFSET, f

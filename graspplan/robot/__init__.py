@@ -10,6 +10,7 @@ from graspplan.robot.controller import (
     QPController,
     default_tasks,
 )
+from graspplan.robot.description import CartesianLimits, GripperSpec, available_robots
 from graspplan.robot.ik import (
     ApproachIK,
     BatchIKResult,
@@ -21,15 +22,6 @@ from graspplan.robot.ik import (
 )
 from graspplan.robot.kinematics import KinematicChain
 from graspplan.robot.limits import Limit, default_limits
-from graspplan.robot.model import (
-    CartesianLimits,
-    GripperSpec,
-    Robot,
-    available_robots,
-    load_robot,
-    pose_to_se3,
-    se3_to_pose,
-)
 from graspplan.robot.planning import MotionPlan, PlanResult, plan_motion, plan_path
 from graspplan.robot.reach import (
     ReachOptions,
@@ -39,6 +31,7 @@ from graspplan.robot.reach import (
     reach,
     simulate,
 )
+from graspplan.robot.robot import Robot, load_robot, pose_to_se3, se3_to_pose
 from graspplan.robot.tasks import FrameTask, PostureTask, Task
 from graspplan.robot.trajectory import (
     CartesianSegment,

@@ -84,7 +84,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
 from graspplan.robot.limits import INF, Limit, default_limits
-from graspplan.robot.model import Robot
+from graspplan.robot.robot import Robot
 from graspplan.robot.tasks import FrameTask, PostureTask, Task
 
 __all__ = ["ControllerSettings", "ControlStep", "QPController", "STATUS_SOLVED",

@@ -367,7 +367,7 @@ class CollisionAvoidanceLimit(Limit):
             p2 = np.array([p.point_other for p in pairs]).reshape(-1, 3)
             j1 = np.array([p.joint_robot for p in pairs], dtype=int)
             j2 = np.array([p.joint_other for p in pairs], dtype=int)
-            B = None if self.robot._base_se3 is None else self.robot.base_se3
+            B = None if self.robot.base_is_identity else self.robot.base_se3
             if B is not None and len(d):  # world -> base frame
                 Rt, t = B.rotation.T, B.translation
                 n, p1, p2 = n @ Rt.T, (p1 - t) @ Rt.T, (p2 - t) @ Rt.T

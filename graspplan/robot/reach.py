@@ -51,7 +51,7 @@ from graspplan.robot.ik import (
     solve_ik,
 )
 from graspplan.robot.limits import Limit, default_limits
-from graspplan.robot.model import Robot, pose_to_se3, se3_to_pose
+from graspplan.robot.robot import Robot, pose_to_se3, se3_to_pose
 from graspplan.robot.tasks import Task
 from graspplan.robot.trajectory import (
     CartesianSegment,
@@ -62,6 +62,7 @@ from graspplan.robot.trajectory import (
     pregrasp_pose,
     time_parametrize,
 )
+from graspplan.robot.turns import whole_turns
 
 __all__ = ["Phase", "ReachOptions", "ReachPlan", "ReachReport", "plan_reach", "reach",
            "simulate"]
@@ -841,7 +842,7 @@ def _approach_plan(robot, q, qs, T_goal, lims) -> ReachPlan:
     qs = np.asarray(qs, dtype=float)
     c = robot.continuous
     if c.any():
-        turns = np.where(c, _TWO_PI * np.round((q - qs[0]) / _TWO_PI), 0.0)
+        turns = np.where(c, _TWO_PI * whole_turns(qs[0] - q), 0.0)
         if turns.any():
             qs = qs + turns
     joint = plan_joint_segment(q, qs[0], *lims, continuous=c)

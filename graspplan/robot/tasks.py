@@ -47,6 +47,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from graspplan.robot.turns import wrap_difference
+
 __all__ = ["Objective", "Task", "FrameTask", "PostureTask"]
 
 _TWO_PI = 2.0 * np.pi
@@ -241,7 +243,7 @@ class PostureTask(Task):
         q_post, qd, _, k = self.effective()
         d = np.subtract(q_post, q)
         if self._cont is not None:
-            d[self._cont] -= _TWO_PI * np.round(d[self._cont] / _TWO_PI)
+            d[self._cont] = wrap_difference(d[self._cont])
         v = k * d
         return v if qd is None else v + qd
 
@@ -268,8 +270,7 @@ class PostureTask(Task):
         np.subtract(q_post, q, out=b)
         cont = self._cont
         if cont is not None:  # a continuous joint is pulled the short way round
-            bc = b[cont]
-            b[cont] = bc - _TWO_PI * np.round(bc / _TWO_PI)
+            b[cont] = wrap_difference(b[cont])
         b *= sw * k
         if qd is not None:
             b += sw * qd

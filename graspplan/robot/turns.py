@@ -10,9 +10,20 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["wrap_difference", "nearest_equivalent", "short_way"]
+__all__ = ["whole_turns", "wrap_difference", "nearest_equivalent", "short_way"]
 
 _TWO_PI = 2.0 * np.pi
+
+
+def whole_turns(d: ArrayLike) -> NDArray[np.float64]:
+    """The whole turns ``k`` (integer-valued floats, shape of ``d``) with ``d + 2πk`` in
+    ``(−π, π]``: ``2πk`` is an exact multiple of a turn, so adding it to an angle moves the
+    angle and nothing else.
+    """
+    d = np.asarray(d, dtype=float)
+    w = np.remainder(d + np.pi, _TWO_PI) - np.pi  # [−π, π)
+    w = np.where(w <= -np.pi, w + _TWO_PI, w)
+    return np.round((w - d) / _TWO_PI)
 
 
 def wrap_difference(d: ArrayLike) -> NDArray[np.float64]:
