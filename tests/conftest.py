@@ -120,18 +120,26 @@ def mesh_clearance():
 REQUIRE_DATA_ENV = "GRASPPLAN_REQUIRE_DATA"
 
 
+def sample_or_skip(path, environ):
+    """``path`` (the ACRONYM sample, found), else a skip saying how to get it, or a failure
+    when ``environ`` has ``GRASPPLAN_REQUIRE_DATA=1`` (CI).
+    """
+    from graspplan.learn.acronym import SAMPLE_HINT
+
+    if path is None:
+        msg = f"the ACRONYM sample is not on this machine: {SAMPLE_HINT}"
+        if environ.get(REQUIRE_DATA_ENV) == "1":
+            pytest.fail(f"{msg} ({REQUIRE_DATA_ENV}=1 requires it)")
+        pytest.skip(msg)
+    return path
+
+
 @pytest.fixture(scope="session")
 def acronym_sample():
     """The ACRONYM sample (not shipped: CC BY-NC), or a skip saying how to get it.
 
     With ``GRASPPLAN_REQUIRE_DATA=1`` (CI) a missing sample fails the test instead.
     """
-    from graspplan.learn.acronym import SAMPLE_HINT, find_sample
+    from graspplan.learn.acronym import find_sample
 
-    path = find_sample()
-    if path is None:
-        msg = f"the ACRONYM sample is not on this machine: {SAMPLE_HINT}"
-        if os.environ.get(REQUIRE_DATA_ENV) == "1":
-            pytest.fail(f"{msg} ({REQUIRE_DATA_ENV}=1 requires it)")
-        pytest.skip(msg)
-    return path
+    return sample_or_skip(find_sample(), os.environ)

@@ -317,24 +317,75 @@ def test_the_meshcat_server_ends_with_view_and_demo(cmd, sig, tmp_path):
         _kill_all(c for c in kids if _alive(c))
 
 
-def test_ctrl_c_while_starting_is_interrupted_not_a_traceback():
-    # a Ctrl-C in Python's own start-up (site, before any graspplan code) is Python's: start
-    # at 0.1 s, when the interpreter runs graspplan's imports
-    # (on a loaded machine the interpreter's own start-up can take longer than a delay: a
-    # traceback that shows no graspplan frame is Python's, before graspplan ran)
-    interrupted = 0
-    for delay in (0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0):
-        p = _start(["menu", HAMMER])
-        time.sleep(delay)
+#: A child that stops at a known point of ``graspplan menu``'s start (argv[2]), tells the parent
+#: through a pipe (fd argv[1]) and blocks until the parent's SIGINT interrupts it.
+_CTRL_C_CHILD = r"""
+import os, sys
+fd, point, model = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+
+def wait_for_ctrl_c(*args, **kwargs):
+    os.write(fd, b"ready\n")
+    os.read(0, 1)  # stdin is a pipe nobody writes to: only the signal ends this wait
+    raise SystemExit("the read ended without a signal")
+
+if point == "import":  # while graspplan.__main__ imports graspplan.cli (no handler yet)
+    import importlib.abc
+
+    class StopAtCli(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name == "graspplan.cli":
+                wait_for_ctrl_c()
+            return None
+
+    sys.meta_path.insert(0, StopAtCli())
+elif point == "handlers":  # while cli.main installs its termination handlers
+    import graspplan.parallel as par
+
+    par.terminate_on_signals = wait_for_ctrl_c
+elif point == "command":  # in the command's own work (the model is being read)
+    import graspplan.cli.menu as menu
+
+    menu.load_model = wait_for_ctrl_c
+from graspplan.__main__ import main
+raise SystemExit(main(["menu", model]))
+"""
+
+
+@pytest.mark.parametrize("point", ["import", "handlers", "command"])
+def test_ctrl_c_while_starting_is_interrupted_not_a_traceback(point):
+    """A real SIGINT, sent when the child says it stands at ``point`` (no sleeps, no race)."""
+    import select
+
+    r, w = os.pipe()
+    p = _start_code(_CTRL_C_CHILD, [str(w), point, str(HAMMER)], pass_fds=(w,),
+                    stdin=subprocess.PIPE)
+    os.close(w)
+    try:
+        ready, _, _ = select.select([r], [], [], 120)
+        line = os.read(r, 64) if ready else b""
+        assert line == b"ready\n", (line, _read(p.err))
         p.send_signal(signal.SIGINT)
         rc, err = _finish(p)
-        if "Traceback" in err:
-            assert "graspplan" not in err, (delay, err)
-            continue
-        # 0: done before the signal; -2: it came while Python was finalising (no output)
-        assert rc in (0, 130, -signal.SIGINT), (delay, rc, err)
-        interrupted += rc == 130 and "interrupted" in err
-    assert interrupted >= 2
+    finally:
+        os.close(r)
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+        p.stdin.close()
+    assert "Traceback" not in err, err
+    assert rc == 130 and "interrupted" in err, (rc, err)
+    assert _read(p.out) == ""  # no (partial) menu printed
+
+
+def _start_code(code: str, args, **kw) -> subprocess.Popen:
+    """``python -c CODE ARGS``, stdout and stderr in files as :func:`_start`'s."""
+    import tempfile
+
+    out, err = tempfile.TemporaryFile(), tempfile.TemporaryFile()
+    p = subprocess.Popen([sys.executable, "-c", code, *args], stdout=out, stderr=err, cwd=REPO,
+                         **kw)
+    p.out, p.err = out, err
+    return p
 
 
 def test_building_the_parser_imports_no_pinocchio():
@@ -483,10 +534,18 @@ def test_deep_nesting_in_a_dict_is_refused_naming_the_key():
 
 
 def test_the_shipped_models_load():
+    """One model per teacher object, each naming its object and every reference grasp."""
     from graspplan.model import load_model
+    from graspplan.synthetic.objects import OBJECTS
 
-    for f in (REPO / "models").glob("*.json"):
-        load_model(f)
+    files = sorted((REPO / "models").glob("*.json"))
+    assert sorted(f.stem for f in files) == sorted(OBJECTS)  # not an empty glob
+    for f in files:
+        m = load_model(f)
+        assert m.object == f.stem, f
+        names = {c.name for c in m.clusters}
+        assert names == {g.name for g in OBJECTS[f.stem].grasps}, (f, names)
+        assert abs(sum(c.weight for c in m.clusters) - 1) < 1e-6, f
 
 
 # ============================================================================ 4. bounded sizes
@@ -573,12 +632,27 @@ def test_json_safe():
     json.dumps(json_safe(obj), allow_nan=False)
 
 
-def test_an_infinite_weight_ratio_is_refused_up_front(demos_csv, tmp_path, capsys):
-    t0 = time.perf_counter()
-    rc, _, err = run_cli(["learn", demos_csv, "-o", tmp_path / "m.json",
-                          "--weight-ratio", "inf"], capsys)
-    assert rc == 2 and "--weight-ratio" in err
-    assert time.perf_counter() - t0 < 5  # not after a fit
+def test_an_infinite_weight_ratio_is_refused_up_front(demos_csv, tmp_path, capsys,
+                                                     monkeypatch):
+    import graspplan.cli.learn as learn_cli
+
+    calls = []
+
+    def stub(name):
+        def work(*args, **kwargs):
+            calls.append(name)
+            raise InputError(f"stub {name}")  # the work a refusal must not reach
+        return work
+
+    for name in ("read_demonstrations", "select_model"):
+        monkeypatch.setattr(learn_cli, name, stub(name))
+    out = tmp_path / "m.json"
+    rc, _, err = run_cli(["learn", demos_csv, "-o", out, "--weight-ratio", "inf"], capsys)
+    assert rc == 2 and "--weight-ratio" in err and "inf" in err, err
+    assert calls == []  # refused before reading the demonstrations, let alone a fit
+    assert not out.exists()
+    rc, _, err = run_cli(["learn", demos_csv, "-o", out, "--weight-ratio", "5"], capsys)
+    assert rc == 2 and calls == ["read_demonstrations"], (calls, err)  # the stubs are live
 
 
 # ============================================================================ 6. robot files
@@ -678,9 +752,16 @@ def test_bad_acronym_files_are_exit_2(over, key, tmp_path, capsys):
 
 
 def test_a_good_acronym_file_still_imports(tmp_path, capsys):
+    from graspplan.learn.demos import read_demonstrations
+
     path = _acronym(tmp_path)
-    rc, _, err = run_cli(["demos", "import-acronym", path, "-o", tmp_path / "d.csv"], capsys)
+    out = tmp_path / "d.csv"
+    rc, text, err = run_cli(["demos", "import-acronym", path, "-o", out], capsys)
     assert rc == 0, err
+    assert str(out) in text and "3 of 3 grasps" in text, text
+    d = read_demonstrations(out)  # every grasp, a finite pose with a unit quaternion
+    assert len(d) == 3 and np.isfinite(d.poses).all()
+    np.testing.assert_allclose(np.linalg.norm(d.poses[:, 3:], axis=1), 1.0, atol=1e-9)
 
 
 # ============================================================================ 7. --duration
@@ -700,13 +781,24 @@ def test_a_non_finite_or_non_positive_duration_is_exit_2(duration, tmp_path, cap
 
 def test_the_shortest_duration_works_for_every_object(tmp_path, capsys):
     from graspplan.cli.demos import min_duration
+    from graspplan.learn.demos import read_demonstrations
     from graspplan.synthetic.objects import OBJECTS, get_object
 
     for name in OBJECTS:
-        d = min_duration(get_object(name))
-        rc, _, err = run_cli(["demos", "simulate", name, "-o", tmp_path / "s.csv", "--all",
-                              "--duration", f"{d}", "--rate", "1"], capsys)
+        obj = get_object(name)
+        d = min_duration(obj)
+        out = tmp_path / f"{name}.csv"
+        rc, text, err = run_cli(["demos", "simulate", name, "-o", out, "--all",
+                                 "--duration", f"{d}", "--rate", "1", "--json"], capsys)
         assert rc == 0, (name, err)
+        doc = json.loads(text)
+        rows = read_demonstrations(out)
+        assert doc["rows"] == len(rows) > 0 and doc["object"] == name
+        assert {g.name for g in obj.grasps} <= set(doc["labels"]), (name, doc["labels"])
+        rc, _, err = run_cli(["demos", "simulate", name, "-o", tmp_path / "short.csv",
+                              "--all", "--duration", f"{0.99 * d}", "--rate", "1"], capsys)
+        assert rc == 2 and "too short" in err and name in err, (name, err)  # the shortest
+        assert not (tmp_path / "short.csv").exists()
 
 
 def test_copy_of_a_model_is_unchanged_by_validation():
@@ -716,3 +808,33 @@ def test_copy_of_a_model_is_unchanged_by_validation():
 
     model_from_dict(doc)
     assert doc == before
+
+
+# ===================================================== issue 21: what a user meets on the way
+REACH_SMALL = ["reachability", HAMMER, "--robot", "panda", "--grid", 1, 1, "--yaws", 1,
+               "--samples", 2, "--region", "0.45 0.45 0 0 0.1", "--executor", "serial"]
+
+
+def test_reachability_draws_figures_only_with_plot(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = run_cli([*REACH_SMALL, "--json"], capsys)
+    assert rc == 0, err
+    assert json.loads(out)["heatmaps"] == []
+    assert list(tmp_path.iterdir()) == []  # no reachability-*.png in the working folder
+    figs = tmp_path / "figs"
+    figs.mkdir()
+    rc, out, err = run_cli([*REACH_SMALL, "--plot", figs / "map.png", "--json"], capsys)
+    assert rc == 0, err
+    written = sorted(json.loads(out)["heatmaps"])
+    names = sorted(p.name for p in figs.iterdir())
+    assert names == sorted(Path(p).name for p in written)
+    assert {"map-handle.png", "map-overall.png"} <= set(names) and len(names) == 4
+    assert all((figs / n).read_bytes().startswith(b"\x89PNG") for n in names)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["figs"]  # nothing else, anywhere
+
+
+def test_reachability_plot_and_no_plot_contradict(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = run_cli([*REACH_SMALL, "--plot", "map.png", "--no-plot"], capsys)
+    assert rc == 2 and "--plot map.png" in err and "--no-plot" in err, err
+    assert list(tmp_path.iterdir()) == []

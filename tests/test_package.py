@@ -2,6 +2,8 @@
 
 import importlib
 import pkgutil
+import re
+from pathlib import Path
 
 import pytest
 
@@ -19,8 +21,28 @@ def test_all_names_resolve(name):
         assert hasattr(mod, attr), f"{name}.__all__ lists {attr!r}, which is not defined"
 
 
-def test_version():
-    assert graspplan.__version__.count(".") == 2
+def _pyproject() -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10: the tomli backport (a dependency there)
+        import tomli as tomllib
+
+    root = Path(graspplan.__file__).resolve().parents[1]
+    return tomllib.loads((root / "pyproject.toml").read_text())
+
+
+def test_version_is_the_distributions_and_pyprojects_and_pep440():
+    from importlib.metadata import version
+
+    from packaging.version import InvalidVersion, Version  # pytest depends on packaging
+
+    v = graspplan.__version__
+    assert v == version("graspplan"), "reinstall (make venv): the metadata is stale"
+    assert v == _pyproject()["project"]["version"]
+    try:
+        assert str(Version(v)) == v, f"{v!r} is not in PEP 440's normal form"
+    except InvalidVersion:
+        raise AssertionError(f"{v!r} is not a PEP 440 version") from None
 
 
 def test_error_hierarchy():
@@ -34,28 +56,44 @@ def test_error_hierarchy():
     assert "panda" in str(e) and "ur5" in str(e)
 
 
-def test_every_command_is_registered():
+def listed_commands(help_text: str) -> set[str]:
+    """The command names of ``graspplan --help``: the first word of each entry of its command
+    list (argparse indents them by 4 spaces under ``COMMAND``), whole words only.
+    """
+    section = help_text.split("COMMAND\n", 2)[-1].split("\noptions:")[0]
+    return set(re.findall(r"^ {4}([a-z][a-z0-9-]*)(?=\s|$)", section, re.M))
+
+
+def test_listed_commands_reads_whole_words():
+    text = ("usage: graspplan COMMAND\n\npositional arguments:\n  COMMAND\n"
+            "    reachability  fractions\n    demo          the job\n\noptions:\n"
+            "    -h, --help\n")
+    assert listed_commands(text) == {"reachability", "demo"}  # no "reach" inside it
+
+
+COMMANDS = {"learn", "menu", "select", "fk", "ik", "reach", "reachability", "demo", "view",
+            "demos", "experiment", "plot", "serve"}
+
+
+def test_every_command_is_registered(capsys):
     from graspplan.cli import _COMMAND_MODULES, build_parser
 
-    text = build_parser().format_help()
-    for cmd in ("learn", "menu", "select", "fk", "ik", "reach", "reachability", "demo", "view",
-                "demos", "experiment", "plot"):
-        assert cmd in text
+    parser = build_parser()
+    listed = listed_commands(parser.format_help())
+    assert COMMANDS <= listed, f"not in graspplan --help: {sorted(COMMANDS - listed)}"
+    for cmd in sorted(listed):  # each listed name is a command of its own, with its own help
+        with pytest.raises(SystemExit) as e:
+            parser.parse_args([cmd, "--help"])
+        assert e.value.code == 0, cmd
+        assert capsys.readouterr().out.startswith(f"usage: graspplan {cmd} "), cmd
     for name in _COMMAND_MODULES:  # every listed command module exists
         importlib.import_module(f"graspplan.cli.{name}")
 
 
 def test_pyproject_lists_every_subpackage():
     """setuptools' explicit package list (needed to ship robots/ and models/) is complete."""
-    from pathlib import Path
-
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10: the tomli backport (a dependency there)
-        import tomli as tomllib
-
     root = Path(graspplan.__file__).resolve().parents[1]
-    cfg = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    cfg = _pyproject()["tool"]["setuptools"]
     listed = set(cfg["packages"])
     found = {".".join(p.parent.relative_to(root).parts)
              for p in (root / "graspplan").rglob("__init__.py")}
@@ -65,8 +103,8 @@ def test_pyproject_lists_every_subpackage():
 
 
 def test_plotting_needs_no_extra():
-    """matplotlib is a runtime dependency: plot, experiment and reachability draw figures by
-    default, so a plain install must not fail on them."""
+    """matplotlib is a runtime dependency: plot and experiment draw figures by default (and
+    reachability with --plot), so a plain install must not fail on them."""
     from importlib.metadata import requires
 
     deps = [r.split(";")[0].replace(" ", "") for r in requires("graspplan") or []

@@ -3,8 +3,8 @@
 For every placement of a grid over a table region × K yaws and every cluster of the model, the
 fraction of S sampled grasps whose grasp and pre-grasp poses the robot reaches
 (:mod:`graspplan.reachability`). Prints a per-cluster table and the overall map, writes a JSON
-report (``-o``) and a heatmap PNG per cluster plus an overall one (``--plot``, on by default).
-Exit codes: 0 done, 2 bad input (nothing written).
+report (``-o``) and, only when asked (``--plot MAP.png``), a heatmap PNG per cluster plus an
+overall one. Exit codes: 0 done, 2 bad input (nothing written).
 """
 
 from __future__ import annotations
@@ -18,9 +18,6 @@ from graspplan.cli import MAX_PREGRASP_OFFSET, add_json_flag, emit
 from graspplan.errors import InputError
 
 __all__ = ["register", "parse_region", "parse_count"]
-
-_DEFAULT_PLOT = "reachability.png"
-
 
 def parse_region(text: str, *, what: str = "--region"
                  ) -> tuple[float, float, float, float, float]:
@@ -70,7 +67,7 @@ def register(sub) -> None:
                     "vertical) and each cluster of the model, the fraction of S sampled grasps "
                     "(a girdle's free angle resolved as the selector does) whose pre-grasp and "
                     "grasp poses the robot reaches inside its joint limits. Prints the tables, "
-                    "writes a JSON report and heatmaps.")
+                    "writes a JSON report (-o) and, with --plot, heatmaps.")
     p.add_argument("model", help="affordance-model JSON file")
     p.add_argument("--robot", required=True,
                    help="robot name (robots/NAME.toml) or .toml path (required)")
@@ -111,10 +108,10 @@ def register(sub) -> None:
                    help="fast batched IK check (default) or the plain selector-style IK")
     p.add_argument("-o", "--output", default=None, metavar="REPORT.json",
                    help="write the JSON report here (default: not written)")
-    p.add_argument("--plot", default=_DEFAULT_PLOT, metavar="MAP.png",
-                   help="heatmaps MAP-CLUSTER.png and MAP-overall.png (default %(default)s)")
+    p.add_argument("--plot", default=None, metavar="MAP.png",
+                   help="write heatmaps MAP-CLUSTER.png and MAP-overall.png (default: none)")
     p.add_argument("--no-plot", action="store_true",
-                   help="write no heatmaps (default: write them)")
+                   help="write no heatmaps (the default; accepted so that older scripts run)")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -220,7 +217,9 @@ def run(args) -> int:
     except InputError as e:
         raise InputError(f"--region / --grid: {e}") from None
     out = _check_folder(args.output, "-o/--output") if args.output else None
-    plot = None if args.no_plot else _check_folder(args.plot, "--plot")
+    if args.plot is not None and args.no_plot:
+        raise InputError(f"--plot {args.plot} and --no-plot contradict each other: pass one")
+    plot = None if args.plot is None else _check_folder(args.plot, "--plot")
     if plot is not None and plot.suffix.lower() not in ("", ".png"):
         raise InputError(f"--plot: expected a .png file name, got {args.plot!r}")
     if plot is not None:
@@ -228,7 +227,7 @@ def run(args) -> int:
             import matplotlib  # noqa: F401
         except ImportError:
             raise InputError("--plot needs matplotlib: try 'pip install graspplan[plot]' "
-                             "(or pass --no-plot)") from None
+                             "(or leave out --plot)") from None
     if args.table is not None and not math.isfinite(args.table):
         raise InputError(f"--table: must be a finite height [m], got {args.table}")
     scene = None
