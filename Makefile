@@ -1,6 +1,7 @@
 # graspplan: `make demo` runs the main job, `make test` runs the tests. Each creates .venv itself.
+# Another interpreter in its own venv: make test PYTHON=python3.10 VENV=.venv310
 PYTHON ?= python3
-VENV   := .venv
+VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
@@ -23,13 +24,17 @@ lint: $(STAMP)
 	$(PY) -m ruff check graspplan tests benchmarks $(wildcard examples)
 	$(PY) -m mypy
 
-# The browser test drives Debian's chromium through playwright (no browser download).
+# The browser test drives Debian's chromium through playwright (no browser download). `make test`
+# installs nothing: without chromium that test is skipped, saying how to install it (CI, with
+# GRASPPLAN_REQUIRE_DATA=1, fails instead; .ci/run runs `make browser` first when it is root).
 browser:
-	@command -v chromium >/dev/null 2>&1 || { \
+	@if command -v chromium >/dev/null 2>&1; then echo "chromium: $$(command -v chromium)"; \
+	elif [ "$$(id -u)" = 0 ]; then \
 	  echo "installing Debian chromium for the browser test"; \
-	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	else echo "chromium is missing: sudo apt-get install chromium (then make test)"; exit 1; fi
 
-test: $(STAMP) lint browser
+test: $(STAMP) lint
 	$(PY) -m pytest -q
 
 bench: $(STAMP)

@@ -116,8 +116,16 @@ def mesh_clearance():
     return MeshClearance
 
 
-#: Set to 1 (``.ci/run`` does) to make a missing data sample a failure instead of a skip.
+#: Set to 1 (``.ci/run`` does) to make a missing data sample or a missing browser (chromium) a
+#: failure instead of a skip.
 REQUIRE_DATA_ENV = "GRASPPLAN_REQUIRE_DATA"
+
+
+def skip_unless_required(msg: str, environ) -> None:
+    """Skip the test with ``msg``, or fail it when ``environ`` has ``GRASPPLAN_REQUIRE_DATA=1``."""
+    if environ.get(REQUIRE_DATA_ENV) == "1":
+        pytest.fail(f"{msg} ({REQUIRE_DATA_ENV}=1 requires it)")
+    pytest.skip(msg)
 
 
 def sample_or_skip(path, environ):
@@ -127,11 +135,34 @@ def sample_or_skip(path, environ):
     from graspplan.learn.acronym import SAMPLE_HINT
 
     if path is None:
-        msg = f"the ACRONYM sample is not on this machine: {SAMPLE_HINT}"
-        if environ.get(REQUIRE_DATA_ENV) == "1":
-            pytest.fail(f"{msg} ({REQUIRE_DATA_ENV}=1 requires it)")
-        pytest.skip(msg)
+        skip_unless_required(f"the ACRONYM sample is not on this machine: {SAMPLE_HINT}",
+                             environ)
     return path
+
+
+#: Where the browser test looks for Debian's chromium (then on PATH).
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_HINT = ("install Debian's chromium to run it: sudo apt-get install chromium "
+                 "(or, as root, make browser)")
+
+
+def chromium_or_skip(environ, candidates=(CHROMIUM,), which=None) -> str:
+    """The chromium executable, else a skip naming how to install it (a failure under CI).
+
+    ``candidates`` are tried in order, then ``which("chromium")`` (default
+    :func:`shutil.which`).
+    """
+    import shutil
+
+    for c in candidates:
+        if os.path.isfile(c) and os.access(c, os.X_OK):
+            return c
+    found = (which or shutil.which)("chromium")
+    if found:
+        return found
+    skip_unless_required(f"chromium is not installed, so the browser test cannot run: "
+                         f"{CHROMIUM_HINT}", environ)
+    raise AssertionError("unreachable")  # pragma: no cover - skip and fail raise
 
 
 @pytest.fixture(scope="session")

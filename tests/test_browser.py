@@ -1,8 +1,10 @@
 """`graspplan demo` end to end, and its page opened in a real (headless) Chromium.
 
-Needs Debian's chromium (``make test`` installs it when missing) and Python playwright (a test
-dependency); it is never skipped. ``GRASPPLAN_UPDATE_SCREENSHOT=1`` copies its screenshot to
-``docs/demo.png`` (the README's picture).
+Needs Debian's chromium and Python playwright (a test dependency). Without chromium the page
+test is skipped with a message saying how to install it (``sudo apt-get install chromium``, or
+``make browser`` as root); with ``GRASPPLAN_REQUIRE_DATA=1`` (``.ci/run``, which installs it
+first when root) a missing chromium is a failure. ``GRASPPLAN_UPDATE_SCREENSHOT=1`` copies its
+screenshot to ``docs/demo.png`` (the README's picture).
 """
 
 import json
@@ -12,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REQUIRE_DATA_ENV, chromium_or_skip
 
 from graspplan.cli import main
 
-CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
          "--disable-background-networking"]
 
@@ -46,13 +48,13 @@ def test_demo_reaches_the_handle(demo_page):
 def test_page_in_chromium(demo_page, tmp_path):
     from playwright.sync_api import sync_playwright
 
+    chromium = chromium_or_skip(os.environ)
     _, rep, html = demo_page
-    assert Path(CHROMIUM).exists(), "Debian chromium is missing: make test installs it"
     from graspplan.model import load_model
 
     n_clusters = len(load_model(rep["model"]).clusters)
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        browser = p.chromium.launch(executable_path=chromium, args=FLAGS)
         try:
             page = browser.new_page(viewport={"width": 1000, "height": 700})
             page.goto(html.as_uri())
@@ -112,3 +114,17 @@ def test_page_in_chromium(demo_page, tmp_path):
     assert img.std() > 20 and len(np.unique(img.reshape(-1, 3), axis=0)) > 500
     if os.environ.get("GRASPPLAN_UPDATE_SCREENSHOT"):  # refresh the README's screenshot
         shutil.copy(shot, Path(__file__).resolve().parents[1] / "docs" / "demo.png")
+
+
+def test_a_missing_chromium_skips_saying_how_to_install_it_and_fails_under_ci(tmp_path):
+    nowhere = [str(tmp_path / "chromium")]
+    with pytest.raises(pytest.skip.Exception, match="sudo apt-get install chromium"):
+        chromium_or_skip({}, nowhere, which=lambda name: None)
+    with pytest.raises(pytest.fail.Exception, match=f"{REQUIRE_DATA_ENV}=1 requires it"):
+        chromium_or_skip({REQUIRE_DATA_ENV: "1"}, nowhere, which=lambda name: None)
+    exe = tmp_path / "chromium"
+    exe.write_text("#!/bin/sh\n")
+    exe.chmod(0o755)
+    assert chromium_or_skip({REQUIRE_DATA_ENV: "1"}, [str(exe)]) == str(exe)
+    elsewhere = [str(tmp_path / "no" / "chromium")]
+    assert chromium_or_skip({}, elsewhere, which=lambda name: "/opt/x/" + name) == "/opt/x/chromium"

@@ -56,11 +56,15 @@ def test_error_hierarchy():
     assert "panda" in str(e) and "ur5" in str(e)
 
 
-def listed_commands(help_text: str) -> set[str]:
+def listed_commands(help_text: str, metavar: str = "COMMAND") -> set[str]:
     """The command names of ``graspplan --help``: the first word of each entry of its command
-    list (argparse indents them by 4 spaces under ``COMMAND``), whole words only.
+    list (argparse indents them by 4 spaces under ``COMMAND``), whole words only; empty when
+    the help has no such list.
     """
-    section = help_text.split("COMMAND\n", 2)[-1].split("\noptions:")[0]
+    head = f"\n  {metavar}\n"
+    if head not in help_text:
+        return set()
+    section = help_text.split(head, 1)[1].split("\noptions:")[0]
     return set(re.findall(r"^ {4}([a-z][a-z0-9-]*)(?=\s|$)", section, re.M))
 
 
@@ -90,6 +94,32 @@ def test_every_command_is_registered(capsys):
         importlib.import_module(f"graspplan.cli.{name}")
 
 
+def _help(parser, argv, capsys) -> str:
+    with pytest.raises(SystemExit) as e:
+        parser.parse_args([*argv, "--help"])
+    assert e.value.code == 0, argv
+    return capsys.readouterr().out
+
+
+def test_every_command_takes_json(capsys):
+    """The README: "Every command takes --json" (subcommands included)."""
+    from graspplan.cli import build_parser
+
+    parser = build_parser()
+    todo = [[c] for c in sorted(listed_commands(parser.format_help()))]
+    seen = []
+    while todo:
+        argv = todo.pop()
+        text = _help(parser, argv, capsys)
+        subs = listed_commands(text, "SUBCOMMAND")
+        if subs:
+            todo += [[*argv, c] for c in sorted(subs)]
+            continue
+        seen.append(" ".join(argv))
+        assert re.search(r"^  --json\b", text, re.M), f"graspplan {' '.join(argv)}: no --json"
+    assert {"serve", "demos simulate", "demos import-acronym", "reachability"} <= set(seen)
+
+
 def test_pyproject_lists_every_subpackage():
     """setuptools' explicit package list (needed to ship robots/ and models/) is complete."""
     root = Path(graspplan.__file__).resolve().parents[1]
@@ -110,3 +140,52 @@ def test_plotting_needs_no_extra():
     deps = [r.split(";")[0].replace(" ", "") for r in requires("graspplan") or []
             if "extra ==" not in r]
     assert any(d.startswith("matplotlib") for d in deps), deps
+
+
+def _ci_run(tmp_path, *, with_python310: bool):
+    """``.ci/run`` with a recording ``make`` (and maybe a ``python3.10``) first on PATH."""
+    import os
+    import subprocess
+
+    root = Path(graspplan.__file__).resolve().parents[1]
+    bin_ = tmp_path / "bin"
+    bin_.mkdir(parents=True)
+    log = tmp_path / "make.log"
+    (bin_ / "make").write_text(f'#!/bin/sh\necho "$GRASPPLAN_REQUIRE_DATA $*" >> {log}\n')
+    fakes = ["make"]
+    if with_python310:
+        (bin_ / "python3.10").write_text("#!/bin/sh\nexit 0\n")
+        fakes.append("python3.10")
+    for f in fakes:
+        (bin_ / f).chmod(0o755)
+    env = {**os.environ, "PATH": f"{bin_}:{os.environ['PATH']}"}
+    r = subprocess.run(["bash", str(root / ".ci" / "run")], capture_output=True, text=True,
+                       env=env, timeout=60)
+    calls = log.read_text().splitlines() if log.exists() else []
+    return r, [c for c in calls if not c.endswith(" browser")]
+
+
+def test_ci_runs_the_suite_on_python_3_10_when_the_machine_has_it(tmp_path):
+    import shutil
+
+    if shutil.which("python3.10") is None:  # this machine: a printed line, no second run
+        r, calls = _ci_run(tmp_path / "a", with_python310=False)
+        assert r.returncode == 0, r.stderr
+        assert calls == ["1 test"]  # GRASPPLAN_REQUIRE_DATA=1, the default venv
+        assert "no python3.10 on this machine: the Python 3.10 run is skipped" in r.stdout
+    r, calls = _ci_run(tmp_path / "b", with_python310=True)
+    assert r.returncode == 0, r.stderr
+    assert calls == ["1 test", "1 test PYTHON=python3.10 VENV=.venv310"]
+    assert "the suite again on Python 3.10" in r.stdout
+
+
+def test_the_makefile_takes_another_venv_and_make_test_installs_nothing():
+    import subprocess
+
+    root = Path(graspplan.__file__).resolve().parents[1]
+    r = subprocess.run(["make", "-n", "-B", "test", "PYTHON=python3.10", "VENV=.venv310"],
+                       cwd=root, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "python3.10 -m venv .venv310" in r.stdout and ".venv310/bin/python -m pytest" in r.stdout
+    assert ".venv/" not in r.stdout  # every step in the venv asked for
+    assert "apt-get" not in r.stdout  # no root needed: the browser test skips instead

@@ -69,11 +69,16 @@ class Server:
                              daemon=True)
         t.start()
         t.join(timeout)
-        if not line or "listening on http://127.0.0.1:" not in line[0]:
+        self.ready: dict | None = None  # the --json line
+        if line and "--json" in args and line[0].startswith("{"):
+            self.ready = json.loads(line[0])
+            self.url = self.ready["url"]
+        elif line and "listening on http://127.0.0.1:" in line[0]:
+            self.url = line[0].split("listening on ", 1)[1].split()[0]
+        else:
             self.proc.kill()
             err = self.proc.communicate(timeout=30)[1]
             raise AssertionError(f"server did not start: {line} {err[-3000:]}")
-        self.url = line[0].split("listening on ", 1)[1].split()[0]
         self.stderr: list[str] = []
         threading.Thread(target=lambda: self.stderr.extend(self.proc.stderr), daemon=True).start()
 
@@ -489,6 +494,21 @@ def test_a_dead_worker_and_sigterm_leave_nothing_behind():
         Client(s.url, timeout=5).health()
 
 
+def test_json_prints_one_line_a_script_can_use():
+    s = Server("--robot", "panda", "--workers", "0", "--json")
+    try:
+        r = s.ready
+        assert r is not None and r["status"] == "listening"
+        assert r["pid"] == s.proc.pid and r["host"] == "127.0.0.1" and 0 < r["port"] < 65536
+        assert r["url"] == f"http://127.0.0.1:{r['port']}" and r["docs"] == r["url"] + "/docs"
+        assert r["workers"] == 0 and r["concurrency"] == "threads"
+        assert Client(r["url"]).health()["status"] == "ok"  # the address it printed answers
+        assert raw(r["url"], "GET", "/openapi.json", token=None)[0] == 200
+    finally:
+        assert s.stop() == 0
+    assert s.proc.stdout.read() == ""  # that one line, nothing else on stdout
+
+
 def test_threads_mode_answers_too():
     s = Server("--robot", "panda", "--workers", "0", env={"GRASPPLAN_TOKEN": TOKEN})
     try:
@@ -506,25 +526,55 @@ def _cli(*args, env=None):
                           capture_output=True, text=True, timeout=120, env={**e, **(env or {})})
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _nothing_listens(port: int) -> bool:
+    import socket
+
+    with socket.socket() as s:
+        s.settimeout(5)
+        return s.connect_ex(("127.0.0.1", port)) != 0
+
+
 def test_another_host_needs_a_token():
-    r = _cli("serve", "--host", "0.0.0.0", "--port", "0")  # refused before binding anything
-    assert r.returncode == 2
-    assert "WARNING" in r.stderr and "token" in r.stderr
+    port = _free_port()
+    r = _cli("serve", "--host", "0.0.0.0", "--port", str(port))  # refused before binding
+    assert r.returncode == 2 and r.stdout == ""
+    assert "WARNING: binding 0.0.0.0" in r.stderr, r.stderr
+    assert "--host 0.0.0.0 is not a loopback address" in r.stderr
+    assert "--token TOKEN or $GRASPPLAN_TOKEN" in r.stderr
+    assert _nothing_listens(port)
 
 
 def test_a_missing_extra_says_how_to_install_it():
+    port = _free_port()
     code = ("import sys; sys.modules['fastapi'] = None\n"
-            "from graspplan.cli import main\nraise SystemExit(main(['serve', '--port', '0']))")
+            f"from graspplan.cli import main\nraise SystemExit(main(['serve', '--port', "
+            f"'{port}']))")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                        timeout=120)
-    assert r.returncode == 2
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert "needs FastAPI and uvicorn (fastapi is missing)" in r.stderr, r.stderr
     assert "pip install 'graspplan[serve]'" in r.stderr
+    assert _nothing_listens(port)  # refused before binding the port
 
 
 def test_the_command_line_does_not_import_fastapi():
-    code = ("import sys\nfrom graspplan.cli import build_parser\nbuild_parser()\n"
-            "assert 'fastapi' not in sys.modules and 'uvicorn' not in sys.modules")
-    assert subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=120).returncode == 0
+    code = ("import sys, json\nfrom graspplan.cli import build_parser\n"
+            "p = build_parser()\n"
+            "print(json.dumps({'serve': 'serve' in p.format_help(), 'loaded': sorted(m for m in "
+            "('fastapi', 'uvicorn', 'pydantic', 'starlette') if m in sys.modules)}))")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    # the parser has the serve command, yet none of the service's libraries is loaded
+    assert json.loads(r.stdout) == {"serve": True, "loaded": []}
 
 
 def test_the_client_example_runs():

@@ -3,12 +3,14 @@
 Binds 127.0.0.1 unless ``--host`` says otherwise; any other address prints a warning and needs a
 bearer token (``--token`` or ``GRASPPLAN_TOKEN``). FastAPI and uvicorn come with the optional
 extra: ``pip install 'graspplan[serve]'``. Ready when it prints
-``graspplan serve: listening on http://HOST:PORT``; SIGTERM or Ctrl-C stops it and its workers.
+``graspplan serve: listening on http://HOST:PORT`` (with ``--json``: one JSON line, see
+:func:`ready_record`); SIGTERM or Ctrl-C stops it and its workers.
 """
 
 from __future__ import annotations
 
 import ipaddress
+import json
 import logging
 import os
 import signal
@@ -18,7 +20,7 @@ import sys
 from graspplan.errors import InputError
 from graspplan.serve.workers import MAX_SERVE_WORKERS  # the standard library only
 
-__all__ = ["register", "run", "TOKEN_ENV", "is_loopback", "MAX_SERVE_WORKERS"]
+__all__ = ["register", "run", "TOKEN_ENV", "is_loopback", "ready_record", "MAX_SERVE_WORKERS"]
 
 #: The environment variable holding the bearer token.
 TOKEN_ENV = "GRASPPLAN_TOKEN"
@@ -73,7 +75,37 @@ def register(sub) -> None:
     p.add_argument("--log-level", default="warning",
                    choices=["critical", "error", "warning", "info", "debug"])
     p.add_argument("--access-log", action="store_true", help="log every request")
+    p.add_argument("--json", action="store_true",
+                   help="once listening, print one JSON line (url, host, port, pid, workers, "
+                        "docs) on stdout instead of the 'listening on' line")
     p.set_defaults(func=run)
+
+
+def ready_record(url: str, host: str, port: int, workers: int, pid: int) -> dict:
+    """The ``--json`` line a listening server prints (one object, for scripts).
+
+    Parameters
+    ----------
+    url : str
+        The base URL, ``http://HOST:PORT`` (an IPv6 host in brackets).
+    host : str
+        The bound address.
+    port : int
+        The bound port (the one the OS chose for ``--port 0``).
+    workers : int
+        Worker processes (0: threads of the server process).
+    pid : int
+        The server's process id (SIGTERM stops it).
+
+    Returns
+    -------
+    dict
+        ``{"status": "listening", "url", "host", "port", "pid", "workers", "concurrency",
+        "docs", "openapi"}``.
+    """
+    return {"status": "listening", "url": url, "host": host, "port": int(port), "pid": int(pid),
+            "workers": int(workers), "concurrency": "processes" if workers else "threads",
+            "docs": f"{url}/docs", "openapi": f"{url}/openapi.json"}
 
 
 def _check(args) -> tuple[str | None, int]:
@@ -135,7 +167,12 @@ def run(args) -> int:
     class Server(uvicorn.Server):
         async def startup(self, sockets=None):
             await super().startup(sockets=sockets)
-            if not self.should_exit:
+            if self.should_exit:
+                return
+            if args.json:
+                print(json.dumps(ready_record(url, host, port, workers, os.getpid())),
+                      flush=True)
+            else:
                 print(f"graspplan serve: listening on {url} ({workers} worker "
                       f"{'processes' if workers else 'threads: 0 processes'}; "
                       f"docs at {url}/docs)", flush=True)
