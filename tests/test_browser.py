@@ -42,7 +42,26 @@ def test_demo_reaches_the_handle(demo_page):
     assert rep["cluster"] == "handle" and rep["converged"]
     assert rep["position_error_mm"] < 1.0 and rep["orientation_error_deg"] < 1.0
     assert rep["girdle_angle_deg"] is not None
-    assert html.exists() and html.stat().st_size > 1_000_000
+    assert html.exists()
+
+
+#: The largest static demo page [bytes] (it was 15 MB with the robot's meshes sent whole).
+MAX_PAGE_BYTES = 3_000_000
+#: URLs a page may contain without loading them: XML namespace names (three.js's createElementNS).
+NAMESPACES = ("http://www.w3.org/",)
+
+
+def test_the_demo_page_is_small_and_loads_nothing_from_the_network(demo_page):
+    import re
+
+    _, _, html = demo_page
+    size = html.stat().st_size
+    assert 300_000 < size <= MAX_PAGE_BYTES, size  # meshcat's viewer (0.85 MB) and the scene
+    text = html.read_text()
+    urls = set(re.findall(r"""https?://[^\s"'<>()]+""", text))
+    assert all(u.startswith(NAMESPACES) for u in urls), sorted(urls)
+    # the robot is drawn: its links' meshes are in the page, decimated, each link once
+    assert text.count("fetch(\"data:") >= 11
 
 
 def test_page_in_chromium(demo_page, tmp_path):
@@ -57,6 +76,9 @@ def test_page_in_chromium(demo_page, tmp_path):
         browser = p.chromium.launch(executable_path=chromium, args=FLAGS)
         try:
             page = browser.new_page(viewport={"width": 1000, "height": 700})
+            fetched: list[str] = []  # offline: every request is the file itself or a data: URL
+            page.on("request", lambda r: fetched.append(r.url))
+            page.route("http*://**/*", lambda route: route.abort())
             page.goto(html.as_uri())
             page.wait_for_function(
                 "() => typeof viewer !== 'undefined' && viewer.scene.getObjectByName('robot')",
@@ -89,6 +111,7 @@ def test_page_in_chromium(demo_page, tmp_path):
             page.screenshot(path=str(shot))
         finally:
             browser.close()
+    assert [u for u in fetched if not u.startswith(("data:", "file:", "blob:"))] == []
     names = set(info["names"])
     links = {n for n in names if n.startswith("panda_link")}
     assert len(links) >= 8 and "panda_hand_0" in names and "panda_leftfinger_0" in names

@@ -148,7 +148,7 @@ class Scene:
 
         model = angle_model(model)  # one angle per continuous joint, as robot.model
         collision = pin.GeometryModel()
-        viz = MeshcatVisualizer(model, collision, visual)
+        viz = _light_visualizer(MeshcatVisualizer)(model, collision, visual)
         viz.initViewer(viewer=self.vis["robot"])
         viz.loadViewerModel(rootNodeName="panda" if robot.name == "panda" else robot.name)
         self.vis["robot"].set_transform(_pose_matrix(robot.base))
@@ -365,6 +365,39 @@ class Scene:
             node.set_transform(_pose_matrix(shape.pose))
             node["shape"].set_object(geom, mat)
             node["shape"].set_transform(fix)
+
+
+def _light_visualizer(base):
+    """Pinocchio's MeshcatVisualizer class ``base`` with light mesh files: each file read once,
+    with its colours, and decimated (:func:`graspplan.viz.meshes.light_visual_mesh`) instead of
+    sent whole (the Panda's Collada files made a 15 MB page).
+    """
+    from pinocchio.visualize.meshcat_visualizer import hasMeshFileInfo
+
+    _, g, _ = _meshcat()
+
+    class LightMeshcatVisualizer(base):
+        def loadViewerGeometryObject(self, geometry_object, geometry_type, color=None):
+            if not hasMeshFileInfo(geometry_object):  # primitives: Pinocchio's own
+                return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+            rgba = np.asarray(geometry_object.meshColor if color is None else color, float)
+            mesh = light_mesh_for(geometry_object.meshPath, rgba,
+                                  own_colors=color is None and not geometry_object.overrideMaterial)
+            node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
+            mat = g.MeshPhongMaterial(color=0xFFFFFF, vertexColors=True,
+                                      opacity=float(rgba[3]), shininess=30)
+            node.set_object(g.TriangularMeshGeometry(mesh.vertices, mesh.faces, mesh.colors),
+                            mat)
+
+    return LightMeshcatVisualizer
+
+
+def light_mesh_for(path: str, rgba, *, own_colors: bool):
+    """The cached light mesh of a visual mesh file (see :mod:`graspplan.viz.meshes`)."""
+    from graspplan.viz.meshes import light_visual_mesh
+
+    rgb = tuple(round(float(c), 6) for c in np.asarray(rgba, float)[:3])
+    return light_visual_mesh(str(path), rgb, own_colors)
 
 
 def _triad(g, length: float, color: str):
