@@ -60,8 +60,10 @@ def test_the_demo_page_is_small_and_loads_nothing_from_the_network(demo_page):
     text = html.read_text()
     urls = set(re.findall(r"""https?://[^\s"'<>()]+""", text))
     assert all(u.startswith(NAMESPACES) for u in urls), sorted(urls)
-    # the robot is drawn: its links' meshes are in the page, decimated, each link once
-    assert text.count("fetch(\"data:") >= 11
+    # the robot is drawn: each of its 11 visual meshes once, as light triangle meshes
+    robot = [c for c in page_commands(text) if c["type"] == "set_object"
+             and c["path"].startswith("/meshcat/robot/")]
+    assert len(robot) == len({c["path"] for c in robot}) == 11
 
 
 def test_page_in_chromium(demo_page, tmp_path):
@@ -151,3 +153,153 @@ def test_a_missing_chromium_skips_saying_how_to_install_it_and_fails_under_ci(tm
     assert chromium_or_skip({REQUIRE_DATA_ENV: "1"}, [str(exe)]) == str(exe)
     elsewhere = [str(tmp_path / "no" / "chromium")]
     assert chromium_or_skip({}, elsewhere, which=lambda name: "/opt/x/" + name) == "/opt/x/chromium"
+
+
+# ------------------------------------------------------------------ the light meshes of the page
+def _visual_files(robot_name: str) -> list[str]:
+    import pinocchio as pin
+
+    from graspplan.robot import load_robot
+
+    r = load_robot(robot_name)
+    _, visual = pin.buildModelsFromUrdf(str(r.urdf_path), package_dirs=r.package_dirs,
+                                        geometry_types=pin.GeometryType.VISUAL)
+    return [g.meshPath for g in visual.geometryObjects if g.meshPath]
+
+
+ROBOT_DAES = sorted({f for r in ("panda", "ur5", "z1", "kinova_jaco2") for f in _visual_files(r)
+                     if f.lower().endswith(".dae")})
+
+
+def test_the_collada_reader_reads_what_assimp_reads():
+    """Every robot's Collada file: the triangles and bounds coal (assimp) reads."""
+    from graspplan.sim.mesh import read_mesh
+    from graspplan.viz.meshes import read_visual_mesh
+
+    assert len(ROBOT_DAES) > 30
+    for f in ROBOT_DAES:
+        m = read_visual_mesh(f)
+        v, t = read_mesh(f)
+        assert abs(m.n_faces - len(t)) <= max(5, len(t) // 1000), (f, m.n_faces, len(t))
+        np.testing.assert_allclose(m.vertices.min(axis=0), v.min(axis=0), atol=1e-6, err_msg=f)
+        np.testing.assert_allclose(m.vertices.max(axis=0), v.max(axis=0), atol=1e-6, err_msg=f)
+
+
+DAE = """<?xml version="1.0"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+ <asset><unit meter="0.5"/><up_axis>Z_UP</up_axis></asset>
+ <library_effects>
+  <effect id="red-fx"><profile_COMMON><technique sid="t"><phong>
+   <diffuse><color>1 0 0 1</color></diffuse></phong></technique></profile_COMMON></effect>
+  <effect id="blue-fx"><profile_COMMON><technique sid="t"><phong>
+   <diffuse><color>0 0 1 1</color></diffuse></phong></technique></profile_COMMON></effect>
+ </library_effects>
+ <library_materials>
+  <material id="red"><instance_effect url="#red-fx"/></material>
+  <material id="blue"><instance_effect url="#blue-fx"/></material>
+ </library_materials>
+ <library_geometries><geometry id="g"><mesh>
+  <source id="pos"><float_array count="15">0 0 0 1 0 0 1 1 0 0 1 0 2 0 0</float_array>
+   <technique_common><accessor source="#pos-a" count="5" stride="3"/></technique_common></source>
+  <vertices id="v"><input semantic="POSITION" source="#pos"/></vertices>
+  <triangles material="m1" count="1"><input semantic="VERTEX" source="#v" offset="0"/>
+   <p>1 4 2</p></triangles>
+  <polylist material="m2" count="1"><input semantic="VERTEX" source="#v" offset="0"/>
+   <vcount>4</vcount><p>0 1 2 3</p></polylist>
+ </mesh></geometry></library_geometries>
+ <library_visual_scenes><visual_scene id="s">
+  <node id="n"><translate>0 0 2</translate>
+   <instance_geometry url="#g"><bind_material><technique_common>
+    <instance_material symbol="m1" target="#red"/><instance_material symbol="m2" target="#blue"/>
+   </technique_common></bind_material></instance_geometry></node>
+ </visual_scene></library_visual_scenes>
+</COLLADA>
+"""
+
+
+def test_collada_parts_get_their_node_transform_unit_and_material_colour(tmp_path):
+    from graspplan.viz.meshes import read_collada
+
+    f = tmp_path / "m.dae"
+    f.write_text(DAE)
+    (v1, f1, c1), (v2, f2, c2) = read_collada(f)
+    assert c1 == (1.0, 0.0, 0.0) and c2 == (0.0, 0.0, 1.0)
+    # the triangle 1 4 2 (its own vertices), lifted by the node's z 2, in metres (x 0.5)
+    np.testing.assert_allclose(v1[f1[0]], 0.5 * np.array([[1, 0, 2], [2, 0, 2], [1, 1, 2]]))
+    assert len(f2) == 2  # the quad as a fan of two triangles
+    np.testing.assert_allclose(v2[:, 2], 1.0)
+    np.testing.assert_allclose(sorted(map(tuple, v2)), 0.5 * np.array(
+        [[0, 0, 2], [0, 1, 2], [1, 0, 2], [1, 1, 2]]))
+
+
+def test_vertex_clustering_merges_within_a_cell_and_never_across_materials():
+    from graspplan.viz.meshes import cluster_vertices
+
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1.01, 0.0, 0], [0.0, 1.01, 0], [1, 1, 0.0]])
+    f = np.array([[0, 1, 2], [3, 5, 4]])
+    same = np.zeros(6, int)
+    out_v, out_f, inv = cluster_vertices(v, f, same, cell=0.5)
+    assert inv[1] == inv[3] and inv[2] == inv[4] and len(out_v) == 4
+    np.testing.assert_allclose(out_v[inv[1]], [1.005, 0, 0])  # the mean of the two
+    assert out_f.tolist() == [[inv[0], inv[1], inv[2]], [inv[1], inv[5], inv[2]]]
+    apart = np.array([0, 0, 0, 1, 1, 1])  # two materials: nothing merges
+    out_v, out_f, _ = cluster_vertices(v, f, apart, cell=0.5)
+    assert len(out_v) == 6 and len(out_f) == 2
+    out_v, out_f, _ = cluster_vertices(v, f, same, cell=10.0)  # one cell: every face collapses
+    assert len(out_v) == 1 and len(out_f) == 0
+
+
+def test_decimated_links_keep_their_shape_and_colours():
+    from graspplan.viz.meshes import MAX_FACES, decimate, read_visual_mesh
+
+    for f in _visual_files("panda"):
+        full = read_visual_mesh(f)
+        light = decimate(full)
+        assert light.n_faces <= MAX_FACES and light.n_faces >= min(full.n_faces, MAX_FACES // 2)
+        assert light.faces.max() < len(light.vertices) == len(light.colors)
+        np.testing.assert_allclose(light.vertices.min(axis=0), full.vertices.min(axis=0),
+                                   atol=2e-3, err_msg=f)  # within 2 mm of the link's bounds
+        np.testing.assert_allclose(light.vertices.max(axis=0), full.vertices.max(axis=0),
+                                   atol=2e-3, err_msg=f)
+        colours = {tuple(c) for c in full.colors}
+        assert {tuple(c) for c in light.colors} == colours, f  # no colour lost or blended
+
+
+def test_each_mesh_file_is_read_once_however_many_robots_are_drawn(monkeypatch):
+    import graspplan.viz.meshes as meshes
+    from graspplan.robot import load_robot
+    from graspplan.viz.meshcat import Scene
+
+    meshes.light_visual_mesh.cache_clear()
+    reads: list[str] = []
+    real = meshes.read_visual_mesh
+
+    def counted(path, *args, **kwargs):
+        reads.append(str(path))
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(meshes, "read_visual_mesh", counted)
+    robot = load_robot("panda")
+    files = _visual_files("panda")
+    for _ in range(2):
+        with Scene() as scene:
+            scene.add_robot(robot)
+            page = scene.static_html()
+    assert sorted(reads) == sorted(set(files)) and len(files) == 11  # 2 fingers, 1 file
+    robot_objects = [c["object"] for c in page_commands(page) if c["type"] == "set_object"
+                     and c["path"].startswith("/meshcat/robot/")]
+    assert len(robot_objects) == 11 and len(page) < 2_000_000
+    for o in robot_objects:  # triangles with vertex colours, no Collada text sent whole
+        assert o["object"]["type"] == "Mesh" and o["materials"][0]["vertexColors"]
+        assert [g["type"] for g in o["geometries"]] == ["BufferGeometry"]
+
+
+def page_commands(html: str) -> list[dict]:
+    """The meshcat commands a static page replays (its base64 msgpack data URLs), decoded."""
+    import base64
+    import re
+
+    import umsgpack  # meshcat's own dependency
+
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in
+            re.findall(r'fetch\("data:application/octet-binary;base64,([^"]*)"\)', html)]
