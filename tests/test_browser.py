@@ -288,7 +288,7 @@ def test_each_mesh_file_is_read_once_however_many_robots_are_drawn(monkeypatch):
     assert sorted(reads) == sorted(set(files)) and len(files) == 11  # 2 fingers, 1 file
     robot_objects = [c["object"] for c in page_commands(page) if c["type"] == "set_object"
                      and c["path"].startswith("/meshcat/robot/")]
-    assert len(robot_objects) == 11 and len(page) < 2_000_000
+    assert len(robot_objects) == 11 and len(page) < 2_500_000
     for o in robot_objects:  # triangles with vertex colours, no Collada text sent whole
         assert o["object"]["type"] == "Mesh" and o["materials"][0]["vertexColors"]
         assert [g["type"] for g in o["geometries"]] == ["BufferGeometry"]

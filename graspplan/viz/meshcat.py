@@ -136,8 +136,13 @@ class Scene:
 
     # ------------------------------------------------------------------ the robot
 
-    def add_robot(self, robot, q: ArrayLike | None = None, *, fingers: str = "open") -> None:
-        """The robot's visual meshes (full URDF, finger joints included) at its base pose."""
+    def add_robot(self, robot, q: ArrayLike | None = None, *, fingers: str = "open",
+                  full_meshes: bool = False) -> None:
+        """The robot's visual meshes (full URDF, finger joints included) at its base pose.
+
+        The mesh files are decimated (:mod:`graspplan.viz.meshes`, a page of ~2 MB for the
+        Panda); ``full_meshes=True`` sends them whole, as Pinocchio does (~15 MB).
+        """
         import pinocchio as pin
         from pinocchio.visualize import MeshcatVisualizer
 
@@ -148,7 +153,8 @@ class Scene:
 
         model = angle_model(model)  # one angle per continuous joint, as robot.model
         collision = pin.GeometryModel()
-        viz = _light_visualizer(MeshcatVisualizer)(model, collision, visual)
+        cls = MeshcatVisualizer if full_meshes else _light_visualizer(MeshcatVisualizer)
+        viz = cls(model, collision, visual)
         viz.initViewer(viewer=self.vis["robot"])
         viz.loadViewerModel(rootNodeName="panda" if robot.name == "panda" else robot.name)
         self.vis["robot"].set_transform(_pose_matrix(robot.base))

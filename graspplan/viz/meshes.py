@@ -60,7 +60,7 @@ class VisualMesh:
 
 
 def _floats(text: str | None) -> NDArray[np.float64]:
-    return np.array((text or "").split(), dtype=float)
+    return np.fromstring(text or "", dtype=float, sep=" ")
 
 
 def _ref(el: ET.Element | None, attr: str) -> str:
@@ -100,7 +100,7 @@ def _triangles(prim: ET.Element, ns: str, tag: str) -> tuple[str, NDArray[np.int
     inputs = prim.findall(f"{ns}input")
     stride = 1 + max(int(i.get("offset") or 0) for i in inputs)
     vin = next(i for i in inputs if i.get("semantic") == "VERTEX")
-    p = np.array((prim.findtext(f"{ns}p") or "").split(), dtype=np.int64).reshape(-1, stride)
+    p = np.fromstring(prim.findtext(f"{ns}p") or "", dtype=np.int64, sep=" ").reshape(-1, stride)
     idx = p[:, int(vin.get("offset") or 0)]
     if tag == "triangles":
         tris = idx.reshape(-1, 3)
@@ -148,12 +148,15 @@ def read_collada(path: str | Path) -> list[tuple[NDArray, NDArray, _RGB]]:
     materials = {_ref(mat, "id"): effects.get(_ref(mat.find(f"{ns}instance_effect"), "url"),
                                               DEFAULT_RGB)
                  for mat in root.iter(f"{ns}material")}
-    sources = {}
-    for src in root.iter(f"{ns}source"):
-        acc = src.find(f".//{ns}accessor")
-        if src.find(f"{ns}float_array") is not None and acc is not None \
-                and acc.get("stride", "3") == "3":
-            sources[_ref(src, "id")] = _floats(src.findtext(f"{ns}float_array")).reshape(-1, 3)
+    sources = {_ref(src, "id"): src for src in root.iter(f"{ns}source")}
+
+    @functools.cache
+    def positions(source_id: str) -> NDArray | None:  # only the sources a VERTEX input uses
+        src = sources.get(source_id)
+        acc = None if src is None else src.find(f".//{ns}accessor")
+        if src is None or acc is None or acc.get("stride", "3") != "3":
+            return None
+        return _floats(src.findtext(f"{ns}float_array")).reshape(-1, 3)
     geometries: dict[str, list[tuple[str, NDArray, NDArray]]] = {}
     for geo in root.iter(f"{ns}geometry"):
         mesh = geo.find(f"{ns}mesh")
@@ -165,7 +168,7 @@ def read_collada(path: str | Path) -> list[tuple[NDArray, NDArray, _RGB]]:
         for tag in ("triangles", "polylist"):
             for prim in mesh.findall(f"{ns}{tag}"):
                 vid, tris = _triangles(prim, ns, tag)
-                pos = sources.get(verts.get(vid, ""))
+                pos = positions(verts.get(vid, ""))
                 if pos is not None and len(tris):
                     prims.append((prim.get("material", ""), pos, tris))
         geometries[_ref(geo, "id")] = prims
@@ -236,7 +239,7 @@ def read_visual_mesh(path: str | Path, rgb=DEFAULT_RGB, *, own_colors: bool = Tr
                       np.clip(np.concatenate(cs), 0.0, 1.0))
 
 
-def cluster_vertices(vertices: NDArray, faces: NDArray, labels: NDArray, cell: float
+def cluster_vertices(vertices: NDArray, faces: NDArray, labels: NDArray, cell
                      ) -> tuple[NDArray, NDArray, NDArray]:
     """Vertex clustering: the vertices of one label in one grid cell merge into their mean.
 
@@ -246,8 +249,9 @@ def cluster_vertices(vertices: NDArray, faces: NDArray, labels: NDArray, cell: f
     faces : ndarray of int, shape (m, 3)
     labels : ndarray of int, shape (n,)
         Vertices of different labels (materials) never merge.
-    cell : float
-        The grid's cell size [the vertices' units], > 0.
+    cell : float or ndarray, shape (n,)
+        The grid's cell size [the vertices' units], > 0: one for all, or each vertex's (the
+        vertices of one label must share theirs).
 
     Returns
     -------
@@ -259,6 +263,7 @@ def cluster_vertices(vertices: NDArray, faces: NDArray, labels: NDArray, cell: f
     inverse : ndarray of int, shape (n,)
         The cluster of each input vertex.
     """
+    cell = np.broadcast_to(np.asarray(cell, float), (len(vertices),))[:, None]
     ijk = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
     n = ijk.max(axis=0) + 1
     key = ijk[:, 0] + n[0] * (ijk[:, 1] + n[1] * (ijk[:, 2] + n[2] * np.asarray(labels, np.int64)))
@@ -279,9 +284,11 @@ def cluster_vertices(vertices: NDArray, faces: NDArray, labels: NDArray, cell: f
 def decimate(mesh: VisualMesh, max_faces: int = MAX_FACES) -> VisualMesh:
     """``mesh`` with at most ``max_faces`` triangles (itself when it has no more).
 
-    The cell of :func:`cluster_vertices` starts at 1/200 of the bounding box's diagonal, jumps to
-    where the triangle count (about 1 / cell²) would meet ``max_faces`` and then grows by 10 %
-    until the mesh is small enough; vertices no triangle uses are dropped.
+    The cell of :func:`cluster_vertices` starts at 1/200 of the bounding box's diagonal and grows
+    toward where the triangle count (about 1 / cell²) would meet ``max_faces``, by at least 5 %
+    a step, until the mesh is small enough; a material's cell never exceeds 1/4 of its own
+    bounding box's diagonal, so that a small part (a badge, a light) stays. Vertices no triangle
+    uses are dropped.
 
     Parameters
     ----------
@@ -298,15 +305,16 @@ def decimate(mesh: VisualMesh, max_faces: int = MAX_FACES) -> VisualMesh:
     _, labels = np.unique(mesh.colors, axis=0, return_inverse=True)
     labels = labels.reshape(-1)
     diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) or 1.0
+    part_diag = np.array([np.linalg.norm(np.ptp(mesh.vertices[labels == k], axis=0))
+                          for k in range(int(labels.max()) + 1)])
+    cap = np.maximum(part_diag, 1e-9 * diag)[labels] / 4
     cell = diag / 200
-    v, f, inverse = cluster_vertices(mesh.vertices, mesh.faces, labels, cell)
-    if len(f) > max_faces:
-        cell *= 0.95 * math.sqrt(len(f) / max_faces)
-        while True:
-            v, f, inverse = cluster_vertices(mesh.vertices, mesh.faces, labels, cell)
-            if len(f) <= max_faces:
-                break
-            cell *= 1.1
+    while True:
+        v, f, inverse = cluster_vertices(mesh.vertices, mesh.faces, labels,
+                                         np.minimum(cell, cap))
+        if len(f) <= max_faces:
+            break
+        cell *= max(1.05, 0.97 * math.sqrt(len(f) / max_faces))
     colors = np.zeros((len(v), 3))
     colors[inverse] = mesh.colors  # one label per cluster: one colour
     used, local = np.unique(f, return_inverse=True)
