@@ -303,3 +303,21 @@ def page_commands(html: str) -> list[dict]:
 
     return [umsgpack.unpackb(base64.b64decode(b)) for b in
             re.findall(r'fetch\("data:application/octet-binary;base64,([^"]*)"\)', html)]
+
+
+@pytest.mark.parametrize("text, match", [
+    ("<COLLADA><library_geometries>", "cannot read it as Collada"),
+    (DAE.replace("<p>1 4 2</p>", "<p>1 4</p>").replace("<p>0 1 2 3</p>", "<p>0 1 2</p>"),
+     "does not understand"),
+    (DAE.replace('<instance_geometry url="#g">', '<instance_geometry url="#none">'),
+     "no triangles"),
+])
+def test_a_bad_collada_file_is_an_error_naming_it(text, match, tmp_path):
+    from graspplan.errors import InputError
+    from graspplan.viz.meshes import read_collada
+
+    f = tmp_path / "bad.dae"
+    f.write_text(text)
+    with pytest.raises(InputError, match=match) as e:
+        read_collada(f)
+    assert str(f) in str(e.value)

@@ -387,8 +387,11 @@ def _light_visualizer(base):
             if not hasMeshFileInfo(geometry_object):  # primitives: Pinocchio's own
                 return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
             rgba = np.asarray(geometry_object.meshColor if color is None else color, float)
-            mesh = light_mesh_for(geometry_object.meshPath, rgba,
-                                  own_colors=color is None and not geometry_object.overrideMaterial)
+            try:
+                mesh = _light_mesh_for(geometry_object.meshPath, rgba, own_colors=(
+                    color is None and not geometry_object.overrideMaterial))
+            except GraspPlanError:  # a file this reader cannot read: Pinocchio sends it whole
+                return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
             node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
             mat = g.MeshPhongMaterial(color=0xFFFFFF, vertexColors=True,
                                       opacity=float(rgba[3]), shininess=30)
@@ -398,7 +401,7 @@ def _light_visualizer(base):
     return LightMeshcatVisualizer
 
 
-def light_mesh_for(path: str, rgba, *, own_colors: bool):
+def _light_mesh_for(path: str, rgba, *, own_colors: bool):
     """The cached light mesh of a visual mesh file (see :mod:`graspplan.viz.meshes`)."""
     from graspplan.viz.meshes import light_visual_mesh
 

@@ -137,6 +137,15 @@ def read_collada(path: str | Path) -> list[tuple[NDArray, NDArray, _RGB]]:
         root = ET.parse(str(path)).getroot()
     except (ET.ParseError, OSError) as e:
         raise InputError(f"mesh {path}: cannot read it as Collada: {e}") from None
+    try:
+        return _collada_parts(root, path)
+    except (ValueError, IndexError, KeyError, StopIteration) as e:  # malformed arrays or inputs
+        raise InputError(f"mesh {path}: a Collada file this reader does not understand: "
+                         f"{type(e).__name__}: {e}") from None
+
+
+def _collada_parts(root: ET.Element, path) -> list[tuple[NDArray, NDArray, _RGB]]:
+    """:func:`read_collada` on the parsed document ``root``."""
     ns = root.tag[:root.tag.index("}") + 1] if root.tag.startswith("{") else ""
     unit = root.find(f"{ns}asset/{ns}unit")
     scale = float(unit.get("meter") or 1.0) if unit is not None else 1.0
