@@ -243,7 +243,7 @@ def run(args) -> int:
         raise InputError(f"--grid {nx} {ny} --yaws {yaws} --samples {samples}: {e}") from None
     robot = load_robot(args.robot)
     if args.base is not None:
-        robot.base = parse_pose(args.base, what="--base")
+        robot = robot.at_base(parse_pose(args.base, what="--base"))
 
     progress = None
     if not args.json and sys.stderr.isatty():
