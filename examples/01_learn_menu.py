@@ -28,7 +28,7 @@ def main(out: str | None = None, quick: bool = False) -> None:
                        restarts=8 if quick else 80,  # Ω [EM initialisations per structure]
                        weight_ratio=5.0)  # λ: drop structures with max(w)/min(w) >= λ
     print(f"selected {res.structure} ({res.fits} EM fits in {res.elapsed:.1f} s)")
-    model = from_mixture(res.model, object="hammer")
+    model = from_mixture(res.model, obj="hammer")
     for c in model.clusters:
         print(f"  {c.name}: {c.orientation.type:6s} weight {c.weight:.2f} "
               f"mean {c.mean.round(3)} [m], kappa {c.orientation.concentration:.0f}")

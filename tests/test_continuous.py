@@ -389,7 +389,7 @@ def test_reachability_on_the_jaco_fast_path_finds_what_the_plain_check_finds(jac
     from graspplan.reachability import PlacementGrid, compute_reachability
     from graspplan.robot.kinematics import KinematicChain
 
-    model = from_mixture(hammer_like_mixture(), object="hammer",
+    model = from_mixture(hammer_like_mixture(), obj="hammer",
                          names=["handle", "head-a", "head-b"])
     grid = PlacementGrid(region=(0.3, 0.9, -0.3, 0.3, 0.10), nx=3, ny=2, yaws=2)
     fast = compute_reachability(model, jaco, placements=grid, samples=3, executor="serial")

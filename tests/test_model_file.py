@@ -42,8 +42,18 @@ def test_design_example_loads_and_round_trips(tmp_path):
         0.7071 / np.linalg.norm([0.7071, 0.7071]))
 
 
+def test_from_mixture_names_the_object_obj_as_the_api_does(truth):
+    m = from_mixture(truth, obj="hammer", names=["a", "b", "c"])
+    assert m.object == "hammer"
+    with pytest.warns(DeprecationWarning, match="obj="):
+        old = from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    assert old.to_json() == m.to_json()
+    with pytest.raises(ValueError, match="obj"):
+        from_mixture(truth, names=["a", "b", "c"])
+
+
 def test_mixture_round_trip(truth, hammer_data, tmp_path):
-    m = from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    m = from_mixture(truth, obj="hammer", names=["a", "b", "c"])
     p = m.save(tmp_path / "m.json")
     mix = to_mixture(load_model(p))
     X = hammer_data[0][:100]

@@ -55,7 +55,7 @@ def test_server_listens_on_loopback_only(scene):
 def test_static_export_holds_the_scene(scene, truth):
     from graspplan.robot import load_robot
 
-    model = from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    model = from_mixture(truth, obj="hammer", names=["a", "b", "c"])
     pose = [0.5, 0.0, 0.1, 1.0, 0.0, 0.0, 0.0]
     scene.add_robot(load_robot("panda"))
     scene.add_object([{"shape": "box", "size": [0.1, 0.02, 0.02]},
@@ -85,7 +85,7 @@ def test_view_cli(tmp_path, capsys, truth, rng):
     from graspplan.cli import main
     from graspplan.learn.demos import write_demonstrations
 
-    m = from_mixture(truth, object="hammer", names=["a", "b", "c"])
+    m = from_mixture(truth, obj="hammer", names=["a", "b", "c"])
     p = m.save(tmp_path / "m.json")
     demos = write_demonstrations(tmp_path / "d.csv", truth.sample(100, rng)[0])
     out = tmp_path / "view.html"

@@ -153,7 +153,7 @@ def run(args) -> int:
                          "(nothing written; name them with 'graspplan rename')")
     names = None if args.names is None else [*args.names, *(f"c{i}" for i in range(
         len(args.names), m))]
-    model = from_mixture(res.model, object=name, names=names, selection=selection,
+    model = from_mixture(res.model, obj=name, names=names, selection=selection,
                          provenance=provenance, extra=extra)
     model.save(out)
     summary = {

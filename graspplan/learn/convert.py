@@ -37,17 +37,18 @@ def to_mixture(model: AffordanceModel, **kwargs) -> PoseMixture:
         [c.orientation.concentration for c in cs], **kwargs)
 
 
-def from_mixture(mixture: PoseMixture, *, object: str, names: Sequence[str] | None = None,
-                 selection: dict | None = None, provenance: dict | None = None,
-                 extra: dict | None = None, order: str = "weight") -> AffordanceModel:
+def from_mixture(mixture: PoseMixture, *, obj: str | None = None,
+                 names: Sequence[str] | None = None, selection: dict | None = None,
+                 provenance: dict | None = None, extra: dict | None = None,
+                 order: str = "weight", object: str | None = None) -> AffordanceModel:
     """An affordance model from a fitted mixture.
 
     Parameters
     ----------
     mixture : PoseMixture
         Fitted.
-    object : str
-        The object's name (the menu's key).
+    obj : str
+        The object's name (the menu's key; ``obj`` as everywhere in the API).
     names : sequence of str, optional
         Cluster names, matched to the clusters in the output order (by decreasing weight by
         default); ``c0``, ``c1``, … when omitted.
@@ -58,10 +59,21 @@ def from_mixture(mixture: PoseMixture, *, object: str, names: Sequence[str] | No
         ``"weight"``: clusters sorted by decreasing weight (ties by index); ``"fit"``: the
         mixture's component order.
 
+    object : str, optional
+        Deprecated spelling of ``obj`` (0.1).
+
     Returns
     -------
     AffordanceModel
     """
+    if object is not None:
+        import warnings
+
+        warnings.warn("from_mixture(object=...) is now from_mixture(obj=...)", DeprecationWarning,
+                      stacklevel=2)
+        obj = object if obj is None else obj
+    if obj is None:
+        raise ModelFileError("from_mixture: obj (the object's name) is required")
     m = len(mixture.weights_)
     if order not in ("weight", "fit"):
         raise ModelFileError(f"unknown cluster order {order!r}; choose 'weight' or 'fit'")
@@ -83,6 +95,6 @@ def from_mixture(mixture: PoseMixture, *, object: str, names: Sequence[str] | No
     sel = {"max_clusters": m, "restarts": 1, "weight_ratio": None, "criterion": "none",
            "seed": None}
     sel.update(selection or {})
-    return AffordanceModel(object=object, clusters=tuple(clusters), selection=sel,
+    return AffordanceModel(object=obj, clusters=tuple(clusters), selection=sel,
                            provenance=dict(provenance or {"graspplan": __version__}),
                            extra=dict(extra or {}))
