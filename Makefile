@@ -4,14 +4,14 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test lint bench models clean venv browser
+.PHONY: demo test lint bench models clean venv browser docs
 
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,bench]"
+	$(PY) -m pip install --quiet -e ".[test,bench,docs]"
 	rm -f $(VENV)/.installed-*
 	touch $@
 
@@ -23,13 +23,18 @@ lint: $(STAMP)
 	$(PY) -m ruff check graspplan tests benchmarks $(wildcard examples)
 	$(PY) -m mypy
 
+# The reference (docs/, Sphinx): warnings are errors, cross-references checked (nitpicky);
+# the HTML is in docs/_build/html.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -n -q -b html docs docs/_build/html
+
 # The browser test drives Debian's chromium through playwright (no browser download).
 browser:
 	@command -v chromium >/dev/null 2>&1 || { \
 	  echo "installing Debian chromium for the browser test"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
 
-test: $(STAMP) lint browser
+test: $(STAMP) lint docs browser
 	$(PY) -m pytest -q
 
 bench: $(STAMP)

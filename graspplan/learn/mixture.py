@@ -446,7 +446,7 @@ def _same(a, b) -> bool:
 
 
 def icl_from_terms(total_ll, map_term, soft_entropy, n_params, n_samples, form="map"):
-    """ICL (lower is better) from :func:`graspplan.learn._batch_em.score_batch`'s terms."""
+    """ICL (lower is better) from ``graspplan.learn._batch_em.score_batch``'s terms."""
     if form == "map":
         ec = -np.asarray(map_term)
     elif form == "soft":

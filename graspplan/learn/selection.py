@@ -12,7 +12,7 @@ the set it is evaluated on (lower is better); ``icl_form="soft"`` uses the entro
 responsibilities instead.
 
 Speed: the structures of one size m form one work unit, whose (m + 1)·Ω fits run as one EM
-batch (see :mod:`graspplan.learn._batch_em`) in single precision, the structures of one size
+batch (see ``graspplan.learn._batch_em``) in single precision, the structures of one size
 starting from the same Ω k-means partitions; each structure's best restart
 is then polished by EM in double precision before it is scored. Units run in parallel through
 an executor; each unit's randomness comes from ``SeedSequence(seed, spawn_key=(m,))``, so the

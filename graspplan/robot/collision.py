@@ -21,10 +21,11 @@ the pairs whose boxes overlap, stopping at the first contact (environment object
 finger–object allowance is a negative coal ``security_margin`` on those pairs (they count as
 colliding only when the shapes overlap by more than the allowance). ``benchmarks/collision.py``
 compares it with ``pin.computeCollisions`` on the same pairs. :meth:`CollisionChecker.check`
-names the pair (bounding-sphere bounds in numpy pick the candidates); :meth:`distances` works
-on the links' convex hulls; :meth:`set_object` / :meth:`set_object_pose` move the object
-without a rebuild, and no answer depends on the queries before it (GJK is not warm-started),
-so a checker re-used across requests answers as a fresh one.
+names the pair (bounding-sphere bounds in numpy pick the candidates);
+:meth:`CollisionChecker.distances` works on the links' convex hulls; :meth:`set_object` /
+:meth:`set_object_pose` move the object without a rebuild, and no answer depends on the
+queries before it (GJK is not warm-started), so a checker re-used across requests answers as a
+fresh one.
 
 Clearance (``distances=True``, :meth:`~CollisionChecker.path_clearance`) is exact — the
 smallest coal distance between a link's **mesh** and the environment — and computed with two

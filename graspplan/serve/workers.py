@@ -185,7 +185,7 @@ MAX_SERVE_WORKERS = 64
 def make_dispatcher(workers: int, models, menu, robots: Sequence[str]):
     """Worker processes for ``workers >= 1``, threads (one per core) for ``workers == 0``.
 
-    At most :data:`MAX_SERVE_WORKERS` processes (each holds the models and robots, ~25 MB).
+    At most ``MAX_SERVE_WORKERS`` (64) processes (each holds the models and robots, ~25 MB).
     """
     if not 0 <= workers <= MAX_SERVE_WORKERS:
         raise InputError(f"--workers must be between 0 and {MAX_SERVE_WORKERS}, got {workers}")

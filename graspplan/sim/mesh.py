@@ -135,7 +135,7 @@ def convex_parts(vertices: NDArray, triangles: NDArray, *, quality: str = "objec
     vertices : ndarray of shape (n, 3)
     triangles : ndarray of shape (m, 3)
     quality : {"object", "hand"}
-        :data:`COACD_PARAMS` (an object) or :data:`COACD_HAND_PARAMS` (a jaw of the hand: fewer,
+        ``COACD_PARAMS`` (an object) or ``COACD_HAND_PARAMS`` (a jaw of the hand: fewer,
         coarser parts, computed faster).
     """
     params = COACD_PARAMS if quality == "object" else COACD_HAND_PARAMS

@@ -18,7 +18,7 @@ durations and amplitudes):
 The trial stops early once the object is lost. At the end of each phase the object must touch
 both jaws (it is *in hand*); the first phase that ends without is ``lost_phase``, with a
 ``reason``. Before the first step, a hand part sinking more than
-:data:`Protocol.max_penetration` into the object fails the grasp at ``start`` (the grasp pose
+:attr:`Protocol.max_penetration` into the object fails the grasp at ``start`` (the grasp pose
 is in collision).
 
 Per trial (:class:`TrialResult`):
