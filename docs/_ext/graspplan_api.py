@@ -22,7 +22,10 @@ from types import ModuleType
 
 from docutils import nodes
 from docutils.statemachine import StringList
+from sphinx.util import logging
 from sphinx.util.docutils import SphinxDirective
+
+logger = logging.getLogger(__name__)
 
 
 def _top_level_names(module: ModuleType) -> set[str]:
@@ -234,7 +237,19 @@ def write_pages(app) -> None:
 
 
 def _resolve_alias(app, env, node, contnode):
-    """Resolve a Python reference to a public alias to the one description of the object."""
+    """Resolve a Python reference to a public alias to the one description of the object.
+
+    Each resolution is logged at verbose level (``sphinx -v``): the references that rely on it.
+    """
+    found = _resolve(app, env, node, contnode)
+    if found is not None:
+        logger.verbose("graspplan-api: %s %r -> %s", node["reftype"], node["reftarget"],
+                       found.get("refid") or found.get("refuri"), location=node)
+    return found
+
+
+def _resolve(app, env, node, contnode):
+    """The reference node for ``node`` (see :func:`_resolve_alias`), or None."""
     if node.get("refdomain") != "py":
         return None
     # a target wrapped across two docstring lines reads "graspplan.robot. Robot": no Python
