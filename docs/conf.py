@@ -17,7 +17,6 @@ release = version = graspplan.__version__
 
 extensions = [
     "sphinx.ext.autodoc",
-    "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
     "numpydoc",
     "myst_parser",
@@ -29,24 +28,22 @@ extensions = [
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
 exclude_patterns = ["_build"]
-templates_path = ["_templates"]
 nitpicky = True
 
-# the API: autosummary writes one stub page per module into api/generated (gitignored), each
-# of which runs the graspplan-module directive (docs/_ext/graspplan_api.py)
-autosummary_generate = False
-autodoc_typehints = "none"  # the numpy-style docstrings give every type; see docs/README.md
+# the API: docs/_ext/graspplan_api.py writes one page per module into api/generated
+# (gitignored), each of which runs its graspplan-module directive
+# Signatures without annotations: the numpy-style docstrings give every type, and annotations
+# name other libraries' types (numpy, pinocchio), whose inventories cannot be fetched offline.
+autodoc_typehints = "none"
 autodoc_member_order = "bysource"
 autodoc_default_options = {"exclude-members": "__init__, __new__"}
 numpydoc_show_class_members = False  # autodoc's :members: lists them, once
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
-numpydoc_attributes_as_param_list = False
 
 # Markdown: the README and the format references are included, not copied
 myst_enable_extensions = ["colon_fence", "dollarmath"]
 myst_heading_anchors = 3
-suppress_warnings: list[str] = []
 
 # the grasp-frame figure is drawn at build time by docs/grasp_frame_figure.py
 plot_include_source = False
@@ -59,8 +56,9 @@ html_title = f"graspplan {release}"
 html_static_path: list[str] = []
 html_show_sourcelink = False
 
-# Cross-references that cannot resolve (each one explained in docs/README.md).
-# Cross-references that cannot resolve, each explained in docs/README.md ("Warnings").
+# Cross-references that cannot resolve, each explained here. References to public aliases
+# (graspplan.robot.Robot), short names (Robot.jacobian) and instance attributes resolve through
+# docs/_ext/graspplan_api.py (`sphinx -v` logs each one).
 nitpick_ignore = [
     # a constant of graspplan/reachability/__init__.py outside its __all__ (a docstring fix
     # there is left to the lead: that file is being rewritten)

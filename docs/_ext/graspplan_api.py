@@ -145,12 +145,17 @@ class ModuleDirective(SphinxDirective):
             for member in own:
                 obj = getattr(module, member)
                 if inspect.isclass(obj):
-                    lines += [f".. autoclass:: {member}", "   :members:",
-                              "   :show-inheritance:", ""]
+                    lines += [f".. autoclass:: {member}", "   :members:"]
+                    if public_bases(obj.__bases__) != [object]:
+                        lines.append("   :show-inheritance:")
+                    lines.append("")
                 elif inspect.isroutine(obj):
                     lines += [f".. autofunction:: {member}", ""]
                 else:
-                    lines += [f".. autodata:: {member}", ""]
+                    lines += [f".. autodata:: {member}"]
+                    if not _plain_value(obj):  # a path of this checkout, a long table …
+                        lines.append("   :no-value:")
+                    lines.append("")
         container = nodes.container()
         self.state.nested_parse(StringList(lines, source=f"<graspplan-module {name}>"),
                                 self.content_offset, container)
@@ -385,9 +390,9 @@ def _canonical_of_dotted(dotted: str) -> str | None:
     return None
 
 
-def _public_bases(app, name, obj, options, bases):
-    """Show a class's public bases: a private base is replaced by its own bases."""
-    out = []
+def public_bases(bases) -> list:
+    """A class's bases as shown: a private base is replaced by its own bases."""
+    out: list = []
     for base in bases:
         stack = [base]
         while stack:
@@ -396,7 +401,27 @@ def _public_bases(app, name, obj, options, bases):
                 stack[:0] = list(b.__bases__)
             elif b not in out:
                 out.append(b)
-    bases[:] = out
+    return out
+
+
+def _public_bases(app, name, obj, options, bases):
+    """``autodoc-process-bases``: show :func:`public_bases`."""
+    bases[:] = public_bases(bases)
+
+
+def _plain_value(value) -> bool:
+    """Whether a constant's value reads well in its signature (a number, a short string …)."""
+    if isinstance(value, bool | int | float | str | tuple | frozenset) and len(repr(value)) <= 80:
+        return not isinstance(value, tuple | frozenset) or all(map(_plain_value, value))
+    return False
+
+
+def _no_inherited_docstring(app, what, name, obj, options, lines):
+    """A constant without a doc comment gets no docstring (not ``int``'s or ``dict``'s)."""
+    if what in ("data", "attribute") and lines:
+        type_doc = inspect.getdoc(type(obj)) or ""
+        if "\n".join(lines).strip() == type_doc.strip():
+            lines[:] = []
 
 
 def _heading_underlines(app, what, name, obj, options, lines):
@@ -415,6 +440,7 @@ def setup(app):
     """Register the directive, the reference resolver and the base-class filter."""
     app.connect("autodoc-process-bases", _public_bases)
     app.connect("autodoc-process-docstring", _heading_underlines, priority=100)
+    app.connect("autodoc-process-docstring", _no_inherited_docstring)
     app.add_config_value("graspplan_api_modules", [], "env")
     app.add_directive("graspplan-module", ModuleDirective)
     app.add_directive("graspplan-module-table", ModuleTableDirective)
