@@ -440,7 +440,7 @@ def setup(app):
     """Register the directive, the reference resolver and the base-class filter."""
     app.connect("autodoc-process-bases", _public_bases)
     app.connect("autodoc-process-docstring", _heading_underlines, priority=100)
-    app.connect("autodoc-process-docstring", _no_inherited_docstring)
+    app.connect("autodoc-process-docstring", _no_inherited_docstring, priority=100)
     app.add_config_value("graspplan_api_modules", [], "env")
     app.add_directive("graspplan-module", ModuleDirective)
     app.add_directive("graspplan-module-table", ModuleTableDirective)
