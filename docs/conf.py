@@ -72,10 +72,10 @@ nitpick_ignore_regex = [
     (r"py:.*", r"(?!graspplan(\.|$)).*\..*"),
 ]
 
-# the modules of the API reference (docs/api/index.rst lists the same, with their pages)
+# the main modules of the API reference, as docs/api/index.rst lists them (every other public
+# module of the package gets a page among the supporting modules)
 graspplan_api_modules = [
     "graspplan", "graspplan.menu", "graspplan.model", "graspplan.scene", "graspplan.selector",
     "graspplan.learn", "graspplan.robot", "graspplan.reachability", "graspplan.sim",
     "graspplan.serve", "graspplan.client", "graspplan.quaternion", "graspplan.errors",
-    "graspplan.synthetic", "graspplan.viz", "graspplan.parallel", "graspplan.resources",
 ]

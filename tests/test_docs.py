@@ -120,14 +120,18 @@ def test_the_cli_check_fails_on_a_page_without_a_command(tmp_path):
 
 
 def test_every_public_module_gets_a_page():
-    pages = graspplan_api.all_pages(PUBLIC)
+    supporting = graspplan_api.supporting_modules(PUBLIC)
+    assert {"graspplan.parallel", "graspplan.resources", "graspplan.synthetic",
+            "graspplan.viz"} <= set(supporting)
+    assert not set(supporting) & {*PUBLIC, "graspplan.cli", "graspplan.tools", "graspplan._io"}
+    pages = graspplan_api.all_pages(PUBLIC + supporting)
     assert set(PUBLIC) <= set(pages)
     assert "graspplan.robot.ik" in pages and "graspplan.learn.mixture" in pages
     assert not [p for p in pages if any(part.startswith("_") for part in p.split("."))]
     conf = (DOCS / "conf.py").read_text(encoding="utf-8")
     index = (DOCS / "api" / "index.rst").read_text(encoding="utf-8")
-    for name in PUBLIC:
-        assert f'"{name}"' in conf and f"   generated/{name}\n" in index, name
+    for name in PUBLIC:  # the main table and the pages' list name the same modules
+        assert f'"{name}"' in conf and f"   {name}\n" in index, name
 
 
 @pytest.mark.parametrize("module", PUBLIC)

@@ -21,6 +21,7 @@ from pathlib import Path
 from types import ModuleType
 
 from docutils import nodes
+from docutils.parsers.rst import directives
 from docutils.statemachine import StringList
 from sphinx.util import logging
 from sphinx.util.docutils import SphinxDirective
@@ -136,9 +137,11 @@ class ModuleDirective(SphinxDirective):
                 kind = "mod" if inspect.ismodule(obj) else "obj"
                 doc = (inspect.getdoc(obj) or "") if kind == "mod" or callable(obj) else ""
                 summary = " ".join(doc.split("\n\n")[0].split())
+                context = target if kind == "mod" else getattr(obj, "__module__", name)
                 lines += [f"   * - :{kind}:`{alias} <{target}>`",
-                          f"     - {summary} (:{kind}:`{target}`)" if summary
-                          else f"     - :{kind}:`{target}`"]
+                          f"     - .. currentmodule:: {context}", "",
+                          f"       {summary} (:{kind}:`{target}`)" if summary
+                          else f"       :{kind}:`{target}`"]
             lines.append("")
         if own:
             lines += ["", ".. currentmodule:: " + name, ""]
@@ -178,24 +181,56 @@ def submodules(name: str) -> list[str]:
 
 
 def module_table(names: list[str]) -> list[str]:
-    """reST lines of a two-column table: each module, linked, and its summary."""
+    """reST lines of a two-column table: each module, linked, and its summary.
+
+    Each summary is read in its own module (its short cross-references resolve there).
+    """
     lines = [".. list-table::", "   :widths: 30 70", ""]
     for name in names:
         summary = _summary(importlib.import_module(name))
-        lines += [f"   * - :mod:`{name}`", f"     - {summary}"]
+        lines += [f"   * - :mod:`{name}`", f"     - .. currentmodule:: {name}", "",
+                  f"       {summary}"]
     return lines + [""]
 
 
+#: Top-level modules that get no API page: the command line has its own page (from its
+#: parser), the tools are scripts (``python -m graspplan.tools.NAME``).
+NOT_IN_API = ("graspplan.cli", "graspplan.tools")
+
+
+def supporting_modules(main: list[str]) -> list[str]:
+    """The package's other public top-level modules: every one not in ``main`` nor NOT_IN_API.
+
+    A module added to the package gets its page without a change to the documentation.
+    """
+    package = importlib.import_module("graspplan")
+    found = (f"graspplan.{m.name}" for m in pkgutil.iter_modules(package.__path__)
+             if not m.name.startswith("_"))
+    return sorted(n for n in found if n not in main and n not in NOT_IN_API)
+
+
 class ModuleTableDirective(SphinxDirective):
-    """``.. graspplan-module-table::`` with one module name a line: a table with summaries."""
+    """``.. graspplan-module-table::``: a table of modules with their summaries.
+
+    The modules are the content's lines, or with ``:supporting:`` those of
+    :func:`supporting_modules`; ``:toctree:`` adds their pages to the table of contents.
+    """
 
     has_content = True
+    option_spec = {"supporting": directives.flag, "toctree": directives.flag}
 
     def run(self) -> list[nodes.Node]:
-        """The table, as nodes."""
-        names = [line.strip() for line in self.content if line.strip()]
+        """The table (and the hidden toctree), as nodes."""
+        if "supporting" in self.options:
+            names = supporting_modules(list(self.config.graspplan_api_modules))
+        else:
+            names = [line.strip() for line in self.content if line.strip()]
+        lines = module_table(names) + [".. currentmodule:: None", ""]
+        if "toctree" in self.options:
+            lines += [".. toctree::", "   :hidden:", ""]
+            lines += [f"   generated/{name}" for name in names]
         container = nodes.container()
-        self.state.nested_parse(StringList(module_table(names), source="<module table>"),
+        self.state.nested_parse(StringList(lines, source="<module table>"),
                                 self.content_offset, container)
         return container.children
 
@@ -230,7 +265,8 @@ def write_pages(app) -> None:
     folder = Path(app.srcdir) / "api" / "generated"
     folder.mkdir(parents=True, exist_ok=True)
     wanted = {}
-    for name in all_pages(list(app.config.graspplan_api_modules)):
+    main = list(app.config.graspplan_api_modules)
+    for name in all_pages(main + supporting_modules(main)):
         wanted[f"{name}.rst"] = page_text(name)
     for stale in folder.glob("*.rst"):
         if stale.name not in wanted:
