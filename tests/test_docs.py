@@ -148,16 +148,28 @@ def test_every_public_name_is_described_once(module):
         assert name in graspplan_api.split_names(importlib.import_module(owner))[0], target
 
 
-def test_canonical_names():
-    import graspplan.reachability
+def test_canonical_names(tmp_path, monkeypatch):
     import graspplan.robot
 
-    assert graspplan_api.canonical_name(graspplan.robot, "Robot") == "graspplan.robot.model.Robot"
-    assert graspplan_api.canonical_name(graspplan, "reach") == "graspplan.robot.reach.reach"
+    robot = graspplan.robot.Robot  # described where it is defined, whatever re-exports it
+    defined = f"{robot.__module__}.{robot.__qualname__}"
+    assert defined != "graspplan.robot.Robot"
+    assert graspplan_api.canonical_name(graspplan.robot, "Robot") == defined
+    assert graspplan_api.canonical_name(graspplan, "Robot") == defined
+
+    # a package that re-exports a function of a private module and a constant of a submodule
+    pkg = tmp_path / "docpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text(
+        '"""A package."""\nfrom docpkg._impl import solve\nfrom docpkg.grid import SIZE\n'
+        '__all__ = ["solve", "SIZE"]\n', encoding="utf-8")
+    (pkg / "_impl.py").write_text('def solve():\n    """Solve."""\n', encoding="utf-8")
+    (pkg / "grid.py").write_text('"""Grids."""\n#: The size.\nSIZE = 3\n', encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    docpkg = importlib.import_module("docpkg")
     # defined in a private module: described where it is public
-    assert graspplan_api.canonical_name(graspplan.reachability, "plain_check") == \
-        "graspplan.reachability.plain_check"
-    assert "plain_check" in graspplan_api.split_names(graspplan.reachability)[0]
-    # a constant re-exported from a submodule
-    assert graspplan_api.canonical_name(graspplan.reachability, "DEFAULT_GRID") == \
-        "graspplan.reachability.grid.DEFAULT_GRID"
+    assert graspplan_api.canonical_name(docpkg, "solve") == "docpkg.solve"
+    # a constant: described in the submodule that assigns it
+    assert graspplan_api.canonical_name(docpkg, "SIZE") == "docpkg.grid.SIZE"
+    own, reexported = graspplan_api.split_names(docpkg)
+    assert own == ["solve"] and reexported == [("SIZE", "docpkg.grid.SIZE")]
