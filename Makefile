@@ -5,14 +5,14 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test lint bench models clean venv browser
+.PHONY: demo test lint bench models clean venv browser docs
 
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,bench]"
+	$(PY) -m pip install --quiet -e ".[test,bench,docs]"
 	rm -f $(VENV)/.installed-*
 	touch $@
 
@@ -24,6 +24,11 @@ lint: $(STAMP)
 	$(PY) -m ruff check graspplan tests benchmarks $(wildcard examples)
 	$(PY) -m mypy
 
+# The reference (docs/, Sphinx): warnings are errors, cross-references checked (nitpicky);
+# the HTML is in docs/_build/html.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -n -q -b html docs docs/_build/html
+
 # The browser test drives Debian's chromium through playwright (no browser download). `make test`
 # installs nothing: without chromium that test is skipped, saying how to install it (CI, with
 # GRASPPLAN_REQUIRE_DATA=1, fails instead; .ci/run runs `make browser` first when it is root).
@@ -34,7 +39,7 @@ browser:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
 	else echo "chromium is missing: sudo apt-get install chromium (then make test)"; exit 1; fi
 
-test: $(STAMP) lint
+test: $(STAMP) lint docs
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
