@@ -63,8 +63,6 @@ nitpick_ignore = [
     # a constant of graspplan/reachability/__init__.py outside its __all__ (a docstring fix
     # there is left to the lead: that file is being rewritten)
     ("py:data", "ROWS_PER_UNIT"),
-    # graspplan/viz/meshcat.py names its private helper module (same)
-    ("py:mod", "_meshcat_server"),
 ]
 nitpick_ignore_regex = [
     # other libraries (numpy, scipy, pydantic, the standard library …): no intersphinx

@@ -370,7 +370,7 @@ class CartesianLimits:
 
 
 def read_robot_file(path: Path) -> dict[str, Any]:
-    """The robot file's keys, each checked for its type and shape (:data:`_KEYS`).
+    """The robot file's keys, each checked for its type and shape (the schema ``_KEYS``).
 
     Raises
     ------

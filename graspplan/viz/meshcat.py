@@ -1,7 +1,7 @@
 """meshcat scenes: the robot, the object, its grasp clusters, candidates, the reach animated.
 
-The viewer's server listens on **127.0.0.1 only** (see :mod:`._meshcat_server`); a scene can be
-served live (``url``) and exported as one self-contained, animated HTML page
+The viewer's server listens on **127.0.0.1 only** (see ``graspplan.viz._meshcat_server``); a
+scene can be served live (``url``) and exported as one self-contained, animated HTML page
 (:meth:`Scene.static_html`), which works offline.
 
 Scene paths (used by the tests and by anyone scripting the page): ``robot/`` (Pinocchio's
