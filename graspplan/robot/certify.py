@@ -45,6 +45,7 @@ from graspplan.errors import InputError
 from graspplan.robot.collision import FINGER_PAIR
 from graspplan.robot.distances import body_reach, is_prismatic
 from graspplan.robot.geometry import convex_meshes
+from graspplan.robot.paths import densify, pieces
 
 __all__ = ["Certificate", "Motion", "MotionCertifier", "certifier_of", "polyline",
            "sampled_curve", "pair_weights", "geometry_reach", "DENSE_RESOLUTION"]
@@ -431,12 +432,9 @@ class MotionCertifier:
         if P.ndim != 2 or len(P) == 0 or not np.isfinite(P).all():
             raise InputError(f"path must be a finite array of shape (k >= 1, nq), got {P.shape}")
         c = self.checker
-        rows = [P[:1]]
-        for a, b in zip(P[:-1], P[1:]):
-            L = float(np.max(self._R @ np.abs(b - a)))  # (cheaper than the per-piece reach)
-            n = max(1, int(math.ceil(L / self.resolution)))
-            rows.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
-        qs = np.vstack(rows)
+        # a segment's link-point travel bound (cheaper than the per-piece reach)
+        travel = np.max(np.abs(np.diff(P, axis=0)) @ self._R.T, axis=1) if len(P) > 1 else []
+        qs, _ = densify(P, pieces(travel, self.resolution))
         bad = c.first_colliding(qs)
         self._at_q = None
         if bad is None:

@@ -65,6 +65,7 @@ from graspplan.robot.geometry import (
     shape_geometry,
 )
 from graspplan.robot.geometry import disabled_pairs as _srdf_pairs
+from graspplan.robot.paths import densify
 from graspplan.robot.robot import Robot, pose_to_se3
 from graspplan.scene import Scene, Shape, check_pose
 
@@ -988,8 +989,7 @@ class CollisionChecker:
         dq = q_b - q_a
         n = max(1, int(math.ceil(float(np.max(np.abs(dq))) / max_angle)))
         for _ in range(4):
-            ts = np.linspace(0.0, 1.0, n + 1)
-            qs = q_a + ts[:, None] * dq
+            qs, _ = densify(np.stack([q_a, q_b]), [n])
             pts = np.array([self.robot.fk_se3(q).translation for q in qs])
             travel = float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
             if travel <= max_step:

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan.errors import InputError
+from graspplan.robot.paths import densify, pieces
 from graspplan.robot.robot import Robot
 from graspplan.robot.turns import nearest_equivalent
 
@@ -103,13 +104,13 @@ def check_path_dense(path: ArrayLike, is_valid: Callable[[NDArray], bool],
     Every segment is checked at states no more than ``resolution`` [rad] apart (Euclidean),
     both ends included.
     """
-    p = np.asarray(path, dtype=float)
-    for i in range(len(p) - 1):
-        a, b = p[i], p[i + 1]
-        n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / resolution)))
-        for s in np.linspace(0.0, 1.0, n + 1):
-            if not is_valid(a + s * (b - a)):
-                return i
+    p = np.atleast_2d(np.asarray(path, dtype=float))
+    if len(p) < 2:
+        return None if len(p) == 0 or is_valid(p[0]) else 0
+    qs, seg = densify(p, pieces(np.linalg.norm(np.diff(p, axis=0), axis=1), resolution))
+    for q, i in zip(qs, seg):
+        if not is_valid(q):
+            return int(i)
     return None
 
 
