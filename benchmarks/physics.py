@@ -16,7 +16,9 @@
    500 kg/m³, friction ``--friction``): the ``--top`` grasps ``select`` returns at each of
    ``--placements`` random table placements (upright, random heading), verified; then
    ``refine``'s trials at *other* placements, and the same selection ranked by experience
-   (p(firm) × density, clusters no trial could execute skipped), verified again. Hold and firm
+   (p(firm) × the density's quantile in its cluster, candidates far below the best p(firm)
+   dropped, clusters a parallel jaw cannot execute skipped: :mod:`graspplan.sim.ranking`),
+   verified again; "overall" pools the four models. Hold and firm
    rates per cluster, before and after, and the most common reasons.
 
 Run: ``.venv/bin/python benchmarks/physics.py [--workers N] [--json]``.
@@ -208,7 +210,8 @@ def shipped(args, ex) -> dict:
         trials, rejected = run_cluster_trials(sel, obj, str(robot.source), model.names,
                                               train_poses, per, t_rng, executor=ex)
         exp = experience(model, trials, rejected, robot="panda", hand_width=hand.open_width,
-                         friction=obj.friction, seed=args.seed)
+                         friction=obj.friction, seed=args.seed, com=obj.com, rng=t_rng,
+                         pad_half=hand.jaws[0].pad_half)
         report = {}
         for label, e in (("before", None), ("after", exp)):
             s_rng = np.random.default_rng([args.seed, 3])
@@ -223,7 +226,7 @@ def shipped(args, ex) -> dict:
                                     executor=ex)
                 pairs += [(c.cluster, r) for c, r in zip(cands, res)]
             allr = [r for _, r in pairs]
-            report[label] = {"grasps": len(allr),
+            report[label] = {"grasps": len(allr), "firm_count": int(sum(r.firm for r in allr)),
                              "firm_in_hand": round(float(np.mean([_firm_in_hand(r)
                                                                   for r in allr])), 3)
                              if allr else None,
@@ -237,9 +240,19 @@ def shipped(args, ex) -> dict:
         report["skipped_after_refine"] = {n: c["reason"] for n, c in exp["clusters"].items()
                                           if not c["executable"]}
         report["refine_trials"] = {n: {"trials": c["trials"], "firm_rate": round(
-            c["firm_rate"], 3)} for n, c in exp["clusters"].items()}
+            c["firm_rate"], 3), "width_mm": c.get("width_mm")} for n, c in exp["clusters"].items()}
         out[name] = {"mass_kg": round(obj.mass, 4), "com": [round(float(x), 4) for x in obj.com],
                      **report}
+    return out
+
+
+def _overall(models: dict) -> dict:
+    """Before and after refine: the grasps returned and the share firm, all models pooled."""
+    out = {}
+    for label in ("before", "after"):
+        n = sum(m[label]["grasps"] for m in models.values())
+        firm = sum(m[label]["firm_count"] for m in models.values())
+        out[label] = {"grasps": n, "firm": firm, "firm_rate": round(firm / n, 3) if n else None}
     return out
 
 
@@ -278,7 +291,7 @@ def main(argv=None) -> int:
     p.add_argument("--after-candidates", type=int, default=32,
                    help="select's --candidates after refine (default 32)")
     p.add_argument("--refine-placements", type=int, default=6)
-    p.add_argument("--refine-trials", type=int, default=24, help="refine trials per cluster")
+    p.add_argument("--refine-trials", type=int, default=48, help="refine trials per cluster")
     p.add_argument("--friction", type=float, default=0.5)
     p.add_argument("--cost-grasps", type=int, default=60)
     p.add_argument("--workers", type=int, default=None)
@@ -296,6 +309,8 @@ def main(argv=None) -> int:
             report["calibration"] = cal
         if not args.skip_models:
             report["shipped_models"] = shipped(args, ex)
+    if "shipped_models" in report:
+        report["overall"] = _overall(report["shipped_models"])
     text = json.dumps(report, indent=1)
     if args.output:
         Path(args.output).write_text(text + "\n")
@@ -331,6 +346,11 @@ def main(argv=None) -> int:
                       f"{x['reasons']}")
         if m["skipped_after_refine"]:
             print(f"  skipped after refine: {m['skipped_after_refine']}")
+        if not m["after"]["grasps"]:
+            print("  after refine select returns no grasp: every cluster is skipped")
+    for label, o in report.get("overall", {}).items():
+        print(f"overall {label} refine: {o['firm']} of {o['grasps']} grasps firm "
+              f"({o['firm_rate']})")
     return 0
 
 

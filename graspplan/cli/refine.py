@@ -1,10 +1,11 @@
 """``graspplan refine MODEL --robot NAME -o OUT.json``: learn from the robot's own trials.
 
 Every cluster is tried at ``--placements`` random table placements (the grasps ``select``
-would return there, verified in physics); the model is written again with an ``experience``
-section (docs/model-format.md, :mod:`graspplan.sim.trials`), which ``select`` then uses to rank
-by the probability of a firm hold times the density, skipping the clusters no trial could
-execute.
+would return there, a random choice of them verified in physics); the model is written again
+with an ``experience`` section (docs/model-format.md, :mod:`graspplan.sim.trials`), which
+``select`` then uses to rank by the probability of a firm hold times the density's quantile in
+its cluster (:mod:`graspplan.sim.ranking`), skipping the clusters a parallel jaw cannot execute
+(no trial got past the start, or wider than the stroke with clearance).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ def register(sub) -> None:
                     "cluster's own coordinates. Needs 'pip install graspplan[sim]'.")
     p.add_argument("model", help="affordance-model JSON file (or a shipped model's name)")
     p.add_argument("--robot", required=True, help="robot name (robots/NAME.toml) or .toml path")
-    p.add_argument("--trials", type=bounded_int(1, 100_000, name="trials"), default=24,
+    p.add_argument("--trials", type=bounded_int(1, 100_000, name="trials"), default=48,
                    metavar="N", help="trials per cluster (default %(default)s)")
     p.add_argument("--placements", type=bounded_int(1, 10_000, name="placements"), default=6,
                    metavar="K", help="table placements (default %(default)s)")
@@ -76,7 +77,8 @@ def run(args) -> int:
         trials, rejected = run_cluster_trials(sel, obj, str(robot.source), model.names,
                                               placements, per, rng, executor=ex)
     exp = experience(model, trials, rejected, robot=robot.name, hand_width=hand.open_width,
-                     friction=obj.friction, seed=args.seed)
+                     friction=obj.friction, seed=args.seed, com=obj.com, rng=rng,
+                     pad_half=hand.jaws[0].pad_half)
     exp["placements"] = int(args.placements)
     exp["table"] = float(args.table)
     refined = replace(model, extra={**model.extra, "experience": exp})

@@ -1,26 +1,32 @@
-r"""The robot's own trials of a model's clusters, and what it learns from them (``refine``).
+"""The robot's own trials of a model's clusters, and what it learns from them (``refine``).
 
 :func:`run_cluster_trials` places the object at random on a table, asks the
 :class:`~graspplan.selector.GraspSelector` for each cluster's feasible grasps there (reachable,
-collision-free, as ``select`` returns them) and verifies each in physics. :func:`experience`
-turns the trials into the model file's ``experience`` section (docs/model-format.md): per
-cluster the trials, the hold and firm counts and rates with Wilson 95 % intervals, the reasons
-counted, whether any trial could execute the cluster (and why not), whether it is
-*recommended* (executable, and a firm rate of :data:`MIN_FIRM` still inside its interval:
-``select`` offers only those unless asked), and a **success model**:
-a logistic regression of "holds firmly" on the cluster's own coordinates,
+collision-free, as ``select`` returns them) and verifies a random choice of them in physics
+(random, not the best-scored: the trials must cover the grasps ``select`` may return, the
+tails of a cluster included, for the success model to learn where it holds).
+:func:`experience` turns the trials into the model file's ``experience`` section
+(docs/model-format.md): per cluster the trials, the hold and firm counts and rates with Wilson
+95 % intervals, the reasons counted, whether a parallel jaw can execute the cluster (and why
+not), whether it is *recommended* (executable, and a firm rate of :data:`MIN_FIRM` still
+inside its interval: ``select`` offers only those unless asked), the success model
+(:mod:`graspplan.sim.success`) and the log-density quantiles of the cluster's own samples that
+``select``'s ranking uses (:mod:`graspplan.sim.ranking`).
 
-.. math::
+**The stroke rule.** A cluster is executable when some trial got past the start (the grasp
+pose is not in collision) **and** the object's width along its closing axis plus the
+clearance the open pads need on both sides is below the stroke (the hand's open width)::
 
-    p(\text{firm} \mid s, φ) = σ(w_0 + w_1 s_1 + w_2 s_1^2 + w_3 s_2 + w_4 s_3
-                                 + w_5 \cos φ + w_6 \sin φ)
+    width + 2 × stroke_clearance() < open width
 
-with ``s`` the grasp position in the cluster's principal coordinates (``s_1`` along its
-principal axis; each standardised by its 1-σ spread) and ``φ`` a girdle's turn about its free
-axis (Watson clusters: no φ terms), fitted by
-Newton's method with an L2 penalty (:data:`RIDGE`; the intercept's penalty pulls it towards
-the logit of the cluster's posterior rate ``(firm + 1) / (trials + 2)``), which keeps it near
-that rate when the trials are few. :func:`firm_probability` evaluates it for ``select``.
+The clearance per side (:func:`stroke_clearance`) is the depth of the pad's face in the hand
+model (:data:`~graspplan.sim.hand.PAD_DEPTH`, 1.5 mm: the open pad's surface is known to that
+depth) plus the depth a hand part may sink into the object before a trial calls the grasp pose
+in collision (``Protocol.max_penetration``, 2 mm): an object that leaves less than that free
+on either side is touched by an open pad as the hand arrives, and such a grasp closes on a
+pad's edge or not at all. For the Panda (80 mm stroke) the rule admits objects up to 73 mm
+across: the shipped cylinder (80 mm) and the spray bottle's body (90 mm) are "wider than the
+stroke", whatever a few trials that touched a pad's edge did.
 """
 
 from __future__ import annotations
@@ -30,22 +36,32 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from graspplan.errors import InputError
+from graspplan.sim.hand import PAD_DEPTH
 from graspplan.sim.objects import ObjectBody
 from graspplan.sim.protocol import Protocol, TrialResult
+from graspplan.sim.ranking import executable_clusters, rank_by_experience
+from graspplan.sim.success import RIDGE, firm_probability, success_model
 
 __all__ = ["Trial", "table_placements", "run_cluster_trials", "experience", "wilson",
            "firm_probability", "rank_by_experience", "executable_clusters", "RIDGE",
-           "MIN_FIRM", "TABLE_REGION"]
+           "MIN_FIRM", "TABLE_REGION", "stroke_clearance", "closing_width", "chord"]
 
-#: The L2 penalty of the success model.
-RIDGE = 1.0
 #: A cluster is *recommended* when the upper end of its firm rate's 95 % interval reaches this.
 MIN_FIRM = 0.5
 #: ``(xmin, xmax, ymin, ymax)`` [m]: where the object is placed, in front of the robot's base.
 TABLE_REGION = (0.35, 0.6, -0.25, 0.25)
+#: Samples the selector draws per trial wanted, at a placement (the trials are chosen among them).
+SAMPLES_PER_TRIAL = 4
+
+
+def stroke_clearance(protocol: Protocol | None = None) -> float:
+    """[m] the clearance an open pad needs on each side of the object (the stroke rule):
+    :data:`~graspplan.sim.hand.PAD_DEPTH` plus the protocol's ``max_penetration``.
+    """
+    P = Protocol() if protocol is None else protocol
+    return PAD_DEPTH + P.max_penetration
 
 
 @dataclass(frozen=True)
@@ -85,9 +101,10 @@ def run_cluster_trials(selector, obj: ObjectBody, robot: str, clusters: list[str
                        placements: NDArray, per_placement: int, rng: np.random.Generator, *,
                        executor=None, protocol: Protocol | None = None
                        ) -> tuple[list[Trial], dict[str, collections.Counter]]:
-    """The feasible grasps of each cluster at each placement (at most ``per_placement``),
-    verified. Returns the trials and, per cluster, the selector's rejections counted (why no
-    grasp could be executed).
+    """Trials of each cluster at each placement: ``per_placement`` of the feasible grasps the
+    selector finds among :data:`SAMPLES_PER_TRIAL` × ``per_placement`` samples (at least 16),
+    chosen at random (all of them when fewer), verified. Returns the trials and, per cluster,
+    the selector's rejections counted (why no grasp could be executed).
     """
     from graspplan.sim.verify import verify_grasps
 
@@ -95,11 +112,15 @@ def run_cluster_trials(selector, obj: ObjectBody, robot: str, clusters: list[str
     rejected: dict[str, collections.Counter] = {c: collections.Counter() for c in clusters}
     for c in clusters:
         for k, pose in enumerate(placements):
-            res = selector.select(pose, clusters=c, n_candidates=max(2 * per_placement, 8),
-                                  rng=rng, clearance=0)
+            res = selector.select(pose, clusters=c, rng=rng, clearance=0,
+                                  n_candidates=max(SAMPLES_PER_TRIAL * per_placement, 16))
             for why, n in res.rejected.get(c, {}).items():
                 rejected[c][why] += n
-            for cand in res.candidates[:per_placement]:
+            cands = res.candidates
+            if len(cands) > per_placement:  # a random choice, in the selector's order
+                pick = np.sort(rng.choice(len(cands), size=per_placement, replace=False))
+                cands = [cands[i] for i in pick]
+            for cand in cands:
                 jobs.append((c, np.asarray(cand.object_frame_pose), cand.girdle_angle, k, pose))
     trials: list[Trial] = []
     by_pose: dict[int, list[int]] = collections.defaultdict(list)
@@ -127,130 +148,104 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
-FEATURES = ("1", "s1", "s1^2", "s2", "s3")
-GIRDLE_FEATURES = ("cos(phi)", "sin(phi)")
-
-
-def _features(S: NDArray, phi: NDArray | None) -> NDArray:
-    """Design matrix (n, 5) or (n, 7) of :data:`FEATURES` (+ :data:`GIRDLE_FEATURES`) from the
-    standardised principal coordinates ``S`` (n, 3) and a girdle's turn ``φ`` (n,) [rad].
-    """
-    s1, s2, s3 = S[:, 0], S[:, 1], S[:, 2]
-    cols = [np.ones_like(s1), s1, s1 * s1, s2, s3]
-    if phi is not None:
-        cols += [np.cos(phi), np.sin(phi)]
-    return np.column_stack(cols)
-
-
-def _principal(cov: NDArray) -> tuple[NDArray, NDArray]:
-    """A cluster's principal axes (3, 3) (rows, largest spread first, each with its largest
-    component positive, for a stable sign) and 1-σ spreads (3,) [m].
-    """
-    ev, V = np.linalg.eigh(cov)
-    axes = V[:, ::-1].T.copy()
-    for k in range(3):
-        if axes[k, np.argmax(np.abs(axes[k]))] < 0:
-            axes[k] = -axes[k]
-    return axes, np.sqrt(np.maximum(ev[::-1], 1e-12))
-
-
-def _fit_logistic(X: NDArray, y: NDArray, ridge: float = RIDGE, iters: int = 50) -> NDArray:
-    """L2-penalised logistic regression weights (d,) by Newton's method; the intercept is
-    pulled towards the logit of the rate's posterior mean ``(Σy + 1) / (n + 2)``.
-    """
-    n, d = X.shape
-    pen = np.full(d, ridge)
-    rate = (y.sum() + 1) / (n + 2)  # the rate's posterior mean (uniform prior)
-    prior = np.zeros(d)
-    prior[0] = math.log(rate / (1 - rate))  # the intercept is pulled towards it
-    w = prior.copy()
-    for _ in range(iters):
-        z = np.clip(X @ w, -30, 30)
-        p = 1 / (1 + np.exp(-z))
-        g = X.T @ (p - y) + pen * (w - prior)  # (d,)
-        H = (X * (p * (1 - p))[:, None]).T @ X + np.diag(pen)  # (d, d)
-        step = np.linalg.solve(H, g)
-        w -= step
-        if np.max(np.abs(step)) < 1e-8:
-            break
-    return w
-
-
-def _coordinates(model_cluster, grasps: NDArray, angles) -> tuple[NDArray, NDArray | None]:
-    """(S (n, 3), φ (n,) or None) of object-frame grasps (n, 7): the positions in the
-    cluster's standardised principal coordinates, a girdle's turn.
-    """
-    axes, sd = _principal(model_cluster.covariance)
-    S = (np.asarray(grasps)[:, :3] - model_cluster.mean) @ axes.T / sd
-    if model_cluster.orientation.type != "girdle":
-        return S, None
-    phi = np.array([0.0 if a is None else float(a) for a in angles])
-    return S, phi
-
-
 def experience(model, trials: list[Trial], rejected: dict[str, collections.Counter], *,
-               robot: str, hand_width: float, friction: float, seed: int) -> dict:
-    """The ``experience`` section of ``model`` from ``trials`` (see the module docstring)."""
+               robot: str, hand_width: float, friction: float, seed: int,
+               com=None, clearance: float | None = None, pad_half=None,
+               rng: np.random.Generator | None = None) -> dict:
+    """The ``experience`` section of ``model`` from ``trials`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : graspplan.model.AffordanceModel
+    trials : list of Trial
+    rejected : dict
+        Per cluster, the selector's rejections counted.
+    robot : str
+        The robot's name.
+    hand_width : float
+        [m] the hand's open width (the stroke).
+    friction : float
+        The trials' friction.
+    seed : int
+        The trials' seed (recorded).
+    com : array_like of shape (3,), optional
+        The object's centre of mass [m] (the success model's lever; the geometry's
+        uniform-density centre by default).
+    clearance : float, optional
+        [m] the stroke rule's clearance per side (:func:`stroke_clearance` by default).
+    pad_half : array_like of shape (2,), optional
+        [m] a pad's half sizes (grasp x, z): the width is the widest under the pad
+        (:func:`closing_width`; along the grasp's closing line only without).
+    rng : numpy.random.Generator, optional
+        Draws each cluster's reference samples for its log-density quantiles (none without).
+
+    Returns
+    -------
+    dict
+    """
+    from graspplan.sim.ranking import density_quantiles
+
+    c_side = stroke_clearance() if clearance is None else float(clearance)
+    if com is None:
+        com = _default_com(model)
+    menu = None
+    if rng is not None:
+        from graspplan.menu import GraspMenu
+
+        menu = GraspMenu([model])
     out: dict = {"robot": robot, "friction": friction, "seed": seed, "target": "firm",
-                 "clusters": {}}
+                 "stroke_mm": round(1000 * hand_width, 2),
+                 "stroke_clearance_mm": round(1000 * c_side, 2), "clusters": {}}
     for c in model.clusters:
         ts = [t for t in trials if t.cluster == c.name]
         n = len(ts)
         holds = sum(t.result.holds for t in ts)
         firm = sum(t.result.firm for t in ts)
         reasons = collections.Counter(_reason_key(t.result) for t in ts if not t.result.firm)
-        executable = any(t.result.lost_phase != "start" for t in ts)
+        started = any(t.result.lost_phase != "start" for t in ts)
+        width = closing_width(model, c, [t.grasp for t in ts], pad_half)
+        fits = width is None or width + 2 * c_side < hand_width
+        executable = bool(started and fits)
         entry: dict = {"trials": n, "holds": holds, "firm": firm,
                        "hold_rate": holds / n if n else 0.0, "hold_ci": list(wilson(holds, n)),
                        "firm_rate": firm / n if n else 0.0, "firm_ci": list(wilson(firm, n)),
                        "reasons": dict(sorted(reasons.items())), "executable": executable,
-                       "reason": None}
+                       "reason": None,
+                       "width_mm": None if width is None else round(1000 * width, 1)}
         # recommended: executable, and a firm hold at least MIN_FIRM of the time is still
         # plausible (the Wilson interval's upper end); select skips the others unless asked
         entry["recommended"] = bool(executable and wilson(firm, n)[1] >= MIN_FIRM)
-        if not executable:
-            width = _width_along_closing(model, c)
-            if width is not None and width > hand_width:
-                entry["reason"] = (f"wider than the stroke ({1000 * width:.0f} mm > "
-                                   f"{1000 * hand_width:.0f} mm)")
-            elif n:
+        if not fits:
+            assert width is not None
+            entry["reason"] = (f"wider than the stroke ({1000 * (width + 2 * c_side):.0f} mm "
+                               f"> {1000 * hand_width:.0f} mm: {1000 * width:.0f} mm across "
+                               f"and {1000 * c_side:.1f} mm clearance each side)")
+        elif not executable:
+            if n:
                 entry["reason"] = _reason_key(ts[0].result)
             elif rejected.get(c.name):
                 entry["reason"] = "not reachable: " + rejected[c.name].most_common(1)[0][0]
             else:
                 entry["reason"] = "no feasible grasp was found"
         if n >= 1:
-            S, phi = _coordinates(c, np.array([t.grasp for t in ts]),
-                                  [t.girdle_angle for t in ts])
-            y = np.array([t.result.firm for t in ts], dtype=float)
-            w = _fit_logistic(_features(S, phi), y)
-            axes, sd = _principal(c.covariance)
-            entry["success_model"] = {
-                "kind": "logistic",
-                "features": list(FEATURES) + (list(GIRDLE_FEATURES) if phi is not None else []),
-                "weights": [float(x) for x in w],
-                "mean": [float(x) for x in c.mean], "axes": axes.tolist(),
-                "scales": [float(x) for x in sd], "ridge": RIDGE}
+            entry["success_model"] = success_model(
+                c.mean, c.covariance, c.orientation.type == "girdle", com,
+                np.array([t.grasp for t in ts]), [t.girdle_angle for t in ts],
+                np.array([t.result.firm for t in ts], dtype=float))
+        if menu is not None and rng is not None:
+            entry["log_density_quantiles"] = density_quantiles(menu, c.name, rng)
         out["clusters"][c.name] = entry
     return out
 
 
-def firm_probability(entry: dict, grasp: ArrayLike, girdle_angle: float | None) -> float:
-    """The probability that a grasp (7,) of a cluster holds firmly, from its experience
-    ``entry``: the success model, else the rate's posterior mean ``(firm + 1) / (trials + 2)``.
-    """
-    sm = entry.get("success_model")
-    if not sm:
-        return (entry.get("firm", 0) + 1) / (entry.get("trials", 0) + 2)
-    g = np.asarray(grasp, dtype=float)
-    S = (g[:3] - np.asarray(sm["mean"])) @ np.asarray(sm["axes"]).T / np.asarray(sm["scales"])
-    girdle = len(sm["weights"]) == len(FEATURES) + len(GIRDLE_FEATURES)
-    phi = np.array([0.0 if girdle_angle is None else float(girdle_angle)]) if girdle else None
-    f = _features(S[None], phi)[0]
-    if len(f) != len(sm["weights"]):
-        raise InputError("experience: a success model's weights do not match its features")
-    z = float(np.dot(f, sm["weights"]))
-    return 1 / (1 + math.exp(-max(-30.0, min(30.0, z))))
+def _default_com(model) -> NDArray:
+    """The uniform-density centre of mass (3,) of the model's geometry (the origin without)."""
+    from graspplan.sim.objects import object_from_geometry
+
+    geo = model.extra.get("geometry")
+    if not geo:
+        return np.zeros(3)
+    return np.asarray(object_from_geometry(geo).com, dtype=float)
 
 
 def _reason_key(r: TrialResult) -> str:
@@ -267,9 +262,17 @@ def _reason_key(r: TrialResult) -> str:
     return r.reason[:40]
 
 
-def _width_along_closing(model, c) -> float | None:
-    """[m] the object's extent along a cluster's closing axis at its mean grasp, from the
-    model's primitives (the part nearest the grasp point); None without geometry.
+def closing_width(model, c, grasps=(), pad_half=None) -> float | None:
+    """[m] the object's width along a cluster's closing axis, from the model's primitives.
+
+    At each grasp, the object's extent along lines along its closing axis (grasp +y): from
+    the first to the last point of a line inside any part (:func:`chord`), the largest over the
+    line through the grasp point and, with ``pad_half`` (2,) [m] (a pad's half sizes in grasp
+    x and z), the lines through the pad rectangle's corners and edge midpoints (what the open
+    pads must clear); else (the lines miss the object) the extent of the part nearest the grasp
+    point along that axis. The median over ``grasps`` (object frame, (n, 7)), or at the
+    cluster's mean position and modal orientation (a girdle's first axis) without grasps.
+    None without geometry.
     """
     from graspplan.quaternion import to_matrix
     from graspplan.sim.objects import object_from_geometry
@@ -278,14 +281,49 @@ def _width_along_closing(model, c) -> float | None:
     if not geo:
         return None
     obj = object_from_geometry(geo)
-    R = to_matrix(c.orientation.mode if c.orientation.type == "watson" else c.orientation.axes[0])
-    y = R[:, 1]  # the closing axis in the object frame
-    best, width = math.inf, None
-    for p in obj.parts:
-        d = float(np.linalg.norm(p.pose[:3] - c.mean))
-        if d < best:
-            best, width = d, _extent(p, y)
-    return width
+    g = np.asarray(grasps, dtype=float).reshape(-1, 7)
+    if len(g) == 0:
+        q = c.orientation.mode if c.orientation.type == "watson" else c.orientation.axes[0]
+        g = np.concatenate([np.asarray(c.mean, dtype=float), np.asarray(q, dtype=float)])[None]
+    hx, hz = (0.0, 0.0) if pad_half is None else (float(pad_half[0]), float(pad_half[1]))
+    offsets = [(a * hx, b * hz) for a in (-1, 0, 1) for b in (-1, 0, 1)]
+    widths = []
+    for x in g:
+        R = to_matrix(x[3:])
+        y = R[:, 1]  # the closing axis in the object frame
+        ws = [chord(obj.parts, x[:3] + a * R[:, 0] + b * R[:, 2], y) for a, b in offsets]
+        w = max((v for v in ws if v is not None), default=None)
+        if w is None:
+            part = min(obj.parts, key=lambda p: float(np.linalg.norm(p.pose[:3] - x[:3])))
+            w = _extent(part, y)
+        widths.append(w)
+    return float(np.median(widths))
+
+
+def chord(parts, point: NDArray, y: NDArray, reach: float = 0.15,
+          step: float = 2.5e-4) -> float | None:
+    """[m] the extent along the line ``point`` (3,) + t ``y`` (unit, 3,) of the points inside
+    the primitive ``parts`` (box, cylinder, sphere; |t| <= ``reach``, every ``step``), None
+    when the line misses them all (a mesh part never counts).
+    """
+    from graspplan.quaternion import to_matrix
+
+    t = np.arange(-reach, reach + step / 2, step)
+    pts = np.asarray(point, dtype=float)[None, :] + t[:, None] * np.asarray(y, float)[None, :]
+    inside = np.zeros(len(t), dtype=bool)
+    for p in parts:
+        loc = (pts - p.pose[:3]) @ to_matrix(p.pose[3:])  # (k, 3) in the part's frame
+        if p.kind == "box":
+            inside |= np.all(np.abs(loc) <= p.size, axis=1)
+        elif p.kind == "sphere":
+            inside |= np.linalg.norm(loc, axis=1) <= p.size[0]
+        elif p.kind == "cylinder":
+            inside |= (np.hypot(loc[:, 0], loc[:, 1]) <= p.size[0]) & (
+                np.abs(loc[:, 2]) <= p.size[1])
+    if not inside.any():
+        return None
+    k = np.flatnonzero(inside)
+    return float(t[k[-1]] - t[k[0]] + step)
 
 
 def _extent(p, y: NDArray) -> float:
@@ -303,40 +341,3 @@ def _extent(p, y: NDArray) -> float:
         return float(2 * p.size[0])
     r, hl = float(p.size[0]), float(p.size[1])  # cylinder: axis local z
     return 2 * (r * math.sqrt(max(0.0, 1 - yl[2] ** 2)) + hl * abs(yl[2]))
-
-
-def executable_clusters(exp: dict, names: list[str]) -> list[str]:
-    """The clusters of ``names`` that ``select`` offers by default: the *recommended* ones
-    (executable, and firm at least :data:`MIN_FIRM` of the time is plausible), else the
-    executable ones, else all.
-    """
-    cl = exp.get("clusters", {})
-    rec = [n for n in names if cl.get(n, {}).get("recommended",
-                                                  cl.get(n, {}).get("executable", True))]
-    exe = [n for n in names if cl.get(n, {}).get("executable", True)]
-    return rec or exe or list(names)
-
-
-def rank_by_experience(candidates: list, exp: dict, log_density: NDArray
-                       ) -> tuple[list, list[dict]]:
-    """Candidates re-ranked by the probability of a firm hold times the density (``select``
-    with an experienced model); returns them and, per candidate, ``{"p_firm", "density",
-    "rank_score"}``.
-
-    Parameters
-    ----------
-    candidates : list of graspplan.selector.Candidate
-    exp : dict
-        The model's ``experience`` section.
-    log_density : ndarray of shape (n_candidates,)
-        The menu's log-density of each candidate's object-frame pose.
-    """
-    cl = exp.get("clusters", {})
-    rows = []
-    for c, ld in zip(candidates, log_density):
-        e = cl.get(c.cluster)
-        p = 0.5 if e is None else firm_probability(e, c.object_frame_pose, c.girdle_angle)
-        dens = float(np.exp(ld))
-        rows.append((c, {"p_firm": p, "density": dens, "rank_score": p * dens}))
-    order = sorted(range(len(rows)), key=lambda i: -rows[i][1]["rank_score"])
-    return [rows[i][0] for i in order], [rows[i][1] for i in order]
