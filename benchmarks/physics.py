@@ -146,24 +146,31 @@ def calibration(args, ex) -> dict | None:
 
 
 def _select_top(sel, menu, pose, k, rng, exp=None, n_candidates=32):
-    """The ``k`` best candidates ``select`` returns at ``pose`` (experience-ranked when given)."""
+    """The ``k`` best candidates ``select`` returns at ``pose`` (experience-ranked when given)
+    and their predicted p(firm) (None before refine).
+    """
     from graspplan.sim.trials import executable_clusters, rank_by_experience
 
     clusters = None if exp is None else executable_clusters(exp, menu.cluster_names())
     res = sel.select(pose, clusters=clusters, n_candidates=n_candidates, rng=rng, clearance=0)
     cands = res.candidates
+    p_firm: list = [None] * len(cands)
     if exp is not None and cands:
         ld = menu.log_density(np.array([c.object_frame_pose for c in cands]))
-        cands, _ = rank_by_experience(cands, exp, ld)
-    return cands[:k]
+        cands, ranks = rank_by_experience(cands, exp, ld)
+        p_firm = [r["p_firm"] for r in ranks]
+    return cands[:k], p_firm[:k]
 
 
 def _rates(pairs) -> dict:
     rows: dict = {}
-    for cluster, r in pairs:
+    preds: dict = {}
+    for cluster, r, p in pairs:
         rows.setdefault(cluster, []).append(r)
+        preds.setdefault(cluster, []).append(p)
     out = {}
     for c, rs in sorted(rows.items()):
+        ps = [p for p in preds[c] if p is not None]
         reasons = collections.Counter(_reason_key(r.reason) for r in rs if not r.firm)
         out[c] = {"n": len(rs), "in_hand": round(float(np.mean([r.in_hand for r in rs])), 3),
                   "firm_in_hand": round(float(np.mean([_firm_in_hand(r) for r in rs])), 3),
@@ -172,7 +179,8 @@ def _rates(pairs) -> dict:
                   "median_slip_mm": _median((r.slip for r in rs if r.holds), 1000),
                   "median_rotation_deg": _median((r.rotation for r in rs if r.holds),
                                                  180 / np.pi),
-                  "reasons": dict(reasons.most_common(3))}
+                  "reasons": dict(reasons.most_common(3)),
+                  "mean_p_firm": round(float(np.mean(ps)), 3) if ps else None}
     return out
 
 
@@ -217,15 +225,16 @@ def shipped(args, ex) -> dict:
             s_rng = np.random.default_rng([args.seed, 3])
             pairs = []
             for pose in test_poses:
-                cands = _select_top(sel, menu, pose, args.top, s_rng, e,
-                                    args.candidates if e is None else args.after_candidates)
+                cands, p_firm = _select_top(sel, menu, pose, args.top, s_rng, e,
+                                            args.candidates if e is None
+                                            else args.after_candidates)
                 if not cands:
                     continue
                 res = verify_grasps(str(robot.source), obj,
                                     np.array([c.object_frame_pose for c in cands]), pose,
                                     executor=ex)
-                pairs += [(c.cluster, r) for c, r in zip(cands, res)]
-            allr = [r for _, r in pairs]
+                pairs += [(c.cluster, r, p) for c, r, p in zip(cands, res, p_firm)]
+            allr = [r for _, r, _ in pairs]
             report[label] = {"grasps": len(allr), "firm_count": int(sum(r.firm for r in allr)),
                              "firm_in_hand": round(float(np.mean([_firm_in_hand(r)
                                                                   for r in allr])), 3)
@@ -343,7 +352,8 @@ def main(argv=None) -> int:
                 print(f"    {cl:10s} n {x['n']:3d}  in hand {x['in_hand']:.2f}  hold "
                       f"{x['hold']:.2f}  firm {x['firm']:.2f} ({x['firm_in_hand']:.2f})  "
                       f"slip {x['median_slip_mm']} mm  rot {x['median_rotation_deg']} deg  "
-                      f"{x['reasons']}")
+                      f"{x['reasons']}" + ("" if x["mean_p_firm"] is None else
+                                           f"  predicted p(firm) {x['mean_p_firm']:.2f}"))
         if m["skipped_after_refine"]:
             print(f"  skipped after refine: {m['skipped_after_refine']}")
         if not m["after"]["grasps"]:

@@ -7,7 +7,12 @@
 - :mod:`graspplan.sim.mesh`: reading meshes, coacd's decomposition cached by content hash;
 - :mod:`graspplan.sim.world`: the MuJoCo model of the floating hand and object;
 - :mod:`graspplan.sim.protocol`: the trial (close, lift, shake, swing, hold) and its verdict;
-- :mod:`graspplan.sim.verify`: many grasps on an executor, in input order.
+- :mod:`graspplan.sim.verify`: many grasps on an executor, in input order;
+- :mod:`graspplan.sim.trials`: ``refine``'s trials and the experience section (the stroke
+  rule);
+- :mod:`graspplan.sim.success`: the success model p(firm) of a cluster's grasps;
+- :mod:`graspplan.sim.ranking`: which clusters ``select`` offers with experience, and in which
+  order.
 
 Everything else in graspplan works without this extra; importing this package does not import
 MuJoCo (the functions do).
