@@ -87,6 +87,26 @@ def test_success_model_fits_a_known_boundary_of_the_lever():
     assert np.mean((p > 0.5) == (lev2 < 0.08)) > 0.9
 
 
+def test_success_model_learns_the_lever_where_the_position_says_nothing():
+    from graspplan.quaternion import from_axis_angle, multiply, to_matrix
+
+    rng = np.random.default_rng(6)
+    n = 300
+    alpha = rng.uniform(-np.pi / 2, np.pi / 2, n)  # the closing axis turns in the x-z plane
+    qx = from_axis_angle(np.array([1.0, 0, 0]), np.pi / 2)  # grasp y → object z
+    q = np.array([multiply(from_axis_angle(np.array([0, 1.0, 0]), a), qx) for a in alpha])
+    assert np.allclose(to_matrix(q)[:, :, 1][:, [0, 2]],
+                       np.column_stack([np.sin(alpha), np.cos(alpha)]), atol=1e-9)
+    g = np.column_stack([rng.normal(0, 0.003, (n, 3)), q])
+    com = [0.0, 0.0, 0.1]  # above the grasps: lever 0.1 |sin α|
+    firm = levers(g, com) < 0.05
+    assert 0.2 < firm.mean() < 0.8
+    sm = success_model([0, 0, 0], np.eye(3) * 0.003 ** 2, False, com, g, [None] * n, firm)
+    entry = {"trials": n, "firm": int(firm.sum()), "success_model": sm}
+    p = np.array([firm_probability(entry, x, None) for x in g])
+    assert np.mean((p > 0.5) == firm) > 0.9
+
+
 def _trial(cluster, grasp, *, started=True):
     r = TrialResult(False, False, started, 0.0, 0.0, 0.05, ((0, 0), (0, 0)), (0.0, 0.0),
                     (70.0, 70.0), None if started else "start", None if started else
