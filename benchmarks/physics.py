@@ -300,7 +300,7 @@ def main(argv=None) -> int:
     p.add_argument("--after-candidates", type=int, default=32,
                    help="select's --candidates after refine (default 32)")
     p.add_argument("--refine-placements", type=int, default=6)
-    p.add_argument("--refine-trials", type=int, default=48, help="refine trials per cluster")
+    p.add_argument("--refine-trials", type=int, default=96, help="refine trials per cluster")
     p.add_argument("--friction", type=float, default=0.5)
     p.add_argument("--cost-grasps", type=int, default=60)
     p.add_argument("--workers", type=int, default=None)

@@ -5,7 +5,9 @@ would return there, a random choice of them verified in physics); the model is w
 with an ``experience`` section (docs/model-format.md, :mod:`graspplan.sim.trials`), which
 ``select`` then uses to rank by the probability of a firm hold times the density's quantile in
 its cluster (:mod:`graspplan.sim.ranking`), skipping the clusters a parallel jaw cannot execute
-(no trial got past the start, or wider than the stroke with clearance).
+(no trial got past the start, or wider than the stroke with clearance). The default of 96
+trials a cluster gives the success model (eight weights) about a dozen outcomes per weight; with
+48 the physics benchmark's firm share after refine was 2–3 points lower on both of its seeds.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ def register(sub) -> None:
                     "cluster's own coordinates. Needs 'pip install graspplan[sim]'.")
     p.add_argument("model", help="affordance-model JSON file (or a shipped model's name)")
     p.add_argument("--robot", required=True, help="robot name (robots/NAME.toml) or .toml path")
-    p.add_argument("--trials", type=bounded_int(1, 100_000, name="trials"), default=48,
+    p.add_argument("--trials", type=bounded_int(1, 100_000, name="trials"), default=96,
                    metavar="N", help="trials per cluster (default %(default)s)")
     p.add_argument("--placements", type=bounded_int(1, 10_000, name="placements"), default=6,
                    metavar="K", help="table placements (default %(default)s)")
