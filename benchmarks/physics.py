@@ -219,7 +219,7 @@ def shipped(args, ex) -> dict:
                                               train_poses, per, t_rng, executor=ex)
         exp = experience(model, trials, rejected, robot="panda", hand_width=hand.open_width,
                          friction=obj.friction, seed=args.seed, com=obj.com, rng=t_rng,
-                         pad_half=hand.jaws[0].pad_half)
+                         menu=menu, pad_half=hand.jaws[0].pad_half)
         report = {}
         for label, e in (("before", None), ("after", exp)):
             s_rng = np.random.default_rng([args.seed, 3])

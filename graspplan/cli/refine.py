@@ -79,7 +79,7 @@ def run(args) -> int:
         trials, rejected = run_cluster_trials(sel, obj, str(robot.source), model.names,
                                               placements, per, rng, executor=ex)
     exp = experience(model, trials, rejected, robot=robot.name, hand_width=hand.open_width,
-                     friction=obj.friction, seed=args.seed, com=obj.com, rng=rng,
+                     friction=obj.friction, seed=args.seed, com=obj.com, rng=rng, menu=menu,
                      pad_half=hand.jaws[0].pad_half)
     exp["placements"] = int(args.placements)
     exp["table"] = float(args.table)

@@ -150,7 +150,7 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def experience(model, trials: list[Trial], rejected: dict[str, collections.Counter], *,
                robot: str, hand_width: float, friction: float, seed: int,
-               com=None, clearance: float | None = None, pad_half=None,
+               com=None, clearance: float | None = None, pad_half=None, menu=None,
                rng: np.random.Generator | None = None) -> dict:
     """The ``experience`` section of ``model`` from ``trials`` (see the module docstring).
 
@@ -176,8 +176,11 @@ def experience(model, trials: list[Trial], rejected: dict[str, collections.Count
     pad_half : array_like of shape (2,), optional
         [m] a pad's half sizes (grasp x, z): the width is the widest under the pad
         (:func:`closing_width`; along the grasp's closing line only without).
+    menu : graspplan.menu.GraspMenu, optional
+        The model's menu: with ``rng``, each cluster's log-density quantiles
+        (:func:`graspplan.sim.ranking.density_quantiles`; none without).
     rng : numpy.random.Generator, optional
-        Draws each cluster's reference samples for its log-density quantiles (none without).
+        Draws the clusters' reference samples.
 
     Returns
     -------
@@ -188,11 +191,6 @@ def experience(model, trials: list[Trial], rejected: dict[str, collections.Count
     c_side = stroke_clearance() if clearance is None else float(clearance)
     if com is None:
         com = _default_com(model)
-    menu = None
-    if rng is not None:
-        from graspplan.menu import GraspMenu
-
-        menu = GraspMenu([model])
     out: dict = {"robot": robot, "friction": friction, "seed": seed, "target": "firm",
                  "stroke_mm": round(1000 * hand_width, 2),
                  "stroke_clearance_mm": round(1000 * c_side, 2), "clusters": {}}
