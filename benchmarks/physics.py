@@ -16,7 +16,9 @@
    500 kg/m³, friction ``--friction``): the ``--top`` grasps ``select`` returns at each of
    ``--placements`` random table placements (upright, random heading), verified; then
    ``refine``'s trials at *other* placements, and the same selection ranked by experience
-   (p(firm) × density, clusters no trial could execute skipped), verified again. Hold and firm
+   (p(firm) × the density's quantile in its cluster, candidates far below the best p(firm)
+   dropped, clusters a parallel jaw cannot execute skipped: :mod:`graspplan.sim.ranking`),
+   verified again; "overall" pools the four models. Hold and firm
    rates per cluster, before and after, and the most common reasons.
 
 Run: ``.venv/bin/python benchmarks/physics.py [--workers N] [--json]``.
@@ -144,24 +146,31 @@ def calibration(args, ex) -> dict | None:
 
 
 def _select_top(sel, menu, pose, k, rng, exp=None, n_candidates=32):
-    """The ``k`` best candidates ``select`` returns at ``pose`` (experience-ranked when given)."""
+    """The ``k`` best candidates ``select`` returns at ``pose`` (experience-ranked when given)
+    and their predicted p(firm) (None before refine).
+    """
     from graspplan.sim.trials import executable_clusters, rank_by_experience
 
     clusters = None if exp is None else executable_clusters(exp, menu.cluster_names())
     res = sel.select(pose, clusters=clusters, n_candidates=n_candidates, rng=rng, clearance=0)
     cands = res.candidates
+    p_firm: list = [None] * len(cands)
     if exp is not None and cands:
         ld = menu.log_density(np.array([c.object_frame_pose for c in cands]))
-        cands, _ = rank_by_experience(cands, exp, ld)
-    return cands[:k]
+        cands, ranks = rank_by_experience(cands, exp, ld)
+        p_firm = [r["p_firm"] for r in ranks]
+    return cands[:k], p_firm[:k]
 
 
 def _rates(pairs) -> dict:
     rows: dict = {}
-    for cluster, r in pairs:
+    preds: dict = {}
+    for cluster, r, p in pairs:
         rows.setdefault(cluster, []).append(r)
+        preds.setdefault(cluster, []).append(p)
     out = {}
     for c, rs in sorted(rows.items()):
+        ps = [p for p in preds[c] if p is not None]
         reasons = collections.Counter(_reason_key(r.reason) for r in rs if not r.firm)
         out[c] = {"n": len(rs), "in_hand": round(float(np.mean([r.in_hand for r in rs])), 3),
                   "firm_in_hand": round(float(np.mean([_firm_in_hand(r) for r in rs])), 3),
@@ -170,7 +179,8 @@ def _rates(pairs) -> dict:
                   "median_slip_mm": _median((r.slip for r in rs if r.holds), 1000),
                   "median_rotation_deg": _median((r.rotation for r in rs if r.holds),
                                                  180 / np.pi),
-                  "reasons": dict(reasons.most_common(3))}
+                  "reasons": dict(reasons.most_common(3)),
+                  "mean_p_firm": round(float(np.mean(ps)), 3) if ps else None}
     return out
 
 
@@ -208,22 +218,24 @@ def shipped(args, ex) -> dict:
         trials, rejected = run_cluster_trials(sel, obj, str(robot.source), model.names,
                                               train_poses, per, t_rng, executor=ex)
         exp = experience(model, trials, rejected, robot="panda", hand_width=hand.open_width,
-                         friction=obj.friction, seed=args.seed)
+                         friction=obj.friction, seed=args.seed, com=obj.com, rng=t_rng,
+                         menu=menu, pad_half=hand.jaws[0].pad_half)
         report = {}
         for label, e in (("before", None), ("after", exp)):
             s_rng = np.random.default_rng([args.seed, 3])
             pairs = []
             for pose in test_poses:
-                cands = _select_top(sel, menu, pose, args.top, s_rng, e,
-                                    args.candidates if e is None else args.after_candidates)
+                cands, p_firm = _select_top(sel, menu, pose, args.top, s_rng, e,
+                                            args.candidates if e is None
+                                            else args.after_candidates)
                 if not cands:
                     continue
                 res = verify_grasps(str(robot.source), obj,
                                     np.array([c.object_frame_pose for c in cands]), pose,
                                     executor=ex)
-                pairs += [(c.cluster, r) for c, r in zip(cands, res)]
-            allr = [r for _, r in pairs]
-            report[label] = {"grasps": len(allr),
+                pairs += [(c.cluster, r, p) for c, r, p in zip(cands, res, p_firm)]
+            allr = [r for _, r, _ in pairs]
+            report[label] = {"grasps": len(allr), "firm_count": int(sum(r.firm for r in allr)),
                              "firm_in_hand": round(float(np.mean([_firm_in_hand(r)
                                                                   for r in allr])), 3)
                              if allr else None,
@@ -237,9 +249,19 @@ def shipped(args, ex) -> dict:
         report["skipped_after_refine"] = {n: c["reason"] for n, c in exp["clusters"].items()
                                           if not c["executable"]}
         report["refine_trials"] = {n: {"trials": c["trials"], "firm_rate": round(
-            c["firm_rate"], 3)} for n, c in exp["clusters"].items()}
+            c["firm_rate"], 3), "width_mm": c.get("width_mm")} for n, c in exp["clusters"].items()}
         out[name] = {"mass_kg": round(obj.mass, 4), "com": [round(float(x), 4) for x in obj.com],
                      **report}
+    return out
+
+
+def _overall(models: dict) -> dict:
+    """Before and after refine: the grasps returned and the share firm, all models pooled."""
+    out = {}
+    for label in ("before", "after"):
+        n = sum(m[label]["grasps"] for m in models.values())
+        firm = sum(m[label]["firm_count"] for m in models.values())
+        out[label] = {"grasps": n, "firm": firm, "firm_rate": round(firm / n, 3) if n else None}
     return out
 
 
@@ -278,7 +300,7 @@ def main(argv=None) -> int:
     p.add_argument("--after-candidates", type=int, default=32,
                    help="select's --candidates after refine (default 32)")
     p.add_argument("--refine-placements", type=int, default=6)
-    p.add_argument("--refine-trials", type=int, default=24, help="refine trials per cluster")
+    p.add_argument("--refine-trials", type=int, default=96, help="refine trials per cluster")
     p.add_argument("--friction", type=float, default=0.5)
     p.add_argument("--cost-grasps", type=int, default=60)
     p.add_argument("--workers", type=int, default=None)
@@ -296,6 +318,8 @@ def main(argv=None) -> int:
             report["calibration"] = cal
         if not args.skip_models:
             report["shipped_models"] = shipped(args, ex)
+    if "shipped_models" in report:
+        report["overall"] = _overall(report["shipped_models"])
     text = json.dumps(report, indent=1)
     if args.output:
         Path(args.output).write_text(text + "\n")
@@ -328,9 +352,15 @@ def main(argv=None) -> int:
                 print(f"    {cl:10s} n {x['n']:3d}  in hand {x['in_hand']:.2f}  hold "
                       f"{x['hold']:.2f}  firm {x['firm']:.2f} ({x['firm_in_hand']:.2f})  "
                       f"slip {x['median_slip_mm']} mm  rot {x['median_rotation_deg']} deg  "
-                      f"{x['reasons']}")
+                      f"{x['reasons']}" + ("" if x["mean_p_firm"] is None else
+                                           f"  predicted p(firm) {x['mean_p_firm']:.2f}"))
         if m["skipped_after_refine"]:
             print(f"  skipped after refine: {m['skipped_after_refine']}")
+        if not m["after"]["grasps"]:
+            print("  after refine select returns no grasp: every cluster is skipped")
+    for label, o in report.get("overall", {}).items():
+        print(f"overall {label} refine: {o['firm']} of {o['grasps']} grasps firm "
+              f"({o['firm_rate']})")
     return 0
 
 
