@@ -41,7 +41,7 @@ __all__ = [
     "PREGRASP_OFFSET", "MAX_PREGRASP_OFFSET", "MAX_SEED",
     "check_pregrasp_offset", "check_pose", "make_selector",
     "GraspChoice", "ReachResult", "select_grasps", "reach_grasp", "reach_target",
-    "select_and_reach",
+    "select_and_reach", "model_experience", "experienced_clusters", "rank_by_experience",
 ]
 
 
@@ -276,6 +276,61 @@ def select_grasps(selector: GraspSelector, object_pose, *, model: str | None = N
                           q_current=q_current, rng=np.random.default_rng(seed),
                           clearance=clearance)
     return GraspChoice(selector, obj_pose, base, res, selector.obj if model is None else model)
+
+
+# ------------------------------------------------------------------ the robot's experience
+def model_experience(menu, obj: str | None, robot_name: str) -> dict | None:
+    """The ``experience`` section of ``obj``'s model when ``refine`` gathered it with this
+    robot (or named none), else None.
+    """
+    exp = menu.model(obj).extra.get("experience")
+    if not exp or exp.get("robot") not in (None, robot_name):
+        return None
+    return exp
+
+
+def experienced_clusters(experience: dict, names: list[str]) -> tuple[list[str], dict]:
+    """The clusters ``select`` offers by default after ``refine``, and why the others are not.
+
+    Returns
+    -------
+    clusters : list of str
+        :func:`graspplan.sim.ranking.executable_clusters` of ``names`` (may be empty).
+    skipped : dict
+        Cluster → the experience's reason (``"wider than the stroke (…)"``), or
+        ``"not recommended: firm in k of n trials"``.
+    """
+    from graspplan.sim.ranking import executable_clusters
+
+    keep = executable_clusters(experience, names)
+    cl = experience.get("clusters", {})
+    skipped = {}
+    for n in names:
+        if n in keep:
+            continue
+        e = cl.get(n, {})
+        skipped[n] = e.get("reason") or (f"not recommended: firm in {e.get('firm', 0)} of "
+                                         f"{e.get('trials', 0)} trials")
+    return keep, skipped
+
+
+def rank_by_experience(choice: GraspChoice, experience: dict) -> list[dict]:
+    """Re-rank ``choice``'s candidates in place by the probability of a firm hold times the
+    density's quantile (:func:`graspplan.sim.ranking.rank_by_experience`: those far below the
+    best p(firm) are dropped); returns the ranking, per kept candidate ``{"p_firm",
+    "density", "density_quantile", "rank_score"}``.
+    """
+    import numpy as np
+
+    from graspplan.sim.ranking import rank_by_experience as rank
+
+    res = choice.selection
+    if not res.candidates:
+        return []
+    sel = choice.selector
+    ld = sel.menu.log_density(np.array([c.object_frame_pose for c in res.candidates]), sel.obj)
+    res.candidates, ranking = rank(res.candidates, experience, ld)
+    return ranking
 
 
 def reach_grasp(choice: GraspChoice, candidate: Candidate | None = None, *, q0=None,

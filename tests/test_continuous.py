@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from graspplan.errors import RobotConfigError
 from graspplan.robot import load_robot
-from graspplan.robot.description import resolve_frame
+from graspplan.robot.description import angle_model, resolve_frame
 from graspplan.robot.ik import solve_ik, solve_ik_batch
 from graspplan.robot.planning import plan_path
 from graspplan.robot.reach import reach
@@ -488,3 +488,38 @@ def test_mesh_fingers_touching_a_primitive_object_are_reported_not_raised(jaco):
         assert rep.ok is not hit and chk.is_free(jaco.q_home) is not hit
         if hit:
             assert "finger" in rep.reason and "no finger contact allowed" in rep.reason
+
+
+_TILTED = ('<?xml version="1.0"?><robot name="r"><link name="l0"/><link name="l1"/>'
+           '<joint name="j0" type="continuous"><parent link="l0"/><child link="l1"/>'
+           '<origin xyz="0 0 0.1"/><axis xyz="{axis}"/><limit velocity="2" effort="1"/>'
+           '</joint></robot>')
+
+
+@pytest.mark.parametrize("axis", ["0 0.6 0.8", "0.3 -0.4 0.5"])
+def test_a_continuous_joint_about_a_tilted_axis_becomes_one_angle(axis):
+    """An unaligned continuous joint (Pinocchio's RevoluteUnboundedUnaligned) becomes the
+    revolute joint about the same axis: the same placements at every angle."""
+    native = pin.buildModelFromXML(_TILTED.format(axis=axis))
+    model = angle_model(native)
+    assert model.nq == 1 and native.nq == 2
+    dn, da = native.createData(), model.createData()
+    for th in np.linspace(-7.0, 7.0, 15):
+        pin.forwardKinematics(native, dn, np.array([np.cos(th), np.sin(th)]))
+        pin.forwardKinematics(model, da, np.array([th]))
+        np.testing.assert_allclose(da.oMi[1].homogeneous, dn.oMi[1].homogeneous, atol=1e-12)
+
+
+def test_a_joint_with_a_zero_axis_is_refused_naming_it(tmp_path):
+    from graspplan.errors import RobotConfigError
+    from graspplan.robot.robot import load_robot
+
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text(_TILTED.format(axis="0 0 0").replace(
+        '<link name="l1"/>', '<link name="l1"><inertial><mass value="1"/><inertia ixx="1" '
+        'ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'))
+    toml = tmp_path / "r.toml"
+    toml.write_text(f'name = "r"\nurdf = "{urdf}"\ntool_frame = "l1"\nhome = [0.0]\n'
+                    '[limits]\nacceleration = 1.0\njerk = 10.0\n')
+    with pytest.raises(RobotConfigError, match="joint 'j0' of r.urdf has a zero axis"):
+        load_robot(toml)

@@ -422,3 +422,45 @@ def test_every_default_is_the_engines_constant():
     schemas = pytest.importorskip("graspplan.serve.schemas")
     for model in (schemas.SelectRequest, schemas.ReachRequest):
         assert model.model_fields["pregrasp_offset"].default is engine.PREGRASP_OFFSET
+
+
+# ------------------------------------------------------------------ the robot's experience
+def _experienced_model(tmp_path, entries: dict) -> Path:
+    from graspplan.demo import default_model_path
+
+    doc = json.loads(Path(default_model_path()).read_text())
+    doc["experience"] = {"robot": "panda", "friction": 0.5, "clusters": entries}
+    p = tmp_path / "hammer-experienced.json"
+    p.write_text(json.dumps(doc))
+    return p
+
+
+def test_experienced_clusters_names_why_each_skipped_cluster_is_skipped():
+    exp = {"clusters": {
+        "a": {"trials": 10, "firm": 9, "executable": True, "recommended": True},
+        "b": {"trials": 10, "firm": 0, "executable": False,
+              "reason": "wider than the stroke (87 mm > 80 mm)"},
+        "c": {"trials": 10, "firm": 1, "executable": True, "recommended": False}}}
+    keep, skipped = engine.experienced_clusters(exp, ["a", "b", "c", "d"])
+    assert keep == ["a", "d"]  # d: no experience, offered
+    assert skipped == {"b": "wider than the stroke (87 mm > 80 mm)",
+                       "c": "not recommended: firm in 1 of 10 trials"}
+
+
+def test_select_with_no_executable_cluster_says_why_for_each(tmp_path, capsys):
+    from graspplan.menu import GraspMenu
+
+    names = GraspMenu.load(_experienced_model(tmp_path, {})).cluster_names()
+    why = {n: f"wider than the stroke ({90 + i} mm > 80 mm)" for i, n in enumerate(names)}
+    model = _experienced_model(tmp_path, {n: {"trials": 0, "executable": False, "reason": r}
+                                          for n, r in why.items()})
+    rc, out, err = run_cli(["select", str(model), "--robot", "panda", "--object-pose",
+                            "0.45 0.05 0.015 1 0 0 0", "--json"], capsys)
+    assert rc == 1, err
+    doc = json.loads(out)
+    assert doc["candidates"] == [] and doc["skipped"] == why
+    rc, out, _ = run_cli(["select", str(model), "--robot", "panda", "--object-pose",
+                          "0.45 0.05 0.015 1 0 0 0"], capsys)
+    assert rc == 1 and "no cluster the robot can execute" in out
+    for n, r in why.items():
+        assert f"{n}: {r}" in out

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from graspplan.cli import (
     MAX_CANDIDATES,
     add_json_flag,
@@ -172,17 +170,6 @@ def choose_from_args(args, robot, *, clearance: int | None = None):
                                 clearance=clearance)
 
 
-def _experience(args, robot) -> dict | None:
-    """The model's ``experience`` section when it was gathered with this robot, else None."""
-    from graspplan.menu import GraspMenu
-
-    model = GraspMenu.load(args.model).model(getattr(args, "object", None))
-    exp = model.extra.get("experience")
-    if not exp or exp.get("robot") not in (None, robot.name):
-        return None
-    return exp
-
-
 def _fmt(v, d=3):
     return " ".join(f"{x:.{d}f}" for x in v)
 
@@ -196,22 +183,26 @@ def run(args) -> int:
     robot = load_robot(args.robot)
     if args.base is not None:
         robot = robot.at_base(check_pose(args.base, what="--base"))
-    exp = _experience(args, robot)
-    if exp is not None and args.cluster is None:  # skip what no trial could execute
-        from graspplan.menu import GraspMenu
-        from graspplan.sim.trials import executable_clusters
+    from graspplan import engine
+    from graspplan.menu import GraspMenu
 
-        names = GraspMenu.load(args.model).cluster_names(getattr(args, "object", None))
-        args.cluster = executable_clusters(exp, names)
+    menu = GraspMenu.load(args.model)
+    obj_name = getattr(args, "object", None)
+    exp = engine.model_experience(menu, obj_name, robot.name)
+    skipped: dict = {}
+    if exp is not None and args.cluster is None:  # skip what no trial could execute
+        args.cluster, skipped = engine.experienced_clusters(exp, menu.cluster_names(obj_name))
+    if args.cluster == []:
+        obj = {"model": args.model, "object": menu.model(obj_name).object, "robot": robot.name,
+               "candidates": [], "skipped": skipped}
+        lines = [f"{obj['object']} for {robot.name}: no cluster the robot can execute "
+                 "(refine's experience; --cluster NAME asks for one anyway)"]
+        lines += [f"  {name}: {why}" for name, why in skipped.items()]
+        emit(args, obj, "\n".join(lines))
+        return 1
     choice = choose_from_args(args, robot, clearance=args.top)
     sel, res = choice.selector, choice.selection
-    ranking = None
-    if exp is not None and res.candidates:
-        from graspplan.sim.trials import rank_by_experience
-
-        ld = sel.menu.log_density(np.array([c.object_frame_pose for c in res.candidates]),
-                                  sel.obj)
-        res.candidates, ranking = rank_by_experience(res.candidates, exp, ld)
+    ranking = None if exp is None else engine.rank_by_experience(choice, exp)
     physics = None
     if args.verify:
         from graspplan.cli.verify import verified_candidates
@@ -241,13 +232,16 @@ def run(args) -> int:
         lines.append(f"    clearance {clear}, finger penetration {c.penetration * 1e3:.2f} mm")
         if ranking is not None:
             rk = ranking[i]
-            lines.append(f"    experience: p(firm) {rk['p_firm']:.2f} × density "
-                         f"{rk['density']:.3g}")
+            lines.append(f"    experience: p(firm) {rk['p_firm']:.2f} × density quantile "
+                         f"{rk['density_quantile']:.2f}")
         if physics is not None:
             ph = physics[i]
             lines.append(f"    physics: holds{' firmly' if ph['firm'] else ''} (slip "
                          f"{ph['slip_mm']} mm, turn {ph['rotation_deg']} deg)")
     for name, why in res.unreachable.items():
         lines.append(f"  {name}: {why}")
+    if skipped:
+        obj["skipped"] = skipped
+        lines += [f"  {name}: skipped ({why})" for name, why in skipped.items()]
     emit(args, obj, "\n".join(lines))
     return 0 if res.candidates else 1

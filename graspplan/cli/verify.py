@@ -250,7 +250,7 @@ def _run_model(args, robot, robot_arg: str) -> int:
     from graspplan.quaternion import parse_pose
 
     if args.base is not None:
-        robot.base = parse_pose(args.base, what="--base")
+        robot = robot.at_base(parse_pose(args.base, what="--base"))
     args.model = args.input
     sel, res = make_selection(args, robot, clearance=0)
     model = sel.menu.model(sel.obj)

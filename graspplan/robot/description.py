@@ -198,6 +198,15 @@ def continuous_joints(model: pin.Model) -> list[int]:
             if _short(model.joints[j]) in (*_UNBOUNDED, _UNBOUNDED_UNALIGNED)]
 
 
+def _joint_axis(jm) -> NDArray[np.float64]:
+    """A 1-DoF joint's motion subspace at rest, ``[v; ω]`` (6,) (the axis of a revolute
+    joint is its angular part; the generic ``JointModel`` does not expose ``axis``).
+    """
+    jd = jm.createData()
+    jm.calc(jd, np.concatenate([[1.0, 0.0] if jm.nq == 2 else [0.0] * jm.nq]))
+    return np.asarray(jd.S, dtype=float).reshape(6, -1)[:, 0]
+
+
 def angle_model(model: pin.Model) -> pin.Model:
     """The same kinematic tree with each continuous joint as a revolute joint of one angle.
 
@@ -229,7 +238,7 @@ def angle_model(model: pin.Model) -> pin.Model:
         if j in cont:
             short = _short(jm)
             jn = _UNBOUNDED[short]() if short in _UNBOUNDED else \
-                pin.JointModelRevoluteUnaligned(np.asarray(jm.axis, float))
+                pin.JointModelRevoluteUnaligned(_joint_axis(jm)[3:])
             lo, hi = np.array([-np.inf]), np.array([np.inf])
         else:
             jn = jm
@@ -567,6 +576,10 @@ def load_description(path: Path) -> RobotDescription:
             q_ref[jm.idx_q] = val
         ids.append(jid)
     native = pin.buildReducedModel(full, ids, q_ref) if ids else full.copy()
+    for j in range(1, native.njoints):
+        if native.joints[j].nv == 1 and not np.linalg.norm(_joint_axis(native.joints[j])) > 1e-9:
+            raise RobotConfigError(f"{path}: joint {native.names[j]!r} of {urdf.name} has a zero "
+                                   "axis (<axis xyz=\"0 0 0\"/>): it cannot move")
     if native.nv > MAX_JOINTS:
         raise RobotConfigError(f"{path}: {native.nv} movable joints (after locked_joints); a "
                                f"robot has at most {MAX_JOINTS}")
