@@ -46,7 +46,8 @@ from graspplan.sim.success import RIDGE, firm_probability, success_model
 
 __all__ = ["Trial", "table_placements", "run_cluster_trials", "experience", "wilson",
            "firm_probability", "rank_by_experience", "executable_clusters", "RIDGE",
-           "MIN_FIRM", "TABLE_REGION", "stroke_clearance", "closing_width", "chord"]
+           "MIN_FIRM", "TABLE_REGION", "SAMPLES_PER_TRIAL", "stroke_clearance", "closing_width",
+           "chord"]
 
 #: A cluster is *recommended* when the upper end of its firm rate's 95 % interval reaches this.
 MIN_FIRM = 0.5
@@ -300,9 +301,9 @@ def closing_width(model, c, grasps=(), pad_half=None) -> float | None:
 
 def chord(parts, point: NDArray, y: NDArray, reach: float = 0.15,
           step: float = 2.5e-4) -> float | None:
-    """[m] the extent along the line ``point`` (3,) + t ``y`` (unit, 3,) of the points inside
-    the primitive ``parts`` (box, cylinder, sphere; |t| <= ``reach``, every ``step``), None
-    when the line misses them all (a mesh part never counts).
+    """[m] the extent along the line ``point + t y`` (``point`` (3,), ``y`` unit (3,)) of the
+    points inside the primitive ``parts`` (box, cylinder, sphere; ``|t| <= reach``, every
+    ``step``), None when the line misses them all (a mesh part never counts).
     """
     from graspplan.quaternion import to_matrix
 
