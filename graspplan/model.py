@@ -27,6 +27,7 @@ from graspplan import quaternion as quat
 from graspplan._io import atomic_write_text
 from graspplan.errors import ModelFileError
 from graspplan.resources import data_dir
+from graspplan.validate import finite_number, is_number, show
 
 __all__ = [
     "FORMAT",
@@ -316,48 +317,21 @@ def _err(source, key, msg):
     return ModelFileError(f"{source}: {key}: {msg}")
 
 
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def _number(source, key, v, *, positive=False, nonneg=False, hi=None) -> float:
-    if not _is_number(v):
-        raise _err(source, key, f"must be a number, got {_show(v)}")
-    try:
-        x = float(v)
-    except OverflowError:
-        raise _err(source, key, f"must be finite, got an integer of {len(str(v))} "
-                                "digits") from None
-    if not math.isfinite(x):
-        raise _err(source, key, f"must be finite, got {x}")
-    if positive and not x > 0:
-        raise _err(source, key, f"must be > 0, got {x}")
-    if nonneg and x < 0:
-        raise _err(source, key, f"must be >= 0, got {x}")
-    if hi is not None and x > hi:
-        raise _err(source, key, f"must be <= {hi:g}, got {x:g}")
-    return x
-
-
-def _show(v, limit: int = 60) -> str:
-    """A short JSON-ish rendering of a bad value for a message."""
-    try:
-        t = json.dumps(v)
-    except (TypeError, ValueError, RecursionError):
-        t = repr(v)
-    return t if len(t) <= limit else t[:limit] + "…"
+    return finite_number(v, f"{source}: {key}", ModelFileError, positive=positive,
+                         nonneg=nonneg, hi=hi)
 
 
 def _array(source, key, v, shape) -> NDArray:
     """A nested list of numbers (exactly: no booleans, no strings) of ``shape``, finite."""
     def flat(x, depth):
         if depth == len(shape):
-            if not _is_number(x):
+            if not is_number(x):
                 raise _err(source, key, f"must be a numeric array of shape {shape}; found "
-                                        f"{_show(x)}")
+                                        f"{show(x)}")
             return [x]
         if not isinstance(x, (list, tuple)) or len(x) != shape[depth]:
-            got = f"{len(x)} entries" if isinstance(x, (list, tuple)) else _show(x)
+            got = f"{len(x)} entries" if isinstance(x, (list, tuple)) else show(x)
             raise _err(source, key, f"must have shape {shape}; got {got} at depth {depth}")
         return [y for e in x for y in flat(e, depth + 1)]
 
@@ -396,7 +370,7 @@ def _check_depth(source, doc) -> None:
         if isinstance(v, dict):
             for k in v:
                 if not isinstance(k, str):
-                    raise _err(source, key or "(top level)", f"key {_show(k)} is not a string")
+                    raise _err(source, key or "(top level)", f"key {show(k)} is not a string")
             stack.extend((x, f"{key}.{k}" if key else str(k), depth + 1) for k, x in v.items())
         elif isinstance(v, (list, tuple)):
             stack.extend((x, f"{key}[{i}]", depth + 1) for i, x in enumerate(v))
@@ -427,17 +401,17 @@ def _geometry(source, geo) -> None:
     from graspplan.scene import MAX_SHAPES
 
     if not isinstance(geo, list):
-        raise _err(source, "geometry", f"must be a list of shapes, got {_show(geo)}")
+        raise _err(source, "geometry", f"must be a list of shapes, got {show(geo)}")
     if len(geo) > MAX_SHAPES:
         raise _err(source, "geometry", f"{len(geo)} shapes; at most {MAX_SHAPES}")
     for i, g in enumerate(geo):
         p = f"geometry[{i}]"
         if not isinstance(g, dict):
-            raise _err(source, p, f"must be an object, got {_show(g)}")
+            raise _err(source, p, f"must be an object, got {show(g)}")
         shape = g.get("shape")
         if not isinstance(shape, str) or shape not in GEOMETRY_SHAPES:  # a list: unhashable
             raise _err(source, p + ".shape", f"must be one of {', '.join(GEOMETRY_SHAPES)}, "
-                                             f"got {_show(shape)}")
+                                             f"got {show(shape)}")
         unknown = sorted(set(g) - _GEOMETRY_KEYS)
         if unknown:
             raise _err(source, p, f"unknown key(s) {unknown}; known: {sorted(_GEOMETRY_KEYS)}")
@@ -459,9 +433,9 @@ def _geometry(source, geo) -> None:
         if "color" in g:
             c = g["color"]
             if not (isinstance(c, str) and re.fullmatch(r"#[0-9a-fA-F]{6}", c)):
-                raise _err(source, f"{p}.color", f"must be a '#rrggbb' string, got {_show(c)}")
+                raise _err(source, f"{p}.color", f"must be a '#rrggbb' string, got {show(c)}")
         if "name" in g and not isinstance(g["name"], str):
-            raise _err(source, f"{p}.name", f"must be a string, got {_show(g['name'])}")
+            raise _err(source, f"{p}.name", f"must be a string, got {show(g['name'])}")
 
 
 def _require(source, obj, key, prefix=""):
@@ -478,15 +452,15 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
     for k in _TOP_KEYS:
         _require(source, doc, k)
     if doc["format"] != FORMAT:
-        raise _err(source, "format", f"must be {FORMAT!r}, got {_show(doc['format'])}")
+        raise _err(source, "format", f"must be {FORMAT!r}, got {show(doc['format'])}")
     if type(doc["version"]) is not int or doc["version"] != VERSION:
-        raise _err(source, "version", f"unsupported version {_show(doc['version'])}; this "
+        raise _err(source, "version", f"unsupported version {show(doc['version'])}; this "
                                       f"graspplan reads version {VERSION} (an integer)")
     if doc["quaternion_order"] != "wxyz":
         raise _err(source, "quaternion_order",
-                   f"must be 'wxyz', got {_show(doc['quaternion_order'])}")
+                   f"must be 'wxyz', got {show(doc['quaternion_order'])}")
     if doc["units"] != "m":
-        raise _err(source, "units", f"must be 'm', got {_show(doc['units'])}")
+        raise _err(source, "units", f"must be 'm', got {show(doc['units'])}")
     if not isinstance(doc["object"], str) or not doc["object"]:
         raise _err(source, "object", "must be a non-empty string")
     sel = doc["selection"]
@@ -496,15 +470,15 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
         _require(source, sel, k, "selection.")
     for k in ("max_clusters", "restarts"):  # (a reference model, not fitted, has 0 restarts)
         if type(sel[k]) is not int or sel[k] < 0:
-            raise _err(source, f"selection.{k}", f"must be an integer >= 0, got {_show(sel[k])}")
+            raise _err(source, f"selection.{k}", f"must be an integer >= 0, got {show(sel[k])}")
     if sel["seed"] is not None and (type(sel["seed"]) is not int or sel["seed"] < 0):
         raise _err(source, "selection.seed", f"must be null or an integer >= 0, got "
-                                             f"{_show(sel['seed'])}")
+                                             f"{show(sel['seed'])}")
     if sel["weight_ratio"] is not None:
         _number(source, "selection.weight_ratio", sel["weight_ratio"])
     if not isinstance(sel["criterion"], str):
         raise _err(source, "selection.criterion", f"must be a string, got "
-                                                  f"{_show(sel['criterion'])}")
+                                                  f"{show(sel['criterion'])}")
     if not isinstance(doc["provenance"], dict):
         raise _err(source, "provenance", "must be an object")
     cl = doc["clusters"]
@@ -557,7 +531,7 @@ def model_from_dict(doc: Any, *, source: str = "<dict>") -> AffordanceModel:
             axes[1] /= np.linalg.norm(axes[1])
         else:
             raise _err(source, p + "orientation.type",
-                       f"must be 'watson' or 'girdle', got {_show(t)}")
+                       f"must be 'watson' or 'girdle', got {show(t)}")
         known = {"name", "weight", "position", "orientation"}
         extra = {kk: vv for kk, vv in c.items() if kk not in known}
         clusters.append(ClusterSpec(name, w, mean, cov, OrientationSpec(t, axes, kappa), extra))
@@ -582,13 +556,13 @@ def _object_mesh(source, v) -> None:
     relative to the model file's folder, or absolute; s > 0, mesh units × s = metres).
     """
     if not isinstance(v, dict):
-        raise _err(source, "object_mesh", f"must be an object {{file, scale}}, got {_show(v)}")
+        raise _err(source, "object_mesh", f"must be an object {{file, scale}}, got {show(v)}")
     unknown = set(v) - {"file", "scale"}
     if unknown:
         raise _err(source, "object_mesh", f"unknown key(s) {sorted(unknown)}; known: file, scale")
     f = _require(source, v, "file", "object_mesh.")
     if not isinstance(f, str) or not f:
-        raise _err(source, "object_mesh.file", f"must be a path, got {_show(f)}")
+        raise _err(source, "object_mesh.file", f"must be a path, got {show(f)}")
     _number(source, "object_mesh.scale", v.get("scale", 1.0), positive=True)
 
 
@@ -602,7 +576,7 @@ def _physical(source, v) -> None:
     """
     if not isinstance(v, dict):
         raise _err(source, "physical", f"must be an object {{mass, com, friction, inertia}}, "
-                                       f"got {_show(v)}")
+                                       f"got {show(v)}")
     unknown = sorted(set(v) - set(_PHYSICAL_KEYS))
     if unknown:
         raise _err(source, "physical", f"unknown key(s) {unknown}; known: "
@@ -634,27 +608,27 @@ def _experience(source, v, names) -> None:
     robot's own simulated trials found, per cluster (``graspplan refine`` writes it).
     """
     if not isinstance(v, dict):
-        raise _err(source, "experience", f"must be an object, got {_show(v)}")
+        raise _err(source, "experience", f"must be an object, got {show(v)}")
     if "robot" in v and not isinstance(v["robot"], str):
-        raise _err(source, "experience.robot", f"must be a string, got {_show(v['robot'])}")
+        raise _err(source, "experience.robot", f"must be a string, got {show(v['robot'])}")
     cl = _require(source, v, "clusters", "experience.")
     if not isinstance(cl, dict):
         raise _err(source, "experience.clusters", f"must be an object (cluster name → entry), "
-                                                  f"got {_show(cl)}")
+                                                  f"got {show(cl)}")
     for name, e in cl.items():
         p = f"experience.clusters.{name}"
         if name not in names:
             raise _err(source, p, f"is not a cluster of the model; clusters: "
                                   f"{', '.join(sorted(names))}")
         if not isinstance(e, dict):
-            raise _err(source, p, f"must be an object, got {_show(e)}")
+            raise _err(source, p, f"must be an object, got {show(e)}")
         trials = _require(source, e, "trials", p + ".")
         if type(trials) is not int or trials < 0:
-            raise _err(source, p + ".trials", f"must be an integer >= 0, got {_show(trials)}")
+            raise _err(source, p + ".trials", f"must be an integer >= 0, got {show(trials)}")
         for k in ("holds", "firm"):
             if k in e and (type(e[k]) is not int or not 0 <= e[k] <= trials):
                 raise _err(source, f"{p}.{k}", f"must be an integer in [0, trials = {trials}], "
-                                               f"got {_show(e[k])}")
+                                               f"got {show(e[k])}")
         for k in ("hold_rate", "firm_rate"):
             if k in e:
                 _number(source, f"{p}.{k}", e[k], nonneg=True, hi=1.0)
@@ -666,15 +640,15 @@ def _experience(source, v, names) -> None:
                                                    f"<= 1, got {ci.tolist()}")
         for k in ("executable", "recommended"):
             if k in e and not isinstance(e[k], bool):
-                raise _err(source, f"{p}.{k}", f"must be true or false, got {_show(e[k])}")
+                raise _err(source, f"{p}.{k}", f"must be true or false, got {show(e[k])}")
         if "reason" in e and e["reason"] is not None and not isinstance(e["reason"], str):
             raise _err(source, p + ".reason", f"must be a string or null, got "
-                                              f"{_show(e['reason'])}")
+                                              f"{show(e['reason'])}")
         if "reasons" in e:
             r = e["reasons"]
             if not isinstance(r, dict) or not all(type(c) is int and c >= 0 for c in r.values()):
                 raise _err(source, p + ".reasons", f"must map reasons to counts >= 0, got "
-                                                   f"{_show(r)}")
+                                                   f"{show(r)}")
 
 
 def physical_properties(model: AffordanceModel) -> dict:

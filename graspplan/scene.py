@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
 from graspplan.errors import InputError, SceneError
+from graspplan.validate import is_number, show
 
 __all__ = ["SHAPE_KINDS", "MESH_SUFFIXES", "MAX_MESH_BYTES", "MAX_SCENE_BYTES", "MAX_SHAPES",
            "Shape", "Scene", "load_scene", "check_mesh_file", "mesh_problem"]
@@ -71,49 +72,33 @@ _QUAT_TOL = 1e-3
 # --------------------------------------------------------------------------------------------
 # Validation helpers: each returns a clean value or raises SceneError naming `where`
 # --------------------------------------------------------------------------------------------
-def _is_number(v: Any) -> bool:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return False
-    if isinstance(v, int) and not -1e308 < v < 1e308:  # math.isfinite would overflow
-        return False
-    return True
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    if isinstance(v, np.ndarray):
-        return _fmt(v.tolist())
-    return repr(v) if isinstance(v, str) else str(v)
-
-
 def _positive(v: Any, where: str, what: str = "a positive number [m]") -> float:
-    if not _is_number(v) or not math.isfinite(v) or v <= 0:
-        raise SceneError(f"{where}: must be {what}, got {_fmt(v)}")
+    if not is_number(v) or not math.isfinite(v) or v <= 0:
+        raise SceneError(f"{where}: must be {what}, got {show(v)}")
     return float(v)
 
 
 def _size(v: Any, where: str) -> NDArray[np.float64]:
     ok = (isinstance(v, (list, tuple, np.ndarray)) and len(v) == 3
-          and all(_is_number(x) and math.isfinite(x) and x > 0 for x in v))
+          and all(is_number(x) and math.isfinite(x) and x > 0 for x in v))
     if not ok:
-        raise SceneError(f"{where}: must be 3 positive numbers [m], got {_fmt(v)}")
+        raise SceneError(f"{where}: must be 3 positive numbers [m], got {show(v)}")
     return _readonly(v)
 
 
 def check_pose(v: Any, where: str) -> NDArray[np.float64]:
     """7 finite numbers ``x y z qw qx qy qz``; the quaternion renormalised within 1e-3."""
     ok = (isinstance(v, (list, tuple, np.ndarray)) and len(v) == 7
-          and all(_is_number(x) and math.isfinite(x) for x in v))
+          and all(is_number(x) and math.isfinite(x) for x in v))
     if not ok:
         raise SceneError(
-            f"{where}: must be 7 finite numbers [x y z qw qx qy qz] (m, wxyz), got {_fmt(v)}"
+            f"{where}: must be 7 finite numbers [x y z qw qx qy qz] (m, wxyz), got {show(v)}"
         )
     p = np.asarray(v, dtype=float)
     n = float(np.linalg.norm(p[3:]))
     if abs(n - 1.0) > _QUAT_TOL:
         raise SceneError(
-            f"{where}: the quaternion {_fmt(list(v[3:]))} has norm {n:.6g}; "
+            f"{where}: the quaternion {show(list(v[3:]))} has norm {n:.6g}; "
             f"a unit quaternion (w, x, y, z) within {_QUAT_TOL:g} is required"
         )
     p[3:] /= n
@@ -122,13 +107,13 @@ def check_pose(v: Any, where: str) -> NDArray[np.float64]:
 
 def _name(v: Any, where: str) -> str:
     if not isinstance(v, str) or not v.strip():
-        raise SceneError(f"{where}: must be a non-empty string, got {_fmt(v)}")
+        raise SceneError(f"{where}: must be a non-empty string, got {show(v)}")
     return v
 
 
 def _mesh_file(v: Any, where: str, base_dir: Path | None) -> Path:
     if not isinstance(v, (str, os.PathLike)) or not str(v):
-        raise SceneError(f"{where}: must be a file name (OBJ or STL), got {_fmt(v)}")
+        raise SceneError(f"{where}: must be a file name (OBJ or STL), got {show(v)}")
     if "\0" in str(v):
         raise SceneError(f"{where}: {str(v)!r} is not a file name (it holds a NUL byte)")
     p = Path(v).expanduser()
@@ -212,7 +197,7 @@ def _triangle_problem(tris: NDArray[np.float64], what: str) -> str | None:
     bad = ~np.isfinite(tris).all(axis=(1, 2))
     if bad.any():
         i = _first(bad)
-        return f"{what.format(i + 1)} has a non-finite vertex {_fmt(tris[i].tolist())}"
+        return f"{what.format(i + 1)} has a non-finite vertex {show(tris[i].tolist())}"
     area2 = np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
     if not (area2 > 0).any():
         return f"all {len(tris)} triangles are degenerate (zero area)"
@@ -371,7 +356,7 @@ class Shape:
             object.__setattr__(self, "scale", _positive(self.scale, f"{where}.scale",
                                                          "a positive number"))
         if not isinstance(self.support, (bool, np.bool_)):
-            raise SceneError(f"{where}.support: must be true or false, got {_fmt(self.support)}")
+            raise SceneError(f"{where}.support: must be true or false, got {show(self.support)}")
         object.__setattr__(self, "support", bool(self.support))
 
     @property
@@ -422,7 +407,7 @@ def _shape_from_table(kind: str, doc: Any, where: str, default_name: str,
                       base_dir: Path | None, *, extra_ok: Sequence[str] = ()) -> Shape:
     """One ``[[kind]]`` table → a :class:`Shape` (pose as given, i.e. in the table's frame)."""
     if not isinstance(doc, Mapping):
-        raise SceneError(f"{where}: must be a table of keys, got {_fmt(doc)}")
+        raise SceneError(f"{where}: must be a table of keys, got {show(doc)}")
     required, optional = _SHAPE_KEYS[kind]
     known = (*required, *optional, *extra_ok)
     unknown = sorted(set(doc) - set(known))
@@ -447,7 +432,7 @@ def _shape_from_table(kind: str, doc: Any, where: str, default_name: str,
             kw["scale"] = _positive(doc["scale"], f"{where}.scale", "a positive number")
     if "support" in doc:
         if not isinstance(doc["support"], bool):
-            raise SceneError(f"{where}.support: must be true or false, got {_fmt(doc['support'])}")
+            raise SceneError(f"{where}.support: must be true or false, got {show(doc['support'])}")
         kw["support"] = doc["support"]
     return Shape(kind=kind, pose=pose, name=name, **kw)
 
@@ -482,9 +467,9 @@ class Scene:
 
     def __post_init__(self):
         if self.table is not None:
-            if not _is_number(self.table) or not math.isfinite(self.table):
+            if not is_number(self.table) or not math.isfinite(self.table):
                 raise SceneError(f"{self.source}: table: must be a height [m], "
-                                 f"got {_fmt(self.table)}")
+                                 f"got {show(self.table)}")
             object.__setattr__(self, "table", float(self.table))
         for what in ("obstacles", "object"):  # each bounded (the object: a model's geometry)
             n = len(getattr(self, what))
@@ -542,14 +527,14 @@ class Scene:
             Folder that relative mesh files are resolved against (default: the working folder).
         """
         if not isinstance(doc, Mapping):
-            raise SceneError(f"{source}: a scene is a table of keys, got {_fmt(doc)}")
+            raise SceneError(f"{source}: a scene is a table of keys, got {show(doc)}")
         unknown = sorted(set(doc) - set(_TOP_KEYS))
         if unknown:
             raise SceneError(f"{source}: {unknown[0]}: unknown key; "
                              f"keys: {', '.join(_TOP_KEYS)}")
         table = doc.get("table")
-        if table is not None and (not _is_number(table) or not math.isfinite(table)):
-            raise SceneError(f"{source}: table: must be a height [m], got {_fmt(table)}")
+        if table is not None and (not is_number(table) or not math.isfinite(table)):
+            raise SceneError(f"{source}: table: must be a height [m], got {show(table)}")
         bd = Path(base_dir) if base_dir is not None else None
         for kind in SHAPE_KINDS:
             items = doc.get(kind, [])
@@ -558,7 +543,7 @@ class Scene:
                                  f"([[{kind}]]), got a single table ([{kind}])")
             if not isinstance(items, (list, tuple)):
                 raise SceneError(f"{source}: {kind}: must be an array of tables "
-                                 f"([[{kind}]]), got {_fmt(items)}")
+                                 f"([[{kind}]]), got {show(items)}")
         n = sum(len(doc.get(kind, ())) for kind in SHAPE_KINDS)
         if n > MAX_SHAPES:  # before any shape is built
             raise SceneError(f"{source}: {n} shapes; a scene holds at most {MAX_SHAPES}")
@@ -614,15 +599,15 @@ class Scene:
         if geometry is None:
             geometry = []
         if isinstance(geometry, (str, bytes, Mapping)) or not isinstance(geometry, Sequence):
-            raise SceneError(f"geometry: must be a list of shapes, got {_fmt(geometry)}")
+            raise SceneError(f"geometry: must be a list of shapes, got {show(geometry)}")
         shapes = []
         for i, prim in enumerate(geometry):
             where = f"geometry[{i}]"
             if not isinstance(prim, Mapping):
-                raise SceneError(f"{where}: must be a table of keys, got {_fmt(prim)}")
+                raise SceneError(f"{where}: must be a table of keys, got {show(prim)}")
             kind = prim.get("shape")
             if kind not in ("box", "cylinder", "sphere", "capsule"):
-                raise SceneError(f"{where}.shape: unknown shape {_fmt(kind)}; "
+                raise SceneError(f"{where}.shape: unknown shape {kind!r}; "
                                  "choose box, cylinder, sphere or capsule")
             doc = {k: v for k, v in prim.items() if k not in ("shape", "color")}
             if "support" in doc:

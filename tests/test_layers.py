@@ -27,7 +27,8 @@ PACKAGE = Path(graspplan.__file__).parent
 #: The layers, lowest first: a module's layer is that of its longest listed prefix.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("graspplan", "graspplan.errors", "graspplan.quaternion", "graspplan._io",
-     "graspplan.resources", "graspplan.parallel", "graspplan.defaults"),
+     "graspplan.resources", "graspplan.parallel", "graspplan.defaults",
+     "graspplan.validate"),
     ("graspplan.scene", "graspplan.model"),
     ("graspplan.robot", "graspplan.learn", "graspplan.sim"),
     ("graspplan.selector", "graspplan.menu", "graspplan.reachability", "graspplan.viz",

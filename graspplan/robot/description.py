@@ -14,6 +14,7 @@ loaded from the file, and never mutated.
 from __future__ import annotations
 
 import importlib.metadata
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,7 @@ from numpy.typing import NDArray
 from graspplan._io import check_input_file, parse_toml, read_input_bytes, read_input_text
 from graspplan.errors import RobotConfigError, UnknownRobotError
 from graspplan.resources import data_dir
+from graspplan.validate import is_number, show
 
 __all__ = [
     "ROBOTS_DIR",
@@ -74,37 +76,33 @@ MAX_JOINTS = 64
 
 # The robot file's schema: each known key (and each key of a known table) has a check that
 # raises RobotConfigError naming it. To add a key, add it here (``_KEYS`` or a table's dict).
-def _is_num(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def _check_str(key: str, v, path) -> None:
     if not isinstance(v, str) or not v.strip():
-        raise RobotConfigError(f"{path}: {key} must be a non-empty string, got {_show(v)}")
+        raise RobotConfigError(f"{path}: {key} must be a non-empty string, got {show(v)}")
 
 
 def _check_text(key: str, v, path) -> None:
     if not isinstance(v, str):
-        raise RobotConfigError(f"{path}: {key} must be a string, got {_show(v)}")
+        raise RobotConfigError(f"{path}: {key} must be a string, got {show(v)}")
 
 
 def _check_num(key: str, v, path) -> None:
-    if not _is_num(v) or not np.isfinite(float(v)):
-        raise RobotConfigError(f"{path}: {key} must be a finite number, got {_show(v)}")
+    if not is_number(v) or not math.isfinite(v):
+        raise RobotConfigError(f"{path}: {key} must be a finite number, got {show(v)}")
 
 
 def _check_positive(key: str, v, path) -> None:
     _check_num(key, v, path)
     if not float(v) > 0:
-        raise RobotConfigError(f"{path}: {key} must be a positive number, got {_show(v)}")
+        raise RobotConfigError(f"{path}: {key} must be a positive number, got {show(v)}")
 
 
 def _check_numbers(key: str, v, path, n: int | None = None) -> None:
     if not isinstance(v, list) or not v:
-        raise RobotConfigError(f"{path}: {key} must be a list of numbers, got {_show(v)}")
+        raise RobotConfigError(f"{path}: {key} must be a list of numbers, got {show(v)}")
     for i, x in enumerate(v):
-        if not _is_num(x) or not np.isfinite(float(x)):
-            raise RobotConfigError(f"{path}: {key}[{i}] must be a finite number, got {_show(x)}")
+        if not is_number(x) or not math.isfinite(x):
+            raise RobotConfigError(f"{path}: {key}[{i}] must be a finite number, got {show(x)}")
     if n is not None and len(v) != n:
         raise RobotConfigError(f"{path}: {key} must have {n} numbers, got {len(v)}")
 
@@ -118,7 +116,7 @@ def _check_num_or_numbers(key: str, v, path) -> None:
 
 def _check_strings(key: str, v, path, *, empty: bool = False) -> None:
     if not isinstance(v, list) or not (v or empty):
-        raise RobotConfigError(f"{path}: {key} must be a list of names, got {_show(v)}")
+        raise RobotConfigError(f"{path}: {key} must be a list of names, got {show(v)}")
     for i, x in enumerate(v):
         _check_str(f"{key}[{i}]", x, path)
 
@@ -129,7 +127,7 @@ def _table(fields: dict, *, extra=None):
     """
     def check(key: str, v, path) -> None:
         if not isinstance(v, dict):
-            raise RobotConfigError(f"{path}: [{key}] must be a table, got {_show(v)}")
+            raise RobotConfigError(f"{path}: [{key}] must be a table, got {show(v)}")
         for k, x in v.items():
             f = fields.get(k, extra)
             if f is None:
@@ -161,11 +159,6 @@ _KEYS: dict = {
     "srdf": _check_str,
 }
 _KNOWN_KEYS = set(_KEYS)
-
-
-def _show(v, limit: int = 60) -> str:
-    t = repr(v)
-    return t if len(t) <= limit else t[:limit] + "…"
 
 
 def _validate_cfg(cfg: dict, path) -> None:
