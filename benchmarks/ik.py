@@ -16,13 +16,21 @@ slack for the call). The solvers take turns on each target, so they see the same
 * pink: ``solve_ik`` with one ``FrameTask`` and the configuration limit, solver daqp, iterated
   from home as an IK loop (``dt = 1``: one step is a Gauss–Newton step) until 1 mm / 1° or 5 ms.
 
+The IK core itself, side by side with an earlier run: process time (not wall clock, so
+that other processes on the machine count less) of ``solve_ik`` per target without a time
+budget (the restarts end the search, so the work is the same on every run) and of
+``solve_ik_batch`` per target, each the median of ``--repeat`` runs. ``--save FILE`` writes
+these medians (JSON); ``--baseline FILE`` prints them next to a saved run with the ratio
+(now / before). ``--core-only`` skips the peer comparison.
+
 Run: ``.venv/bin/python benchmarks/ik.py [--targets 1000] [--budget 0.005]
-[--robots panda kinova_jaco2]``
+[--robots panda kinova_jaco2] [--repeat 5] [--save F] [--baseline F] [--core-only]``
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 import warnings
@@ -129,13 +137,61 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-pink", action="store_true")
     ap.add_argument("--robots", nargs="+", default=["panda", "kinova_jaco2"])
+    ap.add_argument("--repeat", type=int, default=5, help="runs of the core timing")
+    ap.add_argument("--save", help="write the core timing medians to this JSON file")
+    ap.add_argument("--baseline", help="a --save file to print the core timing against")
+    ap.add_argument("--core-only", action="store_true", help="skip the peer comparison")
     args = ap.parse_args()
     warnings.filterwarnings("ignore", module="qpsolvers")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs "
           "(wall-clock timings; a busy machine inflates every column)")
+    before = {}
+    if args.baseline:
+        with open(args.baseline) as f:
+            before = json.load(f)
+    core = {}
     for name in args.robots:
-        run_robot(load_robot(name), args)
+        robot = load_robot(name)
+        if not args.core_only:
+            run_robot(robot, args)
+        core[name] = core_timing(robot, args)
+        print_side_by_side(name, core[name], before.get(name))
         print()
+    if args.save:
+        with open(args.save, "w") as f:
+            json.dump(core, f, indent=1)
+
+
+def core_timing(robot, args) -> dict:
+    """Process-time medians [us per target] of the scalar and batched IK on fixed work."""
+    rng = np.random.default_rng(args.seed)
+    poses = np.array([robot.fk(q) for q in robot.random_configuration(rng, args.targets)])
+    solve_ik_batch(robot, poses[:10])  # build the chain and the seed library once
+    scalar, batch = [], []
+    for _ in range(args.repeat):
+        per = []
+        for i, pose in enumerate(poses):
+            t0 = time.process_time()
+            solve_ik(robot, pose, rng=np.random.default_rng(i), time_budget=1e9,
+                     max_restarts=20)
+            per.append(time.process_time() - t0)
+        scalar.append(float(np.median(per)) * 1e6)
+        t0 = time.process_time()
+        solve_ik_batch(robot, poses)
+        batch.append((time.process_time() - t0) / len(poses) * 1e6)
+    return {"solve_ik_us": float(np.median(scalar)), "solve_ik_batch_us": float(np.median(batch)),
+            "runs": args.repeat, "targets": len(poses)}
+
+
+def print_side_by_side(name, now: dict, before: dict | None) -> None:
+    """One line per timing: now, and next to it the baseline's and the ratio."""
+    for key, label in (("solve_ik_us", "solve_ik (median per target)"),
+                       ("solve_ik_batch_us", "solve_ik_batch (per target)")):
+        line = f"core, process time, {name}: {label:29s} now {now[key]:8.1f} us"
+        if before:
+            line += (f"   before {before[key]:8.1f} us   ratio now/before "
+                     f"{now[key] / before[key]:.2f}")
+        print(line + f"  (median of {now['runs']} runs)")
 
 
 def run_robot(robot, args) -> None:

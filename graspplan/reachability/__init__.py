@@ -2,10 +2,15 @@
 
 For each object **placement** (a grid over a table region × K yaws about the world vertical) and
 each cluster of the object's grasp menu, the fraction of S sampled grasps that the robot can
-reach, with the selector's criterion (:mod:`graspplan.selector`): the **pre-grasp** pose (backed
-off ``pregrasp_offset`` along the grasp frame's −z) and the **grasp** pose both have an IK
-solution inside the joint limits, the grasp IK seeded from the pre-grasp solution and no joint
-more than ``max_joint_step`` away from it. A sample of a **girdle** cluster is reachable when
+reach, with the selector's criterion (:mod:`graspplan.selector`), the one approach rule of
+:func:`~graspplan.robot.ik.solve_approach_batch`: the **pre-grasp** pose (backed off
+``pregrasp_offset`` along the grasp frame's −z) and the **grasp** pose both have an IK solution
+inside the joint limits, the grasp IK seeded from the pre-grasp solution and no joint more than
+``max_joint_step`` away from it; with a scene, the straight approach's waypoints are solved as
+:func:`~graspplan.robot.ik.solve_approach_path` does (each seeded between the two ends'
+solutions) and every configuration must be collision-free. (Without a scene the waypoints are
+not solved: the selector, which always has a scene, solves them too.) The seeds differ (warm
+starts along a row, below), the rule does not. A sample of a **girdle** cluster is reachable when
 some angle of a ``sweep``-angle turn about the cluster's free axis (object frame, through the
 grasp point) is; a Watson sample is checked as sampled. One such check is a **query**.
 
@@ -25,8 +30,9 @@ The fast path (``method="fast"``, the default)
    unit at once: the origin of the grasp frame's parent joint is fixed by the target pose, and
    it is never farther from the shoulder circle than the sum of the link offsets in between
    (triangle inequality), for the grasp and the pre-grasp pose. Nothing reachable is removed.
-2. The IK core of :mod:`graspplan.robot.ik` (the error term, step, tolerances and constants of
-   :func:`~graspplan.robot.ik.solve_ik`) over all of a row's candidates at once, on the
+2. The IK core of :mod:`graspplan.robot.ik` (:func:`~graspplan.robot.ik.ik_step`, the step
+   of :func:`~graspplan.robot.ik.solve_ik` and every other IK) over all of a row's candidates
+   at once, as lanes on the
    batched chain of :mod:`graspplan.robot.kinematics` (one forward-kinematics / Jacobian
    evaluation per iteration for the whole batch, exactly Pinocchio's kinematics).
 3. Warm starts: a query first tries the girdle angle that worked for the same sample index at
@@ -43,13 +49,14 @@ With a ``scene`` (a :class:`graspplan.scene.Scene`: obstacles, a table) or a ``t
 query is reachable only when one of its candidates is also collision-free: the object is in the
 scene at each placement (the model file's ``geometry``), the approach is solved at waypoints
 every <= 5 mm of hand travel (:func:`~graspplan.robot.ik.approach_waypoints`: 19 for 0.10 m),
-each from the previous one on the same IK branch, and
+each seeded between the pre-grasp and grasp solutions, on their IK branch, and
 :meth:`~graspplan.robot.collision.CollisionChecker.is_free` must hold at the grasp, the
 pre-grasp and every waypoint (checked as soon as each is solved). A contact ends the candidate
 (no further seeds); the query's other candidates (girdle angles) are still tried.
 
-``method="plain"`` runs the selector-style check instead (:func:`plain_check`: ``solve_ik`` with
-random restarts, every angle of the sweep in turn) — the slow reference.
+``method="plain"`` runs the slow reference instead (:func:`plain_check`: the pre-grasp by
+``solve_ik`` with random restarts, then the same approach rule, every angle of the sweep in
+turn).
 
 Layout: :mod:`~graspplan.reachability.grid` (placements), :mod:`~graspplan.reachability.report`
 (the report), ``_solver`` (the work units); the heatmaps are drawn by

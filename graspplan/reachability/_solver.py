@@ -1,8 +1,10 @@
 """The work units of a reachability study: one row of placements, fast or plain.
 
-The fast path runs the IK core of :mod:`graspplan.robot.ik` on the batched chain of
-:mod:`graspplan.robot.kinematics` for every candidate of a row at once (:class:`_RowSolver`);
-the plain path is :func:`plain_check`, the selector-style check with :func:`solve_ik`.
+The fast path schedules the lanes of one IK core (:func:`~graspplan.robot.ik.ik_step` on the
+batched chain of :mod:`graspplan.robot.kinematics`) for every candidate of a row at once
+(:class:`_RowSolver`); the plain path is :func:`plain_check` (random restarts for the
+pre-grasp). Both apply the selector's approach rule
+(:func:`~graspplan.robot.ik.solve_approach_batch`).
 """
 
 from __future__ import annotations
@@ -23,13 +25,16 @@ from graspplan.robot.ik import (
     MAX_JOINT_STEP,
     PREGRASP_OFFSET,
     IKSettings,
-    dls_step,
-    ik_cost,
+    attempt_seeds,
+    ik_step,
     nearest_turn,
-    pose_error,
+    poses_in_base,
     pregrasp_pose,
+    same_branch,
     seed_library,
+    solve_approach_batch,
     solve_ik,
+    waypoint_fractions,
 )
 from graspplan.robot.kinematics import chain_of
 from graspplan.robot.model import Robot, load_robot
@@ -49,9 +54,8 @@ _TWO_PI = 2.0 * math.pi
 class _Checker:
     """The batched IK machinery of one robot: its chain, its seed library and the settings.
 
-    The IK is the core of :mod:`graspplan.robot.ik` (:func:`~graspplan.robot.ik.pose_error`,
-    :func:`~graspplan.robot.ik.dls_step`, :class:`~graspplan.robot.ik.IKSettings`), run for many
-    *lanes* at once.
+    The IK is the core of :mod:`graspplan.robot.ik` (:func:`~graspplan.robot.ik.ik_step`,
+    :class:`~graspplan.robot.ik.IKSettings`), run for many *lanes* at once.
     """
 
     def __init__(self, robot: Robot, *, attempts: int = 6, lanes: int = 768,
@@ -170,15 +174,6 @@ def _candidates(task: _Task, samples: list[NDArray], axes: list, object_pose: ND
     return np.concatenate(qids), np.concatenate(angs), poses_to_world(X, object_pose)
 
 
-def _to_base(robot: Robot, poses_w: NDArray, offset: float):
-    """Grasp-frame rotations (n, 3, 3), grasp and pre-grasp positions (n, 3), base frame."""
-    poses_b = quat.compose_poses(quat.invert_pose(robot.base), poses_w)
-    R = quat.to_matrix(poses_b[:, 3:])
-    pg = poses_b[:, :3]
-    pp = pregrasp_pose(poses_b, offset)[:, :3]
-    return R, pg, pp
-
-
 def _run_rows(task: _Task, rows: tuple) -> tuple[list, dict]:
     """One work unit: every placement of the rows ``((yaw k, y iy), …)``, warm-started along x.
 
@@ -251,9 +246,14 @@ class _RowSolver:
     resolved at its first reachable candidate (its other lanes are dropped) or when every
     candidate failed. A candidate is tried from ``attempts`` seeds in turn, in its lane: the
     warm seed, the home configuration, then the nearest library configurations (without a warm
-    seed the nearest library configuration comes first); an attempt solves the pre-grasp pose,
-    then the grasp pose from it. Every lane is independent of the others in the batch, so the
-    outcome depends only on the row.
+    seed the nearest library configuration comes first; :func:`~graspplan.robot.ik.
+    attempt_seeds`). A lane runs :func:`~graspplan.robot.ik.solve_approach_batch`'s rule one
+    station at a time, one :func:`~graspplan.robot.ik.ik_step` per iteration: the pre-grasp
+    pose, the grasp pose from its solution (on one branch, else the next seed), then, with a
+    scene, the approach waypoints, each seeded between the two ends' solutions as
+    :func:`~graspplan.robot.ik.solve_approach_path` does (a failure there ends the candidate).
+    Every lane is independent of the others in the batch, so the outcome depends only on the
+    row.
     """
 
     def __init__(self, chk: _Checker, cands: list, n_q: int, task: _Task,
@@ -264,20 +264,18 @@ class _RowSolver:
         W = self.W = int(task.waypoints) if checkers is not None else 0
         # stations: 0 pre-grasp, 1 grasp, 2 … W + 1 the approach waypoints 1 … W; each one's
         # fraction of the way from the pre-grasp to the grasp, and the station it starts from
-        self.frac = np.concatenate([[0.0, 1.0], np.arange(1, W + 1) / (W + 1)])
+        self.frac = np.concatenate([[0.0, 1.0], waypoint_fractions(W)])
         self.ref = np.concatenate([[0, 0], [0], np.arange(2, W + 1)]).astype(int)[:W + 2]
         self.last = W + 1 if W else 1
         nx = len(cands)
         self.n_q, self.nx, self.sweep = n_q, nx, task.sweep
         self.qid = np.concatenate([ix * n_q + c[0] for ix, c in enumerate(cands)])
         self.ang = np.concatenate([c[1] for c in cands])
-        R, pg, pp = _to_base(chk.robot, np.vstack([c[2] for c in cands]), task.pregrasp_offset)
+        R, pg = poses_in_base(chk.robot, np.vstack([c[2] for c in cands]))
+        pp = pg - task.pregrasp_offset * R[:, :, 2]
         self.R, self.pg, self.pp = R, pg, pp
         ch = self.chain
-        r2 = ch.radius ** 2
-        og = ch.parent_origin(R, pg) - ch.centre
-        op = ch.parent_origin(R, pp) - ch.centre
-        self.inside = (np.einsum("ij,ij->i", og, og) <= r2) & (np.einsum("ij,ij->i", op, op) <= r2)
+        self.inside = ch.within_reach(R, pg, pp)
         n = len(self.qid)
         # the library configurations nearest each pre-grasp pose, computed when first needed
         self.near = np.zeros((n, chk.attempts), int)
@@ -368,19 +366,20 @@ class _RowSolver:
             self.known[c] = True
 
     def _seed(self, c: NDArray, a: NDArray) -> NDArray:
-        """Seeds (m, nq) of attempt ``a`` (m,) of candidates ``c`` (m,)."""
+        """Seeds (m, nq) of attempt ``a`` (m,) of candidates ``c`` (m,).
+
+        :func:`~graspplan.robot.ik.attempt_seeds`' order with the warm seed first, else the
+        nearest library configuration first (the library then goes on from rank 1).
+        """
         hw = self.has_warm[self.qid[c]]
-        home = a == 1
-        warm = hw & (a == 0)
-        lib = ~home & ~warm
+        lib = ~(hw & (a == 0)) & (a != 1)
         if lib.any():
             self._library(c[lib])
-        li = np.clip(np.where(hw, a - 2, np.where(a == 0, 0, a - 1)), 0, self.near.shape[1] - 1)
-        q = self.chk.library.q[self.near[c, li]]
-        if warm.any():
-            q[warm] = self.warm[self.qid[c[warm]]]
-        q[home] = self.chk.robot.q_home
-        return q
+        near = self.near[c]
+        first = self.chk.library.q[near[:, 0]]
+        first[hw] = self.warm[self.qid[c[hw]]]
+        return attempt_seeds(a, first, True, self.chk.robot.q_home, self.chk.library.q, near,
+                             np.where(hw, 0, 1))
 
     def _free(self, c: int, path: NDArray, station: int) -> bool:
         """Whether candidate ``c``'s solution of ``station`` is collision-free.
@@ -396,6 +395,13 @@ class _RowSolver:
                 self.stats["collision_rejected"] += 1
                 return False
         return True
+
+    def _waypoint_seed(self, path: NDArray, station: NDArray) -> NDArray:
+        """Seeds (m, nq) of waypoint stations (m,) >= 2: the joint-space interpolation of the
+        pre-grasp (``path[:, 0]``) and grasp (``path[:, 1]``) solutions at their fraction.
+        """
+        f = self.frac[station][:, None]
+        return path[:, 0] + f * (path[:, 1] - path[:, 0])
 
     # ---------------------------------------------------------------- the lane loop
     def run(self) -> tuple[NDArray, dict]:
@@ -436,7 +442,7 @@ class _RowSolver:
                 if self.queue:
                     continue
                 break
-            # one damped-least-squares iteration of every lane
+            # one iteration of the IK core for every lane
             R, p, J = ch.fk(lq, jacobian=True)
             self.stats["ik_iterations"] += len(lc)
             if W:
@@ -447,24 +453,22 @@ class _RowSolver:
                 Tp[lph == 1] = pg[lph == 1]
             else:
                 Tp = np.where((lph == 1)[:, None], pg, pp)
-            e, dp, ang = pose_error(R, p, self.R[lc], Tp)
-            conv = (dp <= st.pos_tol) & (ang <= st.rot_tol)
-            cost = ik_cost(dp, ang, st)
-            worse = cost > 0.9 * lprev
-            lstall = np.where(worse, lstall + 1, 0)
-            lprev = np.where(worse, lprev, cost)
-            done = conv | (lstall >= st.patience) | (lit >= st.max_iter - 1)
-            solved = done & conv
+            step = ik_step(R, p, J, lq, self.R[lc], Tp, lprev, lstall, lit, qmin, qmax, ft, st)
+            lprev, lstall, done = step.prev, step.stall, step.done
+            solved = step.converged.copy()
             adv = np.flatnonzero(solved & (lph > 0))
-            if adv.size:  # one IK branch: whole turns towards the reference station first
-                q_ref = lpath[adv, ref[lph[adv]]]
-                qa = nearest_turn(lq[adv], q_ref, qmin, qmax, ft)
+            if adv.size:  # the approach rule (solve_approach_batch): one IK branch
+                ph = lph[adv]
+                q_ref = lpath[adv, ref[ph]]  # the previous station's solution
+                q_near = q_ref.copy()  # whole turns towards the station's seed
+                wp = ph >= 2
+                if wp.any():  # a waypoint: seeded between the pre-grasp and grasp solutions
+                    q_near[wp] = self._waypoint_seed(lpath[adv[wp]], ph[wp])
+                qa = nearest_turn(lq[adv], q_near, qmin, qmax, ft)
                 lq[adv] = qa
-                good = np.abs(qa - q_ref).max(axis=1) <= st.max_joint_step
+                good = same_branch(qa, q_ref, st)
                 if W:  # the last waypoint must also join the grasp solution
-                    end = lph[adv] == W + 1
-                    good &= ~end | (np.abs(qa - lpath[adv, 1]).max(axis=1)
-                                    <= st.max_joint_step)
+                    good &= (ph != W + 1) | same_branch(qa, lpath[adv, 1], st)
                 solved[adv[~good]] = False
             sv = np.flatnonzero(solved)
             lpath[sv, lph[sv]] = lq[sv]
@@ -478,7 +482,8 @@ class _RowSolver:
             to_next = solved & (lph < last)
             succ = solved & (lph == last)
             fail = done & ~to_next & ~succ
-            restart = fail & (la + 1 < n_att) & ~collided
+            # a new seed only for the ends (pre-grasp, grasp); an approach failure is final
+            restart = fail & (la + 1 < n_att) & ~collided & (lph <= 1)
             final = fail & ~restart
             # query events, in lane order
             for j in np.flatnonzero(succ | final).tolist():
@@ -494,16 +499,16 @@ class _RowSolver:
             cont = ~done & open_
             # the step of the continuing lanes
             if cont.any():
-                lq[cont] = dls_step(J[cont], e[cont], lq[cont], qmin, qmax, ft, st)
+                lq[cont] = step.q[cont]
                 lit[cont] += 1
             # phase changes and restarts keep their lane
             tg = to_next & open_
             rs = restart & open_
             if tg.any():
                 lph[tg] += 1
-                if W:  # the first waypoint starts from the pre-grasp solution
-                    w1 = np.flatnonzero(tg & (lph == 2))
-                    lq[w1] = lpath[w1, 0]
+                if W:  # a waypoint starts from its seed between the ends' solutions
+                    wk = np.flatnonzero(tg & (lph >= 2))
+                    lq[wk] = self._waypoint_seed(lpath[wk], lph[wk])
             if rs.any():
                 la[rs] += 1
                 lph[rs] = 0
@@ -522,21 +527,23 @@ class _RowSolver:
 
 
 # ============================================================================================
-# The plain, selector-style check
+# The plain check: random restarts for the pre-grasp, then the approach rule
 # ============================================================================================
 def plain_check(robot: Robot, pose_object: ArrayLike, object_pose: ArrayLike,
                 girdle_axis: ArrayLike | None, rng: np.random.Generator, *, sweep: int = 16,
                 pregrasp_offset: float = PREGRASP_OFFSET, ik_restarts: int = 6,
                 max_joint_step: float = MAX_JOINT_STEP, checker=None,
                 waypoints: int = 0) -> bool:
-    """Whether one sampled grasp is reachable, the way :class:`GraspSelector` checks it.
+    """Whether one sampled grasp is reachable: the approach rule with random restarts.
 
     The pre-grasp pose by :func:`~graspplan.robot.ik.solve_ik` with ``ik_restarts`` random
-    restarts (seeded from the home configuration), then each approach waypoint and the grasp
-    pose from the previous solution without restarts; the joints must stay within
-    ``max_joint_step`` of the previous solution and of the pre-grasp one. With a ``checker``
-    every solution must also be collision-free. A girdle sample is turned about
-    ``girdle_axis`` (object frame) over ``sweep`` angles in order until one is reachable.
+    restarts (seeded from the home configuration); from its solution, the rest of the approach
+    rule the selector applies (:func:`~graspplan.robot.ik.solve_approach_batch`: the grasp pose
+    on the pre-grasp's branch, then ``waypoints`` approach poses seeded between the two). With
+    a ``checker`` the grasp, the pre-grasp and every waypoint solution must also be
+    collision-free. A girdle sample is turned about ``girdle_axis`` (object frame) over
+    ``sweep`` angles in order until one is reachable. Only the pre-grasp's seeds differ from
+    the fast path: it is the reference that tells the fast path's seed search from luck.
 
     Parameters
     ----------
@@ -565,25 +572,19 @@ def plain_check(robot: Robot, pose_object: ArrayLike, object_pose: ArrayLike,
         th = np.arange(sweep) * (_TWO_PI / sweep)
         xs = quat.turn_about_axis(x_o[None], girdle_axis, th)[0]
     poses_w = poses_to_world(xs, object_pose)
-    seed = robot.q_home
-    frac = np.arange(1, waypoints + 2) / (waypoints + 1)  # the waypoints, then the grasp
+    settings = IKSettings(max_joint_step=max_joint_step, pregrasp_offset=pregrasp_offset)
     for pw in poses_w:
         pre = pregrasp_pose(pw, pregrasp_offset)
-        r_pre = solve_ik(robot, pre, q0=seed, rng=rng, time_budget=1e9,
-                         max_restarts=ik_restarts)
+        r_pre = solve_ik(robot, pre, rng=rng, time_budget=1e9,
+                         max_restarts=ik_restarts, settings=settings)
         if not r_pre.success:
             continue
-        path = [r_pre.q]
-        for f in frac:
-            target = pw if f == 1.0 else np.concatenate([pre[:3] + f * (pw[:3] - pre[:3]),
-                                                          pw[3:]])
-            r = solve_ik(robot, target, q0=path[-1], rng=rng, time_budget=1e9, max_restarts=0)
-            if not (r.success and np.max(np.abs(r.q - path[-1])) <= max_joint_step):
-                break
-            path.append(r.q)
-        else:
-            if np.max(np.abs(path[-1] - r_pre.q)) > max_joint_step:
-                continue
-            if checker is None or all(checker.is_free(q) for q in (path[-1], *path[:-1])):
-                return True
+        app = solve_approach_batch(robot, pw[None], q_seed=r_pre.q, waypoints=waypoints,
+                                   settings=settings, attempts=1)
+        if not app.success[0]:
+            continue
+        path = (app.q_grasp[0], app.q_pregrasp[0],
+                *(() if app.q_path is None else app.q_path[0]))
+        if checker is None or all(checker.is_free(q) for q in path):
+            return True
     return False

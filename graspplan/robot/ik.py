@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields, replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -58,6 +58,12 @@ __all__ = [
     "pose_error",
     "ik_cost",
     "dls_step",
+    "LaneStep",
+    "ik_step",
+    "attempt_seeds",
+    "poses_in_base",
+    "waypoint_fractions",
+    "same_branch",
     "nearest_turn",
     "pregrasp_pose",
     "approach_waypoints",
@@ -74,6 +80,9 @@ PREGRASP_OFFSET = 0.10
 MAX_JOINT_STEP = 1.0
 #: [m] largest hand travel between two straight-approach waypoints.
 APPROACH_STEP = 0.005
+
+#: An attempt stalls on a step that does not bring its cost below this fraction of the best.
+STALL_FACTOR = 0.9
 
 _TWO_PI = 2.0 * math.pi
 _DIAG = np.arange(6)
@@ -252,6 +261,88 @@ def _dls_step_one(J, e, q, q_min, q_max, full_turn, s: IKSettings):
     return np.minimum(np.maximum(q, q_min), q_max)
 
 
+class LaneStep(NamedTuple):
+    """The outcome of :func:`ik_step` for a batch of lanes.
+
+    Shapes for ``m`` lanes; scalars and (nq,) for one lane.
+    """
+
+    converged: Any
+    """Shape (m,), bool: within ``pos_tol`` / ``rot_tol`` at the evaluated ``q``."""
+    done: Any
+    """Shape (m,), bool: the attempt ends here (converged, stalled or out of iterations)."""
+    q: Any
+    """Shape (m, nq): the next configurations (the evaluated ones where ``done``)."""
+    position_error: Any
+    """Shape (m,) [m] at the evaluated ``q``."""
+    orientation_error: Any
+    """Shape (m,) [rad] at the evaluated ``q``."""
+    cost: Any
+    """Shape (m,): :func:`ik_cost` at the evaluated ``q``."""
+    prev: Any
+    """Shape (m,): the cost a later step must go below ``STALL_FACTOR`` times of (carry it)."""
+    stall: Any
+    """Shape (m,), int: steps without that decrease so far (carry it)."""
+
+
+def ik_step(R: NDArray, p: NDArray, J: Any, q: NDArray, R_target: NDArray,
+            p_target: NDArray, prev: Any, stall: Any, it: Any, q_min: NDArray,
+            q_max: NDArray, full_turn: NDArray, settings: IKSettings = _DEFAULT) -> LaneStep:
+    """One iteration of the IK core for a batch of independent lanes: THE step of every IK.
+
+    The error and cost at ``q`` (:func:`pose_error`, :func:`ik_cost`), the end test of an
+    attempt (converged; ``patience`` steps without going below :data:`STALL_FACTOR` of the
+    last decreasing cost; iteration ``max_iter − 1``) and, for the lanes that go on, the
+    damped-least-squares step (:func:`dls_step`). :func:`solve_ik` (one lane, Pinocchio's
+    kinematics), :func:`solve_ik_batch`, :func:`solve_approach_batch`,
+    :func:`solve_approach_path` and the reachability scheduler (lanes on the batched chain)
+    all call it.
+
+    Parameters
+    ----------
+    R : ndarray of shape (m, 3, 3) or (3, 3)
+        Grasp-frame rotations at ``q`` (model base frame).
+    p : ndarray of shape (m, 3) or (3,)
+        Grasp-frame positions at ``q`` [m].
+    J : ndarray of shape (m, 6, nq) or (6, nq), or None
+        ``LOCAL_WORLD_ALIGNED`` Jacobians at ``q`` (None only when every lane is at its last
+        iteration).
+    q : ndarray of shape (m, nq) or (nq,)
+    R_target, p_target : ndarray of shape (m, 3, 3) / (m, 3), or (3, 3) / (3,)
+        The lanes' targets.
+    prev, stall : ndarray of shape (m,), or scalars
+        The carried stall state (``inf`` and ``0`` at an attempt's start).
+    it : ndarray of int, shape (m,), or int
+        Steps taken in the lane's current attempt.
+    q_min, q_max : ndarray of shape (nq,)
+    full_turn : ndarray of bool, shape (nq,)
+    settings : IKSettings
+
+    Returns
+    -------
+    LaneStep
+    """
+    s = settings
+    e, dp, dr = pose_error(R, p, R_target, p_target)
+    cost = ik_cost(dp, dr, s)
+    conv = (dp <= s.pos_tol) & (dr <= s.rot_tol)
+    worse = cost > STALL_FACTOR * prev
+    stall = (stall + 1) * worse
+    if np.ndim(q) == 1:  # one lane (Python scalars: less call overhead)
+        prev = prev if worse else cost
+        done = bool(conv or stall >= s.patience or it >= s.max_iter - 1)
+        q_next = q if done else dls_step(J, e, q, q_min, q_max, full_turn, s)
+        return LaneStep(bool(conv), done, q_next, dp, dr, cost, prev, stall)
+    prev = np.where(worse, prev, cost)
+    done = conv | (stall >= s.patience) | (np.asarray(it) >= s.max_iter - 1)
+    go = ~done
+    q_next = np.array(q, float)
+    if go.any():
+        assert J is not None  # lanes go on: their Jacobians are needed
+        q_next[go] = dls_step(J[go], e[go], q_next[go], q_min, q_max, full_turn, s)
+    return LaneStep(conv, done, q_next, dp, dr, cost, prev, stall)
+
+
 def nearest_turn(q: NDArray, q_ref: NDArray, q_min: NDArray, q_max: NDArray,
                  full_turn: NDArray) -> NDArray:
     """Shift full-turn joints by whole turns to the equivalent nearest ``q_ref``, in the limits.
@@ -405,15 +496,16 @@ class IKResult(NamedTuple):
 
 
 def _library_seeds(robot: Robot, T: pin.SE3):
-    """The :data:`_LIBRARY_RESTARTS` seed-library configurations nearest ``T`` (base frame),
-    (k, nq); False when the robot has no batched chain (then the restarts are all random).
+    """The seed library and the indices (1, k) of its :data:`_LIBRARY_RESTARTS`
+    configurations nearest ``T`` (base frame); False when the robot has no batched chain
+    (then the restarts after home are all random).
     """
     try:
         lib = seed_library(robot)
     except RobotConfigError:
         return False
     idx, _ = lib.nearest(T.rotation[None], T.translation[None], _LIBRARY_RESTARTS)
-    return lib.q[idx[0]]
+    return lib, idx
 
 
 def solve_ik(
@@ -433,10 +525,10 @@ def solve_ik(
 ) -> IKResult:
     """A configuration inside the joint limits whose grasp frame reaches ``target_pose``.
 
-    Runs the IK core (module docstring) on Pinocchio's kinematics, from ``q0``, then from the
-    seed library's configurations nearest the target (:func:`seed_library`, the first 4
-    restarts), then from uniformly random configurations, until success, the time budget or the
-    restart limit.
+    Runs the IK core (module docstring, :func:`ik_step`) on Pinocchio's kinematics from the
+    seeds of :func:`attempt_seeds` — ``q0`` (when given), the home configuration, the seed
+    library's 4 configurations nearest the target (:func:`seed_library`) — then from uniformly
+    random configurations, until success, the time budget or the restart limit.
 
     Parameters
     ----------
@@ -469,6 +561,7 @@ def solve_ik(
                   damping=damping, max_step=max_step)
     target = check_target(target_pose)
     rng = np.random.default_rng(0) if rng is None else rng
+    given = q0 is not None
     q_seed = robot.clip(robot.q_home if q0 is None else robot.check_q(q0, what="q0"))
     T = robot.world_to_base(pose_to_se3(target))  # target in the model's base frame
     ft = _full_turn(robot)
@@ -494,11 +587,16 @@ def solve_ik(
             reason = f"{max_restarts} random restarts spent"
             break
         restarts += 1
-        if restarts <= _LIBRARY_RESTARTS and lib_seeds is not False:
+        if given and restarts == 1:  # attempt_seeds' order: the seed, home, the library
+            q = robot.clip(robot.q_home)
+        elif restarts <= given + _LIBRARY_RESTARTS and lib_seeds is not False:
             if lib_seeds is None:
                 lib_seeds = _library_seeds(robot, T)
-            q = lib_seeds[restarts - 1] if lib_seeds is not False else \
-                robot.random_configuration(rng)
+            if lib_seeds is False:
+                q = robot.random_configuration(rng)
+            else:
+                lib, idx = lib_seeds
+                q = attempt_seeds([restarts], q_seed[None], given, robot.q_home, lib.q, idx)[0]
         else:
             q = robot.random_configuration(rng)
     _, q, dp, dr = best
@@ -512,40 +610,33 @@ def solve_ik(
 
 
 def _descend(robot, R_T, p_T, q, deadline, s: IKSettings, full_turn):
-    """One attempt of the core from ``q`` (nq,) towards ``(R_T, p_T)`` (model base frame).
+    """One attempt of the core (:func:`ik_step`, one lane) from ``q`` (nq,) towards
+    ``(R_T, p_T)`` (model base frame) on Pinocchio's kinematics.
 
     Returns ``(success, (cost, q, dp, dr), steps)`` with the attempt's best configuration.
     """
     model, data, fid = robot.model, robot.data, robot.grasp_frame_id
     q_min, q_max = robot.q_min, robot.q_max
     lwa = pin.LOCAL_WORLD_ALIGNED
-    best = (np.inf, q, np.inf, np.inf)
-    prev_cost = np.inf
-    stall = steps = 0
-    for _ in range(s.max_iter):
+    best: tuple[Any, NDArray, Any, Any] = (np.inf, q, np.inf, np.inf)
+    prev: Any = np.inf
+    stall: Any = 0
+    for it in range(s.max_iter):
         pin.computeJointJacobians(model, data, q)  # FK + joint Jacobians
         M = pin.updateFramePlacement(model, data, fid)
-        e, dp, dr = pose_error(M.rotation, M.translation, R_T, p_T)
-        cost = ik_cost(dp, dr, s)
-        if dp <= s.pos_tol and dr <= s.rot_tol:
-            return True, (cost, q, dp, dr), steps
-        if cost < best[0]:
-            best = (cost, q, dp, dr)
-        if cost > 0.9 * prev_cost:  # abandon an attempt that no longer makes progress
-            stall += 1
-            if stall >= s.patience:
-                break
-        else:
-            stall = 0
-            prev_cost = cost
-        if steps == s.max_iter - 1:
-            break
-        steps += 1
         J = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)  # (6,) for one joint
-        q = dls_step(J, e, q, q_min, q_max, full_turn, s)
+        st = ik_step(M.rotation, M.translation, J, q, R_T, p_T, prev, stall, it, q_min, q_max,
+                     full_turn, s)
+        if st.converged:
+            return True, (st.cost, q, st.position_error, st.orientation_error), it
+        if st.cost < best[0]:
+            best = (st.cost, q, st.position_error, st.orientation_error)
+        if st.done:
+            return False, best, it
+        q, prev, stall = st.q, st.prev, st.stall
         if time.perf_counter() > deadline:
-            break
-    return False, best, steps
+            return False, best, it + 1
+    return False, best, s.max_iter  # not reached: ik_step ends the attempt at max_iter - 1
 
 
 # ============================================================================================
@@ -643,7 +734,8 @@ class ApproachIK(NamedTuple):
 
 
 def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
-    """One attempt of the core for every row: q (n, nq) towards (R_T (n, 3, 3), p_T (n, 3)).
+    """One attempt of the core (:func:`ik_step`) for every row: q (n, nq) towards
+    (R_T (n, 3, 3), p_T (n, 3)).
 
     Returns ``(success (n,), q (n, nq), dp (n,), dr (n,), steps (n,))``: the converged
     configuration, else the attempt's best.
@@ -661,31 +753,25 @@ def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
     act = np.arange(n)
     qmin, qmax, ft = chain.q_min, chain.q_max, chain.full_turn
     for it in range(s.max_iter):
-        if act.size == 0:
-            break
         qa = q[act]
-        last = it == s.max_iter - 1
-        if last:
-            R, p = chain.fk(qa)
+        if it == s.max_iter - 1:  # the last evaluation: no step, no Jacobian
+            (R, p), J = chain.fk(qa), None
         else:
             R, p, J = chain.fk(qa, jacobian=True)
-        e, dp, dr = pose_error(R, p, R_T[act], p_T[act])
-        cost = ik_cost(dp, dr, s)
-        conv = (dp <= s.pos_tol) & (dr <= s.rot_tol)
-        better = conv | (cost < best_c[act])
+        st = ik_step(R, p, J, qa, R_T[act], p_T[act], prev[act], stall[act], it, qmin, qmax,
+                     ft, s)
+        conv = st.converged
+        better = conv | (st.cost < best_c[act])
         b = act[better]
-        best_c[b], best_q[b], best_dp[b], best_dr[b] = (cost[better], qa[better], dp[better],
-                                                        dr[better])
+        best_c[b], best_q[b] = st.cost[better], qa[better]
+        best_dp[b], best_dr[b] = st.position_error[better], st.orientation_error[better]
         ok[act[conv]] = True
-        worse = cost > 0.9 * prev[act]
-        st = np.where(worse, stall[act] + 1, 0)
-        stall[act] = st
-        prev[act] = np.where(worse, prev[act], cost)
-        keep = ~(conv | (st >= s.patience))
-        if last or not keep.any():
+        keep = ~st.done
+        if not keep.any():
             break
         ak = act[keep]
-        q[ak] = dls_step(J[keep], e[keep], qa[keep], qmin, qmax, ft, s)
+        q[ak] = st.q[keep]
+        prev[ak], stall[ak] = st.prev[keep], st.stall[keep]
         steps[ak] += 1
         act = ak
     return ok, best_q, best_dp, best_dr, steps
@@ -706,26 +792,71 @@ def _seeds_for(robot: Robot, seeds, n: int) -> tuple[NDArray, bool]:
     return robot.clip(q), True
 
 
-def _attempt_seeds(robot, lib: SeedLibrary | None, near: NDArray | None, seeds: NDArray,
-                   given: bool, a: int, rows: NDArray) -> NDArray:
-    """Seeds (m, nq) of attempt ``a`` for ``rows``.
+def attempt_seeds(a: ArrayLike, first: NDArray, has_first: ArrayLike, home: NDArray,
+                  library: NDArray, near: NDArray, library_start: ArrayLike = 0) -> NDArray:
+    """The seed of attempt ``a`` of each lane: THE seed order of every batched IK.
 
-    The seed, home, then the nearest library configurations (without given seeds: home, then
-    the library).
+    The lane's first seed (when it has one), the home configuration, then the seed library's
+    configurations nearest the target, from rank ``library_start`` on (a lane whose first seed
+    is the nearest library configuration starts the library at rank 1).
+
+    Parameters
+    ----------
+    a : array_like of int, shape (m,)
+        The attempt of each lane (0 first).
+    first : ndarray of shape (m, nq)
+        First seeds (rows where ``has_first`` is False are not read).
+    has_first : array_like of bool, shape (m,)
+    home : ndarray of shape (nq,)
+    library : ndarray of shape (L, nq)
+        The :class:`SeedLibrary` configurations.
+    near : ndarray of int, shape (m, k)
+        Each lane's library configurations, nearest first (:meth:`SeedLibrary.nearest`).
+    library_start : array_like of int, shape (m,)
+
+    Returns
+    -------
+    ndarray of shape (m, nq)
     """
-    if a == 0:
-        return seeds[rows].copy()
-    if given and a == 1:
-        return np.broadcast_to(robot.q_home, (len(rows), robot.nq)).copy()
-    k = a - 2 if given else a - 1
+    a = np.asarray(a, int)
+    hf = np.broadcast_to(np.asarray(has_first, bool), a.shape)
+    rank = np.clip(a - 1 - hf + np.asarray(library_start, int), 0, near.shape[1] - 1)
+    q = library[near[np.arange(len(a)), rank]]
+    is_first = hf & (a == 0)
+    q[is_first] = first[is_first]
+    q[a == hf.astype(int)] = home  # attempt 0 without a first seed, else attempt 1
+    return q
+
+
+def _seeds_of(robot, lib: SeedLibrary | None, near: NDArray | None, seeds: NDArray,
+              given: bool, a: int, rows: NDArray) -> NDArray:
+    """Seeds (m, nq) of attempt ``a`` for ``rows`` (:func:`attempt_seeds`)."""
+    m = len(rows)
+    if a <= int(given):  # the first seed or home: no library needed
+        return seeds[rows].copy() if (given and a == 0) else np.tile(robot.q_home, (m, 1))
     assert lib is not None and near is not None  # built before the first library attempt
-    return lib.q[near[rows, min(k, near.shape[1] - 1)]].copy()
+    return attempt_seeds(np.full(m, a), seeds[rows], given, robot.q_home, lib.q, near[rows])
 
 
-def _to_base(robot: Robot, poses_w: NDArray) -> tuple[NDArray, NDArray]:
-    """World poses (n, 7) as base-frame rotations (n, 3, 3) and positions (n, 3)."""
+def poses_in_base(robot: Robot, poses_w: NDArray) -> tuple[NDArray, NDArray]:
+    """World poses (n, 7) as model-base-frame rotations (n, 3, 3) and positions (n, 3).
+
+    The one conversion of every batched IK's targets (the robot's :attr:`~Robot.base`).
+    """
     pb = quat.compose_poses(quat.invert_pose(robot.base), poses_w)
     return quat.to_matrix(pb[:, 3:]), pb[:, :3]
+
+
+def waypoint_fractions(waypoints: int) -> NDArray:
+    """The straight approach's waypoints as fractions of the way pre-grasp → grasp, (W,)."""
+    return np.arange(1, int(waypoints) + 1) / (int(waypoints) + 1)
+
+
+def same_branch(q: NDArray, q_ref: NDArray, settings: IKSettings = _DEFAULT) -> NDArray:
+    """Whether no joint moves more than ``max_joint_step`` from ``q_ref`` to ``q`` (one IK
+    branch): the one test of the approach rule, q and q_ref (..., nq) → bool (...).
+    """
+    return np.abs(np.asarray(q) - np.asarray(q_ref)).max(axis=-1) <= settings.max_joint_step
 
 
 def _check_attempts(attempts) -> int:
@@ -770,7 +901,7 @@ def solve_ik_batch(
     n = len(poses)
     chain = chain_of(robot)
     seeds_q, given = _seeds_for(robot, seeds, n)
-    R_T, p_T = _to_base(robot, poses)
+    R_T, p_T = poses_in_base(robot, poses)
     ok = np.zeros(n, bool)
     q = seeds_q.copy()
     dp = np.full(n, np.inf)
@@ -786,7 +917,7 @@ def solve_ik_batch(
             lib = seed_library(robot)
             near = np.zeros((n, attempts), int)
             near[rows], _ = lib.nearest(R_T[rows], p_T[rows], attempts)
-        q0 = _attempt_seeds(robot, lib, near, seeds_q, given, a, rows)
+        q0 = _seeds_of(robot, lib, near, seeds_q, given, a, rows)
         o, qa, dpa, dra, st = _descend_batch(chain, R_T[rows], p_T[rows], q0, s)
         iters[rows] += st
         c = np.where(o, -1.0, ik_cost(dpa, dra, s))
@@ -809,15 +940,18 @@ def solve_approach_batch(
     settings: IKSettings | None = None,
     attempts: int = 6,
 ) -> ApproachIK:
-    """Pre-grasp, straight approach and grasp IK of many grasp candidates at once.
+    """THE approach rule: pre-grasp, grasp and straight-approach IK of many grasp candidates.
 
     For each grasp pose: the pre-grasp pose (:func:`pregrasp_pose`, ``offset`` back along the
-    approach) from up to ``attempts`` seeds (``q_seed``, home, then the nearest
-    :class:`SeedLibrary` configurations); from its solution, each of ``waypoints`` poses evenly
-    spaced on the straight line to the grasp pose in turn, each from the previous solution, and
-    then the grasp pose. An attempt succeeds when every pose is solved, no joint moves more
-    than ``max_joint_step`` between consecutive solutions nor between the pre-grasp and grasp
-    solutions (one IK branch); otherwise the next seed is tried.
+    approach) from up to ``attempts`` seeds in :func:`attempt_seeds`' order (``q_seed``, home,
+    then the nearest :class:`SeedLibrary` configurations), and the grasp pose from each
+    pre-grasp solution; an attempt succeeds when both are solved and no joint moves more than
+    ``max_joint_step`` between them (one IK branch, :func:`same_branch`), otherwise the next
+    seed is tried. Then the ``waypoints`` poses of the straight line between them by
+    :func:`solve_approach_path` (seeded from the two ends; a failure there is final). The
+    selector (:class:`~graspplan.selector.GraspSelector`, which solves the ends first and the
+    approach only for the candidates whose ends are collision-free) and the reachability study
+    apply this rule.
 
     Parameters
     ----------
@@ -853,23 +987,14 @@ def solve_approach_batch(
     chain = chain_of(robot)
     qmin, qmax, ft = chain.q_min, chain.q_max, chain.full_turn
     seeds_q, given = _seeds_for(robot, q_seed, n)
-    R_T, p_g = _to_base(robot, grasps)
+    R_T, p_g = poses_in_base(robot, grasps)
     p_pre = p_g - off * R_T[:, :, 2]
-    # the stations: pre-grasp (0), waypoints (1..W), grasp (W + 1)
-    fr = np.arange(W + 2) / (W + 1)
-    p_st = p_pre[:, None] + fr[None, :, None] * (p_g - p_pre)[:, None]  # (n, W + 2, 3)
     out_pre = np.full((n, nq), np.nan)
     out_g = np.full((n, nq), np.nan)
-    out_path = np.full((n, W, nq), np.nan) if W else None
     ok = np.zeros(n, bool)
-    stage = np.full(n, -1)  # the furthest stage reached (for the reason)
+    stage = np.zeros(n, int)  # the furthest stage reached (for the reason)
     reasons = np.array(["no IK solution for the pre-grasp pose"] * n, dtype=object)
-    # the workspace bound: a pose whose parent-joint origin is out of reach is never solvable
-    r2 = chain.radius ** 2
-    inside = np.ones(n, bool)
-    for k in (0, W + 1):
-        o = chain.parent_origin(R_T, p_st[:, k]) - chain.centre
-        inside &= np.einsum("ij,ij->i", o, o) <= r2
+    inside = chain.within_reach(R_T, p_pre, p_g)  # never solvable outside
     reasons[~inside] = "outside the robot's reach"
     rows = np.flatnonzero(inside)
     lib = near = None
@@ -880,49 +1005,35 @@ def solve_approach_batch(
             lib = seed_library(robot)
             near = np.zeros((n, attempts), int)
             near[rows], _ = lib.nearest(R_T[rows], p_pre[rows], attempts)
-        q0 = _attempt_seeds(robot, lib, near, seeds_q, given, a, rows)
+        q0 = _seeds_of(robot, lib, near, seeds_q, given, a, rows)
         o, q_pre, _, _, _ = _descend_batch(chain, R_T[rows], p_pre[rows], q0, s)
-        q_pre = nearest_turn(q_pre, seeds_q[rows], qmin, qmax, ft)
-        live = o.copy()
-        path = np.full((len(rows), W, nq), np.nan)
-        prev = q_pre.copy()
-        why = np.full(len(rows), "", dtype=object)
-        why[~o] = "no IK solution for the pre-grasp pose"
-        st_reached = np.where(o, 1, 0)
-        for k in range(1, W + 2):
-            li = np.flatnonzero(live)
-            if li.size == 0:
-                break
-            r = rows[li]
-            ok_k, q_k, _, _, _ = _descend_batch(chain, R_T[r], p_st[r, k], prev[li], s)
-            q_k = nearest_turn(q_k, prev[li], qmin, qmax, ft)
-            jump = np.abs(q_k - prev[li]).max(axis=1) > s.max_joint_step
-            if k == W + 1:
-                jump |= np.abs(q_k - q_pre[li]).max(axis=1) > s.max_joint_step
-            bad = ~ok_k | jump
-            last = k == W + 1
-            what = "the grasp pose" if last else f"approach waypoint {k} of {W}"
-            why[li[~ok_k]] = (f"no IK solution for {what} on the pre-grasp's branch")
-            why[li[ok_k & jump]] = "the straight approach would change IK branch"
-            st_reached[li[~bad]] = k + 1
-            live[li[bad]] = False
-            good = li[~bad]
-            prev[good] = q_k[~bad]
-            if not last:
-                path[good, k - 1] = q_k[~bad]
-        won = live
-        w = rows[won]
-        ok[w] = True
-        out_pre[w] = q_pre[won]
-        out_g[w] = prev[won]
-        if out_path is not None:  # W > 0
-            out_path[w] = path[won]
-        lost = ~won
-        further = st_reached[lost] >= stage[rows[lost]]
-        lr = rows[lost][further]
-        stage[lr] = st_reached[lost][further]
-        reasons[lr] = why[lost][further]
-        rows = rows[lost]
+        li = np.flatnonzero(o)
+        r = rows[li]
+        q_pre = nearest_turn(q_pre[li], seeds_q[r], qmin, qmax, ft)
+        ok_g, q_g, _, _, _ = _descend_batch(chain, R_T[r], p_g[r], q_pre, s)
+        q_g = nearest_turn(q_g, q_pre, qmin, qmax, ft)
+        branch = same_branch(q_g, q_pre, s)
+        won = ok_g & branch
+        ok[r[won]] = True
+        out_pre[r[won]], out_g[r[won]] = q_pre[won], q_g[won]
+        st = np.where(ok_g, 2, 1)  # 1: the grasp pose unsolved, 2: off the branch
+        further = ~won & (st >= stage[r])
+        lr = r[further]
+        stage[lr] = st[further]
+        reasons[lr] = np.where(st[further] == 2, "the straight approach would change IK branch",
+                               "no IK solution for the grasp pose on the pre-grasp's branch")
+        rows = rows[~ok[rows]]
+    out_path = None
+    if W:
+        out_path = np.full((n, W, nq), np.nan)
+        w = np.flatnonzero(ok)
+        path_ok, path = solve_approach_path(robot, grasps[w], out_pre[w], out_g[w],
+                                            waypoints=W, offset=off, settings=s)
+        out_path[w[path_ok]] = path[path_ok]
+        bad = w[~path_ok]
+        ok[bad] = False
+        out_pre[bad] = out_g[bad] = np.nan
+        reasons[bad] = "the straight approach leaves the IK branch"
     reasons[ok] = "ok"
     return ApproachIK(ok, out_pre, out_g, out_path, reasons.astype(str))
 
@@ -939,11 +1050,13 @@ def solve_approach_path(
 ) -> tuple[NDArray, NDArray]:
     """The straight approach's waypoints between solved pre-grasp and grasp configurations.
 
-    The ``waypoints`` poses evenly spaced on the line from each pre-grasp pose to its grasp
-    pose are solved all at once, each seeded by the joint-space interpolation of the two end
-    solutions at its fraction of the way (so the waypoints stay on the ends' IK branch); an
-    approach succeeds when every waypoint is solved and no joint moves more than
-    ``max_joint_step`` between consecutive configurations (pre-grasp, waypoints, grasp).
+    The approach part of :func:`solve_approach_batch`'s rule: the ``waypoints`` poses evenly
+    spaced on the line from each pre-grasp pose to its grasp pose
+    (:func:`waypoint_fractions`) are solved all at once, each seeded by the joint-space
+    interpolation of the two end solutions at its fraction of the way (so the waypoints stay
+    on the ends' IK branch; full-turn joints end nearest that seed); an approach succeeds when
+    every waypoint is solved and no joint moves more than ``max_joint_step`` between
+    consecutive configurations (pre-grasp, waypoints, grasp; :func:`same_branch`).
 
     Parameters
     ----------
@@ -974,16 +1087,16 @@ def solve_approach_path(
     if W == 0 or n == 0:
         return np.ones(n, bool), np.zeros((n, W, nq))
     chain = chain_of(robot)
-    R_T, p_g = _to_base(robot, grasps)
+    R_T, p_g = poses_in_base(robot, grasps)
     p_pre = p_g - off * R_T[:, :, 2]
-    fr = np.arange(1, W + 1) / (W + 1)  # (W,)
+    fr = waypoint_fractions(W)  # (W,)
     p_w = (p_pre[:, None] + fr[None, :, None] * (p_g - p_pre)[:, None]).reshape(n * W, 3)
     R_w = np.repeat(R_T, W, axis=0)
     seeds = (q_a[:, None] + fr[None, :, None] * (q_b - q_a)[:, None]).reshape(n * W, nq)
     ok, q, _, _, _ = _descend_batch(chain, R_w, p_w, seeds, s)
     q = nearest_turn(q, seeds, chain.q_min, chain.q_max, chain.full_turn).reshape(n, W, nq)
     chainq = np.concatenate([q_a[:, None], q, q_b[:, None]], axis=1)  # (n, W + 2, nq)
-    steps = np.abs(np.diff(chainq, axis=1)).max(axis=(1, 2))
-    success = ok.reshape(n, W).all(axis=1) & (steps <= s.max_joint_step)
+    steps_ok = same_branch(chainq[:, 1:], chainq[:, :-1], s).all(axis=1)
+    success = ok.reshape(n, W).all(axis=1) & steps_ok
     q[~success] = np.nan
     return success, q

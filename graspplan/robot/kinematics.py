@@ -237,6 +237,31 @@ class KinematicChain:
         """
         return p - (R @ self.Rf.T) @ self.pf
 
+    def within_reach(self, R: NDArray, *positions: NDArray) -> NDArray:
+        """The workspace prefilter of every batched IK: poses that may be reachable.
+
+        Conservative: a pose whose parent-joint origin (:meth:`parent_origin`) is farther
+        than ``radius`` from ``centre`` is never reachable; nothing reachable is removed.
+
+        Parameters
+        ----------
+        R : ndarray of shape (n, 3, 3)
+            Grasp-frame rotations (base frame), shared by the positions.
+        *positions : ndarray of shape (n, 3)
+            Grasp-frame positions (e.g. the grasp and the pre-grasp points) [m].
+
+        Returns
+        -------
+        ndarray of bool, shape (n,)
+            True where every position's pose passes.
+        """
+        ok = np.ones(len(R), bool)
+        r2 = self.radius ** 2
+        for p in positions:
+            o = self.parent_origin(R, p) - self.centre
+            ok &= np.einsum("ij,ij->i", o, o) <= r2
+        return ok
+
     def _joint_transforms(self, q: NDArray) -> NDArray:
         """Each chain joint's transform from its parent's frame, shape (nj, n, 4, 4), for
         configurations ``q`` (n, nq).
