@@ -61,12 +61,18 @@ def test_deterministic_for_a_seed_when_restarts_end_the_search():
     assert a.iterations == b.iterations
 
 
-def test_unreachable_target_fails_within_the_budget():
+def test_unreachable_target_stops_at_the_budget():
+    """A spent budget (0 s: expired once the first step is taken) ends the search at once.
+
+    No wall clock: with the budget ignored the 200 restarts would run (and say so).
+    """
     r = load_robot("panda")
     target = np.array([2.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0])  # 2 m away: beyond the arm
-    res = solve_ik(r, target, rng=np.random.default_rng(0), time_budget=0.02)
+    res = solve_ik(r, target, rng=np.random.default_rng(0), time_budget=0.0, max_restarts=200)
     assert not res.success
-    assert "time budget" in res.reason  # (how long it takes: benchmarks/ik.py)
+    assert res.reason.startswith("no configuration") and "time budget 0 ms spent" in res.reason
+    assert res.restarts == 0 and res.iterations == 1  # one step, then the deadline
+    # (how long giving up takes on the wall clock: benchmarks/ik.py)
     assert np.all(np.isfinite(res.q)) and np.all((res.q >= r.q_min) & (res.q <= r.q_max))
     assert np.isfinite(res.position_error) and res.position_error > 0.5
     d = res.to_dict()
