@@ -13,12 +13,20 @@ default ``graspplan reachability`` problem, an 8 × 8 grid over x 0.2–0.8 m, y
    pre-grasp pose, every angle of the sweep in turn), and the plain check against itself with
    another random-restart stream — how much of any difference is the plain check's own luck.
 
+3. The fast path side by side with an earlier run: process time (not wall clock, so that
+   other processes on the machine count less) of the serial executor on a sub-grid
+   (``--core-rows`` rows of 8 placements × 3 clusters × 16 grasps), IK only and with the table,
+   median of ``--repeat`` runs. ``--save FILE`` writes these medians (JSON); ``--baseline FILE``
+   prints them next to a saved run with the ratio (now / before). ``--core-only`` runs only
+   this part.
+
 Run: ``.venv/bin/python benchmarks/reachability.py`` (about a minute on 2 free cores).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import time
 from pathlib import Path
@@ -46,7 +54,14 @@ def main():
     ap.add_argument("--samples", type=int, default=16)
     ap.add_argument("--compare-samples", type=int, default=4)
     ap.add_argument("--skip-compare", action="store_true")
+    ap.add_argument("--core-rows", type=int, default=4, help="rows of the process-time part")
+    ap.add_argument("--save", help="write the process-time medians to this JSON file")
+    ap.add_argument("--baseline", help="a --save file to print the process times against")
+    ap.add_argument("--core-only", action="store_true", help="only the process-time part")
     args = ap.parse_args()
+    if args.core_only:
+        core_timing(args)
+        return
 
     from graspplan.parallel import make_executor
     from graspplan.reachability import PlacementGrid, compute_reachability
@@ -118,6 +133,7 @@ def main():
     print(f"  CollisionChecker.is_free: {(time.perf_counter() - t) / len(qs) * 1e6:.1f} us per "
           "configuration (random configurations)")
 
+    core_timing(args)
     if args.skip_compare:
         return
     # ---------------------------------------------------------------- 2. success, same queries
@@ -146,6 +162,50 @@ def main():
     for c, name in enumerate(fast.clusters):
         print(f"    {name:10s} fast {F[c].mean():.3f}  plain {P[c].mean():.3f}  "
               f"plain(2) {P2[c].mean():.3f}")
+
+
+def core_timing(args) -> None:
+    """Process time of the fast path (serial executor), IK only and with the table, side by
+    side with ``--baseline``; ``--save`` writes it.
+    """
+    from graspplan.reachability import PlacementGrid, compute_reachability
+    from graspplan.robot import load_robot
+
+    menu, _ = _menu()
+    robot = load_robot("panda")
+    grid = PlacementGrid(nx=8, ny=args.core_rows, yaws=1)
+    n_q = grid.n_placements * len(menu.cluster_names()) * args.samples
+    before = {}
+    if args.baseline:
+        with open(args.baseline) as f:
+            before = json.load(f)
+    now = {}
+    print(f"\nfast path, serial, process time ({n_q} queries a run, median of {args.repeat}):")
+    for key, kw in (("ik_only", {}), ("with_table", {"table": 0.0})):
+        placements = grid if not kw else PlacementGrid(
+            region=(*grid.region[:4], 0.015), nx=grid.nx, ny=grid.ny, yaws=grid.yaws)
+        compute_reachability(menu, robot, placements=PlacementGrid(nx=2, ny=1, yaws=1),
+                             samples=2, executor="serial", **kw)  # tables built once
+        times, rate = [], None
+        for _ in range(args.repeat):
+            t0 = time.process_time()
+            r = compute_reachability(menu, robot, placements=placements, samples=args.samples,
+                                     executor="serial", **kw)
+            times.append(time.process_time() - t0)
+            rate = float(r.reachable.mean())
+        now[key] = {"seconds": statistics.median(times), "reachable": rate,
+                    "ik_iterations": int(r.stats["ik_iterations"])}
+        line = (f"  {key:10s} now {now[key]['seconds']:6.2f} s ({n_q / now[key]['seconds']:5.0f} "
+                f"queries/s, reachable {rate:.4f}, {now[key]['ik_iterations']} IK iterations)")
+        b = before.get(key)
+        if b:
+            line += (f"   before {b['seconds']:6.2f} s (reachable {b['reachable']:.4f}, "
+                     f"{b['ik_iterations']} IK iterations)   ratio now/before "
+                     f"{now[key]['seconds'] / b['seconds']:.2f}")
+        print(line)
+    if args.save:
+        with open(args.save, "w") as f:
+            json.dump(now, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,14 @@
 r"""Inverse kinematics of the grasp frame: ONE damped-least-squares core, scalar and batched.
 
 Every IK in graspplan (:func:`solve_ik` for one target on Pinocchio's kinematics,
-:func:`solve_ik_batch` and :func:`solve_approach_batch` for many at once on the batched chain
-of :mod:`graspplan.robot.kinematics`, the reachability row solver) runs the same iteration
-with the same constants (:class:`IKSettings`):
+:func:`solve_ik_batch`, :func:`solve_approach_batch` and :func:`solve_approach_path` for many
+at once on the batched chain of :mod:`graspplan.robot.kinematics`, the reachability
+scheduler's lanes) calls the one step :func:`ik_step` with the same constants
+(:class:`IKSettings`), seeds its attempts in one order (:func:`attempt_seeds`), takes its
+targets into the base frame one way (:func:`poses_in_base`) and prefilters the workspace one
+way (:meth:`~graspplan.robot.kinematics.KinematicChain.within_reach`); one approach rule
+(:func:`solve_approach_batch`) decides whether a grasp is reachable, for the selector and the
+reachability study alike. The iteration:
 
 .. math::
 
@@ -18,8 +23,8 @@ Sugihara 2011 keeps the step finite at singular poses; :func:`dls_step`). A join
 that the step pushes further out is frozen and the step re-solved over the others; the step is
 scaled to at most ``max_step`` per joint; a joint with a full turn (2π) of range or more that
 leaves its range is turned back by 2π, any other is clamped. An attempt ends when the grasp
-frame is within ``pos_tol`` / ``rot_tol``, after ``patience`` steps without a 10 % decrease of
-``dp / pos_tol + dr / rot_tol``, or after ``max_iter`` evaluations.
+frame is within ``pos_tol`` / ``rot_tol``, after ``patience`` steps without a 10 % decrease
+(:data:`STALL_FACTOR`) of ``dp / pos_tol + dr / rot_tol``, or after ``max_iter`` evaluations.
 
 Joints with a range of 2π or more, continuous (unbounded, ``Robot.continuous``) joints included:
 the solution is shifted by whole turns towards the seed (:func:`nearest_turn`), never a full turn
@@ -49,6 +54,7 @@ __all__ = [
     "PREGRASP_OFFSET",
     "MAX_JOINT_STEP",
     "APPROACH_STEP",
+    "STALL_FACTOR",
     "IKSettings",
     "IKResult",
     "BatchIKResult",
@@ -280,7 +286,7 @@ class LaneStep(NamedTuple):
     cost: Any
     """Shape (m,): :func:`ik_cost` at the evaluated ``q``."""
     prev: Any
-    """Shape (m,): the cost a later step must go below ``STALL_FACTOR`` times of (carry it)."""
+    """Shape (m,): the last decreasing cost (a step must go below ``STALL_FACTOR`` × it)."""
     stall: Any
     """Shape (m,), int: steps without that decrease so far (carry it)."""
 
@@ -328,7 +334,7 @@ def ik_step(R: NDArray, p: NDArray, J: Any, q: NDArray, R_target: NDArray,
     conv = (dp <= s.pos_tol) & (dr <= s.rot_tol)
     worse = cost > STALL_FACTOR * prev
     stall = (stall + 1) * worse
-    if np.ndim(q) == 1:  # one lane (Python scalars: less call overhead)
+    if q.ndim == 1:  # one lane (Python scalars: less call overhead)
         prev = prev if worse else cost
         done = bool(conv or stall >= s.patience or it >= s.max_iter - 1)
         q_next = q if done else dls_step(J, e, q, q_min, q_max, full_turn, s)
@@ -336,10 +342,14 @@ def ik_step(R: NDArray, p: NDArray, J: Any, q: NDArray, R_target: NDArray,
     prev = np.where(worse, prev, cost)
     done = conv | (stall >= s.patience) | (np.asarray(it) >= s.max_iter - 1)
     go = ~done
+    if not go.any():
+        return LaneStep(conv, done, q, dp, dr, cost, prev, stall)
+    assert J is not None  # lanes go on: their Jacobians are needed
+    if go.all():  # (no copies of the batch)
+        return LaneStep(conv, done, dls_step(J, e, q, q_min, q_max, full_turn, s), dp, dr, cost,
+                        prev, stall)
     q_next = np.array(q, float)
-    if go.any():
-        assert J is not None  # lanes go on: their Jacobians are needed
-        q_next[go] = dls_step(J[go], e[go], q_next[go], q_min, q_max, full_turn, s)
+    q_next[go] = dls_step(J[go], e[go], q_next[go], q_min, q_max, full_turn, s)
     return LaneStep(conv, done, q_next, dp, dr, cost, prev, stall)
 
 
