@@ -8,7 +8,8 @@ candidate is **feasible** when
    **grasp** pose have IK solutions inside the joint limits on one IK branch (the grasp solved
    from the pre-grasp solution, no joint more than ``max_joint_step`` away), and so have the
    points of the straight approach between them (at most ``approach_step`` of hand travel
-   apart, each solved from the previous one);
+   apart, each seeded between the two end solutions): the one approach rule of
+   :func:`~graspplan.robot.ik.solve_approach_batch`, which the reachability study applies too;
 2. none of those configurations is in collision (:class:`~graspplan.robot.collision.
    CollisionChecker`): no self-collision, no link touches the table or an obstacle, no link
    but the fingers touches the object, and the open fingers sink at most 1 mm into it.
@@ -548,7 +549,8 @@ class GraspSelector:
 
         In each round, every unresolved group's best remaining candidate is checked at its
         grasp and pre-grasp configurations; the survivors' straight approaches are solved in
-        one batch (each point from the previous, ≤ ``approach_step`` apart) and checked.
+        one batch (:func:`~graspplan.robot.ik.solve_approach_path`: each point seeded between
+        the two end solutions, ≤ ``approach_step`` apart) and checked.
         """
         n_groups, m = groups.shape
         gs = score[groups]
