@@ -119,6 +119,7 @@ def test_ik_step_one_lane_equals_a_batch_of_one(panda, grasps):
     R, p, J = chain.fk(q, jacobian=True)
     args = (chain.q_min, chain.q_max, chain.full_turn)
     batch = ik.ik_step(R, p, J, q, R_T, p_T, np.full(3, np.inf), np.zeros(3, int), 0, *args)
+    assert not batch.done.any() and batch.q.shape == q.shape  # every lane steps
     for i in range(3):
         one = ik.ik_step(R[i], p[i], J[i], q[i], R_T[i], p_T[i], np.inf, 0, 0, *args)
         assert one.converged == batch.converged[i] and one.done == batch.done[i]
@@ -137,7 +138,7 @@ def test_ik_step_ends_an_attempt_on_stall_and_on_the_last_iteration(panda, grasp
     prev = np.zeros(2)
     st = ik.ik_step(R, p, J, q, R_T, p_T, prev, np.array([0, s.patience - 1]), 0, *args)
     assert st.stall.tolist() == [1, s.patience] and st.done.tolist() == [False, True]
-    np.testing.assert_array_equal(st.q[1], q[1])  # a finished lane is not stepped
+    assert st.q.shape == (1, panda.nq)  # only the lane that goes on is stepped
     assert np.abs(st.q[0] - q[0]).max() > 0
     last = ik.ik_step(R, p, None, q, R_T, p_T, np.full(2, np.inf), np.zeros(2, int),
                       s.max_iter - 1, *args)

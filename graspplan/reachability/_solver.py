@@ -499,7 +499,7 @@ class _RowSolver:
             cont = ~done & open_
             # the step of the continuing lanes
             if cont.any():
-                lq[cont] = step.q[cont]
+                lq[cont] = step.q[open_[~done]]
                 lit[cont] += 1
             # phase changes and restarts keep their lane
             tg = to_next & open_

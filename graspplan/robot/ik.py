@@ -91,6 +91,8 @@ APPROACH_STEP = 0.005
 STALL_FACTOR = 0.9
 
 _TWO_PI = 2.0 * math.pi
+_any = np.logical_or.reduce
+_max = np.maximum.reduce
 _DIAG = np.arange(6)
 _LIBRARY_SIZE = 2048  # configurations of the seed library
 _LIBRARY_RESTARTS = 4  # solve_ik's first restarts: the library's configurations nearest the target
@@ -249,19 +251,19 @@ def _dls_step_one(J, e, q, q_min, q_max, full_turn, s: IKSettings):
     qn = q + dq
     lo = qn < q_min
     hi = qn > q_max
-    if lo.any() or hi.any():
+    if _any(lo | hi):  # (ufunc reductions: no Python-level wrapper per call)
         frozen = ((lo & (q <= q_min)) | (hi & (q >= q_max))) & ~full_turn
-        if frozen.any():
+        if _any(frozen):
             J = J.copy()
             J[:, frozen] = 0.0
             A = np.dot(J, J.T)
             A.flat[::7] += lam
             dq = np.dot(J.T, dposv(A, e)[1])
-    big = max(dq.max(), -dq.min())
+    big = _max(np.abs(dq))
     if big > s.max_step:
         dq *= s.max_step / big
     q = q + dq
-    if full_turn.any():
+    if _any(full_turn):
         q[full_turn & (q > q_max)] -= _TWO_PI
         q[full_turn & (q < q_min)] += _TWO_PI
     return np.minimum(np.maximum(q, q_min), q_max)
@@ -278,7 +280,8 @@ class LaneStep(NamedTuple):
     done: Any
     """Shape (m,), bool: the attempt ends here (converged, stalled or out of iterations)."""
     q: Any
-    """Shape (m, nq): the next configurations (the evaluated ones where ``done``)."""
+    """Shape (k, nq): the next configurations of the k lanes that go on (``~done``), in lane
+    order (one lane: (nq,), the evaluated ``q`` when ``done``)."""
     position_error: Any
     """Shape (m,) [m] at the evaluated ``q``."""
     orientation_error: Any
@@ -337,19 +340,20 @@ def ik_step(R: NDArray, p: NDArray, J: Any, q: NDArray, R_target: NDArray,
     if q.ndim == 1:  # one lane (Python scalars: less call overhead)
         prev = prev if worse else cost
         done = bool(conv or stall >= s.patience or it >= s.max_iter - 1)
-        q_next = q if done else dls_step(J, e, q, q_min, q_max, full_turn, s)
-        return LaneStep(bool(conv), done, q_next, dp, dr, cost, prev, stall)
+        if done:
+            return LaneStep(bool(conv), True, q, dp, dr, cost, prev, stall)
+        q_next = _dls_step_one(J, e, q, q_min, q_max, full_turn, s)
+        return LaneStep(False, False, q_next, dp, dr, cost, prev, stall)
     prev = np.where(worse, prev, cost)
     done = conv | (stall >= s.patience) | (np.asarray(it) >= s.max_iter - 1)
     go = ~done
     if not go.any():
-        return LaneStep(conv, done, q, dp, dr, cost, prev, stall)
+        return LaneStep(conv, done, q[:0], dp, dr, cost, prev, stall)
     assert J is not None  # lanes go on: their Jacobians are needed
     if go.all():  # (no copies of the batch)
-        return LaneStep(conv, done, dls_step(J, e, q, q_min, q_max, full_turn, s), dp, dr, cost,
-                        prev, stall)
-    q_next = np.array(q, float)
-    q_next[go] = dls_step(J[go], e[go], q_next[go], q_min, q_max, full_turn, s)
+        q_next = dls_step(J, e, q, q_min, q_max, full_turn, s)
+    else:
+        q_next = dls_step(J[go], e[go], q[go], q_min, q_max, full_turn, s)
     return LaneStep(conv, done, q_next, dp, dr, cost, prev, stall)
 
 
@@ -606,7 +610,7 @@ def solve_ik(
                 q = robot.random_configuration(rng)
             else:
                 lib, idx = lib_seeds
-                q = attempt_seeds([restarts], q_seed[None], given, robot.q_home, lib.q, idx)[0]
+                q = lib.q[idx[0, restarts - 1 - given]]  # attempt_seeds' rank, one lane
         else:
             q = robot.random_configuration(rng)
     _, q, dp, dr = best
@@ -780,7 +784,7 @@ def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
         if not keep.any():
             break
         ak = act[keep]
-        q[ak] = st.q[keep]
+        q[ak] = st.q
         prev[ak], stall[ak] = st.prev[keep], st.stall[keep]
         steps[ak] += 1
         act = ak
