@@ -58,7 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan import quaternion as quat
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu, poses_to_world, sample_cluster
-from graspplan.model import AffordanceModel, girdle_free_axis, object_mesh_path
+from graspplan.model import AffordanceModel, object_mesh_path
 from graspplan.robot.ik import (
     APPROACH_STEP,
     MAX_JOINT_STEP,
@@ -71,7 +71,8 @@ from graspplan.robot.ik import (
     solve_approach_path,
 )
 from graspplan.robot.kinematics import chain_of
-from graspplan.robot.model import Robot
+from graspplan.robot.robot import Robot
+from graspplan.robot.turns import wrap_difference
 from graspplan.scene import Scene
 
 __all__ = ["ScoreWeights", "Candidate", "Selection", "GraspSelector"]
@@ -264,12 +265,17 @@ class GraspSelector:
         model = menu.model(self.obj)
         self._geometry = model.extra.get("geometry") if hasattr(model, "extra") else None
         self._model_mesh = object_mesh_path(model)
-        self._mix = menu.mixture(self.obj)
+        self._mix = menu.mixture(self.obj)  # its densities and samplers (public methods)
         self._names = menu.cluster_names(self.obj)
+        specs = menu.cluster_specs(self.obj)  # the per-cluster view
+        w = np.array([c.weight for c in specs], float)
+        self._weights = w / w.sum()
+        self._free_axes = [c.free_axis for c in specs]  # None: a Watson cluster
         # each cluster's log-density at its centre (mode), for the density score: the diagonal
         # of (centres × clusters), a block of rows at a time (one row per cluster was O(K²)
         # calls' worth of coefficients)
-        centres = np.concatenate([self._mix.means_, self._mix.axes_[:, 0]], axis=1)  # (K, 7)
+        centres = np.array([np.concatenate([c.mean, quat.normalize(c.orientation.axes[0])])
+                            for c in specs])  # (K, 7): each cluster's mean and mode
         self._centre_logp = np.empty(len(centres))
         for a in range(0, len(centres), 256):
             b = min(a + 256, len(centres))
@@ -349,9 +355,9 @@ class GraspSelector:
                          axis=1) * 2.0 if lim.any() else np.ones(len(q_goal)))
         manip = _manipulability(rob, q_goal) / self._manip_ref
         step = q_goal - q_current
-        if getattr(rob, "continuous", np.zeros(0, bool)).any():  # the short way round
+        if rob.continuous.any():  # the short way round
             c = rob.continuous
-            step[:, c] -= 2 * math.pi * np.round(step[:, c] / (2 * math.pi))
+            step[:, c] = wrap_difference(step[:, c])
         dist = -np.linalg.norm(step, axis=1) / (math.pi * math.sqrt(rob.nq))
         return {"limit_margin": margin, "manipulability": manip, "distance": dist,
                 "density": np.asarray(density, float)}
@@ -396,7 +402,7 @@ class GraspSelector:
         qc = np.array(rob.q_home if q_current is None else rob.check_q(
             q_current, what="q_current", within_limits=True))
         idx = self._cluster_indices(clusters)
-        counts = _allot(int(n_candidates), self._mix.weights_[idx])
+        counts = _allot(int(n_candidates), self._weights[idx])
         checker = self._checker(obj_pose)
         timing = {"ik": 0.0, "collision": 0.0}
         cands: list[Candidate] = []
@@ -441,7 +447,7 @@ class GraspSelector:
 
     def _angles(self, k: int) -> NDArray:
         """The sweep angles of cluster ``k`` [rad], shape (m,) (one angle 0 for Watson)."""
-        if self._mix.orientation_types_[k] != "girdle":
+        if self._free_axes[k] is None:
             return np.zeros(1)
         return np.arange(self.sweep) * (2 * math.pi / self.sweep)
 
@@ -451,9 +457,10 @@ class GraspSelector:
         The turn is about cluster k's free axis through the grasp points; a Watson cluster's
         poses are unchanged.
         """
-        if self._mix.orientation_types_[k] != "girdle":
+        axis = self._free_axes[k]
+        if axis is None:
             return np.repeat(xs[:, None, :], len(angles), axis=1)
-        return quat.turn_about_axis(xs, girdle_free_axis(self._mix.axes_[k])[0], angles)
+        return quat.turn_about_axis(xs, axis, angles)
 
     def _cluster_candidates(self, k, xs, obj_pose, qc, checker, reasons, timing):
         """The feasible candidate of each sample of cluster ``k`` (at most one per sample).

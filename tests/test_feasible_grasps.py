@@ -19,7 +19,7 @@ from graspplan.errors import InputError
 from graspplan.menu import GraspMenu
 from graspplan.model import load_model
 from graspplan.robot import load_robot
-from graspplan.robot.model import ROBOTS_DIR, example_robot_data_dir
+from graspplan.robot.description import ROBOTS_DIR, example_robot_data_dir
 from graspplan.robot.reach import reach
 from graspplan.scene import Scene, Shape
 from graspplan.selector import GraspSelector

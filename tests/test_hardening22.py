@@ -546,7 +546,7 @@ def chain_robot(tmp_path: Path, n: int, **kw) -> Path:
 def test_a_robot_over_the_joint_bound_is_refused_at_load(n, tmp_path):
     from graspplan.errors import RobotConfigError
     from graspplan.robot import load_robot
-    from graspplan.robot.model import MAX_JOINTS, MAX_URDF_JOINTS
+    from graspplan.robot.description import MAX_JOINTS, MAX_URDF_JOINTS
 
     assert MAX_JOINTS == 64 and MAX_URDF_JOINTS == 256
     with pytest.raises(RobotConfigError, match=rf"{n} (movable )?joints.*at most "
@@ -555,7 +555,7 @@ def test_a_robot_over_the_joint_bound_is_refused_at_load(n, tmp_path):
 
 
 def test_a_robot_at_the_joint_bound_loads_and_answers_fk_under_a_memory_limit(tmp_path):
-    from graspplan.robot.model import MAX_JOINTS
+    from graspplan.robot.description import MAX_JOINTS
 
     p = chain_robot(tmp_path, MAX_JOINTS)
     code = ("import numpy as np\nfrom graspplan.robot import load_robot\n"

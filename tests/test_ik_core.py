@@ -176,7 +176,7 @@ def test_poses_in_base_applies_the_robot_base(grasps):
     r.base = np.array([0.3, -0.2, 0.1, np.cos(0.4), 0.0, 0.0, np.sin(0.4)])
     R, p = ik.poses_in_base(r, grasps[:5])
     for i, g in enumerate(grasps[:5]):
-        from graspplan.robot.model import pose_to_se3
+        from graspplan.robot.robot import pose_to_se3
 
         M = r.world_to_base(pose_to_se3(g))
         np.testing.assert_allclose(R[i], M.rotation, atol=1e-12)

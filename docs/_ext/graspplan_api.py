@@ -396,7 +396,7 @@ def _resolve_candidates(app, env, node, contnode, domain, candidates):
 
 
 def _canonical_of_dotted(dotted: str) -> str | None:
-    """``graspplan.robot.Robot`` -> ``graspplan.robot.model.Robot`` (None: not importable)."""
+    """``graspplan.robot.Robot`` -> ``graspplan.robot.robot.Robot`` (None: not importable)."""
     parts = dotted.split(".")
     if parts[0] != "graspplan":
         return None

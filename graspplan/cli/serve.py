@@ -141,7 +141,7 @@ def run(args) -> int:
         raise InputError(f"graspplan serve needs FastAPI and uvicorn ({e.name} is missing): "
                          f"{_EXTRA_HINT}") from None
     from graspplan.resources import data_dir
-    from graspplan.robot.model import available_robots
+    from graspplan.robot.description import available_robots
     from graspplan.serve.app import create_app
 
     _log_to_stderr(args.log_level)

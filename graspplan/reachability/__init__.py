@@ -76,7 +76,7 @@ import numpy as np
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu
 from graspplan.model import AffordanceModel
-from graspplan.reachability._solver import _run_rows, _Task, plain_check
+from graspplan.reachability._solver import ReachabilityTask, plain_check, run_rows
 from graspplan.reachability.grid import (
     DEFAULT_GRID,
     DEFAULT_REGION,
@@ -85,7 +85,7 @@ from graspplan.reachability.grid import (
 )
 from graspplan.reachability.report import ReachabilityReport
 from graspplan.robot.ik import PREGRASP_OFFSET, approach_waypoints
-from graspplan.robot.model import Robot, load_robot
+from graspplan.robot.robot import Robot, load_robot
 from graspplan.scene import Scene
 
 __all__ = [
@@ -246,8 +246,11 @@ def compute_reachability(
     mix = menu.mixture(name)
     names = tuple(menu.cluster_names(name))
     check_reachability_size(len(names), placements.n_placements, int(samples))
-    task = _Task(robot_path=path, base=tuple(float(v) for v in robot.base), mixture=mix,
-                 clusters=tuple(range(len(names))), placements=placements,
+    specs = menu.cluster_specs(name)
+    task = ReachabilityTask(
+                 robot_path=path, base=tuple(float(v) for v in robot.base), mixture=mix,
+                 clusters=tuple(range(len(names))),
+                 free_axes=tuple(c.free_axis for c in specs), placements=placements,
                  samples=int(samples), seed=int(seed), method=method,
                  pregrasp_offset=float(pregrasp_offset), sweep=int(sweep),
                  checker_opts=(("attempts", int(attempts)),), plain_restarts=int(plain_restarts),
@@ -261,7 +264,7 @@ def compute_reachability(
     units = [tuple(rows[i:i + ROWS_PER_UNIT]) for i in range(0, len(rows), ROWS_PER_UNIT)]
 
     def run(ex):
-        futs = [ex.submit(_run_rows, task, unit) for unit in units]
+        futs = [ex.submit(run_rows, task, unit) for unit in units]
         done = 0
         for f in as_completed(futs):
             res, st = f.result()
@@ -288,10 +291,10 @@ def compute_reachability(
         n_workers = 1 if executor == "serial" else (workers or default_workers())
         with make_executor(executor, workers) as ex:
             run(ex)
-    w = np.asarray(mix.weights_, float)
+    w = np.array([c.weight for c in specs], float)
     return ReachabilityReport(
         object=name, robot=robot.name, base=np.array(robot.base), clusters=names,
-        cluster_types=tuple(mix.orientation_types_), weights=w / w.sum(),
+        cluster_types=tuple(c.type for c in specs), weights=w / w.sum(),
         placements=placements, samples=int(samples), reachable=reach, seed=int(seed),
         method=method, pregrasp_offset=float(pregrasp_offset), sweep=int(sweep),
         elapsed=time.perf_counter() - t0, executor=kind, workers=n_workers, stats=stats,

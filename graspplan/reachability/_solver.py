@@ -19,7 +19,6 @@ from numpy.typing import ArrayLike, NDArray
 from graspplan import quaternion as quat
 from graspplan.learn.mixture import PoseMixture
 from graspplan.menu import poses_to_world, sample_cluster
-from graspplan.model import girdle_free_axis
 from graspplan.reachability.grid import PlacementGrid
 from graspplan.robot.ik import (
     MAX_JOINT_STEP,
@@ -37,7 +36,7 @@ from graspplan.robot.ik import (
     waypoint_fractions,
 )
 from graspplan.robot.kinematics import chain_of
-from graspplan.robot.model import Robot, load_robot
+from graspplan.robot.robot import Robot, load_robot
 
 if TYPE_CHECKING:
     from graspplan.robot.collision import CollisionChecker
@@ -76,8 +75,7 @@ def _robot_for(path: str, base: tuple) -> Robot:
     key = (path, base)
     r = _ROBOTS.get(key)
     if r is None:
-        r = load_robot(path)
-        r.base = np.array(base)
+        r = load_robot(path).at_base(np.array(base))
         _ROBOTS[key] = r
     return r
 
@@ -95,13 +93,16 @@ def _checker_for(path: str, base: tuple, opts: tuple) -> _Checker:
 # Work units
 # ============================================================================================
 @dataclass(frozen=True)
-class _Task:
+class ReachabilityTask:
     """Everything a worker needs (picklable: paths, numbers and the fitted mixture)."""
 
     robot_path: str
     base: tuple
     mixture: PoseMixture
     clusters: tuple[int, ...]
+    #: per cluster of ``clusters``: a girdle's free axis (3,) in the object frame, or None
+    #: (the menu's per-cluster view, :attr:`graspplan.model.ClusterSpec.free_axis`)
+    free_axes: tuple
     placements: PlacementGrid
     samples: int
     seed: int
@@ -116,7 +117,8 @@ class _Task:
     waypoints: int = 0  # approach waypoints solved and collision-checked (scene only)
 
 
-def _checkers(task: _Task, robot: Robot, object_poses: NDArray) -> list[CollisionChecker] | None:
+def _checkers(task: ReachabilityTask, robot: Robot,
+              object_poses: NDArray) -> list[CollisionChecker] | None:
     """One collision checker per placement of a row (the object at its placement), or None."""
     if task.scene is None:
         return None
@@ -131,19 +133,13 @@ def _checkers(task: _Task, robot: Robot, object_poses: NDArray) -> list[Collisio
     return out
 
 
-def _placement_samples(task: _Task, p: int) -> list[NDArray]:
+def _placement_samples(task: ReachabilityTask, p: int) -> list[NDArray]:
     """The object-frame samples (samples, 7) of every cluster at placement ``p``."""
     rng = np.random.default_rng(np.random.SeedSequence(task.seed, spawn_key=(p,)))
     return [sample_cluster(task.mixture, k, task.samples, rng) for k in task.clusters]
 
 
-def _girdle_axes(task: _Task) -> list[NDArray | None]:
-    mix = task.mixture
-    return [girdle_free_axis(mix.axes_[k])[0] if mix.orientation_types_[k] == "girdle" else None
-            for k in task.clusters]
-
-
-def _candidates(task: _Task, samples: list[NDArray], axes: list, object_pose: NDArray):
+def _candidates(task: ReachabilityTask, samples: list[NDArray], axes: list, object_pose: NDArray):
     """Every query's candidate poses: object-frame samples turned about a girdle's axis.
 
     Returns
@@ -174,7 +170,7 @@ def _candidates(task: _Task, samples: list[NDArray], axes: list, object_pose: ND
     return np.concatenate(qids), np.concatenate(angs), poses_to_world(X, object_pose)
 
 
-def _run_rows(task: _Task, rows: tuple) -> tuple[list, dict]:
+def run_rows(task: ReachabilityTask, rows: tuple) -> tuple[list, dict]:
     """One work unit: every placement of the rows ``((yaw k, y iy), …)``, warm-started along x.
 
     The rows are solved in one batch (independent of each other but for the shared lanes).
@@ -187,7 +183,7 @@ def _run_rows(task: _Task, rows: tuple) -> tuple[list, dict]:
     """
     grid = task.placements
     n_c, S = len(task.clusters), task.samples
-    axes = _girdle_axes(task)
+    axes = list(task.free_axes)
     if task.method == "plain":
         out, stats = [], {"queries": 0}
         for k, iy in rows:
@@ -212,7 +208,7 @@ def _run_rows(task: _Task, rows: tuple) -> tuple[list, dict]:
     return [(k, iy, ok[i]) for i, (k, iy) in enumerate(rows)], stats
 
 
-def _plain_row(task: _Task, k: int, iy: int, axes: list) -> NDArray:
+def _plain_row(task: ReachabilityTask, k: int, iy: int, axes: list) -> NDArray:
     """The plain check of every query of row ``(k, iy)``, bool (n_clusters, nx, samples)."""
     grid = task.placements
     n_c, S = len(task.clusters), task.samples
@@ -256,7 +252,7 @@ class _RowSolver:
     row.
     """
 
-    def __init__(self, chk: _Checker, cands: list, n_q: int, task: _Task,
+    def __init__(self, chk: _Checker, cands: list, n_q: int, task: ReachabilityTask,
                  checkers: list | None = None, row_nx: int | None = None):
         self.chk, self.chain = chk, chk.chain
         self.row_nx = len(cands) if row_nx is None else int(row_nx)  # placements per row

@@ -49,7 +49,8 @@ from graspplan.defaults import PREGRASP_OFFSET  # [m] the one default (re-export
 from graspplan.errors import InputError, RobotConfigError
 from graspplan.quaternion import check_unit
 from graspplan.robot.kinematics import chain_of, full_turn_joints, log3
-from graspplan.robot.model import Robot, pose_to_se3
+from graspplan.robot.robot import Robot, pose_to_se3
+from graspplan.robot.turns import whole_turns
 
 __all__ = [
     "PREGRASP_OFFSET",
@@ -377,8 +378,7 @@ def nearest_turn(q: NDArray, q_ref: NDArray, q_min: NDArray, q_max: NDArray,
     q = np.asarray(q, float)
     if not full_turn.any():
         return q
-    k = np.round((np.asarray(q_ref, float) - q) / _TWO_PI)
-    qs = q + _TWO_PI * k
+    qs = q + _TWO_PI * whole_turns(q - np.asarray(q_ref, float))  # the one tie rule
     qs = np.where(qs > q_max + 1e-12, qs - _TWO_PI, qs)
     qs = np.where(qs < q_min - 1e-12, qs + _TWO_PI, qs)
     qs = np.minimum(np.maximum(qs, q_min), q_max)

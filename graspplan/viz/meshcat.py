@@ -149,7 +149,7 @@ class Scene:
         model, visual = pin.buildModelsFromUrdf(str(robot.urdf_path),
                                                 package_dirs=robot.package_dirs,
                                                 geometry_types=pin.GeometryType.VISUAL)
-        from graspplan.robot.model import angle_model
+        from graspplan.robot.description import angle_model
 
         model = angle_model(model)  # one angle per continuous joint, as robot.model
         collision = pin.GeometryModel()
