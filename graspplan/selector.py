@@ -41,6 +41,7 @@ exactly as a fresh checker), so threads may share a selector (but not a robot: s
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import re
@@ -292,6 +293,16 @@ class GraspSelector:
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._local = threading.local()
+
+    def at_base(self, pose: ArrayLike) -> GraspSelector:
+        """The same selector for its robot standing at ``pose`` (7,) in the world
+        (:meth:`Robot.at_base <graspplan.robot.robot.Robot.at_base>`): the menu, the scene and
+        the densities are shared; the collision checkers are the new selector's own.
+        """
+        new = copy.copy(self)
+        new.robot = self.robot.at_base(pose)
+        new._local = threading.local()
+        return new
 
     @property
     def table(self) -> float | None:

@@ -79,7 +79,6 @@ def test_a_reach_to_a_bare_target_reports_its_source(demo_setup, reached):
     from graspplan.robot.collision import CollisionChecker
 
     robot, scene = demo_setup[1], demo_setup[2]
-    robot.base = np.array([0.0, 0, 0, 1, 0, 0, 0])
     res = engine.reach_target(robot, reached.target, checker=CollisionChecker(robot, scene),
                               seed=SEED)
     assert res.source == {"source": "target"} and res.candidate is None

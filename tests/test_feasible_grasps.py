@@ -195,14 +195,16 @@ def test_reach_plans_around_a_blocked_move(panda, oracle, handle_grasp):
         reach(panda, candidate=best, checker=checker, planning_time=0.0)
 
 
-def test_base_is_read_per_call(panda):
+def test_a_selector_at_another_base_selects_relative_to_it(panda):
     robot = load_robot("panda")
     menu = GraspMenu.load(MODELS / "hammer.json")
     sel = GraspSelector(menu, robot, table=0.0)
     a = sel.select(HAMMER_POSE, n_candidates=6, rng=np.random.default_rng(2), clearance=0)
-    robot.base = [0.1, -0.05, 0.0, 1, 0, 0, 0]
+    there = sel.at_base([0.1, -0.05, 0.0, 1, 0, 0, 0])
+    robot = there.robot
     moved = np.array(HAMMER_POSE) + [0.1, -0.05, 0, 0, 0, 0, 0]
-    b = sel.select(moved, n_candidates=6, rng=np.random.default_rng(2), clearance=0)
+    b = there.select(moved, n_candidates=6, rng=np.random.default_rng(2), clearance=0)
+    np.testing.assert_array_equal(sel.robot.base, [0, 0, 0, 1, 0, 0, 0])  # sel did not move
     assert len(a.candidates) == len(b.candidates) > 0
     for ca, cb in zip(a.candidates, b.candidates):
         np.testing.assert_allclose(cb.grasp_pose[:3], ca.grasp_pose[:3] + [0.1, -0.05, 0],
@@ -341,19 +343,22 @@ def test_a_selector_answers_every_call_as_a_fresh_selector():
     block = Shape("box", [0.5, -0.25, 0.05, 1, 0, 0, 0], "block", size=[0.1, 0.1, 0.1])
     scene = Scene(table=0.0, obstacles=(block,))
     robot, ref_robot = load_robot("panda"), load_robot("panda")
-    sel = GraspSelector(menu, robot, scene=scene)
+    home = GraspSelector(menu, robot, scene=scene)
+    moved = home.at_base([0.1, -0.05, 0.0, 1, 0, 0, 0])
     calls = [(HAMMER_POSE, None), ([0.5, 0.1, 0.015, 1, 0, 0, 0], None),
              ([0.55, 0.05, 0.015, 0.9659, 0, 0, 0.2588], [0.1, -0.05, 0.0, 1, 0, 0, 0]),
-             (HAMMER_POSE, None)]
-    seen = set()
+             (HAMMER_POSE, None), ([0.5, 0.1, 0.015, 1, 0, 0, 0], [0.1, -0.05, 0.0, 1, 0, 0, 0])]
+    seen: dict = {}
     for i, (pose, base) in enumerate(calls):
-        robot.base = ref_robot.base = [0, 0, 0, 1, 0, 0, 0] if base is None else base
+        sel = home if base is None else moved
+        ref = ref_robot if base is None else ref_robot.at_base(base)
         got = sel.select(pose, n_candidates=8, rng=np.random.default_rng(i), clearance=3)
-        want = GraspSelector(menu, ref_robot, scene=scene).select(
+        want = GraspSelector(menu, ref, scene=scene).select(
             pose, n_candidates=8, rng=np.random.default_rng(i), clearance=3)
         assert _without_times(got) == _without_times(want), i
-        seen.add(id(sel._checker(pose)))
-    assert len(seen) == 1  # one checker, re-used
+        seen.setdefault(id(sel), set()).add(id(sel._checker(pose)))
+    assert [len(s) for s in seen.values()] == [1, 1]  # one checker per selector, re-used
+    sel = home
     assert sum(len(sel.select(p, n_candidates=8, rng=np.random.default_rng(0)).candidates)
                for p, _ in calls) > 0
 

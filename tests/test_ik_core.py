@@ -172,8 +172,7 @@ def test_within_reach_is_the_prefilter_of_the_approach_and_the_study(monkeypatch
 
 
 def test_poses_in_base_applies_the_robot_base(grasps):
-    r = load_robot("panda")
-    r.base = np.array([0.3, -0.2, 0.1, np.cos(0.4), 0.0, 0.0, np.sin(0.4)])
+    r = load_robot("panda").at_base([0.3, -0.2, 0.1, np.cos(0.4), 0.0, 0.0, np.sin(0.4)])
     R, p = ik.poses_in_base(r, grasps[:5])
     for i, g in enumerate(grasps[:5]):
         from graspplan.robot.robot import pose_to_se3

@@ -23,7 +23,7 @@ TABLE_POSE = np.array([0.5, 0.0, 0.10, 1.0, 0.0, 0.0, 0.0])  # in front of the P
 @pytest.fixture
 def model(truth):
     # the hammer-like truth is sorted by weight: handle (girdle), then the two heads
-    return from_mixture(truth, object="hammer", names=NAMES)
+    return from_mixture(truth, obj="hammer", names=NAMES)
 
 
 @pytest.fixture

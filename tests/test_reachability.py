@@ -30,7 +30,7 @@ SMALL = PlacementGrid(region=(0.4, 1.6, -0.2, 0.2, 0.10), nx=4, ny=2, yaws=2)
 
 @pytest.fixture(scope="module")
 def model():
-    return from_mixture(hammer_like_mixture(), object="hammer", names=NAMES)
+    return from_mixture(hammer_like_mixture(), obj="hammer", names=NAMES)
 
 
 @pytest.fixture(scope="module")
@@ -230,8 +230,7 @@ def test_cli_bad_input(model, tmp_path, capsys, monkeypatch, args, needle):
 def test_robot_base_moves_the_reachable_region(model):
     # the same placements relative to the robot give the same verdicts
     near = load_robot("panda")
-    moved = load_robot("panda")
-    moved.base = [1.0, 0.5, 0.2, 1.0, 0.0, 0.0, 0.0]
+    moved = load_robot("panda").at_base([1.0, 0.5, 0.2, 1.0, 0.0, 0.0, 0.0])
     a = compute_reachability(model, near, placements=PlacementGrid(
         region=(0.3, 0.9, -0.3, 0.3, 0.10), nx=3, ny=2, yaws=1), samples=3, executor="serial")
     b = compute_reachability(model, moved, placements=PlacementGrid(

@@ -192,8 +192,7 @@ def test_log3_matches_pinocchio_also_near_pi():
 @pytest.mark.parametrize("name", available_robots())
 def test_batched_and_scalar_ik_agree(name):
     """Same targets and seeds, one attempt each: the same verdicts and the same solutions."""
-    r = load_robot(name)
-    r.base = [0.1, -0.2, 0.3, 0.9659258, 0.0, 0.0, 0.2588190]  # a moved base applies to both
+    r = load_robot(name).at_base([0.1, -0.2, 0.3, 0.9659258, 0.0, 0.0, 0.2588190])  # both
     rng = np.random.default_rng(21)
     targets = np.array([r.fk(q) for q in r.random_configuration(rng, 60)])
     seeds = r.random_configuration(rng, 60)

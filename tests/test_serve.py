@@ -236,8 +236,7 @@ def test_select_in_the_servers_scene_is_collision_free(client, scene_dir):
     assert doc["base"] == base and doc["scene"]["table"] == 0.0
     assert [o["name"] for o in doc["scene"]["obstacles"]] == ["shelf", "mesh[0]"]
     assert doc["candidates"] and doc["scene_version"] == client.scene()["version"]
-    panda = load_robot("panda")
-    panda.base = base
+    panda = load_robot("panda").at_base(base)
     env = CollisionChecker(panda, Scene.load(scene_dir / "scene.toml"))  # coal, no object
     for c in doc["candidates"]:  # reached in the world with the base moved, and clear
         assert np.linalg.norm(panda.fk(c["q_goal"])[:3] - c["grasp_pose"][:3]) < 1.5e-3
