@@ -24,10 +24,11 @@ lint: $(STAMP)
 	$(PY) -m ruff check graspplan tests benchmarks $(wildcard examples)
 	$(PY) -m mypy
 
-# The reference (docs/, Sphinx): warnings are errors, cross-references checked (nitpicky);
+# The reference (docs/, Sphinx): warnings are errors, cross-references checked (nitpicky), read
+# afresh each time (-E: the module tables are generated, a new module must reach them);
 # the HTML is in docs/_build/html.
 docs: $(STAMP)
-	$(PY) -m sphinx -W --keep-going -n -q -b html docs docs/_build/html
+	$(PY) -m sphinx -E -W --keep-going -n -q -b html docs docs/_build/html
 
 # The browser test drives Debian's chromium through playwright (no browser download). `make test`
 # installs nothing: without chromium that test is skipped, saying how to install it (CI, with

@@ -148,7 +148,7 @@ class Client:
     def select(self, object_pose, *, obj: str | None = None, robot: str | None = None,
                base=None, table: float | None = None, scene: bool = True, clusters=None,
                candidates: int = 32, n: int = 5, pregrasp_offset: float = PREGRASP_OFFSET,
-               seed: int = 0, q_current=None, clearance: bool = True) -> dict:
+               seed: int = 0, q0=None, clearance: bool = True) -> dict:
         """Ranked reachable grasps (``graspplan select --json``): ``candidates`` (best first),
         ``sampled``, ``reachable``, ``unreachable``, ``rejected``, ``elapsed_s``, ``scene``;
         ``clearance=False`` skips the candidates' clearance (distances: the costly part).
@@ -158,7 +158,7 @@ class Client:
             "base": _list(base), "table": table, "scene": bool(scene),
             "clusters": _list(clusters), "candidates": int(candidates), "n": int(n),
             "pregrasp_offset": float(pregrasp_offset), "seed": int(seed),
-            "q_current": _list(q_current), "clearance": bool(clearance)})
+            "q0": _list(q0), "clearance": bool(clearance)})
 
     def reach(self, target=None, *, robot: str | None = None, obj: str | None = None,
               object_pose=None, clusters=None, candidates: int = 32, base=None,

@@ -241,7 +241,7 @@ class ReachResult:
 
 # ------------------------------------------------------------------------------------- flow
 def select_grasps(selector: GraspSelector, object_pose, *, model: str | None = None,
-                  clusters=None, n_candidates: int = 32, q_current=None, seed: int = 0,
+                  clusters=None, n_candidates: int = 32, q0=None, seed: int = 0,
                   clearance: int | None = None) -> GraspChoice:
     """The ranked feasible grasps of the selector's object at ``object_pose``.
 
@@ -257,7 +257,7 @@ def select_grasps(selector: GraspSelector, object_pose, *, model: str | None = N
         The clusters to sample (default: all, by weight).
     n_candidates : int
         Grasp poses sampled.
-    q_current : array_like of shape (nq,), optional
+    q0 : array_like of shape (nq,), optional
         The robot's configuration now (default: home).
     seed : int
         The selection draws from ``numpy.random.default_rng(seed)``.
@@ -273,7 +273,7 @@ def select_grasps(selector: GraspSelector, object_pose, *, model: str | None = N
     obj_pose = np.asarray(object_pose, float)
     base = np.array(selector.robot.base, float)
     res = selector.select(obj_pose, clusters=clusters, n_candidates=n_candidates,
-                          q_current=q_current, rng=np.random.default_rng(seed),
+                          q0=q0, rng=np.random.default_rng(seed),
                           clearance=clearance)
     return GraspChoice(selector, obj_pose, base, res, selector.obj if model is None else model)
 
@@ -413,13 +413,14 @@ def reach_target(robot: Robot, target, *, checker=None,
 
 
 def select_and_reach(selector: GraspSelector, object_pose, *, model: str | None = None,
-                     clusters=None, n_candidates: int = 32, q_current=None, seed: int = 0,
-                     q0=None, rate: float = 500.0, name: str | None = None,
+                     clusters=None, n_candidates: int = 32, q0=None, seed: int = 0,
+                     rate: float = 500.0, name: str | None = None,
                      at: str | None = None, **keywords) -> ReachResult:
     """Select the best feasible grasp (:func:`select_grasps`), then reach it (:func:`reach_grasp`).
 
     Only the best candidate's clearance is computed. The parameters are those of the two
-    functions; ``seed`` seeds each of them.
+    functions; ``q0`` (the robot's configuration now) is the selection's seed and the reach's
+    start, ``seed`` seeds each of them.
 
     Returns
     -------
@@ -431,6 +432,6 @@ def select_and_reach(selector: GraspSelector, object_pose, *, model: str | None 
         When no grasp is feasible (the reasons per cluster).
     """
     choice = select_grasps(selector, object_pose, model=model, clusters=clusters,
-                           n_candidates=n_candidates, q_current=q_current, seed=seed,
+                           n_candidates=n_candidates, q0=q0, seed=seed,
                            clearance=1)
     return reach_grasp(choice, q0=q0, rate=rate, seed=seed, name=name, at=at, **keywords)

@@ -27,7 +27,7 @@ Candidates are scored by a weighted sum of
   1 with every joint mid-range, 0 with a joint at a limit (in [0, 1]);
 - ``manipulability``: √det(J Jᵀ) of the grasp-frame Jacobian at ``q_goal`` over the robot's
   best over random configurations (≥ 0, about 1 at the best);
-- ``distance``: −‖q_goal − q_current‖ / (π √nq) (≤ 0; −1 when every joint turns by π);
+- ``distance``: −‖q_goal − q0‖ / (π √nq) (≤ 0; −1 when every joint turns by π);
 - ``density``: exp(Δ/6) with Δ ≤ 0 the pose's log-density under its cluster minus the
   cluster's log-density at its centre (in (0, 1]: 1 at the centre);
 
@@ -197,7 +197,7 @@ class GraspSelector:
     refine : int
         Extra angles tried around a girdle sample's chosen angle (0: none).
     ik_attempts : int
-        Seeds tried per pre-grasp pose by the batched IK (``q_current``, home, then the
+        Seeds tried per pre-grasp pose by the batched IK (``q0``, home, then the
         robot's seed-library configurations nearest the pose; no random restarts, so a seeded
         selection is reproducible). The grasp pose and the approach are solved from the
         pre-grasp solution.
@@ -357,7 +357,7 @@ class GraspSelector:
 
     # ------------------------------------------------------------------ scoring
 
-    def _score_parts(self, q_goal: NDArray, q_current: NDArray, density: NDArray) -> dict:
+    def _score_parts(self, q_goal: NDArray, q0: NDArray, density: NDArray) -> dict:
         """Score parts of configurations ``q_goal`` (n, nq); see the module docstring."""
         rob = self.robot
         lim = np.isfinite(rob.q_max - rob.q_min)  # a continuous joint has no limit to keep off
@@ -365,7 +365,7 @@ class GraspSelector:
         margin = (np.min(np.minimum(q_goal[:, lim] - lo, hi - q_goal[:, lim]) / (hi - lo),
                          axis=1) * 2.0 if lim.any() else np.ones(len(q_goal)))
         manip = _manipulability(rob, q_goal) / self._manip_ref
-        step = q_goal - q_current
+        step = q_goal - q0
         if rob.continuous.any():  # the short way round
             c = rob.continuous
             step[:, c] = wrap_difference(step[:, c])
@@ -379,8 +379,8 @@ class GraspSelector:
     # ------------------------------------------------------------------ the query
 
     def select(self, object_pose: ArrayLike, *, clusters=None, n_candidates: int = 32,
-               q_current: ArrayLike | None = None, rng: np.random.Generator | None = None,
-               clearance: int | None = None) -> Selection:
+               q0: ArrayLike | None = None, rng: np.random.Generator | None = None,
+               clearance: int | None = None, q_current: ArrayLike | None = None) -> Selection:
         """Ranked feasible grasps for the object at ``object_pose``.
 
         Parameters
@@ -391,8 +391,9 @@ class GraspSelector:
             The clusters to consider (all by default); candidates are allotted by weight.
         n_candidates : int
             Poses sampled in all.
-        q_current : array_like of shape (nq,), optional
+        q0 : array_like of shape (nq,), optional
             The robot's configuration now (home by default): the IK seed and the distance term.
+            ``q_current`` is its deprecated 0.1 name.
         rng : numpy.random.Generator, optional
         clearance : int, optional
             Compute the clearance (smallest link–environment distance along the pre-grasp,
@@ -410,8 +411,14 @@ class GraspSelector:
             raise InputError(f"n_candidates must be an integer >= 1, got {n_candidates}")
         rng = np.random.default_rng(0) if rng is None else rng
         rob = self.robot
-        qc = np.array(rob.q_home if q_current is None else rob.check_q(
-            q_current, what="q_current", within_limits=True))
+        if q_current is not None:  # the 0.1 name
+            import warnings
+
+            warnings.warn("GraspSelector.select(q_current=...) is now select(q0=...)",
+                          DeprecationWarning, stacklevel=2)
+            q0 = q_current if q0 is None else q0
+        qc = np.array(rob.q_home if q0 is None else rob.check_q(
+            q0, what="q0", within_limits=True))
         idx = self._cluster_indices(clusters)
         counts = _allot(int(n_candidates), self._weights[idx])
         checker = self._checker(obj_pose)
@@ -598,7 +605,8 @@ class GraspSelector:
             t1 = time.perf_counter()
             path_ok, path = solve_approach_path(self.robot, poses_w[rc], sol.q_pre[rc],
                                                 sol.q_goal[rc], waypoints=n_way,
-                                                offset=self.pregrasp_offset, settings=self.ik)
+                                                pregrasp_offset=self.pregrasp_offset,
+                                                settings=self.ik)
             timing["ik"] += time.perf_counter() - t1
             won = []  # (j, row, group) of the candidates whose whole approach is clear
             t1 = time.perf_counter()
@@ -690,10 +698,11 @@ class GraspSelector:
             timing["collision"] += t_col
         rows = np.flatnonzero(try_)
         if rows.size:
-            app = solve_approach_batch(self.robot, poses_w[rows], offset=self.pregrasp_offset,
-                                       q_seed=seeds[rows], settings=self.ik, attempts=attempts)
+            app = solve_approach_batch(self.robot, poses_w[rows],
+                                       pregrasp_offset=self.pregrasp_offset, q0=seeds[rows],
+                                       settings=self.ik, attempts=attempts)
             ok[rows] = app.success
-            q_pre[rows], q_goal[rows] = app.q_pregrasp, app.q_grasp
+            q_pre[rows], q_goal[rows] = app.q_pregrasp, app.q_goal
             why[rows] = app.reason
         timing["ik"] += time.perf_counter() - t0 - t_col
         return _Solved(ok, q_pre, q_goal, why)

@@ -198,7 +198,7 @@ def test_ik_past_pi_returns_the_angle_nearest_the_seed(jaco, fk):
     assert res.success
     assert abs(res.q[5] - q0[5]) < 1.0  # 3.7, not −2.58
     assert _err(fk(res.q), T)[0] <= POS_TOL
-    b = solve_ik_batch(jaco, T[None], seeds=q0)
+    b = solve_ik_batch(jaco, T[None], q0=q0)
     assert b.success[0] and abs(b.q[0, 5] - q0[5]) < 1.0
 
 

@@ -91,7 +91,7 @@ def test_approach_solver_goes_through_the_step(panda, grasps, spy):
     n0 = spy["lanes"]
     assert n0 >= 10 * 2  # the pre-grasp and grasp poses at least
     ok, _ = ik.solve_approach_path(panda, grasps[:10][res.success], res.q_pregrasp[res.success],
-                                   res.q_grasp[res.success], waypoints=3)
+                                   res.q_goal[res.success], waypoints=3)
     assert ok.all() and spy["lanes"] >= n0 + 3 * int(res.success.sum())
 
 
@@ -198,12 +198,12 @@ def _rule_verdicts(panda, poses, chk, attempts, checker=None, waypoints=0):
     """solve_approach_batch (the selector's rule) from the study's seeds, then the checks."""
     R, p = ik.poses_in_base(panda, poses)
     near, _ = chk.library.nearest(R, p - ik.PREGRASP_OFFSET * R[:, :, 2], 1)
-    app = ik.solve_approach_batch(panda, poses, q_seed=chk.library.q[near[:, 0]],
+    app = ik.solve_approach_batch(panda, poses, q0=chk.library.q[near[:, 0]],
                                   attempts=attempts, waypoints=waypoints)
     ok = app.success.copy()
     if checker is not None:
         for i in np.flatnonzero(ok):
-            qs = [app.q_grasp[i], app.q_pregrasp[i], *app.q_path[i]]
+            qs = [app.q_goal[i], app.q_pregrasp[i], *app.q_path[i]]
             ok[i] = all(checker.is_free(q) for q in qs)
     return ok
 
@@ -266,12 +266,12 @@ def test_selector_candidates_are_the_approach_rule(hammer, panda):
     W = ik.approach_waypoints(sel.pregrasp_offset, sel.approach_step)
     g = np.array([c.grasp_pose for c in res.candidates])
     # a girdle's sweep angles are solved with 2 seeds (q_current = home, then home)
-    app = ik.solve_approach_batch(panda, g, q_seed=panda.q_home, attempts=2, waypoints=W,
+    app = ik.solve_approach_batch(panda, g, q0=panda.q_home, attempts=2, waypoints=W,
                                   settings=sel.ik)
     assert app.success.all()
     for i, c in enumerate(res.candidates):
         np.testing.assert_allclose(c.q_pregrasp, app.q_pregrasp[i], atol=1e-9)
-        np.testing.assert_allclose(c.q_goal, app.q_grasp[i], atol=1e-9)
+        np.testing.assert_allclose(c.q_goal, app.q_goal[i], atol=1e-9)
         np.testing.assert_allclose(c.q_approach, app.q_path[i], atol=1e-9)
 
 
@@ -290,9 +290,9 @@ def test_study_solves_the_approach_waypoints_as_solve_approach_path(panda, grasp
     assert len(poses) >= 20
     R, p = ik.poses_in_base(panda, poses)
     near, _ = chk.library.nearest(R, p - ik.PREGRASP_OFFSET * R[:, :, 2], 1)
-    app = ik.solve_approach_batch(panda, poses, q_seed=chk.library.q[near[:, 0]], attempts=2)
+    app = ik.solve_approach_batch(panda, poses, q0=chk.library.q[near[:, 0]], attempts=2)
     spy["lanes"] = 0
-    path_ok, _ = ik.solve_approach_path(panda, poses, app.q_pregrasp, app.q_grasp, waypoints=W)
+    path_ok, _ = ik.solve_approach_path(panda, poses, app.q_pregrasp, app.q_goal, waypoints=W)
     path_lanes = spy["lanes"]
     assert path_ok.all() and path_lanes >= W * len(poses)
     n = len(poses)
@@ -310,9 +310,9 @@ def test_approach_with_waypoints_is_the_ends_then_solve_approach_path(panda, gra
     ends = ik.solve_approach_batch(panda, grasps)
     ok = ends.success
     path_ok, path = ik.solve_approach_path(panda, grasps[ok], ends.q_pregrasp[ok],
-                                           ends.q_grasp[ok], waypoints=W)
+                                           ends.q_goal[ok], waypoints=W)
     want = ok.copy()
     want[ok] = path_ok
     np.testing.assert_array_equal(full.success, want)
     np.testing.assert_allclose(full.q_path[want], path[path_ok], atol=1e-12)
-    np.testing.assert_allclose(full.q_grasp[want], ends.q_grasp[want], atol=1e-12)
+    np.testing.assert_allclose(full.q_goal[want], ends.q_goal[want], atol=1e-12)

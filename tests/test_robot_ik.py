@@ -196,7 +196,7 @@ def test_batched_and_scalar_ik_agree(name):
     rng = np.random.default_rng(21)
     targets = np.array([r.fk(q) for q in r.random_configuration(rng, 60)])
     seeds = r.random_configuration(rng, 60)
-    batch = solve_ik_batch(r, targets, seeds=seeds, attempts=1)
+    batch = solve_ik_batch(r, targets, q0=seeds, attempts=1)
     scalar = [solve_ik(r, t, q0=s0, max_restarts=0, time_budget=1e9)
               for t, s0 in zip(targets, seeds)]
     ok = np.array([x.success for x in scalar])
@@ -277,7 +277,7 @@ def test_full_turn_joints_stay_within_half_a_turn_of_the_seed(batched):
     # seeds at least π inside the limits, so an equivalent within π is always inside them
     seeds[:, full] = rng.uniform(r.q_min[full] + np.pi, r.q_max[full] - np.pi, (n, full.sum()))
     if batched:
-        res = solve_ik_batch(r, targets, seeds=seeds)
+        res = solve_ik_batch(r, targets, q0=seeds)
         ok, qs = res.success, res.q
     else:
         out = [solve_ik(r, t, q0=s0, rng=np.random.default_rng(i), time_budget=1e9,
@@ -331,7 +331,7 @@ def test_approach_waypoints_lie_on_the_straight_line_5_mm_apart():
     for i in np.flatnonzero(res.success):
         g = grasps[i]
         pre = pregrasp_pose(g, 0.10)
-        chain = np.vstack([res.q_pregrasp[i], res.q_path[i], res.q_grasp[i]])  # (W + 2, nq)
+        chain = np.vstack([res.q_pregrasp[i], res.q_path[i], res.q_goal[i]])  # (W + 2, nq)
         pts = np.array([_pin_fk(r, q).translation for q in chain])
         # on the line from the pre-grasp to the grasp point, within the IK tolerance
         u = (g[:3] - pre[:3]) / 0.10
@@ -340,19 +340,19 @@ def test_approach_waypoints_lie_on_the_straight_line_5_mm_apart():
         assert off_line.max() <= s.pos_tol + 1e-9
         assert np.all(np.diff(rel @ u) > 0)  # in order, towards the grasp
         assert np.linalg.norm(np.diff(pts, axis=0), axis=1).max() <= APPROACH_STEP + 2 * s.pos_tol
-        assert _errors(r, res.q_grasp[i], g)[0] <= s.pos_tol
+        assert _errors(r, res.q_goal[i], g)[0] <= s.pos_tol
         assert _errors(r, res.q_pregrasp[i], pre)[1] <= s.rot_tol
         assert np.abs(np.diff(chain, axis=0)).max() <= s.max_joint_step
-        assert np.abs(res.q_grasp[i] - res.q_pregrasp[i]).max() <= s.max_joint_step
+        assert np.abs(res.q_goal[i] - res.q_pregrasp[i]).max() <= s.max_joint_step
     bad = ~res.success
-    assert np.all(np.isnan(res.q_grasp[bad])) and np.all(res.reason[res.success] == "ok")
+    assert np.all(np.isnan(res.q_goal[bad])) and np.all(res.reason[res.success] == "ok")
     assert all(r_ != "ok" for r_ in res.reason[bad])
 
 
 def test_approach_batch_without_waypoints_and_out_of_reach():
     r = load_robot("panda")
     g = r.fk(r.q_home)
-    res = solve_approach_batch(r, np.array([g, [2.0, 0, 0.5, 1, 0, 0, 0]]), offset=0.05)
+    res = solve_approach_batch(r, np.array([g, [2.0, 0, 0.5, 1, 0, 0, 0]]), pregrasp_offset=0.05)
     assert res.q_path is None
     assert res.success.tolist() == [True, False]
     assert res.reason[1] == "outside the robot's reach"

@@ -333,8 +333,9 @@ SELECT = {"object": "hammer", "object_pose": POSE}
     ("/select", {**SELECT, "table": "low"}, "table"),
     ("/select", {**SELECT, "seed": -1}, "seed"),
     ("/select", {**SELECT, "seed": 2**64}, "seed"),
-    ("/select", {**SELECT, "q_current": [0.0, 0.1]}, "q_current"),
-    ("/select", {**SELECT, "q_current": [9.0] * 7}, "q_current"),
+    ("/select", {**SELECT, "q0": [0.0, 0.1]}, "q0"),
+    ("/select", {**SELECT, "q0": [9.0] * 7}, "q0"),
+    ("/select", {**SELECT, "q_current": [9.0] * 7}, "q_current"),  # the 0.1 name
     ("/select", {**SELECT, "base": [0, 0, 0, 0, 0, 0, 0]}, "base"),
     ("/sample", {"object": "hammer", "n": 0}, "n"),
     ("/sample", {"n": 3}, "object"),

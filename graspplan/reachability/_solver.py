@@ -575,11 +575,11 @@ def plain_check(robot: Robot, pose_object: ArrayLike, object_pose: ArrayLike,
                          max_restarts=ik_restarts, settings=settings)
         if not r_pre.success:
             continue
-        app = solve_approach_batch(robot, pw[None], q_seed=r_pre.q, waypoints=waypoints,
+        app = solve_approach_batch(robot, pw[None], q0=r_pre.q, waypoints=waypoints,
                                    settings=settings, attempts=1)
         if not app.success[0]:
             continue
-        path = (app.q_grasp[0], app.q_pregrasp[0],
+        path = (app.q_goal[0], app.q_pregrasp[0],
                 *(() if app.q_path is None else app.q_path[0]))
         if checker is None or all(checker.is_free(q) for q in path):
             return True

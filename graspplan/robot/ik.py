@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, fields, replace
 from typing import Any, NamedTuple
 
@@ -385,34 +386,36 @@ def nearest_turn(q: NDArray, q_ref: NDArray, q_min: NDArray, q_max: NDArray,
     return np.where(full_turn, qs, q)
 
 
-def pregrasp_pose(pose, offset: float = PREGRASP_OFFSET):
-    """The grasp pose backed off by ``offset`` [m] along its own −z (against the approach).
+def pregrasp_pose(pose, pregrasp_offset: float = PREGRASP_OFFSET):
+    """The grasp pose backed off by ``pregrasp_offset`` [m] along its own −z (against the
+    approach).
 
     Parameters
     ----------
     pose : array_like of shape (..., 7) or pinocchio.SE3
         ``[x y z qw qx qy qz]`` grasp poses (or one ``SE3``).
-    offset : float
+    pregrasp_offset : float
         [m], >= 0.
 
     Returns
     -------
     ndarray of shape (..., 7), or pinocchio.SE3 for an SE3
     """
-    if not (np.isfinite(offset) and offset >= 0):
-        raise InputError(f"pregrasp offset must be >= 0 metres, got {offset!r}")
+    if not (np.isfinite(pregrasp_offset) and pregrasp_offset >= 0):
+        raise InputError(f"pregrasp pregrasp_offset must be >= 0 metres, got {pregrasp_offset!r}")
     if isinstance(pose, pin.SE3):
-        return pose * pin.SE3(np.eye(3), np.array([0.0, 0.0, -float(offset)]))
+        return pose * pin.SE3(np.eye(3), np.array([0.0, 0.0, -float(pregrasp_offset)]))
     p = np.asarray(pose, float)
     z = quat.rotate(p[..., 3:], np.broadcast_to([0.0, 0.0, 1.0], p.shape[:-1] + (3,)))
-    return np.concatenate([p[..., :3] - offset * z, p[..., 3:]], axis=-1)
+    return np.concatenate([p[..., :3] - pregrasp_offset * z, p[..., 3:]], axis=-1)
 
 
-def approach_waypoints(offset: float = PREGRASP_OFFSET, max_travel: float = APPROACH_STEP) -> int:
+def approach_waypoints(pregrasp_offset: float = PREGRASP_OFFSET,
+                       max_travel: float = APPROACH_STEP) -> int:
     """Intermediate waypoints that keep the straight approach's steps <= ``max_travel`` [m]."""
     if not max_travel > 0:
         raise InputError(f"max_travel must be > 0 m, got {max_travel!r}")
-    return max(int(math.ceil(offset / max_travel - 1e-9)) - 1, 0)
+    return max(int(math.ceil(pregrasp_offset / max_travel - 1e-9)) - 1, 0)
 
 
 def check_target(target_pose: ArrayLike, *, what: str = "target") -> NDArray[np.float64]:
@@ -519,6 +522,18 @@ def _library_seeds(robot: Robot, T: pin.SE3):
         return False
     idx, _ = lib.nearest(T.rotation[None], T.translation[None], _LIBRARY_RESTARTS)
     return lib, idx
+
+
+def _renamed(fn: str, old: str, old_value, new: str, new_value):
+    """The value of a renamed keyword: ``new``'s, or ``old``'s with a DeprecationWarning
+    (one name per concept across the API: the glossary of the reference).
+    """
+    if old_value is None:
+        return new_value
+    warnings.warn(f"{fn}({old}=...) is now {fn}({new}=...)", DeprecationWarning, stacklevel=3)
+    if new_value is not None:
+        raise InputError(f"{fn}: give {new}, not both {new} and {old}")
+    return old_value
 
 
 def solve_ik(
@@ -737,13 +752,20 @@ class ApproachIK(NamedTuple):
     """Shape (n,), bool: pre-grasp, approach waypoints and grasp solved on one IK branch."""
     q_pregrasp: NDArray
     """Shape (n, nq): the pre-grasp solutions (NaN rows where ``success`` is False)."""
-    q_grasp: NDArray
+    q_goal: NDArray
     """Shape (n, nq): the grasp solutions (NaN rows where ``success`` is False)."""
     q_path: NDArray | None
     """Shape (n, waypoints, nq): the approach waypoints' solutions, pre-grasp → grasp order
     (NaN rows where ``success`` is False); None when ``waypoints`` is 0."""
     reason: NDArray
     """Shape (n,), str: ``"ok"`` or why the candidate failed."""
+
+    @property
+    def q_grasp(self) -> NDArray:
+        """Deprecated name of :attr:`q_goal` (0.1)."""
+        warnings.warn("ApproachIK.q_grasp is now ApproachIK.q_goal", DeprecationWarning,
+                      stacklevel=2)
+        return self.q_goal
 
 
 def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
@@ -882,24 +904,25 @@ def solve_ik_batch(
     robot: Robot,
     targets: ArrayLike,
     *,
-    seeds: ArrayLike | None = None,
+    q0: ArrayLike | None = None,
     settings: IKSettings | None = None,
     attempts: int = 6,
+    seeds: ArrayLike | None = None,
 ) -> BatchIKResult:
     """IK for many targets at once: the core of :func:`solve_ik` on the batched chain.
 
     Deterministic: each target is tried from up to ``attempts`` seeds in turn — its seed, the
     home configuration, then the configurations of the robot's :class:`SeedLibrary` nearest the
-    target (without ``seeds``: home, then the library) — and no random restarts.
+    target (without ``q0``: home, then the library) — and no random restarts.
 
     Parameters
     ----------
     robot : Robot
     targets : array_like of shape (n, 7)
         Grasp-frame poses ``[x y z qw qx qy qz]`` in the world (the robot's base applies).
-    seeds : array_like of shape (n, nq) or (nq,), optional
-        First seeds (clipped into the limits); full-turn joints of each solution are the
-        equivalents nearest its seed (home when omitted).
+    q0 : array_like of shape (n, nq) or (nq,), optional
+        The seed configurations (clipped into the limits); full-turn joints of each solution
+        are the equivalents nearest its seed (home when omitted).
     settings : IKSettings, optional
     attempts : int
         Seeds per target.
@@ -913,7 +936,8 @@ def solve_ik_batch(
     poses = _check_targets(targets)
     n = len(poses)
     chain = chain_of(robot)
-    seeds_q, given = _seeds_for(robot, seeds, n)
+    q0 = _renamed("solve_ik_batch", "seeds", seeds, "q0", q0)
+    seeds_q, given = _seeds_for(robot, q0, n)
     R_T, p_T = poses_in_base(robot, poses)
     ok = np.zeros(n, bool)
     q = seeds_q.copy()
@@ -947,16 +971,19 @@ def solve_approach_batch(
     robot: Robot,
     grasp_poses: ArrayLike,
     *,
-    offset: float | None = None,
-    q_seed: ArrayLike | None = None,
+    pregrasp_offset: float | None = None,
+    q0: ArrayLike | None = None,
     waypoints: int = 0,
     settings: IKSettings | None = None,
     attempts: int = 6,
+    q_seed: ArrayLike | None = None,
+    offset: float | None = None,
 ) -> ApproachIK:
     """THE approach rule: pre-grasp, grasp and straight-approach IK of many grasp candidates.
 
-    For each grasp pose: the pre-grasp pose (:func:`pregrasp_pose`, ``offset`` back along the
-    approach) from up to ``attempts`` seeds in :func:`attempt_seeds`' order (``q_seed``, home,
+    For each grasp pose: the pre-grasp pose (:func:`pregrasp_pose`, ``pregrasp_offset`` back
+    along the
+    approach) from up to ``attempts`` seeds in :func:`attempt_seeds`' order (``q0``, home,
     then the nearest :class:`SeedLibrary` configurations), and the grasp pose from each
     pre-grasp solution; an attempt succeeds when both are solved and no joint moves more than
     ``max_joint_step`` between them (one IK branch, :func:`same_branch`), otherwise the next
@@ -971,13 +998,14 @@ def solve_approach_batch(
     robot : Robot
     grasp_poses : array_like of shape (n, 7)
         Grasp-frame poses in the world.
-    offset : float, optional
+    pregrasp_offset : float, optional
         [m] pre-grasp back-off (``settings.pregrasp_offset`` by default, 0.10 m).
-    q_seed : array_like of shape (nq,) or (n, nq), optional
+    q0 : array_like of shape (nq,) or (n, nq), optional
         The first seeds of the pre-grasp IK (home by default); full-turn joints of the
         pre-grasp solution are the equivalents nearest it.
     waypoints : int
-        Intermediate approach poses (0: none). ``approach_waypoints(offset)`` gives the number
+        Intermediate approach poses (0: none). ``approach_waypoints(pregrasp_offset)`` gives the
+        number
         that keeps the hand travel between checks <= 5 mm.
     settings : IKSettings, optional
     attempts : int
@@ -989,9 +1017,11 @@ def solve_approach_batch(
     """
     s = _DEFAULT if settings is None else settings
     attempts = _check_attempts(attempts)
-    off = s.pregrasp_offset if offset is None else float(offset)
+    pregrasp_offset = _renamed("solve_approach_batch", "offset", offset, "pregrasp_offset",
+                               pregrasp_offset)
+    off = s.pregrasp_offset if pregrasp_offset is None else float(pregrasp_offset)
     if not (math.isfinite(off) and off >= 0):
-        raise InputError(f"offset must be >= 0 m, got {offset!r}")
+        raise InputError(f"pregrasp_offset must be >= 0 m, got {pregrasp_offset!r}")
     if int(waypoints) != waypoints or waypoints < 0:
         raise InputError(f"waypoints must be an integer >= 0, got {waypoints!r}")
     W = int(waypoints)
@@ -999,7 +1029,8 @@ def solve_approach_batch(
     n, nq = len(grasps), robot.nq
     chain = chain_of(robot)
     qmin, qmax, ft = chain.q_min, chain.q_max, chain.full_turn
-    seeds_q, given = _seeds_for(robot, q_seed, n)
+    q0 = _renamed("solve_approach_batch", "q_seed", q_seed, "q0", q0)
+    seeds_q, given = _seeds_for(robot, q0, n)
     R_T, p_g = poses_in_base(robot, grasps)
     p_pre = p_g - off * R_T[:, :, 2]
     out_pre = np.full((n, nq), np.nan)
@@ -1041,7 +1072,7 @@ def solve_approach_batch(
         out_path = np.full((n, W, nq), np.nan)
         w = np.flatnonzero(ok)
         path_ok, path = solve_approach_path(robot, grasps[w], out_pre[w], out_g[w],
-                                            waypoints=W, offset=off, settings=s)
+                                            waypoints=W, pregrasp_offset=off, settings=s)
         out_path[w[path_ok]] = path[path_ok]
         bad = w[~path_ok]
         ok[bad] = False
@@ -1055,11 +1086,12 @@ def solve_approach_path(
     robot: Robot,
     grasp_poses: ArrayLike,
     q_pregrasp: ArrayLike,
-    q_grasp: ArrayLike,
+    q_goal: ArrayLike,
     *,
     waypoints: int,
-    offset: float | None = None,
+    pregrasp_offset: float | None = None,
     settings: IKSettings | None = None,
+    offset: float | None = None,
 ) -> tuple[NDArray, NDArray]:
     """The straight approach's waypoints between solved pre-grasp and grasp configurations.
 
@@ -1076,11 +1108,11 @@ def solve_approach_path(
     robot : Robot
     grasp_poses : array_like of shape (n, 7)
         Grasp-frame poses in the world.
-    q_pregrasp, q_grasp : array_like of shape (n, nq)
+    q_pregrasp, q_goal : array_like of shape (n, nq)
         Solutions of the pre-grasp and grasp poses.
     waypoints : int
-        Intermediate poses (``approach_waypoints(offset)`` keeps the steps <= 5 mm).
-    offset : float, optional
+        Intermediate poses (``approach_waypoints(pregrasp_offset)`` keeps the steps <= 5 mm).
+    pregrasp_offset : float, optional
         [m] pre-grasp back-off (``settings.pregrasp_offset`` by default).
     settings : IKSettings, optional
 
@@ -1091,12 +1123,14 @@ def solve_approach_path(
         Pre-grasp → grasp order (NaN rows where ``success`` is False).
     """
     s = _DEFAULT if settings is None else settings
-    off = s.pregrasp_offset if offset is None else float(offset)
+    pregrasp_offset = _renamed("solve_approach_path", "offset", offset, "pregrasp_offset",
+                               pregrasp_offset)
+    off = s.pregrasp_offset if pregrasp_offset is None else float(pregrasp_offset)
     W = int(waypoints)
     grasps = _check_targets(grasp_poses, "grasp_poses")
     n, nq = len(grasps), robot.nq
     q_a = np.asarray(q_pregrasp, float).reshape(n, nq)
-    q_b = np.asarray(q_grasp, float).reshape(n, nq)
+    q_b = np.asarray(q_goal, float).reshape(n, nq)
     if W == 0 or n == 0:
         return np.ones(n, bool), np.zeros((n, W, nq))
     chain = chain_of(robot)

@@ -859,7 +859,7 @@ def _approach_configurations(robot, q_pre, q_goal, target, offset):
     """
     n_way = approach_waypoints(offset)
     ok, path = solve_approach_path(robot, np.asarray(target, float)[None], q_pre[None],
-                                   q_goal[None], waypoints=n_way, offset=offset)
+                                   q_goal[None], waypoints=n_way, pregrasp_offset=offset)
     if not ok[0]:
         return None
     return np.vstack([q_pre[None], path[0], q_goal[None]])

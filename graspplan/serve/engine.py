@@ -378,15 +378,16 @@ class Engine:
         obj_pose = pose(req.get("object_pose"), "object_pose")
         clusters = self._check_clusters(obj, req.get("clusters"))
         qc = None
-        if req.get("q_current") is not None:
-            with field("q_current"):
-                qc = robot.check_q(req["q_current"], what="q_current", within_limits=True)
+        key = "q0" if req.get("q0") is not None else "q_current"  # q_current: the 0.1 name
+        if req.get(key) is not None:
+            with field(key):
+                qc = robot.check_q(req[key], what=key, within_limits=True)
         sel = self._selector(robot, obj, self._offset(req), ctx, table)
         with field(None):
             return flow.select_grasps(sel, obj_pose, model=self.model_file(obj),
                                       clusters=clusters,
                                       n_candidates=int(req.get("candidates", 32)),
-                                      q_current=qc, seed=req.get("seed", 0),
+                                      q0=qc, seed=req.get("seed", 0),
                                       clearance=clearance)
 
     def select(self, req: dict, scene: dict | None = None) -> dict:

@@ -95,8 +95,10 @@ class SelectRequest(_Request):
     pregrasp_offset: float = Field(PREGRASP_OFFSET, ge=0.0, le=MAX_PREGRASP_OFFSET,
                                    description="[m] back-off along the approach axis")
     seed: int = Field(0, ge=0, le=MAX_SEED)
-    q_current: list[float] | None = Field(None, description="the robot's configuration now "
-                                                            "(default: home)")
+    q0: list[float] | None = Field(None, description="the robot's configuration now (default: "
+                                                     "home); q_current: its 0.1 name")
+    q_current: list[float] | None = Field(None, description="deprecated: q0",
+                                          deprecated=True)
 
 
 class ReachRequest(_Request):
