@@ -389,12 +389,8 @@ def reach_target(robot: Robot, target, *, checker=None,
         The scene the motion is checked in (none: unchecked).
     pregrasp_offset : float
         [m] the pre-grasp back-off (already checked: :func:`check_pregrasp_offset`).
-    q0 : array_like of shape (nq,), optional
-        The start configuration (default: home).
-    rate : float
-        [Hz] the control rate.
-    seed : int
-        The reach draws from ``numpy.random.default_rng(seed)``.
+    q0, rate, seed
+        As :func:`reach_grasp`'s.
     **keywords
         More of :func:`~graspplan.robot.reach.reach`'s keywords.
 

@@ -873,6 +873,30 @@ def _seeds_of(robot, lib: SeedLibrary | None, near: NDArray | None, seeds: NDArr
     return attempt_seeds(np.full(m, a), seeds[rows], given, robot.q_home, lib.q, near[rows])
 
 
+class _SeedRounds:
+    """The seeds of a batch's attempt rounds (:func:`attempt_seeds`' order): the library's
+    nearest configurations are looked up once, for the rows still open when it is first
+    needed.
+
+    ``R_T`` (n, 3, 3), ``p_T`` (n, 3): the targets in the base frame; ``seeds`` (n, nq).
+    """
+
+    def __init__(self, robot, R_T: NDArray, p_T: NDArray, seeds: NDArray, given: bool,
+                 attempts: int):
+        self.robot, self.R_T, self.p_T, self.seeds = robot, R_T, p_T, seeds
+        self.given, self.attempts = given, attempts
+        self.lib: SeedLibrary | None = None
+        self.near: NDArray | None = None
+
+    def __call__(self, a: int, rows: NDArray) -> NDArray:
+        """The seeds (len(rows), nq) of attempt ``a`` for ``rows``."""
+        if a >= (2 if self.given else 1) and self.near is None:
+            self.lib = seed_library(self.robot)
+            self.near = np.zeros((len(self.seeds), self.attempts), int)
+            self.near[rows], _ = self.lib.nearest(self.R_T[rows], self.p_T[rows], self.attempts)
+        return _seeds_of(self.robot, self.lib, self.near, self.seeds, self.given, a, rows)
+
+
 def poses_in_base(robot: Robot, poses_w: NDArray) -> tuple[NDArray, NDArray]:
     """World poses (n, 7) as model-base-frame rotations (n, 3, 3) and positions (n, 3).
 
@@ -945,16 +969,12 @@ def solve_ik_batch(
     dr = np.full(n, np.inf)
     best_c = np.full(n, np.inf)
     iters = np.zeros(n, int)
-    lib = near = None
+    seeds_for = _SeedRounds(robot, R_T, p_T, seeds_q, given, attempts)
     rows = np.arange(n)
     for a in range(attempts):
         if rows.size == 0:
             break
-        if a >= (2 if given else 1) and near is None:  # only for the targets still open
-            lib = seed_library(robot)
-            near = np.zeros((n, attempts), int)
-            near[rows], _ = lib.nearest(R_T[rows], p_T[rows], attempts)
-        q0 = _seeds_of(robot, lib, near, seeds_q, given, a, rows)
+        q0 = seeds_for(a, rows)
         o, qa, dpa, dra, st = _descend_batch(chain, R_T[rows], p_T[rows], q0, s)
         iters[rows] += st
         c = np.where(o, -1.0, ik_cost(dpa, dra, s))
@@ -1041,15 +1061,11 @@ def solve_approach_batch(
     inside = chain.within_reach(R_T, p_pre, p_g)  # never solvable outside
     reasons[~inside] = "outside the robot's reach"
     rows = np.flatnonzero(inside)
-    lib = near = None
+    seeds_for = _SeedRounds(robot, R_T, p_pre, seeds_q, given, attempts)
     for a in range(attempts):
         if rows.size == 0:
             break
-        if a >= (2 if given else 1) and near is None:  # only for the candidates still open
-            lib = seed_library(robot)
-            near = np.zeros((n, attempts), int)
-            near[rows], _ = lib.nearest(R_T[rows], p_pre[rows], attempts)
-        q0 = _seeds_of(robot, lib, near, seeds_q, given, a, rows)
+        q0 = seeds_for(a, rows)
         o, q_pre, _, _, _ = _descend_batch(chain, R_T[rows], p_pre[rows], q0, s)
         li = np.flatnonzero(o)
         r = rows[li]
