@@ -107,15 +107,7 @@ def check_output_path(path: str | os.PathLike, *, what: str | None = None) -> Pa
     path = Path(path)
     if not str(path) or path.name in ("", ".", ".."):
         raise InputError(f"{_label(path, what)}: not a file name")
-    folder = _folder(path)
-    if not folder.is_dir():
-        raise InputError(f"{_label(path, what)}: output folder {folder} does not exist")
-    _check_target_kind(path, what)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=folder)
-    except OSError as e:
-        raise InputError(f"{_label(path, what)}: cannot write in folder {folder}: "
-                         f"{_why(e)}") from None
+    fd, tmp = _temp_beside(path, ".probe", _label(path, what), what, "output folder")
     os.close(fd)
     try:
         os.unlink(tmp)
@@ -149,16 +141,24 @@ def _file_mode(path: Path) -> int:
         return 0o666 & ~umask
 
 
-def _write_temp(path: Path, data: bytes) -> str:
-    """``data`` in a temporary file next to ``path`` (fsynced); returns its name."""
+def _temp_beside(path: Path, suffix: str, label: str, what: str | None,
+                 folder_word: str) -> tuple[int, str]:
+    """A new temporary file (fd, name) in ``path``'s folder, after checking the folder exists
+    and ``path`` is not a folder or a device; errors start with ``label``.
+    """
     folder = _folder(path)
     if not folder.is_dir():
-        raise InputError(f"{path}: folder {folder} does not exist")
-    _check_target_kind(path, None)
+        raise InputError(f"{label}: {folder_word} {folder} does not exist")
+    _check_target_kind(path, what)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        return tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=folder)
     except OSError as e:
-        raise InputError(f"{path}: cannot write in folder {folder}: {_why(e)}") from None
+        raise InputError(f"{label}: cannot write in folder {folder}: {_why(e)}") from None
+
+
+def _write_temp(path: Path, data: bytes) -> str:
+    """``data`` in a temporary file next to ``path`` (fsynced); returns its name."""
+    fd, tmp = _temp_beside(path, ".tmp", str(path), None, "folder")
     try:
         os.chmod(tmp, _file_mode(path))  # mkstemp makes the file private (0600)
         with os.fdopen(fd, "wb") as f:
