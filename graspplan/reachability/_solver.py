@@ -25,6 +25,7 @@ from graspplan.robot.ik import (
     PREGRASP_OFFSET,
     IKSettings,
     attempt_seeds,
+    dls_step,
     ik_step,
     nearest_turn,
     poses_in_base,
@@ -449,7 +450,8 @@ class _RowSolver:
                 Tp[lph == 1] = pg[lph == 1]
             else:
                 Tp = np.where((lph == 1)[:, None], pg, pp)
-            step = ik_step(R, p, J, lq, self.R[lc], Tp, lprev, lstall, lit, qmin, qmax, ft, st)
+            step = ik_step(R, p, J, lq, self.R[lc], Tp, lprev, lstall, lit, qmin, qmax, ft, st,
+                           defer=True)  # the step only for the lanes still open, below
             lprev, lstall, done = step.prev, step.stall, step.done
             solved = step.converged.copy()
             adv = np.flatnonzero(solved & (lph > 0))
@@ -494,8 +496,11 @@ class _RowSolver:
             open_ = self.res[self.qid[lc]] == 0
             cont = ~done & open_
             # the step of the continuing lanes
-            if cont.any():
-                lq[cont] = step.q[open_[~done]]
+            if cont.all():  # (no copies of the batch)
+                lq = dls_step(J, step.error, lq, qmin, qmax, ft, st)
+                lit += 1
+            elif cont.any():
+                lq[cont] = dls_step(J[cont], step.error[cont], lq[cont], qmin, qmax, ft, st)
                 lit[cont] += 1
             # phase changes and restarts keep their lane
             tg = to_next & open_

@@ -293,11 +293,16 @@ class LaneStep(NamedTuple):
     """Shape (m,): the last decreasing cost (a step must go below ``STALL_FACTOR`` × it)."""
     stall: Any
     """Shape (m,), int: steps without that decrease so far (carry it)."""
+    error: Any = None
+    """Shape (m, 6): the pose errors at the evaluated ``q``, when the step was deferred
+    (``ik_step(..., defer=True)``: ``q`` is then None, and :func:`dls_step` on the lanes
+    that go on gives their next configurations)."""
 
 
 def ik_step(R: NDArray, p: NDArray, J: Any, q: NDArray, R_target: NDArray,
             p_target: NDArray, prev: Any, stall: Any, it: Any, q_min: NDArray,
-            q_max: NDArray, full_turn: NDArray, settings: IKSettings = _DEFAULT) -> LaneStep:
+            q_max: NDArray, full_turn: NDArray, settings: IKSettings = _DEFAULT, *,
+            defer: bool = False) -> LaneStep:
     """One iteration of the IK core for a batch of independent lanes: THE step of every IK.
 
     The error and cost at ``q`` (:func:`pose_error`, :func:`ik_cost`), the end test of an
@@ -327,6 +332,10 @@ def ik_step(R: NDArray, p: NDArray, J: Any, q: NDArray, R_target: NDArray,
     q_min, q_max : ndarray of shape (nq,)
     full_turn : ndarray of bool, shape (nq,)
     settings : IKSettings
+    defer : bool
+        A batch whose caller may end more lanes before stepping (the reachability scheduler:
+        a query answered by another lane): return the errors instead of the step, which the
+        caller takes with :func:`dls_step` for the lanes that go on.
 
     Returns
     -------
@@ -347,6 +356,8 @@ def ik_step(R: NDArray, p: NDArray, J: Any, q: NDArray, R_target: NDArray,
         return LaneStep(False, False, q_next, dp, dr, cost, prev, stall)
     prev = np.where(worse, prev, cost)
     done = conv | (stall >= s.patience) | (np.asarray(it) >= s.max_iter - 1)
+    if defer:
+        return LaneStep(conv, done, None, dp, dr, cost, prev, stall, e)
     go = ~done
     if not go.any():
         return LaneStep(conv, done, q[:0], dp, dr, cost, prev, stall)
