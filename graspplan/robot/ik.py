@@ -787,8 +787,8 @@ def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
     configuration, else the attempt's best.
     """
     n = len(q)
-    q = np.array(q, float)
-    best_q = q.copy()
+    qa = np.array(q, float)  # the open rows' configurations (compacted as rows end)
+    best_q = qa.copy()
     best_c = np.full(n, np.inf)
     best_dp = np.full(n, np.inf)
     best_dr = np.full(n, np.inf)
@@ -799,13 +799,11 @@ def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
     act = np.arange(n)
     qmin, qmax, ft = chain.q_min, chain.q_max, chain.full_turn
     for it in range(s.max_iter):
-        qa = q[act]
         if it == s.max_iter - 1:  # the last evaluation: no step, no Jacobian
             (R, p), J = chain.fk(qa), None
         else:
             R, p, J = chain.fk(qa, jacobian=True)
-        st = ik_step(R, p, J, qa, R_T[act], p_T[act], prev[act], stall[act], it, qmin, qmax,
-                     ft, s)
+        st = ik_step(R, p, J, qa, R_T, p_T, prev, stall, it, qmin, qmax, ft, s)
         conv = st.converged
         better = conv | (st.cost < best_c[act])
         b = act[better]
@@ -813,13 +811,14 @@ def _descend_batch(chain, R_T, p_T, q, s: IKSettings):
         best_dp[b], best_dr[b] = st.position_error[better], st.orientation_error[better]
         ok[act[conv]] = True
         keep = ~st.done
-        if not keep.any():
+        n_keep = int(np.count_nonzero(keep))
+        if n_keep == 0:
             break
-        ak = act[keep]
-        q[ak] = st.q
-        prev[ak], stall[ak] = st.prev[keep], st.stall[keep]
-        steps[ak] += 1
-        act = ak
+        qa, prev, stall = st.q, st.prev, st.stall
+        if n_keep < len(keep):  # rows ended: compact the open ones
+            act, R_T, p_T = act[keep], R_T[keep], p_T[keep]
+            prev, stall = prev[keep], stall[keep]
+        steps[act] += 1
     return ok, best_q, best_dp, best_dr, steps
 
 

@@ -18,12 +18,9 @@ _TWO_PI = 2.0 * np.pi
 def whole_turns(d: ArrayLike) -> NDArray[np.float64]:
     """The whole turns ``k`` (integer-valued floats, shape of ``d``) with ``d + 2πk`` in
     ``(−π, π]``: ``2πk`` is an exact multiple of a turn, so adding it to an angle moves the
-    angle and nothing else.
+    angle and nothing else. (``k = ⌊(π − d) / 2π⌋``.)
     """
-    d = np.asarray(d, dtype=float)
-    w = np.remainder(d + np.pi, _TWO_PI) - np.pi  # [−π, π)
-    w = np.where(w <= -np.pi, w + _TWO_PI, w)
-    return np.round((w - d) / _TWO_PI)
+    return np.floor((np.pi - np.asarray(d, dtype=float)) / _TWO_PI)
 
 
 def wrap_difference(d: ArrayLike) -> NDArray[np.float64]:
@@ -32,8 +29,7 @@ def wrap_difference(d: ArrayLike) -> NDArray[np.float64]:
     ``wrap_difference(π) == π`` and ``wrap_difference(−π) == π`` (the tie rule).
     """
     d = np.asarray(d, dtype=float)
-    w = np.remainder(d + np.pi, _TWO_PI) - np.pi  # [−π, π)
-    return np.where(w <= -np.pi, w + _TWO_PI, w)
+    return d + _TWO_PI * whole_turns(d)
 
 
 def nearest_equivalent(q: ArrayLike, q_ref: ArrayLike,
