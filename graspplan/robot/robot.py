@@ -406,18 +406,27 @@ class Robot:
         """
         return self.spec.native_model
 
+    @cached_property
+    def _native_layout(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+        """Per joint: its coordinate in :attr:`native_model` (the cosine's, for a continuous
+        joint), its angle's in :attr:`model`, and whether it is continuous (two native
+        coordinates for one angle).
+        """
+        nat = self.spec.native_model
+        rows = [(nat.joints[j].idx_q, self.model.joints[j].idx_q,
+                 nat.joints[j].nq == 2 and self.model.joints[j].nq == 1)
+                for j in range(1, nat.njoints)]
+        i_nat, i_ang, cont = (np.array(c) for c in zip(*rows))
+        return i_nat.astype(np.intp), i_ang.astype(np.intp), cont.astype(bool)
+
     def to_pinocchio(self, q: ArrayLike) -> NDArray[np.float64]:
         """Angles (..., nq) → configurations of :attr:`native_model` (..., native_model.nq)."""
         q = np.asarray(q, dtype=float)
-        nat = self.spec.native_model
-        out = np.empty(q.shape[:-1] + (nat.nq,))
-        for j in range(1, nat.njoints):
-            jn, ja = nat.joints[j], self.model.joints[j]
-            if jn.nq == 2 and ja.nq == 1:
-                out[..., jn.idx_q] = np.cos(q[..., ja.idx_q])
-                out[..., jn.idx_q + 1] = np.sin(q[..., ja.idx_q])
-            else:
-                out[..., jn.idx_q:jn.idx_q + jn.nq] = q[..., ja.idx_q:ja.idx_q + ja.nq]
+        i_nat, i_ang, cont = self._native_layout
+        out = np.empty(q.shape[:-1] + (self.spec.native_model.nq,))
+        out[..., i_nat[~cont]] = q[..., i_ang[~cont]]
+        out[..., i_nat[cont]] = np.cos(q[..., i_ang[cont]])
+        out[..., i_nat[cont] + 1] = np.sin(q[..., i_ang[cont]])
         return out
 
     def from_pinocchio(self, q_pin: ArrayLike) -> NDArray[np.float64]:
@@ -425,14 +434,10 @@ class Robot:
         continuous joint's angle in (−π, π].
         """
         q_pin = np.asarray(q_pin, dtype=float)
-        nat = self.spec.native_model
+        i_nat, i_ang, cont = self._native_layout
         out = np.empty(q_pin.shape[:-1] + (self.nq,))
-        for j in range(1, nat.njoints):
-            jn, ja = nat.joints[j], self.model.joints[j]
-            if jn.nq == 2 and ja.nq == 1:
-                out[..., ja.idx_q] = np.arctan2(q_pin[..., jn.idx_q + 1], q_pin[..., jn.idx_q])
-            else:
-                out[..., ja.idx_q:ja.idx_q + ja.nq] = q_pin[..., jn.idx_q:jn.idx_q + jn.nq]
+        out[..., i_ang[~cont]] = q_pin[..., i_nat[~cont]]
+        out[..., i_ang[cont]] = np.arctan2(q_pin[..., i_nat[cont] + 1], q_pin[..., i_nat[cont]])
         return self.wrap(out)
 
     def clip(self, q: ArrayLike) -> NDArray[np.float64]:
