@@ -57,6 +57,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from graspplan import quaternion as quat
+from graspplan.deprecation import renamed
 from graspplan.errors import InputError
 from graspplan.menu import GraspMenu, poses_to_world, sample_cluster
 from graspplan.model import AffordanceModel, object_mesh_path
@@ -411,12 +412,7 @@ class GraspSelector:
             raise InputError(f"n_candidates must be an integer >= 1, got {n_candidates}")
         rng = np.random.default_rng(0) if rng is None else rng
         rob = self.robot
-        if q_current is not None:  # the 0.1 name
-            import warnings
-
-            warnings.warn("GraspSelector.select(q_current=...) is now select(q0=...)",
-                          DeprecationWarning, stacklevel=2)
-            q0 = q_current if q0 is None else q0
+        q0 = renamed("GraspSelector.select", "q_current", q_current, "q0", q0)
         qc = np.array(rob.q_home if q0 is None else rob.check_q(
             q0, what="q0", within_limits=True))
         idx = self._cluster_indices(clusters)

@@ -28,7 +28,7 @@ PACKAGE = Path(graspplan.__file__).parent
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("graspplan", "graspplan.errors", "graspplan.quaternion", "graspplan._io",
      "graspplan.resources", "graspplan.parallel", "graspplan.defaults",
-     "graspplan.validate"),
+     "graspplan.validate", "graspplan.deprecation"),
     ("graspplan.scene", "graspplan.model"),
     ("graspplan.robot", "graspplan.learn", "graspplan.sim"),
     ("graspplan.selector", "graspplan.menu", "graspplan.reachability", "graspplan.viz",

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 from graspplan import __version__
 from graspplan import quaternion as quat
+from graspplan.deprecation import renamed
 from graspplan.errors import ModelFileError
 from graspplan.learn.mixture import PoseMixture
 from graspplan.model import AffordanceModel, ClusterSpec, OrientationSpec
@@ -66,12 +67,7 @@ def from_mixture(mixture: PoseMixture, *, obj: str | None = None,
     -------
     AffordanceModel
     """
-    if object is not None:
-        import warnings
-
-        warnings.warn("from_mixture(object=...) is now from_mixture(obj=...)", DeprecationWarning,
-                      stacklevel=2)
-        obj = object if obj is None else obj
+    obj = renamed("from_mixture", "object", object, "obj", obj)
     if obj is None:
         raise ModelFileError("from_mixture: obj (the object's name) is required")
     m = len(mixture.weights_)

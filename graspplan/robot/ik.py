@@ -47,6 +47,7 @@ from scipy.linalg.lapack import dposv
 
 from graspplan import quaternion as quat
 from graspplan.defaults import PREGRASP_OFFSET  # [m] the one default (re-exported here)
+from graspplan.deprecation import renamed
 from graspplan.errors import InputError, RobotConfigError
 from graspplan.quaternion import check_unit
 from graspplan.robot.kinematics import chain_of, full_turn_joints, log3
@@ -535,18 +536,6 @@ def _library_seeds(robot: Robot, T: pin.SE3):
     return lib, idx
 
 
-def _renamed(fn: str, old: str, old_value, new: str, new_value):
-    """The value of a renamed keyword: ``new``'s, or ``old``'s with a DeprecationWarning
-    (one name per concept across the API: the glossary of the reference).
-    """
-    if old_value is None:
-        return new_value
-    warnings.warn(f"{fn}({old}=...) is now {fn}({new}=...)", DeprecationWarning, stacklevel=3)
-    if new_value is not None:
-        raise InputError(f"{fn}: give {new}, not both {new} and {old}")
-    return old_value
-
-
 def solve_ik(
     robot: Robot,
     target_pose: ArrayLike,
@@ -970,7 +959,7 @@ def solve_ik_batch(
     poses = _check_targets(targets)
     n = len(poses)
     chain = chain_of(robot)
-    q0 = _renamed("solve_ik_batch", "seeds", seeds, "q0", q0)
+    q0 = renamed("solve_ik_batch", "seeds", seeds, "q0", q0)
     seeds_q, given = _seeds_for(robot, q0, n)
     R_T, p_T = poses_in_base(robot, poses)
     ok = np.zeros(n, bool)
@@ -1047,7 +1036,7 @@ def solve_approach_batch(
     """
     s = _DEFAULT if settings is None else settings
     attempts = _check_attempts(attempts)
-    pregrasp_offset = _renamed("solve_approach_batch", "offset", offset, "pregrasp_offset",
+    pregrasp_offset = renamed("solve_approach_batch", "offset", offset, "pregrasp_offset",
                                pregrasp_offset)
     off = s.pregrasp_offset if pregrasp_offset is None else float(pregrasp_offset)
     if not (math.isfinite(off) and off >= 0):
@@ -1059,7 +1048,7 @@ def solve_approach_batch(
     n, nq = len(grasps), robot.nq
     chain = chain_of(robot)
     qmin, qmax, ft = chain.q_min, chain.q_max, chain.full_turn
-    q0 = _renamed("solve_approach_batch", "q_seed", q_seed, "q0", q0)
+    q0 = renamed("solve_approach_batch", "q_seed", q_seed, "q0", q0)
     seeds_q, given = _seeds_for(robot, q0, n)
     R_T, p_g = poses_in_base(robot, grasps)
     p_pre = p_g - off * R_T[:, :, 2]
@@ -1149,7 +1138,7 @@ def solve_approach_path(
         Pre-grasp → grasp order (NaN rows where ``success`` is False).
     """
     s = _DEFAULT if settings is None else settings
-    pregrasp_offset = _renamed("solve_approach_path", "offset", offset, "pregrasp_offset",
+    pregrasp_offset = renamed("solve_approach_path", "offset", offset, "pregrasp_offset",
                                pregrasp_offset)
     off = s.pregrasp_offset if pregrasp_offset is None else float(pregrasp_offset)
     W = int(waypoints)

@@ -51,7 +51,6 @@ from graspplan.robot.turns import wrap_difference
 
 __all__ = ["Objective", "Task", "FrameTask", "PostureTask"]
 
-_TWO_PI = 2.0 * np.pi
 _NO_OVERRIDE = (None, None, None, None)
 
 
