@@ -145,10 +145,11 @@ def make_selection(args, robot, *, clearance: int | None = None):
     return choice.selector, choice.selection
 
 
-def choose_from_args(args, robot, *, clearance: int | None = None):
+def choose_from_args(args, robot, *, clearance: int | None = None, menu=None):
     """The :class:`~graspplan.engine.GraspChoice` of parsed ``args`` on ``robot`` (its base set):
     :func:`graspplan.engine.select_grasps` with the selector of ``--object-pose``,
-    ``--pregrasp-offset``, the scene, ``--object-mesh`` and ``--fingers``.
+    ``--pregrasp-offset``, the scene, ``--object-mesh`` and ``--fingers``; ``menu`` is the
+    model's menu when the caller has already loaded it.
     """
     from graspplan import engine
     from graspplan.menu import GraspMenu
@@ -160,7 +161,7 @@ def choose_from_args(args, robot, *, clearance: int | None = None):
         raise InputError(f"--candidates must be >= 1, got {args.candidates}")
     engine.check_pregrasp_offset(args.pregrasp_offset, what="--pregrasp-offset")
     scene = scene_from_args(args)
-    menu = GraspMenu.load(args.model)
+    menu = GraspMenu.load(args.model) if menu is None else menu
     sel = engine.make_selector(menu, robot, obj=getattr(args, "object", None), scene=scene,
                                object_mesh=getattr(args, "object_mesh", None),
                                pregrasp_offset=args.pregrasp_offset,
@@ -200,7 +201,7 @@ def run(args) -> int:
         lines += [f"  {name}: {why}" for name, why in skipped.items()]
         emit(args, obj, "\n".join(lines))
         return 1
-    choice = choose_from_args(args, robot, clearance=args.top)
+    choice = choose_from_args(args, robot, clearance=args.top, menu=menu)
     sel, res = choice.selector, choice.selection
     ranking = None if exp is None else engine.rank_by_experience(choice, exp)
     physics = None
