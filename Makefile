@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test lint bench models clean venv browser docs
+.PHONY: demo test pytest lint bench models clean venv browser docs
 
 venv: $(STAMP)
 
@@ -41,6 +41,10 @@ browser:
 	else echo "chromium is missing: sudo apt-get install chromium (then make test)"; exit 1; fi
 
 test: $(STAMP) lint docs
+	$(PY) -m pytest -q
+
+# the tests alone (.ci/run's second interpreter)
+pytest: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)

@@ -142,8 +142,11 @@ def test_plotting_needs_no_extra():
     assert any(d.startswith("matplotlib") for d in deps), deps
 
 
-def _ci_run(tmp_path, *, with_python310: bool):
-    """``.ci/run`` with a recording ``make`` (and maybe a ``python3.10``) first on PATH."""
+def _ci_run(tmp_path, *, python310: str | None, pyenv_made: bool = False):
+    """``.ci/run`` with a recording ``make`` first on PATH, and a ``python3.10`` whose script
+    is ``python310`` (``None``: none on PATH); ``PYENV_ROOT`` is ``tmp_path/pyenv`` (empty
+    unless ``pyenv_made``).
+    """
     import os
     import subprocess
 
@@ -153,30 +156,53 @@ def _ci_run(tmp_path, *, with_python310: bool):
     log = tmp_path / "make.log"
     (bin_ / "make").write_text(f'#!/bin/sh\necho "$GRASPPLAN_REQUIRE_DATA $*" >> {log}\n')
     fakes = ["make"]
-    if with_python310:
-        (bin_ / "python3.10").write_text("#!/bin/sh\nexit 0\n")
+    if python310 is not None:
+        (bin_ / "python3.10").write_text(python310)
         fakes.append("python3.10")
     for f in fakes:
         (bin_ / f).chmod(0o755)
-    env = {**os.environ, "PATH": f"{bin_}:{os.environ['PATH']}"}
+    if not pyenv_made:
+        (tmp_path / "pyenv").mkdir()
+    env = {**os.environ, "PATH": f"{bin_}:{os.environ['PATH']}",
+           "PYENV_ROOT": str(tmp_path / "pyenv")}
     r = subprocess.run(["bash", str(root / ".ci" / "run")], capture_output=True, text=True,
                        env=env, timeout=60)
     calls = log.read_text().splitlines() if log.exists() else []
     return r, [c for c in calls if not c.endswith(" browser")]
 
 
-def test_ci_runs_the_suite_on_python_3_10_when_the_machine_has_it(tmp_path):
-    import shutil
+#: a python3.10 that runs (it answers the version check)
+_WORKING = "#!/bin/sh\nexit 0\n"
+#: a pyenv shim when 3.10 is installed but not selected: on PATH, runs nothing
+_SHIM = "#!/bin/sh\necho 'pyenv: python3.10: command not found' >&2\nexit 127\n"
 
-    if shutil.which("python3.10") is None:  # this machine: a printed line, no second run
-        r, calls = _ci_run(tmp_path / "a", with_python310=False)
-        assert r.returncode == 0, r.stderr
-        assert calls == ["1 test"]  # GRASPPLAN_REQUIRE_DATA=1, the default venv
-        assert "no python3.10 on this machine: the Python 3.10 run is skipped" in r.stdout
-    r, calls = _ci_run(tmp_path / "b", with_python310=True)
+
+def test_ci_runs_the_tests_on_python_3_10_when_the_machine_has_it(tmp_path):
+    r, calls = _ci_run(tmp_path / "a", python310=_WORKING)
     assert r.returncode == 0, r.stderr
-    assert calls == ["1 test", "1 test PYTHON=python3.10 VENV=.venv310"]
-    assert "the suite again on Python 3.10" in r.stdout
+    # the whole make test first (GRASPPLAN_REQUIRE_DATA=1, the default venv), then the tests
+    assert calls == ["1 test", "1 pytest PYTHON=python3.10 VENV=.venv310"]
+    assert "the tests again on Python 3.10" in r.stdout
+
+
+def test_ci_takes_pyenvs_python_3_10_when_the_shim_on_path_fails(tmp_path):
+    root = tmp_path / "pyenv" / "versions" / "3.10.13" / "bin"
+    root.mkdir(parents=True)
+    (root / "python3.10").write_text(_WORKING)
+    (root / "python3.10").chmod(0o755)
+    r, calls = _ci_run(tmp_path, python310=_SHIM, pyenv_made=True)
+    assert r.returncode == 0, r.stderr
+    assert calls == ["1 test", f"1 pytest PYTHON={root / 'python3.10'} VENV=.venv310"]
+
+
+def test_ci_skips_python_3_10_when_there_is_none_or_only_a_shim_that_fails(tmp_path):
+    # the CI machine's case: pyenv's shim on PATH, exiting 127 (the run failed there)
+    for name, script in (("none", None), ("shim", _SHIM)):
+        r, calls = _ci_run(tmp_path / name, python310=script)
+        assert r.returncode == 0, (name, r.stderr)
+        assert calls == ["1 test"], name
+        assert "no working python3.10 on this machine: the Python 3.10 run is skipped" \
+            in r.stdout, name
 
 
 def test_the_makefile_takes_another_venv_and_make_test_installs_nothing():
