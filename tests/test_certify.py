@@ -249,3 +249,30 @@ def test_plan_path_step_is_validated():
         plan_path(robot, q, q, lambda x: True, step=0.0)
     r = plan_path(robot, q, q + 0.1, lambda x: True, step=None)
     assert r.success and r.straight
+
+
+def test_blended_corners_are_refused_once_the_budget_is_spent():
+    """The corners' certificate runs within plan_motion's budget: past the deadline a blended
+    trajectory is not taken as certified (plan_motion then stops at the waypoints), while a
+    rest-to-rest one has no corner to certify; before it, the same corners are certified."""
+    import time
+
+    from graspplan.robot.certify import certifier_of
+    from graspplan.robot.planning import _corners_certified
+    from graspplan.robot.trajectory import is_straight, time_parametrize
+
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, Scene.from_dict({"table": 0.0}))
+    q0 = np.array(robot.q_home, dtype=float)
+    path = np.stack([q0, q0 + [0.3, 0.2, 0, -0.2, 0, 0.2, 0],
+                     q0 + [0.6, 0.2, 0.1, -0.3, 0, 0.3, 0]])
+    v, a, j = 0.8 * robot.v_max, 0.8 * robot.a_max, 0.8 * robot.j_max
+    blended = time_parametrize(path, v, a, j, blend=0.9)
+    stopped = time_parametrize(path, v, a, j, blend=0.0)
+    assert not all(is_straight(s) for s in blended.segments)
+    assert all(is_straight(s) for s in stopped.segments)
+    cert = certifier_of(checker)
+    past = time.perf_counter() - 1.0
+    assert _corners_certified(cert, blended, v, a)  # free space, no deadline: certified
+    assert not _corners_certified(cert, blended, v, a, deadline=past)
+    assert _corners_certified(cert, stopped, v, a, deadline=past)

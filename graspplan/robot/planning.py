@@ -332,7 +332,7 @@ class MotionPlan(NamedTuple):
     path was found."""
     times: dict[str, float] | None = None
     """[s] the parts of the call: ``plan`` (search), ``simplify``, ``certify``,
-    ``parametrize`` and ``total`` (all within ``time_limit``, but for the parametrisation)."""
+    ``parametrize`` (the blended corners' certificate within ``time_limit``) and ``total``."""
 
 
 #: The share of ``plan_motion``'s time budget kept for the certificate.
@@ -417,10 +417,13 @@ def plan_motion(
        the budget lasts, else refused with the contact's reason.
     4. :func:`~graspplan.robot.trajectory.time_parametrize` at ``scale`` times the robot's
        velocity, acceleration and jerk limits; the blended corners (which leave the path's
-       edges) are certified too, and the corners that fail are taken at rest (then the
-       trajectory runs on the certified edges exactly).
+       edges) are certified too, in what is left of ``time_limit``; when a corner fails or
+       the budget runs out first, the trajectory stops at every waypoint (then it runs on
+       the certified edges exactly).
 
-    ``time_limit`` bounds 1–3 together; ``times`` reports each part.
+    ``time_limit`` bounds 1–3 and the corners' certificate together (the rest-to-rest
+    parametrisation after a corner is refused takes a few ms more); ``times`` reports each
+    part.
 
     Parameters
     ----------
@@ -532,7 +535,10 @@ def plan_motion(
     traj = time_parametrize(res.path, v, a, j, q_min=robot.q_min, q_max=robot.q_max,
                             resolution=resolution, blend=blend,
                             continuous=getattr(robot, "continuous", None))
-    if blend > 0 and not _corners_certified(certifier, traj, v, a):
+    # the blended corners' certificate in what is left of the budget; past it, or where a
+    # corner fails, the trajectory stops at every waypoint (on the certified edges exactly)
+    if blend > 0 and not _corners_certified(certifier, traj, v, a,
+                                            deadline=t0 + float(time_limit)):
         traj = time_parametrize(res.path, v, a, j, q_min=robot.q_min, q_max=robot.q_max,
                                 resolution=resolution, blend=0.0,
                                 continuous=getattr(robot, "continuous", None))
@@ -542,9 +548,10 @@ def plan_motion(
                       float(margin), cert, times)
 
 
-def _corners_certified(certifier, traj, v_max, a_max) -> bool:
+def _corners_certified(certifier, traj, v_max, a_max, *, deadline: float = math.inf) -> bool:
     """Whether every segment of ``traj`` that leaves the path's straight edges (a blended
-    corner) is certified free.
+    corner) is certified free before ``deadline`` (a ``time.perf_counter()`` value; False
+    when it passes first).
     """
     from graspplan.robot.certify import sampled_curve
     from graspplan.robot.trajectory import is_straight
@@ -554,7 +561,8 @@ def _corners_certified(certifier, traj, v_max, a_max) -> bool:
             continue
         t0, t1 = float(traj.boundaries[i]), float(traj.boundaries[i + 1])
         curve = sampled_curve(lambda t: traj.sample(t)[:2], t0, t1, v_max, a_max)
-        if not certifier.certify(curve).ok:
+        left = deadline - time.perf_counter()
+        if left <= 0 or not certifier.certify(curve, time_limit=left).ok:
             return False
     return True
 
