@@ -138,6 +138,35 @@ def test_clearance_validity_ramps_down_near_the_ends_only():
     assert 0.0 <= v.margin_at(near) < 0.01
 
 
+@pytest.mark.parametrize("name", ["panda", "ur5", "xarm7", "kinova_jaco2", "z1"])
+def test_hull_first_validity_answers_as_the_meshes_and_by_coal(name):
+    """ClearanceValidity's hull-first check gives the mesh-only check's verdict at every
+    state (hulls contain the meshes: "clear" on them is clear), including states near the
+    boxes and the ramp near the ends; and a state it calls valid has every active pair at
+    least the margin apart by coal's exact distance on the meshes."""
+    robot = load_robot(name)
+    checker = CollisionChecker(robot, _scene())
+    rng = np.random.default_rng(5)
+    qa, qb = robot.random_configuration(rng, 2)
+    fast = ClearanceValidity(checker, qa, qb, 0.01)
+    meshes = ClearanceValidity(checker, qa, qb, 0.01, hulls=False)
+    qs = np.vstack([robot.random_configuration(rng, 300),
+                    qa + 0.05 * rng.normal(size=(20, len(qa)))])
+    valid = 0
+    for q in qs:
+        got = fast(q)
+        assert got == meshes(q)
+        if got:
+            valid += 1
+            checker.update_placements(q)
+            need = fast.margin_at(q)
+            for k in range(len(checker.pairs)):
+                d = float(pin.computeDistance(checker.geom_model, checker.geom_data, k)
+                          .min_distance)
+                assert d >= need - 1e-6 or k in checker.soft_finger_pairs, (q, k, d, need)
+    assert 0 < valid < len(qs)  # both verdicts met
+
+
 def test_plan_motion_is_certified_and_its_trajectory_free_by_the_oracle():
     """A planned motion around the boxes: its path's certificate is ok, and its executed
     trajectory (sampled every 2 ms) has no contact by coal on the original meshes."""

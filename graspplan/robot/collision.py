@@ -413,7 +413,8 @@ class CollisionChecker:
         self._layout_known = False
         self._tool: tuple | None = None  # built by _tool_points() on first use
         self._base_se3 = pin.SE3.Identity()
-        self._margin_managers: dict[float, object] = {}  # see is_clear
+        self._margin_managers: dict[tuple[float, bool], object] = {}  # see margin_manager
+        self._hull_bp: list | None = None  # see _hull_broadphase_model
         self._sync_base()
 
     # ------------------------------------------------------------------------ construction
@@ -637,23 +638,53 @@ class CollisionChecker:
         return not pin.computeCollisions(self.model, self.data, self.margin_manager(margin),
                                          self.checked_q(q), True)
 
-    def margin_manager(self, margin: float):
+    def margin_manager(self, margin: float, *, hulls: bool = False):
         """The broadphase manager of :meth:`is_clear` at ``margin`` [m] (> 0; the manager of
         :meth:`is_free` at 0), built on first use: ``pin.computeCollisions(checker.model,
         checker.data, manager, q, True)`` is True where ``q`` is not clear (the scene placed
         for the robot's base as it was at the last call of a checker method).
+
+        With ``hulls``, the same check with every robot mesh replaced by its convex hull
+        (:func:`~graspplan.robot.geometry.robot_hulls`, which contains the mesh: "clear" there
+        implies clear on the meshes; "not clear" does not imply it), the environment as placed
+        at this call (ask again after moving the object).
         """
-        if margin <= 0.0:
+        if margin <= 0.0 and not hulls:
             return self._broadphase
-        mgr = self._margin_managers.get(margin)
+        key = (float(max(margin, 0.0)), hulls)
+        model = self._hull_broadphase_model() if hulls else self._bp_model
+        mgr = self._margin_managers.get(key)
         if mgr is None:
-            gd = pin.GeometryData(self._bp_model)
+            gd = pin.GeometryData(model)
             cold_start(gd)
-            for req in gd.collisionRequests:
-                req.security_margin = float(margin)
-            mgr = pin.BroadPhaseManager_NaiveCollisionManager(self.model, self._bp_model, gd)
-            self._margin_managers[margin] = mgr
+            if margin > 0.0:
+                for req in gd.collisionRequests:
+                    req.security_margin = float(margin)
+            else:  # contact only: the fingers' allowance in the object, as is_free
+                for p in self.soft_finger_pairs:
+                    gd.collisionRequests[p].security_margin = -self.max_finger_penetration
+            mgr = pin.BroadPhaseManager_NaiveCollisionManager(self.model, model, gd)
+            self._margin_managers[key] = mgr
         return mgr
+
+    def _hull_broadphase_model(self) -> pin.GeometryModel:
+        """The broadphase's model (environment first) with the robot's meshes as their convex
+        hulls, its environment placed as the broadphase's is now.
+        """
+        hit = self._hull_bp
+        if hit is None:
+            bm = self._bp_model.copy()
+            gos = bm.geometryObjects
+            for g, hull in enumerate(robot_hulls(self.robot_geometry_objects)):
+                if hull is not None:
+                    gos[self._n_env + g].geometry = hull
+            hit = self._hull_bp = [bm, -1]
+        if hit[1] != self._env_version:
+            src, dst = self._bp_model.geometryObjects, hit[0].geometryObjects
+            for e in range(self._n_env):
+                dst[e].placement = src[e].placement
+            hit[1] = self._env_version
+        return hit[0]
 
     def update_placements(self, q: ArrayLike) -> None:
         """Move the robot's geometry to configuration ``q`` (nq,) (and the base in step)."""

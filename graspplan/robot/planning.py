@@ -346,12 +346,14 @@ class ClearanceValidity:
     Within ``end_radius`` [rad] (joint-space distance) of the start or the goal the margin
     asked ramps down linearly to 0, in ``levels`` steps: a goal beside the object (every
     grasp) or a start on the table keeps contact-only checks around it, never for the whole
-    path. One C++ call a state (:meth:`CollisionChecker.is_clear`: the meshes with coal's
-    security margin).
+    path. A state is first checked on the robot meshes' convex hulls, which contain them
+    (clear there: clear), and only where they are not clear on the meshes themselves
+    (:meth:`CollisionChecker.is_clear`: the meshes with coal's security margin); ``hulls=False``
+    checks the meshes only. Either way, one or two C++ calls a state.
     """
 
     def __init__(self, checker, q_start: NDArray, q_goal: NDArray, margin: float,
-                 end_radius: float = 0.25, levels: int = 4):
+                 end_radius: float = 0.25, levels: int = 4, *, hulls: bool = True):
         import pinocchio as pin
 
         self.checker = checker
@@ -364,6 +366,8 @@ class ClearanceValidity:
         checker.is_free(self._a)  # places the scene for the robot's base
         self._managers = [checker.margin_manager(self.margin * k / self.levels)
                           for k in range(self.levels + 1)]
+        self._hulls = [checker.margin_manager(self.margin * k / self.levels, hulls=True)
+                       for k in range(self.levels + 1)] if hulls else None
         self._collides = pin.computeCollisions
         self._model, self._data = checker.model, checker.data
 
@@ -384,8 +388,11 @@ class ClearanceValidity:
         """Whether ``q`` (nq,) is valid: :meth:`CollisionChecker.is_clear` at the margin (one
         C++ call; ``q`` must be finite, of the robot's size).
         """
-        return not self._collides(self._model, self._data, self._managers[self._level(q)], q,
-                                  True)
+        level = self._level(q)
+        if self._hulls is not None and not self._collides(self._model, self._data,
+                                                          self._hulls[level], q, True):
+            return True  # clear of the hulls: clear of the meshes they contain
+        return not self._collides(self._model, self._data, self._managers[level], q, True)
 
 
 def plan_motion(
