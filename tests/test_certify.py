@@ -62,6 +62,37 @@ def test_certified_segments_are_free_and_refusals_name_a_real_contact(name):
     assert seen[True] and seen[False]  # both verdicts exercised
 
 
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova_jaco2"])
+def test_batched_certificate_gives_the_depth_first_verdicts(name):
+    """The breadth-first, batched certificate (the default) and the depth-first one accept
+    the same motions and name the same first contact: multi-segment paths through the boxes
+    (free and colliding), sampled trajectories, and every tightening threshold."""
+    from graspplan.robot.trajectory import time_parametrize
+
+    robot = load_robot(name)
+    checker = CollisionChecker(robot, _scene())
+    rng = np.random.default_rng(8)
+    batched, plain = MotionCertifier(checker), MotionCertifier(checker)
+    assert batched._batch is not None
+    plain._batch = None  # the depth-first pass only
+    seen = {True: 0, False: 0}
+    pairs = _free_pairs(robot, checker, rng, 8, 0.6)
+    for k, (qa, qb) in enumerate(pairs):
+        mid = 0.5 * (qa + qb) + 0.2 * rng.normal(size=len(qa))
+        path = np.stack([qa, np.clip(mid, robot.q_min, robot.q_max), qb])
+        batched.tighten_below = (np.inf, 0.1, 0.02)[k % 3]
+        a, b = batched.certify_path(path), plain.certify_path(path)
+        assert (a.ok, a.reason, a.at) == (b.ok, b.reason, b.at) or (
+            math.isnan(a.at) and math.isnan(b.at) and (a.ok, a.reason) == (b.ok, b.reason))
+        seen[a.ok] += 1
+    assert seen[True] and seen[False]
+    qa, qb = pairs[0]
+    traj = time_parametrize(np.stack([qa, qb]), robot.v_max, robot.a_max, robot.j_max)
+    curve = sampled_curve(lambda t: traj.sample(t)[:2], 0.0, traj.duration, robot.v_max,
+                          robot.a_max)
+    assert batched.certify(curve).ok == plain.certify(curve).ok
+
+
 def test_reach_weights_bound_every_vertex_motion():
     """No vertex of a link's geometry moves farther along a segment than the certificate's
     bound (each joint's reach times its travel), measured by FK of the vertices."""

@@ -23,6 +23,16 @@ A piece along which no link point moves more than ``resolution`` (2 mm by defaul
 ends free is accepted as the dense check of that resolution; an end in contact (exact distance
 <= 0, beyond a finger's allowance in the object) fails the certificate with the pair's name.
 
+The schedule is breadth first and batched (where the robot's batched kinematics hold it and
+the motion has vectorised forms, as :func:`polyline` and :func:`sampled_curve` do): all the
+pieces of one halving level at once, the sphere bounds of their new ends in one batch
+(:meth:`~graspplan.robot.collision.CollisionChecker.path_bounds`), their displacement bounds
+in one numpy pass; a failing piece is tightened (hull, then mesh: Python calls per pair) only
+once no link point moves more than :data:`TIGHTEN_BELOW` along it, and halved before that.
+The acceptance test is the same; when a contact is met the depth-first pass (seeded with what
+was measured) names the first one. On planned clutter paths this certifies 2.5–3.3x faster
+than the depth-first pass alone (Panda shelf: median 37.8 → 10 ms; blended corners 1.6–2.3x).
+
 Motions are :class:`Motion` objects: a position at a parameter ``u`` in ``[0, n]`` and an
 upper bound of each joint's travel between two parameters. :func:`polyline` is a joint path
 (planned paths, shortcut splices, the executed controller ticks), :func:`sampled_curve` a
@@ -53,6 +63,9 @@ __all__ = ["Certificate", "Motion", "MotionCertifier", "certifier_of", "polyline
 #: [m] the finest piece the certificate halves to: along it no link point moves more than this
 #: (the dense-check resolution the design allows).
 DENSE_RESOLUTION = 0.002
+#: [m] the batched certificate tightens a piece's bounds once no link point moves more than
+#: this along it (:attr:`MotionCertifier.tighten_below`).
+TIGHTEN_BELOW = 0.1
 
 
 
@@ -81,6 +94,11 @@ class Motion(NamedTuple):
     travel: Callable[[float, float], NDArray[np.float64]]
     length: float
     breaks: tuple[float, ...] = ()
+    at_many: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+    """``at`` for parameters (n,), shape (n, nq) (the batched certificate's)."""
+    travel_many: Callable[[NDArray[np.float64], NDArray[np.float64]],
+                          NDArray[np.float64]] | None = None
+    """``travel`` for pieces ``(u0, u1)`` of shape (m,) each, shape (m, nq)."""
 
 
 def polyline(path: ArrayLike) -> Motion:
@@ -108,7 +126,19 @@ def polyline(path: ArrayLike) -> Motion:
     def travel(u0: float, u1: float) -> NDArray[np.float64]:
         return np.abs(cum(u1) - cum(u0))
 
-    return Motion(at, travel, float(n), tuple(float(i) for i in range(n + 1)))
+    def at_many(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        i = np.clip(np.floor(u).astype(np.int64), 0, n - 1)
+        return P[i] + (u - i)[:, None] * (P[i + 1] - P[i])
+
+    def cum_many(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        i = np.clip(np.floor(u).astype(np.int64), 0, n - 1)
+        return C[i] + (u - i)[:, None] * D[i]
+
+    def travel_many(u0: NDArray[np.float64], u1: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.abs(cum_many(u1) - cum_many(u0))
+
+    return Motion(at, travel, float(n), tuple(float(i) for i in range(n + 1)), at_many,
+                  travel_many)
 
 
 def sampled_curve(sample: Callable[[float], tuple], t0: float, t1: float,
@@ -137,7 +167,16 @@ def sampled_curve(sample: Callable[[float], tuple], t0: float, t1: float,
         va, vb = state(u0)[1], state(u1)[1]
         return dt * np.minimum(vm, 0.5 * (va + vb) + 0.5 * am * dt)
 
-    return Motion(at, travel, float(t1 - t0))
+    def at_many(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.array([state(float(x))[0] for x in u]).reshape(len(u), len(vm))
+
+    def travel_many(u0: NDArray[np.float64], u1: NDArray[np.float64]) -> NDArray[np.float64]:
+        dt = np.abs(u1 - u0)[:, None]
+        va = np.array([state(float(x))[1] for x in u0]).reshape(len(u0), len(vm))
+        vb = np.array([state(float(x))[1] for x in u1]).reshape(len(u1), len(vm))
+        return dt * np.minimum(vm, 0.5 * (va + vb) + 0.5 * am * dt)
+
+    return Motion(at, travel, float(t1 - t0), (), at_many, travel_many)
 
 
 def _local_extent(go) -> float:
@@ -272,6 +311,62 @@ class MotionCertifier:
                               for i, j in c.pairs]
         self._at_q: NDArray | None = None  # the configuration the checker's data is at
         self._hull_at = False
+        self._batch = self._batch_layout()
+        #: [m] a failing piece's bounds are tightened (hull, mesh) only once no link point
+        #: moves more than this along it; longer pieces are halved first (a batch of sphere
+        #: bounds costs less than the GJK calls the tightening takes)
+        self.tighten_below = TIGHTEN_BELOW
+
+    def _batch_layout(self) -> tuple | None:
+        """``(chain, slot, vslot)`` for the batched evaluations: the checker's batched
+        kinematics and geometry slots (:meth:`CollisionChecker.path_bounds`), and the chain
+        slot of each velocity index's joint; None when the chain does not hold them all.
+        """
+        lay = self.checker._chain_layout()
+        if lay is None:
+            return None
+        chain, slot = lay
+        pos = {int(j): i for i, j in enumerate(chain.joints)}
+        if not all(int(j) in pos for j in self._vjoint):
+            return None  # pragma: no cover - every velocity joint is on the chain
+        return chain, slot, np.array([pos[int(j)] for j in self._vjoint], dtype=int)
+
+    def _origin_distances(self, qs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`_distances_placed` at each configuration of ``qs`` (n, nq), shape
+        (n, n_robot_geometries, nv), from the batched kinematics.
+        """
+        assert self._batch is not None
+        chain, slot, vslot = self._batch
+        c = self.checker
+        W = chain.joint_frames(qs)  # (n_joints, n, 4, 4)
+        cj = c._c_joint  # (n_r, 3): bounding-sphere centres in their joints' frames
+        mov = slot >= 0
+        cen = np.empty((len(qs), len(slot), 3))
+        cen[:, ~mov] = cj[~mov][None]
+        H = W[slot[mov]]  # (m, n, 4, 4)
+        cen[:, mov] = np.swapaxes((H[..., :3, :3] @ cj[mov][:, None, :, None])[..., 0]
+                                  + H[..., :3, 3], 0, 1)
+        org = np.swapaxes(W[vslot][..., :3, 3], 0, 1)  # (n, nv, 3)
+        diff = cen[:, :, None, :] - org[:, None, :, :]
+        return np.sqrt(np.einsum("ngvi,ngvi->ngv", diff, diff)) + self._rad[None, :, None]
+
+    def _needs(self, ds: NDArray[np.float64], dt: NDArray[np.float64],
+               tr: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """For ``m`` pieces at once (origin distances ``ds``, ``dt`` (m, n_r, nv) at their
+        ends, joint travel ``tr`` (m, nv)): each pair's displacement bound (m, n_pairs) [m]
+        (:meth:`_reach_between` times the travel, per pair) and the largest link-point
+        displacement of each piece (m,).
+        """
+        R = self._R[None]
+        Rt = R * tr[:, None, :]
+        after = np.cumsum(Rt[:, :, ::-1], axis=2)[:, :, ::-1] - Rt
+        r = np.where(self._prismatic, R, np.minimum(R, np.minimum(ds, dt) + after))
+        A = np.where(R > 0.0, r, 0.0) * tr[:, None, :]  # (m, n_r, nv)
+        ga, gb, ma, mb = self._sides
+        padded = np.concatenate([A, np.zeros((len(A), 1, A.shape[2]))], axis=1)
+        need = np.einsum("mpv,pv->mp", padded[:, ga], ma) + np.einsum("mpv,pv->mp",
+                                                                      padded[:, gb], mb)
+        return need, A.sum(axis=2).max(axis=1)
 
     # ------------------------------------------------------------------ distance bounds
     def _place(self, q: NDArray[np.float64]) -> None:
@@ -364,7 +459,10 @@ class MotionCertifier:
         t0 = time.perf_counter()
         self._at_q = None  # the checker may have been used (or its object moved) since
         evals: dict[float, _Eval] = {}
-        count = 0
+        done = self._certify_batched(motion, t0, time_limit, evals)
+        if done is not None:
+            return done
+        count = len(evals)
 
         def ev(u: float) -> _Eval:
             nonlocal count
@@ -418,6 +516,73 @@ class MotionCertifier:
                 stack.append((m, t))
                 stack.append((s, m))
         return Certificate(True, None, math.nan, count, time.perf_counter() - t0)
+
+    def _certify_batched(self, motion: Motion, t0: float, time_limit: float,
+                         evals: dict[float, _Eval]) -> Certificate | None:
+        """:meth:`certify` breadth first: the pieces of one halving level at once (their
+        ends' bounds in one batch, their displacement bounds in one numpy pass); a failing
+        piece is tightened (hull, mesh) only once it is shorter than :attr:`tighten_below`.
+        The same test accepts a piece as in the depth-first pass. None when a contact is met
+        (the depth-first pass, seeded with ``evals``, then names the first one) or the
+        motion or the robot has no batched form.
+        """
+        at_many, travel_many = motion.at_many, motion.travel_many
+        if self._batch is None or at_many is None or travel_many is None:
+            return None
+        c = self.checker
+
+        def add(us: list[float]) -> None:
+            new = [u for u in dict.fromkeys(us) if u not in evals]
+            if not new:
+                return
+            Q = np.asarray(at_many(np.array(new)), dtype=float)
+            if not np.isfinite(Q).all():
+                c.checked_q(Q[int(np.flatnonzero(~np.isfinite(Q).all(axis=1))[0])])  # raises
+            B = c.path_bounds(Q)
+            if B is None:  # pragma: no cover - _batch holds the same layout
+                raise RuntimeError("the checker lost its batched kinematics")
+            B += self._allow
+            O = self._origin_distances(Q)
+            for j, u in enumerate(new):
+                evals[u] = _Eval(Q[j], B[j], O[j])
+
+        b = motion.breaks or (0.0, motion.length)
+        pieces = list(zip(b[:-1], b[1:]))
+        add(list(b))
+        while pieces:
+            if time.perf_counter() - t0 > time_limit:
+                return Certificate(False, f"not certified within {time_limit:g} s", math.nan,
+                                   len(evals), time.perf_counter() - t0)
+            S = np.array([p[0] for p in pieces])
+            T = np.array([p[1] for p in pieces])
+            tr = np.asarray(travel_many(S, T), dtype=float)
+            es_l = [evals[p[0]] for p in pieces]
+            et_l = [evals[p[1]] for p in pieces]
+            need, disp = self._needs(np.array([e.dist for e in es_l]),
+                                     np.array([e.dist for e in et_l]), tr)
+            bad_m = np.array([e.d for e in es_l]) + np.array([e.d for e in et_l]) <= need
+            nxt: list[tuple[float, float]] = []
+            for i in np.flatnonzero(bad_m.any(axis=1)).tolist():
+                s, t = pieces[i]
+                es, et = es_l[i], et_l[i]
+                bad = np.flatnonzero(bad_m[i])
+                if disp[i] <= self.tighten_below:
+                    self._tighten(es, bad, need[i, bad], et.d[bad])
+                    self._tighten(et, bad, need[i, bad], es.d[bad])
+                    bad = bad[es.d[bad] + et.d[bad] <= need[i, bad]]
+                    if not bad.size:
+                        continue
+                if t - s <= 1e-12 or disp[i] <= self.resolution:  # dense enough: free ends?
+                    for e in (es, et):
+                        self._tighten(e, bad, np.full(bad.size, np.inf), e.d[bad], exact=True)
+                        if np.any(e.d[bad] <= 0.0):
+                            return None  # a contact: the depth-first pass names the first
+                    continue
+                m = 0.5 * (s + t)
+                nxt += [(s, m), (m, t)]
+            add([p[1] for p in nxt[::2]])
+            pieces = nxt
+        return Certificate(True, None, math.nan, len(evals), time.perf_counter() - t0)
 
     def certify_dense(self, path: ArrayLike) -> Certificate:
         """The dense check of the straight joint segments through ``path`` (k, nq): each

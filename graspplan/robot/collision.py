@@ -368,6 +368,7 @@ class CollisionChecker:
         # the environment's boxes (local AABBs) and the robot-environment pairs they bound
         # (not the table's: its plane bounds them)
         self._re_idx = np.array([k for k, (_, j, _) in enumerate(pairs) if j >= n_r], dtype=int)
+        self._self_idx = np.array([k for k, (_, j, _) in enumerate(pairs) if j < n_r], dtype=int)
         self._b_idx = np.array([k for k, (i, j, kind) in enumerate(pairs)
                                 if j >= n_r and kind != _TABLE], dtype=int)
         self._b_rob = np.array([pairs[k][0] for k in self._b_idx], dtype=int)
@@ -787,12 +788,12 @@ class CollisionChecker:
         return self._chain_gaps(chain, slot, qs)
 
     def _chain_gaps(self, chain, slot: NDArray[np.int64], qs: NDArray[np.float64], *,
-                    boxes: bool = True) -> NDArray[np.float64]:
+                    boxes: bool = True, self_pairs: bool = False) -> NDArray[np.float64]:
         """The robot–environment pairs' bounding-sphere gaps of :meth:`_gaps` at
         configurations ``qs`` (n, nq), shape (n, n_pairs), from ``chain.joint_frames``
         (``slot``: see :meth:`_chain_layout`), lowered by ``_GAP_SLACK``; with ``boxes``
         tightened by the environment bodies' boxes (:func:`_sphere_box_gaps`). The self pairs
-        are not bounded here (``inf``).
+        are bounded only with ``self_pairs`` (else ``inf``).
         """
         self._sync_base()
         n_r, n = self.robot_geometries, len(qs)
@@ -807,6 +808,10 @@ class CollisionChecker:
         d = rob[self._pi[rows]] - self.world_centres[self._pj[rows]][:, None, :]
         gaps = np.full((len(self.pairs), n), math.inf)
         gaps[rows] = np.sqrt(np.einsum("pni,pni->pn", d, d)) - self._r_pair[rows, None]
+        if self_pairs and self._self_idx.size:
+            sr = self._self_idx
+            d = rob[self._pi[sr]] - rob[self._pj[sr]]
+            gaps[sr] = np.sqrt(np.einsum("pni,pni->pn", d, d)) - self._r_pair[sr, None]
         if self._t_idx.size:
             n_b, p_b = self._table_plane
             gaps[self._t_idx] = rob[self._t_geom] @ n_b - (p_b @ n_b) - self._t_r[:, None]
@@ -816,6 +821,20 @@ class CollisionChecker:
                                                  *self._env_frames(), self._b_env, self._b_lo,
                                                  self._b_hi)
         return gaps.T - _GAP_SLACK
+
+    def path_bounds(self, qs: ArrayLike) -> NDArray[np.float64] | None:
+        """Lower bounds of every active pair's signed distance (coal's, on the meshes) at each
+        configuration of ``qs`` (n, nq) at once, shape (n, n_pairs) [m]: the bounding-sphere
+        gaps of :meth:`sphere_gaps` from the batched kinematics, the environment pairs
+        tightened by the bodies' boxes; None where the batched kinematics do not hold the
+        robot.
+        """
+        lay = self._chain_layout()
+        if lay is None:
+            return None
+        chain, slot = lay
+        return self._chain_gaps(chain, slot, np.atleast_2d(np.asarray(qs, dtype=float)),
+                                self_pairs=True)
 
     def _env_frames(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The environment geometries' rotations (n_env, 3, 3) and origins (n_env, 3) in the
