@@ -657,7 +657,7 @@ class CollisionChecker:
         mgr = self._margin_managers.get(key)
         if mgr is None:
             gd = pin.GeometryData(model)
-            cold_start(gd)
+            cold_start(gd, distances=False)  # a manager only asks collisions
             if margin > 0.0:
                 for req in gd.collisionRequests:
                     req.security_margin = float(margin)

@@ -305,8 +305,9 @@ def shape_geometry(shape: Shape) -> coal.CollisionGeometry:
     raise SceneError(f"{shape.name}: unknown shape kind {shape.kind!r}")  # pragma: no cover
 
 
-def cold_start(gd: pin.GeometryData) -> None:
-    """Start every GJK of ``gd`` from coal's default guess.
+def cold_start(gd: pin.GeometryData, *, distances: bool = True) -> None:
+    """Start every GJK of ``gd`` from coal's default guess (its distance queries' too unless
+    not ``distances``: a collision-only data, ~0.35 ms less).
 
     Pinocchio's ``GeometryData`` warm-starts each pair's GJK from the pair's previous query,
     so an answer depends (in its last digits, up to GJK's tolerance) on what was asked before.
@@ -315,7 +316,8 @@ def cold_start(gd: pin.GeometryData) -> None:
     """
     with warnings.catch_warnings():  # coal 3 deprecates the flag that Pinocchio sets
         warnings.simplefilter("ignore", DeprecationWarning)
-        for reqs in (gd.collisionRequests, gd.distanceRequests):
+        for reqs in ((gd.collisionRequests, gd.distanceRequests) if distances
+                     else (gd.collisionRequests,)):
             for req in reqs:
                 if getattr(req, "enable_cached_gjk_guess", False):
                     req.enable_cached_gjk_guess = False

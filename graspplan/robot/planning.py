@@ -259,7 +259,7 @@ def plan_path(
         try:
             for i in range(n):
                 buf[i] = state[i]
-            return bool(is_valid(buf.copy()))
+            return bool(is_valid(buf))  # is_valid keeps no reference to it (documented)
         except Exception as e:  # noqa: BLE001 - re-raised after solve
             errors.append(e)
             return False
@@ -346,8 +346,8 @@ class ClearanceValidity:
     Within ``end_radius`` [rad] (joint-space distance) of the start or the goal the margin
     asked ramps down linearly to 0, in ``levels`` steps: a goal beside the object (every
     grasp) or a start on the table keeps contact-only checks around it, never for the whole
-    path. A state is first checked on the robot meshes' convex hulls, which contain them
-    (clear there: clear), and only where they are not clear on the meshes themselves
+    path. A state away from the ends is first checked on the robot meshes' convex hulls, which
+    contain them (clear there: clear), and only where they are not clear on the meshes themselves
     (:meth:`CollisionChecker.is_clear`: the meshes with coal's security margin); ``hulls=False``
     checks the meshes only. Either way, one or two C++ calls a state.
     """
@@ -362,23 +362,24 @@ class ClearanceValidity:
         self.levels = int(levels)
         self._a = np.array(q_start, dtype=float)
         self._b = np.array(q_goal, dtype=float)
-        self._r2 = self.end_radius ** 2
+        self._al, self._bl = self._a.tolist(), self._b.tolist()
         checker.is_free(self._a)  # places the scene for the robot's base
         self._managers = [checker.margin_manager(self.margin * k / self.levels)
                           for k in range(self.levels + 1)]
-        self._hulls = [checker.margin_manager(self.margin * k / self.levels, hulls=True)
-                       for k in range(self.levels + 1)] if hulls else None
+        # the hulls first at the full margin only (nearly every state asked; the ramp's
+        # levels see a few dozen states a plan, not worth a manager each)
+        self._hull = checker.margin_manager(self.margin, hulls=True) if hulls else None
         self._collides = pin.computeCollisions
         self._model, self._data = checker.model, checker.data
 
     def _level(self, q: NDArray) -> int:
         if self.margin <= 0:
             return 0
-        da, db = q - self._a, q - self._b
-        d2 = min(float(da @ da), float(db @ db))
-        if d2 >= self._r2:
+        ql = q.tolist()  # math.dist on float lists: ~1 µs, a third of numpy's on 7 numbers
+        d = min(math.dist(ql, self._al), math.dist(ql, self._bl))
+        if d >= self.end_radius:
             return self.levels
-        return int(math.floor(math.sqrt(d2) / self.end_radius * self.levels))
+        return int(math.floor(d / self.end_radius * self.levels))
 
     def margin_at(self, q: NDArray) -> float:
         """[m] the margin asked at ``q`` (nq,)."""
@@ -389,8 +390,8 @@ class ClearanceValidity:
         C++ call; ``q`` must be finite, of the robot's size).
         """
         level = self._level(q)
-        if self._hulls is not None and not self._collides(self._model, self._data,
-                                                          self._hulls[level], q, True):
+        if level == self.levels and self._hull is not None \
+                and not self._collides(self._model, self._data, self._hull, q, True):
             return True  # clear of the hulls: clear of the meshes they contain
         return not self._collides(self._model, self._data, self._managers[level], q, True)
 
