@@ -42,7 +42,7 @@ from graspplan.sim.hand import PAD_DEPTH
 from graspplan.sim.objects import ObjectBody
 from graspplan.sim.protocol import Protocol, TrialResult
 from graspplan.sim.ranking import executable_clusters, rank_by_experience
-from graspplan.sim.success import RIDGE, firm_probability, success_model
+from graspplan.sim.success import RIDGE, firm_probability, pads_inside, success_model
 
 __all__ = ["Trial", "table_placements", "run_cluster_trials", "experience", "wilson",
            "firm_probability", "rank_by_experience", "executable_clusters", "RIDGE",
@@ -230,7 +230,8 @@ def experience(model, trials: list[Trial], rejected: dict[str, collections.Count
             entry["success_model"] = success_model(
                 c.mean, c.covariance, c.orientation.type == "girdle", com,
                 np.array([t.grasp for t in ts]), [t.girdle_angle for t in ts],
-                np.array([t.result.firm for t in ts], dtype=float))
+                np.array([t.result.firm for t in ts], dtype=float),
+                pads=[pads_inside(t.result) for t in ts], orientation=c.orientation.axes)
         if menu is not None and rng is not None:
             entry["log_density_quantiles"] = density_quantiles(menu, c.name, rng)
         out["clusters"][c.name] = entry
