@@ -6,8 +6,10 @@ with an ``experience`` section (docs/model-format.md, :mod:`graspplan.sim.trials
 ``select`` then uses to rank by the probability of a firm hold times the density's quantile in
 its cluster (:mod:`graspplan.sim.ranking`), skipping the clusters a parallel jaw cannot execute
 (no trial got past the start, or wider than the stroke with clearance). The default of 96
-trials a cluster gives the success model (eight weights) about a dozen outcomes per weight; with
-48 the physics benchmark's firm share after refine was 2–3 points lower on both of its seeds.
+trials a cluster gives the success model's two factors (the contact inside the pads, and the
+hold given it: 7 or 9 weights and 6 or 8, :mod:`graspplan.sim.success`) about a dozen outcomes
+per weight; with 48 the physics benchmark's firm share after refine was 2–3 points lower on
+both of its seeds (measured with the single-factor model of the previous version).
 """
 
 from __future__ import annotations
