@@ -193,3 +193,17 @@ def test_a_stored_single_factor_model_still_evaluates_with_its_own_features():
     z5 = float(np.dot(f[:5], old["weights"]))
     assert firm_probability({"trials": 48, "firm": 7, "success_model": old}, grasp,
                             phi) == pytest.approx(1 / (1 + math.exp(-z5)))
+
+
+def test_an_unknown_feature_is_refused_by_name():
+    from graspplan.errors import InputError
+
+    sm = {"kind": "logistic", "features": ["1", "depth^3"], "weights": [0.0, 1.0],
+          "mean": [0, 0, 0], "axes": np.eye(3).tolist(), "scales": [0.01] * 3}
+    with pytest.raises(InputError, match="'depth\\^3' is unknown"):
+        firm_probability({"trials": 1, "firm": 0, "success_model": sm}, [0, 0, 0, *DOWN], None)
+    # a pads feature needs the model's orientation: without it, refused too
+    sm2 = dict(sm, kind="logistic-product", factors=[
+        {"target": "pads", "features": ["1", "tilt_x"], "weights": [0.0, 1.0]}])
+    with pytest.raises(InputError, match="'tilt_x' is unknown or has no value"):
+        firm_probability({"trials": 1, "firm": 0, "success_model": sm2}, [0, 0, 0, *DOWN], None)

@@ -239,34 +239,33 @@ def design_matrix(names, S: NDArray, phi: NDArray | None, lever: NDArray | None,
     tilt : ndarray of shape (n, 3), optional
         :func:`mode_tilts` [rad] (needed by the tilt features).
     """
+    known = set(FEATURES + GIRDLE_FEATURES + LEGACY_GIRDLE_FEATURES + PAD_FEATURES
+                + PAD_WATSON_FEATURES)
     cols = []
     for f in names:
+        base, _, power = str(f).partition("^")
         v = None
-        if f == "1":
+        if f not in known:
+            pass
+        elif base == "1":
             v = np.ones(len(S))
-        elif f == "s1":
-            v = S[:, 0]
-        elif f == "s1^2":
-            v = S[:, 0] ** 2
-        elif f == "s2":
-            v = S[:, 1]
-        elif f == "s3":
-            v = S[:, 2]
-        elif f == "lever" and lever is not None:
+        elif base in ("s1", "s2", "s3"):
+            v = S[:, int(base[1]) - 1]
+        elif base == "lever" and lever is not None:
             v = np.asarray(lever) / LEVER_SCALE
         elif f in LEGACY_GIRDLE_FEATURES and phi is not None:
             v = np.cos(phi) if f == "cos(phi)" else np.sin(phi)
         elif f in GIRDLE_FEATURES and theta is not None:
             v = np.cos(theta) if f == "cos(theta)" else np.sin(theta)
-        elif f.split("^")[0] in ("depth", "lateral") and offsets is not None:
-            k = 2 if f.startswith("depth") else 0
+        elif base in ("depth", "lateral") and offsets is not None:
+            k = 2 if base == "depth" else 0
             v = offsets[0][:, k] / offsets[1][:, k]
-        elif f.split("^")[0] in ("tilt_x", "tilt_z") and tilt is not None:
-            v = tilt[:, 0 if f.startswith("tilt_x") else 2] / TILT_SCALE
+        elif base in ("tilt_x", "tilt_z") and tilt is not None:
+            v = tilt[:, 0 if base == "tilt_x" else 2] / TILT_SCALE
         if v is None:
             raise InputError(f"experience: the success model's feature {f!r} is unknown or "
                              "has no value")
-        cols.append(v ** 2 if f.endswith("^2") and f != "s1^2" else v)
+        cols.append(v ** 2 if power == "2" else v)
     return np.column_stack(cols)
 
 
