@@ -189,6 +189,10 @@ def test_refine_then_select_ranks_by_experience(capsys, tmp_path):
     assert exp["robot"] == "panda" and set(exp["clusters"]) == {"head-a", "head-b", "handle"}
     h = exp["clusters"]["handle"]
     assert h["trials"] >= 1 and h["executable"] is True and "success_model" in h
+    sm = h["success_model"]  # two factors: the contact inside the pads, the hold given it
+    assert sm["kind"] == "logistic-product" and len(sm["orientation"]) == 2  # a girdle
+    assert [f["target"] for f in sm["factors"]][-1] == "firm"
+    assert all(len(f["features"]) == len(f["weights"]) for f in sm["factors"])
     assert 0 <= h["firm"] <= h["holds"] <= h["trials"]
     assert h["width_mm"] == pytest.approx(30, abs=2)
     ref = h["log_density_quantiles"]
