@@ -58,7 +58,8 @@ from graspplan.robot.geometry import convex_meshes
 from graspplan.robot.paths import densify, pieces
 
 __all__ = ["Certificate", "Motion", "MotionCertifier", "certifier_of", "polyline",
-           "sampled_curve", "pair_weights", "geometry_reach", "DENSE_RESOLUTION"]
+           "sampled_curve", "pair_weights", "geometry_reach", "DENSE_RESOLUTION",
+           "TIGHTEN_BELOW"]
 
 #: [m] the finest piece the certificate halves to: along it no link point moves more than this
 #: (the dense-check resolution the design allows).
@@ -322,7 +323,7 @@ class MotionCertifier:
         kinematics and geometry slots (:meth:`CollisionChecker.path_bounds`), and the chain
         slot of each velocity index's joint; None when the chain does not hold them all.
         """
-        lay = self.checker._chain_layout()
+        lay = self.checker.batched_kinematics()
         if lay is None:
             return None
         chain, slot = lay
@@ -339,7 +340,7 @@ class MotionCertifier:
         chain, slot, vslot = self._batch
         c = self.checker
         W = chain.joint_frames(qs)  # (n_joints, n, 4, 4)
-        cj = c._c_joint  # (n_r, 3): bounding-sphere centres in their joints' frames
+        cj = c.local_sphere_centres  # (n_r, 3): bounding spheres in their joints' frames
         mov = slot >= 0
         cen = np.empty((len(qs), len(slot), 3))
         cen[:, ~mov] = cj[~mov][None]

@@ -822,6 +822,20 @@ class CollisionChecker:
                                                  self._b_hi)
         return gaps.T - _GAP_SLACK
 
+    def batched_kinematics(self) -> tuple | None:
+        """``(chain, slot)``: the robot's batched kinematics
+        (:class:`~graspplan.robot.kinematics.KinematicChain`) and, per robot geometry, the
+        chain index of its parent joint (-1: fixed to the base); None where the chain does not
+        hold every geometry (then :meth:`path_bounds` is None too).
+        """
+        return self._chain_layout()
+
+    @property
+    def local_sphere_centres(self) -> NDArray[np.float64]:
+        """(n_robot_geometries, 3) [m]: each robot geometry's bounding-sphere centre in its
+        parent joint's frame (radius :attr:`sphere_radii`)."""
+        return self._c_joint
+
     def path_bounds(self, qs: ArrayLike) -> NDArray[np.float64] | None:
         """Lower bounds of every active pair's signed distance (coal's, on the meshes) at each
         configuration of ``qs`` (n, nq) at once, shape (n, n_pairs) [m]: the bounding-sphere
