@@ -833,7 +833,8 @@ class CollisionChecker:
     @property
     def local_sphere_centres(self) -> NDArray[np.float64]:
         """(n_robot_geometries, 3) [m]: each robot geometry's bounding-sphere centre in its
-        parent joint's frame (radius :attr:`sphere_radii`)."""
+        parent joint's frame (radius :attr:`sphere_radii`).
+        """
         return self._c_joint
 
     def path_bounds(self, qs: ArrayLike) -> NDArray[np.float64] | None:
