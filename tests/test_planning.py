@@ -174,3 +174,37 @@ def test_plan_motion_keeps_the_margin_and_tracks_with_the_collision_limit(pillar
             worst = min(worst, ref.distance(q))
     assert worst >= 0.01
     assert np.abs(q - q_goal).max() < 0.02  # it got there
+
+
+def test_the_fallback_planner_searches_what_the_first_leaves(pillar_scene, monkeypatch):
+    """plan_motion's portfolio: the first planner in 40 % of the search budget; where it finds
+    no path the fallback (LBKPIECE1 by default) searches in the rest, and the result names
+    it; with fallback=None the first planner has the whole budget; a bad name is refused."""
+    import graspplan.robot.planning as planning
+
+    r, q_goal, obstacles, checker = pillar_scene
+    real = planning.plan_path
+    calls = []
+
+    def first_fails(robot, qa, qb, is_valid, *, planner, time_limit, **kw):
+        calls.append((planner, time_limit))
+        if planner == "RRTConnect":  # as if the search ran out of its share
+            return planning.PlanResult(False, np.zeros((0, robot.nq)),
+                                       f"no path found within {time_limit:.3g} s by RRTConnect",
+                                       planner, time_limit, float("nan"))
+        return real(robot, qa, qb, is_valid, planner=planner, time_limit=time_limit,
+                    try_straight=False, **kw)
+
+    monkeypatch.setattr(planning, "plan_path", first_fails)
+    plan = plan_motion(r, checker, r.q_home, q_goal, seed=3, time_limit=2.0)
+    assert [p for p, _ in calls] == ["RRTConnect", "LBKPIECE1"]
+    assert calls[0][1] == pytest.approx(0.4 * 0.8 * 2.0, rel=0.05)  # its share
+    assert calls[1][1] > calls[0][1]  # the rest
+    assert plan.result.success and plan.result.planner == "LBKPIECE1"
+    assert plan.certificate is not None and plan.certificate.ok
+    calls.clear()
+    alone = plan_motion(r, checker, r.q_home, q_goal, seed=3, time_limit=2.0, fallback=None)
+    assert [p for p, _ in calls] == ["RRTConnect"] and not alone.result.success
+    assert calls[0][1] == pytest.approx(0.8 * 2.0, rel=0.05)
+    with pytest.raises(InputError, match="unknown fallback planner 'Nope'"):
+        plan_motion(r, checker, r.q_home, q_goal, fallback="Nope")

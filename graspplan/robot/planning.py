@@ -46,8 +46,8 @@ if TYPE_CHECKING:
     from graspplan.robot.certify import Certificate
     from graspplan.robot.trajectory import JointTrajectory
 
-__all__ = ["PLANNERS", "PlanResult", "MotionPlan", "ClearanceValidity", "plan_path",
-           "plan_motion", "path_length", "check_path_dense"]
+__all__ = ["PLANNERS", "DEFAULT_FALLBACK", "PlanResult", "MotionPlan", "ClearanceValidity",
+           "plan_path", "plan_motion", "path_length", "check_path_dense"]
 
 #: OMPL geometric planners selectable by name (single-query, no optimisation objective needed).
 #: The optimising ones (``*star``, AORRTC) use their whole time limit.
@@ -337,6 +337,13 @@ class MotionPlan(NamedTuple):
 
 #: The share of ``plan_motion``'s time budget kept for the certificate.
 _CERTIFY_SHARE = 0.2
+#: The share of the search budget the first planner has while a fallback waits.
+_FIRST_SHARE = 0.4
+#: ``plan_motion``'s fallback planner: where RRTConnect has not found a path in its share,
+#: LBKPIECE1 takes the rest (on the clutter benchmark's cages it solves what RRTConnect
+#: misses: 16 / 16 of the hardest problems against 11 / 16, while RRTConnect is 10–70 %
+#: faster on the other families).
+DEFAULT_FALLBACK = "LBKPIECE1"
 
 
 class ClearanceValidity:
@@ -411,6 +418,7 @@ def plan_motion(
     end_radius: float = 0.25,
     fingers=None,
     blend: float = 0.9,
+    fallback: str | None = DEFAULT_FALLBACK,
 ) -> MotionPlan:
     """Plan, certify and time-parametrise a collision-free joint motion in a scene.
 
@@ -454,6 +462,11 @@ def plan_motion(
         In [0, 1]: the corner speed of the trajectory (:func:`~graspplan.robot.trajectory.
         time_parametrize`); 0 stops at every waypoint, on the certified edges exactly (no
         corner to certify).
+    fallback : str or None
+        A second planner of :data:`PLANNERS` (:data:`DEFAULT_FALLBACK`): ``planner`` searches
+        in 40 % of the search budget, and where it finds no path the fallback searches in
+        what is left (``result.planner`` names the one that found it); None: ``planner``
+        alone, in the whole budget.
 
     Returns
     -------
@@ -463,7 +476,7 @@ def plan_motion(
     ------
     InputError
         As :func:`plan_path`; a negative margin or end radius, a scale outside (0, 1], a
-        finger opening outside the URDF's limits.
+        finger opening outside the URDF's limits, an unknown fallback planner.
     """
     from graspplan.robot.certify import certifier_of, polyline
     from graspplan.robot.trajectory import time_parametrize
@@ -479,6 +492,9 @@ def plan_motion(
             and time_limit > 0):
         raise InputError(f"planning time must be a positive number of seconds, got "
                          f"{time_limit!r}")
+    if fallback is not None and fallback not in PLANNERS:
+        raise InputError(f"unknown fallback planner {fallback!r}; valid planners: "
+                         f"{', '.join(PLANNERS)}")
     qa = robot.check_q(q_start, what="q_start", within_limits=True)
     qb = robot.check_q(q_goal, what="q_goal", within_limits=True)
     if fingers is not None:
@@ -490,14 +506,16 @@ def plan_motion(
     cert = None
     res = None
     step = resolution
-    for attempt in range(3):
+    queue = [planner] + ([fallback] if fallback is not None and fallback != planner else [])
+    for attempt in range(4):
         left = time_limit - (time.perf_counter() - t0)
         if left <= 0:
             break
-        # the search and the simplification in 80 % of what is left: the certificate's share
-        res = plan_path(robot, qa, qb, is_valid, planner=planner,
-                        time_limit=left * (1.0 - _CERTIFY_SHARE), resolution=step,
-                        seed=seed + attempt)
+        # the search and the simplification in 80 % of what is left: the certificate's share;
+        # the first planner in a share of that while a fallback waits
+        budget = left * (1.0 - _CERTIFY_SHARE) * (_FIRST_SHARE if len(queue) > 1 else 1.0)
+        res = plan_path(robot, qa, qb, is_valid, planner=queue[0], time_limit=budget,
+                        resolution=step, seed=seed + attempt)
         if math.isfinite(res.solve_time):
             times["plan"] += res.solve_time
         else:
@@ -505,6 +523,9 @@ def plan_motion(
         if math.isfinite(res.simplify_time):
             times["simplify"] += res.simplify_time
         if not res.success:
+            if len(queue) > 1 and res.reason.startswith("no path found within"):
+                queue.pop(0)  # the fallback searches in what is left
+                continue
             break
         tc = time.perf_counter()
         left = max(1e-3, time_limit - (tc - t0))
