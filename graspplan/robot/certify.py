@@ -197,16 +197,28 @@ def _local_extent(go) -> float:
                  + geo.aabb_radius)
 
 
+_REACH_CACHE: dict[tuple[int, int], tuple[object, object, NDArray[np.float64]]] = {}
+
+
 def geometry_reach(checker) -> NDArray[np.float64]:
     """``R`` (n_robot_geometries, nv): for each robot geometry of ``checker``, each joint's
     reach (:func:`~graspplan.robot.distances.body_reach`: an upper bound of the distance from
     the joint's origin to the geometry's points, whatever the configuration; 1 for a
     prismatic joint, 0 for a joint that does not move it).
+
+    A property of the robot's collision model alone (not of the scene): cached per model and
+    robot geometry (the checker's, themselves cached per robot file and finger opening).
     """
-    model = checker.model
+    model, rgeom = checker.model, checker.robot_geometry_objects
+    key = (id(model), id(rgeom))
+    hit = _REACH_CACHE.get(key)
+    if hit is not None and hit[0] is model and hit[1] is rgeom:
+        return hit[2].copy()
     gos = checker.geom_model.geometryObjects
-    return np.array([body_reach(model, int(gos[g].parentJoint), _local_extent(gos[g]))
-                     for g in range(checker.robot_geometries)]).reshape(-1, model.nv)
+    R = np.array([body_reach(model, int(gos[g].parentJoint), _local_extent(gos[g]))
+                  for g in range(checker.robot_geometries)]).reshape(-1, model.nv)
+    _REACH_CACHE[key] = (model, rgeom, R)
+    return R.copy()
 
 
 def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
@@ -215,7 +227,7 @@ def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     environment pair; for a self pair, the joints that move one link but not the other (the
     joints common to both move them rigidly together).
     """
-    model = checker.model
+    model, rgeom = checker.model, checker.robot_geometry_objects
     gos = checker.geom_model.geometryObjects
     n_r = checker.robot_geometries
     n = len(checker.pairs)
@@ -223,20 +235,32 @@ def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     gb = np.full(n, -1, dtype=int)
     ma = np.ones((n, model.nv))
     mb = np.zeros((n, model.nv))
+    key = (id(model), id(rgeom))
+    hit = _SIDES_CACHE.get(key)
+    if hit is None or hit[0] is not model or hit[1] is not rgeom:
+        hit = _SIDES_CACHE[key] = (model, rgeom, {})
+    masks = hit[2]  # (i, j) -> the self pair's rows of ma and mb (the robot's, not the scene's)
     for k, (i, j) in enumerate(checker.pairs):
         ga[k] = i
         if j < n_r:
             gb[k] = j
-            si = set(model.supports[int(gos[i].parentJoint)])
-            sj = set(model.supports[int(gos[j].parentJoint)])
-            ma[k] = 0.0
-            for J in si - sj:
-                if J > 0:
-                    ma[k, model.joints[J].idx_v] = 1.0
-            for J in sj - si:
-                if J > 0:
-                    mb[k, model.joints[J].idx_v] = 1.0
+            m = masks.get((i, j))
+            if m is None:
+                a, b = np.zeros(model.nv), np.zeros(model.nv)
+                si = set(model.supports[int(gos[i].parentJoint)])
+                sj = set(model.supports[int(gos[j].parentJoint)])
+                for J in si - sj:
+                    if J > 0:
+                        a[model.joints[J].idx_v] = 1.0
+                for J in sj - si:
+                    if J > 0:
+                        b[model.joints[J].idx_v] = 1.0
+                m = masks[(i, j)] = (a, b)
+            ma[k], mb[k] = m
     return ga, gb, ma, mb
+
+
+_SIDES_CACHE: dict[tuple[int, int], tuple[object, object, dict]] = {}
 
 
 def _pair_rows(rows: NDArray[np.float64], sides: tuple) -> NDArray[np.float64]:
