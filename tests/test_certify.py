@@ -139,11 +139,21 @@ def test_sampled_curve_travel_bounds_the_curve():
     traj = time_parametrize(path, robot.v_max, robot.a_max, robot.j_max)
     m = sampled_curve(lambda t: traj.sample(t)[:2], 0.0, traj.duration, robot.v_max,
                       robot.a_max)
-    for u0, u1 in [(0.0, m.length), (0.1, 0.3), (0.5 * m.length, m.length)]:
+    pieces = [(0.0, m.length), (0.1, 0.3), (0.5 * m.length, m.length)]
+    pieces += [tuple(sorted(rng.uniform(0.0, m.length, 2))) for _ in range(40)]
+    starts = np.linspace(0.0, m.length, 80, endpoint=False)
+    pieces += list(zip(starts, starts + m.length / 80))  # short pieces: mostly one way
+    exact = 0
+    for u0, u1 in pieces:
         ts = np.linspace(u0, u1, 2000)
         qs = np.array([traj.sample(t).q for t in ts])
         actual = np.abs(np.diff(qs, axis=0)).sum(axis=0)
-        assert np.all(actual <= m.travel(u0, u1) + 1e-9)
+        bound = m.travel(u0, u1)
+        assert np.all(actual <= bound + 1e-9), (u0, u1)
+        exact += int(np.sum(np.isclose(bound, np.abs(qs[-1] - qs[0]), rtol=0, atol=1e-12)))
+    u0s, u1s = np.array([p[0] for p in pieces]), np.array([p[1] for p in pieces])
+    assert np.array_equal(m.travel_many(u0s, u1s), np.array([m.travel(a, b) for a, b in pieces]))
+    assert exact > 0.5 * 7 * 80  # the one-way rule gives the chord on most short pieces
 
 
 def test_polyline_and_certifier_validate_input():
@@ -336,3 +346,29 @@ def test_blended_corners_are_refused_once_the_budget_is_spent():
     assert _corners_certified(cert, blended, v, a)  # free space, no deadline: certified
     assert not _corners_certified(cert, blended, v, a, deadline=past)
     assert _corners_certified(cert, stopped, v, a, deadline=past)
+
+
+def test_a_motion_certifies_only_its_pieces():
+    """Motion.pieces: the certificate covers the parts named and nothing else (both passes):
+    a path whose middle edge goes through a box is certified on its outer edges alone, and
+    refused, naming the box, once the middle edge is among the pieces."""
+    robot = load_robot("panda")
+    checker = CollisionChecker(robot, _scene())
+    rng = np.random.default_rng(4)
+    batched, plain = MotionCertifier(checker), MotionCertifier(checker)
+    plain._batch = None
+    for qa, qb in _free_pairs(robot, checker, rng, 40, 0.6):
+        whole = polyline(np.stack([qa, qb]))
+        if batched.certify(whole).ok:
+            continue
+        # qa -> qb hits something: make it the middle edge of a 3-edge path
+        path = np.stack([qa - 1e-3, qa, qb, qb + 1e-3])
+        m = polyline(path)
+        outer = m._replace(pieces=((0.0, 1.0), (2.0, 3.0)))
+        every = m._replace(pieces=((0.0, 1.0), (1.0, 2.0), (2.0, 3.0)))
+        for cert in (batched, plain):
+            assert cert.certify(outer).ok
+            r = cert.certify(every)
+            assert not r.ok and 1.0 <= r.at <= 2.0 and "hits" in r.reason
+        return
+    pytest.fail("no colliding segment drawn")  # pragma: no cover

@@ -100,6 +100,17 @@ class Motion(NamedTuple):
     travel_many: Callable[[NDArray[np.float64], NDArray[np.float64]],
                           NDArray[np.float64]] | None = None
     """``travel`` for pieces ``(u0, u1)`` of shape (m,) each, shape (m, nq)."""
+    pieces: tuple[tuple[float, float], ...] = ()
+    """The parts to certify, ``(u0, u1)`` each, in order (default: every piece between
+    consecutive ``breaks``, i.e. all of it)."""
+
+
+def _initial_pieces(motion: Motion) -> list[tuple[float, float]]:
+    """The pieces a certificate starts from: ``motion.pieces``, or those of its breaks."""
+    if motion.pieces:
+        return [(float(a), float(b)) for a, b in motion.pieces]
+    b = motion.breaks or (0.0, motion.length)
+    return list(zip(b[:-1], b[1:]))
 
 
 def polyline(path: ArrayLike) -> Motion:
@@ -143,11 +154,17 @@ def polyline(path: ArrayLike) -> Motion:
 
 
 def sampled_curve(sample: Callable[[float], tuple], t0: float, t1: float,
-                  v_max: ArrayLike, a_max: ArrayLike) -> Motion:
+                  v_max: ArrayLike, a_max: ArrayLike,
+                  pieces: tuple[tuple[float, float], ...] = ()) -> Motion:
     """A trajectory ``sample(t) -> (q, qd, ...)`` on ``[t0, t1]`` [s] whose joint speeds stay
     within ``v_max`` and accelerations within ``a_max`` (nq,) each: ``u`` is the time from
-    ``t0``. Between two times, a joint travels at most ``Δt · min(v_max, (|q̇_a| + |q̇_b|)/2
-    + a_max Δt / 2)``.
+    ``t0``; ``pieces`` (``(u0, u1)`` each): the parts to certify, all of it by default.
+
+    Between two times ``Δt`` apart, a joint travels at most ``Δt · min(v_max, (|q̇_a| +
+    |q̇_b|)/2 + a_max Δt / 2)``; and exactly ``|q_b − q_a|`` when it cannot have stopped in
+    between: its velocities at both ends have one sign and ``(|q̇_a| + |q̇_b| − a_max Δt) / 2
+    > 0`` (the speed, ``a_max``-Lipschitz, stays above the lower of the two lines from the ends,
+    whose crossing is that value), so it moved one way only.
     """
     vm = np.asarray(v_max, dtype=float)
     am = np.asarray(a_max, dtype=float)
@@ -157,27 +174,36 @@ def sampled_curve(sample: Callable[[float], tuple], t0: float, t1: float,
         hit = cache.get(u)
         if hit is None:
             s = sample(t0 + u)
-            hit = cache[u] = (np.asarray(s[0], dtype=float), np.abs(np.asarray(s[1], float)))
+            hit = cache[u] = (np.asarray(s[0], dtype=float), np.asarray(s[1], dtype=float))
         return hit
+
+    def bound(dt, qa, va, qb, vb):
+        sa, sb = np.abs(va), np.abs(vb)
+        loose = dt * np.minimum(vm, 0.5 * (sa + sb) + 0.5 * am * dt)
+        one_way = (va * vb > 0.0) & (sa + sb - am * dt > 0.0)
+        return np.where(one_way, np.minimum(np.abs(qb - qa), loose), loose)
 
     def at(u: float) -> NDArray[np.float64]:
         return state(u)[0]
 
     def travel(u0: float, u1: float) -> NDArray[np.float64]:
-        dt = abs(u1 - u0)
-        va, vb = state(u0)[1], state(u1)[1]
-        return dt * np.minimum(vm, 0.5 * (va + vb) + 0.5 * am * dt)
+        (qa, va), (qb, vb) = state(u0), state(u1)
+        return bound(abs(u1 - u0), qa, va, qb, vb)
 
     def at_many(u: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.array([state(float(x))[0] for x in u]).reshape(len(u), len(vm))
 
     def travel_many(u0: NDArray[np.float64], u1: NDArray[np.float64]) -> NDArray[np.float64]:
-        dt = np.abs(u1 - u0)[:, None]
-        va = np.array([state(float(x))[1] for x in u0]).reshape(len(u0), len(vm))
-        vb = np.array([state(float(x))[1] for x in u1]).reshape(len(u1), len(vm))
-        return dt * np.minimum(vm, 0.5 * (va + vb) + 0.5 * am * dt)
+        n = len(vm)
+        a = [state(float(x)) for x in u0]
+        b = [state(float(x)) for x in u1]
+        qa = np.array([x[0] for x in a]).reshape(len(u0), n)
+        va = np.array([x[1] for x in a]).reshape(len(u0), n)
+        qb = np.array([x[0] for x in b]).reshape(len(u1), n)
+        vb = np.array([x[1] for x in b]).reshape(len(u1), n)
+        return bound(np.abs(u1 - u0)[:, None], qa, va, qb, vb)
 
-    return Motion(at, travel, float(t1 - t0), (), at_many, travel_many)
+    return Motion(at, travel, float(t1 - t0), (), at_many, travel_many, tuple(pieces))
 
 
 def _local_extent(go) -> float:
@@ -509,8 +535,7 @@ class MotionCertifier:
             what = f"{a} {verb} {b}" + (f" ({depth * 1e3:.1f} mm deep)" if depth > 5e-5 else "")
             return Certificate(False, what + where, u, count, time.perf_counter() - t0)
 
-        b = motion.breaks or (0.0, motion.length)
-        stack = [(b[i], b[i + 1]) for i in reversed(range(len(b) - 1))]
+        stack = _initial_pieces(motion)[::-1]
         while stack:
             if time.perf_counter() - t0 > time_limit:
                 return Certificate(False, f"not certified within {time_limit:g} s", math.nan,
@@ -571,9 +596,8 @@ class MotionCertifier:
             for j, u in enumerate(new):
                 evals[u] = _Eval(Q[j], B[j], O[j])
 
-        b = motion.breaks or (0.0, motion.length)
-        pieces = list(zip(b[:-1], b[1:]))
-        add(list(b))
+        pieces = _initial_pieces(motion)
+        add([u for p in pieces for u in p])
         while pieces:
             if time.perf_counter() - t0 > time_limit:
                 return Certificate(False, f"not certified within {time_limit:g} s", math.nan,

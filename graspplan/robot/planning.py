@@ -580,20 +580,23 @@ def plan_motion(
 def _corners_certified(certifier, traj, v_max, a_max, *, deadline: float = math.inf) -> bool:
     """Whether every segment of ``traj`` that leaves the path's straight edges (a blended
     corner) is certified free before ``deadline`` (a ``time.perf_counter()`` value; False
-    when it passes first).
+    when it passes first): one certificate of those segments together (their halving levels
+    batched across segments).
     """
     from graspplan.robot.certify import sampled_curve
     from graspplan.robot.trajectory import is_straight
 
-    for i, seg in enumerate(traj.segments):
-        if is_straight(seg):
-            continue
-        t0, t1 = float(traj.boundaries[i]), float(traj.boundaries[i + 1])
-        curve = sampled_curve(lambda t: traj.sample(t)[:2], t0, t1, v_max, a_max)
-        left = deadline - time.perf_counter()
-        if left <= 0 or not certifier.certify(curve, time_limit=left).ok:
-            return False
-    return True
+    b = traj.boundaries
+    bent = tuple((float(b[i]), float(b[i + 1])) for i, seg in enumerate(traj.segments)
+                 if not is_straight(seg) and b[i + 1] > b[i])
+    if not bent:
+        return True
+    left = deadline - time.perf_counter()
+    if left <= 0:
+        return False
+    curve = sampled_curve(lambda t: traj.sample(t)[:2], 0.0, traj.duration, v_max, a_max,
+                          pieces=bent)
+    return certifier.certify(curve, time_limit=left).ok
 
 
 def _path_array(p, n: int) -> NDArray[np.float64]:
