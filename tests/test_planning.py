@@ -11,7 +11,6 @@ from graspplan.errors import InputError
 from graspplan.robot import load_robot
 from graspplan.robot.collision import CollisionChecker
 from graspplan.robot.planning import PLANNERS, path_length, plan_motion, plan_path
-from graspplan.robot.trajectory import time_parametrize
 from graspplan.scene import Scene
 
 
