@@ -320,8 +320,11 @@ def test_the_meshcat_server_ends_with_view_and_demo(cmd, sig, tmp_path):
 #: A child that stops at a known point of ``graspplan menu``'s start (argv[2]), tells the parent
 #: through a pipe (fd argv[1]) and blocks until the parent's SIGINT interrupts it.
 _CTRL_C_CHILD = r"""
-import os, sys
+import os, signal, sys
 fd, point, model = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+# Ctrl-C as a terminal's foreground program has it: a suite started as a background job
+# inherits SIGINT ignored, and Python then installs no handler of its own
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 def wait_for_ctrl_c(*args, **kwargs):
     os.write(fd, b"ready\n")
