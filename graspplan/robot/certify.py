@@ -223,7 +223,20 @@ def _local_extent(go) -> float:
                  + geo.aabb_radius)
 
 
-_REACH_CACHE: dict[tuple[int, int], tuple[object, object, NDArray[np.float64]]] = {}
+_ROBOT_STORE: dict[tuple[int, int], tuple[object, object, dict]] = {}
+
+
+def _robot_store(checker) -> dict:
+    """What the certificate derives from the robot's collision model alone (not the scene),
+    per model and robot geometry (the checker's, themselves cached per robot file and
+    finger opening): a dict to fill.
+    """
+    model, rgeom = checker.model, checker.robot_geometry_objects
+    key = (id(model), id(rgeom))
+    hit = _ROBOT_STORE.get(key)
+    if hit is None or hit[0] is not model or hit[1] is not rgeom:
+        hit = _ROBOT_STORE[key] = (model, rgeom, {})
+    return hit[2]
 
 
 def geometry_reach(checker) -> NDArray[np.float64]:
@@ -235,15 +248,13 @@ def geometry_reach(checker) -> NDArray[np.float64]:
     A property of the robot's collision model alone (not of the scene): cached per model and
     robot geometry (the checker's, themselves cached per robot file and finger opening).
     """
-    model, rgeom = checker.model, checker.robot_geometry_objects
-    key = (id(model), id(rgeom))
-    hit = _REACH_CACHE.get(key)
-    if hit is not None and hit[0] is model and hit[1] is rgeom:
-        return hit[2].copy()
-    gos = checker.geom_model.geometryObjects
-    R = np.array([body_reach(model, int(gos[g].parentJoint), _local_extent(gos[g]))
-                  for g in range(checker.robot_geometries)]).reshape(-1, model.nv)
-    _REACH_CACHE[key] = (model, rgeom, R)
+    store = _robot_store(checker)
+    R = store.get("reach")
+    if R is None:
+        model, gos = checker.model, checker.geom_model.geometryObjects
+        R = store["reach"] = np.array([
+            body_reach(model, int(gos[g].parentJoint), _local_extent(gos[g]))
+            for g in range(checker.robot_geometries)]).reshape(-1, model.nv)
     return R.copy()
 
 
@@ -253,7 +264,7 @@ def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     environment pair; for a self pair, the joints that move one link but not the other (the
     joints common to both move them rigidly together).
     """
-    model, rgeom = checker.model, checker.robot_geometry_objects
+    model = checker.model
     gos = checker.geom_model.geometryObjects
     n_r = checker.robot_geometries
     n = len(checker.pairs)
@@ -261,11 +272,8 @@ def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     gb = np.full(n, -1, dtype=int)
     ma = np.ones((n, model.nv))
     mb = np.zeros((n, model.nv))
-    key = (id(model), id(rgeom))
-    hit = _SIDES_CACHE.get(key)
-    if hit is None or hit[0] is not model or hit[1] is not rgeom:
-        hit = _SIDES_CACHE[key] = (model, rgeom, {})
-    masks = hit[2]  # (i, j) -> the self pair's rows of ma and mb (the robot's, not the scene's)
+    # (i, j) -> the self pair's rows of ma and mb (the robot's, not the scene's)
+    masks = _robot_store(checker).setdefault("sides", {})
     for k, (i, j) in enumerate(checker.pairs):
         ga[k] = i
         if j < n_r:
@@ -286,16 +294,33 @@ def _pair_sides(checker) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     return ga, gb, ma, mb
 
 
-_SIDES_CACHE: dict[tuple[int, int], tuple[object, object, dict]] = {}
-
 
 def _pair_rows(rows: NDArray[np.float64], sides: tuple) -> NDArray[np.float64]:
-    """Per-geometry rows (n_robot_geometries, nv) as per-pair rows (n_pairs, nv): the joints
-    that count on each side of a pair (:func:`_pair_sides`), the environment's side zero.
+    """Per-geometry rows (..., n_robot_geometries, nv) as per-pair rows (..., n_pairs, nv):
+    the joints that count on each side of a pair (:func:`_pair_sides`), the environment's
+    side zero.
     """
     ga, gb, ma, mb = sides
-    padded = np.vstack([rows, np.zeros((1, rows.shape[1]))])  # row -1: the environment
-    return padded[ga] * ma + padded[gb] * mb
+    padded = _with_environment_row(rows)
+    return padded[..., ga, :] * ma + padded[..., gb, :] * mb
+
+
+def _pair_sums(rows: NDArray[np.float64], sides: tuple) -> NDArray[np.float64]:
+    """:func:`_pair_rows` summed over the joints, shape (..., n_pairs) (one einsum a side:
+    the certificate's hot path).
+    """
+    ga, gb, ma, mb = sides
+    padded = _with_environment_row(rows)
+    return (np.einsum("...pv,pv->...p", padded[..., ga, :], ma)
+            + np.einsum("...pv,pv->...p", padded[..., gb, :], mb))
+
+
+def _with_environment_row(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``rows`` (..., n_robot_geometries, nv) with a zero row after them (index -1: the
+    environment's side of a pair).
+    """
+    pad = np.zeros((*rows.shape[:-2], 1, rows.shape[-1]))
+    return np.concatenate([rows, pad], axis=-2)
 
 
 def pair_weights(checker) -> NDArray[np.float64]:
@@ -405,19 +430,19 @@ class MotionCertifier:
                tr: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """For ``m`` pieces at once (origin distances ``ds``, ``dt`` (m, n_r, nv) at their
         ends, joint travel ``tr`` (m, nv)): each pair's displacement bound (m, n_pairs) [m]
-        (:meth:`_reach_between` times the travel, per pair) and the largest link-point
-        displacement of each piece (m,).
+        and the largest link-point displacement of each piece (m,).
+
+        A joint's reach over a piece is the configuration-free one (:attr:`_R`), or — smaller
+        where the link is near the joint — the distance from the joint's origin to the
+        geometry at an end plus how far the joints after it can move the geometry relative to
+        it; times the joint's travel, summed over the joints that count for the pair.
         """
         R = self._R[None]
         Rt = R * tr[:, None, :]
-        after = np.cumsum(Rt[:, :, ::-1], axis=2)[:, :, ::-1] - Rt
+        after = np.cumsum(Rt[:, :, ::-1], axis=2)[:, :, ::-1] - Rt  # Σ over the later joints
         r = np.where(self._prismatic, R, np.minimum(R, np.minimum(ds, dt) + after))
-        A = np.where(R > 0.0, r, 0.0) * tr[:, None, :]  # (m, n_r, nv)
-        ga, gb, ma, mb = self._sides
-        padded = np.concatenate([A, np.zeros((len(A), 1, A.shape[2]))], axis=1)
-        need = np.einsum("mpv,pv->mp", padded[:, ga], ma) + np.einsum("mpv,pv->mp",
-                                                                      padded[:, gb], mb)
-        return need, A.sum(axis=2).max(axis=1)
+        A = np.where(R > 0.0, r, 0.0) * tr[:, None, :]  # (m, n_r, nv): each joint's share
+        return _pair_sums(A, self._sides), A.sum(axis=2).max(axis=1)
 
     # ------------------------------------------------------------------ distance bounds
     def _place(self, q: NDArray[np.float64]) -> None:
@@ -441,25 +466,6 @@ class MotionCertifier:
         self._place(q)
         d = self.checker.sphere_gaps() + self._allow
         return _Eval(q, d, self._distances_placed())
-
-    def _reach_at(self, es: _Eval, et: _Eval, tr: NDArray[np.float64]) -> NDArray[np.float64]:
-        """:meth:`_reach_between` the two evaluations."""
-        return self._reach_between(es.dist, et.dist, tr)
-
-    def _reach_between(self, ds: NDArray[np.float64], dt: NDArray[np.float64],
-                       tr: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Each robot geometry's joint reaches over a piece with joint travel ``tr`` (nv,)
-        between two configurations whose origin distances are ``ds``, ``dt``, shape
-        (n_robot_geometries, nv): the configuration-free reach, or — smaller where the link is
-        near the joint — the distance from the joint's origin to the geometry at an end plus
-        how far the joints after it can move the geometry relative to it.
-        """
-        R = self._R
-        Rt = R * tr  # (n_r, nv)
-        after = np.cumsum(Rt[:, ::-1], axis=1)[:, ::-1] - Rt  # Σ over the joints after each
-        near = np.minimum(ds, dt) + after
-        r = np.where(self._prismatic, R, np.minimum(R, near))
-        return np.where(R > 0.0, r, 0.0)
 
     def _tighten(self, e: _Eval, pairs: NDArray[np.int64], need: NDArray[np.float64],
                  other: NDArray[np.float64], *, exact: bool = False) -> None:
@@ -543,15 +549,15 @@ class MotionCertifier:
             s, t = stack.pop()
             es, et = ev(s), ev(t)
             tr = motion.travel(s, t)
-            A = self._reach_at(es, et, tr) * tr  # (n_r, nv): each joint's share of the motion
-            need = _pair_rows(A, self._sides).sum(axis=1)
+            needs, disp = self._needs(es.dist[None], et.dist[None], np.asarray(tr)[None])
+            need = needs[0]
             bad = np.flatnonzero(es.d + et.d <= need)
             if bad.size:
                 self._tighten(es, bad, need[bad], et.d[bad])
                 self._tighten(et, bad, need[bad], es.d[bad])
                 bad = bad[es.d[bad] + et.d[bad] <= need[bad]]
             if bad.size:
-                fine = t - s <= 1e-12 or float(np.max(A.sum(axis=1))) <= self.resolution
+                fine = t - s <= 1e-12 or float(disp[0]) <= self.resolution
                 for e, u in ((es, s), (et, t)):
                     near = bad[e.d[bad] <= 0.0] if not fine else bad
                     if near.size:  # is it a contact? (exact distances)

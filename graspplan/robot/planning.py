@@ -395,8 +395,9 @@ class ClearanceValidity:
         return self.margin * self._level(q) / self.levels
 
     def __call__(self, q: NDArray) -> bool:
-        """Whether ``q`` (nq,) is valid: :meth:`CollisionChecker.is_clear` at the margin (one
-        C++ call; ``q`` must be finite, of the robot's size).
+        """Whether ``q`` (nq,) is valid: :meth:`CollisionChecker.is_clear` at the margin asked
+        there (away from the ends the hulls first: one or two C++ calls; ``q`` must be finite,
+        of the robot's size).
         """
         level = self._level(q)
         if level == self.levels and self._hull is not None \
